@@ -1,0 +1,132 @@
+//! Time-varying mesh stiffness over a whole revolution of the driven gear, as the rotor
+//! model looks it up every time step.
+//!
+//! The table stores two single-pair curves on the contact grid of [`GearPair`]: the
+//! healthy pair and the pair whose driven tooth carries the crack. The total stiffness at
+//! a pinion angle is the sum over the pairs in contact (eq. 6), each interpolated inside
+//! its own contact interval, so the steps where a pair enters or leaves contact stay
+//! sharp. Lookup is O(1): two or three linear interpolations.
+//!
+//! Angle convention: pinion angle θ1 = 0 is the instant the cracked tooth's pair enters
+//! contact (at the driven tooth's tip). Pair n (any integer) enters contact at θ1 = n·T
+//! and is the cracked one when n ≡ 0 (mod N2). The pattern repeats every N2·T of
+//! pinion rotation, one revolution of the driven gear.
+
+use super::crack::{CrackError, CrackSpec};
+use super::pair::GearPair;
+
+/// Default number of slices across the face width for cracks that vary along it
+/// (converged: see the slice-count test).
+pub const DEFAULT_SLICES: usize = 40;
+
+/// Mesh stiffness as a function of pinion angle over one driven-gear revolution.
+#[derive(Debug, Clone)]
+pub struct MeshStiffness {
+    period: f64,
+    span: f64,
+    step: f64,
+    driven_teeth: i64,
+    healthy: Vec<f64>,
+    cracked: Option<Vec<f64>>,
+}
+
+impl MeshStiffness {
+    /// Builds the table for a pair and an optional crack on the driven gear.
+    pub fn build(pair: &GearPair, crack: Option<&CrackSpec>, slices: usize) -> Result<Self, CrackError> {
+        let n = pair.grid.theta.len();
+        let face = pair.face_width();
+        let healthy: Vec<f64> = (0..n)
+            .map(|j| face / (pair.grid.pinion_side[j] + pair.grid.gear_healthy[j].total()))
+            .collect();
+        let cracked = match crack {
+            Some(spec) if spec.depth > 0.0 || spec.resolved_end_depth(face) > 0.0 => {
+                spec.validate(&pair.gear)?;
+                if spec.crack_width(face) <= 0.0 {
+                    None
+                } else {
+                    let mut out = Vec::with_capacity(n);
+                    pair.cracked_pair_curve(spec, slices, &mut out);
+                    Some(out)
+                }
+            }
+            Some(spec) => {
+                spec.validate(&pair.gear)?;
+                None
+            }
+            None => None,
+        };
+        Ok(Self {
+            period: pair.mesh_period,
+            span: pair.contact_span(),
+            step: pair.contact_span() / (n - 1) as f64,
+            driven_teeth: pair.gear.geom.teeth as i64,
+            healthy,
+            cracked,
+        })
+    }
+
+    /// Mesh period T (rad of pinion rotation).
+    pub fn mesh_period(&self) -> f64 {
+        self.period
+    }
+
+    /// Pinion rotation of one driven-gear revolution, N2·T.
+    pub fn revolution(&self) -> f64 {
+        self.period * self.driven_teeth as f64
+    }
+
+    /// True when the table carries a crack.
+    pub fn is_cracked(&self) -> bool {
+        self.cracked.is_some()
+    }
+
+    #[inline]
+    fn pair_curve(&self, cracked: bool, local: f64) -> f64 {
+        let curve = match (&self.cracked, cracked) {
+            (Some(c), true) => c,
+            _ => &self.healthy,
+        };
+        let u = (local / self.step).clamp(0.0, (curve.len() - 1) as f64);
+        let k = (u as usize).min(curve.len() - 2);
+        let f = u - k as f64;
+        curve[k] + f * (curve[k + 1] - curve[k])
+    }
+
+    /// Total mesh stiffness (N/m) at pinion angle `theta` (rad, any real value).
+    #[inline]
+    pub fn at(&self, theta: f64) -> f64 {
+        let rev = self.revolution();
+        let th = theta.rem_euclid(rev);
+        let n = (th / self.period).floor();
+        let mut pair = n as i64;
+        let mut local = th - n * self.period;
+        let mut k = 0.0;
+        while local < self.span {
+            let cracked = pair.rem_euclid(self.driven_teeth) == 0;
+            k += self.pair_curve(cracked, local);
+            pair -= 1;
+            local += self.period;
+        }
+        k
+    }
+
+    /// Integral of one pair's stiffness over its contact (trapezoid on the grid).
+    fn pair_integral(curve: &[f64], step: f64) -> f64 {
+        let n = curve.len();
+        step * (curve.iter().sum::<f64>() - 0.5 * (curve[0] + curve[n - 1]))
+    }
+
+    /// Mean over whole mesh periods of the healthy gear (N/m).
+    pub fn healthy_mean(&self) -> f64 {
+        Self::pair_integral(&self.healthy, self.step) / self.period
+    }
+
+    /// Mean over the tables' averaging window: two mesh periods from the cracked
+    /// tooth's entry into mesh (reference sheet). Over that window exactly one cracked
+    /// contact and the equivalent of one healthy contact are seen.
+    pub fn window_mean(&self) -> f64 {
+        let h = Self::pair_integral(&self.healthy, self.step);
+        let c = self.cracked.as_ref().map_or(h, |c| Self::pair_integral(c, self.step));
+        (h + c) / (2.0 * self.period)
+    }
+}

@@ -1,0 +1,15 @@
+//! gearwatch: condition monitoring of a cracked spur-gear pair in a geared rotor system.
+//!
+//! The physics follows "Fault Feature Analysis of a Cracked Gear Coupled Rotor System"
+//! (the paper in the project's shared folder):
+//! - [`gear`]: the improved time-varying mesh stiffness (TVMS), healthy and cracked.
+//! - [`config`]: the gearbox description (TOML), validated, with embedded defaults.
+//! - [`quad`]: quadrature and interpolation helpers.
+//!
+//! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
+//! degrees appear only at the edges (config keys, CLI flags, printed output), and then
+//! the unit is part of the name (`depth_mm`, `position_deg`).
+
+pub mod config;
+pub mod gear;
+pub mod quad;
