@@ -3,6 +3,7 @@
 //! The physics follows "Fault Feature Analysis of a Cracked Gear Coupled Rotor System"
 //! (the paper in the project's shared folder):
 //! - [`gear`]: the improved time-varying mesh stiffness (TVMS), healthy and cracked.
+//! - [`cli`]: flags shared by every binary (the crack state).
 //! - [`config`]: the gearbox description (TOML), validated, with embedded defaults.
 //! - [`quad`]: quadrature and interpolation helpers.
 //!
@@ -10,6 +11,7 @@
 //! degrees appear only at the edges (config keys, CLI flags, printed output), and then
 //! the unit is part of the name (`depth_mm`, `position_deg`).
 
+pub mod cli;
 pub mod config;
 pub mod gear;
 pub mod quad;

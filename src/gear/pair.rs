@@ -264,7 +264,7 @@ impl ContactGrid {
         let tooth = &pair.gear;
         let short = GaussLegendre::new(SHORT_ORDER);
         let long = GaussLegendre::new(LONG_ORDER);
-        let mut push = |gl: &GaussLegendre, a: f64, b: f64, nodes: &mut Vec<_>| {
+        let push = |gl: &GaussLegendre, a: f64, b: f64, nodes: &mut Vec<_>| {
             gl.for_each(a, b, |s, w| {
                 let p = tooth.point(s);
                 nodes.push((s, p, w * p.dy));

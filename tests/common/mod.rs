@@ -1,0 +1,54 @@
+//! Helpers shared by the integration tests: the paper's tables (copied into
+//! tests/data from the project's reference folder) and the paper's gear pair.
+
+#![allow(dead_code)]
+
+use gearwatch::config::{Config, Which};
+use gearwatch::gear::{CrackSpec, GearPair, MeshStiffness, Method};
+
+/// The paper's numbers, parsed from tests/data/paper-tables.toml.
+pub fn tables() -> toml::Table {
+    let text = include_str!("../data/paper-tables.toml");
+    text.parse().expect("paper tables parse")
+}
+
+/// Array of tables under `key`.
+pub fn cases(t: &toml::Table, key: &str) -> Vec<toml::Table> {
+    t[key].as_array().unwrap().iter().map(|v| v.as_table().unwrap().clone()).collect()
+}
+
+/// A float field.
+pub fn f(t: &toml::Table, key: &str) -> f64 {
+    match &t[key] {
+        toml::Value::Float(x) => *x,
+        toml::Value::Integer(i) => *i as f64,
+        other => panic!("{key}: not a number: {other:?}"),
+    }
+}
+
+/// The paper's 55/75 pair from the embedded configuration.
+pub fn paper_pair(method: Method) -> GearPair {
+    let cfg = Config::embedded();
+    GearPair::new(&cfg.gear_geometry(Which::Driving), &cfg.gear_geometry(Which::Driven), method).unwrap()
+}
+
+/// Crack with depth/width in mm and angles in degrees.
+pub fn crack(q_mm: f64, nu_deg: f64, psi_deg: f64, width_mm: Option<f64>, end_mm: Option<f64>) -> CrackSpec {
+    CrackSpec {
+        depth: q_mm * 1e-3,
+        direction: nu_deg.to_radians(),
+        position: psi_deg.to_radians(),
+        width: width_mm.map(|w| w * 1e-3),
+        end_depth: end_mm.map(|e| e * 1e-3),
+    }
+}
+
+/// Window mean (N/m) of the pair with an optional crack, 40 slices.
+pub fn mean(pair: &GearPair, c: Option<&CrackSpec>) -> f64 {
+    MeshStiffness::build(pair, c, 40).unwrap().window_mean()
+}
+
+/// Reduction (%) of the window mean relative to the healthy pair.
+pub fn reduction(pair: &GearPair, c: &CrackSpec) -> f64 {
+    (mean(pair, Some(c)) / mean(pair, None) - 1.0) * 100.0
+}
