@@ -11,11 +11,15 @@ use std::hint::black_box;
 
 fn stiffness(c: &mut Criterion) {
     let cfg = Config::embedded();
-    let (g1, g2) = (cfg.gear_geometry(Which::Driving), cfg.gear_geometry(Which::Driven));
+    let (g1, g2) = (
+        cfg.gear_geometry(Which::Driving),
+        cfg.gear_geometry(Which::Driven),
+    );
     let method = cfg.stiffness.method;
-    c.bench_function("setup: gear pair (tooth tables, timing, contact grid)", |b| {
-        b.iter(|| GearPair::new(black_box(&g1), black_box(&g2), method).unwrap())
-    });
+    c.bench_function(
+        "setup: gear pair (tooth tables, timing, contact grid)",
+        |b| b.iter(|| GearPair::new(black_box(&g1), black_box(&g2), method).unwrap()),
+    );
     let pair = GearPair::new(&g1, &g2, method).unwrap();
     let mut out = vec![0.0; 360];
     c.bench_function("healthy TVMS over one mesh period, 360 samples", |b| {
@@ -29,13 +33,19 @@ fn stiffness(c: &mut Criterion) {
         width: None,
         end_depth: Some(1e-3),
     };
-    c.bench_function("revolution table, 20-slice crack through the width (eq. 23)", |b| {
-        b.iter(|| MeshStiffness::build(&pair, Some(black_box(&through)), 20).unwrap())
-    });
-    let partial = CrackSpec { width: Some(10e-3), end_depth: None, ..through };
-    c.bench_function("revolution table, 20-slice crack half the width (eq. 22)", |b| {
-        b.iter(|| MeshStiffness::build(&pair, Some(black_box(&partial)), 20).unwrap())
-    });
+    c.bench_function(
+        "revolution table, 20-slice crack through the width (eq. 23)",
+        |b| b.iter(|| MeshStiffness::build(&pair, Some(black_box(&through)), 20).unwrap()),
+    );
+    let partial = CrackSpec {
+        width: Some(10e-3),
+        end_depth: None,
+        ..through
+    };
+    c.bench_function(
+        "revolution table, 20-slice crack half the width (eq. 22)",
+        |b| b.iter(|| MeshStiffness::build(&pair, Some(black_box(&partial)), 20).unwrap()),
+    );
     let table = MeshStiffness::build(&pair, Some(&through), 20).unwrap();
     let rev = table.revolution();
     c.bench_function("table lookup (one rotor time step)", |b| {

@@ -20,16 +20,32 @@ pub struct CrackArgs {
     #[arg(long = "depth-mm", value_name = "Q", allow_negative_numbers = true)]
     pub depth_mm: Option<f64>,
     /// Propagation direction ν, degrees (0..=90) [default: 45]
-    #[arg(long = "direction-deg", value_name = "NU", allow_negative_numbers = true)]
+    #[arg(
+        long = "direction-deg",
+        value_name = "NU",
+        allow_negative_numbers = true
+    )]
     pub direction_deg: Option<f64>,
     /// Initial position ψ on the transition curve, degrees [default: 35]
-    #[arg(long = "position-deg", value_name = "PSI", allow_negative_numbers = true)]
+    #[arg(
+        long = "position-deg",
+        value_name = "PSI",
+        allow_negative_numbers = true
+    )]
     pub position_deg: Option<f64>,
     /// Crack width L_c across the face, mm (below the face width: eq. 22)
-    #[arg(long = "crack-width-mm", value_name = "LC", allow_negative_numbers = true)]
+    #[arg(
+        long = "crack-width-mm",
+        value_name = "LC",
+        allow_negative_numbers = true
+    )]
     pub crack_width_mm: Option<f64>,
     /// Depth q_e on the ending face for a crack through the width, mm (eq. 23)
-    #[arg(long = "end-depth-mm", value_name = "QE", allow_negative_numbers = true)]
+    #[arg(
+        long = "end-depth-mm",
+        value_name = "QE",
+        allow_negative_numbers = true
+    )]
     pub end_depth_mm: Option<f64>,
 }
 
@@ -44,11 +60,15 @@ pub enum CrackArgsError {
 impl CrackArgs {
     /// Direction in radians (default applied).
     pub fn direction(&self) -> f64 {
-        self.direction_deg.unwrap_or(DEFAULT_DIRECTION_DEG).to_radians()
+        self.direction_deg
+            .unwrap_or(DEFAULT_DIRECTION_DEG)
+            .to_radians()
     }
     /// Position in radians (default applied).
     pub fn position(&self) -> f64 {
-        self.position_deg.unwrap_or(DEFAULT_POSITION_DEG).to_radians()
+        self.position_deg
+            .unwrap_or(DEFAULT_POSITION_DEG)
+            .to_radians()
     }
 
     /// The crack these flags describe (`None`: healthy). Not yet validated against a

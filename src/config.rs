@@ -26,7 +26,11 @@ pub enum ConfigError {
     Syntax { file: String, reason: String },
     /// A key is unknown, missing, or of the wrong type, or a value is out of range.
     #[error("{file}: key `{key}`: {reason}")]
-    Key { file: String, key: String, reason: String },
+    Key {
+        file: String,
+        key: String,
+        reason: String,
+    },
 }
 
 /// Whole-file configuration.
@@ -161,8 +165,10 @@ impl Config {
             None => Self::from_toml(DEFAULT_TOML, DEFAULT_SOURCE),
             Some(p) => {
                 let file = p.display().to_string();
-                let text = std::fs::read_to_string(p)
-                    .map_err(|e| ConfigError::Read { file: file.clone(), reason: e.to_string() })?;
+                let text = std::fs::read_to_string(p).map_err(|e| ConfigError::Read {
+                    file: file.clone(),
+                    reason: e.to_string(),
+                })?;
                 Self::from_toml(&text, &file)
             }
         }
@@ -170,18 +176,30 @@ impl Config {
 
     /// Parses and validates TOML text; `file` names the source in errors.
     pub fn from_toml(text: &str, file: &str) -> Result<Self, ConfigError> {
-        let table: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| ConfigError::Syntax { file: file.into(), reason: e.to_string() })?;
-        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-            let key = e.path().to_string();
-            ConfigError::Key {
-                file: file.into(),
-                key: if key == "." { "(top level)".into() } else { key },
-                reason: e.into_inner().to_string(),
-            }
+        let table: toml::Table =
+            text.parse()
+                .map_err(|e: toml::de::Error| ConfigError::Syntax {
+                    file: file.into(),
+                    reason: e.to_string(),
+                })?;
+        let cfg: Config =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                let key = e.path().to_string();
+                ConfigError::Key {
+                    file: file.into(),
+                    key: if key == "." {
+                        "(top level)".into()
+                    } else {
+                        key
+                    },
+                    reason: e.into_inner().to_string(),
+                }
+            })?;
+        cfg.validate().map_err(|(key, reason)| ConfigError::Key {
+            file: file.into(),
+            key,
+            reason,
         })?;
-        cfg.validate().map_err(|(key, reason)| ConfigError::Key { file: file.into(), key, reason })?;
         Ok(cfg)
     }
 
@@ -192,22 +210,31 @@ impl Config {
         v.positive("gears.module_mm", g.module_mm);
         v.range("gears.pressure_angle_deg", g.pressure_angle_deg, 5.0, 35.0);
         v.positive("gears.addendum_coefficient", g.addendum_coefficient);
-        v.non_negative("gears.tip_clearance_coefficient", g.tip_clearance_coefficient);
+        v.non_negative(
+            "gears.tip_clearance_coefficient",
+            g.tip_clearance_coefficient,
+        );
         v.positive("gears.face_width_mm", g.face_width_mm);
         v.positive("gears.youngs_modulus_gpa", g.youngs_modulus_gpa);
         v.range("gears.poisson_ratio", g.poisson_ratio, 0.0, 0.499);
         for (name, gear) in [("driving", &g.driving), ("driven", &g.driven)] {
             let k = |f: &str| format!("gears.{name}.{f}");
             if gear.teeth < 12 {
-                v.fail(k("teeth"), format!("{} teeth: at least 12 are needed", gear.teeth));
+                v.fail(
+                    k("teeth"),
+                    format!("{} teeth: at least 12 are needed", gear.teeth),
+                );
             }
             v.positive(&k("bore_radius_mm"), gear.bore_radius_mm);
-            let root_mm =
-                g.module_mm * (gear.teeth as f64 / 2.0 - g.addendum_coefficient - g.tip_clearance_coefficient);
+            let root_mm = g.module_mm
+                * (gear.teeth as f64 / 2.0 - g.addendum_coefficient - g.tip_clearance_coefficient);
             if gear.bore_radius_mm >= root_mm {
                 v.fail(
                     k("bore_radius_mm"),
-                    format!("{} mm: must be smaller than the root radius ({root_mm:.3} mm)", gear.bore_radius_mm),
+                    format!(
+                        "{} mm: must be smaller than the root radius ({root_mm:.3} mm)",
+                        gear.bore_radius_mm
+                    ),
                 );
             }
             v.positive(&k("mass_kg"), gear.mass_kg);
@@ -215,16 +242,29 @@ impl Config {
             v.positive(&k("inertia_z_kg_mm2"), gear.inertia_z_kg_mm2);
         }
         if self.machine.name.is_empty()
-            || !self.machine.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            || !self
+                .machine
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
         {
-            v.fail("machine.name".into(), format!("{:?}: use letters, digits, '-' or '_'", self.machine.name));
+            v.fail(
+                "machine.name".into(),
+                format!("{:?}: use letters, digits, '-' or '_'", self.machine.name),
+            );
         }
         let s = &self.stiffness;
         if !(1..=2000).contains(&s.width_slices) {
-            v.fail("stiffness.width_slices".into(), format!("{}: must be 1..=2000", s.width_slices));
+            v.fail(
+                "stiffness.width_slices".into(),
+                format!("{}: must be 1..=2000", s.width_slices),
+            );
         }
         if !(16..=100_000).contains(&s.contact_grid_nodes) {
-            v.fail("stiffness.contact_grid_nodes".into(), format!("{}: must be 16..=100000", s.contact_grid_nodes));
+            v.fail(
+                "stiffness.contact_grid_nodes".into(),
+                format!("{}: must be 16..=100000", s.contact_grid_nodes),
+            );
         }
         let sh = &self.shafts;
         v.positive("shafts.youngs_modulus_gpa", sh.youngs_modulus_gpa);
@@ -239,19 +279,28 @@ impl Config {
                 v.positive(&k(&format!("segments[{i}].diameter_mm")), seg.diameter_mm);
                 v.positive(&k(&format!("segments[{i}].length_mm")), seg.length_mm);
                 if seg.elements == 0 {
-                    v.fail(k(&format!("segments[{i}].elements")), "0: at least one element".into());
+                    v.fail(
+                        k(&format!("segments[{i}].elements")),
+                        "0: at least one element".into(),
+                    );
                 }
             }
             let nodes = shaft.segments.iter().map(|s| s.elements).sum::<usize>() + 1;
             if !(1..=nodes).contains(&shaft.gear_node) {
-                v.fail(k("gear_node"), format!("{}: the shaft has nodes 1..={nodes}", shaft.gear_node));
+                v.fail(
+                    k("gear_node"),
+                    format!("{}: the shaft has nodes 1..={nodes}", shaft.gear_node),
+                );
             }
             if shaft.bearing_nodes.is_empty() {
                 v.fail(k("bearing_nodes"), "at least one bearing is needed".into());
             }
             for &b in &shaft.bearing_nodes {
                 if !(1..=nodes).contains(&b) {
-                    v.fail(k("bearing_nodes"), format!("{b}: the shaft has nodes 1..={nodes}"));
+                    v.fail(
+                        k("bearing_nodes"),
+                        format!("{b}: the shaft has nodes 1..={nodes}"),
+                    );
                 }
             }
         }
@@ -322,7 +371,10 @@ mod tests {
     use super::*;
 
     fn with(replace: &str, by: &str) -> Result<Config, ConfigError> {
-        assert!(DEFAULT_TOML.contains(replace), "fixture text not found: {replace}");
+        assert!(
+            DEFAULT_TOML.contains(replace),
+            "fixture text not found: {replace}"
+        );
         Config::from_toml(&DEFAULT_TOML.replacen(replace, by, 1), "test.toml")
     }
 
@@ -346,7 +398,13 @@ mod tests {
 
     #[test]
     fn unknown_key_is_named() {
-        let (key, reason) = key_of(with("face_width_mm = 20.0", "face_width_mm = 20.0\nfacewidth = 3").unwrap_err());
+        let (key, reason) = key_of(
+            with(
+                "face_width_mm = 20.0",
+                "face_width_mm = 20.0\nfacewidth = 3",
+            )
+            .unwrap_err(),
+        );
         assert_eq!(key, "gears.facewidth");
         assert!(reason.contains("facewidth"), "{reason}");
     }
@@ -361,11 +419,27 @@ mod tests {
     #[test]
     fn bad_values_are_named() {
         let cases = [
-            ("face_width_mm = 20.0", "face_width_mm = -20.0", "gears.face_width_mm"),
+            (
+                "face_width_mm = 20.0",
+                "face_width_mm = -20.0",
+                "gears.face_width_mm",
+            ),
             ("teeth = 75", "teeth = 11", "gears.driven.teeth"),
-            ("bore_radius_mm = 16.0", "bore_radius_mm = 60.0", "gears.driving.bore_radius_mm"),
-            ("gear_node = 8", "gear_node = 30", "shafts.driving.gear_node"),
-            ("poisson_ratio = 0.3", "poisson_ratio = 0.7", "gears.poisson_ratio"),
+            (
+                "bore_radius_mm = 16.0",
+                "bore_radius_mm = 60.0",
+                "gears.driving.bore_radius_mm",
+            ),
+            (
+                "gear_node = 8",
+                "gear_node = 30",
+                "shafts.driving.gear_node",
+            ),
+            (
+                "poisson_ratio = 0.3",
+                "poisson_ratio = 0.7",
+                "gears.poisson_ratio",
+            ),
         ];
         for (a, b, k) in cases {
             let (key, _) = key_of(with(a, b).unwrap_err());
@@ -376,6 +450,9 @@ mod tests {
     #[test]
     fn syntax_error_names_the_file() {
         let e = Config::from_toml("[gears\n", "broken.toml").unwrap_err();
-        assert!(matches!(e, ConfigError::Syntax { ref file, .. } if file == "broken.toml"), "{e}");
+        assert!(
+            matches!(e, ConfigError::Syntax { ref file, .. } if file == "broken.toml"),
+            "{e}"
+        );
     }
 }

@@ -4,12 +4,19 @@
 use std::process::Command;
 
 fn gearctl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gearctl")).args(args).output().expect("run gearctl")
+    Command::new(env!("CARGO_BIN_EXE_gearctl"))
+        .args(args)
+        .output()
+        .expect("run gearctl")
 }
 
 fn json(args: &[&str]) -> serde_json::Value {
     let out = gearctl(args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
@@ -45,7 +52,16 @@ fn crack_flags_reproduce_table_4_case_d_and_write_csv() {
     let dir = std::env::temp_dir().join(format!("gearwatch-cli-tvms-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("k.csv");
-    let v = json(&["tvms", "--depth-mm", "3.85", "--samples", "90", "--json", "--csv", csv.to_str().unwrap()]);
+    let v = json(&[
+        "tvms",
+        "--depth-mm",
+        "3.85",
+        "--samples",
+        "90",
+        "--json",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
     let r = v["reduction_pct"].as_f64().unwrap();
     assert!((r - -17.39).abs() < 1.0, "{r}");
     let text = std::fs::read_to_string(&csv).unwrap();
@@ -66,9 +82,18 @@ fn bad_crack_flags_fail_with_the_field_named() {
     for (args, needle) in [
         (vec!["tvms", "--depth-mm", "-1"], "depth_mm"),
         (vec!["tvms", "--depth-mm", "9"], "beyond the model's limit"),
-        (vec!["tvms", "--depth-mm", "1", "--direction-deg", "95"], "direction_deg"),
-        (vec!["tvms", "--depth-mm", "1", "--position-deg", "5"], "position_deg"),
-        (vec!["tvms", "--depth-mm", "1", "--crack-width-mm", "25"], "crack_width_mm"),
+        (
+            vec!["tvms", "--depth-mm", "1", "--direction-deg", "95"],
+            "direction_deg",
+        ),
+        (
+            vec!["tvms", "--depth-mm", "1", "--position-deg", "5"],
+            "position_deg",
+        ),
+        (
+            vec!["tvms", "--depth-mm", "1", "--crack-width-mm", "25"],
+            "crack_width_mm",
+        ),
         (vec!["tvms", "--crack-width-mm", "5"], "--depth-mm"),
     ] {
         let out = gearctl(&args);
@@ -88,8 +113,17 @@ fn bad_config_names_file_and_key() {
     let out = gearctl(&["tvms", "--config", path.to_str().unwrap()]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("bad.toml") && err.contains("gears.driven.teeth") && err.contains("at least 12"), "{err}");
-    let out = gearctl(&["tvms", "--config", dir.join("missing.toml").to_str().unwrap()]);
+    assert!(
+        err.contains("bad.toml")
+            && err.contains("gears.driven.teeth")
+            && err.contains("at least 12"),
+        "{err}"
+    );
+    let out = gearctl(&[
+        "tvms",
+        "--config",
+        dir.join("missing.toml").to_str().unwrap(),
+    ]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
     std::fs::remove_dir_all(&dir).ok();
 }

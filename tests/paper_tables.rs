@@ -12,13 +12,23 @@ use gearwatch::gear::crack::q1_max;
 fn healthy_pair_contact_ratio_mean_and_q1_max() {
     let t = tables();
     let pair = paper_pair(Method::Improved);
-    assert!((pair.contact_ratio - 1.794).abs() <= 0.002, "contact ratio {}", pair.contact_ratio);
+    assert!(
+        (pair.contact_ratio - 1.794).abs() <= 0.002,
+        "contact ratio {}",
+        pair.contact_ratio
+    );
     let healthy = f(&cases(&t, "depth_cases")[0], "im_mean_1e8_n_per_m") * 1e8;
     let km = mean(&pair, None);
-    assert!((km / healthy - 1.0).abs() < 0.01, "healthy mean {km:e} vs paper {healthy:e}");
+    assert!(
+        (km / healthy - 1.0).abs() < 0.01,
+        "healthy mean {km:e} vs paper {healthy:e}"
+    );
     let q1 = q1_max(&pair.gear, 45f64.to_radians(), 35f64.to_radians()) * 1e3;
     let paper_q1 = f(t["crack_reference"].as_table().unwrap(), "q1_max_mm");
-    assert!((q1 - paper_q1).abs() <= 0.03, "q1_max {q1} mm vs {paper_q1}");
+    assert!(
+        (q1 - paper_q1).abs() <= 0.03,
+        "q1_max {q1} mm vs {paper_q1}"
+    );
 }
 
 /// Checks every case of one table, printing the comparison (visible with --nocapture).
@@ -27,8 +37,14 @@ fn check(label: &str, rows: Vec<(String, gearwatch::gear::CrackSpec, f64)>) {
     let mut worst: f64 = 0.0;
     for (case, spec, paper) in rows {
         let ours = reduction(&pair, &spec);
-        println!("{label} case {case}: ours {ours:+.2} %, paper {paper:+.2} %, diff {:+.2} pp", ours - paper);
-        assert!((ours - paper).abs() <= 1.0, "{label} case {case}: {ours:.2} % vs paper {paper:.2} %");
+        println!(
+            "{label} case {case}: ours {ours:+.2} %, paper {paper:+.2} %, diff {:+.2} pp",
+            ours - paper
+        );
+        assert!(
+            (ours - paper).abs() <= 1.0,
+            "{label} case {case}: {ours:.2} % vs paper {paper:.2} %"
+        );
         worst = worst.max((ours - paper).abs());
     }
     println!("{label}: worst difference {worst:.2} pp");
@@ -40,7 +56,13 @@ fn table_4_crack_depth() {
     let rows = cases(&t, "depth_cases")
         .into_iter()
         .skip(1)
-        .map(|c| (c["case"].as_str().unwrap().to_string(), crack(f(&c, "depth_mm"), 45.0, 35.0, None, None), f(&c, "im_reduction_pct")))
+        .map(|c| {
+            (
+                c["case"].as_str().unwrap().to_string(),
+                crack(f(&c, "depth_mm"), 45.0, 35.0, None, None),
+                f(&c, "im_reduction_pct"),
+            )
+        })
         .collect();
     check("Table 4", rows);
 }
@@ -52,8 +74,18 @@ fn table_6_crack_width() {
         .into_iter()
         .skip(1)
         .map(|c| {
-            let spec = crack(3.0, 45.0, 35.0, Some(f(&c, "crack_width_mm")), Some(f(&c, "end_depth_mm")));
-            (c["case"].as_str().unwrap().to_string(), spec, f(&c, "im_reduction_pct"))
+            let spec = crack(
+                3.0,
+                45.0,
+                35.0,
+                Some(f(&c, "crack_width_mm")),
+                Some(f(&c, "end_depth_mm")),
+            );
+            (
+                c["case"].as_str().unwrap().to_string(),
+                spec,
+                f(&c, "im_reduction_pct"),
+            )
         })
         .collect();
     check("Table 6", rows);
@@ -65,7 +97,13 @@ fn table_8_crack_position() {
     let rows = cases(&t, "position_cases")
         .into_iter()
         .skip(1)
-        .map(|c| (c["case"].as_str().unwrap().to_string(), crack(3.0, 45.0, f(&c, "position_deg"), None, None), f(&c, "im_reduction_pct")))
+        .map(|c| {
+            (
+                c["case"].as_str().unwrap().to_string(),
+                crack(3.0, 45.0, f(&c, "position_deg"), None, None),
+                f(&c, "im_reduction_pct"),
+            )
+        })
         .collect();
     check("Table 8", rows);
 }
@@ -75,7 +113,13 @@ fn table_10_crack_direction() {
     let t = tables();
     let rows = cases(&t, "direction_cases")
         .into_iter()
-        .map(|c| (c["case"].as_str().unwrap().to_string(), crack(3.0, f(&c, "direction_deg"), 35.0, None, None), f(&c, "im_reduction_pct")))
+        .map(|c| {
+            (
+                c["case"].as_str().unwrap().to_string(),
+                crack(3.0, f(&c, "direction_deg"), 35.0, None, None),
+                f(&c, "im_reduction_pct"),
+            )
+        })
         .collect();
     check("Table 10", rows);
 }
@@ -98,7 +142,10 @@ fn table_5_sweep_stiffness_falls_with_width() {
     let pair = paper_pair(Method::Improved);
     let mut prev = mean(&pair, None);
     for lc in 1..=20 {
-        let k = mean(&pair, Some(&crack(3.0, 45.0, 35.0, Some(lc as f64), Some(0.0))));
+        let k = mean(
+            &pair,
+            Some(&crack(3.0, 45.0, 35.0, Some(lc as f64), Some(0.0))),
+        );
         assert!(k < prev, "width {lc} mm: {k:e} not below {prev:e}");
         prev = k;
     }
@@ -127,8 +174,14 @@ fn table_9_sweep_stiffness_falls_then_rises_with_direction() {
             (nu, mean(&pair, Some(&crack(3.0, nu, 35.0, None, None))))
         })
         .collect();
-    let (nu_min, _) = ks.iter().copied().fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
-    assert!((75.0..=85.0).contains(&nu_min), "minimum at {nu_min} deg, paper: near 80");
+    let (nu_min, _) = ks
+        .iter()
+        .copied()
+        .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+    assert!(
+        (75.0..=85.0).contains(&nu_min),
+        "minimum at {nu_min} deg, paper: near 80"
+    );
     for w in ks.windows(2) {
         if w[1].0 <= nu_min {
             assert!(w[1].1 < w[0].1, "not falling at {} deg", w[1].0);

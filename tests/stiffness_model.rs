@@ -12,7 +12,10 @@ use gearwatch::gear::{GearGeometry, GearPair, MeshStiffness, Method};
 fn zero_depth_crack_equals_healthy_tooth() {
     let pair = paper_pair(Method::Improved);
     let h = MeshStiffness::build(&pair, None, 40).unwrap();
-    for spec in [crack(0.0, 45.0, 35.0, None, None), crack(0.0, 45.0, 35.0, Some(10.0), Some(0.0))] {
+    for spec in [
+        crack(0.0, 45.0, 35.0, None, None),
+        crack(0.0, 45.0, 35.0, Some(10.0), Some(0.0)),
+    ] {
         let z = MeshStiffness::build(&pair, Some(&spec), 40).unwrap();
         for i in 0..2000 {
             let th = h.revolution() * i as f64 / 2000.0;
@@ -37,16 +40,29 @@ fn one_slice_equals_the_uniform_depth_model() {
         assert!((one.at(th) - uni.at(th)).abs() <= 1e-9 * uni.at(th));
     }
     // Eq. (23) with q_e = q_0 is the uniform crack, whatever the slice count.
-    let through = MeshStiffness::build(&pair, Some(&crack(q0, 45.0, 35.0, Some(20.0), Some(q0))), 40).unwrap();
-    let uniform = MeshStiffness::build(&pair, Some(&crack(q0, 45.0, 35.0, None, None)), 40).unwrap();
+    let through = MeshStiffness::build(
+        &pair,
+        Some(&crack(q0, 45.0, 35.0, Some(20.0), Some(q0))),
+        40,
+    )
+    .unwrap();
+    let uniform =
+        MeshStiffness::build(&pair, Some(&crack(q0, 45.0, 35.0, None, None)), 40).unwrap();
     assert_eq!(through.window_mean(), uniform.window_mean());
 }
 
 #[test]
 fn slice_count_is_converged_at_the_default() {
     let pair = paper_pair(Method::Improved);
-    for spec in [crack(3.0, 45.0, 35.0, Some(10.0), Some(0.0)), crack(3.0, 45.0, 35.0, None, Some(0.0))] {
-        let k = |n| MeshStiffness::build(&pair, Some(&spec), n).unwrap().window_mean();
+    for spec in [
+        crack(3.0, 45.0, 35.0, Some(10.0), Some(0.0)),
+        crack(3.0, 45.0, 35.0, None, Some(0.0)),
+    ] {
+        let k = |n| {
+            MeshStiffness::build(&pair, Some(&spec), n)
+                .unwrap()
+                .window_mean()
+        };
         let (k40, k400) = (k(40), k(400));
         let rel = (k40 / k400 - 1.0).abs();
         println!("slices 40 vs 400: {rel:.2e}");
@@ -81,21 +97,57 @@ fn depth_beyond_limit_and_bad_parameters_are_refused() {
     let pair = paper_pair(Method::Improved);
     let lim = depth_limit(&pair.gear, 45f64.to_radians(), 35f64.to_radians()) * 1e3;
     let err = |s| MeshStiffness::build(&pair, Some(&s), 40).unwrap_err();
-    assert!(matches!(err(crack(lim + 0.01, 45.0, 35.0, None, None)), CrackError::TooDeep { .. }));
-    assert!(matches!(err(crack(-1.0, 45.0, 35.0, None, None)), CrackError::NotFiniteNonNegative { field: "depth_mm", .. }));
-    assert!(matches!(err(crack(f64::NAN, 45.0, 35.0, None, None)), CrackError::NotFiniteNonNegative { .. }));
-    assert!(matches!(err(crack(1.0, 91.0, 35.0, None, None)), CrackError::Direction(_)));
-    assert!(matches!(err(crack(1.0, 45.0, 5.0, None, None)), CrackError::Position { .. }));
-    assert!(matches!(err(crack(1.0, 45.0, 88.0, None, None)), CrackError::Position { .. }));
-    assert!(matches!(err(crack(1.0, 45.0, 35.0, Some(21.0), None)), CrackError::Width { .. }));
-    assert!(matches!(err(crack(1.0, 45.0, 35.0, Some(10.0), Some(1.0))), CrackError::EndDepthWithPartialWidth(_)));
+    assert!(matches!(
+        err(crack(lim + 0.01, 45.0, 35.0, None, None)),
+        CrackError::TooDeep { .. }
+    ));
+    assert!(matches!(
+        err(crack(-1.0, 45.0, 35.0, None, None)),
+        CrackError::NotFiniteNonNegative {
+            field: "depth_mm",
+            ..
+        }
+    ));
+    assert!(matches!(
+        err(crack(f64::NAN, 45.0, 35.0, None, None)),
+        CrackError::NotFiniteNonNegative { .. }
+    ));
+    assert!(matches!(
+        err(crack(1.0, 91.0, 35.0, None, None)),
+        CrackError::Direction(_)
+    ));
+    assert!(matches!(
+        err(crack(1.0, 45.0, 5.0, None, None)),
+        CrackError::Position { .. }
+    ));
+    assert!(matches!(
+        err(crack(1.0, 45.0, 88.0, None, None)),
+        CrackError::Position { .. }
+    ));
+    assert!(matches!(
+        err(crack(1.0, 45.0, 35.0, Some(21.0), None)),
+        CrackError::Width { .. }
+    ));
+    assert!(matches!(
+        err(crack(1.0, 45.0, 35.0, Some(10.0), Some(1.0))),
+        CrackError::EndDepthWithPartialWidth(_)
+    ));
     // Every case of Tables 3–10 is admitted, Table 10 case G included.
-    for (q, nu, psi) in [(3.85, 45.0, 35.0), (3.0, 90.0, 35.0), (3.0, 80.0, 35.0), (3.0, 45.0, 15.0), (3.0, 45.0, 65.0)] {
+    for (q, nu, psi) in [
+        (3.85, 45.0, 35.0),
+        (3.0, 90.0, 35.0),
+        (3.0, 80.0, 35.0),
+        (3.0, 45.0, 15.0),
+        (3.0, 45.0, 65.0),
+    ] {
         MeshStiffness::build(&pair, Some(&crack(q, nu, psi, None, None)), 40).unwrap();
     }
     // The traditional model has no transition curve to crack.
     let tm = paper_pair(Method::Traditional);
-    assert_eq!(MeshStiffness::build(&tm, Some(&crack(1.0, 45.0, 35.0, None, None)), 40).unwrap_err(), CrackError::Method);
+    assert_eq!(
+        MeshStiffness::build(&tm, Some(&crack(1.0, 45.0, 35.0, None, None)), 40).unwrap_err(),
+        CrackError::Method
+    );
 }
 
 #[test]
@@ -109,13 +161,21 @@ fn revolution_table_is_periodic_and_cracked_only_where_the_tooth_meshes() {
         let th = h.revolution() * i as f64 / 3000.0 + 1e-4;
         // Table lookup against direct evaluation of the healthy model.
         let direct = pair.healthy_tvms(th);
-        assert!((h.at(th) - direct).abs() < 2e-6 * direct, "at {th}: {} vs {direct}", h.at(th));
+        assert!(
+            (h.at(th) - direct).abs() < 2e-6 * direct,
+            "at {th}: {} vs {direct}",
+            h.at(th)
+        );
         // Periodic over a driven-gear revolution (up to the rounding of th + 2π·N2/N1).
         assert!((c.at(th) - c.at(th + c.revolution())).abs() < 1e-9 * c.at(th));
         assert!((c.at(th) - c.at(th - 3.0 * c.revolution())).abs() < 1e-9 * c.at(th));
         let cracked_in_contact = th < span || th > c.revolution() - 1e-9;
         if !cracked_in_contact {
-            assert_eq!(c.at(th), h.at(th), "crack felt at {th} rad, outside its contact");
+            assert_eq!(
+                c.at(th),
+                h.at(th),
+                "crack felt at {th} rad, outside its contact"
+            );
         }
     }
     // Inside the cracked tooth's contact the stiffness is lower.
@@ -150,7 +210,10 @@ fn improved_vs_traditional_on_table_1_pairs() {
             MeshStiffness::build(&im, None, 1).unwrap().healthy_mean(),
             MeshStiffness::build(&tm, None, 1).unwrap().healthy_mean(),
         );
-        println!("{teeth} teeth: IM mean {a:.4e} N/m, TM mean {b:.4e} N/m, TM/IM - 1 = {:+.1} %", (b / a - 1.0) * 100.0);
+        println!(
+            "{teeth} teeth: IM mean {a:.4e} N/m, TM mean {b:.4e} N/m, TM/IM - 1 = {:+.1} %",
+            (b / a - 1.0) * 100.0
+        );
         b / a - 1.0
     };
     let r22 = rel(22, 11.7);

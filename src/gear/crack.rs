@@ -72,7 +72,13 @@ pub enum CrackError {
          {pct}% of its thickness: the tooth is taken as broken)",
         pct = MIN_TIP_LIGAMENT * 100.0
     )]
-    TooDeep { field: &'static str, value: f64, limit: f64, direction_deg: f64, position_deg: f64 },
+    TooDeep {
+        field: &'static str,
+        value: f64,
+        limit: f64,
+        direction_deg: f64,
+        position_deg: f64,
+    },
     /// The traditional model has no transition curve to crack.
     #[error("cracks need the improved method: the traditional model has no transition curve")]
     Method,
@@ -81,7 +87,13 @@ pub enum CrackError {
 impl CrackSpec {
     /// A crack through the whole width with uniform depth (Tables 3–4, 7–10).
     pub fn uniform(depth: f64, direction: f64, position: f64) -> Self {
-        Self { depth, direction, position, width: None, end_depth: None }
+        Self {
+            depth,
+            direction,
+            position,
+            width: None,
+            end_depth: None,
+        }
     }
 
     /// Resolved crack width L_c for a face width L.
@@ -104,7 +116,9 @@ impl CrackSpec {
         let lc = self.crack_width(face);
         if lc >= face {
             let qe = self.resolved_end_depth(face);
-            ((self.depth * self.depth - qe * qe) / face * z + qe * qe).max(0.0).sqrt()
+            ((self.depth * self.depth - qe * qe) / face * z + qe * qe)
+                .max(0.0)
+                .sqrt()
         } else if lc <= 0.0 || z < face - lc {
             0.0
         } else {
@@ -121,17 +135,34 @@ impl CrackSpec {
     pub fn validate(&self, tooth: &ToothModel) -> Result<(), CrackError> {
         let face = tooth.geom.face_width;
         let mm = |v: f64| v * 1e3;
-        for (field, v) in [("depth_mm", self.depth), ("direction_deg", self.direction), ("position_deg", self.position)] {
-            let shown = if field == "depth_mm" { mm(v) } else { v.to_degrees() };
+        for (field, v) in [
+            ("depth_mm", self.depth),
+            ("direction_deg", self.direction),
+            ("position_deg", self.position),
+        ] {
+            let shown = if field == "depth_mm" {
+                mm(v)
+            } else {
+                v.to_degrees()
+            };
             if !v.is_finite() || v < 0.0 {
-                return Err(CrackError::NotFiniteNonNegative { field, value: shown });
+                return Err(CrackError::NotFiniteNonNegative {
+                    field,
+                    value: shown,
+                });
             }
         }
-        for (field, v) in [("crack_width_mm", self.width), ("end_depth_mm", self.end_depth)] {
+        for (field, v) in [
+            ("crack_width_mm", self.width),
+            ("end_depth_mm", self.end_depth),
+        ] {
             if let Some(v) = v
                 && (!v.is_finite() || v < 0.0)
             {
-                return Err(CrackError::NotFiniteNonNegative { field, value: mm(v) });
+                return Err(CrackError::NotFiniteNonNegative {
+                    field,
+                    value: mm(v),
+                });
             }
         }
         if tooth.method != Method::Improved {
@@ -150,7 +181,10 @@ impl CrackSpec {
         }
         let lc = self.crack_width(face);
         if lc > face * (1.0 + 1e-12) {
-            return Err(CrackError::Width { value: mm(lc), face: mm(face) });
+            return Err(CrackError::Width {
+                value: mm(lc),
+                face: mm(face),
+            });
         }
         if lc < face
             && let Some(qe) = self.end_depth
@@ -159,7 +193,10 @@ impl CrackSpec {
             return Err(CrackError::EndDepthWithPartialWidth(mm(qe)));
         }
         let limit = depth_limit(tooth, self.direction, self.position);
-        for (field, q) in [("depth_mm", self.depth), ("end_depth_mm", self.resolved_end_depth(face))] {
+        for (field, q) in [
+            ("depth_mm", self.depth),
+            ("end_depth_mm", self.resolved_end_depth(face)),
+        ] {
             if q > limit {
                 return Err(CrackError::TooDeep {
                     field,
@@ -177,21 +214,34 @@ impl CrackSpec {
 /// Range of the initial-position angle ψ over the transition curve (rad).
 pub fn position_range(tooth: &ToothModel) -> (f64, f64) {
     let g = &tooth.geom;
-    (g.fillet_normal_angle(g.pressure_angle), g.fillet_normal_angle(FRAC_PI_2))
+    (
+        g.fillet_normal_angle(g.pressure_angle),
+        g.fillet_normal_angle(FRAC_PI_2),
+    )
 }
 
 /// The crack's starting point Q for a position ψ: (γ_Q, point).
 pub fn start_point(tooth: &ToothModel, position: f64) -> (f64, ProfilePoint) {
     let g = &tooth.geom;
-    let gamma = bisect(g.pressure_angle, FRAC_PI_2, |gm| g.fillet_normal_angle(gm) - position)
-        .unwrap_or(if position < 1.0 { g.pressure_angle } else { FRAC_PI_2 });
+    let gamma = bisect(g.pressure_angle, FRAC_PI_2, |gm| {
+        g.fillet_normal_angle(gm) - position
+    })
+    .unwrap_or(if position < 1.0 {
+        g.pressure_angle
+    } else {
+        FRAC_PI_2
+    });
     (gamma, g.fillet(gamma))
 }
 
 /// q1_max = x_Q / sin ν: depth at which the crack reaches the centre line (∞ for ν = 0).
 pub fn q1_max(tooth: &ToothModel, direction: f64, position: f64) -> f64 {
     let (_, q) = start_point(tooth, position);
-    if direction <= 0.0 { f64::INFINITY } else { q.x / direction.sin() }
+    if direction <= 0.0 {
+        f64::INFINITY
+    } else {
+        q.x / direction.sin()
+    }
 }
 
 /// The model's depth limit (see the module doc), metres.
@@ -250,7 +300,12 @@ impl CrackSections {
         let q1 = if sn > 0.0 { pq.x / sn } else { f64::INFINITY };
         let mut regions = Vec::new();
         if q <= 0.0 {
-            return Self { regions, severed_above: f64::INFINITY, h_q: pq.x, stage: 1 };
+            return Self {
+                regions,
+                severed_above: f64::INFINITY,
+                h_q: pq.x,
+                stage: 1,
+            };
         }
         if q <= q1 {
             let h_q = pq.x - q * sn;
@@ -259,7 +314,12 @@ impl CrackSections {
             if s_g > s_p {
                 regions.push((s_p, s_g, Section::Shadow { h_q }));
             }
-            Self { regions, severed_above: f64::INFINITY, h_q, stage: 1 }
+            Self {
+                regions,
+                severed_above: f64::INFINITY,
+                h_q,
+                stage: 1,
+            }
         } else {
             let q2 = q - q1;
             let h_q = q2 * sn;
@@ -275,7 +335,12 @@ impl CrackSections {
                 regions.push((s_p, s_g, Section::Ligament { h_q }));
             }
             let severed = if s_g < 2.0 { s_g } else { f64::INFINITY };
-            Self { regions, severed_above: severed, h_q, stage: 2 }
+            Self {
+                regions,
+                severed_above: severed,
+                h_q,
+                stage: 2,
+            }
         }
     }
 

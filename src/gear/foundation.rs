@@ -18,7 +18,9 @@ const COEF: [[f64; 6]; 4] = [
     // P*
     [-50.952e-5, 185.50e-3, 0.0538e-4, 53.300e-3, 0.2895, 0.9236],
     // Q*
-    [-6.2042e-5, 9.0889e-3, -4.0964e-4, 7.8297e-3, -0.1472, 0.6904],
+    [
+        -6.2042e-5, 9.0889e-3, -4.0964e-4, 7.8297e-3, -0.1472, 0.6904,
+    ],
 ];
 
 /// Ranges over which Sainsot et al. report their fit (L*, M*, P*, Q*).
@@ -47,7 +49,12 @@ impl Foundation {
         let eval = |c: &[f64; 6]| {
             c[0] / (tf * tf) + c[1] * hf * hf + c[2] * hf / tf + c[3] / tf + c[4] * hf + c[5]
         };
-        let vals = [eval(&COEF[0]), eval(&COEF[1]), eval(&COEF[2]), eval(&COEF[3])];
+        let vals = [
+            eval(&COEF[0]),
+            eval(&COEF[1]),
+            eval(&COEF[2]),
+            eval(&COEF[3]),
+        ];
         let mut warnings = Vec::new();
         for ((name, v), (lo, hi)) in ["L*", "M*", "P*", "Q*"].iter().zip(vals).zip(VALID) {
             if !(lo..=hi).contains(&v) {
@@ -71,11 +78,12 @@ impl Foundation {
     }
 
     /// Compliance per unit face width (m·m/N) for a contact force of direction β
-    /// (rad, from the tooth's x axis) applied at the profile point (x_c, y_c).
+    /// (given as cos β, sin β; β from the tooth's x axis) applied at the profile point
+    /// (x_c, y_c).
     #[inline]
-    pub fn compliance(&self, beta: f64, xc: f64, yc: f64) -> f64 {
-        let t = beta.tan();
-        let c2 = beta.cos().powi(2);
+    pub fn compliance(&self, cos_beta: f64, sin_beta: f64, xc: f64, yc: f64) -> f64 {
+        let t = sin_beta / cos_beta;
+        let c2 = cos_beta * cos_beta;
         let u = (yc - xc * t - self.root_radius) / self.root_thickness;
         c2 / self.youngs_modulus * (self.l * u * u + self.m * u + self.p * (1.0 + self.q * t * t))
     }

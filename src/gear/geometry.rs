@@ -211,7 +211,8 @@ pub(crate) mod tests {
         let g = paper_gear(75);
         let h = 1e-7;
         for k in 1..10 {
-            let gam = g.pressure_angle + k as f64 / 10.0 * (1.5707963 - g.pressure_angle);
+            let gam = g.pressure_angle
+                + k as f64 / 10.0 * (std::f64::consts::FRAC_PI_2 - 1e-7 - g.pressure_angle);
             let fd = (g.fillet(gam + h).y - g.fillet(gam - h).y) / (2.0 * h);
             assert!((fd - g.fillet(gam).dy).abs() < 1e-6 * fd.abs().max(1e-6));
             let tau = g.tau_start() + k as f64 * 0.03;

@@ -40,6 +40,8 @@ pub struct GearPair {
     tan_start: f64,
     /// Hertzian compliance per unit face width (eq. 7).
     hertz: f64,
+    /// Cached timing constants: a·sin α, r_b1, r_b2, θ_b1, θ_b2.
+    timing: [f64; 5],
     /// Contact grid and the cracked gear's quadrature cache.
     pub(crate) grid: ContactGrid,
 }
@@ -80,7 +82,11 @@ pub enum PairError {
 
 impl GearPair {
     /// Sets up the pair (tooth tables, timing, contact grid).
-    pub fn new(pinion: &GearGeometry, gear: &GearGeometry, method: Method) -> Result<Self, PairError> {
+    pub fn new(
+        pinion: &GearGeometry,
+        gear: &GearGeometry,
+        method: Method,
+    ) -> Result<Self, PairError> {
         Self::with_grid(pinion, gear, method, DEFAULT_GRID_NODES)
     }
 
@@ -99,7 +105,8 @@ impl GearPair {
         let (ra2, rb2) = (gear.addendum_radius(), gear.base_radius());
         let l1 = (ra1 * ra1 - rb1 * rb1).sqrt();
         let l2 = (ra2 * ra2 - rb2 * rb2).sqrt();
-        let eps = (l1 + l2 - a * alpha.sin()) / (std::f64::consts::PI * pinion.module * alpha.cos());
+        let eps =
+            (l1 + l2 - a * alpha.sin()) / (std::f64::consts::PI * pinion.module * alpha.cos());
         if !(1.0..3.0).contains(&eps) {
             return Err(PairError::ContactRatio(eps));
         }
@@ -114,6 +121,13 @@ impl GearPair {
             mesh_period: 2.0 * std::f64::consts::PI / pinion.teeth as f64,
             tan_start,
             hertz,
+            timing: [
+                a * alpha.sin(),
+                rb1,
+                rb2,
+                pinion.base_half_angle(),
+                gear.base_half_angle(),
+            ],
             grid: ContactGrid::empty(),
         };
         // The pinion's lowest contact is at entry, the driven gear's at exit.
@@ -136,12 +150,10 @@ impl GearPair {
     /// contact.
     #[inline]
     pub fn contact_params(&self, theta: f64) -> (f64, f64) {
+        let [a_sin, rb1, rb2, tb1, tb2] = self.timing;
         let t1 = self.tan_start + theta;
-        let g1 = &self.pinion.geom;
-        let g2 = &self.gear.geom;
-        let a = self.center_distance * g1.pressure_angle.sin();
-        let t2 = (a - g1.base_radius() * t1) / g2.base_radius();
-        (t1 - g1.base_half_angle(), t2 - g2.base_half_angle())
+        let t2 = (a_sin - rb1 * t1) / rb2;
+        (t1 - tb1, t2 - tb2)
     }
 
     /// Hertzian compliance per unit face width.
@@ -209,7 +221,8 @@ impl GearPair {
         let mut corr = vec![[0.0; 4]; n];
         for &(q, width) in &depths {
             let sections = CrackSections::new(&self.gear, q, spec.direction, spec.position);
-            self.grid.crack_corrections(&self.gear, &sections, &mut corr);
+            self.grid
+                .crack_corrections(&self.gear, &sections, &mut corr);
             for j in 0..n {
                 let c = &self.grid.gear_contact[j];
                 if self.grid.gear_s[j] > sections.severed_above {
@@ -252,7 +265,8 @@ impl ContactGrid {
             let th = span * j as f64 / (n - 1) as f64;
             let (b1, b2) = pair.contact_params(th);
             g.theta.push(th);
-            g.pinion_side.push(pair.hertz + pair.pinion.compliance(b1).total());
+            g.pinion_side
+                .push(pair.hertz + pair.pinion.compliance(b1).total());
             let c = pair.gear.contact(b2);
             let m = pair.gear.moments_to(b2);
             g.gear_healthy.push(pair.gear.beam_compliance(&c, &m, m[3]));
@@ -278,7 +292,10 @@ impl ContactGrid {
                 for (a, b) in [(lo, 1.0f64.max(lo)), (1.0f64.max(lo), hi)] {
                     let k = ((b - a) / ROOT_PANEL).ceil().max(1.0) as usize;
                     for i in 0..k {
-                        let (pa, pb) = (a + (b - a) * i as f64 / k as f64, a + (b - a) * (i + 1) as f64 / k as f64);
+                        let (pa, pb) = (
+                            a + (b - a) * i as f64 / k as f64,
+                            a + (b - a) * (i + 1) as f64 / k as f64,
+                        );
                         if pb > pa {
                             push(&long, pa, pb, &mut g.nodes);
                         }
@@ -313,7 +330,10 @@ impl ContactGrid {
                 for b in inside.into_iter().chain(std::iter::once(hi)) {
                     let k = ((b - a) / ROOT_PANEL).ceil().max(1.0) as usize;
                     for m in 0..k {
-                        let (pa, pb) = (a + (b - a) * m as f64 / k as f64, a + (b - a) * (m + 1) as f64 / k as f64);
+                        let (pa, pb) = (
+                            a + (b - a) * m as f64 / k as f64,
+                            a + (b - a) * (m + 1) as f64 / k as f64,
+                        );
                         long.for_each(pa, pb, |s, w| {
                             let p = tooth.point(s);
                             sec.accumulate(s, &p, tooth.y0, w * p.dy, &mut acc);

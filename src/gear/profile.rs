@@ -105,6 +105,8 @@ pub struct ToothModel {
     /// Fillet-foundation model.
     pub foundation: Foundation,
     shear_modulus: f64,
+    base_radius: f64,
+    base_half_angle: f64,
 }
 
 /// Integrand of the moments at a profile point, per unit of the parameter.
@@ -113,7 +115,12 @@ pub fn moment_integrand(p: &ProfilePoint, y0: f64) -> Moments {
     let yp = p.y - y0;
     let inv_i = 1.5 / (p.x * p.x * p.x);
     let w = p.dy;
-    [inv_i * w, inv_i * yp * w, inv_i * yp * yp * w, w / (2.0 * p.x)]
+    [
+        inv_i * w,
+        inv_i * yp * w,
+        inv_i * yp * yp * w,
+        w / (2.0 * p.x),
+    ]
 }
 
 impl ToothModel {
@@ -165,15 +172,38 @@ impl ToothModel {
         }
         let foundation = Foundation::new(&g);
         let shear_modulus = g.youngs_modulus / (2.0 * (1.0 + g.poisson));
-        Self { geom: g, method, y0, fillet, tau0, tau_tip, step, cum, der, foundation, shear_modulus }
+        let (base_radius, base_half_angle) = (g.base_radius(), g.base_half_angle());
+        Self {
+            geom: g,
+            method,
+            y0,
+            fillet,
+            tau0,
+            tau_tip,
+            step,
+            cum,
+            der,
+            foundation,
+            shear_modulus,
+            base_radius,
+            base_half_angle,
+        }
     }
 
     /// Contact point for an involute parameter β.
     #[inline]
     pub fn contact(&self, beta: f64) -> Contact {
-        let p = self.geom.involute(beta);
+        // Same as `geom.involute(beta)`, sharing the one sin_cos with the force direction.
         let (sin, cos) = beta.sin_cos();
-        Contact { beta, x: p.x, y: p.y, cos, sin }
+        let rb = self.base_radius;
+        let u = beta + self.base_half_angle;
+        Contact {
+            beta,
+            x: rb * (u * cos - sin),
+            y: rb * (u * sin + cos),
+            cos,
+            sin,
+        }
     }
 
     /// Healthy section moments from the cantilever's root up to the involute parameter
@@ -183,7 +213,12 @@ impl ToothModel {
         let u = ((tau - self.tau0) / self.step).clamp(0.0, INVOLUTE_PANELS as f64);
         let k = (u as usize).min(INVOLUTE_PANELS - 1);
         let s = u - k as f64;
-        let (c0, c1, d0, d1) = (&self.cum[k], &self.cum[k + 1], &self.der[k], &self.der[k + 1]);
+        let (c0, c1, d0, d1) = (
+            &self.cum[k],
+            &self.cum[k + 1],
+            &self.der[k],
+            &self.der[k + 1],
+        );
         let mut out = self.fillet;
         for i in 0..4 {
             out[i] += hermite(c0[i], d0[i], c1[i], d1[i], self.step, s);
@@ -201,7 +236,7 @@ impl ToothModel {
             bending: (k * k * m[0] - 2.0 * k * c.cos * m[1] + c.cos * c.cos * m[2]) / e,
             shear: 1.2 * c.cos * c.cos * m[3] / self.shear_modulus,
             axial: c.sin * c.sin * axial_s0 / e,
-            foundation: self.foundation.compliance(c.beta, c.x, c.y),
+            foundation: self.foundation.compliance(c.cos, c.sin, c.x, c.y),
         }
     }
 
@@ -298,7 +333,10 @@ mod tests {
         let s_top = t.s_of_tau(beta);
         let mut add = |a: f64, b: f64| {
             for k in 0..20 {
-                let (s0, s1) = (a + (b - a) * k as f64 / 20.0, a + (b - a) * (k + 1) as f64 / 20.0);
+                let (s0, s1) = (
+                    a + (b - a) * k as f64 / 20.0,
+                    a + (b - a) * (k + 1) as f64 / 20.0,
+                );
                 gl.for_each(s0, s1, |s, w| {
                     let f = moment_integrand(&t.point(s), t.y0);
                     for i in 0..4 {
@@ -326,8 +364,15 @@ mod tests {
                         + (t.tau_tip - t.geom.tau_start()) * (0.05 + 0.9 * k as f64 / 6.0);
                     let a = t.compliance(beta);
                     let b = direct(&t, beta);
-                    for (x, y) in [(a.bending, b.bending), (a.shear, b.shear), (a.axial, b.axial)] {
-                        assert!((x - y).abs() <= 1e-7 * y.abs(), "{method:?} N={n}: {x} vs {y}");
+                    for (x, y) in [
+                        (a.bending, b.bending),
+                        (a.shear, b.shear),
+                        (a.axial, b.axial),
+                    ] {
+                        assert!(
+                            (x - y).abs() <= 1e-7 * y.abs(),
+                            "{method:?} N={n}: {x} vs {y}"
+                        );
                     }
                 }
             }

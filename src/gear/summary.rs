@@ -73,7 +73,10 @@ pub fn summarize(
     let (nu, psi) = crack.map_or((direction, position), |c| (c.direction, c.position));
     let finite = |v: f64| v.is_finite().then_some(v * 1e3);
     let (q1, limit) = if method == Method::Improved {
-        (finite(crack::q1_max(&pair.gear, nu, psi)), finite(crack::depth_limit(&pair.gear, nu, psi)))
+        (
+            finite(crack::q1_max(&pair.gear, nu, psi)),
+            finite(crack::depth_limit(&pair.gear, nu, psi)),
+        )
     } else {
         (None, None)
     };
@@ -84,7 +87,9 @@ pub fn summarize(
     };
     let n = samples_per_period.max(1) * periods;
     let t = pair.mesh_period;
-    let angle: Vec<f64> = (0..n).map(|i| t * periods as f64 * i as f64 / n as f64).collect();
+    let angle: Vec<f64> = (0..n)
+        .map(|i| t * periods as f64 * i as f64 / n as f64)
+        .collect();
     let k: Vec<f64> = angle.iter().map(|&a| table.at(a)).collect();
     let mut warnings = pair.pinion.foundation.warnings.clone();
     warnings.extend(pair.gear.foundation.warnings.iter().cloned());

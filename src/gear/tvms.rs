@@ -32,7 +32,11 @@ pub struct MeshStiffness {
 
 impl MeshStiffness {
     /// Builds the table for a pair and an optional crack on the driven gear.
-    pub fn build(pair: &GearPair, crack: Option<&CrackSpec>, slices: usize) -> Result<Self, CrackError> {
+    pub fn build(
+        pair: &GearPair,
+        crack: Option<&CrackSpec>,
+        slices: usize,
+    ) -> Result<Self, CrackError> {
         let n = pair.grid.theta.len();
         let face = pair.face_width();
         let healthy: Vec<f64> = (0..n)
@@ -126,7 +130,10 @@ impl MeshStiffness {
     /// contact and the equivalent of one healthy contact are seen.
     pub fn window_mean(&self) -> f64 {
         let h = Self::pair_integral(&self.healthy, self.step);
-        let c = self.cracked.as_ref().map_or(h, |c| Self::pair_integral(c, self.step));
+        let c = self
+            .cracked
+            .as_ref()
+            .map_or(h, |c| Self::pair_integral(c, self.step));
         (h + c) / (2.0 * self.period)
     }
 }

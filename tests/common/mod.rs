@@ -14,7 +14,12 @@ pub fn tables() -> toml::Table {
 
 /// Array of tables under `key`.
 pub fn cases(t: &toml::Table, key: &str) -> Vec<toml::Table> {
-    t[key].as_array().unwrap().iter().map(|v| v.as_table().unwrap().clone()).collect()
+    t[key]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_table().unwrap().clone())
+        .collect()
 }
 
 /// A float field.
@@ -29,11 +34,22 @@ pub fn f(t: &toml::Table, key: &str) -> f64 {
 /// The paper's 55/75 pair from the embedded configuration.
 pub fn paper_pair(method: Method) -> GearPair {
     let cfg = Config::embedded();
-    GearPair::new(&cfg.gear_geometry(Which::Driving), &cfg.gear_geometry(Which::Driven), method).unwrap()
+    GearPair::new(
+        &cfg.gear_geometry(Which::Driving),
+        &cfg.gear_geometry(Which::Driven),
+        method,
+    )
+    .unwrap()
 }
 
 /// Crack with depth/width in mm and angles in degrees.
-pub fn crack(q_mm: f64, nu_deg: f64, psi_deg: f64, width_mm: Option<f64>, end_mm: Option<f64>) -> CrackSpec {
+pub fn crack(
+    q_mm: f64,
+    nu_deg: f64,
+    psi_deg: f64,
+    width_mm: Option<f64>,
+    end_mm: Option<f64>,
+) -> CrackSpec {
     CrackSpec {
         depth: q_mm * 1e-3,
         direction: nu_deg.to_radians(),

@@ -47,10 +47,19 @@ pub fn run(a: TvmsArgs) -> Result<()> {
     };
     anyhow::ensure!(a.samples >= 1, "--samples must be at least 1");
     let spec = a.crack.to_spec()?;
-    let s = summarize(&cfg, method, spec.as_ref(), a.crack.direction(), a.crack.position(), a.samples, a.span)?;
+    let s = summarize(
+        &cfg,
+        method,
+        spec.as_ref(),
+        a.crack.direction(),
+        a.crack.position(),
+        a.samples,
+        a.span,
+    )?;
     if let Some(path) = &a.csv {
         let mut f = std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
+            std::fs::File::create(path)
+                .with_context(|| format!("cannot create {}", path.display()))?,
         );
         writeln!(f, "angle_deg,stiffness_n_per_m")?;
         for (x, k) in s.angle_deg.iter().zip(&s.stiffness_n_per_m) {
@@ -65,14 +74,23 @@ pub fn run(a: TvmsArgs) -> Result<()> {
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3} mm"));
     println!("method                {}", s.method);
     println!("contact ratio         {:.4}", s.contact_ratio);
-    println!("mesh period           {:.4} deg of pinion rotation", s.mesh_period_deg);
-    println!("bore radius           {:.2} / {:.2} mm", s.bore_radius_mm[0], s.bore_radius_mm[1]);
+    println!(
+        "mesh period           {:.4} deg of pinion rotation",
+        s.mesh_period_deg
+    );
+    println!(
+        "bore radius           {:.2} / {:.2} mm",
+        s.bore_radius_mm[0], s.bore_radius_mm[1]
+    );
     println!("q1_max                {}", opt(s.q1_max_mm));
     println!("depth limit           {}", opt(s.depth_limit_mm));
     println!("mean (2-period window) {:.4e} N/m", s.mean_n_per_m);
     println!("healthy mean          {:.4e} N/m", s.healthy_mean_n_per_m);
     println!("reduction             {:+.2} %", s.reduction_pct);
-    println!("min / max in curve    {:.4e} / {:.4e} N/m", s.min_n_per_m, s.max_n_per_m);
+    println!(
+        "min / max in curve    {:.4e} / {:.4e} N/m",
+        s.min_n_per_m, s.max_n_per_m
+    );
     for w in &s.warnings {
         println!("note: {w}");
     }
