@@ -43,6 +43,45 @@ pub struct Config {
     pub shafts: ShaftsConfig,
     pub bearings: BearingConfig,
     pub operating: OperatingConfig,
+    pub damping: DampingConfig,
+    pub simulation: SimulationConfig,
+    pub plant: PlantConfig,
+}
+
+/// `[damping]`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DampingConfig {
+    pub mesh_damping_ratio: f64,
+    pub rayleigh_alpha_per_s: f64,
+    pub rayleigh_beta_s: f64,
+}
+
+/// `[simulation]`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationConfig {
+    pub time_step_s: f64,
+    pub output_rate_hz: f64,
+    pub mode_cutoff_hz: f64,
+    pub settle_s: f64,
+    pub measurement_channel: String,
+    pub anti_alias_taps: usize,
+}
+
+/// `[plant]`: deviations of the simulated gearbox from the ideal model.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlantConfig {
+    pub seed: u64,
+    pub runout_um: [f64; 2],
+    pub pitch_error_um: [f64; 2],
+    pub profile_error_um: [f64; 2],
+    pub bearing_scatter_pct: f64,
+    pub speed_fluctuation_pct: f64,
+    pub speed_fluctuation_hz: f64,
+    pub load_fluctuation_pct: f64,
+    pub load_fluctuation_hz: f64,
 }
 
 /// `[machine]`.
@@ -312,7 +351,91 @@ impl Config {
         v.non_negative("bearings.k_theta_y_mn_m_per_rad", b.k_theta_y_mn_m_per_rad);
         v.positive("operating.speed_rpm", self.operating.speed_rpm);
         v.non_negative("operating.load_torque_nm", self.operating.load_torque_nm);
+        let d = &self.damping;
+        v.range("damping.mesh_damping_ratio", d.mesh_damping_ratio, 0.0, 1.0);
+        v.non_negative("damping.rayleigh_alpha_per_s", d.rayleigh_alpha_per_s);
+        v.non_negative("damping.rayleigh_beta_s", d.rayleigh_beta_s);
+        let sim = &self.simulation;
+        v.range("simulation.time_step_s", sim.time_step_s, 1e-7, 1e-3);
+        v.positive("simulation.output_rate_hz", sim.output_rate_hz);
+        let ratio = 1.0 / (sim.time_step_s * sim.output_rate_hz);
+        if sim.output_rate_hz.is_finite() && (ratio < 1.0 || (ratio - ratio.round()).abs() > 1e-6) {
+            v.fail(
+                "simulation.output_rate_hz".into(),
+                format!(
+                    "{}: must divide the integration rate 1/time_step_s = {} Hz by a whole number",
+                    sim.output_rate_hz,
+                    1.0 / sim.time_step_s
+                ),
+            );
+        }
+        let names = self.channel_names();
+        if !names.contains(&sim.measurement_channel) {
+            v.fail(
+                "simulation.measurement_channel".into(),
+                format!(
+                    "{:?}: not a channel; the channels are {}",
+                    sim.measurement_channel,
+                    names.join(", ")
+                ),
+            );
+        }
+        v.non_negative("simulation.mode_cutoff_hz", sim.mode_cutoff_hz);
+        v.non_negative("simulation.settle_s", sim.settle_s);
+        if sim.anti_alias_taps.is_multiple_of(2) || !(3..=4001).contains(&sim.anti_alias_taps) {
+            v.fail(
+                "simulation.anti_alias_taps".into(),
+                format!("{}: must be odd, 3..=4001", sim.anti_alias_taps),
+            );
+        }
+        let p = &self.plant;
+        for (k, arr) in [
+            ("runout_um", p.runout_um),
+            ("pitch_error_um", p.pitch_error_um),
+            ("profile_error_um", p.profile_error_um),
+        ] {
+            for x in arr {
+                v.non_negative(&format!("plant.{k}"), x);
+            }
+        }
+        v.range(
+            "plant.bearing_scatter_pct",
+            p.bearing_scatter_pct,
+            0.0,
+            30.0,
+        );
+        v.range(
+            "plant.speed_fluctuation_pct",
+            p.speed_fluctuation_pct,
+            0.0,
+            20.0,
+        );
+        v.non_negative("plant.speed_fluctuation_hz", p.speed_fluctuation_hz);
+        v.range(
+            "plant.load_fluctuation_pct",
+            p.load_fluctuation_pct,
+            0.0,
+            50.0,
+        );
+        v.non_negative("plant.load_fluctuation_hz", p.load_fluctuation_hz);
         v.result()
+    }
+
+    /// Names of the acceleration channels: x and y at every bearing node, driving shaft
+    /// first (`driving_node13_x` is the right journal of the driving shaft, x).
+    pub fn channel_names(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for (name, shaft) in [
+            ("driving", &self.shafts.driving),
+            ("driven", &self.shafts.driven),
+        ] {
+            for n in &shaft.bearing_nodes {
+                for axis in ["x", "y"] {
+                    out.push(format!("{name}_node{n}_{axis}"));
+                }
+            }
+        }
+        out
     }
 
     /// SI geometry of one gear.

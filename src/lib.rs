@@ -5,13 +5,20 @@
 //! - [`gear`]: the improved time-varying mesh stiffness (TVMS), healthy and cracked.
 //! - [`cli`]: flags shared by every binary (the crack state).
 //! - [`config`]: the gearbox description (TOML), validated, with embedded defaults.
+//! - [`rotor`]: the geared rotor FE model, modes and time integration.
+//! - [`signal`]: statistics, spectra, decimation.
 //! - [`quad`]: quadrature and interpolation helpers.
 //!
 //! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
 //! degrees appear only at the edges (config keys, CLI flags, printed output), and then
 //! the unit is part of the name (`depth_mm`, `position_deg`).
 
+// Numerical kernels index several arrays in lock-step; iterator chains there read worse.
+#![allow(clippy::needless_range_loop)]
+
 pub mod cli;
 pub mod config;
 pub mod gear;
 pub mod quad;
+pub mod rotor;
+pub mod signal;

@@ -3,6 +3,8 @@
 //! contact ratio ± 0.002, healthy mean within 1 %, q1_max ± 0.03 mm, every cracked
 //! case's reduction within ± 1.0 percentage point of the paper's IM value.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 use common::*;
 use gearwatch::gear::Method;

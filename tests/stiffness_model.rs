@@ -3,6 +3,8 @@
 //! slice-count convergence, the revolution table's periodicity, and the improved vs
 //! traditional comparison of Figure 3 on the Table 1 pairs.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 use common::*;
 use gearwatch::gear::crack::{CrackError, depth_limit};

@@ -114,6 +114,32 @@ impl MeshStiffness {
         k
     }
 
+    /// Calls `f(pair, local, k)` for every pair in contact at pinion angle `theta`:
+    /// the pair's index n (it entered contact at θ = n·T, so it meshes pinion tooth
+    /// n mod N1 with driven tooth n mod N2), the rotation since it entered contact, and its
+    /// stiffness. The plant's transmission error weights tooth errors by these.
+    #[inline]
+    pub fn for_each_pair(&self, theta: f64, mut f: impl FnMut(i64, f64, f64)) {
+        let rev = self.revolution();
+        let turns = (theta / rev).floor();
+        let th = theta - turns * rev;
+        let base = turns as i64 * self.driven_teeth;
+        let n = (th / self.period).floor();
+        let mut pair = n as i64;
+        let mut local = th - n * self.period;
+        while local < self.span {
+            let cracked = pair.rem_euclid(self.driven_teeth) == 0;
+            f(base + pair, local, self.pair_curve(cracked, local));
+            pair -= 1;
+            local += self.period;
+        }
+    }
+
+    /// Rotation during which one pair stays in contact, ε·T (rad).
+    pub fn contact_span(&self) -> f64 {
+        self.span
+    }
+
     /// Integral of one pair's stiffness over its contact (trapezoid on the grid).
     fn pair_integral(curve: &[f64], step: f64) -> f64 {
         let n = curve.len();

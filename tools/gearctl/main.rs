@@ -1,6 +1,8 @@
-//! gearctl: the operator's tool. Offline model runs (mesh stiffness) now; crack
+//! gearctl: the operator's tool. Offline model runs (mesh stiffness, modes, simulation) now; crack
 //! injection, scenarios, status and alarms join as the daemons arrive.
 
+mod modes;
+mod simulate;
 mod tvms;
 
 use clap::{Parser, Subcommand};
@@ -17,12 +19,18 @@ struct Cli {
 enum Command {
     /// Time-varying mesh stiffness of the configured pair, healthy or cracked.
     Tvms(tvms::TvmsArgs),
+    /// Natural frequencies of the coupled geared rotor.
+    Modes(modes::ModesArgs),
+    /// Run the geared rotor offline and report the steady-state response.
+    Simulate(simulate::SimulateArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Tvms(a) => tvms::run(a),
+        Command::Modes(a) => modes::run(a),
+        Command::Simulate(a) => simulate::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

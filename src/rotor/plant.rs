@@ -1,0 +1,113 @@
+//! What the simulated gearbox has and the detector's model does not (issue 3 §6): the
+//! static transmission error e12 of eq. (27) from per-tooth errors of both gears, bearing
+//! stiffness scatter, and slow speed and load fluctuation. All seeded.
+//!
+//! Tooth errors: each tooth's position error is a once-per-revolution runout term
+//! (eccentricity: amplitude `runout`, random phase) plus a random single-pitch deviation;
+//! each tooth also has a profile form deviation, a bump sin(π·s) over its contact
+//! (s = 0 at entry, 1 at exit) of random amplitude. A pair's geometric error is the sum
+//! for its two teeth; the loaded transmission error is the stiffness-weighted mean over
+//! the pairs in contact. Runout of the driving gear gives the sidebands at f1 that the
+//! paper's measured healthy spectrum shows (Figure 26).
+
+use crate::config::PlantConfig;
+use crate::gear::MeshStiffness;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal, Uniform};
+
+/// The deviations of one simulated gearbox, drawn once from a seed.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    /// Position error per tooth of each gear (m).
+    pitch: [Vec<f64>; 2],
+    /// Profile bump amplitude per tooth of each gear (m).
+    profile: [Vec<f64>; 2],
+    /// Bearing stiffness multipliers [x, y] per bearing, driving shaft first.
+    pub bearing_scale: Vec<[f64; 2]>,
+    speed_amp: f64,
+    speed_hz: f64,
+    load_amp: f64,
+    load_hz: f64,
+}
+
+impl Plant {
+    /// Draws the deviations for gears of `teeth` and `bearings` bearings.
+    pub fn new(cfg: &PlantConfig, teeth: [u32; 2], bearings: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let normal = |rng: &mut ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
+        let phase = Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
+        let mut pitch = [vec![], vec![]];
+        let mut profile = [vec![], vec![]];
+        for g in 0..2 {
+            let n = teeth[g] as usize;
+            let ph = phase.sample(&mut rng);
+            for j in 0..n {
+                let run = cfg.runout_um[g]
+                    * 1e-6
+                    * (std::f64::consts::TAU * j as f64 / n as f64 + ph).sin();
+                pitch[g].push(run + cfg.pitch_error_um[g] * 1e-6 * normal(&mut rng));
+                profile[g].push(cfg.profile_error_um[g] * 1e-6 * normal(&mut rng));
+            }
+        }
+        let bearing_scale = (0..bearings)
+            .map(|_| {
+                let s = cfg.bearing_scatter_pct / 100.0;
+                [
+                    (1.0 + s * normal(&mut rng)).max(0.5),
+                    (1.0 + s * normal(&mut rng)).max(0.5),
+                ]
+            })
+            .collect();
+        Self {
+            pitch,
+            profile,
+            bearing_scale,
+            speed_amp: cfg.speed_fluctuation_pct / 100.0,
+            speed_hz: cfg.speed_fluctuation_hz,
+            load_amp: cfg.load_fluctuation_pct / 100.0,
+            load_hz: cfg.load_fluctuation_hz,
+        }
+    }
+
+    /// Loaded static transmission error (m) at pinion angle `theta`, and the mesh
+    /// stiffness (N/m) there, from one pass over the pairs in contact.
+    #[inline]
+    pub fn transmission_error(&self, table: &MeshStiffness, theta: f64) -> (f64, f64) {
+        let (n1, n2) = (self.pitch[0].len() as i64, self.pitch[1].len() as i64);
+        let span = table.contact_span();
+        let (mut ke, mut k) = (0.0, 0.0);
+        table.for_each_pair(theta, |n, local, kp| {
+            let (a, b) = (n.rem_euclid(n1) as usize, n.rem_euclid(n2) as usize);
+            let bump = (std::f64::consts::PI * local / span).sin();
+            let e = self.pitch[0][a]
+                + self.pitch[1][b]
+                + (self.profile[0][a] + self.profile[1][b]) * bump;
+            ke += kp * e;
+            k += kp;
+        });
+        (if k > 0.0 { ke / k } else { 0.0 }, k)
+    }
+
+    /// Pinion angle at time t for nominal speed `omega` (rad/s) with the slow speed
+    /// fluctuation Ω(t) = Ω·(1 + a·sin 2πft), integrated in closed form.
+    #[inline]
+    pub fn angle(&self, omega: f64, t: f64) -> f64 {
+        if self.speed_amp == 0.0 || self.speed_hz == 0.0 {
+            return omega * t;
+        }
+        let w = std::f64::consts::TAU * self.speed_hz;
+        omega * (t + self.speed_amp / w * (1.0 - (w * t).cos()))
+    }
+
+    /// Instantaneous speed factor Ω(t)/Ω.
+    pub fn speed_factor(&self, t: f64) -> f64 {
+        1.0 + self.speed_amp * (std::f64::consts::TAU * self.speed_hz * t).sin()
+    }
+
+    /// Relative load change δ(t).
+    #[inline]
+    pub fn load(&self, t: f64) -> f64 {
+        self.load_amp * (std::f64::consts::TAU * self.load_hz * t).sin()
+    }
+}

@@ -1,0 +1,338 @@
+//! The stepping simulator: geared rotor + mesh stiffness table + plant deviations +
+//! decimation + noise, producing output samples forever.
+//!
+//! Time: internal step g is at t = g·dt. The run starts at t = −settle (static deflection,
+//! at rest) so that the start-up transient is gone by t = 0, where the first output
+//! sample is taken and the pinion angle is 0 (the cracked tooth entering mesh): runs with
+//! the same settings line up sample by sample. Output sample k is at t = k / f_out; the
+//! FIR's delay of D steps is accounted for by emitting it D steps later, stamped with its
+//! own time and the shaft angles at that time.
+//!
+//! Angles: θ1 is the driving gear's rotation (rad, unwrapped, in its direction of
+//! rotation), θ2 = θ1·N1/N2 the driven gear's in its own direction. θ1 = 0 when pinion
+//! tooth 0 and driven tooth 0 (the one that carries a crack) enter contact.
+
+use super::model::RotorModel;
+use super::newmark::{ModalNewmark, StepInput};
+use super::plant::Plant;
+use super::reduce::{Damping, ReducedModel};
+use crate::config::{Config, Which};
+use crate::gear::{CrackError, CrackSpec, GearPair, MeshStiffness, PairError};
+use crate::signal::decimate::Decimator;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::sync::Arc;
+
+/// What to simulate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// Driving shaft speed (rpm).
+    pub speed_rpm: f64,
+    /// Load torque on the driving shaft (N·m).
+    pub load_nm: f64,
+    /// Apply the configured plant deviations.
+    pub plant: bool,
+    /// Crack on the driven gear.
+    pub crack: Option<CrackSpec>,
+    /// Measurement noise σ per channel (m/s²), or none.
+    pub noise_sigma: Option<Vec<f64>>,
+    /// Seed of the measurement noise.
+    pub seed: u64,
+    /// Overrides of `[simulation]`: time step (s) and mode cut-off (Hz, 0 = full model).
+    pub time_step: Option<f64>,
+    pub mode_cutoff_hz: Option<f64>,
+}
+
+impl SimOptions {
+    /// The configured operating point, ideal gearbox, healthy, no noise.
+    pub fn from_config(cfg: &Config) -> Self {
+        Self {
+            speed_rpm: cfg.operating.speed_rpm,
+            load_nm: cfg.operating.load_torque_nm,
+            plant: false,
+            crack: None,
+            noise_sigma: None,
+            seed: 1,
+            time_step: None,
+            mode_cutoff_hz: None,
+        }
+    }
+}
+
+/// Why a simulator could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Pair(#[from] PairError),
+    #[error(transparent)]
+    Crack(#[from] CrackError),
+    #[error(transparent)]
+    Eigen(#[from] super::linalg::EigenError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// A block of output samples.
+#[derive(Debug, Clone, Default)]
+pub struct Block {
+    /// Sample times (s).
+    pub time: Vec<f64>,
+    /// Driving and driven gear angles (rad, unwrapped).
+    pub angle: [Vec<f64>; 2],
+    /// One vector per channel (m/s²).
+    pub channels: Vec<Vec<f64>>,
+}
+
+impl Block {
+    fn clear(&mut self, nch: usize) {
+        self.time.clear();
+        self.angle[0].clear();
+        self.angle[1].clear();
+        self.channels.resize(nch, Vec::new());
+        self.channels.iter_mut().for_each(Vec::clear);
+    }
+}
+
+/// The running simulation.
+pub struct Simulator {
+    pair: Arc<GearPair>,
+    table: Arc<MeshStiffness>,
+    plant: Option<Plant>,
+    integ: ModalNewmark,
+    dec: Decimator,
+    ratio: i64,
+    delay: i64,
+    step: i64,
+    dt: f64,
+    omega: f64,
+    teeth: [u32; 2],
+    acc: Vec<f64>,
+    out: Vec<f64>,
+    e_prev: f64,
+    noise: Option<(ChaCha8Rng, Vec<Normal<f64>>)>,
+    /// Channel names, in output order.
+    pub channel_names: Vec<String>,
+    /// Index of the configured measurement channel.
+    pub measurement: usize,
+    /// Highest frequency kept by the modal reduction (Hz).
+    pub highest_mode_hz: f64,
+    /// Generalized coordinates integrated per step.
+    pub states: usize,
+    slices: usize,
+}
+
+impl Simulator {
+    /// Builds the model and settles it (static start at t = −settle, integrated to 0).
+    pub fn new(cfg: &Config, opts: &SimOptions) -> Result<Self, SimError> {
+        let mut sim = Self::prepare(cfg, opts)?;
+        sim.settle();
+        Ok(sim)
+    }
+
+    /// Builds without settling (the caller runs [`Simulator::settle`], e.g. to time it).
+    pub fn prepare(cfg: &Config, opts: &SimOptions) -> Result<Self, SimError> {
+        if !(opts.speed_rpm.is_finite() && opts.speed_rpm > 0.0) {
+            return Err(SimError::Invalid(format!(
+                "speed_rpm = {}: must be a finite number > 0",
+                opts.speed_rpm
+            )));
+        }
+        if !(opts.load_nm.is_finite() && opts.load_nm >= 0.0) {
+            return Err(SimError::Invalid(format!(
+                "load_nm = {}: must be a finite number >= 0",
+                opts.load_nm
+            )));
+        }
+        let g1 = cfg.gear_geometry(Which::Driving);
+        let g2 = cfg.gear_geometry(Which::Driven);
+        let pair = Arc::new(GearPair::with_grid(
+            &g1,
+            &g2,
+            cfg.stiffness.method,
+            cfg.stiffness.contact_grid_nodes,
+        )?);
+        let slices = cfg.stiffness.width_slices;
+        let healthy = MeshStiffness::build(&pair, None, slices)?;
+        let k_mean = healthy.healthy_mean();
+        let table = Arc::new(match &opts.crack {
+            Some(c) => MeshStiffness::build(&pair, Some(c), slices)?,
+            None => healthy,
+        });
+        let mut c = cfg.clone();
+        c.operating.load_torque_nm = opts.load_nm;
+        let nbear = cfg.shafts.driving.bearing_nodes.len() + cfg.shafts.driven.bearing_nodes.len();
+        let plant = opts
+            .plant
+            .then(|| Plant::new(&cfg.plant, [g1.teeth, g2.teeth], nbear));
+        let model = RotorModel::new(&c, plant.as_ref().map(|p| &p.bearing_scale));
+        let d = &cfg.damping;
+        let damp = Damping {
+            mesh_ratio: d.mesh_damping_ratio,
+            alpha: d.rayleigh_alpha_per_s,
+            beta: d.rayleigh_beta_s,
+        };
+        let cutoff = opts.mode_cutoff_hz.unwrap_or(cfg.simulation.mode_cutoff_hz);
+        let red = ReducedModel::new(&model, k_mean, (cutoff > 0.0).then_some(cutoff), damp)?;
+        let omega = opts.speed_rpm * std::f64::consts::TAU / 60.0;
+        let dt = opts.time_step.unwrap_or(cfg.simulation.time_step_s);
+        let ratio_f = 1.0 / (dt * cfg.simulation.output_rate_hz);
+        if (ratio_f - ratio_f.round()).abs() > 1e-6 || ratio_f < 1.0 {
+            return Err(SimError::Invalid(format!(
+                "time step {dt} s does not divide the output period 1/{} s",
+                cfg.simulation.output_rate_hz
+            )));
+        }
+        let ratio = ratio_f.round() as i64;
+        let integ = ModalNewmark::new(&red, omega, dt)?;
+        let nch = model.channels.len();
+        let dec = Decimator::new(cfg.simulation.anti_alias_taps, ratio as usize, nch);
+        let delay = dec.delay() as i64;
+        let noise = opts.noise_sigma.as_ref().map(|s| {
+            let dists = (0..nch)
+                .map(|c| Normal::new(0.0, s.get(c).copied().unwrap_or(0.0).max(0.0)).unwrap())
+                .collect();
+            (ChaCha8Rng::seed_from_u64(opts.seed), dists)
+        });
+        let names: Vec<String> = model.channels.iter().map(|c| c.name.clone()).collect();
+        let measurement = names
+            .iter()
+            .position(|n| *n == cfg.simulation.measurement_channel)
+            .unwrap_or(0);
+        let settle_steps = (cfg.simulation.settle_s / dt).round() as i64 + delay;
+        let mut sim = Self {
+            pair,
+            table,
+            plant,
+            states: integ.states(),
+            integ,
+            dec,
+            ratio,
+            delay,
+            step: -settle_steps,
+            dt,
+            omega,
+            teeth: [g1.teeth, g2.teeth],
+            acc: vec![0.0; nch],
+            out: vec![0.0; nch],
+            e_prev: 0.0,
+            noise,
+            channel_names: names,
+            measurement,
+            highest_mode_hz: red.highest_hz,
+            slices,
+        };
+        let input = sim.input_at(sim.step);
+        sim.e_prev = input.e;
+        sim.integ.start_static(StepInput {
+            e_dot: 0.0,
+            ..input
+        });
+        Ok(sim)
+    }
+
+    #[inline]
+    fn input_at(&self, g: i64) -> StepInput {
+        let t = g as f64 * self.dt;
+        match &self.plant {
+            Some(p) => {
+                let th = p.angle(self.omega, t);
+                let (e, k) = p.transmission_error(&self.table, th);
+                StepInput {
+                    k,
+                    e,
+                    e_dot: (e - self.e_prev) / self.dt,
+                    load: p.load(t),
+                }
+            }
+            None => StepInput {
+                k: self.table.at(self.omega * t),
+                e: 0.0,
+                e_dot: 0.0,
+                load: 0.0,
+            },
+        }
+    }
+
+    /// Integrates up to the first output sample (t = 0).
+    pub fn settle(&mut self) {
+        while self.step < self.delay {
+            self.advance();
+        }
+    }
+
+    /// Seconds simulated per internal step.
+    pub fn time_step(&self) -> f64 {
+        self.dt
+    }
+
+    /// Output sample rate (Hz).
+    pub fn sample_rate(&self) -> f64 {
+        1.0 / (self.dt * self.ratio as f64)
+    }
+
+    /// Current simulation time of the integrator (s).
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    /// Number of channels.
+    pub fn channels(&self) -> usize {
+        self.acc.len()
+    }
+
+    /// The gear pair (for building new stiffness tables off the stepping thread).
+    pub fn pair(&self) -> &Arc<GearPair> {
+        &self.pair
+    }
+
+    /// Width slices used for new tables.
+    pub fn slices(&self) -> usize {
+        self.slices
+    }
+
+    /// Switches to another mesh stiffness table (a new crack state) from the next step.
+    pub fn set_table(&mut self, table: Arc<MeshStiffness>) {
+        self.table = table;
+    }
+
+    #[inline]
+    fn advance(&mut self) {
+        self.step += 1;
+        let input = self.input_at(self.step);
+        self.e_prev = input.e;
+        self.integ.step(input, &mut self.acc);
+        self.dec.push(&self.acc);
+    }
+
+    /// Runs until `n` more output samples are produced, appending them to `block`
+    /// (cleared first).
+    pub fn run(&mut self, n: usize, block: &mut Block) {
+        let nch = self.acc.len();
+        block.clear(nch);
+        let ratio_teeth = self.teeth[0] as f64 / self.teeth[1] as f64;
+        while block.time.len() < n {
+            self.advance();
+            let g = self.step - self.delay;
+            if g >= 0 && g % self.ratio == 0 {
+                self.dec.output(&mut self.out);
+                if let Some((rng, dists)) = &mut self.noise {
+                    for (o, d) in self.out.iter_mut().zip(dists.iter()) {
+                        *o += d.sample(rng);
+                    }
+                }
+                let t = g as f64 * self.dt;
+                let th = self
+                    .plant
+                    .as_ref()
+                    .map_or(self.omega * t, |p| p.angle(self.omega, t));
+                block.time.push(t);
+                block.angle[0].push(th);
+                block.angle[1].push(th * ratio_teeth);
+                for (c, v) in block.channels.iter_mut().zip(&self.out) {
+                    c.push(*v);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,162 @@
+//! Multichannel FIR decimator: the anti-alias filter between the integrator's rate and
+//! the output sample rate.
+//!
+//! A linear-phase low-pass (windowed sinc, Kaiser window β = 8, cut-off at 0.4 of the
+//! output rate) of odd length L delays every frequency by D = (L − 1)/2 input steps; the
+//! caller reads an output whenever the sample D steps back falls on the output grid and
+//! stamps it with that time, so that sample and shaft angle belong together.
+
+/// Kaiser window parameter (about 80 dB stop-band attenuation).
+const KAISER_BETA: f64 = 8.0;
+/// Cut-off as a fraction of the output sample rate.
+const CUTOFF_FRACTION: f64 = 0.4;
+
+/// Zeroth-order modified Bessel function of the first kind (power series).
+fn bessel_i0(x: f64) -> f64 {
+    let (mut sum, mut term, mut k) = (1.0, 1.0, 1.0);
+    while term > 1e-17 * sum {
+        term *= (x / (2.0 * k)).powi(2);
+        sum += term;
+        k += 1.0;
+    }
+    sum
+}
+
+/// Low-pass taps of odd length `len` with cut-off `fc` (fraction of the input rate),
+/// normalised to unit DC gain.
+pub fn lowpass(len: usize, fc: f64) -> Vec<f64> {
+    let m = (len - 1) as f64 / 2.0;
+    let mut h: Vec<f64> = (0..len)
+        .map(|i| {
+            let t = i as f64 - m;
+            let sinc = if t == 0.0 {
+                2.0 * fc
+            } else {
+                (std::f64::consts::TAU * fc * t).sin() / (std::f64::consts::PI * t)
+            };
+            let r = if m > 0.0 { t / m } else { 0.0 };
+            sinc * bessel_i0(KAISER_BETA * (1.0 - r * r).max(0.0).sqrt()) / bessel_i0(KAISER_BETA)
+        })
+        .collect();
+    let s: f64 = h.iter().sum();
+    h.iter_mut().for_each(|x| *x /= s);
+    h
+}
+
+/// Gain of the taps at frequency `f` (fraction of the input rate).
+pub fn gain(taps: &[f64], f: f64) -> f64 {
+    let (mut re, mut im) = (0.0, 0.0);
+    for (i, h) in taps.iter().enumerate() {
+        let ph = std::f64::consts::TAU * f * i as f64;
+        re += h * ph.cos();
+        im -= h * ph.sin();
+    }
+    (re * re + im * im).sqrt()
+}
+
+/// FIR history of several channels.
+#[derive(Debug, Clone)]
+pub struct Decimator {
+    taps: Vec<f64>,
+    nch: usize,
+    /// Doubled ring of samples (sample-major), so the last L are contiguous.
+    buf: Vec<f64>,
+    pos: usize,
+}
+
+impl Decimator {
+    /// A filter of `len` taps for decimation by `ratio`, over `nch` channels.
+    pub fn new(len: usize, ratio: usize, nch: usize) -> Self {
+        let taps = lowpass(len, CUTOFF_FRACTION / ratio as f64);
+        Self {
+            taps,
+            nch,
+            buf: vec![0.0; 2 * len * nch],
+            pos: 0,
+        }
+    }
+
+    /// Group delay in input steps.
+    pub fn delay(&self) -> usize {
+        (self.taps.len() - 1) / 2
+    }
+
+    /// The filter taps.
+    pub fn taps(&self) -> &[f64] {
+        &self.taps
+    }
+
+    /// Appends one input sample (one value per channel).
+    #[inline]
+    pub fn push(&mut self, x: &[f64]) {
+        let (l, c) = (self.taps.len(), self.nch);
+        let a = self.pos * c;
+        let b = (self.pos + l) * c;
+        self.buf[a..a + c].copy_from_slice(&x[..c]);
+        self.buf[b..b + c].copy_from_slice(&x[..c]);
+        self.pos = (self.pos + 1) % l;
+    }
+
+    /// Filtered value of every channel at the current position (the input D steps ago).
+    #[inline]
+    pub fn output(&self, out: &mut [f64]) {
+        let (l, c) = (self.taps.len(), self.nch);
+        // Samples pos..pos+l (in the doubled ring) are oldest..newest.
+        let hist = &self.buf[self.pos * c..(self.pos + l) * c];
+        // Channels in register blocks of 8; taps[i] multiplies the sample i steps back
+        // from the newest (the filter is symmetric, so the order does not matter).
+        for c0 in (0..c).step_by(8) {
+            let width = (c - c0).min(8);
+            let mut acc = [0.0f64; 8];
+            for (i, h) in self.taps.iter().enumerate() {
+                let s = &hist[(l - 1 - i) * c + c0..(l - 1 - i) * c + c0 + width];
+                for (a, v) in acc.iter_mut().zip(s) {
+                    *a += h * v;
+                }
+            }
+            out[c0..c0 + width].copy_from_slice(&acc[..width]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passband_and_stopband_of_the_default_filter() {
+        // 200 kHz in, 10 kHz out, 321 taps (the default configuration).
+        let taps = lowpass(321, 0.02);
+        assert!(
+            (gain(&taps, 916.67 / 2e5) - 1.0).abs() < 1e-3,
+            "mesh frequency passes"
+        );
+        assert!(
+            (gain(&taps, 1833.3 / 2e5) - 1.0).abs() < 1e-2,
+            "second harmonic passes"
+        );
+        for f in [6500.0, 8000.0, 12000.0, 30000.0] {
+            assert!(
+                gain(&taps, f / 2e5) < 1e-3,
+                "{f} Hz must be stopped (aliases below 3.5 kHz)"
+            );
+        }
+    }
+
+    #[test]
+    fn a_delayed_sine_comes_out_at_the_stated_delay() {
+        let mut d = Decimator::new(161, 10, 2);
+        let f = 500.0 / 1e5;
+        let mut out = [0.0; 2];
+        for i in 0..2000 {
+            let x = (std::f64::consts::TAU * f * i as f64).sin();
+            d.push(&[x, 2.0 * x]);
+            if i > 400 {
+                d.output(&mut out);
+                let t = (i - d.delay()) as f64;
+                let expect = (std::f64::consts::TAU * f * t).sin() * gain(d.taps(), f);
+                assert!((out[0] - expect).abs() < 1e-9 && (out[1] - 2.0 * expect).abs() < 1e-9);
+            }
+        }
+    }
+}

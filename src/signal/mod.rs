@@ -1,0 +1,9 @@
+//! Signal processing: statistics, spectra, decimation.
+//!
+//! - [`stats`]: RMS, kurtosis and relative change (eqs. 30–32).
+//! - [`decimate`]: the anti-alias FIR decimator of the simulator's output.
+//! - [`spectrum`]: amplitude spectra (rustfft, plans made once).
+
+pub mod decimate;
+pub mod spectrum;
+pub mod stats;
