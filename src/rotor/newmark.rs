@@ -71,8 +71,10 @@ pub struct ModalNewmark {
     vs: Vec<f64>,
 }
 
-/// Rows per register block in the effective-matrix product (4 AVX2 vectors).
-const BLOCK: usize = 16;
+/// Rows per register block in the effective-matrix product. The two products get
+/// separate accumulators so the FMA dependency chains are n long, not 2n: the step is
+/// latency-bound otherwise (measured).
+const BLOCK: usize = 32;
 
 /// Σ a·b with eight accumulators (vectorises); `FMA` selects fused multiply-adds, used
 /// only where the CPU has them (see [`ModalNewmark::step`]).
@@ -129,8 +131,12 @@ impl ModalNewmark {
         }
         let pl = Mat::from_fn(n, n, |i, j| ainv[(i, j)] * red.lambda[j]);
         let pd = &ainv * &dp;
-        let af = mat_vec(&ainv, &red.load);
-        let w = mat_vec(&ainv, &red.mesh);
+        let padv = |mut x: Vec<f64>| {
+            x.resize(stride, 0.0);
+            x
+        };
+        let af = padv(mat_vec(&ainv, &red.load));
+        let w = padv(mat_vec(&ainv, &red.mesh));
         let vw = dot(&red.mesh, &w);
         Ok(Self {
             h,
@@ -143,7 +149,7 @@ impl ModalNewmark {
             w,
             vw,
             lambda: red.lambda.clone(),
-            v: red.mesh.clone(),
+            v: padv(red.mesh.clone()),
             load: red.load.clone(),
             out,
             nch,
@@ -249,7 +255,7 @@ impl ModalNewmark {
             self.vs[i] = self.qd[i] + 0.5 * h * self.qdd[i];
         }
         let s = input.k - self.k_mean;
-        let ps = dotp_impl::<FMA>(&self.v, &self.qs[..n]);
+        let ps = dotp_impl::<FMA>(&self.v, &self.qs);
         let fm = input.k * input.e + self.c_mesh * input.e_dot - s * ps;
         let lf = 1.0 + input.load;
         // y = A⁻¹·(f − Λq* − D'v*): column axpys over padded columns (vectorise, no
@@ -258,60 +264,67 @@ impl ModalNewmark {
         let ys = &mut self.ys;
         for blk in (0..st).step_by(BLOCK) {
             let mut acc = [0.0f64; BLOCK];
+            let mut acd = [0.0f64; BLOCK];
             for j in 0..n {
                 let (a, b) = (self.qs[j], self.vs[j]);
                 let o = j * st + blk;
                 let cl = &self.pl[o..o + BLOCK];
                 let cd = &self.pd[o..o + BLOCK];
                 for r in 0..BLOCK {
-                    acc[r] = if FMA {
-                        cl[r].mul_add(a, cd[r].mul_add(b, acc[r]))
+                    if FMA {
+                        acc[r] = cl[r].mul_add(a, acc[r]);
+                        acd[r] = cd[r].mul_add(b, acd[r]);
                     } else {
-                        acc[r] + cl[r] * a + cd[r] * b
-                    };
+                        acc[r] += cl[r] * a;
+                        acd[r] += cd[r] * b;
+                    }
                 }
             }
-            ys[blk..blk + BLOCK].copy_from_slice(&acc);
+            for r in 0..BLOCK {
+                ys[blk + r] = acc[r] + acd[r];
+            }
         }
-        let mut vy = 0.0;
-        for i in 0..n {
-            let y = self.af[i] * lf + self.w[i] * fm - ys[i];
-            self.qdd[i] = y;
-            vy += self.v[i] * y;
+        // Padded to the stride (zeros beyond n), so these loops vectorise.
+        for i in 0..st {
+            self.qdd[i] = self.af[i] * lf + self.w[i] * fm - ys[i];
         }
+        let vy = dotp_impl::<FMA>(&self.v, &self.qdd);
         let sh = h2 * s;
         let coef = sh * vy / (1.0 + sh * self.vw);
-        let mut p = 0.0;
-        for i in 0..n {
+        for i in 0..st {
             self.qdd[i] -= coef * self.w[i];
             self.q[i] = self.qs[i] + h2 * self.qdd[i];
             self.qd[i] = self.vs[i] + 0.5 * h * self.qdd[i];
-            p += self.v[i] * self.q[i];
         }
+        let p = dotp_impl::<FMA>(&self.v, &self.q);
         // Channel outputs in register blocks of 8 (the default has exactly 8 channels).
         let nch = self.nch.min(acc.len());
         for c0 in (0..nch).step_by(8) {
             let width = (nch - c0).min(8);
-            let mut local = [0.0f64; 8];
+            // Four partial sums over j break the dependency chain.
+            let mut local = [[0.0f64; 8]; 4];
             for j in 0..n {
                 let base = j * self.nch + c0;
                 let x = self.qdd[j];
+                let part = &mut local[j % 4];
                 if width == 8 {
                     let c = &self.out[base..base + 8];
                     for r in 0..8 {
-                        local[r] = if FMA {
-                            c[r].mul_add(x, local[r])
+                        part[r] = if FMA {
+                            c[r].mul_add(x, part[r])
                         } else {
-                            local[r] + c[r] * x
+                            part[r] + c[r] * x
                         };
                     }
                 } else {
                     for r in 0..width {
-                        local[r] += self.out[base + r] * x;
+                        part[r] += self.out[base + r] * x;
                     }
                 }
             }
-            acc[c0..c0 + width].copy_from_slice(&local[..width]);
+            for r in 0..width {
+                acc[c0 + r] = (local[0][r] + local[1][r]) + (local[2][r] + local[3][r]);
+            }
         }
         p
     }

@@ -1,0 +1,106 @@
+//! Integrator cost (issue 3): one Newmark step of the reduced (default) and the full
+//! model, and the simulator's real-time factor (simulated seconds per wall second of
+//! stepping, setup excluded) at the default settings, ideal and with plant deviations,
+//! reduced and full. Target: real-time factor ≥ 20 at the default settings.
+//!
+//! Run: `cargo bench --bench integrator`. The real-time factors are printed at the end.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use gearwatch::config::{Config, Which};
+use gearwatch::gear::{GearPair, MeshStiffness};
+use gearwatch::rotor::RotorModel;
+use gearwatch::rotor::newmark::{ModalNewmark, StepInput};
+use gearwatch::rotor::reduce::{Damping, ReducedModel};
+use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
+use std::hint::black_box;
+use std::time::Instant;
+
+fn integrator(c: &mut Criterion) {
+    let cfg = Config::embedded();
+    let pair = GearPair::new(
+        &cfg.gear_geometry(Which::Driving),
+        &cfg.gear_geometry(Which::Driven),
+        cfg.stiffness.method,
+    )
+    .unwrap();
+    let table = MeshStiffness::build(&pair, None, 40).unwrap();
+    let k = table.healthy_mean();
+    let model = RotorModel::new(&cfg, None);
+    let d = &cfg.damping;
+    let damp = Damping {
+        mesh_ratio: d.mesh_damping_ratio,
+        alpha: d.rayleigh_alpha_per_s,
+        beta: d.rayleigh_beta_s,
+    };
+    let omega = cfg.operating.speed_rpm * std::f64::consts::TAU / 60.0;
+    let h = cfg.simulation.time_step_s;
+    for (name, cut) in [
+        (
+            "reduced (default, modes < 20 kHz)",
+            Some(cfg.simulation.mode_cutoff_hz),
+        ),
+        ("full (all 167 modes)", None),
+    ] {
+        let red = ReducedModel::new(&model, k, cut, damp).unwrap();
+        let mut nm = ModalNewmark::new(&red, omega, h).unwrap();
+        nm.start_static(StepInput {
+            k,
+            ..Default::default()
+        });
+        let mut acc = vec![0.0; model.channels.len()];
+        let mut t = 0.0;
+        c.bench_function(
+            &format!("one Newmark step, {name}, {} coordinates", red.n),
+            |b| {
+                b.iter(|| {
+                    t += h;
+                    black_box(nm.step(
+                        StepInput {
+                            k: table.at(omega * t),
+                            ..Default::default()
+                        },
+                        &mut acc,
+                    ))
+                })
+            },
+        );
+    }
+}
+
+/// Real-time factor of the whole simulator (lookup, plant, integrator, decimation).
+fn real_time_factors() {
+    let cfg = Config::embedded();
+    println!(
+        "\nreal-time factor (simulated s per wall s, stepping only, 2 s simulated, best of 3):"
+    );
+    for (label, plant, cut) in [
+        ("default: reduced, ideal gearbox", false, None),
+        ("default: reduced, plant deviations", true, None),
+        ("full model, ideal gearbox", false, Some(0.0)),
+    ] {
+        let mut opts = SimOptions::from_config(&cfg);
+        opts.plant = plant;
+        opts.mode_cutoff_hz = cut;
+        let mut best: f64 = 0.0;
+        for _ in 0..3 {
+            let mut sim = Simulator::new(&cfg, &opts).unwrap();
+            let mut b = Block::default();
+            let n = (2.0 * sim.sample_rate()) as usize;
+            let t0 = Instant::now();
+            sim.run(n, &mut b);
+            best = best.max(2.0 / t0.elapsed().as_secs_f64());
+        }
+        println!(
+            "  {label:<40} {best:>6.1}  (dt = {} s)",
+            cfg.simulation.time_step_s
+        );
+    }
+}
+
+fn all(c: &mut Criterion) {
+    integrator(c);
+    real_time_factors();
+}
+
+criterion_group!(benches, all);
+criterion_main!(benches);
