@@ -15,13 +15,13 @@ pub struct SimulateArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Simulated seconds of output (after the start-up transient).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     seconds: f64,
     /// Driving shaft speed [default: operating.speed_rpm]
-    #[arg(long = "speed-rpm")]
+    #[arg(long = "speed-rpm", allow_negative_numbers = true)]
     speed_rpm: Option<f64>,
     /// Load torque on the driving shaft [default: operating.load_torque_nm]
-    #[arg(long = "load-nm")]
+    #[arg(long = "load-nm", allow_negative_numbers = true)]
     load_nm: Option<f64>,
     #[command(flatten)]
     crack: CrackArgs,
