@@ -185,3 +185,30 @@ fn reduction_keeps_frequencies_below_5_khz_at_extreme_mesh_stiffness() {
         }
     }
 }
+
+/// Element convergence: splitting every element in two (gear and bearings at the same
+/// positions) moves the first ten coupled frequencies by less than 0.1 % (measured:
+/// at most 0.006 %).
+#[test]
+fn frequencies_converge_under_mesh_refinement() {
+    let (cfg, model, _, k) = setup();
+    let mut fine = cfg.clone();
+    for s in [&mut fine.shafts.driving, &mut fine.shafts.driven] {
+        s.segments.iter_mut().for_each(|seg| seg.elements *= 2);
+        s.gear_node = 15;
+        s.bearing_nodes = vec![3, 25];
+    }
+    let fm = RotorModel::new(&fine, None);
+    let a = coupled_frequencies(&model, k, OMEGA).unwrap();
+    let b = coupled_frequencies(&fm, k, OMEGA).unwrap();
+    for i in 0..10 {
+        let rel = (a[i] / b[i] - 1.0).abs();
+        println!(
+            "mode {}: {:.2} Hz (13 elements/shaft) vs {:.2} Hz (26)",
+            i + 1,
+            a[i],
+            b[i]
+        );
+        assert!(rel < 1e-3, "mode {}: {} vs {}", i + 1, a[i], b[i]);
+    }
+}
