@@ -7,6 +7,7 @@
 //! - [`config`]: the gearbox description (TOML), validated, with embedded defaults.
 //! - [`rotor`]: the geared rotor FE model, modes and time integration.
 //! - [`signal`]: statistics, spectra, decimation.
+//! - [`ipc`]: iceoryx2 services, node setup and the frame header wire format.
 //! - [`quad`]: quadrature and interpolation helpers.
 //!
 //! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
@@ -19,6 +20,7 @@
 pub mod cli;
 pub mod config;
 pub mod gear;
+pub mod ipc;
 pub mod quad;
 pub mod rotor;
 pub mod signal;

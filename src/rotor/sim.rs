@@ -120,6 +120,7 @@ pub struct Simulator {
     /// Generalized coordinates integrated per step.
     pub states: usize,
     slices: usize,
+    load_nm: f64,
 }
 
 impl Simulator {
@@ -221,6 +222,7 @@ impl Simulator {
             measurement,
             highest_mode_hz: red.highest_hz,
             slices,
+            load_nm: opts.load_nm,
         };
         let input = sim.input_at(sim.step);
         sim.e_prev = input.e;
@@ -289,6 +291,16 @@ impl Simulator {
     /// Width slices used for new tables.
     pub fn slices(&self) -> usize {
         self.slices
+    }
+
+    /// Speed (rpm) and load (N·m) at time `t` as a tachometer and a torque meter would
+    /// report them (nominal, or with the plant's slow fluctuation).
+    pub fn operating_at(&self, t: f64) -> (f64, f64) {
+        let rpm = self.omega * 60.0 / std::f64::consts::TAU;
+        match &self.plant {
+            Some(p) => (rpm * p.speed_factor(t), self.load_nm * (1.0 + p.load(t))),
+            None => (rpm, self.load_nm),
+        }
     }
 
     /// Switches to another mesh stiffness table (a new crack state) from the next step.

@@ -2,6 +2,7 @@
 //! injection, scenarios, status and alarms join as the daemons arrive.
 
 mod modes;
+mod record;
 mod simulate;
 mod tvms;
 
@@ -23,6 +24,8 @@ enum Command {
     Modes(modes::ModesArgs),
     /// Run the geared rotor offline and report the steady-state response.
     Simulate(simulate::SimulateArgs),
+    /// Record a running simulator's frames to CSV or NumPy .npy.
+    Record(record::RecordArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -31,6 +34,7 @@ fn main() -> std::process::ExitCode {
         Command::Tvms(a) => tvms::run(a),
         Command::Modes(a) => modes::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::Record(a) => record::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,103 @@
+//! Inter-process wiring on iceoryx2 0.10 shared memory: service names, node setup, and the
+//! wire types every gearwatch process shares.
+//!
+//! Services per machine `<m>`:
+//! - `gearwatch/<m>/accel`: publish-subscribe, payload `[f32]` (channels × samples,
+//!   channel-major: channel c occupies `[c·samples, (c+1)·samples)`), user header
+//!   [`FrameHeader`]. One publisher (the simulator); safe overflow, so a slow reader loses
+//!   the oldest frames and sees the gap in the sequence numbers.
+//! - `gearwatch/<m>/accel-event`: event service beside it; the publisher notifies after
+//!   every frame so subscribers sleep in a WaitSet instead of spinning.
+//!
+//! Signal handling: every node and WaitSet is built with `SignalHandlingMode::Disabled`;
+//! the daemons own SIGINT/SIGTERM with signal-hook (see the project's iceoryx2 notes).
+//!
+//! Test isolation: `GEARWATCH_IOX_PREFIX` sets iceoryx2's `global.prefix`, so parallel
+//! tests (and several installations on one host) do not see each other's services.
+//! API details verified from the 0.10 sources are in `NOTES-iceoryx2-0.10.md` here.
+
+pub mod frame;
+pub mod publish;
+pub mod subscribe;
+
+pub use frame::{FORMAT_VERSION, FrameHeader};
+use iceoryx2::prelude::*;
+
+/// Environment variable carrying the iceoryx2 resource prefix.
+pub const PREFIX_ENV: &str = "GEARWATCH_IOX_PREFIX";
+
+/// Error of an iceoryx2 operation, naming the operation.
+#[derive(Debug, thiserror::Error)]
+#[error("{what}: {detail}")]
+pub struct IpcError {
+    /// What was being done.
+    pub what: String,
+    /// iceoryx2's error.
+    pub detail: String,
+}
+
+impl IpcError {
+    /// Wraps an iceoryx2 error.
+    pub fn new(what: impl Into<String>, detail: impl std::fmt::Debug) -> Self {
+        Self {
+            what: what.into(),
+            detail: format!("{detail:?}"),
+        }
+    }
+}
+
+/// Service name of the acceleration frames of a machine.
+pub fn accel_service(machine: &str) -> String {
+    format!("gearwatch/{machine}/accel")
+}
+
+/// Service name of the frame event of a machine.
+pub fn accel_event_service(machine: &str) -> String {
+    format!("gearwatch/{machine}/accel-event")
+}
+
+/// The iceoryx2 configuration in use: the global one, with the prefix from
+/// [`PREFIX_ENV`] when set.
+pub fn config() -> Result<Config, IpcError> {
+    // iceoryx2 warns on every start that it found no config file; gearwatch ships none on
+    // purpose (its defaults are what we want), so only errors are worth printing.
+    set_log_level(LogLevel::Error);
+    let mut cfg = Config::global_config().clone();
+    if let Ok(p) = std::env::var(PREFIX_ENV) {
+        cfg.global.prefix = FileName::new(p.as_bytes())
+            .map_err(|e| IpcError::new(format!("{PREFIX_ENV}={p:?}"), e))?;
+    }
+    Ok(cfg)
+}
+
+/// A node with iceoryx2's signal handling disabled.
+pub fn node(name: &str) -> Result<Node<ipc::Service>, IpcError> {
+    let cfg = config()?;
+    let node_name: NodeName = name
+        .try_into()
+        .map_err(|e| IpcError::new(format!("node name {name:?}"), e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .config(&cfg)
+        .create::<ipc::Service>()
+        .map_err(|e| IpcError::new("creating the iceoryx2 node", e))
+}
+
+/// A service name, checked.
+pub fn service_name(s: &str) -> Result<ServiceName, IpcError> {
+    s.try_into()
+        .map_err(|e| IpcError::new(format!("service name {s:?}"), e))
+}
+
+/// Monotonic clock (CLOCK_MONOTONIC) in nanoseconds: comparable across processes on one
+/// host, which is what frame latency is measured with.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}

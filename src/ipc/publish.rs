@@ -1,0 +1,98 @@
+//! The simulator's side of `gearwatch/<m>/accel`: one publisher (a second simulator for
+//! the same machine is refused), frames written in place into loaned shared memory.
+
+use super::{FrameHeader, IpcError, accel_event_service, accel_service, service_name};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+
+/// Frames a slow subscriber may hold before it loses the oldest.
+pub const SUBSCRIBER_BUFFER: usize = 16;
+/// Most subscribers per machine (detectors, recorders, benchmarks).
+pub const MAX_SUBSCRIBERS: usize = 16;
+
+/// Publisher + notifier of one machine's frames.
+pub struct FramePublisher {
+    publisher: Publisher<ipc::Service, [f32], FrameHeader>,
+    notifier: Notifier<ipc::Service>,
+    len: usize,
+}
+
+impl FramePublisher {
+    /// Opens (or creates) the machine's services and becomes their only publisher.
+    pub fn new(
+        node: &Node<ipc::Service>,
+        machine: &str,
+        channels: usize,
+        samples: usize,
+    ) -> Result<Self, IpcError> {
+        let name = accel_service(machine);
+        let svc = node
+            .service_builder(&service_name(&name)?)
+            .publish_subscribe::<[f32]>()
+            .user_header::<FrameHeader>()
+            .max_publishers(1)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| IpcError::new(format!("opening {name}"), e))?;
+        let len = channels * samples;
+        let publisher = svc
+            .publisher_builder()
+            .initial_max_slice_len(len)
+            .create()
+            .map_err(|e| {
+                let detail = format!("{e:?}");
+                if detail.contains("ExceedsMaxSupportedPublishers") {
+                    IpcError {
+                        what: format!("another simulator already publishes on {name}"),
+                        detail: "stop it first, or use another --machine".into(),
+                    }
+                } else {
+                    IpcError::new(format!("creating the publisher of {name}"), e)
+                }
+            })?;
+        let ev = accel_event_service(machine);
+        let evs = node
+            .service_builder(&service_name(&ev)?)
+            .event()
+            .open_or_create()
+            .map_err(|e| IpcError::new(format!("opening {ev}"), e))?;
+        let notifier = evs
+            .notifier_builder()
+            .create()
+            .map_err(|e| IpcError::new(format!("notifier of {ev}"), e))?;
+        Ok(Self {
+            publisher,
+            notifier,
+            len,
+        })
+    }
+
+    /// Loans a frame from shared memory, lets `fill` write the payload in place
+    /// (channel-major, `channels × samples` values), stamps the send time into the header
+    /// and sends it: zero copy, the subscriber reads this very memory. Then wakes the
+    /// subscribers. Returns the number of subscribers reached.
+    pub fn publish(
+        &self,
+        mut header: FrameHeader,
+        fill: impl FnMut(usize) -> f32,
+    ) -> Result<usize, IpcError> {
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(self.len)
+            .map_err(|e| IpcError::new("loaning a frame", e))?;
+        header.send_time_ns = super::monotonic_ns();
+        *sample.user_header_mut() = header;
+        let sample = sample.write_from_fn(fill);
+        let n = sample
+            .send()
+            .map_err(|e| IpcError::new("sending a frame", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| IpcError::new("notifying subscribers", e))?;
+        Ok(n)
+    }
+}

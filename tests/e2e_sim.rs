@@ -1,0 +1,176 @@
+//! Multi-process tests of gearwatch-sim with the real binaries (issue 4, first slice):
+//! frames arrive contiguous at the configured rate, `gearctl record` writes them, a second
+//! simulator for the same machine is refused, SIGTERM stops the simulator with exit 0.
+//! Each test has its own iceoryx2 prefix (GEARWATCH_IOX_PREFIX), and every process it
+//! starts is killed when the test ends, pass or fail.
+
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+static COUNTER: AtomicUsize = AtomicUsize::new(0);
+
+/// A unique iceoryx2 prefix for one test.
+fn prefix() -> String {
+    format!(
+        "gwt{}x{}_",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// Kills the child when dropped.
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn sim(prefix: &str, args: &[&str]) -> Proc {
+    Proc(
+        Command::new(env!("CARGO_BIN_EXE_gearwatch-sim"))
+            .args(args)
+            .env("GEARWATCH_IOX_PREFIX", prefix)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start gearwatch-sim"),
+    )
+}
+
+fn gearctl(prefix: &str, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_gearctl"))
+        .args(args)
+        .env("GEARWATCH_IOX_PREFIX", prefix)
+        .output()
+        .expect("run gearctl")
+}
+
+fn wait_exit(p: &mut Proc, within: Duration) -> Option<std::process::ExitStatus> {
+    let t0 = Instant::now();
+    while t0.elapsed() < within {
+        if let Some(s) = p.0.try_wait().unwrap() {
+            return Some(s);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+#[test]
+fn frames_are_recorded_contiguous_at_the_sample_rate() {
+    let px = prefix();
+    let _sim = sim(&px, &["--pace", "max", "--machine", "rec"]);
+    let dir = std::env::temp_dir().join(format!("gearwatch-e2e-{px}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("rec.csv");
+    let out = gearctl(
+        &px,
+        &[
+            "record",
+            "--machine",
+            "rec",
+            "--seconds",
+            "0.5",
+            "--csv",
+            csv.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(
+        header.starts_with("time_s,angle_driving_rad,angle_driven_rad,driving_node2_x_m_s2"),
+        "{header}"
+    );
+    let times: Vec<f64> = lines
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(times.len(), 5000);
+    for w in times.windows(2) {
+        assert!(
+            (w[1] - w[0] - 1e-4).abs() < 1e-9,
+            "samples not contiguous at 10 kHz: {} -> {}",
+            w[0],
+            w[1]
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_second_simulator_for_the_same_machine_is_refused() {
+    let px = prefix();
+    let _first = sim(&px, &["--pace", "realtime", "--machine", "dup"]);
+    // Let the first one build its model and take the publisher.
+    let t0 = Instant::now();
+    loop {
+        let out = gearctl(
+            &px,
+            &[
+                "record",
+                "--machine",
+                "dup",
+                "--seconds",
+                "0.0001",
+                "--csv",
+                "/dev/null",
+                "--timeout-s",
+                "20",
+            ],
+        );
+        if out.status.success() || t0.elapsed() > Duration::from_secs(30) {
+            break;
+        }
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_gearwatch-sim"))
+        .args(["--machine", "dup"])
+        .env("GEARWATCH_IOX_PREFIX", &px)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("another simulator already publishes on gearwatch/dup/accel"),
+        "{err}"
+    );
+}
+
+#[test]
+fn sigterm_stops_the_simulator_with_exit_0() {
+    let px = prefix();
+    let mut s = sim(&px, &["--pace", "realtime", "--machine", "term"]);
+    // Wait until it publishes.
+    let out = gearctl(
+        &px,
+        &[
+            "record",
+            "--machine",
+            "term",
+            "--seconds",
+            "0.0001",
+            "--csv",
+            "/dev/null",
+            "--timeout-s",
+            "30",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // SAFETY: sending a signal to our own child process.
+    unsafe { libc::kill(s.0.id() as i32, libc::SIGTERM) };
+    let status =
+        wait_exit(&mut s, Duration::from_secs(5)).expect("simulator did not stop within 5 s");
+    assert!(status.success(), "exit status {status:?}");
+}

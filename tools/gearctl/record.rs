@@ -1,0 +1,155 @@
+//! `gearctl record`: subscribes to a machine's frames and writes S seconds of signal
+//! (sample time) to CSV or NumPy `.npy`, one row per sample: time, both shaft angles,
+//! then every channel. Reports sequence gaps.
+
+use anyhow::{Context, Result, bail};
+use gearwatch::config::Config;
+use gearwatch::ipc::{
+    self,
+    subscribe::{FrameSubscriber, Wake},
+};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args)]
+pub struct RecordArgs {
+    /// Gearbox configuration (for the channel names).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Machine name [default: machine.name from the config]
+    #[arg(long)]
+    machine: Option<String>,
+    /// Seconds of signal to record (sample time, not wall time).
+    #[arg(long)]
+    seconds: f64,
+    /// Write CSV here.
+    #[arg(long, conflicts_with = "npy")]
+    csv: Option<PathBuf>,
+    /// Write a NumPy .npy array (float64, rows × columns) here.
+    #[arg(long)]
+    npy: Option<PathBuf>,
+    /// Give up when no frame arrives for this long (s).
+    #[arg(long, default_value_t = 5.0)]
+    timeout_s: f64,
+}
+
+pub fn run(a: RecordArgs) -> Result<()> {
+    let cfg = Config::load(a.config.as_deref())?;
+    let machine = a
+        .machine
+        .clone()
+        .unwrap_or_else(|| cfg.machine.name.clone());
+    anyhow::ensure!(
+        a.seconds.is_finite() && a.seconds > 0.0,
+        "--seconds {}: must be > 0",
+        a.seconds
+    );
+    if a.csv.is_none() && a.npy.is_none() {
+        bail!("give --csv PATH or --npy PATH");
+    }
+    let node = ipc::node(&format!("gearctl-record-{}", std::process::id()))?;
+    let mut sub = FrameSubscriber::new(&node, &machine)?;
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut needed: Option<usize> = None;
+    let mut channels = 0;
+    let mut last_frame = Instant::now();
+    let ratio = cfg.gears.driving.teeth as f64 / cfg.gears.driven.teeth as f64;
+    while needed.is_none_or(|n| rows.len() < n) {
+        let wake = sub.wait(Duration::from_millis(500), |h, payload| {
+            let fs = h.sample_rate_hz;
+            let n = *needed.get_or_insert((a.seconds * fs).round() as usize);
+            channels = h.channels as usize;
+            let s = h.samples as usize;
+            let w1 = h.angle_driving_rad;
+            // Within a frame the angles advance at the tachometer speed (the header gives
+            // them exactly at the first sample).
+            let rate = h.speed_rpm * std::f64::consts::TAU / 60.0 / fs;
+            for k in 0..s {
+                if rows.len() >= n {
+                    break;
+                }
+                let idx = h.first_sample + k as u64;
+                let th1 = w1 + rate * k as f64;
+                let th2 = h.angle_driven_rad + rate * k as f64 * ratio;
+                let mut row = vec![idx as f64 / fs, th1, th2];
+                row.extend((0..channels).map(|c| payload[c * s + k] as f64));
+                rows.push(row);
+            }
+        })?;
+        match wake {
+            Wake::Frames => last_frame = Instant::now(),
+            Wake::Interrupted => bail!("interrupted"),
+            Wake::Silent if last_frame.elapsed().as_secs_f64() > a.timeout_s => {
+                bail!(
+                    "no frames from machine {machine:?} for {} s (is gearwatch-sim running?)",
+                    a.timeout_s
+                )
+            }
+            Wake::Silent => {}
+        }
+    }
+    if sub.lost > 0 {
+        eprintln!(
+            "gearctl: warning: {} frame(s) lost to sequence gaps while recording",
+            sub.lost
+        );
+    }
+    let mut header = vec![
+        "time_s".to_string(),
+        "angle_driving_rad".into(),
+        "angle_driven_rad".into(),
+    ];
+    let names = cfg.channel_names();
+    header.extend(
+        (0..channels)
+            .map(|c| format!("{}_m_s2", names.get(c).cloned().unwrap_or(format!("ch{c}")))),
+    );
+    if let Some(p) = &a.csv {
+        let mut f = std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?,
+        );
+        writeln!(f, "{}", header.join(","))?;
+        for r in &rows {
+            let line: Vec<String> = r.iter().map(|v| format!("{v:.9e}")).collect();
+            writeln!(f, "{}", line.join(","))?;
+        }
+        f.flush()?;
+    }
+    if let Some(p) = &a.npy {
+        write_npy(p, &rows, header.len())?;
+    }
+    eprintln!(
+        "recorded {} samples × {} channels ({} frames lost)",
+        rows.len(),
+        channels,
+        sub.lost
+    );
+    Ok(())
+}
+
+/// NumPy format 1.0: magic, header dict padded to 64 bytes, little-endian f64 rows.
+fn write_npy(path: &PathBuf, rows: &[Vec<f64>], cols: usize) -> Result<()> {
+    let dict = format!(
+        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {}), }}",
+        rows.len(),
+        cols
+    );
+    let mut head = dict.into_bytes();
+    let total = 10 + head.len() + 1;
+    head.extend(std::iter::repeat_n(b' ', (64 - total % 64) % 64));
+    head.push(b'\n');
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
+    );
+    f.write_all(b"\x93NUMPY\x01\x00")?;
+    f.write_all(&(head.len() as u16).to_le_bytes())?;
+    f.write_all(&head)?;
+    for r in rows {
+        for v in r {
+            f.write_all(&v.to_le_bytes())?;
+        }
+    }
+    f.flush()?;
+    Ok(())
+}
