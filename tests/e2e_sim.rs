@@ -19,11 +19,23 @@ fn prefix() -> String {
     )
 }
 
-/// Kills the child when dropped.
+/// Stops the child when dropped: SIGTERM (so it releases its shared memory), then
+/// SIGKILL if it has not exited within 3 s.
 struct Proc(Child);
 
 impl Drop for Proc {
     fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            // SAFETY: signalling our own child process.
+            unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(3) {
+                if let Ok(Some(_)) = self.0.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
@@ -173,4 +185,133 @@ fn sigterm_stops_the_simulator_with_exit_0() {
     let status =
         wait_exit(&mut s, Duration::from_secs(5)).expect("simulator did not stop within 5 s");
     assert!(status.success(), "exit status {status:?}");
+}
+
+fn status_json(prefix: &str, machine: &str) -> serde_json::Value {
+    let out = gearctl(
+        prefix,
+        &[
+            "status",
+            "--machine",
+            machine,
+            "--json",
+            "--timeout-s",
+            "30",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The parts of a status that a rejected command must leave alone.
+fn state_of(v: &serde_json::Value) -> (serde_json::Value, serde_json::Value, serde_json::Value) {
+    (
+        v["crack"].clone(),
+        v["crack_state_id"].clone(),
+        v["applies_from_sample"].clone(),
+    )
+}
+
+#[test]
+fn injected_crack_is_acknowledged_and_rejected_commands_change_nothing() {
+    let px = prefix();
+    let _s = sim(&px, &["--pace", "max", "--machine", "inj"]);
+    let before = status_json(&px, "inj");
+    assert!(before["crack"].is_null());
+    for k in [
+        "machine",
+        "speed_rpm",
+        "load_nm",
+        "noise_snr_db",
+        "frames_published",
+        "uptime_s",
+        "pace_achieved",
+    ] {
+        assert!(before.get(k).is_some(), "status lacks {k}");
+    }
+    let out = gearctl(
+        &px,
+        &[
+            "inject",
+            "--machine",
+            "inj",
+            "--depth-mm",
+            "3",
+            "--crack-width-mm",
+            "10",
+            "--json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["crack"]["depth_mm"], 3.0);
+    assert_eq!(r["crack"]["crack_width_mm"], 10.0);
+    assert_eq!(r["crack"]["end_depth_mm"], 0.0);
+    assert_eq!(r["crack_state_id"], 1);
+    assert!(r["applies_from_sample"].as_u64().unwrap() > 0);
+    // A whole crack state: a uniform crack after a width crack is uniform.
+    let out = gearctl(
+        &px,
+        &["inject", "--machine", "inj", "--depth-mm", "3.5", "--json"],
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (
+            r["crack"]["crack_width_mm"].clone(),
+            r["crack"]["end_depth_mm"].clone()
+        ),
+        (20.0.into(), 3.5.into())
+    );
+    let good = state_of(&status_json(&px, "inj"));
+    for (args, needle) in [
+        (vec!["--depth-mm", "-1"], "depth_mm"),
+        (vec!["--depth-mm", "9"], "beyond the model's limit"),
+        (
+            vec!["--depth-mm", "1", "--direction-deg", "120"],
+            "direction_deg",
+        ),
+        (
+            vec!["--depth-mm", "1", "--position-deg", "2"],
+            "position_deg",
+        ),
+    ] {
+        let mut a = vec!["inject", "--machine", "inj"];
+        a.extend(args.iter().copied());
+        let out = gearctl(&px, &a);
+        assert!(!out.status.success(), "{args:?} accepted");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(needle),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(
+            state_of(&status_json(&px, "inj")),
+            good,
+            "{args:?} changed the state"
+        );
+    }
+    let out = gearctl(
+        &px,
+        &[
+            "inject",
+            "--machine",
+            "nobody",
+            "--depth-mm",
+            "1",
+            "--timeout-s",
+            "2",
+        ],
+    );
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no simulator serves machine \"nobody\"")
+    );
 }

@@ -2,14 +2,20 @@
 //! frames on `gearwatch/<machine>/accel` (iceoryx2 shared memory, zero copy).
 //!
 //! This binary owns arguments, pacing and signals; the model is `gearwatch::rotor::sim`
-//! and the wire is `gearwatch::ipc`. Not yet here (issue 4, next): the control service
-//! (crack, speed, load, noise changes mid-run, status), SIGHUP reload.
+//! and the wire is `gearwatch::ipc`. Control (`gearwatch/<m>/control`): status, set crack,
+//! clear crack; a new crack's stiffness table is built on a worker thread and switched in
+//! at a frame boundary, and the reply says from which sample it applies. Not yet here
+//! (issue 4, next): speed, load and noise changes mid-run, SIGHUP reload.
 
 use anyhow::{Context, Result};
 use clap::Parser;
 use gearwatch::config::Config;
-use gearwatch::ipc::{self, FORMAT_VERSION, FrameHeader, publish::FramePublisher};
+use gearwatch::gear::{CrackSpec, MeshStiffness};
+use gearwatch::ipc::control::{ControlReply, ControlRequest, kind};
+use gearwatch::ipc::{self, FORMAT_VERSION, FrameHeader, control_port, publish::FramePublisher};
 use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::prelude::ipc as ioxipc;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -116,10 +122,86 @@ fn run(a: Args) -> Result<()> {
         machine = %machine, channels = nch, samples = a.frame_samples, sample_rate_hz = fs,
         plant = !a.ideal, pace = ?a.pace, "publishing on {}", ipc::accel_service(&machine)
     );
+    let server = control_port::server(&node, &machine)?;
+    let face = cfg
+        .gear_geometry(gearwatch::config::Which::Driven)
+        .face_width;
+    let mut state = State {
+        crack: None,
+        crack_id: 0,
+        since: 0,
+    };
+    let (tx, rx) = std::sync::mpsc::channel::<(Option<CrackSpec>, Result<MeshStiffness, String>)>();
+    type Pending = ActiveRequest<ioxipc::Service, ControlRequest, (), ControlReply, ()>;
+    let mut pending: Vec<Pending> = Vec::new();
     let mut block = Block::default();
     let start = Instant::now();
     let mut seq: u64 = 0;
     while !stop.load(Ordering::Relaxed) {
+        // Frame boundary: switch in a finished table, answer its requests, take new ones.
+        if let Ok((crack, table)) = rx.try_recv() {
+            let mut reply = ControlReply::default();
+            match table {
+                Ok(t) => {
+                    sim.set_table(Arc::new(t));
+                    state.crack = crack;
+                    state.crack_id += 1;
+                    state.since = seq * a.frame_samples as u64;
+                    tracing::info!(crack = ?crack.map(|c| c.depth * 1e3), state_id = state.crack_id, from_sample = state.since, "crack state changed");
+                    reply.ok = 1;
+                }
+                Err(e) => reply.set_error(&e),
+            }
+            fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
+            for p in pending.drain(..) {
+                let _ = p.send_copy(reply);
+            }
+        }
+        while let Some(req) = server
+            .receive()
+            .map_err(|e| anyhow::anyhow!("control receive: {e:?}"))?
+        {
+            let r = *req.payload();
+            let mut reply = ControlReply::default();
+            match r.kind {
+                kind::STATUS => {
+                    reply.ok = 1;
+                    fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
+                    let _ = req.send_copy(reply);
+                }
+                kind::SET_CRACK | kind::CLEAR_CRACK if !pending.is_empty() => {
+                    reply.set_error("busy: a crack change is still being prepared; retry");
+                    fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
+                    let _ = req.send_copy(reply);
+                }
+                kind::SET_CRACK | kind::CLEAR_CRACK => {
+                    let crack = (r.kind == kind::SET_CRACK).then(|| r.crack());
+                    let pair = Arc::clone(sim.pair());
+                    if let Some(c) = &crack
+                        && let Err(e) = c.validate(&pair.gear)
+                    {
+                        reply.set_error(&e.to_string());
+                        fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
+                        let _ = req.send_copy(reply);
+                        continue;
+                    }
+                    let slices = sim.slices();
+                    let tx = tx.clone();
+                    std::thread::spawn(move || {
+                        let t = MeshStiffness::build(&pair, crack.as_ref(), slices)
+                            .map_err(|e| e.to_string());
+                        let _ = tx.send((crack, t));
+                    });
+                    pending.push(req);
+                }
+                k => {
+                    reply.set_error(&format!(
+                        "kind = {k}: unknown request (0 status, 1 set crack, 2 clear crack)"
+                    ));
+                    let _ = req.send_copy(reply);
+                }
+            }
+        }
         sim.run(a.frame_samples, &mut block);
         let t0 = block.time[0];
         let (speed, load) = sim.operating_at(t0 + 0.5 * frame_s);
@@ -136,8 +218,8 @@ fn run(a: Args) -> Result<()> {
             load_nm: load,
             angle_driving_rad: block.angle[0][0],
             angle_driven_rad: block.angle[1][0],
-            crack_state_id: 0,
-            crack_since_sample: 0,
+            crack_state_id: state.crack_id,
+            crack_since_sample: state.since,
         };
         let s = a.frame_samples;
         publisher.publish(header, |i| block.channels[i / s][i % s] as f32)?;
@@ -162,4 +244,32 @@ fn run(a: Args) -> Result<()> {
         "stopped"
     );
     Ok(())
+}
+
+/// The crack state in force.
+struct State {
+    crack: Option<CrackSpec>,
+    crack_id: u64,
+    since: u64,
+}
+
+fn fill_status(
+    r: &mut ControlReply,
+    s: &State,
+    sim: &Simulator,
+    seq: u64,
+    start: Instant,
+    frame: usize,
+    face: f64,
+) {
+    r.set_crack(s.crack.as_ref(), face);
+    let (speed, load) = sim.operating_at(sim.time());
+    r.speed_rpm = speed;
+    r.load_nm = load;
+    r.noise_snr_db = f64::NAN;
+    r.frames_published = seq;
+    r.uptime_s = start.elapsed().as_secs_f64();
+    r.pace_achieved = seq as f64 * frame as f64 / sim.sample_rate() / r.uptime_s.max(1e-9);
+    r.crack_state_id = s.crack_id;
+    r.applies_from_sample = s.since;
 }

@@ -16,6 +16,8 @@
 //! tests (and several installations on one host) do not see each other's services.
 //! API details verified from the 0.10 sources are in `NOTES-iceoryx2-0.10.md` here.
 
+pub mod control;
+pub mod control_port;
 pub mod frame;
 pub mod publish;
 pub mod subscribe;

@@ -1,6 +1,7 @@
 //! gearctl: the operator's tool. Offline model runs (mesh stiffness, modes, simulation) now; crack
 //! injection, scenarios, status and alarms join as the daemons arrive.
 
+mod control;
 mod modes;
 mod record;
 mod simulate;
@@ -26,6 +27,10 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Record a running simulator's frames to CSV or NumPy .npy.
     Record(record::RecordArgs),
+    /// Send one crack change to a running simulator.
+    Inject(control::InjectArgs),
+    /// Show a running simulator's state.
+    Status(control::StatusArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -35,6 +40,8 @@ fn main() -> std::process::ExitCode {
         Command::Modes(a) => modes::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Record(a) => record::run(a),
+        Command::Inject(a) => control::inject(a),
+        Command::Status(a) => control::status(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

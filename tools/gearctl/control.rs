@@ -1,0 +1,143 @@
+//! `gearctl inject` and `gearctl status`: one request to a running simulator's control
+//! service, its reply printed. Exit 0 when applied; non-zero with the error text when
+//! rejected, or when no simulator answers (saying which).
+
+use anyhow::{Result, bail};
+use gearwatch::cli::CrackArgs;
+use gearwatch::config::Config;
+use gearwatch::ipc::{
+    self,
+    control::{ControlReply, ControlRequest, kind},
+    control_port,
+};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(clap::Args)]
+pub struct InjectArgs {
+    /// Gearbox configuration (for the default machine name).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Machine name [default: machine.name from the config]
+    #[arg(long)]
+    machine: Option<String>,
+    #[command(flatten)]
+    crack: CrackArgs,
+    /// Remove the crack.
+    #[arg(long, conflicts_with_all = ["depth_mm", "crack_width_mm", "end_depth_mm"])]
+    clear: bool,
+    /// Print the reply as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Seconds to wait for the reply.
+    #[arg(long, default_value_t = 10.0)]
+    timeout_s: f64,
+}
+
+#[derive(clap::Args)]
+pub struct StatusArgs {
+    /// Gearbox configuration (for the default machine name).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Machine name [default: machine.name from the config]
+    #[arg(long)]
+    machine: Option<String>,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Seconds to wait for the reply.
+    #[arg(long, default_value_t = 5.0)]
+    timeout_s: f64,
+}
+
+fn machine_of(config: &Option<PathBuf>, machine: &Option<String>) -> Result<String> {
+    Ok(match machine {
+        Some(m) => m.clone(),
+        None => Config::load(config.as_deref())?.machine.name,
+    })
+}
+
+/// The reply as the JSON object `gearctl status --json` documents.
+pub fn reply_json(machine: &str, r: &ControlReply) -> serde_json::Value {
+    let crack = (r.cracked != 0).then(|| {
+        serde_json::json!({
+            "depth_mm": r.depth_mm, "direction_deg": r.direction_deg, "position_deg": r.position_deg,
+            "crack_width_mm": r.crack_width_mm, "end_depth_mm": r.end_depth_mm,
+        })
+    });
+    serde_json::json!({
+        "machine": machine,
+        "ok": r.ok != 0,
+        "error": (r.ok == 0).then(|| r.error_text().to_string()),
+        "crack": crack,
+        "speed_rpm": r.speed_rpm,
+        "load_nm": r.load_nm,
+        "noise_snr_db": r.noise_snr_db.is_finite().then_some(r.noise_snr_db),
+        "frames_published": r.frames_published,
+        "uptime_s": r.uptime_s,
+        "pace_achieved": r.pace_achieved,
+        "crack_state_id": r.crack_state_id,
+        "applies_from_sample": r.applies_from_sample,
+    })
+}
+
+fn print(machine: &str, r: &ControlReply, json: bool) {
+    if json {
+        println!("{}", reply_json(machine, r));
+        return;
+    }
+    if r.cracked != 0 {
+        println!(
+            "machine {machine}: crack depth {:.3} mm, direction {} deg, position {} deg, width {} mm, end depth {:.3} mm",
+            r.depth_mm, r.direction_deg, r.position_deg, r.crack_width_mm, r.end_depth_mm
+        );
+    } else {
+        println!("machine {machine}: healthy");
+    }
+    println!(
+        "state {} from sample {}; {:.1} rpm, {:.2} N·m; {} frames in {:.1} s (pace {:.2})",
+        r.crack_state_id,
+        r.applies_from_sample,
+        r.speed_rpm,
+        r.load_nm,
+        r.frames_published,
+        r.uptime_s,
+        r.pace_achieved
+    );
+}
+
+pub fn inject(a: InjectArgs) -> Result<()> {
+    let machine = machine_of(&a.config, &a.machine)?;
+    let req = if a.clear {
+        ControlRequest {
+            kind: kind::CLEAR_CRACK,
+            ..Default::default()
+        }
+    } else {
+        match a.crack.to_spec()? {
+            Some(c) => ControlRequest::set_crack(&c),
+            None => {
+                bail!("nothing to inject: give --depth-mm (with the other crack flags) or --clear")
+            }
+        }
+    };
+    let node = ipc::node(&format!("gearctl-{}", std::process::id()))?;
+    let r = control_port::request(&node, &machine, req, Duration::from_secs_f64(a.timeout_s))?;
+    print(&machine, &r, a.json);
+    if r.ok == 0 {
+        bail!("rejected by the simulator: {}", r.error_text());
+    }
+    Ok(())
+}
+
+pub fn status(a: StatusArgs) -> Result<()> {
+    let machine = machine_of(&a.config, &a.machine)?;
+    let node = ipc::node(&format!("gearctl-{}", std::process::id()))?;
+    let req = ControlRequest {
+        kind: kind::STATUS,
+        ..Default::default()
+    };
+    let r = control_port::request(&node, &machine, req, Duration::from_secs_f64(a.timeout_s))?;
+    print(&machine, &r, a.json);
+    Ok(())
+}
