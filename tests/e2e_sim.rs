@@ -315,3 +315,92 @@ fn injected_crack_is_acknowledged_and_rejected_commands_change_nothing() {
         String::from_utf8_lossy(&out.stderr).contains("no simulator serves machine \"nobody\"")
     );
 }
+
+/// Reads the measurement channel column (driving_node13_x) of a recorded CSV.
+fn measurement_column(path: &std::path::Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let col = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "driving_node13_x_m_s2")
+        .unwrap();
+    lines
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect()
+}
+
+fn rms_of_difference(a: &[f64], b: &[f64]) -> f64 {
+    (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+}
+
+/// The ideal gearbox in steady state repeats every hunting period (9000 samples at 1000
+/// rpm), so two healthy stretches a whole number of periods apart agree; after an injected
+/// crack the same comparison shows the crack.
+#[test]
+fn an_injected_crack_changes_the_recorded_signal() {
+    let px = prefix();
+    let _s = sim(&px, &["--pace", "4", "--ideal", "--machine", "chg"]);
+    let dir = std::env::temp_dir().join(format!("gearwatch-e2e-{px}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rec = |name: &str, from: u64| {
+        let p = dir.join(name);
+        let from = from.to_string();
+        let out = gearctl(
+            &px,
+            &[
+                "record",
+                "--machine",
+                "chg",
+                "--seconds",
+                "0.3",
+                "--from-sample",
+                &from,
+                "--csv",
+                p.to_str().unwrap(),
+            ],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        measurement_column(&p)
+    };
+    let now = status_json(&px, "chg")["frames_published"]
+        .as_u64()
+        .unwrap()
+        * 1024;
+    let period = 9000;
+    let s0 = now + 4096;
+    let a = rec("a.csv", s0);
+    let b = rec("b.csv", s0 + period);
+    let healthy_diff = rms_of_difference(&a, &b);
+    let out = gearctl(
+        &px,
+        &["inject", "--machine", "chg", "--depth-mm", "3", "--json"],
+    );
+    assert!(out.status.success());
+    let from: u64 =
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()["applies_from_sample"]
+            .as_u64()
+            .unwrap();
+    // A stretch after the change, a whole number of hunting periods after `a`.
+    let k = (from + 4096 - s0).div_ceil(period);
+    let c = rec("c.csv", s0 + k * period);
+    let cracked_diff = rms_of_difference(&a, &c);
+    let level = (a.iter().map(|x| x * x).sum::<f64>() / a.len() as f64).sqrt();
+    println!(
+        "signal rms {level:.3}; healthy vs healthy {healthy_diff:.2e}; healthy vs cracked {cracked_diff:.3}"
+    );
+    assert!(
+        healthy_diff < 1e-3 * level,
+        "healthy stretches differ by {healthy_diff}"
+    );
+    assert!(
+        cracked_diff > 0.05 * level,
+        "the crack is not visible: {cracked_diff}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

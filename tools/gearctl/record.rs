@@ -29,6 +29,10 @@ pub struct RecordArgs {
     /// Write a NumPy .npy array (float64, rows × columns) here.
     #[arg(long)]
     npy: Option<PathBuf>,
+    /// Start at this sample index (frame header `first_sample` counting; earlier samples
+    /// are skipped), e.g. to record the same stretch of two machines.
+    #[arg(long, default_value_t = 0)]
+    from_sample: u64,
     /// Give up when no frame arrives for this long (s).
     #[arg(long, default_value_t = 5.0)]
     timeout_s: f64,
@@ -70,6 +74,9 @@ pub fn run(a: RecordArgs) -> Result<()> {
                     break;
                 }
                 let idx = h.first_sample + k as u64;
+                if idx < a.from_sample {
+                    continue;
+                }
                 let th1 = w1 + rate * k as f64;
                 let th2 = h.angle_driven_rad + rate * k as f64 * ratio;
                 let mut row = vec![idx as f64 / fs, th1, th2];
