@@ -421,6 +421,22 @@ impl Config {
         v.result()
     }
 
+    /// The machine name to use: `arg` when given (checked like `machine.name`), else the
+    /// configured one.
+    pub fn machine_name(&self, arg: Option<&str>) -> Result<String, String> {
+        match arg {
+            None => Ok(self.machine.name.clone()),
+            Some(m)
+                if !m.is_empty()
+                    && m.chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') =>
+            {
+                Ok(m.into())
+            }
+            Some(m) => Err(format!("--machine {m:?}: use letters, digits, '-' or '_'")),
+        }
+    }
+
     /// Names of the acceleration channels: x and y at every bearing node, driving shaft
     /// first (`driving_node13_x` is the right journal of the driving shaft, x).
     pub fn channel_names(&self) -> Vec<String> {

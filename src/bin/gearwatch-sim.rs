@@ -88,17 +88,9 @@ fn main() -> std::process::ExitCode {
 
 fn run(a: Args) -> Result<()> {
     let cfg = Config::load(a.config.as_deref())?;
-    let machine = a
-        .machine
-        .clone()
-        .unwrap_or_else(|| cfg.machine.name.clone());
-    anyhow::ensure!(
-        !machine.is_empty()
-            && machine
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_'),
-        "--machine {machine:?}: use letters, digits, '-' or '_'"
-    );
+    let machine = cfg
+        .machine_name(a.machine.as_deref())
+        .map_err(anyhow::Error::msg)?;
     anyhow::ensure!(
         (1..=65536).contains(&a.frame_samples),
         "--frame-samples {}: must be 1..=65536",

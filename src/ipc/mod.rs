@@ -86,6 +86,42 @@ pub fn node(name: &str) -> Result<Node<ipc::Service>, IpcError> {
         .map_err(|e| IpcError::new("creating the iceoryx2 node", e))
 }
 
+/// The frame services of a machine, opened or created with the one set of QoS values
+/// both sides must agree on (one publisher, safe overflow, 16-frame buffers).
+/// Factory of a machine's frame service.
+pub(crate) type FrameFactory = iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+    ipc::Service,
+    [f32],
+    FrameHeader,
+>;
+/// Factory of a machine's frame event service.
+pub(crate) type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+pub(crate) fn open_accel(
+    node: &Node<ipc::Service>,
+    machine: &str,
+) -> Result<(FrameFactory, EventFactory), IpcError> {
+    let name = accel_service(machine);
+    let frames = node
+        .service_builder(&service_name(&name)?)
+        .publish_subscribe::<[f32]>()
+        .user_header::<FrameHeader>()
+        .max_publishers(1)
+        .max_subscribers(publish::MAX_SUBSCRIBERS)
+        .subscriber_max_buffer_size(publish::SUBSCRIBER_BUFFER)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {name}"), e))?;
+    let ev = accel_event_service(machine);
+    let event = node
+        .service_builder(&service_name(&ev)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {ev}"), e))?;
+    Ok((frames, event))
+}
+
 /// A service name, checked.
 pub fn service_name(s: &str) -> Result<ServiceName, IpcError> {
     s.try_into()

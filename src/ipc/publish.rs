@@ -1,7 +1,7 @@
 //! The simulator's side of `gearwatch/<m>/accel`: one publisher (a second simulator for
 //! the same machine is refused), frames written in place into loaned shared memory.
 
-use super::{FrameHeader, IpcError, accel_event_service, accel_service, service_name};
+use super::{FrameHeader, IpcError, accel_event_service, accel_service};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
@@ -27,17 +27,7 @@ impl FramePublisher {
         samples: usize,
     ) -> Result<Self, IpcError> {
         let name = accel_service(machine);
-        let svc = node
-            .service_builder(&service_name(&name)?)
-            .publish_subscribe::<[f32]>()
-            .user_header::<FrameHeader>()
-            .max_publishers(1)
-            .max_subscribers(MAX_SUBSCRIBERS)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| IpcError::new(format!("opening {name}"), e))?;
+        let (svc, evs) = super::open_accel(node, machine)?;
         let len = channels * samples;
         let publisher = svc
             .publisher_builder()
@@ -55,11 +45,6 @@ impl FramePublisher {
                 }
             })?;
         let ev = accel_event_service(machine);
-        let evs = node
-            .service_builder(&service_name(&ev)?)
-            .event()
-            .open_or_create()
-            .map_err(|e| IpcError::new(format!("opening {ev}"), e))?;
         let notifier = evs
             .notifier_builder()
             .create()

@@ -2,8 +2,8 @@
 //! a deadline that fires when the simulator falls silent, and gap counting from the
 //! sequence numbers.
 
-use super::publish::{MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER};
-use super::{FrameHeader, IpcError, accel_event_service, accel_service, service_name};
+use super::publish::SUBSCRIBER_BUFFER;
+use super::{FrameHeader, IpcError, accel_event_service, accel_service};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -34,28 +34,13 @@ impl FrameSubscriber {
     /// Opens (or creates, if the simulator is not up yet) the machine's services.
     pub fn new(node: &Node<ipc::Service>, machine: &str) -> Result<Self, IpcError> {
         let name = accel_service(machine);
-        let svc = node
-            .service_builder(&service_name(&name)?)
-            .publish_subscribe::<[f32]>()
-            .user_header::<FrameHeader>()
-            .max_publishers(1)
-            .max_subscribers(MAX_SUBSCRIBERS)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| IpcError::new(format!("opening {name}"), e))?;
+        let (svc, evs) = super::open_accel(node, machine)?;
         let subscriber = svc
             .subscriber_builder()
             .buffer_size(SUBSCRIBER_BUFFER)
             .create()
             .map_err(|e| IpcError::new(format!("subscribing to {name}"), e))?;
         let ev = accel_event_service(machine);
-        let evs = node
-            .service_builder(&service_name(&ev)?)
-            .event()
-            .open_or_create()
-            .map_err(|e| IpcError::new(format!("opening {ev}"), e))?;
         let listener = evs
             .listener_builder()
             .create()

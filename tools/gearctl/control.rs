@@ -51,10 +51,13 @@ pub struct StatusArgs {
 }
 
 fn machine_of(config: &Option<PathBuf>, machine: &Option<String>) -> Result<String> {
-    Ok(match machine {
-        Some(m) => m.clone(),
-        None => Config::load(config.as_deref())?.machine.name,
-    })
+    // The config is only needed for its default name: do not load it when --machine is given.
+    match machine {
+        Some(m) => Config::embedded()
+            .machine_name(Some(m))
+            .map_err(anyhow::Error::msg),
+        None => Ok(Config::load(config.as_deref())?.machine.name),
+    }
 }
 
 /// The reply as the JSON object `gearctl status --json` documents.

@@ -40,10 +40,9 @@ pub struct RecordArgs {
 
 pub fn run(a: RecordArgs) -> Result<()> {
     let cfg = Config::load(a.config.as_deref())?;
-    let machine = a
-        .machine
-        .clone()
-        .unwrap_or_else(|| cfg.machine.name.clone());
+    let machine = cfg
+        .machine_name(a.machine.as_deref())
+        .map_err(anyhow::Error::msg)?;
     anyhow::ensure!(
         a.seconds.is_finite() && a.seconds > 0.0,
         "--seconds {}: must be > 0",
