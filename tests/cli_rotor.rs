@@ -1,24 +1,8 @@
 //! `gearctl modes` and `gearctl simulate` end to end: the documented JSON fields, the
 //! CSV layout, and runs with the same settings lining up sample by sample.
 
-use std::process::Command;
-
-fn gearctl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gearctl"))
-        .args(args)
-        .output()
-        .expect("run gearctl")
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = gearctl(args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON object")
-}
+mod common;
+use common::{gearctl, json};
 
 #[test]
 fn modes_json_lists_ascending_frequencies() {

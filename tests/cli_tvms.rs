@@ -1,24 +1,8 @@
 //! `gearctl tvms` end to end: JSON fields, CSV, crack flags, and errors that name what
 //! was wrong (bad crack flags, bad config file and key).
 
-use std::process::Command;
-
-fn gearctl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gearctl"))
-        .args(args)
-        .output()
-        .expect("run gearctl")
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = gearctl(args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON object")
-}
+mod common;
+use common::{gearctl, json};
 
 #[test]
 fn healthy_json_has_the_documented_fields() {

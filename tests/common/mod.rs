@@ -68,3 +68,22 @@ pub fn mean(pair: &GearPair, c: Option<&CrackSpec>) -> f64 {
 pub fn reduction(pair: &GearPair, c: &CrackSpec) -> f64 {
     (mean(pair, Some(c)) / mean(pair, None) - 1.0) * 100.0
 }
+
+/// Runs the gearctl binary.
+pub fn gearctl(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_gearctl"))
+        .args(args)
+        .output()
+        .expect("run gearctl")
+}
+
+/// Runs gearctl, expects success and one JSON object on stdout.
+pub fn json(args: &[&str]) -> serde_json::Value {
+    let out = gearctl(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
