@@ -46,6 +46,7 @@ pub struct Config {
     pub damping: DampingConfig,
     pub simulation: SimulationConfig,
     pub plant: PlantConfig,
+    pub detector: crate::detect::DetectorConfig,
 }
 
 /// `[damping]`.
@@ -67,6 +68,8 @@ pub struct SimulationConfig {
     pub settle_s: f64,
     pub measurement_channel: String,
     pub anti_alias_taps: usize,
+    /// Measurement noise of the simulator daemon (dB SNR vs the healthy RMS).
+    pub noise_snr_db: f64,
 }
 
 /// `[plant]`: deviations of the simulated gearbox from the ideal model.
@@ -418,6 +421,9 @@ impl Config {
             50.0,
         );
         v.non_negative("plant.load_fluctuation_hz", p.load_fluctuation_hz);
+        if let Err((k, r)) = self.detector.check() {
+            v.fail(k, r);
+        }
         v.result()
     }
 

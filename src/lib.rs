@@ -5,6 +5,7 @@
 //! - [`gear`]: the improved time-varying mesh stiffness (TVMS), healthy and cracked.
 //! - [`cli`]: flags shared by every binary (the crack state).
 //! - [`config`]: the gearbox description (TOML), validated, with embedded defaults.
+//! - [`detect`]: the crack detector (healthy-model residual, indicators, alarm states).
 //! - [`rotor`]: the geared rotor FE model, modes and time integration.
 //! - [`signal`]: statistics, spectra, decimation.
 //! - [`ipc`]: iceoryx2 services, node setup and the frame header wire format.
@@ -19,6 +20,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod detect;
 pub mod gear;
 pub mod ipc;
 pub mod quad;

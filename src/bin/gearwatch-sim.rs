@@ -13,7 +13,7 @@ use gearwatch::config::Config;
 use gearwatch::gear::{CrackSpec, MeshStiffness};
 use gearwatch::ipc::control::{ControlReply, ControlRequest, kind};
 use gearwatch::ipc::{self, FORMAT_VERSION, FrameHeader, control_port, publish::FramePublisher};
-use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
+use gearwatch::rotor::sim::{Block, SimOptions, Simulator, noise_sigma_for_snr};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::prelude::ipc as ioxipc;
 use std::path::PathBuf;
@@ -65,6 +65,12 @@ struct Args {
     /// Simulate the ideal gearbox (no plant deviations).
     #[arg(long)]
     ideal: bool,
+    /// Measurement noise SNR (dB vs the healthy RMS) [default: simulation.noise_snr_db]
+    #[arg(long, allow_negative_numbers = true)]
+    noise_snr_db: Option<f64>,
+    /// No measurement noise.
+    #[arg(long, conflicts_with = "noise_snr_db")]
+    no_noise: bool,
     /// Samples per channel per frame.
     #[arg(long, default_value_t = 1024)]
     frame_samples: usize,
@@ -106,6 +112,11 @@ fn run(a: Args) -> Result<()> {
     opts.seed = a.seed;
     let node = ipc::node(&format!("gearwatch-sim-{machine}"))?;
     let mut sim = Simulator::new(&cfg, &opts)?;
+    let snr = (!a.no_noise).then(|| a.noise_snr_db.unwrap_or(cfg.simulation.noise_snr_db));
+    if let Some(snr) = snr {
+        let sigma = noise_sigma_for_snr(&cfg, &opts, snr, 0.5)?;
+        sim.set_noise(Some(&sigma), a.seed);
+    }
     let nch = sim.channels();
     let publisher = FramePublisher::new(&node, &machine, nch, a.frame_samples)?;
     let fs = sim.sample_rate();
@@ -122,6 +133,7 @@ fn run(a: Args) -> Result<()> {
         crack: None,
         crack_id: 0,
         since: 0,
+        snr,
     };
     let (tx, rx) = std::sync::mpsc::channel::<(Option<CrackSpec>, Result<MeshStiffness, String>)>();
     type Pending = ActiveRequest<ioxipc::Service, ControlRequest, (), ControlReply, ()>;
@@ -243,6 +255,7 @@ struct State {
     crack: Option<CrackSpec>,
     crack_id: u64,
     since: u64,
+    snr: Option<f64>,
 }
 
 fn fill_status(
@@ -258,7 +271,7 @@ fn fill_status(
     let (speed, load) = sim.operating_at(sim.time());
     r.speed_rpm = speed;
     r.load_nm = load;
-    r.noise_snr_db = f64::NAN;
+    r.noise_snr_db = s.snr.unwrap_or(f64::NAN);
     r.frames_published = seq;
     r.uptime_s = start.elapsed().as_secs_f64();
     r.pace_achieved = seq as f64 * frame as f64 / sim.sample_rate() / r.uptime_s.max(1e-9);

@@ -18,6 +18,7 @@
 
 pub mod control;
 pub mod control_port;
+pub mod detector;
 pub mod frame;
 pub mod publish;
 pub mod subscribe;

@@ -42,6 +42,9 @@ pub struct SimOptions {
     /// Overrides of `[simulation]`: time step (s) and mode cut-off (Hz, 0 = full model).
     pub time_step: Option<f64>,
     pub mode_cutoff_hz: Option<f64>,
+    /// Driving-gear angle at the first output sample (rad); 0 = the cracked tooth
+    /// entering mesh. A speed change continues from the angle reached.
+    pub start_angle: f64,
 }
 
 impl SimOptions {
@@ -56,6 +59,7 @@ impl SimOptions {
             seed: 1,
             time_step: None,
             mode_cutoff_hz: None,
+            start_angle: 0.0,
         }
     }
 }
@@ -121,6 +125,7 @@ pub struct Simulator {
     pub states: usize,
     slices: usize,
     load_nm: f64,
+    theta0: f64,
 }
 
 impl Simulator {
@@ -223,6 +228,7 @@ impl Simulator {
             highest_mode_hz: red.highest_hz,
             slices,
             load_nm: opts.load_nm,
+            theta0: opts.start_angle,
         };
         let input = sim.input_at(sim.step);
         sim.e_prev = input.e;
@@ -238,7 +244,7 @@ impl Simulator {
         let t = g as f64 * self.dt;
         match &self.plant {
             Some(p) => {
-                let th = p.angle(self.omega, t);
+                let th = self.theta0 + p.angle(self.omega, t);
                 let (e, k) = p.transmission_error(&self.table, th);
                 StepInput {
                     k,
@@ -248,7 +254,7 @@ impl Simulator {
                 }
             }
             None => StepInput {
-                k: self.table.at(self.omega * t),
+                k: self.table.at(self.theta0 + self.omega * t),
                 e: 0.0,
                 e_dot: 0.0,
                 load: 0.0,
@@ -303,6 +309,21 @@ impl Simulator {
         }
     }
 
+    /// Replaces the measurement noise (σ per channel, m/s²; None = noise-free).
+    pub fn set_noise(&mut self, sigma: Option<&[f64]>, seed: u64) {
+        self.noise = sigma.map(|s| {
+            let dists = (0..self.acc.len())
+                .map(|c| Normal::new(0.0, s.get(c).copied().unwrap_or(0.0).max(0.0)).unwrap())
+                .collect();
+            (ChaCha8Rng::seed_from_u64(seed), dists)
+        });
+    }
+
+    /// The stiffness table in use.
+    pub fn table(&self) -> &Arc<MeshStiffness> {
+        &self.table
+    }
+
     /// Switches to another mesh stiffness table (a new crack state) from the next step.
     pub fn set_table(&mut self, table: Arc<MeshStiffness>) {
         self.table = table;
@@ -334,10 +355,11 @@ impl Simulator {
                     }
                 }
                 let t = g as f64 * self.dt;
-                let th = self
-                    .plant
-                    .as_ref()
-                    .map_or(self.omega * t, |p| p.angle(self.omega, t));
+                let th = self.theta0
+                    + self
+                        .plant
+                        .as_ref()
+                        .map_or(self.omega * t, |p| p.angle(self.omega, t));
                 block.time.push(t);
                 block.angle[0].push(th);
                 block.angle[1].push(th * ratio_teeth);
@@ -347,4 +369,30 @@ impl Simulator {
             }
         }
     }
+}
+
+/// Noise σ per channel for an SNR in dB relative to the noise-free healthy RMS of each
+/// channel under `opts` (crack and noise ignored), from `seconds` of simulation.
+pub fn noise_sigma_for_snr(
+    cfg: &Config,
+    opts: &SimOptions,
+    snr_db: f64,
+    seconds: f64,
+) -> Result<Vec<f64>, SimError> {
+    if !snr_db.is_finite() {
+        return Err(SimError::Invalid(format!(
+            "noise_snr_db = {snr_db}: must be finite"
+        )));
+    }
+    let mut o = opts.clone();
+    o.crack = None;
+    o.noise_sigma = None;
+    let mut sim = Simulator::new(cfg, &o)?;
+    let mut b = Block::default();
+    let n = (seconds * sim.sample_rate()).round().max(16.0) as usize;
+    sim.run(n, &mut b);
+    Ok(b.channels
+        .iter()
+        .map(|c| crate::signal::stats::rms(c) / 10f64.powf(snr_db / 20.0))
+        .collect())
 }

@@ -2,6 +2,7 @@
 //! injection, scenarios, status and alarms join as the daemons arrive.
 
 mod control;
+mod evaluate;
 mod modes;
 mod record;
 mod simulate;
@@ -31,6 +32,8 @@ enum Command {
     Inject(control::InjectArgs),
     /// Show a running simulator's state.
     Status(control::StatusArgs),
+    /// Detection quality offline: delay and depth estimate per crack depth, false alarms.
+    Evaluate(evaluate::EvaluateArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -42,6 +45,7 @@ fn main() -> std::process::ExitCode {
         Command::Record(a) => record::run(a),
         Command::Inject(a) => control::inject(a),
         Command::Status(a) => control::status(a),
+        Command::Evaluate(a) => evaluate::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

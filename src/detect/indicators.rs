@@ -1,0 +1,188 @@
+//! Indicator arithmetic on angle-domain revolutions (`bins` points per driven-gear
+//! revolution): order filtering by FFT (plans made once), the sliding-window peak power,
+//! and the classic gear metrics (crest factor, FM4, NA4*, sideband energy ratio).
+//! Definitions: ../shared/reference/condition-indicators.md.
+
+use crate::signal::stats;
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+/// Removes chosen orders (integer multiples of the revolution) from a revolution record.
+pub struct OrderFilter {
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    keep: Vec<bool>,
+    buf: Vec<Complex<f64>>,
+    scratch: Vec<Complex<f64>>,
+    /// Amplitude per order 0..=bins/2 of the last record given to `apply`.
+    pub amplitude: Vec<f64>,
+}
+
+impl OrderFilter {
+    /// Removes orders 0..=`shaft_orders` and every multiple of `teeth` (the mesh
+    /// harmonics), each with `±sidebands` neighbours.
+    pub fn new(bins: usize, teeth: usize, shaft_orders: usize, sidebands: usize) -> Self {
+        let mut p = FftPlanner::new();
+        let fwd = p.plan_fft_forward(bins);
+        let inv = p.plan_fft_inverse(bins);
+        let half = bins / 2;
+        let mut keep = vec![true; bins];
+        let mut drop = |o: usize| {
+            if o <= half {
+                keep[o] = false;
+                keep[(bins - o) % bins] = false;
+            }
+        };
+        (0..=shaft_orders).for_each(&mut drop);
+        let mut h = teeth;
+        while h <= half + sidebands {
+            for o in h.saturating_sub(sidebands)..=h + sidebands {
+                drop(o);
+            }
+            h += teeth;
+        }
+        let n = fwd
+            .get_inplace_scratch_len()
+            .max(inv.get_inplace_scratch_len());
+        Self {
+            fwd,
+            inv,
+            keep,
+            buf: vec![Complex::default(); bins],
+            scratch: vec![Complex::default(); n],
+            amplitude: vec![0.0; half + 1],
+        }
+    }
+
+    /// Also removes every order above `max` (the aliased band).
+    pub fn with_max_order(mut self, max: usize) -> Self {
+        let n = self.keep.len();
+        for o in (max + 1)..=n / 2 {
+            self.keep[o] = false;
+            self.keep[(n - o) % n] = false;
+        }
+        self
+    }
+
+    /// Filters `x` into `out` (same length) and records the order amplitudes of `x`.
+    pub fn apply(&mut self, x: &[f64], out: &mut Vec<f64>) {
+        let n = self.buf.len();
+        for (b, v) in self.buf.iter_mut().zip(x) {
+            *b = Complex::new(*v, 0.0);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (k, a) in self.amplitude.iter_mut().enumerate() {
+            let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
+            *a = s * self.buf[k].norm() / n as f64;
+        }
+        for (b, k) in self.buf.iter_mut().zip(&self.keep) {
+            if !k {
+                *b = Complex::default();
+            }
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out.clear();
+        out.extend(self.buf.iter().map(|c| c.re / n as f64));
+    }
+}
+
+/// Mean square of `x`.
+pub fn power(x: &[f64]) -> f64 {
+    x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64
+}
+
+/// Largest mean square over circular windows of `w` points: the energy of a localized
+/// event (one tooth) stands out of it where the whole-record power dilutes it.
+pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
+    let n = x.len();
+    let w = w.clamp(1, n.max(1));
+    let mut s: f64 = x[..w].iter().map(|v| v * v).sum();
+    let mut best = s;
+    for i in 0..n {
+        s += x[(i + w) % n].powi(2) - x[i].powi(2);
+        best = best.max(s);
+    }
+    best / w as f64
+}
+
+/// Crest factor: peak |x| over RMS.
+pub fn crest_factor(x: &[f64]) -> f64 {
+    let r = stats::rms(x);
+    let p = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if r > 0.0 { p / r } else { 0.0 }
+}
+
+/// NA4* of a residual record: its fourth moment over the square of the healthy
+/// baseline's variance (the baseline held fixed, as NA4* prescribes).
+pub fn na4_star(x: &[f64], baseline_variance: f64) -> f64 {
+    let m = stats::mean(x);
+    let m4 = x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / x.len().max(1) as f64;
+    if baseline_variance > 0.0 {
+        m4 / (baseline_variance * baseline_variance)
+    } else {
+        0.0
+    }
+}
+
+/// Sideband energy ratio around the first mesh harmonic (order `teeth`): the six
+/// sidebands each side spaced by the revolution, over the mesh amplitude.
+pub fn sideband_energy_ratio(amplitude: &[f64], teeth: usize) -> f64 {
+    let a = amplitude.get(teeth).copied().unwrap_or(0.0);
+    let sb: f64 = (1..=6)
+        .map(|i| {
+            amplitude.get(teeth - i).copied().unwrap_or(0.0)
+                + amplitude.get(teeth + i).copied().unwrap_or(0.0)
+        })
+        .sum();
+    if a > 0.0 { sb / a } else { 0.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    /// A naive DFT's amplitudes and the filter's removal of mesh orders.
+    #[test]
+    fn order_filter_against_naive_dft() {
+        let n = 256;
+        let x: Vec<f64> = (0..n)
+            .map(|j| {
+                let t = TAU * j as f64 / n as f64;
+                1.5 + 2.0 * (25.0 * t).cos() + 0.5 * (7.0 * t + 0.3).sin() + 0.25 * (50.0 * t).sin()
+            })
+            .collect();
+        let mut f = OrderFilter::new(n, 25, 1, 0);
+        let mut out = Vec::new();
+        f.apply(&x, &mut out);
+        for k in [0usize, 7, 25, 50, 3] {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (j, v) in x.iter().enumerate() {
+                let p = TAU * (k * j) as f64 / n as f64;
+                re += v * p.cos();
+                im -= v * p.sin();
+            }
+            let s = if k == 0 { 1.0 } else { 2.0 };
+            let naive = s * (re * re + im * im).sqrt() / n as f64;
+            assert!((naive - f.amplitude[k]).abs() < 1e-9, "order {k}");
+        }
+        // Orders 0, 1, 25, 50 removed: the order-7 sine is what remains.
+        for (j, v) in out.iter().enumerate() {
+            let t = TAU * j as f64 / n as f64;
+            assert!((v - 0.5 * (7.0 * t + 0.3).sin()).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn peak_window_finds_a_burst() {
+        let mut x = vec![0.1; 100];
+        x[98] = 3.0;
+        x[1] = 3.0; // wraps around the record's end
+        let p = peak_window_power(&x, 5);
+        assert!((p - (2.0 * 9.0 + 3.0 * 0.01) / 5.0).abs() < 1e-12);
+        assert!((crest_factor(&[1.0, -1.0, 1.0, -1.0]) - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,25 @@
+//! The crack detector: a healthy model of the gearbox, the residual of the measured
+//! signal against it, indicators per driven-gear revolution, and alarm states.
+//!
+//! - [`settings`]: the `[detector]` config section.
+//! - [`reference`]: the detector's own model at an operating point (healthy response as
+//!   a function of shaft angle; crack-depth sweep for severity).
+//! - [`resample`]: angle-domain revolutions from samples and angles.
+//! - [`indicators`]: order filtering and indicator arithmetic.
+//! - [`baseline`]: what is learnt from the healthy start of each operating point.
+//! - [`monitor`]: frames in, states out, for one machine.
+//! - [`state`]: states and log records.
+//! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
+
+pub mod baseline;
+pub mod indicators;
+pub mod monitor;
+pub mod offline;
+pub mod reference;
+pub mod resample;
+pub mod settings;
+pub mod state;
+
+pub use monitor::{FrameIn, Monitor, Status};
+pub use settings::DetectorConfig;
+pub use state::{Event, Indicators, State, StateChange};

@@ -1,0 +1,688 @@
+//! The monitor of one machine: frames in, state changes out.
+//!
+//! Data path per frame (data manipulation, ISO 13374 terms): per-sample shaft angles
+//! from the header's frame-start angles (a quadratic through the previous, this and the
+//! next frame's start angles: one frame of look-ahead keeps angle errors under speed
+//! fluctuation near 1e-4 rad) → model residual r = x − healthy(θ1) → angle-domain
+//! revolutions of the driven gear (x and r) → residual minus its learnt repeatable part,
+//! d → fast and slow synchronous averages of d with shaft and mesh orders removed →
+//! indicators. State detection: baseline statistics, M-of-N persistence, hysteresis,
+//! latching until acknowledged; NOT_OK for missing or unusable input.
+//!
+//! The monitor never sees the header's ground-truth crack fields: [`FrameIn`] has none.
+
+use super::baseline::{Baseline, Learner};
+use super::indicators::{self, OrderFilter, peak_window_power, power};
+use super::reference::{Reference, order_filter};
+use super::resample::{AngleResampler, Revolution};
+use super::settings::DetectorConfig;
+use super::state::{Event, Indicators, State, StateChange, Thresholds, Trend, now_rfc3339};
+use crate::signal::stats;
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+/// What the monitor takes from a frame: the measurement channel and the header fields a
+/// real acquisition system has (no ground truth).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameIn<'a> {
+    pub sequence: u64,
+    pub first_sample: u64,
+    pub sample_rate_hz: f64,
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+    pub angle_driving_rad: f64,
+    pub angle_driven_rad: f64,
+    pub samples: &'a [f32],
+}
+
+/// An owned frame waiting for the next one's start angles.
+struct Held {
+    sequence: u64,
+    first_sample: u64,
+    fs: f64,
+    speed_rpm: f64,
+    load_nm: f64,
+    a: [f64; 2],
+    x: Vec<f64>,
+}
+
+/// Synchronous average of the last K revolutions (running sum).
+struct Average {
+    k: usize,
+    ring: VecDeque<Vec<f64>>,
+    sum: Vec<f64>,
+}
+
+impl Average {
+    fn new(k: usize, bins: usize) -> Self {
+        Self {
+            k,
+            ring: VecDeque::with_capacity(k + 1),
+            sum: vec![0.0; bins],
+        }
+    }
+    fn push(&mut self, d: &[f64]) {
+        for (s, v) in self.sum.iter_mut().zip(d) {
+            *s += v;
+        }
+        self.ring.push_back(d.to_vec());
+        if self.ring.len() > self.k {
+            let old = self.ring.pop_front().unwrap();
+            for (s, v) in self.sum.iter_mut().zip(&old) {
+                *s -= v;
+            }
+        }
+    }
+    fn full(&self) -> bool {
+        self.ring.len() == self.k
+    }
+    fn mean(&self, out: &mut Vec<f64>) {
+        out.clear();
+        let n = self.ring.len().max(1) as f64;
+        out.extend(self.sum.iter().map(|s| s / n));
+    }
+    fn clear(&mut self) {
+        self.ring.clear();
+        self.sum.iter_mut().for_each(|s| *s = 0.0);
+    }
+}
+
+/// Per-machine status for status queries.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Status {
+    pub machine: String,
+    pub state: State,
+    pub reason: String,
+    pub baseline_ready: bool,
+    pub frames_processed: u64,
+    pub gaps_seen: u64,
+    pub revolutions: u64,
+    pub reference_speed_rpm: Option<f64>,
+    pub indicators: Indicators,
+    pub acknowledged: bool,
+}
+
+/// Processing stages of one operating point.
+struct Processing {
+    reference: Arc<Reference>,
+    resampler: AngleResampler,
+    filter: OrderFilter,
+    classic: OrderFilter,
+    difference: OrderFilter,
+    learner: Learner,
+    baseline: Option<Baseline>,
+    fast: Average,
+    slow: Average,
+    raw: Average,
+    window: usize,
+}
+
+/// The monitor of one machine.
+pub struct Monitor {
+    pub machine: String,
+    cfg: DetectorConfig,
+    proc: Option<Processing>,
+    /// Operating point a reference is wanted for (the owner builds it).
+    wanted: Option<(f64, f64)>,
+    held: Option<Held>,
+    prev_start: Option<(u64, [f64; 2])>,
+    resync: bool,
+    off_point: u32,
+    op_fault: Option<String>,
+    last_frame_at: Option<f64>,
+    stale: bool,
+    history: VecDeque<(bool, bool)>,
+    below_clear: usize,
+    latched: Option<State>,
+    latched_reason: String,
+    acked: bool,
+    reported: State,
+    last: Indicators,
+    thresholds: Thresholds,
+    frames: u64,
+    gaps: u64,
+    revolutions: u64,
+    last_seq: u64,
+    last_sample: u64,
+    last_op: (f64, f64),
+    fs: f64,
+}
+
+impl Monitor {
+    pub fn new(machine: &str, cfg: DetectorConfig) -> Self {
+        Self {
+            machine: machine.into(),
+            cfg,
+            proc: None,
+            wanted: None,
+            held: None,
+            prev_start: None,
+            resync: false,
+            off_point: 0,
+            op_fault: None,
+            last_frame_at: None,
+            stale: false,
+            history: VecDeque::new(),
+            below_clear: 0,
+            latched: None,
+            latched_reason: String::new(),
+            acked: false,
+            reported: State::NotOk,
+            last: Indicators::default(),
+            thresholds: Thresholds::default(),
+            frames: 0,
+            gaps: 0,
+            revolutions: 0,
+            last_seq: 0,
+            last_sample: 0,
+            last_op: (0.0, 0.0),
+            fs: 1.0,
+        }
+    }
+
+    /// New thresholds and rules (SIGHUP). The baseline is kept; setpoints are
+    /// recomputed from it at the next revolution.
+    pub fn set_config(&mut self, cfg: DetectorConfig) {
+        self.cfg = cfg;
+    }
+
+    /// The operating point a reference should be built for, if one is wanted and not
+    /// yet supplied.
+    pub fn wanted_reference(&self) -> Option<(f64, f64)> {
+        self.wanted
+    }
+
+    /// Supplies the reference for the wanted operating point (ignored if no longer
+    /// wanted, e.g. the speed moved on meanwhile). A baseline saved for the same point
+    /// may be given to skip learning.
+    pub fn set_reference(&mut self, r: Arc<Reference>, baseline: Option<Baseline>) {
+        match self.wanted {
+            Some((s, l)) if s == r.speed_rpm && l == r.load_nm => {}
+            _ => return,
+        }
+        self.wanted = None;
+        let bins = r.bins;
+        let teeth = r.teeth[1] as usize;
+        let c = &self.cfg;
+        let baseline = baseline
+            .filter(|b| b.bins == bins && b.speed_rpm == r.speed_rpm && b.load_nm == r.load_nm);
+        self.proc = Some(Processing {
+            resampler: AngleResampler::new(bins, 2),
+            filter: order_filter(bins, r.teeth[1], r.max_order()),
+            classic: OrderFilter::new(bins, teeth, 2, 0).with_max_order(r.max_order()),
+            difference: OrderFilter::new(bins, teeth, 2, 1).with_max_order(r.max_order()),
+            learner: Learner::new(
+                r.hunting_revolutions(),
+                bins,
+                c.template_revolutions,
+                c.stats_revolutions,
+            ),
+            baseline,
+            fast: Average::new(c.fast_average_revolutions, bins),
+            slow: Average::new(c.slow_average_revolutions, bins),
+            raw: Average::new(c.fast_average_revolutions, bins),
+            window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
+            reference: r,
+        });
+        self.history.clear();
+        self.resync = false;
+    }
+
+    /// The learnt baseline (to save with --baseline).
+    pub fn baseline(&self) -> Option<&Baseline> {
+        self.proc.as_ref()?.baseline.as_ref()
+    }
+
+    /// Takes one frame. `now` is a monotonic wall clock in seconds (deadlines).
+    pub fn push_frame(&mut self, f: &FrameIn, now: f64, out: &mut Vec<Event>) {
+        self.last_frame_at = Some(now);
+        self.stale = false;
+        self.frames += 1;
+        let next_a = [f.angle_driving_rad, f.angle_driven_rad];
+        if let Some(h) = self.held.take() {
+            if f.sequence == h.sequence + 1 {
+                self.process(h, Some(next_a), out);
+            } else {
+                self.gaps += 1;
+                let why = if f.sequence <= h.sequence {
+                    format!(
+                        "stream restarted (sequence {} after {})",
+                        f.sequence, h.sequence
+                    )
+                } else {
+                    format!("sequence gap: {} frames lost", f.sequence - h.sequence - 1)
+                };
+                tracing::warn!(machine = %self.machine, "{why}");
+                self.process(h, None, out);
+                self.resynchronise();
+            }
+        }
+        self.check_operating_point(f.speed_rpm, f.load_nm);
+        self.held = Some(Held {
+            sequence: f.sequence,
+            first_sample: f.first_sample,
+            fs: f.sample_rate_hz,
+            speed_rpm: f.speed_rpm,
+            load_nm: f.load_nm,
+            a: next_a,
+            x: f.samples.iter().map(|v| *v as f64).collect(),
+        });
+        self.emit_if_changed(out);
+    }
+
+    /// Deadline check; call periodically.
+    pub fn tick(&mut self, now: f64, out: &mut Vec<Event>) {
+        if let Some(t) = self.last_frame_at
+            && !self.stale
+            && now - t > self.cfg.frame_deadline_s
+        {
+            self.stale = true;
+            self.held = None;
+            self.resynchronise();
+        }
+        self.emit_if_changed(out);
+    }
+
+    /// Operator acknowledgement: latched alarms clear once their condition has cleared.
+    pub fn acknowledge(&mut self, out: &mut Vec<Event>) {
+        self.acked = true;
+        let state = self.effective().0;
+        out.push(Event::Change(Box::new(self.record(
+            "acknowledge",
+            state,
+            state,
+            "operator acknowledged".into(),
+        ))));
+        self.release_if_cleared();
+        self.emit_if_changed(out);
+    }
+
+    fn release_if_cleared(&mut self) {
+        if self.latched.is_some() && self.acked && self.below_clear >= self.cfg.clear_revolutions {
+            self.latched = None;
+        }
+    }
+
+    fn resynchronise(&mut self) {
+        self.prev_start = None;
+        self.resync = true;
+        if let Some(p) = &mut self.proc {
+            p.resampler.reset();
+            p.fast.clear();
+            p.slow.clear();
+            p.raw.clear();
+        }
+        self.history.clear();
+    }
+
+    fn check_operating_point(&mut self, speed: f64, load: f64) {
+        let [lo, hi] = self.cfg.speed_range_rpm;
+        if !(speed.is_finite() && (lo..=hi).contains(&speed) && load.is_finite()) {
+            if self.op_fault.is_none() {
+                self.resynchronise();
+            }
+            self.op_fault = Some(format!(
+                "speed {speed:.1} rpm outside the modelled range {lo}..{hi} rpm"
+            ));
+            return;
+        }
+        self.op_fault = None;
+        let point = (speed.round(), (load * 10.0).round() / 10.0);
+        let reference = self
+            .proc
+            .as_ref()
+            .map(|p| (p.reference.speed_rpm, p.reference.load_nm));
+        let (rs, rl) = match (reference, self.wanted) {
+            (Some(r), _) => r,
+            (None, Some(w)) => w,
+            (None, None) => {
+                self.wanted = Some(point);
+                return;
+            }
+        };
+        let off = (speed - rs).abs() > rs * self.cfg.speed_tolerance_pct / 100.0
+            || (load - rl).abs() > rl.abs().max(1.0) * self.cfg.load_tolerance_pct / 100.0;
+        self.off_point = if off { self.off_point + 1 } else { 0 };
+        if self.off_point >= 2 {
+            tracing::info!(machine = %self.machine, speed_rpm = speed, load_nm = load, "operating point changed: preparing a new reference");
+            self.off_point = 0;
+            self.proc = None;
+            self.wanted = Some(point);
+            self.resynchronise();
+        }
+    }
+
+    /// Per-sample angles of a held frame, then its residual and revolutions.
+    fn process(&mut self, h: Held, next: Option<[f64; 2]>, out: &mut Vec<Event>) {
+        let prev = self
+            .prev_start
+            .filter(|(s, _)| *s + 1 == h.sequence)
+            .map(|(_, a)| a);
+        self.prev_start = Some((h.sequence, h.a));
+        self.last_seq = h.sequence;
+        self.last_op = (h.speed_rpm, h.load_nm);
+        self.fs = h.fs;
+        if self.op_fault.is_some() {
+            return;
+        }
+        let Some(p) = &mut self.proc else { return };
+        let n = h.x.len();
+        let t_frame = n as f64 / h.fs;
+        let ratio = p.reference.teeth[0] as f64 / p.reference.teeth[1] as f64;
+        let mut ang = [vec![0.0; n], vec![0.0; n]];
+        for g in 0..2 {
+            let a0 = h.a[g];
+            // θ(t) = a0 + b t + c t² over the frame.
+            let w = h.speed_rpm * std::f64::consts::TAU / 60.0 * if g == 0 { 1.0 } else { ratio };
+            let (b, c) = match (prev, next) {
+                (Some(p0), Some(n1)) => (
+                    (n1[g] - p0[g]) / (2.0 * t_frame),
+                    (n1[g] - 2.0 * a0 + p0[g]) / (2.0 * t_frame * t_frame),
+                ),
+                (None, Some(n1)) => ((n1[g] - a0) / t_frame, 0.0),
+                _ => (w, 0.0),
+            };
+            for (i, v) in ang[g].iter_mut().enumerate() {
+                let t = i as f64 / h.fs;
+                *v = a0 + b * t + c * t * t;
+            }
+        }
+        let r: Vec<f64> =
+            h.x.iter()
+                .zip(&ang[0])
+                .map(|(x, th)| x - p.reference.healthy(*th))
+                .collect();
+        let mut revs = Vec::new();
+        p.resampler.push(&ang[1], &[&h.x, &r], |rev| revs.push(rev));
+        self.last_sample = h.first_sample + n as u64;
+        for rev in revs {
+            self.revolution(rev, out);
+        }
+    }
+
+    fn revolution(&mut self, rev: Revolution, out: &mut Vec<Event>) {
+        self.revolutions += 1;
+        let c = self.cfg.clone();
+        let Some(p) = &mut self.proc else { return };
+        let (x, r) = (&rev.signals[0], &rev.signals[1]);
+        // The revolution's mean driving speed from its length in samples.
+        let ratio = p.reference.teeth[1] as f64 / p.reference.teeth[0] as f64;
+        let rpm = 60.0 * self.fs / rev.samples.max(1.0) * ratio;
+        let delta = rpm / p.reference.speed_rpm - 1.0;
+        if p.baseline.is_none() && !p.learner.add_template(rev.index, delta, r) {
+            return;
+        }
+        let slot = p.learner.slot(rev.index);
+        let mut pred = Vec::new();
+        match &p.baseline {
+            Some(b) => b.template.predict(slot, delta, &mut pred),
+            None => p
+                .learner
+                .template()
+                .unwrap()
+                .predict(slot, delta, &mut pred),
+        }
+        let d: Vec<f64> = r.iter().zip(&pred).map(|(a, b)| a - b).collect();
+        p.fast.push(&d);
+        p.slow.push(&d);
+        p.raw.push(x);
+        let mut ind = Indicators {
+            revolution: rev.index,
+            rms: stats::rms(x),
+            kurtosis: stats::kurtosis(x),
+            residual_rms: stats::rms(&d),
+            residual_kurtosis: stats::kurtosis(&d),
+            ..Default::default()
+        };
+        // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
+        let mut avg = Vec::new();
+        let mut filt = Vec::new();
+        p.raw.mean(&mut avg);
+        p.classic.apply(&avg, &mut filt);
+        ind.crest_factor = indicators::crest_factor(&filt);
+        ind.sideband_energy_ratio =
+            indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
+        let classic_var = power(&filt);
+        let mut diff = Vec::new();
+        p.difference.apply(&avg, &mut diff);
+        ind.fm4 = stats::kurtosis(&diff);
+        // Residual averages.
+        p.fast.mean(&mut avg);
+        p.filter.apply(&avg, &mut filt);
+        let (pf, ef) = (peak_window_power(&filt, p.window), power(&filt));
+        ind.tsa_residual_rms = ef.sqrt();
+        ind.tsa_residual_kurtosis = stats::kurtosis(&filt);
+        ind.peak_power_fast = pf;
+        let (ps, es) = if p.slow.full() {
+            p.slow.mean(&mut avg);
+            p.filter.apply(&avg, &mut filt);
+            (peak_window_power(&filt, p.window), power(&filt))
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        ind.peak_power_slow = ps;
+        if p.baseline.is_none() {
+            p.learner.stored.push((slot, delta, r.clone()));
+            p.learner.per_rev[0].push(ind.rms);
+            p.learner.per_rev[1].push(ind.kurtosis);
+            p.learner.per_rev[2].push(ind.residual_rms);
+            p.learner.per_rev[3].push(ind.residual_kurtosis);
+            p.learner.classic_var.push(classic_var);
+            if p.learner.stats_done() {
+                let b = p.learner.finish(
+                    p.reference.speed_rpm,
+                    p.reference.load_nm,
+                    c.fast_average_revolutions,
+                    c.slow_average_revolutions,
+                    p.window,
+                    &mut p.filter,
+                );
+                tracing::info!(machine = %self.machine, speed_rpm = b.speed_rpm, "baseline learnt");
+                p.baseline = Some(b);
+                // The averages restart on the final template.
+                p.fast.clear();
+                p.slow.clear();
+                p.raw.clear();
+            }
+            self.last = ind;
+            return;
+        }
+        if !p.fast.full() {
+            self.last = ind;
+            return;
+        }
+        self.resync = false;
+        let b = p.baseline.as_ref().unwrap();
+        ind.na4 = indicators::na4_star(&filt, b.classic_variance);
+        ind.rms_change_pct = stats::relative_change_pct(ind.rms, b.rms.mean);
+        ind.kurtosis_change_pct = stats::relative_change_pct(ind.kurtosis, b.kurtosis.mean);
+        ind.residual_rms_change_pct =
+            stats::relative_change_pct(ind.residual_rms, b.residual_rms.mean);
+        ind.residual_kurtosis_change_pct =
+            stats::relative_change_pct(ind.residual_kurtosis, b.residual_kurtosis.mean);
+        ind.z_fast = b.peak_fast.z(pf);
+        ind.z_slow = if ps.is_nan() {
+            f64::NAN
+        } else {
+            b.peak_slow.z(ps)
+        };
+        let setpoint = |m: &super::baseline::MeanSd, k: f64| {
+            (m.mean + k * m.sd).max(m.mean * (1.0 + c.floor_pct / 100.0))
+        };
+        let th = Thresholds {
+            alert_fast: setpoint(&b.peak_fast, c.alert_sigma),
+            alert_slow: setpoint(&b.peak_slow, c.alert_sigma),
+            clear_fast: b.peak_fast.mean + c.clear_sigma * b.peak_fast.sd,
+            clear_slow: b.peak_slow.mean + c.clear_sigma * b.peak_slow.sd,
+            danger_depth_mm: c.danger_depth_mm,
+        };
+        let exceed = pf > th.alert_fast || ps > th.alert_slow;
+        let below = pf < th.clear_fast && !(ps >= th.clear_slow);
+        // Severity from the fast average when it is clearly above noise, else the slow.
+        let (e_sig, sd) = if ind.z_fast > 10.0 || es.is_nan() {
+            (ef - b.power_fast.mean, b.power_fast.sd)
+        } else {
+            (es - b.power_slow.mean, b.power_slow.sd)
+        };
+        let reference = &p.reference;
+        let q = reference.depth_for(e_sig);
+        ind.estimated_depth_mm = q.map(|q| q * 1e3);
+        let top = reference.severity.last().map_or(0.0, |s| s.0);
+        ind.depth_range_mm = q.map(|_| {
+            let lo = reference.depth_for(e_sig - 2.0 * sd).unwrap_or(0.0);
+            let hi = reference.depth_for(e_sig + 2.0 * sd).unwrap_or(top);
+            [lo * 1e3, hi * 1e3]
+        });
+        let danger = exceed
+            && ind
+                .estimated_depth_mm
+                .is_none_or(|q| q >= c.danger_depth_mm);
+        let [m, n] = c.persistence;
+        self.history.push_back((exceed, danger));
+        while self.history.len() > n {
+            self.history.pop_front();
+        }
+        let n_exceed = self.history.iter().filter(|h| h.0).count();
+        let n_danger = self.history.iter().filter(|h| h.1).count();
+        let level = if n_danger >= m {
+            Some(State::Danger)
+        } else if n_exceed >= m {
+            Some(State::Alert)
+        } else {
+            None
+        };
+        self.below_clear = if below { self.below_clear + 1 } else { 0 };
+        if let Some(l) = level
+            && self.latched.is_none_or(|x| l > x)
+        {
+            self.latched = Some(l);
+            self.acked = false;
+            self.latched_reason = match l {
+                State::Danger => format!(
+                    "estimated crack depth {:.2} mm >= {} mm in {n_danger} of the last {n} revolutions",
+                    ind.estimated_depth_mm.unwrap_or(f64::NAN),
+                    c.danger_depth_mm
+                ),
+                _ => format!(
+                    "residual peak power above the setpoint in {n_exceed} of the last {n} revolutions (z fast {:.1}, z slow {:.1}, setpoint {} sigma)",
+                    ind.z_fast, ind.z_slow, c.alert_sigma
+                ),
+            };
+        }
+        self.thresholds = th;
+        self.last = ind;
+        self.release_if_cleared();
+        if (self.revolutions as usize).is_multiple_of(c.trend_interval_revolutions) {
+            out.push(Event::Trend(Box::new(Trend {
+                time: now_rfc3339(),
+                machine: self.machine.clone(),
+                state: self.effective().0,
+                sequence: self.last_seq,
+                indicators: self.last.clone(),
+            })));
+        }
+        self.emit_if_changed(out);
+    }
+
+    /// The state now and why.
+    fn effective(&self) -> (State, String) {
+        if self.stale {
+            return (
+                State::NotOk,
+                format!("no frame for more than {} s", self.cfg.frame_deadline_s),
+            );
+        }
+        if self.last_frame_at.is_none() {
+            return (State::NotOk, "waiting for frames".into());
+        }
+        if let Some(f) = &self.op_fault {
+            return (State::NotOk, f.clone());
+        }
+        let Some(p) = &self.proc else {
+            let (s, l) = self.wanted.unwrap_or(self.last_op);
+            return (
+                State::NotOk,
+                format!("reference not ready: preparing the healthy model at {s} rpm, {l} N·m"),
+            );
+        };
+        if p.baseline.is_none() {
+            let l = &p.learner;
+            return (
+                State::NotOk,
+                format!(
+                    "learning the baseline: {} of {} template revolutions, {} of {} statistics revolutions",
+                    l.template_seen().min(l.template_target),
+                    l.template_target,
+                    l.stored.len(),
+                    l.stats_target
+                ),
+            );
+        }
+        if self.resync {
+            return (State::NotOk, "resynchronising after an interruption".into());
+        }
+        match self.latched {
+            Some(l) if self.below_clear >= self.cfg.clear_revolutions => (
+                l,
+                format!(
+                    "{} (condition cleared, awaiting acknowledgement)",
+                    self.latched_reason
+                ),
+            ),
+            Some(l) => (l, self.latched_reason.clone()),
+            None => (State::Ok, "no crack indication".into()),
+        }
+    }
+
+    fn record(
+        &self,
+        event: &'static str,
+        state: State,
+        prev: State,
+        reason: String,
+    ) -> StateChange {
+        StateChange {
+            time: now_rfc3339(),
+            machine: self.machine.clone(),
+            event,
+            state,
+            previous_state: prev,
+            reason,
+            sequence: self.last_seq,
+            sample_index: self.last_sample,
+            speed_rpm: self.last_op.0,
+            load_nm: self.last_op.1,
+            estimated_depth_mm: self.last.estimated_depth_mm,
+            depth_range_mm: self.last.depth_range_mm,
+            indicators: self.last.clone(),
+            thresholds: self.thresholds,
+        }
+    }
+
+    fn emit_if_changed(&mut self, out: &mut Vec<Event>) {
+        let (state, reason) = self.effective();
+        if state != self.reported {
+            let rec = self.record("state_change", state, self.reported, reason);
+            tracing::info!(machine = %self.machine, state = state.as_str(), previous = self.reported.as_str(), reason = %rec.reason, "state change");
+            self.reported = state;
+            out.push(Event::Change(Box::new(rec)));
+        }
+    }
+
+    /// Status snapshot.
+    pub fn status(&self) -> Status {
+        let (state, reason) = self.effective();
+        Status {
+            machine: self.machine.clone(),
+            state,
+            reason,
+            baseline_ready: self.baseline().is_some(),
+            frames_processed: self.frames,
+            gaps_seen: self.gaps,
+            revolutions: self.revolutions,
+            reference_speed_rpm: self.proc.as_ref().map(|p| p.reference.speed_rpm),
+            indicators: self.last.clone(),
+            acknowledged: self.acked,
+        }
+    }
+}

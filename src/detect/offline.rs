@@ -1,0 +1,209 @@
+//! The detector offline: the in-process simulator (plant deviations, noise) feeding the
+//! same [`Monitor`] the daemon uses, frame by frame, at full speed. This is how
+//! `gearctl evaluate` measures detection delay, depth estimates and false alarms.
+//!
+//! A crack case: learn the baseline once on the healthy plant, then for each case start
+//! the plant afresh with the learnt baseline loaded, run healthy until the onset, switch
+//! to the cracked stiffness table, and run on. Alarms before the onset are false alarms.
+
+use super::baseline::Baseline;
+use super::monitor::{FrameIn, Monitor};
+use super::reference::Reference;
+use super::settings::DetectorConfig;
+use super::state::{Event, State, StateChange};
+use crate::config::Config;
+use crate::gear::{CrackSpec, MeshStiffness};
+use crate::rotor::sim::{Block, SimError, SimOptions, Simulator, noise_sigma_for_snr};
+use std::sync::Arc;
+
+/// Samples per frame, as the daemon's default.
+pub const FRAME: usize = 1024;
+
+/// One offline run of the plant and the monitor.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// Simulated seconds in all.
+    pub seconds: f64,
+    /// Crack switched in at this time (s), if any.
+    pub onset_s: Option<f64>,
+    pub crack: Option<CrackSpec>,
+    pub snr_db: Option<f64>,
+    pub seed: u64,
+}
+
+/// What happened.
+#[derive(Debug, Clone, Default)]
+pub struct Outcome {
+    pub changes: Vec<StateChange>,
+    /// Driven-gear revolutions from onset to the first ALERT (or DANGER) line.
+    pub alert_delay_revolutions: Option<f64>,
+    pub danger_delay_revolutions: Option<f64>,
+    /// Alarms (ALERT/DANGER raised) before the onset, or in a healthy run.
+    pub false_alarms: usize,
+    /// Median of the depth estimates over the last 20 judged revolutions (mm).
+    pub estimated_depth_mm: Option<f64>,
+    pub depth_range_mm: Option<[f64; 2]>,
+    pub simulated_s: f64,
+    pub revolutions: u64,
+}
+
+/// Builds the reference for the monitor's wanted operating point.
+pub fn reference_for(
+    cfg: &Config,
+    dc: &DetectorConfig,
+    point: (f64, f64),
+    channel: usize,
+) -> Result<Arc<Reference>, SimError> {
+    let depths: Vec<f64> = dc.severity_depths_mm.iter().map(|d| d * 1e-3).collect();
+    let r = Reference::build(cfg, point.0, point.1, channel, &depths)?;
+    if std::env::var_os("GEARWATCH_DEBUG_REFERENCE").is_some() {
+        eprintln!(
+            "reference {:?} fit_rms {} severity {:?}",
+            point, r.fit_rms, r.severity
+        );
+    }
+    Ok(Arc::new(r))
+}
+
+/// Runs the plant through a monitor. `baseline`: a learnt baseline to load (skips
+/// learning); `on_revolution` sees each frame's events and the monitor (live views).
+pub fn run(
+    cfg: &Config,
+    run: &Run,
+    baseline: Option<&Baseline>,
+    mut on_frame: impl FnMut(&Monitor, &[Event]),
+) -> Result<(Outcome, Monitor), SimError> {
+    let dc = cfg.detector.clone();
+    let mut opts = SimOptions::from_config(cfg);
+    opts.plant = true;
+    opts.seed = run.seed;
+    if let Some(snr) = run.snr_db {
+        opts.noise_sigma = Some(noise_sigma_for_snr(cfg, &opts, snr, 0.5)?);
+    }
+    let mut sim = Simulator::new(cfg, &opts)?;
+    let cracked = match &run.crack {
+        Some(c) => Some(Arc::new(MeshStiffness::build(
+            sim.pair(),
+            Some(c),
+            sim.slices(),
+        )?)),
+        None => None,
+    };
+    let fs = sim.sample_rate();
+    let ch = sim.measurement;
+    let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
+    let mut mon = Monitor::new(&cfg.machine.name, dc.clone());
+    let mut reference: Option<Arc<Reference>> = None;
+    let mut out = Outcome::default();
+    let mut block = Block::default();
+    let frames = (run.seconds * fs / FRAME as f64).ceil() as u64;
+    let mut events = Vec::new();
+    let mut estimates: Vec<(f64, [f64; 2])> = Vec::new();
+    let mut switched = false;
+    for seq in 0..frames {
+        let t = seq as f64 * FRAME as f64 / fs;
+        if let (Some(on), Some(c), false) = (run.onset_s, &cracked, switched)
+            && t >= on
+        {
+            sim.set_table(Arc::clone(c));
+            switched = true;
+        }
+        sim.run(FRAME, &mut block);
+        let (speed, load) = sim.operating_at(block.time[0] + 0.5 * FRAME as f64 / fs);
+        let x: Vec<f32> = block.channels[ch].iter().map(|v| *v as f32).collect();
+        let f = FrameIn {
+            sequence: seq,
+            first_sample: seq * FRAME as u64,
+            sample_rate_hz: fs,
+            speed_rpm: speed,
+            load_nm: load,
+            angle_driving_rad: block.angle[0][0],
+            angle_driven_rad: block.angle[1][0],
+            samples: &x,
+        };
+        events.clear();
+        mon.push_frame(&f, t, &mut events);
+        if let Some(point) = mon.wanted_reference() {
+            let r = match &reference {
+                Some(r) if (r.speed_rpm, r.load_nm) == point => Arc::clone(r),
+                _ => reference_for(cfg, &dc, point, ch)?,
+            };
+            reference = Some(Arc::clone(&r));
+            mon.set_reference(r, baseline.cloned());
+        }
+        let st = mon.status();
+        if switched
+            && st.baseline_ready
+            && let (Some(q), Some(r)) = (
+                st.indicators.estimated_depth_mm,
+                st.indicators.depth_range_mm,
+            )
+        {
+            estimates.push((q, r));
+        }
+        for e in &events {
+            if let Event::Change(c) = e {
+                if c.event == "state_change" && matches!(c.state, State::Alert | State::Danger) {
+                    let t_alarm = c.sample_index as f64 / fs;
+                    match run.onset_s.filter(|_| run.crack.is_some()) {
+                        Some(on) if t_alarm >= on => {
+                            let f2 = speed / 60.0 * teeth[0] as f64 / teeth[1] as f64;
+                            let revs = (t_alarm - on) * f2;
+                            if out.alert_delay_revolutions.is_none() {
+                                out.alert_delay_revolutions = Some(revs);
+                            }
+                            if c.state == State::Danger && out.danger_delay_revolutions.is_none() {
+                                out.danger_delay_revolutions = Some(revs);
+                            }
+                        }
+                        _ => out.false_alarms += 1,
+                    }
+                }
+                out.changes.push((**c).clone());
+            }
+        }
+        on_frame(&mon, &events);
+    }
+    let from = estimates.len().saturating_sub(20);
+    let tail = &mut estimates[from..];
+    if !tail.is_empty() {
+        tail.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let m = tail[tail.len() / 2];
+        out.estimated_depth_mm = Some(m.0);
+        out.depth_range_mm = Some(m.1);
+    }
+    out.simulated_s = frames as f64 * FRAME as f64 / fs;
+    out.revolutions = mon.status().revolutions;
+    Ok((out, mon))
+}
+
+/// Learns a baseline on the healthy plant (the first run of an evaluation).
+pub fn learn_baseline(cfg: &Config, snr_db: Option<f64>, seed: u64) -> Result<Baseline, SimError> {
+    let dc = &cfg.detector;
+    let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
+        / cfg.gears.driven.teeth as f64;
+    let (z1, z2) = (cfg.gears.driving.teeth, cfg.gears.driven.teeth);
+    let (mut a, mut b) = (z1, z2);
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    let hunting = (z1 / a) as f64;
+    let revs = (dc.template_revolutions as f64 / hunting).ceil() * hunting
+        + dc.stats_revolutions as f64
+        + 10.0;
+    let (_, mon) = run(
+        cfg,
+        &Run {
+            seconds: revs / f2,
+            onset_s: None,
+            crack: None,
+            snr_db,
+            seed,
+        },
+        None,
+        |_, _| {},
+    )?;
+    mon.baseline()
+        .cloned()
+        .ok_or_else(|| SimError::Invalid("baseline not complete; run longer".into()))
+}

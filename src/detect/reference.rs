@@ -1,0 +1,211 @@
+//! The detector's own model of the gearbox at one operating point: the ideal, healthy
+//! geared rotor (same physics library, no plant deviations, no crack) and a crack-depth
+//! sweep of the same model for severity estimates.
+//!
+//! The ideal healthy response is periodic in the mesh: its steady state is a Fourier
+//! series in the mesh phase φ = z1·θ1 with harmonics below the output Nyquist frequency,
+//! fitted by least squares to a simulated stretch. It is then exact at any shaft angle,
+//! which is what aligning by the header's angles needs.
+
+use super::indicators::{OrderFilter, power};
+use super::resample::AngleResampler;
+use crate::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use crate::config::Config;
+use crate::gear::CrackSpec;
+use crate::rotor::sim::{Block, SimError, SimOptions, Simulator};
+use nalgebra::{DMatrix, DVector};
+
+/// Healthy reference and severity curve at one operating point.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    /// Operating point it was built for (rpm, N·m).
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+    /// Teeth of the driving and driven gear.
+    pub teeth: [u32; 2],
+    /// Monitored channel index.
+    pub channel: usize,
+    /// Output sample rate the reference was built for (Hz).
+    pub sample_rate_hz: f64,
+    /// Points per driven-gear revolution in the angle domain.
+    pub bins: usize,
+    /// Fourier coefficients (a_k, b_k), k = 0..=H, of the healthy response in mesh phase.
+    coeffs: Vec<(f64, f64)>,
+    /// RMS error of the Fourier fit on the simulated stretch (m/s²).
+    pub fit_rms: f64,
+    /// RMS of the healthy response (m/s²).
+    pub healthy_rms: f64,
+    /// Model crack sweep: (depth m, order-filtered residual power per revolution (m/s²)²).
+    pub severity: Vec<(f64, f64)>,
+}
+
+/// Upper edge of the band the indicators use, as a fraction of the sample rate: above
+/// it the simulator's (and any real) anti-alias filter passes aliased content that does
+/// not follow the shaft angle (the filter's cut-off is 0.4·fs, its stop band 0.56·fs).
+pub const BAND_FRACTION: f64 = 0.42;
+
+/// Orders removed from residual revolutions before the power indicators: 0 and 1 (shaft),
+/// the mesh harmonics, and everything above `max_order`.
+pub fn order_filter(bins: usize, teeth_driven: u32, max_order: usize) -> OrderFilter {
+    OrderFilter::new(bins, teeth_driven as usize, 1, 0).with_max_order(max_order)
+}
+
+/// Angle-domain points per driven revolution: a power of two with at least 20 % more
+/// points than samples, so the resampling never decimates.
+pub fn bins_for(speed_rpm: f64, teeth: [u32; 2], fs: f64) -> usize {
+    let f2 = speed_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64;
+    ((1.2 * fs / f2).ceil() as usize)
+        .next_power_of_two()
+        .max(64)
+}
+
+impl Reference {
+    /// Builds the reference: a healthy fit and the depth sweep (ν, ψ at the `gearctl
+    /// tvms` defaults). Takes about a second; run it off any latency-critical thread.
+    pub fn build(
+        cfg: &Config,
+        speed_rpm: f64,
+        load_nm: f64,
+        channel: usize,
+        depths_m: &[f64],
+    ) -> Result<Self, SimError> {
+        let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
+        let mut opts = SimOptions::from_config(cfg);
+        opts.speed_rpm = speed_rpm;
+        opts.load_nm = load_nm;
+        let mut sim = Simulator::new(cfg, &opts)?;
+        let fs = sim.sample_rate();
+        let channel = channel.min(sim.channels() - 1);
+        let f2 = speed_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64;
+        // Three driven revolutions: the fit, and two whole revolutions for each sweep.
+        let n = (3.2 * fs / f2).ceil() as usize;
+        let mut block = Block::default();
+        sim.run(n, &mut block);
+        let f_mesh = speed_rpm / 60.0 * teeth[0] as f64;
+        // Harmonics below Nyquist. What the anti-alias filter lets through from above
+        // comes back aliased, not synchronous with the shafts: the order filter of the
+        // indicators removes that band (above BAND_FRACTION·fs).
+        let h = ((0.5 * fs / f_mesh).floor() as usize).max(1);
+        let z1 = teeth[0] as f64;
+        let x = &block.channels[channel];
+        // Least squares on [1, cos kφ, sin kφ].
+        let cols = 2 * h + 1;
+        let mut a = DMatrix::<f64>::zeros(n, cols);
+        for (i, th) in block.angle[0].iter().enumerate() {
+            let phi = z1 * th;
+            a[(i, 0)] = 1.0;
+            for k in 1..=h {
+                a[(i, 2 * k - 1)] = (k as f64 * phi).cos();
+                a[(i, 2 * k)] = (k as f64 * phi).sin();
+            }
+        }
+        let b = DVector::from_column_slice(x);
+        let at = a.transpose();
+        let sol = (&at * &a)
+            .cholesky()
+            .ok_or_else(|| SimError::Invalid("healthy fit is singular".into()))?
+            .solve(&(&at * &b));
+        let mut coeffs = vec![(sol[0], 0.0)];
+        coeffs.extend((1..=h).map(|k| (sol[2 * k - 1], sol[2 * k])));
+        let mut reference = Self {
+            speed_rpm,
+            load_nm,
+            teeth,
+            channel,
+            sample_rate_hz: fs,
+            bins: bins_for(speed_rpm, teeth, fs),
+            coeffs,
+            fit_rms: 0.0,
+            healthy_rms: crate::signal::stats::rms(x),
+            severity: Vec::new(),
+        };
+        let fit_err: Vec<f64> = x
+            .iter()
+            .zip(&block.angle[0])
+            .map(|(v, th)| v - reference.healthy(*th))
+            .collect();
+        reference.fit_rms = (power(&fit_err)).sqrt();
+        for &q in depths_m {
+            opts.crack = Some(CrackSpec::uniform(
+                q,
+                DEFAULT_DIRECTION_DEG.to_radians(),
+                DEFAULT_POSITION_DEG.to_radians(),
+            ));
+            let mut s = Simulator::new(cfg, &opts)?;
+            let mut cracked = Block::default();
+            s.run(n, &mut cracked);
+            let p = reference.residual_power(&cracked, &block);
+            reference.severity.push((q, p));
+        }
+        Ok(reference)
+    }
+
+    /// Healthy response at driving-gear angle `theta1` (rad).
+    pub fn healthy(&self, theta1: f64) -> f64 {
+        let phi = self.teeth[0] as f64 * theta1;
+        let mut v = self.coeffs[0].0;
+        for (k, (a, b)) in self.coeffs.iter().enumerate().skip(1) {
+            let p = k as f64 * phi;
+            v += a * p.cos() + b * p.sin();
+        }
+        v
+    }
+
+    /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
+    /// lined up sample by sample, as the monitor computes it from a synchronous average.
+    fn residual_power(&self, cracked: &Block, healthy: &Block) -> f64 {
+        let r: Vec<f64> = cracked.channels[self.channel]
+            .iter()
+            .zip(&healthy.channels[self.channel])
+            .map(|(c, h)| c - h)
+            .collect();
+        let block = cracked;
+        let mut rs = AngleResampler::new(self.bins, 1);
+        let mut filter = order_filter(self.bins, self.teeth[1], self.max_order());
+        let mut out = Vec::new();
+        let mut acc = Vec::new();
+        rs.push(&block.angle[1], &[&r], |rev| {
+            filter.apply(&rev.signals[0], &mut out);
+            acc.push(power(&out));
+        });
+        acc.iter().sum::<f64>() / acc.len().max(1) as f64
+    }
+
+    /// Depth (m) whose model residual power is `p`, interpolating the sweep in
+    /// (depth, √power); below the first point √power is taken proportional to depth².
+    /// None when `p` is beyond the sweep's last point.
+    pub fn depth_for(&self, p: f64) -> Option<f64> {
+        let s = p.max(0.0).sqrt();
+        let pts: Vec<(f64, f64)> = self.severity.iter().map(|(q, e)| (*q, e.sqrt())).collect();
+        let (q0, s0) = *pts.first()?;
+        if s <= s0 {
+            return Some(q0 * (s / s0.max(1e-300)).sqrt());
+        }
+        for w in pts.windows(2) {
+            let ((qa, sa), (qb, sb)) = (w[0], w[1]);
+            if s <= sb {
+                return Some(qa + (qb - qa) * (s - sa) / (sb - sa).max(1e-300));
+            }
+        }
+        None
+    }
+
+    /// Driven-gear revolutions per hunting cycle: z1 / gcd(z1, z2).
+    pub fn hunting_revolutions(&self) -> usize {
+        let (mut a, mut b) = (self.teeth[0], self.teeth[1]);
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        (self.teeth[0] / a) as usize
+    }
+
+    /// Highest order the indicators use: BAND_FRACTION·fs over the driven-gear rate.
+    pub fn max_order(&self) -> usize {
+        (BAND_FRACTION * self.sample_rate_hz / self.driven_hz()).floor() as usize
+    }
+
+    /// Driven-gear rotation frequency (Hz).
+    pub fn driven_hz(&self) -> f64 {
+        self.speed_rpm / 60.0 * self.teeth[0] as f64 / self.teeth[1] as f64
+    }
+}

@@ -1,0 +1,129 @@
+//! Monitor states and the records the monitor emits (state changes, trend records,
+//! acknowledgements), serialised as the JSON lines of the alarm and trend logs.
+
+use serde::Serialize;
+
+/// Monitor state of one machine, ordered by severity for OK/ALERT/DANGER.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+pub enum State {
+    #[serde(rename = "OK")]
+    Ok,
+    #[serde(rename = "ALERT")]
+    Alert,
+    #[serde(rename = "DANGER")]
+    Danger,
+    /// Bad or missing input, or no reference/baseline yet: no judgement possible.
+    #[serde(rename = "NOT_OK")]
+    NotOk,
+}
+
+impl State {
+    /// The log's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            State::Ok => "OK",
+            State::Alert => "ALERT",
+            State::Danger => "DANGER",
+            State::NotOk => "NOT_OK",
+        }
+    }
+
+    /// Wire code (alarm service): 0 OK, 1 ALERT, 2 DANGER, 3 NOT_OK.
+    pub fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// From the wire code.
+    pub fn from_code(c: u32) -> Option<Self> {
+        [State::Ok, State::Alert, State::Danger, State::NotOk]
+            .get(c as usize)
+            .copied()
+    }
+}
+
+/// Indicator values of the latest judged revolution. Power values are in (m/s²)².
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Indicators {
+    /// Driven-gear revolution number.
+    pub revolution: i64,
+    /// Original signal, one revolution (eqs. 30–31) and change vs baseline (eq. 32, %).
+    pub rms: f64,
+    pub kurtosis: f64,
+    pub rms_change_pct: f64,
+    pub kurtosis_change_pct: f64,
+    /// Model residual minus its learnt repeatable part, one revolution.
+    pub residual_rms: f64,
+    pub residual_kurtosis: f64,
+    pub residual_rms_change_pct: f64,
+    pub residual_kurtosis_change_pct: f64,
+    /// Synchronous averages of that residual (fast, slow) with shaft and mesh orders
+    /// removed: RMS, kurtosis, and peak power over a window of a few teeth.
+    pub tsa_residual_rms: f64,
+    pub tsa_residual_kurtosis: f64,
+    pub peak_power_fast: f64,
+    pub peak_power_slow: f64,
+    /// Their distance from the baseline in baseline σ (the decision statistics).
+    pub z_fast: f64,
+    pub z_slow: f64,
+    /// Classic, model-free view on the TSA of the raw signal: crest factor, FM4 of the
+    /// difference signal, NA4* and sideband energy ratio of the residual.
+    pub crest_factor: f64,
+    pub fm4: f64,
+    pub na4: f64,
+    pub sideband_energy_ratio: f64,
+    /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range.
+    pub estimated_depth_mm: Option<f64>,
+    pub depth_range_mm: Option<[f64; 2]>,
+}
+
+/// Setpoints that decide the state (peak power, (m/s²)²).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Thresholds {
+    pub alert_fast: f64,
+    pub alert_slow: f64,
+    pub clear_fast: f64,
+    pub clear_slow: f64,
+    pub danger_depth_mm: f64,
+}
+
+/// One line of the alarm log: a state change (or an acknowledgement).
+#[derive(Debug, Clone, Serialize)]
+pub struct StateChange {
+    pub time: String,
+    pub machine: String,
+    /// "state_change" or "acknowledge".
+    pub event: &'static str,
+    pub state: State,
+    pub previous_state: State,
+    pub reason: String,
+    pub sequence: u64,
+    pub sample_index: u64,
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+    pub estimated_depth_mm: Option<f64>,
+    pub depth_range_mm: Option<[f64; 2]>,
+    pub indicators: Indicators,
+    pub thresholds: Thresholds,
+}
+
+/// One line of the trend log.
+#[derive(Debug, Clone, Serialize)]
+pub struct Trend {
+    pub time: String,
+    pub machine: String,
+    pub state: State,
+    pub sequence: u64,
+    pub indicators: Indicators,
+}
+
+/// What the monitor reports to its owner.
+#[derive(Debug, Clone)]
+pub enum Event {
+    Change(Box<StateChange>),
+    Trend(Box<Trend>),
+}
+
+/// UTC now, RFC 3339 with milliseconds.
+pub fn now_rfc3339() -> String {
+    humantime::format_rfc3339_millis(std::time::SystemTime::now()).to_string()
+}
