@@ -1,5 +1,5 @@
 //! `gearctl inject` and `gearctl status`: one request to a running simulator's control
-//! service, its reply printed. Exit 0 when applied; non-zero with the error text when
+//! service, its reply printed (status adds the detector's view when one answers). Exit 0 when applied; non-zero with the error text when
 //! rejected, or when no simulator answers (saying which).
 
 use anyhow::{Result, bail};
@@ -50,7 +50,7 @@ pub struct StatusArgs {
     timeout_s: f64,
 }
 
-fn machine_of(config: &Option<PathBuf>, machine: &Option<String>) -> Result<String> {
+pub fn machine_of(config: &Option<PathBuf>, machine: &Option<String>) -> Result<String> {
     // The config is only needed for its default name: do not load it when --machine is given.
     match machine {
         Some(m) => Config::embedded()
@@ -141,6 +141,32 @@ pub fn status(a: StatusArgs) -> Result<()> {
         ..Default::default()
     };
     let r = control_port::request(&node, &machine, req, Duration::from_secs_f64(a.timeout_s))?;
-    print(&machine, &r, a.json);
+    // The detector's view beside the simulator's, when a detector watches this machine.
+    let det = gearwatch::ipc::detector::request(
+        &node,
+        &machine,
+        gearwatch::ipc::detector::DetectorRequest::default(),
+        Duration::from_millis(500),
+    )
+    .ok()
+    .and_then(|m| serde_json::from_str::<serde_json::Value>(m.text()).ok());
+    if a.json {
+        let mut j = reply_json(&machine, &r);
+        j["detector"] = det.unwrap_or(serde_json::Value::Null);
+        println!("{j}");
+        return Ok(());
+    }
+    print(&machine, &r, false);
+    match det {
+        Some(d) => println!(
+            "detector: {} ({}); baseline ready {}; {} frames, {} gaps",
+            d["state"].as_str().unwrap_or("?"),
+            d["reason"].as_str().unwrap_or(""),
+            d["baseline_ready"],
+            d["frames_processed"],
+            d["gaps_seen"]
+        ),
+        None => println!("detector: none answering for machine {machine}"),
+    }
     Ok(())
 }

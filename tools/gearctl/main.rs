@@ -1,7 +1,10 @@
-//! gearctl: the operator's tool. Offline model runs (mesh stiffness, modes, simulation) now; crack
-//! injection, scenarios, status and alarms join as the daemons arrive.
+//! gearctl: the operator's tool. Offline model runs (mesh stiffness, modes, simulation,
+//! detection quality), the running daemons (inject, status, record, alarms, ack) and the
+//! demo that runs them together.
 
+mod alarms;
 mod control;
+mod demo;
 mod evaluate;
 mod modes;
 mod record;
@@ -32,6 +35,12 @@ enum Command {
     Inject(control::InjectArgs),
     /// Show a running simulator's state.
     Status(control::StatusArgs),
+    /// Print a machine's alarms as the detector raises them.
+    Alarms(alarms::AlarmsArgs),
+    /// Acknowledge the raised alarms of a machine.
+    Ack(alarms::AckArgs),
+    /// The main job: simulator + detector + crack growth, live view and summary.
+    Demo(demo::DemoArgs),
     /// Detection quality offline: delay and depth estimate per crack depth, false alarms.
     Evaluate(evaluate::EvaluateArgs),
 }
@@ -46,6 +55,9 @@ fn main() -> std::process::ExitCode {
         Command::Inject(a) => control::inject(a),
         Command::Status(a) => control::status(a),
         Command::Evaluate(a) => evaluate::run(a),
+        Command::Alarms(a) => alarms::alarms(a),
+        Command::Ack(a) => alarms::ack(a),
+        Command::Demo(a) => demo::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,299 @@
+//! `gearctl demo`: the main job. Starts a simulator and a detector as child processes
+//! with their own iceoryx2 prefix, lets the detector learn the healthy plant, runs a
+//! crack-growth scenario (healthy running, initiation, growth through the depth), shows a
+//! live view and alarm lines, stops everything, and prints a summary table.
+
+use anyhow::{Context, Result, bail};
+use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use gearwatch::config::Config;
+use gearwatch::gear::CrackSpec;
+use gearwatch::ipc::control::{ControlRequest, kind};
+use gearwatch::ipc::{self, control_port, detector};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    /// Simulation speed as a multiple of real time.
+    #[arg(long, default_value_t = 2.0)]
+    pace: f64,
+    /// Directory for the logs [default: a new directory under the system temp dir]
+    #[arg(long)]
+    dir: Option<PathBuf>,
+}
+
+/// Crack depths (mm) and when they are set (simulated seconds after the baseline is
+/// ready): 8 s healthy, then growth from 10 % of the tooth-root limit to 60 %.
+const PLAN: [(f64, f64); 6] = [
+    (8.0, 0.64),
+    (16.0, 1.28),
+    (24.0, 1.92),
+    (32.0, 2.57),
+    (40.0, 3.21),
+    (48.0, 3.85),
+];
+const END_S: f64 = 58.0;
+const FRAME: u64 = 1024;
+
+/// A child process stopped with SIGTERM (then SIGKILL) when dropped.
+struct Proc(Child, &'static str);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(5) {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        eprintln!("{} did not stop on SIGTERM: killing it", self.1);
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn bar(frac: f64) -> String {
+    let n = (frac.clamp(0.0, 1.0) * 20.0).round() as usize;
+    format!(
+        "[{}{}] {:3.0}%",
+        "#".repeat(n),
+        ".".repeat(20 - n),
+        frac.clamp(0.0, 1.0) * 100.0
+    )
+}
+
+pub fn run(a: DemoArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.pace.is_finite() && a.pace > 0.0,
+        "--pace {}: must be > 0",
+        a.pace
+    );
+    let prefix = format!("gwdemo{}_", std::process::id());
+    // SAFETY: set before any thread of this process exists.
+    unsafe { std::env::set_var(ipc::PREFIX_ENV, &prefix) };
+    let cfg = Config::embedded();
+    let machine = cfg.machine.name.clone();
+    let fs = cfg.simulation.output_rate_hz;
+    let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
+        / cfg.gears.driven.teeth as f64;
+    let dir = a.dir.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("gearwatch-demo-{}", std::process::id()))
+    });
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let alarm_log = dir.join("alarms.jsonl");
+    let bin = std::env::current_exe()?
+        .parent()
+        .map(PathBuf::from)
+        .unwrap_or_default();
+    let (sim_bin, det_bin) = (bin.join("gearwatch-sim"), bin.join("gearwatch-detect"));
+    for b in [&sim_bin, &det_bin] {
+        if !b.exists() {
+            bail!(
+                "{} not found next to gearctl: build all binaries (cargo build --release)",
+                b.display()
+            );
+        }
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))?;
+    }
+    let log = |name: &str| -> Result<Stdio> { Ok(std::fs::File::create(dir.join(name))?.into()) };
+    println!(
+        "gearwatch demo: simulator + detector on machine {machine:?}, pace {}x real time",
+        a.pace
+    );
+    println!("logs and alarm log in {}", dir.display());
+    let det = Proc(
+        Command::new(&det_bin)
+            .arg("--alarm-log")
+            .arg(&alarm_log)
+            .arg("--trend-log")
+            .arg(dir.join("trend.jsonl"))
+            .stdout(Stdio::null())
+            .stderr(log("detector.log")?)
+            .spawn()
+            .context("starting gearwatch-detect")?,
+        "gearwatch-detect",
+    );
+    let sim = Proc(
+        Command::new(&sim_bin)
+            .args([
+                "--pace",
+                &a.pace.to_string(),
+                "--frame-samples",
+                &FRAME.to_string(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(log("simulator.log")?)
+            .spawn()
+            .context("starting gearwatch-sim")?,
+        "gearwatch-sim",
+    );
+    let node = ipc::node(&format!("gearctl-demo-{}", std::process::id()))?;
+    let alarms = detector::alarm_subscriber(&node, &machine)?;
+    let t_wall = Instant::now();
+    let mut t0: Option<f64> = None; // simulated time the baseline became ready
+    let mut next = 0usize;
+    let mut onset: Option<u64> = None;
+    let mut true_depth = 0.0;
+    let mut steps: Vec<(u64, f64)> = Vec::new();
+    let mut first: [Option<u64>; 2] = [None, None];
+    let mut false_alarms = 0;
+    let mut last_line = Instant::now() - Duration::from_secs(10);
+    let mut last_est: Option<f64> = None;
+    let mut final_state = String::new();
+    let status_req = ControlRequest {
+        kind: kind::STATUS,
+        ..Default::default()
+    };
+    let baseline_estimate_s = 480.0 / f2;
+    println!(
+        "{:>8}  {:>7}  {:<7} {:>10} {:>9} {:>10}  progress",
+        "sim s", "true mm", "state", "tsa res", "kurtosis", "est mm"
+    );
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            println!("interrupted: stopping the simulator and the detector");
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        let s = control_port::request(&node, &machine, status_req, Duration::from_secs(5))?;
+        let sim_t = (s.frames_published * FRAME) as f64 / fs;
+        let d: serde_json::Value = detector::request(
+            &node,
+            &machine,
+            detector::DetectorRequest::default(),
+            Duration::from_secs(2),
+        )
+        .ok()
+        .and_then(|m| serde_json::from_str(m.text()).ok())
+        .unwrap_or_default();
+        while let Some(m) = alarms
+            .receive()
+            .map_err(|e| anyhow::anyhow!("alarms: {e:?}"))?
+        {
+            let j: serde_json::Value = serde_json::from_str(m.payload().text()).unwrap_or_default();
+            let state = j["state"].as_str().unwrap_or("");
+            let sample = j["sample_index"].as_u64().unwrap_or(0);
+            if j["event"] == "state_change" && matches!(state, "ALERT" | "DANGER") {
+                match onset {
+                    Some(o) if sample >= o => {
+                        let i = (state == "DANGER") as usize;
+                        first[i].get_or_insert(sample);
+                        if i == 1 {
+                            first[0].get_or_insert(sample);
+                        }
+                    }
+                    _ => false_alarms += 1,
+                }
+            }
+            println!("  ALARM {}", crate::alarms::summary(&j));
+        }
+        if t0.is_none() && d["baseline_ready"] == true {
+            t0 = Some(sim_t);
+            println!("{sim_t:8.1}  baseline learnt: running the crack-growth scenario");
+        }
+        if let Some(t0) = t0 {
+            while next < PLAN.len() && sim_t >= t0 + PLAN[next].0 {
+                let q = PLAN[next].1;
+                let c = CrackSpec::uniform(
+                    q * 1e-3,
+                    DEFAULT_DIRECTION_DEG.to_radians(),
+                    DEFAULT_POSITION_DEG.to_radians(),
+                );
+                let r = control_port::request(
+                    &node,
+                    &machine,
+                    ControlRequest::set_crack(&c),
+                    Duration::from_secs(10),
+                )?;
+                if r.ok == 0 {
+                    bail!("the simulator rejected depth {q} mm: {}", r.error_text());
+                }
+                onset.get_or_insert(r.applies_from_sample);
+                steps.push((r.applies_from_sample, q));
+                true_depth = q;
+                println!(
+                    "{sim_t:8.1}  inject: crack depth {q:.2} mm (applies from sample {})",
+                    r.applies_from_sample
+                );
+                next += 1;
+            }
+        }
+        let ind = &d["indicators"];
+        last_est = ind["estimated_depth_mm"]
+            .as_f64()
+            .or(last_est.filter(|_| false));
+        final_state = d["state"].as_str().unwrap_or("?").to_string();
+        let total = t0.unwrap_or(baseline_estimate_s) + END_S;
+        if last_line.elapsed() >= Duration::from_millis(700) {
+            last_line = Instant::now();
+            let est = ind["estimated_depth_mm"]
+                .as_f64()
+                .map_or("-".into(), |q| format!("{q:.2}"));
+            println!(
+                "{sim_t:8.1}  {true_depth:7.2}  {:<7} {:>10.4} {:>9.2} {:>10}  {}",
+                final_state,
+                ind["tsa_residual_rms"].as_f64().unwrap_or(f64::NAN),
+                ind["tsa_residual_kurtosis"].as_f64().unwrap_or(f64::NAN),
+                est,
+                bar(sim_t / total)
+            );
+            let _ = std::io::stdout().flush();
+        }
+        if t0.is_some_and(|t0| sim_t >= t0 + END_S) {
+            break;
+        }
+        if t_wall.elapsed() > Duration::from_secs(900) {
+            bail!("the demo did not finish within 15 minutes of wall time");
+        }
+    }
+    drop(sim);
+    drop(det);
+    // Summary.
+    let rev = |s: u64| onset.map(|o| (s.saturating_sub(o)) as f64 / fs);
+    println!();
+    println!(
+        "summary (pace {}x, wall {:.0} s, alarm log {})",
+        a.pace,
+        t_wall.elapsed().as_secs_f64(),
+        alarm_log.display()
+    );
+    println!(
+        "  {:<28} {}",
+        "crack onset",
+        onset.map_or("-".into(), |o| format!(
+            "sample {o} ({:.1} s simulated), 0.64 mm",
+            o as f64 / fs
+        ))
+    );
+    for (i, name) in ["first ALERT", "first DANGER"].iter().enumerate() {
+        let v = first[i].map_or("not raised".into(), |s| {
+            let dt = rev(s).unwrap_or(0.0);
+            let (from, q) = steps.iter().rev().find(|st| st.0 <= s).copied().unwrap_or((0, 0.0));
+            let since = (s - from) as f64 / fs;
+            format!(
+                "sample {s}: {dt:.2} s = {:.1} revolutions after onset; depth then {q:.2} mm, set {:.1} revolutions before",
+                dt * f2,
+                since * f2
+            )
+        });
+        println!("  {name:<28} {v}");
+    }
+    println!("  {:<28} {false_alarms}", "false alarms (before onset)");
+    println!(
+        "  {:<28} {:.2} mm true, {} estimated",
+        "final depth",
+        true_depth,
+        last_est.map_or("-".into(), |q| format!("{q:.2} mm"))
+    );
+    println!("  {:<28} {final_state}", "final detector state");
+    Ok(())
+}
