@@ -4,73 +4,11 @@
 //! Each test has its own iceoryx2 prefix (GEARWATCH_IOX_PREFIX), and every process it
 //! starts is killed when the test ends, pass or fail.
 
-use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
+
+use common::procs::{gearctl_px as gearctl, prefix, sim, wait_exit};
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-static COUNTER: AtomicUsize = AtomicUsize::new(0);
-
-/// A unique iceoryx2 prefix for one test.
-fn prefix() -> String {
-    format!(
-        "gwt{}x{}_",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    )
-}
-
-/// Stops the child when dropped: SIGTERM (so it releases its shared memory), then
-/// SIGKILL if it has not exited within 3 s.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            // SAFETY: signalling our own child process.
-            unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
-            let t0 = Instant::now();
-            while t0.elapsed() < Duration::from_secs(3) {
-                if let Ok(Some(_)) = self.0.try_wait() {
-                    return;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn sim(prefix: &str, args: &[&str]) -> Proc {
-    Proc(
-        Command::new(env!("CARGO_BIN_EXE_gearwatch-sim"))
-            .args(args)
-            .env("GEARWATCH_IOX_PREFIX", prefix)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start gearwatch-sim"),
-    )
-}
-
-fn gearctl(prefix: &str, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_gearctl"))
-        .args(args)
-        .env("GEARWATCH_IOX_PREFIX", prefix)
-        .output()
-        .expect("run gearctl")
-}
-
-fn wait_exit(p: &mut Proc, within: Duration) -> Option<std::process::ExitStatus> {
-    let t0 = Instant::now();
-    while t0.elapsed() < within {
-        if let Some(s) = p.0.try_wait().unwrap() {
-            return Some(s);
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    None
-}
 
 #[test]
 fn frames_are_recorded_contiguous_at_the_sample_rate() {

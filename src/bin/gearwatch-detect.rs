@@ -18,6 +18,7 @@ use gearwatch::detect::{Event, FrameIn, Monitor};
 use gearwatch::ipc::detector::{self, JsonMessage, kind};
 use gearwatch::ipc::subscribe::{FrameSubscriber, Wake};
 use gearwatch::ipc::{self, monotonic_ns};
+use iceoryx2::port::update_connections::UpdateConnections;
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -373,6 +374,8 @@ fn watch(
             };
             let _ = req.send_copy(reply);
         }
+        // Late subscribers (`gearctl alarms`) get the history when connections update.
+        let _ = alarms.update_connections();
         if let Ok(new) = hup.try_recv() {
             mon.set_config(new.detector.clone());
             cfg = new;

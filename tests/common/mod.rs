@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod procs;
+
 use gearwatch::config::{Config, Which};
 use gearwatch::gear::{CrackSpec, GearPair, MeshStiffness, Method};
 
