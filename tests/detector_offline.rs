@@ -31,12 +31,11 @@ fn f2(cfg: &Config) -> f64 {
     cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64 / cfg.gears.driven.teeth as f64
 }
 
-/// Table 3 case B (q = 1.28 mm, 20 %): ALERT, none before the onset. The target
-/// is 20 revolutions; what `gearctl evaluate` measures is in the README (met for some
-/// noise seeds, not all): this test checks the alarm comes within 100 revolutions and
-/// the estimate within 30 %.
+/// Table 3 case B (q = 1.28 mm, 20 %): ALERT within 20 driven-gear revolutions of the
+/// onset (the delay counts from the onset to the end of the frame that decided, one frame
+/// of look-ahead included), none before it; estimated depth within 15 %.
 #[test]
-fn case_b_raises_alert() {
+fn case_b_alert_within_20_revolutions() {
     let cfg = Config::embedded();
     let (o, _) = offline::run(
         &cfg,
@@ -57,9 +56,9 @@ fn case_b_raises_alert() {
         "1.28 mm: ALERT after {d:.1} revolutions, estimate {:?} mm",
         o.estimated_depth_mm
     );
-    assert!(d <= 100.0, "delay {d} revolutions");
+    assert!(d <= 20.0, "delay {d} revolutions");
     let q = o.estimated_depth_mm.unwrap();
-    assert!((q - 1.28).abs() / 1.28 < 0.30, "estimate {q} mm");
+    assert!((q - 1.28).abs() / 1.28 < 0.15, "estimate {q} mm");
 }
 
 /// Table 3 case C (2.57 mm): ALERT, estimate within 15 %; a 3.2 mm crack: DANGER

@@ -550,7 +550,8 @@ impl Monitor {
             danger_depth_mm: c.danger_depth_mm,
         };
         let exceed = pf > th.alert_fast || ps > th.alert_slow;
-        let below = pf < th.clear_fast && !(ps >= th.clear_slow);
+        // A slow average not yet full (NaN) does not hold the condition up.
+        let below = pf < th.clear_fast && (ps.is_nan() || ps < th.clear_slow);
         // Severity from the fast average when it is clearly above noise, else the slow.
         let (e_sig, sd) = if ind.z_fast > 10.0 || es.is_nan() {
             (ef - b.power_fast.mean, b.power_fast.sd)

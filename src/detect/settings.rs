@@ -109,7 +109,11 @@ impl DetectorConfig {
             return bad("persistence", format!("[{m}, {n}]: need 1 <= M <= N <= 64"));
         }
         let d = &self.severity_depths_mm;
-        if d.len() < 2 || d.windows(2).any(|w| !(w[0] < w[1])) || d[0] <= 0.0 {
+        if d.len() < 2
+            || d.windows(2)
+                .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
+            || d[0] <= 0.0
+        {
             return bad(
                 "severity_depths_mm",
                 "need at least two positive depths in ascending order".into(),

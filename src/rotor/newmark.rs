@@ -333,6 +333,11 @@ impl ModalNewmark {
     pub fn displacement(&self) -> Vec<f64> {
         self.q[..self.n].to_vec()
     }
+
+    /// Generalized velocities q̇.
+    pub fn velocity(&self) -> Vec<f64> {
+        self.qd[..self.n].to_vec()
+    }
 }
 
 /// Reference Newmark integrator in physical coordinates (dense; tests and the

@@ -126,6 +126,11 @@ pub struct Simulator {
     slices: usize,
     load_nm: f64,
     theta0: f64,
+    red: ReducedModel,
+    load_scale: f64,
+    base_load: f64,
+    /// (from step, θ0, ω) of the operating points the delayed output still needs.
+    segments: Vec<(i64, f64, f64)>,
 }
 
 impl Simulator {
@@ -138,18 +143,7 @@ impl Simulator {
 
     /// Builds without settling (the caller runs [`Simulator::settle`], e.g. to time it).
     pub fn prepare(cfg: &Config, opts: &SimOptions) -> Result<Self, SimError> {
-        if !(opts.speed_rpm.is_finite() && opts.speed_rpm > 0.0) {
-            return Err(SimError::Invalid(format!(
-                "speed_rpm = {}: must be a finite number > 0",
-                opts.speed_rpm
-            )));
-        }
-        if !(opts.load_nm.is_finite() && opts.load_nm >= 0.0) {
-            return Err(SimError::Invalid(format!(
-                "load_nm = {}: must be a finite number >= 0",
-                opts.load_nm
-            )));
-        }
+        check_operating(opts.speed_rpm, opts.load_nm)?;
         let g1 = cfg.gear_geometry(Which::Driving);
         let g2 = cfg.gear_geometry(Which::Driven);
         let pair = Arc::new(GearPair::with_grid(
@@ -165,8 +159,14 @@ impl Simulator {
             Some(c) => MeshStiffness::build(&pair, Some(c), slices)?,
             None => healthy,
         });
+        // The model's load vector is built for a base torque; a load change scales it.
+        let base_load = if opts.load_nm > 0.0 {
+            opts.load_nm
+        } else {
+            1.0
+        };
         let mut c = cfg.clone();
-        c.operating.load_torque_nm = opts.load_nm;
+        c.operating.load_torque_nm = base_load;
         let nbear = cfg.shafts.driving.bearing_nodes.len() + cfg.shafts.driven.bearing_nodes.len();
         let plant = opts
             .plant
@@ -191,6 +191,7 @@ impl Simulator {
         }
         let ratio = ratio_f.round() as i64;
         let integ = ModalNewmark::new(&red, omega, dt)?;
+        let highest_mode_hz = red.highest_hz;
         let nch = model.channels.len();
         let dec = Decimator::new(cfg.simulation.anti_alias_taps, ratio as usize, nch);
         let delay = dec.delay() as i64;
@@ -225,10 +226,14 @@ impl Simulator {
             noise,
             channel_names: names,
             measurement,
-            highest_mode_hz: red.highest_hz,
+            highest_mode_hz,
             slices,
             load_nm: opts.load_nm,
             theta0: opts.start_angle,
+            red,
+            load_scale: opts.load_nm / base_load,
+            base_load,
+            segments: vec![(i64::MIN, opts.start_angle, omega)],
         };
         let input = sim.input_at(sim.step);
         sim.e_prev = input.e;
@@ -250,14 +255,14 @@ impl Simulator {
                     k,
                     e,
                     e_dot: (e - self.e_prev) / self.dt,
-                    load: p.load(t),
+                    load: self.load_scale * (1.0 + p.load(t)) - 1.0,
                 }
             }
             None => StepInput {
                 k: self.table.at(self.theta0 + self.omega * t),
                 e: 0.0,
                 e_dot: 0.0,
-                load: 0.0,
+                load: self.load_scale - 1.0,
             },
         }
     }
@@ -309,6 +314,33 @@ impl Simulator {
         }
     }
 
+    /// Pinion angle at integrator time `t` (s).
+    fn angle_at(&self, omega: f64, t: f64) -> f64 {
+        self.theta0 + self.plant.as_ref().map_or(omega * t, |p| p.angle(omega, t))
+    }
+
+    /// Changes the operating point between steps: a new integrator for the new spin
+    /// (gyroscopic term; the effective matrix is refactored once), the generalized state
+    /// carried over, the shaft angle continuous, the load vector rescaled. Speed and load
+    /// step; what follows is the structure's own transient.
+    pub fn retarget(&mut self, speed_rpm: f64, load_nm: f64) -> Result<(), SimError> {
+        check_operating(speed_rpm, load_nm)?;
+        let omega = speed_rpm * std::f64::consts::TAU / 60.0;
+        let mut integ = ModalNewmark::new(&self.red, omega, self.dt)?;
+        let t = self.step as f64 * self.dt;
+        let now = self.angle_at(self.omega, t);
+        self.theta0 = 0.0;
+        self.theta0 = now - self.angle_at(omega, t);
+        self.segments.push((self.step, self.theta0, omega));
+        self.omega = omega;
+        self.load_scale = load_nm / self.base_load;
+        self.load_nm = load_nm;
+        let input = self.input_at(self.step);
+        integ.set_state(&self.integ.displacement(), &self.integ.velocity(), input);
+        self.integ = integ;
+        Ok(())
+    }
+
     /// Replaces the measurement noise (σ per channel, m/s²; None = noise-free).
     pub fn set_noise(&mut self, sigma: Option<&[f64]>, seed: u64) {
         self.noise = sigma.map(|s| {
@@ -355,11 +387,17 @@ impl Simulator {
                     }
                 }
                 let t = g as f64 * self.dt;
-                let th = self.theta0
-                    + self
-                        .plant
-                        .as_ref()
-                        .map_or(self.omega * t, |p| p.angle(self.omega, t));
+                // The output lags the integrator by the filter delay: before a recent
+                // retarget its angle follows the old speed.
+                while self.segments.len() > 1 && self.segments[1].0 <= g {
+                    self.segments.remove(0);
+                }
+                let (from, th0, w) = self.segments[0];
+                let th = if from <= g {
+                    th0 + self.plant.as_ref().map_or(w * t, |p| p.angle(w, t))
+                } else {
+                    self.angle_at(self.omega, t)
+                };
                 block.time.push(t);
                 block.angle[0].push(th);
                 block.angle[1].push(th * ratio_teeth);
@@ -369,6 +407,26 @@ impl Simulator {
             }
         }
     }
+}
+
+/// Speeds and loads the simulator accepts.
+pub const SPEED_RANGE_RPM: (f64, f64) = (10.0, 10_000.0);
+pub const LOAD_MAX_NM: f64 = 10_000.0;
+
+/// Rejects an operating point outside what the model is built for, naming the field.
+pub fn check_operating(speed_rpm: f64, load_nm: f64) -> Result<(), SimError> {
+    let (lo, hi) = SPEED_RANGE_RPM;
+    if !(speed_rpm.is_finite() && (lo..=hi).contains(&speed_rpm)) {
+        return Err(SimError::Invalid(format!(
+            "speed_rpm = {speed_rpm}: must lie in {lo}..={hi}"
+        )));
+    }
+    if !(load_nm.is_finite() && (0.0..=LOAD_MAX_NM).contains(&load_nm)) {
+        return Err(SimError::Invalid(format!(
+            "load_nm = {load_nm}: must lie in 0..={LOAD_MAX_NM}"
+        )));
+    }
+    Ok(())
 }
 
 /// Noise σ per channel for an SNR in dB relative to the noise-free healthy RMS of each
