@@ -6,6 +6,7 @@
 //! - [`cli`]: flags shared by every binary (the crack state).
 //! - [`config`]: the gearbox description (TOML), validated, with embedded defaults.
 //! - [`detect`]: the crack detector (healthy-model residual, indicators, alarm states).
+//! - [`scenario`]: crack-growth scenario files.
 //! - [`rotor`]: the geared rotor FE model, modes and time integration.
 //! - [`signal`]: statistics, spectra, decimation.
 //! - [`ipc`]: iceoryx2 services, node setup and the frame header wire format.
@@ -25,4 +26,5 @@ pub mod gear;
 pub mod ipc;
 pub mod quad;
 pub mod rotor;
+pub mod scenario;
 pub mod signal;

@@ -342,3 +342,79 @@ fn an_injected_crack_changes_the_recorded_signal() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A scenario with steps and a ramp (crack, speed, load) runs against the simulator in
+/// simulated time and leaves the last state in force; a file with a bad step is
+/// rejected before anything is sent, with line and key.
+#[test]
+fn scenario_runs_and_bad_files_are_rejected_before_sending() {
+    let px = prefix();
+    let dir = std::env::temp_dir().join(format!("gearwatch-e2e-{px}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("good.toml");
+    std::fs::write(
+        &good,
+        "description = \"test\"\n[[step]]\nat_s = 0.2\nspeed_rpm = 1100\n[[ramp]]\nfrom_s = 0.5\nto_s = 1.5\nsteps = 3\ndepth_mm = [1.0, 2.0]\n[[step]]\nat_s = 1.8\nload_nm = 60\n",
+    )
+    .unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[[step]]\nat_s = 1\ndepth_mm = 1\n[[ramp]]\nfrom_s = 2\nsteps = 3\ndepth_mm = [1, 2]\n",
+    )
+    .unwrap();
+    let _sim = sim(&px, &["--pace", "2", "--machine", "scn"]);
+    let before = status_json(&px, "scn");
+    let out = gearctl(
+        &px,
+        &["scenario", bad.to_str().unwrap(), "--machine", "scn"],
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml:5: ramp[0].to_s"), "{err}");
+    assert_eq!(state_of(&before), state_of(&status_json(&px, "scn")));
+    let out = gearctl(
+        &px,
+        &["scenario", good.to_str().unwrap(), "--machine", "scn"],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(text.matches("applies from sample").count(), 5, "{text}");
+    let after = status_json(&px, "scn");
+    assert!(
+        (after["crack"]["depth_mm"].as_f64().unwrap() - 2.0).abs() < 1e-9,
+        "{after}"
+    );
+    let speed = after["speed_rpm"].as_f64().unwrap();
+    assert!((speed / 1100.0 - 1.0).abs() < 0.01, "{after}");
+    let load = after["load_nm"].as_f64().unwrap();
+    assert!((load / 60.0 - 1.0).abs() < 0.05, "{after}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `gearctl machines` finds a running simulator through service discovery, with its pid.
+#[test]
+fn machines_lists_the_running_simulator() {
+    let px = prefix();
+    let s = sim(&px, &["--pace", "1", "--machine", "disc"]);
+    let t0 = Instant::now();
+    loop {
+        let out = gearctl(&px, &["machines", "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+        let found = v.as_array().and_then(|a| {
+            a.iter()
+                .find(|m| m["machine"] == "disc")
+                .map(|m| m["simulator_pids"].clone())
+        });
+        if let Some(p) = found {
+            assert_eq!(p, serde_json::json!([s.0.id()]));
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30), "not found: {v}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}

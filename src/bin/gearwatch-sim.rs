@@ -1,11 +1,14 @@
 //! gearwatch-sim: runs the geared-rotor model continuously and publishes acceleration
 //! frames on `gearwatch/<machine>/accel` (iceoryx2 shared memory, zero copy).
 //!
+//! Control (`gearwatch/<m>/control`): status, set/clear crack, set speed, set load, set
+//! noise. Each change is prepared on a worker thread (stiffness table, noise σ at the new
+//! operating point) and switched in at a frame boundary; the reply says from which sample
+//! it applies. SIGHUP reloads the config's runtime-changeable values (operating speed and
+//! load, simulation.noise_snr_db) and logs what changed.
+//!
 //! This binary owns arguments, pacing and signals; the model is `gearwatch::rotor::sim`
-//! and the wire is `gearwatch::ipc`. Control (`gearwatch/<m>/control`): status, set crack,
-//! clear crack; a new crack's stiffness table is built on a worker thread and switched in
-//! at a frame boundary, and the reply says from which sample it applies. Not yet here
-//! (issue 4, next): speed, load and noise changes mid-run, SIGHUP reload.
+//! and the wire is `gearwatch::ipc`.
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -13,7 +16,7 @@ use gearwatch::config::Config;
 use gearwatch::gear::{CrackSpec, MeshStiffness};
 use gearwatch::ipc::control::{ControlReply, ControlRequest, kind};
 use gearwatch::ipc::{self, FORMAT_VERSION, FrameHeader, control_port, publish::FramePublisher};
-use gearwatch::rotor::sim::{Block, SimOptions, Simulator, noise_sigma_for_snr};
+use gearwatch::rotor::sim::{Block, SimOptions, Simulator, check_operating, noise_sigma_for_snr};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::prelude::ipc as ioxipc;
 use std::path::PathBuf;
@@ -107,6 +110,9 @@ fn run(a: Args) -> Result<()> {
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .context("installing signal handlers")?;
     }
+    let hup = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&hup))
+        .context("installing the SIGHUP handler")?;
     let mut opts = SimOptions::from_config(&cfg);
     opts.plant = !a.ideal;
     opts.seed = a.seed;
@@ -134,31 +140,52 @@ fn run(a: Args) -> Result<()> {
         crack_id: 0,
         since: 0,
         snr,
+        speed: opts.speed_rpm,
+        load: opts.load_nm,
+        frame: a.frame_samples,
     };
-    let (tx, rx) = std::sync::mpsc::channel::<(Option<CrackSpec>, Result<MeshStiffness, String>)>();
+    let (tx, rx) = std::sync::mpsc::channel::<Result<Prepared, String>>();
     type Pending = ActiveRequest<ioxipc::Service, ControlRequest, (), ControlReply, ()>;
     let mut pending: Vec<Pending> = Vec::new();
+    let mut queued: Vec<Change> = Vec::new();
     let mut block = Block::default();
     let start = Instant::now();
     let mut seq: u64 = 0;
+    let mut cfg = cfg;
     while !stop.load(Ordering::Relaxed) {
-        // Frame boundary: switch in a finished table, answer its requests, take new ones.
-        if let Ok((crack, table)) = rx.try_recv() {
+        // Frame boundary: switch in a prepared change, answer its requests, take new ones.
+        if let Ok(prepared) = rx.try_recv() {
             let mut reply = ControlReply::default();
-            match table {
-                Ok(t) => {
-                    sim.set_table(Arc::new(t));
-                    state.crack = crack;
-                    state.crack_id += 1;
-                    state.since = seq * a.frame_samples as u64;
-                    tracing::info!(crack = ?crack.map(|c| c.depth * 1e3), state_id = state.crack_id, from_sample = state.since, "crack state changed");
-                    reply.ok = 1;
-                }
+            let at = seq * a.frame_samples as u64;
+            match prepared.and_then(|p| apply(p, &mut sim, &mut state, at, a.seed)) {
+                Ok(()) => reply.ok = 1,
                 Err(e) => reply.set_error(&e),
             }
-            fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
+            fill_status(&mut reply, &state, &sim, seq, start, face);
+            if reply.ok == 1 && !pending.is_empty() {
+                reply.applies_from_sample = at;
+            }
             for p in pending.drain(..) {
                 let _ = p.send_copy(reply);
+            }
+            busy_worker(false);
+        }
+        if !busy_worker_now()
+            && let Some(c) = (!queued.is_empty()).then(|| queued.remove(0))
+        {
+            spawn_prepare(c, &cfg, &opts, &state, &sim, tx.clone());
+        }
+        if hup.swap(false, Ordering::Relaxed) {
+            match Config::load(a.config.as_deref()) {
+                Ok(new) => {
+                    let changes = reload(&cfg, &new, &state, &a);
+                    if changes.is_empty() {
+                        tracing::info!("SIGHUP: no runtime-changeable value changed");
+                    }
+                    queued.extend(changes);
+                    cfg = new;
+                }
+                Err(e) => tracing::error!("SIGHUP: config not reloaded, keeping the old one: {e}"),
             }
         }
         while let Some(req) = server
@@ -167,44 +194,29 @@ fn run(a: Args) -> Result<()> {
         {
             let r = *req.payload();
             let mut reply = ControlReply::default();
-            match r.kind {
-                kind::STATUS => {
-                    reply.ok = 1;
-                    fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
-                    let _ = req.send_copy(reply);
-                }
-                kind::SET_CRACK | kind::CLEAR_CRACK if !pending.is_empty() => {
-                    reply.set_error("busy: a crack change is still being prepared; retry");
-                    fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
-                    let _ = req.send_copy(reply);
-                }
-                kind::SET_CRACK | kind::CLEAR_CRACK => {
-                    let crack = (r.kind == kind::SET_CRACK).then(|| r.crack());
-                    let pair = Arc::clone(sim.pair());
-                    if let Some(c) = &crack
-                        && let Err(e) = c.validate(&pair.gear)
-                    {
-                        reply.set_error(&e.to_string());
-                        fill_status(&mut reply, &state, &sim, seq, start, a.frame_samples, face);
-                        let _ = req.send_copy(reply);
-                        continue;
-                    }
-                    let slices = sim.slices();
-                    let tx = tx.clone();
-                    std::thread::spawn(move || {
-                        let t = MeshStiffness::build(&pair, crack.as_ref(), slices)
-                            .map_err(|e| e.to_string());
-                        let _ = tx.send((crack, t));
-                    });
-                    pending.push(req);
-                }
-                k => {
-                    reply.set_error(&format!(
-                        "kind = {k}: unknown request (0 status, 1 set crack, 2 clear crack)"
-                    ));
-                    let _ = req.send_copy(reply);
-                }
+            if r.kind == kind::STATUS {
+                reply.ok = 1;
+                fill_status(&mut reply, &state, &sim, seq, start, face);
+                let _ = req.send_copy(reply);
+                continue;
             }
+            let change = match request_change(&r, &sim) {
+                Ok(c) => c,
+                Err(e) => {
+                    reply.set_error(&e);
+                    fill_status(&mut reply, &state, &sim, seq, start, face);
+                    let _ = req.send_copy(reply);
+                    continue;
+                }
+            };
+            if !pending.is_empty() || busy_worker_now() {
+                reply.set_error("busy: a change is still being prepared; retry");
+                fill_status(&mut reply, &state, &sim, seq, start, face);
+                let _ = req.send_copy(reply);
+                continue;
+            }
+            spawn_prepare(change, &cfg, &opts, &state, &sim, tx.clone());
+            pending.push(req);
         }
         sim.run(a.frame_samples, &mut block);
         let t0 = block.time[0];
@@ -250,12 +262,190 @@ fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// The crack state in force.
+/// The state in force.
 struct State {
     crack: Option<CrackSpec>,
     crack_id: u64,
     since: u64,
     snr: Option<f64>,
+    speed: f64,
+    load: f64,
+    frame: usize,
+}
+
+/// A change of the simulated machine, as requested.
+#[derive(Debug, Clone)]
+enum Change {
+    Crack(Option<CrackSpec>),
+    Operating { speed: f64, load: f64 },
+    Noise(Option<f64>),
+}
+
+/// A change made ready off the publishing thread.
+struct Prepared {
+    change: Change,
+    table: Option<MeshStiffness>,
+    /// New noise σ per channel (Some(None) = noise off), when the change needs one.
+    sigma: Option<Option<Vec<f64>>>,
+}
+
+static WORKER_BUSY: AtomicBool = AtomicBool::new(false);
+
+fn busy_worker(b: bool) {
+    WORKER_BUSY.store(b, Ordering::Relaxed);
+}
+
+fn busy_worker_now() -> bool {
+    WORKER_BUSY.load(Ordering::Relaxed)
+}
+
+/// Checks a request and turns it into a change; the error names the field.
+fn request_change(r: &ControlRequest, sim: &Simulator) -> Result<Change, String> {
+    match r.kind {
+        kind::SET_CRACK => {
+            let c = r.crack();
+            c.validate(&sim.pair().gear).map_err(|e| e.to_string())?;
+            Ok(Change::Crack(Some(c)))
+        }
+        kind::CLEAR_CRACK => Ok(Change::Crack(None)),
+        kind::SET_SPEED | kind::SET_LOAD => {
+            let (speed, load) = sim.nominal_operating();
+            let (speed, load) = if r.kind == kind::SET_SPEED {
+                (r.value, load)
+            } else {
+                (speed, r.value)
+            };
+            check_operating(speed, load).map_err(|e| e.to_string())?;
+            Ok(Change::Operating { speed, load })
+        }
+        kind::SET_NOISE if r.value.is_nan() => Ok(Change::Noise(None)),
+        kind::SET_NOISE if r.value.is_finite() && (-40.0..=200.0).contains(&r.value) => {
+            Ok(Change::Noise(Some(r.value)))
+        }
+        kind::SET_NOISE => Err(format!(
+            "noise_snr_db = {}: must lie in -40..=200 (NaN = no noise)",
+            r.value
+        )),
+        k => Err(format!(
+            "kind = {k}: unknown request (0 status, 1 set crack, 2 clear crack, 3 set speed, 4 set load, 5 set noise)"
+        )),
+    }
+}
+
+/// Prepares a change on a worker thread: a stiffness table for a crack, the noise σ for
+/// an SNR at the (new) operating point.
+fn spawn_prepare(
+    change: Change,
+    cfg: &Config,
+    opts: &SimOptions,
+    state: &State,
+    sim: &Simulator,
+    tx: std::sync::mpsc::Sender<Result<Prepared, String>>,
+) {
+    busy_worker(true);
+    let (pair, slices) = (Arc::clone(sim.pair()), sim.slices());
+    let (cfg, mut o) = (cfg.clone(), opts.clone());
+    (o.speed_rpm, o.load_nm) = (state.speed, state.load);
+    let snr = state.snr;
+    tracing::info!(change = ?change, "preparing");
+    std::thread::spawn(move || {
+        let sigma_at = |o: &SimOptions, snr: Option<f64>| -> Result<Option<Vec<f64>>, String> {
+            snr.map(|s| noise_sigma_for_snr(&cfg, o, s, 0.5).map_err(|e| e.to_string()))
+                .transpose()
+        };
+        let r = match &change {
+            Change::Crack(c) => MeshStiffness::build(&pair, c.as_ref(), slices)
+                .map(|t| Prepared {
+                    change: change.clone(),
+                    table: Some(t),
+                    sigma: None,
+                })
+                .map_err(|e| e.to_string()),
+            Change::Operating { speed, load } => {
+                (o.speed_rpm, o.load_nm) = (*speed, *load);
+                sigma_at(&o, snr).map(|s| Prepared {
+                    change: change.clone(),
+                    table: None,
+                    sigma: snr.map(|_| s),
+                })
+            }
+            Change::Noise(n) => sigma_at(&o, *n).map(|s| Prepared {
+                change: change.clone(),
+                table: None,
+                sigma: Some(s),
+            }),
+        };
+        let _ = tx.send(r);
+    });
+}
+
+/// Switches a prepared change in (at a frame boundary, sample `at`).
+fn apply(
+    p: Prepared,
+    sim: &mut Simulator,
+    s: &mut State,
+    at: u64,
+    seed: u64,
+) -> Result<(), String> {
+    match p.change {
+        Change::Crack(c) => {
+            sim.set_table(Arc::new(p.table.expect("prepared table")));
+            s.crack = c;
+            s.crack_id += 1;
+            s.since = at;
+            tracing::info!(crack_depth_mm = ?c.map(|c| c.depth * 1e3), state_id = s.crack_id, from_sample = at, "crack state changed");
+        }
+        Change::Operating { speed, load } => {
+            sim.retarget(speed, load).map_err(|e| e.to_string())?;
+            tracing::info!(
+                speed_rpm = speed,
+                load_nm = load,
+                from_sample = at,
+                "operating point changed"
+            );
+            (s.speed, s.load) = (speed, load);
+        }
+        Change::Noise(n) => {
+            tracing::info!(noise_snr_db = ?n, from_sample = at, "noise changed");
+            s.snr = n;
+        }
+    }
+    if let Some(sigma) = p.sigma {
+        sim.set_noise(sigma.as_deref(), seed ^ at);
+    }
+    Ok(())
+}
+
+/// What SIGHUP changes: the runtime-changeable values (speed, load, noise) that differ
+/// from the state in force. Other changed sections need a restart: logged.
+fn reload(old: &Config, new: &Config, s: &State, a: &Args) -> Vec<Change> {
+    let mut out = Vec::new();
+    let (speed, load) = (new.operating.speed_rpm, new.operating.load_torque_nm);
+    if (speed, load) != (old.operating.speed_rpm, old.operating.load_torque_nm)
+        && (speed, load) != (s.speed, s.load)
+    {
+        tracing::info!(
+            "SIGHUP: operating point {} rpm, {} N·m -> {speed} rpm, {load} N·m",
+            s.speed,
+            s.load
+        );
+        out.push(Change::Operating { speed, load });
+    }
+    let snr = new.simulation.noise_snr_db;
+    if !a.no_noise && a.noise_snr_db.is_none() && snr != old.simulation.noise_snr_db {
+        tracing::info!("SIGHUP: noise {:?} dB -> {snr} dB", s.snr);
+        out.push(Change::Noise(Some(snr)));
+    }
+    let mut rest_old = old.clone();
+    rest_old.operating = new.operating.clone();
+    rest_old.simulation.noise_snr_db = snr;
+    rest_old.detector = new.detector.clone();
+    if rest_old != *new {
+        tracing::warn!(
+            "SIGHUP: other changed values (model, plant, machine) need a restart; not applied"
+        );
+    }
+    out
 }
 
 fn fill_status(
@@ -264,7 +454,6 @@ fn fill_status(
     sim: &Simulator,
     seq: u64,
     start: Instant,
-    frame: usize,
     face: f64,
 ) {
     r.set_crack(s.crack.as_ref(), face);
@@ -274,7 +463,9 @@ fn fill_status(
     r.noise_snr_db = s.snr.unwrap_or(f64::NAN);
     r.frames_published = seq;
     r.uptime_s = start.elapsed().as_secs_f64();
-    r.pace_achieved = seq as f64 * frame as f64 / sim.sample_rate() / r.uptime_s.max(1e-9);
+    r.pace_achieved = seq as f64 * s.frame as f64 / sim.sample_rate() / r.uptime_s.max(1e-9);
     r.crack_state_id = s.crack_id;
     r.applies_from_sample = s.since;
+    r.sample_rate_hz = sim.sample_rate();
+    r.samples_per_frame = s.frame as u64;
 }

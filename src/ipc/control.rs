@@ -16,6 +16,12 @@ pub mod kind {
     pub const SET_CRACK: u32 = 1;
     /// Remove the crack.
     pub const CLEAR_CRACK: u32 = 2;
+    /// `value` = driving shaft speed (rpm).
+    pub const SET_SPEED: u32 = 3;
+    /// `value` = load torque (N·m).
+    pub const SET_LOAD: u32 = 4;
+    /// `value` = measurement noise SNR (dB); NaN = no noise.
+    pub const SET_NOISE: u32 = 5;
 }
 
 /// Bytes of error text a reply carries.
@@ -24,7 +30,7 @@ pub const ERROR_BYTES: usize = 256;
 /// A control request.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("gearwatch::ControlRequest/1")]
+#[type_name("gearwatch::ControlRequest/2")]
 pub struct ControlRequest {
     /// One of [`kind`].
     pub kind: u32,
@@ -38,12 +44,14 @@ pub struct ControlRequest {
     pub position_deg: f64,
     pub crack_width_mm: f64,
     pub end_depth_mm: f64,
+    /// The value of set-speed (rpm), set-load (N·m) and set-noise (dB, NaN = off).
+    pub value: f64,
 }
 
 /// A control reply.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("gearwatch::ControlReply/1")]
+#[type_name("gearwatch::ControlReply/2")]
 pub struct ControlReply {
     /// 1 when the request was applied (or was a status query), 0 when rejected.
     pub ok: u32,
@@ -67,8 +75,12 @@ pub struct ControlReply {
     pub pace_achieved: f64,
     /// Id of the crack state in force (0 = healthy at start, +1 per change).
     pub crack_state_id: u64,
-    /// Sample index from which the state in force applies.
+    /// Sample index from which the state in force applies (for the reply to a change:
+    /// the sample from which that change applies).
     pub applies_from_sample: u64,
+    /// Output sample rate (Hz) and samples per frame: frame counts to simulated time.
+    pub sample_rate_hz: f64,
+    pub samples_per_frame: u64,
     /// UTF-8 error text (`error_len` bytes).
     pub error: [u8; ERROR_BYTES],
 }
@@ -93,12 +105,23 @@ impl Default for ControlReply {
             pace_achieved: 0.0,
             crack_state_id: 0,
             applies_from_sample: 0,
+            sample_rate_hz: 0.0,
+            samples_per_frame: 0,
             error: [0; ERROR_BYTES],
         }
     }
 }
 
 impl ControlRequest {
+    /// A request of `kind` carrying `value` (set speed, load, noise).
+    pub fn with_value(kind: u32, value: f64) -> Self {
+        Self {
+            kind,
+            value,
+            ..Default::default()
+        }
+    }
+
     /// A set-crack request from a crack state (SI inside, mm/deg on the wire).
     pub fn set_crack(c: &CrackSpec) -> Self {
         Self {
@@ -111,6 +134,7 @@ impl ControlRequest {
             position_deg: c.position.to_degrees(),
             crack_width_mm: c.width.unwrap_or(0.0) * 1e3,
             end_depth_mm: c.end_depth.unwrap_or(0.0) * 1e3,
+            value: 0.0,
         }
     }
 

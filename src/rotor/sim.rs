@@ -356,6 +356,11 @@ impl Simulator {
         &self.table
     }
 
+    /// Nominal speed (rpm) and load (N·m), without the plant's fluctuation.
+    pub fn nominal_operating(&self) -> (f64, f64) {
+        (self.omega * 60.0 / std::f64::consts::TAU, self.load_nm)
+    }
+
     /// Switches to another mesh stiffness table (a new crack state) from the next step.
     pub fn set_table(&mut self, table: Arc<MeshStiffness>) {
         self.table = table;

@@ -26,6 +26,18 @@ pub struct InjectArgs {
     /// Remove the crack.
     #[arg(long, conflicts_with_all = ["depth_mm", "crack_width_mm", "end_depth_mm"])]
     clear: bool,
+    /// Set the driving shaft speed (rpm).
+    #[arg(long, allow_negative_numbers = true)]
+    speed_rpm: Option<f64>,
+    /// Set the load torque (N·m).
+    #[arg(long, allow_negative_numbers = true)]
+    load_nm: Option<f64>,
+    /// Set the measurement noise SNR (dB vs the healthy RMS).
+    #[arg(long, allow_negative_numbers = true)]
+    noise_snr_db: Option<f64>,
+    /// Switch the measurement noise off.
+    #[arg(long, conflicts_with = "noise_snr_db")]
+    no_noise: bool,
     /// Print the reply as JSON.
     #[arg(long)]
     json: bool,
@@ -111,26 +123,61 @@ fn print(machine: &str, r: &ControlReply, json: bool) {
 
 pub fn inject(a: InjectArgs) -> Result<()> {
     let machine = machine_of(&a.config, &a.machine)?;
-    let req = if a.clear {
-        ControlRequest {
+    // One request per change, in this order; each reply is printed.
+    let mut reqs = Vec::new();
+    if a.clear {
+        reqs.push(ControlRequest {
             kind: kind::CLEAR_CRACK,
             ..Default::default()
-        }
-    } else {
-        match a.crack.to_spec()? {
-            Some(c) => ControlRequest::set_crack(&c),
-            None => {
-                bail!("nothing to inject: give --depth-mm (with the other crack flags) or --clear")
-            }
-        }
-    };
+        });
+    } else if let Some(c) = a.crack.to_spec()? {
+        reqs.push(ControlRequest::set_crack(&c));
+    }
+    if let Some(v) = a.speed_rpm {
+        reqs.push(ControlRequest::with_value(kind::SET_SPEED, v));
+    }
+    if let Some(v) = a.load_nm {
+        reqs.push(ControlRequest::with_value(kind::SET_LOAD, v));
+    }
+    if let Some(v) = a.noise_snr_db {
+        reqs.push(ControlRequest::with_value(kind::SET_NOISE, v));
+    }
+    if a.no_noise {
+        reqs.push(ControlRequest::with_value(kind::SET_NOISE, f64::NAN));
+    }
+    if reqs.is_empty() {
+        bail!(
+            "nothing to inject: give --depth-mm (with the other crack flags), --clear, --speed-rpm, --load-nm, --noise-snr-db or --no-noise"
+        );
+    }
     let node = ipc::node(&format!("gearctl-{}", std::process::id()))?;
-    let r = control_port::request(&node, &machine, req, Duration::from_secs_f64(a.timeout_s))?;
-    print(&machine, &r, a.json);
-    if r.ok == 0 {
-        bail!("rejected by the simulator: {}", r.error_text());
+    for req in reqs {
+        let r = send(&node, &machine, req, Duration::from_secs_f64(a.timeout_s))?;
+        print(&machine, &r, a.json);
+        if r.ok == 0 {
+            bail!("rejected by the simulator: {}", r.error_text());
+        }
     }
     Ok(())
+}
+
+/// One request; a "busy" reply (a change still being prepared) is retried until the
+/// timeout.
+pub fn send(
+    node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    machine: &str,
+    req: ControlRequest,
+    timeout: Duration,
+) -> Result<ControlReply> {
+    let t0 = std::time::Instant::now();
+    loop {
+        let r = control_port::request(node, machine, req, timeout)?;
+        if r.ok == 0 && r.error_text().starts_with("busy") && t0.elapsed() < timeout {
+            std::thread::sleep(Duration::from_millis(50));
+            continue;
+        }
+        return Ok(r);
+    }
 }
 
 pub fn status(a: StatusArgs) -> Result<()> {

@@ -6,8 +6,10 @@ mod alarms;
 mod control;
 mod demo;
 mod evaluate;
+mod machines;
 mod modes;
 mod record;
+mod scenario;
 mod simulate;
 mod tvms;
 
@@ -33,6 +35,10 @@ enum Command {
     Record(record::RecordArgs),
     /// Send one crack change to a running simulator.
     Inject(control::InjectArgs),
+    /// Run a crack-growth scenario file against a running simulator (or --check it).
+    Scenario(scenario::ScenarioArgs),
+    /// The simulators and detectors running on this host (iceoryx2 service discovery).
+    Machines(machines::MachinesArgs),
     /// Show a running simulator's state.
     Status(control::StatusArgs),
     /// Print a machine's alarms as the detector raises them.
@@ -54,6 +60,8 @@ fn main() -> std::process::ExitCode {
         Command::Record(a) => record::run(a),
         Command::Inject(a) => control::inject(a),
         Command::Status(a) => control::status(a),
+        Command::Machines(a) => machines::run(a),
+        Command::Scenario(a) => scenario::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Alarms(a) => alarms::alarms(a),
         Command::Ack(a) => alarms::ack(a),
