@@ -279,7 +279,10 @@ fn rms_of_difference(a: &[f64], b: &[f64]) -> f64 {
 #[test]
 fn an_injected_crack_changes_the_recorded_signal() {
     let px = prefix();
-    let _s = sim(&px, &["--pace", "4", "--ideal", "--machine", "chg"]);
+    let _s = sim(
+        &px,
+        &["--pace", "4", "--ideal", "--no-noise", "--machine", "chg"],
+    );
     let dir = std::env::temp_dir().join(format!("gearwatch-e2e-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
     let rec = |name: &str, from: u64| {

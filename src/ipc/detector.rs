@@ -173,11 +173,23 @@ pub fn request(
     req: DetectorRequest,
     timeout: Duration,
 ) -> Result<JsonMessage, IpcError> {
+    request_with(node, machine, req, timeout, timeout)
+}
+
+/// As [`request`], but waits at most `open_wait` for the service to exist (zero: only
+/// ask a detector that is already there).
+pub fn request_with(
+    node: &Node<ipc::Service>,
+    machine: &str,
+    req: DetectorRequest,
+    open_wait: Duration,
+    timeout: Duration,
+) -> Result<JsonMessage, IpcError> {
     let t0 = Instant::now();
     let svc = loop {
         match rr(node, machine, false) {
             Ok(s) => break s,
-            Err(_) if t0.elapsed() < timeout => std::thread::sleep(Duration::from_millis(50)),
+            Err(_) if t0.elapsed() < open_wait => std::thread::sleep(Duration::from_millis(50)),
             Err(e) => return Err(e),
         }
     };

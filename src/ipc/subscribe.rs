@@ -5,9 +5,9 @@
 use super::publish::SUBSCRIBER_BUFFER;
 use super::{FrameHeader, IpcError, accel_event_service, accel_service};
 use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use std::time::Duration;
 
 /// What waiting for frames produced.
@@ -53,40 +53,28 @@ impl FrameSubscriber {
         })
     }
 
-    /// Sleeps until frames arrive (or `deadline` passes), then hands each frame's header
-    /// and payload to `on_frame`, in order, reading shared memory in place.
+    /// Sleeps until frames arrive (or `deadline` passes; a zero deadline polls without
+    /// sleeping), then hands each frame's header and payload to `on_frame`, in order,
+    /// reading shared memory in place.
     pub fn wait(
         &mut self,
         deadline: Duration,
         mut on_frame: impl FnMut(&FrameHeader, &[f32]),
     ) -> Result<Wake, IpcError> {
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| IpcError::new("creating a waitset", e))?;
-        let guard = waitset
-            .attach_deadline(&self.listener, deadline)
-            .map_err(|e| IpcError::new("attaching the frame event", e))?;
+        // Sleep on the listener itself: no per-wait WaitSet (and no epoll set to build and
+        // tear down per frame). A signal ends the wait early (InterruptSignal).
         let mut result = Wake::Silent;
         let mut failure = None;
-        let run = waitset.wait_and_process_once_with_timeout(
-            |id| {
-                if id.has_event_from(&guard) {
-                    let _ = self.listener.try_wait(|_| {});
-                    result = Wake::Frames;
-                } else if id.has_missed_deadline(&guard) {
-                    result = Wake::Silent;
-                }
-                CallbackProgression::Continue
-            },
-            deadline,
-        );
-        match run {
-            Ok(WaitSetRunResult::Interrupt) | Ok(WaitSetRunResult::TerminationRequest) => {
-                result = Wake::Interrupted
+        if !deadline.is_zero() {
+            match self.listener.timed_wait(|_| {}, deadline) {
+                Ok(n) if n > 0 => result = Wake::Frames,
+                Ok(_) => {}
+                Err(ListenerWaitError::InterruptSignal) => result = Wake::Interrupted,
+                Err(e) => return Err(IpcError::new("waiting for frames", e)),
             }
-            Ok(_) => {}
-            Err(e) => return Err(IpcError::new("waiting for frames", e)),
+        } else {
+            // Busy-poll mode: consume pending notifications without sleeping.
+            let _ = self.listener.try_wait(|_| {});
         }
         // Drain whatever is there, even after a deadline (a frame may race the timer).
         loop {

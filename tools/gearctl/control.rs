@@ -189,10 +189,11 @@ pub fn status(a: StatusArgs) -> Result<()> {
     };
     let r = control_port::request(&node, &machine, req, Duration::from_secs_f64(a.timeout_s))?;
     // The detector's view beside the simulator's, when a detector watches this machine.
-    let det = gearwatch::ipc::detector::request(
+    let det = gearwatch::ipc::detector::request_with(
         &node,
         &machine,
         gearwatch::ipc::detector::DetectorRequest::default(),
+        Duration::ZERO,
         Duration::from_millis(500),
     )
     .ok()
