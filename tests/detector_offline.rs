@@ -45,6 +45,7 @@ fn case_b_alert_within_20_revolutions() {
             crack: Some(crack(1.28)),
             snr_db: SNR,
             seed: 21,
+            changes: Vec::new(),
         },
         Some(baseline()),
         |_, _| {},
@@ -74,6 +75,7 @@ fn case_c_danger_and_depth_estimate() {
             crack: Some(crack(2.57)),
             snr_db: SNR,
             seed: 22,
+            changes: Vec::new(),
         },
         Some(baseline()),
         |_, _| {},
@@ -92,12 +94,81 @@ fn case_c_danger_and_depth_estimate() {
             crack: Some(crack(3.2)),
             snr_db: SNR,
             seed: 26,
+            changes: Vec::new(),
         },
         Some(baseline()),
         |_, _| {},
     )
     .unwrap();
     assert!(o.danger_delay_revolutions.is_some(), "{:?}", o.changes);
+}
+
+/// A healthy gear through a speed step (+20 %): NOT_OK while the detector prepares a
+/// new reference and re-learns, then OK; no alarm.
+#[test]
+fn healthy_speed_change_relearns_without_alarm() {
+    let cfg = Config::embedded();
+    let (o, mon) = offline::run(
+        &cfg,
+        &Run {
+            seconds: 50.0,
+            onset_s: None,
+            crack: None,
+            snr_db: SNR,
+            seed: 27,
+            changes: vec![(5.0, 1200.0, 50.0)],
+        },
+        Some(baseline()),
+        |_, _| {},
+    )
+    .unwrap();
+    let states: Vec<State> = o
+        .changes
+        .iter()
+        .filter(|c| c.event == "state_change")
+        .map(|c| c.state)
+        .collect();
+    assert_eq!(
+        o.false_alarms,
+        0,
+        "{:?}",
+        o.changes.iter().map(|c| &c.reason).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        states,
+        vec![State::Ok, State::NotOk, State::Ok],
+        "{states:?}"
+    );
+    // The new reference is built at the speed the tachometer reported (with the plant's
+    // ±0.3 % fluctuation).
+    let r = mon.status().reference_speed_rpm.unwrap();
+    assert!((r / 1200.0 - 1.0).abs() < 0.005, "reference at {r} rpm");
+}
+
+/// A saved baseline (the `--baseline` file) loads back and decides the same.
+#[test]
+fn saved_baseline_decides_the_same() {
+    let cfg = Config::embedded();
+    let text = serde_json::to_string(baseline()).unwrap();
+    let loaded: Baseline = serde_json::from_str(&text).unwrap();
+    let case = Run {
+        seconds: 3.0 + 30.0 / f2(&cfg),
+        onset_s: Some(3.0),
+        crack: Some(crack(2.0)),
+        snr_db: SNR,
+        seed: 28,
+        changes: Vec::new(),
+    };
+    let (a, _) = offline::run(&cfg, &case, Some(baseline()), |_, _| {}).unwrap();
+    let (b, _) = offline::run(&cfg, &case, Some(&loaded), |_, _| {}).unwrap();
+    let key = |o: &offline::Outcome| {
+        o.changes
+            .iter()
+            .map(|c| (c.state, c.sample_index))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(key(&a), key(&b));
+    assert!(a.alert_delay_revolutions.is_some());
 }
 
 /// Two minutes of healthy running with noise after the baseline: no alarm.
@@ -112,6 +183,7 @@ fn healthy_running_raises_no_alarm() {
             crack: None,
             snr_db: SNR,
             seed: 23,
+            changes: Vec::new(),
         },
         Some(baseline()),
         |_, _| {},
@@ -145,6 +217,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
             crack: Some(crack(1.5)),
             snr_db: SNR,
             seed: 24,
+            changes: Vec::new(),
         },
         None,
         |_, _| {},
@@ -166,6 +239,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
             crack: Some(crack(3.5)),
             snr_db: SNR,
             seed: 25,
+            changes: Vec::new(),
         },
         Some(&b),
         |_, _| {},

@@ -43,9 +43,17 @@ fn detector_alarms_goes_not_ok_on_kill_and_resumes() {
     let dir = std::env::temp_dir().join(format!("gearwatch-e2e-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
     let log = dir.join("alarms.jsonl");
-    let _det = detector(
+    let trend = dir.join("trend.jsonl");
+    let mut det = detector(
         &px,
-        &["--machine", "m1", "--alarm-log", log.to_str().unwrap()],
+        &[
+            "--machine",
+            "m1",
+            "--alarm-log",
+            log.to_str().unwrap(),
+            "--trend-log",
+            trend.to_str().unwrap(),
+        ],
     );
     std::thread::sleep(Duration::from_millis(500));
     let mut s = sim(&px, &["--machine", "m1", "--pace", "max"]);
@@ -110,5 +118,25 @@ fn detector_alarms_goes_not_ok_on_kill_and_resumes() {
         l["state"] == "OK" && l["previous_state"] != "NOT_OK"
     });
     assert!(lines(&log).iter().any(|l| l["event"] == "acknowledge"));
+    // Trend records were written, one complete JSON object per line.
+    let t = lines(&trend);
+    assert!(
+        !t.is_empty() && t.iter().all(|l| l["indicators"]["revolution"].is_i64()),
+        "{t:?}"
+    );
+    // SIGHUP: settings reloaded, logs reopened, still serving; SIGTERM: exit 0.
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(det.0.id() as i32, libc::SIGHUP) };
+    std::thread::sleep(Duration::from_millis(300));
+    let out = gearctl_px(&px, &["status", "--machine", "m1", "--json"]);
+    let st: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        st["detector"]["frames_processed"].as_u64().unwrap() > 0,
+        "{st}"
+    );
+    unsafe { libc::kill(det.0.id() as i32, libc::SIGTERM) };
+    let code = common::procs::wait_exit(&mut det, Duration::from_secs(10))
+        .expect("detector exits on SIGTERM");
+    assert_eq!(code.code(), Some(0));
     let _ = std::fs::remove_dir_all(&dir);
 }

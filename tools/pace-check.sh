@@ -1,24 +1,37 @@
 #!/usr/bin/env bash
-# Pace check (issue 4): runs gearwatch-sim at --pace realtime for SECONDS (default 60)
-# while injecting crack changes every 10 s, then prints the achieved sample rate over
-# the run from the simulator's own frame count: frames × samples / wall time, against
-# the nominal 10 kHz. Run from the repository root: tools/pace-check.sh [SECONDS]
+# Pace check (issue 4): runs gearwatch-sim at --pace realtime for about SECONDS (default
+# 60) while `gearctl scenario` injects changes (a crack growing every 5 s, a speed step
+# and a load step), then prints the achieved sample rate over the run from the
+# simulator's own frame count: frames × samples / wall time, against the nominal 10 kHz.
+# Run from the repository root: tools/pace-check.sh [SECONDS]
 set -euo pipefail
 secs=${1:-60}
 cargo build --release -q --bin gearwatch-sim --bin gearctl
 export GEARWATCH_IOX_PREFIX="gwpace$$_"
 bin=target/release
+scn=$(mktemp --suffix .toml)
+steps=$(( secs / 5 ))
+cat > "$scn" <<TOML
+description = "pace check: crack growth every 5 s, speed and load steps"
+[[ramp]]
+from_s = 5.0
+to_s = $(( steps * 5 )).0
+steps = $steps
+depth_mm = [0.5, 3.5]
+[[step]]
+at_s = $(( secs / 2 )).5
+speed_rpm = 1100.0
+[[step]]
+at_s = $(( secs * 3 / 4 )).5
+load_nm = 70.0
+TOML
 $bin/gearwatch-sim --pace realtime --machine pace 2>/dev/null &
 sim=$!
-trap 'kill -TERM $sim 2>/dev/null; wait $sim 2>/dev/null || true' EXIT
+trap 'kill -TERM $sim 2>/dev/null; wait $sim 2>/dev/null || true; rm -f "$scn"' EXIT
 frames() { $bin/gearctl status --machine pace --json --timeout-s 30 | python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["frames_published"])'; }
 f0=$(frames); t0=$(date +%s.%N)
-elapsed=0; depth=0.5
-while (( elapsed < secs )); do
-  sleep 10; elapsed=$((elapsed + 10))
-  $bin/gearctl inject --machine pace --depth-mm "$depth" >/dev/null
-  depth=$(python3 -c "print(round($depth + 0.5, 2))")
-done
+$bin/gearctl scenario "$scn" --machine pace | sed 's/^/  /'
+sleep 1
 f1=$(frames); t1=$(date +%s.%N)
 python3 - "$f0" "$f1" "$t0" "$t1" <<'PY'
 import sys

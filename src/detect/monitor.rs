@@ -71,6 +71,8 @@ struct Held {
     load_nm: f64,
     a: [f64; 2],
     x: Vec<f64>,
+    /// Off the reference's operating point when it arrived.
+    off: bool,
 }
 
 /// Synchronous average of the last K revolutions (running sum).
@@ -272,8 +274,14 @@ impl Monitor {
         self.stale = false;
         self.frames += 1;
         let next_a = [f.angle_driving_rad, f.angle_driven_rad];
+        let off = self.check_operating_point(f.speed_rpm, f.load_nm);
         if let Some(h) = self.held.take() {
-            if f.sequence == h.sequence + 1 {
+            if h.off {
+                // Taken at another operating point than the reference's (a speed or load
+                // change, or a glitch): not judged; the averages restart.
+                self.prev_start = None;
+                self.resynchronise();
+            } else if f.sequence == h.sequence + 1 {
                 self.process(h, Some(next_a), out);
             } else {
                 self.gaps += 1;
@@ -290,7 +298,6 @@ impl Monitor {
                 self.resynchronise();
             }
         }
-        self.check_operating_point(f.speed_rpm, f.load_nm);
         self.held = Some(Held {
             sequence: f.sequence,
             first_sample: f.first_sample,
@@ -299,6 +306,7 @@ impl Monitor {
             load_nm: f.load_nm,
             a: next_a,
             x: f.samples.iter().map(|v| *v as f64).collect(),
+            off,
         });
         self.emit_if_changed(out);
     }
@@ -348,7 +356,9 @@ impl Monitor {
         self.history.clear();
     }
 
-    fn check_operating_point(&mut self, speed: f64, load: f64) {
+    /// Checks a new frame's operating point; true when the frame does not belong to the
+    /// reference in use (such frames are not judged against it).
+    fn check_operating_point(&mut self, speed: f64, load: f64) -> bool {
         let [lo, hi] = self.cfg.speed_range_rpm;
         if !(speed.is_finite() && (lo..=hi).contains(&speed) && load.is_finite()) {
             if self.op_fault.is_none() {
@@ -357,7 +367,7 @@ impl Monitor {
             self.op_fault = Some(format!(
                 "speed {speed:.1} rpm outside the modelled range {lo}..{hi} rpm"
             ));
-            return;
+            return true;
         }
         self.op_fault = None;
         let point = (speed.round(), (load * 10.0).round() / 10.0);
@@ -370,7 +380,7 @@ impl Monitor {
             (None, Some(w)) => w,
             (None, None) => {
                 self.wanted = Some(point);
-                return;
+                return false;
             }
         };
         let off = (speed - rs).abs() > rs * self.cfg.speed_tolerance_pct / 100.0
@@ -383,6 +393,7 @@ impl Monitor {
             self.wanted = Some(point);
             self.resynchronise();
         }
+        off
     }
 
     /// Per-sample angles of a held frame, then its residual and revolutions.
@@ -436,6 +447,17 @@ impl Monitor {
     fn revolution(&mut self, rev: Revolution, out: &mut Vec<Event>) {
         self.revolutions += 1;
         let c = self.cfg.clone();
+        // Trend record: the state and the latest indicators, every N revolutions
+        // (learning included).
+        if (self.revolutions as usize).is_multiple_of(c.trend_interval_revolutions) {
+            out.push(Event::Trend(Box::new(Trend {
+                time: now_rfc3339(),
+                machine: self.machine.clone(),
+                state: self.effective().0,
+                sequence: self.last_seq,
+                indicators: self.last.clone(),
+            })));
+        }
         let Some(p) = &mut self.proc else { return };
         let (x, r) = (&rev.signals[0], &rev.signals[1]);
         // The revolution's mean driving speed from its length in samples.
@@ -606,15 +628,6 @@ impl Monitor {
         self.thresholds = th;
         self.last = ind;
         self.release_if_cleared();
-        if (self.revolutions as usize).is_multiple_of(c.trend_interval_revolutions) {
-            out.push(Event::Trend(Box::new(Trend {
-                time: now_rfc3339(),
-                machine: self.machine.clone(),
-                state: self.effective().0,
-                sequence: self.last_seq,
-                indicators: self.last.clone(),
-            })));
-        }
         self.emit_if_changed(out);
     }
 

@@ -29,6 +29,8 @@ pub struct Run {
     pub crack: Option<CrackSpec>,
     pub snr_db: Option<f64>,
     pub seed: u64,
+    /// Operating-point steps: (time s, speed rpm, load N·m), in time order.
+    pub changes: Vec<(f64, f64, f64)>,
 }
 
 /// What happened.
@@ -100,8 +102,23 @@ pub fn run(
     let mut events = Vec::new();
     let mut estimates: Vec<(f64, [f64; 2])> = Vec::new();
     let mut switched = false;
+    let mut changes = run.changes.iter().peekable();
     for seq in 0..frames {
         let t = seq as f64 * FRAME as f64 / fs;
+        while let Some(&&(at, speed, load)) = changes.peek()
+            && t >= at
+        {
+            changes.next();
+            sim.retarget(speed, load)?;
+            if let Some(snr) = run.snr_db {
+                let mut o = opts.clone();
+                (o.speed_rpm, o.load_nm) = (speed, load);
+                sim.set_noise(
+                    Some(&noise_sigma_for_snr(cfg, &o, snr, 0.5)?),
+                    run.seed ^ seq,
+                );
+            }
+        }
         if let (Some(on), Some(c), false) = (run.onset_s, &cracked, switched)
             && t >= on
         {
@@ -199,6 +216,7 @@ pub fn learn_baseline(cfg: &Config, snr_db: Option<f64>, seed: u64) -> Result<Ba
             crack: None,
             snr_db,
             seed,
+            changes: Vec::new(),
         },
         None,
         |_, _| {},

@@ -76,6 +76,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
                 crack: Some(crack),
                 snr_db: snr,
                 seed: a.seed + 1 + i as u64,
+                changes: Vec::new(),
             },
             Some(&baseline),
             |_, _| {},
@@ -117,6 +118,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
                 crack: None,
                 snr_db: snr,
                 seed: a.seed + 1000,
+                changes: Vec::new(),
             },
             Some(&baseline),
             |_, _| {},
@@ -131,12 +133,58 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             );
         }
     }
+    // A healthy gear through a speed step and a load step: re-learning, no alarm.
+    let (sc, _) = offline::run(
+        &cfg,
+        &Run {
+            seconds: 140.0,
+            onset_s: None,
+            crack: None,
+            snr_db: snr,
+            seed: a.seed + 2000,
+            changes: vec![
+                (
+                    20.0,
+                    cfg.operating.speed_rpm * 1.2,
+                    cfg.operating.load_torque_nm,
+                ),
+                (
+                    80.0,
+                    cfg.operating.speed_rpm * 1.2,
+                    cfg.operating.load_torque_nm * 1.6,
+                ),
+            ],
+        },
+        Some(&baseline),
+        |_, _| {},
+    )?;
+    let relearn: Vec<String> = sc
+        .changes
+        .iter()
+        .filter(|c| c.event == "state_change")
+        .map(|c| {
+            format!(
+                "{} at {:.1} s",
+                c.state.as_str(),
+                c.sample_index as f64 / cfg.simulation.output_rate_hz
+            )
+        })
+        .collect();
+    if !a.json {
+        eprintln!(
+            "healthy speed step (+20 % at 20 s) and load step (+60 % at 80 s): {} false alarms; states {}",
+            sc.false_alarms,
+            relearn.join(", ")
+        );
+    }
     let j = serde_json::json!({
         "snr_db": a.snr_db,
         "healthy_hours": healthy_hours,
         "false_alarms": healthy_alarms,
         "false_alarms_per_hour": if healthy_hours > 0.0 { Some(healthy_alarms as f64 / healthy_hours) } else { None },
         "false_alarms_in_cases_before_onset": false_alarms,
+        "speed_load_change_false_alarms": sc.false_alarms,
+        "speed_load_change_states": relearn,
         "cases": cases,
     });
     if a.json {
