@@ -92,3 +92,24 @@ impl CrackArgs {
         }))
     }
 }
+
+/// The `main` of a daemon binary: tracing to stderr (colours only on a terminal), then
+/// `run`; an error is printed as `<name>: error: <chain>` and the exit code is 1.
+pub fn daemon_main<E: std::fmt::Display>(
+    name: &str,
+    run: impl FnOnce() -> Result<(), E>,
+) -> std::process::ExitCode {
+    use std::io::IsTerminal;
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_target(false)
+        .init();
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -27,6 +27,27 @@ fn baseline() -> &'static Baseline {
     B.get_or_init(|| offline::learn_baseline(&Config::embedded(), SNR, 11).unwrap())
 }
 
+/// One offline run of the plant (20 dB noise) through a monitor.
+fn plant_run(
+    cfg: &Config,
+    seconds: f64,
+    onset_s: Option<f64>,
+    crack: Option<CrackSpec>,
+    seed: u64,
+    changes: Vec<(f64, f64, f64)>,
+    baseline: Option<&Baseline>,
+) -> (offline::Outcome, Monitor) {
+    let run = Run {
+        seconds,
+        onset_s,
+        crack,
+        snr_db: SNR,
+        seed,
+        changes,
+    };
+    offline::run(cfg, &run, baseline, |_, _| {}).unwrap()
+}
+
 fn f2(cfg: &Config) -> f64 {
     cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64 / cfg.gears.driven.teeth as f64
 }
@@ -37,20 +58,15 @@ fn f2(cfg: &Config) -> f64 {
 #[test]
 fn case_b_alert_within_20_revolutions() {
     let cfg = Config::embedded();
-    let (o, _) = offline::run(
+    let (o, _) = plant_run(
         &cfg,
-        &Run {
-            seconds: 4.0 + 100.0 / f2(&cfg),
-            onset_s: Some(4.0),
-            crack: Some(crack(1.28)),
-            snr_db: SNR,
-            seed: 21,
-            changes: Vec::new(),
-        },
+        4.0 + 100.0 / f2(&cfg),
+        Some(4.0),
+        Some(crack(1.28)),
+        21,
+        Vec::new(),
         Some(baseline()),
-        |_, _| {},
-    )
-    .unwrap();
+    );
     assert_eq!(o.false_alarms, 0, "{:?}", o.changes);
     let d = o.alert_delay_revolutions.expect("ALERT raised");
     println!(
@@ -67,39 +83,29 @@ fn case_b_alert_within_20_revolutions() {
 #[test]
 fn case_c_danger_and_depth_estimate() {
     let cfg = Config::embedded();
-    let (o, _) = offline::run(
+    let (o, _) = plant_run(
         &cfg,
-        &Run {
-            seconds: 4.0 + 60.0 / f2(&cfg),
-            onset_s: Some(4.0),
-            crack: Some(crack(2.57)),
-            snr_db: SNR,
-            seed: 22,
-            changes: Vec::new(),
-        },
+        4.0 + 60.0 / f2(&cfg),
+        Some(4.0),
+        Some(crack(2.57)),
+        22,
+        Vec::new(),
         Some(baseline()),
-        |_, _| {},
-    )
-    .unwrap();
+    );
     assert_eq!(o.false_alarms, 0);
     assert!(o.alert_delay_revolutions.is_some(), "{:?}", o.changes);
     let q = o.estimated_depth_mm.unwrap();
     println!("2.57 mm: estimate {q:.2} mm, range {:?}", o.depth_range_mm);
     assert!((q - 2.57).abs() / 2.57 < 0.15, "estimate {q} mm");
-    let (o, _) = offline::run(
+    let (o, _) = plant_run(
         &cfg,
-        &Run {
-            seconds: 2.0 + 40.0 / f2(&cfg),
-            onset_s: Some(2.0),
-            crack: Some(crack(3.2)),
-            snr_db: SNR,
-            seed: 26,
-            changes: Vec::new(),
-        },
+        2.0 + 40.0 / f2(&cfg),
+        Some(2.0),
+        Some(crack(3.2)),
+        26,
+        Vec::new(),
         Some(baseline()),
-        |_, _| {},
-    )
-    .unwrap();
+    );
     assert!(o.danger_delay_revolutions.is_some(), "{:?}", o.changes);
 }
 
@@ -108,20 +114,15 @@ fn case_c_danger_and_depth_estimate() {
 #[test]
 fn healthy_speed_change_relearns_without_alarm() {
     let cfg = Config::embedded();
-    let (o, mon) = offline::run(
+    let (o, mon) = plant_run(
         &cfg,
-        &Run {
-            seconds: 50.0,
-            onset_s: None,
-            crack: None,
-            snr_db: SNR,
-            seed: 27,
-            changes: vec![(5.0, 1200.0, 50.0)],
-        },
+        50.0,
+        None,
+        None,
+        27,
+        vec![(5.0, 1200.0, 50.0)],
         Some(baseline()),
-        |_, _| {},
-    )
-    .unwrap();
+    );
     let states: Vec<State> = o
         .changes
         .iter()
@@ -175,20 +176,7 @@ fn saved_baseline_decides_the_same() {
 #[test]
 fn healthy_running_raises_no_alarm() {
     let cfg = Config::embedded();
-    let (o, mon) = offline::run(
-        &cfg,
-        &Run {
-            seconds: 120.0,
-            onset_s: None,
-            crack: None,
-            snr_db: SNR,
-            seed: 23,
-            changes: Vec::new(),
-        },
-        Some(baseline()),
-        |_, _| {},
-    )
-    .unwrap();
+    let (o, mon) = plant_run(&cfg, 120.0, None, None, 23, Vec::new(), Some(baseline()));
     assert_eq!(
         o.false_alarms,
         0,
@@ -209,20 +197,15 @@ fn growth_goes_ok_alert_danger_without_flapping() {
         (dc.template_revolutions.div_ceil(11) * 11 + dc.stats_revolutions + 20) as f64 / f2(&cfg);
     // The offline runner has one crack switch: a 1.5 mm crack at `learn`, then the
     // monitor follows the deep crack of a second run with the learnt baseline.
-    let (o, mon) = offline::run(
+    let (o, mon) = plant_run(
         &cfg,
-        &Run {
-            seconds: learn + 4.0,
-            onset_s: Some(learn),
-            crack: Some(crack(1.5)),
-            snr_db: SNR,
-            seed: 24,
-            changes: Vec::new(),
-        },
+        learn + 4.0,
+        Some(learn),
+        Some(crack(1.5)),
+        24,
+        Vec::new(),
         None,
-        |_, _| {},
-    )
-    .unwrap();
+    );
     let states: Vec<State> = o
         .changes
         .iter()
@@ -231,20 +214,15 @@ fn growth_goes_ok_alert_danger_without_flapping() {
         .collect();
     assert_eq!(states, vec![State::Ok, State::Alert], "{states:?}");
     let b = mon.baseline().unwrap().clone();
-    let (o2, _) = offline::run(
+    let (o2, _) = plant_run(
         &cfg,
-        &Run {
-            seconds: 2.0 + 40.0 / f2(&cfg),
-            onset_s: Some(2.0),
-            crack: Some(crack(3.5)),
-            snr_db: SNR,
-            seed: 25,
-            changes: Vec::new(),
-        },
+        2.0 + 40.0 / f2(&cfg),
+        Some(2.0),
+        Some(crack(3.5)),
+        25,
+        Vec::new(),
         Some(&b),
-        |_, _| {},
-    )
-    .unwrap();
+    );
     let states2: Vec<State> = o2
         .changes
         .iter()

@@ -101,19 +101,7 @@ impl Logs {
 }
 
 fn main() -> std::process::ExitCode {
-    use std::io::IsTerminal;
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_target(false)
-        .init();
-    match run(Args::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("gearwatch-detect: error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    gearwatch::cli::daemon_main("gearwatch-detect", || run(Args::parse()))
 }
 
 fn baseline_path(base: &Path, machine: &str, several: bool) -> PathBuf {
@@ -264,7 +252,9 @@ fn watch(
     let mut building: Option<(f64, f64)> = None;
     let t0 = Instant::now();
     let mut events = Vec::new();
-    let mut latency = (0.0f64, 0.0f64, 0u64); // last, max (µs), frames
+    let mut latency = (0.0f64, 0.0f64, 0u64); // processing: last, max (µs), frames
+    let mut frame_age_us = 0.0f64; // send → processed, last frame
+    let mut rejected = 0u64;
     let mut channel = 0usize;
     while !stop.load(Ordering::Relaxed) {
         let deadline = if a.busy_poll {
@@ -282,30 +272,27 @@ fn watch(
                     .position(|n| *n == cfg.detector.channel)
                     .unwrap_or(0)
             };
-            let s = h.samples as usize;
-            if h.version != ipc::FORMAT_VERSION || payload.len() < (channel + 1) * s || s == 0 {
+            // The monitor's view of the frame: no ground-truth fields (see FrameIn).
+            let frame = (h.version == ipc::FORMAT_VERSION)
+                .then(|| FrameIn::from_header(h, payload, channel))
+                .flatten();
+            let Some(f) = frame else {
+                rejected += 1;
                 tracing::warn!(
                     version = h.version,
-                    samples = s,
+                    samples = h.samples,
                     channels = h.channels,
+                    payload = payload.len(),
                     "frame rejected: wrong format version or size"
                 );
                 return;
-            }
-            let f = FrameIn {
-                sequence: h.sequence,
-                first_sample: h.first_sample,
-                sample_rate_hz: h.sample_rate_hz,
-                speed_rpm: h.speed_rpm,
-                load_nm: h.load_nm,
-                angle_driving_rad: h.angle_driving_rad,
-                angle_driven_rad: h.angle_driven_rad,
-                samples: &payload[channel * s..(channel + 1) * s],
             };
             mon.push_frame(&f, t0.elapsed().as_secs_f64(), &mut events);
             let us = recv.elapsed().as_secs_f64() * 1e6;
+            // Frame age at decision: send timestamp (CLOCK_MONOTONIC) to now.
+            let age = monotonic_ns().saturating_sub(h.send_time_ns) as f64 / 1e3;
             latency = (us, latency.1.max(us), latency.2 + 1);
-            let _ = monotonic_ns();
+            frame_age_us = age;
         })?;
         if wake == Wake::Interrupted {
             continue;
@@ -358,6 +345,8 @@ fn watch(
                     j["processing_latency_us"] =
                         serde_json::json!({"last": latency.0, "max": latency.1});
                     j["frames_lost"] = serde_json::json!(sub.lost);
+                    j["frames_rejected"] = serde_json::json!(rejected);
+                    j["frame_to_decision_us"] = serde_json::json!(frame_age_us);
                     JsonMessage::new(true, &j.to_string())
                 }
                 kind::ACK => {

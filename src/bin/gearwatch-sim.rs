@@ -80,19 +80,7 @@ struct Args {
 }
 
 fn main() -> std::process::ExitCode {
-    use std::io::IsTerminal;
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_target(false)
-        .init();
-    match run(Args::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("gearwatch-sim: error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    gearwatch::cli::daemon_main("gearwatch-sim", || run(Args::parse()))
 }
 
 fn run(a: Args) -> Result<()> {

@@ -8,7 +8,7 @@
 //!
 //! Stage 1 and 2 revolutions together make the final template (see `finish`).
 
-use super::indicators::{OrderFilter, peak_window_power, power};
+use super::indicators::{MatchedFilter, OrderFilter, peak_window_power, power};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -119,6 +119,9 @@ pub struct Baseline {
     pub peak_slow: MeanSd,
     pub power_fast: MeanSd,
     pub power_slow: MeanSd,
+    /// Null statistics of the matched-filter peak of the fast and slow averages.
+    pub matched_fast: MeanSd,
+    pub matched_slow: MeanSd,
     /// Per-revolution statistics for the relative changes (eq. 32).
     pub rms: MeanSd,
     pub kurtosis: MeanSd,
@@ -200,12 +203,11 @@ impl Learner {
     /// c_s revolutions of slot s in an average of K.
     pub fn finish(
         &self,
-        speed_rpm: f64,
-        load_nm: f64,
-        kf: usize,
-        ks: usize,
+        (speed_rpm, load_nm): (f64, f64),
+        [kf, ks]: [usize; 2],
         window: usize,
         filter: &mut OrderFilter,
+        matched: &mut MatchedFilter,
     ) -> Baseline {
         let h = self.hunting;
         let bins = self.bins;
@@ -242,7 +244,7 @@ impl Learner {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
         let mut avg = vec![0.0; bins];
-        let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> (f64, f64) {
+        let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 3] {
             avg.iter_mut().for_each(|v| *v = 0.0);
             let block = kf.min(centred.len());
             let mut taken = 0;
@@ -257,23 +259,29 @@ impl Learner {
             }
             avg.iter_mut().for_each(|v| *v /= k as f64);
             filter.apply(&avg, &mut out);
-            (
+            [
                 peak_window_power(&out, window) + bias(k),
                 power(&out) + bias(k),
-            )
+                matched.peak(&out),
+            ]
         };
         const DRAWS: usize = 400;
-        let (fp, fe): (Vec<f64>, Vec<f64>) = (0..DRAWS).map(|_| draw(kf, &mut rng)).unzip();
-        let (sp, se): (Vec<f64>, Vec<f64>) = (0..DRAWS).map(|_| draw(ks, &mut rng)).unzip();
+        let col = |v: &[[f64; 3]], i: usize| -> MeanSd {
+            MeanSd::of(&v.iter().map(|d| d[i]).collect::<Vec<_>>())
+        };
+        let f: Vec<[f64; 3]> = (0..DRAWS).map(|_| draw(kf, &mut rng)).collect();
+        let sl: Vec<[f64; 3]> = (0..DRAWS).map(|_| draw(ks, &mut rng)).collect();
         Baseline {
             speed_rpm,
             load_nm,
             bins,
             template,
-            peak_fast: MeanSd::of(&fp),
-            peak_slow: MeanSd::of(&sp),
-            power_fast: MeanSd::of(&fe),
-            power_slow: MeanSd::of(&se),
+            peak_fast: col(&f, 0),
+            peak_slow: col(&sl, 0),
+            power_fast: col(&f, 1),
+            power_slow: col(&sl, 1),
+            matched_fast: col(&f, 2),
+            matched_slow: col(&sl, 2),
             rms: MeanSd::of(&self.per_rev[0]),
             kurtosis: MeanSd::of(&self.per_rev[1]),
             residual_rms: MeanSd::of(&self.per_rev[2]),
@@ -305,7 +313,10 @@ mod tests {
                 .push((0, delta, (0..bins).map(|_| n.sample(&mut rng)).collect()));
         }
         let mut f = OrderFilter::new(bins, 1000, 0, 0);
-        let b = l.finish(1000.0, 50.0, 8, 64, 8, &mut f);
+        let mut sig = vec![0.0; bins];
+        (sig[0], sig[1]) = (1.0, 0.5);
+        let mut mf = MatchedFilter::new(&sig);
+        let b = l.finish((1000.0, 50.0), [8, 64], 8, &mut f, &mut mf);
         // Expected: noise power kept/K of the average plus 3·kept/N of the template
         // error (three fitted terms from N = 403 revolutions).
         let kept = (bins - 1) as f64 / bins as f64;

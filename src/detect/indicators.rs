@@ -89,6 +89,64 @@ impl OrderFilter {
     }
 }
 
+/// The matched filter for an event of known shape at an unknown position (which tooth is
+/// cracked is not known): the largest circular cross-correlation of a record with the
+/// signature over all lags, divided by the signature's norm. For white noise of variance
+/// σ² per bin it is a maximum of N(0, σ²) values; a signature of energy E adds √E.
+pub struct MatchedFilter {
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    sig: Vec<Complex<f64>>,
+    buf: Vec<Complex<f64>>,
+    scratch: Vec<Complex<f64>>,
+}
+
+impl MatchedFilter {
+    /// Plans the transforms for records of the signature's length.
+    pub fn new(signature: &[f64]) -> Self {
+        let n = signature.len().max(1);
+        let mut p = FftPlanner::new();
+        let fwd = p.plan_fft_forward(n);
+        let inv = p.plan_fft_inverse(n);
+        let norm = signature.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut sig: Vec<Complex<f64>> = signature.iter().map(|v| Complex::new(*v, 0.0)).collect();
+        sig.resize(n, Complex::default());
+        let len = fwd
+            .get_inplace_scratch_len()
+            .max(inv.get_inplace_scratch_len());
+        let mut scratch = vec![Complex::default(); len];
+        fwd.process_with_scratch(&mut sig, &mut scratch);
+        let scale = if norm > 0.0 {
+            1.0 / (norm * n as f64)
+        } else {
+            0.0
+        };
+        sig.iter_mut().for_each(|c| *c = c.conj() * scale);
+        Self {
+            fwd,
+            inv,
+            sig,
+            buf: vec![Complex::default(); n],
+            scratch,
+        }
+    }
+
+    /// max over lags m of Σ_j x[j]·s[j − m] / ‖s‖.
+    pub fn peak(&mut self, x: &[f64]) -> f64 {
+        for (b, v) in self.buf.iter_mut().zip(x) {
+            *b = Complex::new(*v, 0.0);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (b, s) in self.buf.iter_mut().zip(&self.sig) {
+            *b *= s;
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
+    }
+}
+
 /// Mean square of `x`.
 pub fn power(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64
@@ -174,6 +232,27 @@ mod tests {
             let t = TAU * j as f64 / n as f64;
             assert!((v - 0.5 * (7.0 * t + 0.3).sin()).abs() < 1e-9);
         }
+    }
+
+    /// The matched filter finds a shifted copy of its signature with its full norm, and
+    /// agrees with a naive correlation.
+    #[test]
+    fn matched_filter_against_naive_correlation() {
+        let n = 128;
+        let sig: Vec<f64> = (0..n)
+            .map(|j| if j < 6 { (j as f64 * 0.9).sin() } else { 0.0 })
+            .collect();
+        let norm = sig.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let x: Vec<f64> = (0..n)
+            .map(|j| 2.0 * sig[(j + n - 40) % n] + 0.01 * (j as f64).cos())
+            .collect();
+        let mut mf = MatchedFilter::new(&sig);
+        let naive = (0..n)
+            .map(|m| (0..n).map(|j| x[j] * sig[(j + n - m) % n]).sum::<f64>() / norm)
+            .fold(f64::MIN, f64::max);
+        let got = mf.peak(&x);
+        assert!((got - naive).abs() < 1e-9, "{got} vs {naive}");
+        assert!((got - 2.0 * norm).abs() < 0.05 * norm);
     }
 
     #[test]

@@ -12,7 +12,7 @@
 //! The monitor never sees the header's ground-truth crack fields: [`FrameIn`] has none.
 
 use super::baseline::{Baseline, Learner};
-use super::indicators::{self, OrderFilter, peak_window_power, power};
+use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
 use super::reference::{Reference, order_filter};
 use super::resample::{AngleResampler, Revolution};
 use super::settings::DetectorConfig;
@@ -144,6 +144,7 @@ struct Processing {
     slow: Average,
     raw: Average,
     window: usize,
+    matched: MatchedFilter,
 }
 
 /// The monitor of one machine.
@@ -257,6 +258,7 @@ impl Monitor {
             slow: Average::new(c.slow_average_revolutions, bins),
             raw: Average::new(c.fast_average_revolutions, bins),
             window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
+            matched: MatchedFilter::new(&r.signature),
             reference: r,
         });
         self.history.clear();
@@ -505,16 +507,23 @@ impl Monitor {
         p.fast.mean(&mut avg);
         p.filter.apply(&avg, &mut filt);
         let (pf, ef) = (peak_window_power(&filt, p.window), power(&filt));
+        let mf = p.matched.peak(&filt);
+        ind.matched_fast = mf;
         ind.tsa_residual_rms = ef.sqrt();
         ind.tsa_residual_kurtosis = stats::kurtosis(&filt);
         ind.peak_power_fast = pf;
-        let (ps, es) = if p.slow.full() {
+        let (ps, es, ms) = if p.slow.full() {
             p.slow.mean(&mut avg);
             p.filter.apply(&avg, &mut filt);
-            (peak_window_power(&filt, p.window), power(&filt))
+            (
+                peak_window_power(&filt, p.window),
+                power(&filt),
+                p.matched.peak(&filt),
+            )
         } else {
-            (f64::NAN, f64::NAN)
+            (f64::NAN, f64::NAN, f64::NAN)
         };
+        ind.matched_slow = ms;
         ind.peak_power_slow = ps;
         if p.baseline.is_none() {
             p.learner.stored.push((slot, delta, r.clone()));
@@ -525,12 +534,11 @@ impl Monitor {
             p.learner.classic_var.push(classic_var);
             if p.learner.stats_done() {
                 let b = p.learner.finish(
-                    p.reference.speed_rpm,
-                    p.reference.load_nm,
-                    c.fast_average_revolutions,
-                    c.slow_average_revolutions,
+                    (p.reference.speed_rpm, p.reference.load_nm),
+                    [c.fast_average_revolutions, c.slow_average_revolutions],
                     p.window,
                     &mut p.filter,
+                    &mut p.matched,
                 );
                 tracing::info!(machine = %self.machine, speed_rpm = b.speed_rpm, "baseline learnt");
                 p.baseline = Some(b);
@@ -561,6 +569,12 @@ impl Monitor {
         } else {
             b.peak_slow.z(ps)
         };
+        ind.z_matched_fast = b.matched_fast.z(mf);
+        ind.z_matched_slow = if ms.is_nan() {
+            f64::NAN
+        } else {
+            b.matched_slow.z(ms)
+        };
         let setpoint = |m: &super::baseline::MeanSd, k: f64| {
             (m.mean + k * m.sd).max(m.mean * (1.0 + c.floor_pct / 100.0))
         };
@@ -569,11 +583,21 @@ impl Monitor {
             alert_slow: setpoint(&b.peak_slow, c.alert_sigma),
             clear_fast: b.peak_fast.mean + c.clear_sigma * b.peak_fast.sd,
             clear_slow: b.peak_slow.mean + c.clear_sigma * b.peak_slow.sd,
+            alert_matched_fast: setpoint(&b.matched_fast, c.alert_sigma),
+            alert_matched_slow: setpoint(&b.matched_slow, c.alert_sigma),
+            clear_matched_fast: b.matched_fast.mean + c.clear_sigma * b.matched_fast.sd,
+            clear_matched_slow: b.matched_slow.mean + c.clear_sigma * b.matched_slow.sd,
             danger_depth_mm: c.danger_depth_mm,
         };
-        let exceed = pf > th.alert_fast || ps > th.alert_slow;
+        let exceed = pf > th.alert_fast
+            || ps > th.alert_slow
+            || mf > th.alert_matched_fast
+            || ms > th.alert_matched_slow;
         // A slow average not yet full (NaN) does not hold the condition up.
-        let below = pf < th.clear_fast && (ps.is_nan() || ps < th.clear_slow);
+        let below = pf < th.clear_fast
+            && (ps.is_nan() || ps < th.clear_slow)
+            && mf < th.clear_matched_fast
+            && (ms.is_nan() || ms < th.clear_matched_slow);
         // Severity from the fast average when it is clearly above noise, else the slow.
         let (e_sig, sd) = if ind.z_fast > 10.0 || es.is_nan() {
             (ef - b.power_fast.mean, b.power_fast.sd)
@@ -620,8 +644,8 @@ impl Monitor {
                     c.danger_depth_mm
                 ),
                 _ => format!(
-                    "residual peak power above the setpoint in {n_exceed} of the last {n} revolutions (z fast {:.1}, z slow {:.1}, setpoint {} sigma)",
-                    ind.z_fast, ind.z_slow, c.alert_sigma
+                    "residual above the setpoint in {n_exceed} of the last {n} revolutions (z of peak power fast {:.1}, slow {:.1}; of matched filter fast {:.1}, slow {:.1}; setpoint {} sigma)",
+                    ind.z_fast, ind.z_slow, ind.z_matched_fast, ind.z_matched_slow, c.alert_sigma
                 ),
             };
         }

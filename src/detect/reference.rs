@@ -37,6 +37,9 @@ pub struct Reference {
     pub healthy_rms: f64,
     /// Model crack sweep: (depth m, order-filtered residual power per revolution (m/s²)²).
     pub severity: Vec<(f64, f64)>,
+    /// The crack's order-filtered residual over one revolution at the sweep depth nearest
+    /// 1 mm: the matched filter's shape (its cracked tooth at bin 0).
+    pub signature: Vec<f64>,
 }
 
 /// Upper edge of the band the indicators use, as a fraction of the sample rate: above
@@ -118,6 +121,7 @@ impl Reference {
             fit_rms: 0.0,
             healthy_rms: crate::signal::stats::rms(x),
             severity: Vec::new(),
+            signature: Vec::new(),
         };
         let fit_err: Vec<f64> = x
             .iter()
@@ -134,8 +138,12 @@ impl Reference {
             let mut s = Simulator::new(cfg, &opts)?;
             let mut cracked = Block::default();
             s.run(n, &mut cracked);
-            let p = reference.residual_power(&cracked, &block);
+            let (p, rev) = reference.residual_power(&cracked, &block);
             reference.severity.push((q, p));
+            let near = |d: f64| (d - 1e-3).abs();
+            if reference.signature.is_empty() || depths_m.iter().all(|&d| near(q) <= near(d)) {
+                reference.signature = rev;
+            }
         }
         Ok(reference)
     }
@@ -152,8 +160,9 @@ impl Reference {
     }
 
     /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
-    /// lined up sample by sample, as the monitor computes it from a synchronous average.
-    fn residual_power(&self, cracked: &Block, healthy: &Block) -> f64 {
+    /// lined up sample by sample, as the monitor computes it from a synchronous average;
+    /// and the mean filtered revolution itself.
+    fn residual_power(&self, cracked: &Block, healthy: &Block) -> (f64, Vec<f64>) {
         let r: Vec<f64> = cracked.channels[self.channel]
             .iter()
             .zip(&healthy.channels[self.channel])
@@ -164,11 +173,15 @@ impl Reference {
         let mut filter = order_filter(self.bins, self.teeth[1], self.max_order());
         let mut out = Vec::new();
         let mut acc = Vec::new();
+        let mut mean = vec![0.0; self.bins];
         rs.push(&block.angle[1], &[&r], |rev| {
             filter.apply(&rev.signals[0], &mut out);
             acc.push(power(&out));
+            mean.iter_mut().zip(&out).for_each(|(m, v)| *m += v);
         });
-        acc.iter().sum::<f64>() / acc.len().max(1) as f64
+        let n = acc.len().max(1) as f64;
+        mean.iter_mut().for_each(|m| *m /= n);
+        (acc.iter().sum::<f64>() / n, mean)
     }
 
     /// Depth (m) whose model residual power is `p`, interpolating the sweep in

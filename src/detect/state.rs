@@ -62,9 +62,15 @@ pub struct Indicators {
     pub tsa_residual_kurtosis: f64,
     pub peak_power_fast: f64,
     pub peak_power_slow: f64,
-    /// Their distance from the baseline in baseline σ (the decision statistics).
+    /// Their distance from the baseline in baseline σ (decision statistics).
     pub z_fast: f64,
     pub z_slow: f64,
+    /// Matched filter (the model's crack signature, best lag) on both averages, and its
+    /// distance from the baseline in σ (decision statistics).
+    pub matched_fast: f64,
+    pub matched_slow: f64,
+    pub z_matched_fast: f64,
+    pub z_matched_slow: f64,
     /// Classic, model-free view on the TSA of the raw signal: crest factor, FM4 of the
     /// difference signal, NA4* and sideband energy ratio of the residual.
     pub crest_factor: f64,
@@ -76,13 +82,17 @@ pub struct Indicators {
     pub depth_range_mm: Option<[f64; 2]>,
 }
 
-/// Setpoints that decide the state (peak power, (m/s²)²).
+/// Setpoints that decide the state (peak power in (m/s²)², matched filter in m/s²).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Thresholds {
     pub alert_fast: f64,
     pub alert_slow: f64,
     pub clear_fast: f64,
     pub clear_slow: f64,
+    pub alert_matched_fast: f64,
+    pub alert_matched_slow: f64,
+    pub clear_matched_fast: f64,
+    pub clear_matched_slow: f64,
     pub danger_depth_mm: f64,
 }
 

@@ -79,7 +79,7 @@ impl Plant {
         let (mut ke, mut k) = (0.0, 0.0);
         table.for_each_pair(theta, |n, local, kp| {
             let (a, b) = (n.rem_euclid(n1) as usize, n.rem_euclid(n2) as usize);
-            let bump = (std::f64::consts::PI * local / span).sin();
+            let bump = bump(local / span);
             let e = self.pitch[0][a]
                 + self.pitch[1][b]
                 + (self.profile[0][a] + self.profile[1][b]) * bump;
@@ -93,11 +93,31 @@ impl Plant {
     /// fluctuation Ω(t) = Ω·(1 + a·sin 2πft), integrated in closed form.
     #[inline]
     pub fn angle(&self, omega: f64, t: f64) -> f64 {
+        self.angle_with(omega, t, (self.speed_hz * std::f64::consts::TAU * t).cos())
+    }
+
+    /// [`Plant::angle`] given cos(2πf_speed·t) (the stepping loop keeps it by rotation).
+    #[inline]
+    pub fn angle_with(&self, omega: f64, t: f64, cos_wt: f64) -> f64 {
         if self.speed_amp == 0.0 || self.speed_hz == 0.0 {
             return omega * t;
         }
         let w = std::f64::consts::TAU * self.speed_hz;
-        omega * (t + self.speed_amp / w * (1.0 - (w * t).cos()))
+        omega * (t + self.speed_amp / w * (1.0 - cos_wt))
+    }
+
+    /// Angular frequencies (rad/s) of the speed and the load fluctuation.
+    pub fn fluctuation_w(&self) -> [f64; 2] {
+        [
+            std::f64::consts::TAU * self.speed_hz,
+            std::f64::consts::TAU * self.load_hz,
+        ]
+    }
+
+    /// [`Plant::load`] given sin(2πf_load·t).
+    #[inline]
+    pub fn load_with(&self, sin_wt: f64) -> f64 {
+        self.load_amp * sin_wt
     }
 
     /// Instantaneous speed factor Ω(t)/Ω.
@@ -109,5 +129,27 @@ impl Plant {
     #[inline]
     pub fn load(&self, t: f64) -> f64 {
         self.load_amp * (std::f64::consts::TAU * self.load_hz * t).sin()
+    }
+}
+
+/// The profile form deviation's shape over a contact, s = 0 at entry to 1 at exit:
+/// Bhaskara's rational bump 16s(1−s)/(5 − 4s(1−s)) (within 0.0016 of sin πs, at a tenth
+/// of its cost in the stepping loop; zero at both ends, 1 in the middle).
+#[inline]
+pub fn bump(s: f64) -> f64 {
+    let p = s * (1.0 - s);
+    16.0 * p / (5.0 - 4.0 * p)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn bump_is_a_sine_bump() {
+        for i in 0..=100 {
+            let s = i as f64 / 100.0;
+            assert!((super::bump(s) - (std::f64::consts::PI * s).sin()).abs() < 0.0017);
+        }
+        assert_eq!(super::bump(0.0), 0.0);
+        assert_eq!(super::bump(0.5), 1.0);
     }
 }

@@ -131,6 +131,10 @@ pub struct Simulator {
     base_load: f64,
     /// (from step, θ0, ω) of the operating points the delayed output still needs.
     segments: Vec<(i64, f64, f64)>,
+    /// [cos, sin] of the speed and load fluctuation phases at the current step, and their
+    /// rotation per step.
+    osc: [[f64; 2]; 2],
+    osc_step: [[f64; 2]; 2],
 }
 
 impl Simulator {
@@ -234,7 +238,19 @@ impl Simulator {
             load_scale: opts.load_nm / base_load,
             base_load,
             segments: vec![(i64::MIN, opts.start_angle, omega)],
+            osc: [[1.0, 0.0]; 2],
+            osc_step: [[1.0, 0.0]; 2],
         };
+        let [ws, wl] = sim.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
+        let t0 = sim.step as f64 * dt;
+        sim.osc = [
+            [(ws * t0).cos(), (ws * t0).sin()],
+            [(wl * t0).cos(), (wl * t0).sin()],
+        ];
+        sim.osc_step = [
+            [(ws * dt).cos(), (ws * dt).sin()],
+            [(wl * dt).cos(), (wl * dt).sin()],
+        ];
         let input = sim.input_at(sim.step);
         sim.e_prev = input.e;
         sim.integ.start_static(StepInput {
@@ -247,15 +263,24 @@ impl Simulator {
     #[inline]
     fn input_at(&self, g: i64) -> StepInput {
         let t = g as f64 * self.dt;
+        let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
+        self.input_with(g, (ws * t).cos(), (wl * t).sin())
+    }
+
+    /// The step input at step `g` given cos(ω_speed·t) and sin(ω_load·t) of the plant's
+    /// slow fluctuations (the stepping loop keeps those by rotation, not libm calls).
+    #[inline]
+    fn input_with(&self, g: i64, cos_speed: f64, sin_load: f64) -> StepInput {
+        let t = g as f64 * self.dt;
         match &self.plant {
             Some(p) => {
-                let th = self.theta0 + p.angle(self.omega, t);
+                let th = self.theta0 + p.angle_with(self.omega, t, cos_speed);
                 let (e, k) = p.transmission_error(&self.table, th);
                 StepInput {
                     k,
                     e,
                     e_dot: (e - self.e_prev) / self.dt,
-                    load: self.load_scale * (1.0 + p.load(t)) - 1.0,
+                    load: self.load_scale * (1.0 + p.load_with(sin_load)) - 1.0,
                 }
             }
             None => StepInput {
@@ -369,7 +394,20 @@ impl Simulator {
     #[inline]
     fn advance(&mut self) {
         self.step += 1;
-        let input = self.input_at(self.step);
+        // Slow-fluctuation phasors: rotated by one step, re-anchored exactly every 4096.
+        if self.step % 4096 == 0 {
+            let t = self.step as f64 * self.dt;
+            let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
+            self.osc = [
+                [(ws * t).cos(), (ws * t).sin()],
+                [(wl * t).cos(), (wl * t).sin()],
+            ];
+        } else {
+            for (o, r) in self.osc.iter_mut().zip(&self.osc_step) {
+                *o = [o[0] * r[0] - o[1] * r[1], o[1] * r[0] + o[0] * r[1]];
+            }
+        }
+        let input = self.input_with(self.step, self.osc[0][0], self.osc[1][1]);
         self.e_prev = input.e;
         self.integ.step(input, &mut self.acc);
         self.dec.push(&self.acc);

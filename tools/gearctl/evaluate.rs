@@ -49,12 +49,16 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     let baseline = offline::learn_baseline(&cfg, snr, a.seed)?;
     if !a.json {
         eprintln!(
-            "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²)",
+            "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4} m/s²)",
             t0.elapsed().as_secs_f64(),
             baseline.peak_fast.mean,
             baseline.peak_fast.sd,
             baseline.peak_slow.mean,
-            baseline.peak_slow.sd
+            baseline.peak_slow.sd,
+            baseline.matched_fast.mean,
+            baseline.matched_fast.sd,
+            baseline.matched_slow.mean,
+            baseline.matched_slow.sd
         );
     }
     let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
