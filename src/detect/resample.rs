@@ -6,6 +6,7 @@
 //!
 //! Revolution m covers driven-gear angles [2πm, 2π(m+1)); bin j is at 2π(m + j/bins).
 
+use crate::signal::decimate::bessel_i0;
 use std::f64::consts::{PI, TAU};
 
 /// Half-length of the interpolation kernel (samples each side).
@@ -38,19 +39,13 @@ pub struct AngleResampler {
     dropped: usize,
     /// Global fractional sample index of the current revolution's bin 0.
     rev_start: f64,
+    /// Per-signal accumulator of one bin (reused: nothing is allocated per bin).
+    acc: Vec<f64>,
+    inv_i0_beta: f64,
 }
 
-fn bessel_i0(x: f64) -> f64 {
-    let (mut sum, mut term, mut k) = (1.0, 1.0, 1.0);
-    while term > 1e-12 * sum {
-        term *= (x / (2.0 * k)).powi(2);
-        sum += term;
-        k += 1.0;
-    }
-    sum
-}
-
-fn kernel(t: f64) -> f64 {
+/// Kaiser-windowed sinc; `inv_i0_beta` = 1 / I0(β), computed once per resampler.
+fn kernel(t: f64, inv_i0_beta: f64) -> f64 {
     let h = HALF as f64;
     if t.abs() >= h {
         return 0.0;
@@ -60,7 +55,7 @@ fn kernel(t: f64) -> f64 {
     } else {
         (PI * t).sin() / (PI * t)
     };
-    sinc * bessel_i0(BETA * (1.0 - (t / h).powi(2)).sqrt()) / bessel_i0(BETA)
+    sinc * bessel_i0(BETA * (1.0 - (t / h).powi(2)).sqrt()) * inv_i0_beta
 }
 
 impl AngleResampler {
@@ -75,6 +70,8 @@ impl AngleResampler {
             cursor: 0,
             dropped: 0,
             rev_start: 0.0,
+            acc: vec![0.0; nsig],
+            inv_i0_beta: 1.0 / bessel_i0(BETA),
         }
     }
 
@@ -126,15 +123,15 @@ impl AngleResampler {
             let (a0, a1) = (self.angle[i], self.angle[i + 1]);
             let u = (target - a0) / (a1 - a0).max(1e-300);
             let mut wsum = 0.0;
-            let mut acc = vec![0.0; self.data.len()];
+            self.acc.iter_mut().for_each(|a| *a = 0.0);
             for k in (i + 1 - HALF)..=(i + HALF) {
-                let w = kernel(u - (k as f64 - i as f64));
+                let w = kernel(u - (k as f64 - i as f64), self.inv_i0_beta);
                 wsum += w;
-                for (a, d) in acc.iter_mut().zip(&self.data) {
+                for (a, d) in self.acc.iter_mut().zip(&self.data) {
                     *a += w * d[k];
                 }
             }
-            for (c, a) in self.current.iter_mut().zip(&acc) {
+            for (c, a) in self.current.iter_mut().zip(&self.acc) {
                 c[j] = a / wsum;
             }
             let at = (self.dropped + i) as f64 + u;

@@ -12,7 +12,7 @@ const KAISER_BETA: f64 = 8.0;
 const CUTOFF_FRACTION: f64 = 0.4;
 
 /// Zeroth-order modified Bessel function of the first kind (power series).
-fn bessel_i0(x: f64) -> f64 {
+pub fn bessel_i0(x: f64) -> f64 {
     let (mut sum, mut term, mut k) = (1.0, 1.0, 1.0);
     while term > 1e-17 * sum {
         term *= (x / (2.0 * k)).powi(2);
