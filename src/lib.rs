@@ -11,6 +11,7 @@
 //! - [`signal`]: statistics, spectra, decimation.
 //! - [`ipc`]: iceoryx2 services, node setup and the frame header wire format.
 //! - [`quad`]: quadrature and interpolation helpers.
+//! - [`simd`]: cache-line-aligned buffers for the vector kernels.
 //!
 //! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
 //! degrees appear only at the edges (config keys, CLI flags, printed output), and then
@@ -28,3 +29,4 @@ pub mod quad;
 pub mod rotor;
 pub mod scenario;
 pub mod signal;
+pub mod simd;

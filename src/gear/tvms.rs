@@ -25,6 +25,11 @@ pub struct MeshStiffness {
     period: f64,
     span: f64,
     step: f64,
+    /// 1/(N2·T), 1/T, 1/step: the lookup multiplies (a division per use was half of
+    /// its time, on the stepping loop's critical path).
+    inv_rev: f64,
+    inv_period: f64,
+    inv_step: f64,
     driven_teeth: i64,
     healthy: Vec<f64>,
     cracked: Option<Vec<f64>>,
@@ -59,11 +64,16 @@ impl MeshStiffness {
             }
             None => None,
         };
+        let step = pair.contact_span() / (n - 1) as f64;
+        let teeth = pair.gear.geom.teeth as i64;
         Ok(Self {
             period: pair.mesh_period,
             span: pair.contact_span(),
-            step: pair.contact_span() / (n - 1) as f64,
-            driven_teeth: pair.gear.geom.teeth as i64,
+            step,
+            inv_rev: 1.0 / (pair.mesh_period * teeth as f64),
+            inv_period: 1.0 / pair.mesh_period,
+            inv_step: 1.0 / step,
+            driven_teeth: teeth,
             healthy,
             cracked,
         })
@@ -90,7 +100,7 @@ impl MeshStiffness {
             (Some(c), true) => c,
             _ => &self.healthy,
         };
-        let u = (local / self.step).clamp(0.0, (curve.len() - 1) as f64);
+        let u = (local * self.inv_step).clamp(0.0, (curve.len() - 1) as f64);
         let k = (u as usize).min(curve.len() - 2);
         let f = u - k as f64;
         curve[k] + f * (curve[k + 1] - curve[k])
@@ -100,13 +110,15 @@ impl MeshStiffness {
     #[inline]
     pub fn at(&self, theta: f64) -> f64 {
         let rev = self.revolution();
-        let th = theta.rem_euclid(rev);
-        let n = (th / self.period).floor();
+        let th = theta - floor_fast(theta * self.inv_rev) * rev;
+        let n = floor_fast(th * self.inv_period);
         let mut pair = n as i64;
         let mut local = th - n * self.period;
         let mut k = 0.0;
         while local < self.span {
-            let cracked = pair.rem_euclid(self.driven_teeth) == 0;
+            // pair ∈ [−3, N2] here (th ∈ [0, rev) up to rounding): no integer division.
+            debug_assert!(pair > -self.driven_teeth && pair < 2 * self.driven_teeth);
+            let cracked = pair == 0 || pair == self.driven_teeth;
             k += self.pair_curve(cracked, local);
             pair -= 1;
             local += self.period;
@@ -121,14 +133,16 @@ impl MeshStiffness {
     #[inline]
     pub fn for_each_pair(&self, theta: f64, mut f: impl FnMut(i64, f64, f64)) {
         let rev = self.revolution();
-        let turns = (theta / rev).floor();
+        let turns = floor_fast(theta * self.inv_rev);
         let th = theta - turns * rev;
         let base = turns as i64 * self.driven_teeth;
-        let n = (th / self.period).floor();
+        let n = floor_fast(th * self.inv_period);
         let mut pair = n as i64;
         let mut local = th - n * self.period;
         while local < self.span {
-            let cracked = pair.rem_euclid(self.driven_teeth) == 0;
+            // pair ∈ [−3, N2] here (th ∈ [0, rev) up to rounding): no integer division.
+            debug_assert!(pair > -self.driven_teeth && pair < 2 * self.driven_teeth);
+            let cracked = pair == 0 || pair == self.driven_teeth;
             f(base + pair, local, self.pair_curve(cracked, local));
             pair -= 1;
             local += self.period;
@@ -161,5 +175,42 @@ impl MeshStiffness {
             .as_ref()
             .map_or(h, |c| Self::pair_integral(c, self.step));
         (h + c) / (2.0 * self.period)
+    }
+}
+
+/// ⌊x⌋ for |x| < 2⁶³ by truncation: `f64::floor` is a libm call on the baseline x86-64
+/// target (no SSE4.1) and the stiffness lookup runs once per time step; `rem_euclid`
+/// (fmod) was 4 % of the simulator's time. Out of range (never for shaft angles in
+/// revolutions) it falls back to `floor`.
+#[inline(always)]
+fn floor_fast(x: f64) -> f64 {
+    if x.abs() < 9.0e15 {
+        let t = x as i64 as f64;
+        if t > x { t - 1.0 } else { t }
+    } else {
+        x.floor()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn floor_fast_is_floor() {
+        for x in [
+            -3.5,
+            -3.0,
+            -1e-300,
+            -0.0,
+            0.0,
+            0.3,
+            1.0,
+            2.999_999_999,
+            1e12 + 0.5,
+            -1e12 - 0.5,
+            1e17,
+            -1e17,
+        ] {
+            assert_eq!(super::floor_fast(x), x.floor(), "{x}");
+        }
     }
 }

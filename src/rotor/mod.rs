@@ -9,6 +9,7 @@ pub mod linalg;
 pub mod model;
 pub mod modes;
 pub mod newmark;
+pub mod physical;
 pub mod plant;
 pub mod reduce;
 pub mod sim;

@@ -76,10 +76,21 @@ impl Plant {
     pub fn transmission_error(&self, table: &MeshStiffness, theta: f64) -> (f64, f64) {
         let (n1, n2) = (self.pitch[0].len() as i64, self.pitch[1].len() as i64);
         let span = table.contact_span();
+        let inv_span = 1.0 / span;
         let (mut ke, mut k) = (0.0, 0.0);
+        // Pairs come as n, n − 1, n − 2: the tooth indices are reduced once and then
+        // stepped down with wrap-around (integer division was the plant's largest cost).
+        let mut teeth: Option<(usize, usize)> = None;
         table.for_each_pair(theta, |n, local, kp| {
-            let (a, b) = (n.rem_euclid(n1) as usize, n.rem_euclid(n2) as usize);
-            let bump = bump(local / span);
+            let (a, b) = match teeth {
+                None => (n.rem_euclid(n1) as usize, n.rem_euclid(n2) as usize),
+                Some((a, b)) => (
+                    if a == 0 { n1 as usize - 1 } else { a - 1 },
+                    if b == 0 { n2 as usize - 1 } else { b - 1 },
+                ),
+            };
+            teeth = Some((a, b));
+            let bump = bump(local * inv_span);
             let e = self.pitch[0][a]
                 + self.pitch[1][b]
                 + (self.profile[0][a] + self.profile[1][b]) * bump;
