@@ -122,6 +122,13 @@ pub struct Baseline {
     /// Null statistics of the matched-filter peak of the fast and slow averages.
     pub matched_fast: MeanSd,
     pub matched_slow: MeanSd,
+    /// Null spread of the cross-correlation at one fixed lag, fast and slow: the noise
+    /// on the matched amplitude at the crack's own lag (the depth estimate's range). The
+    /// maximum over lags has a smaller spread and a positive mean.
+    #[serde(default)]
+    pub matched_lag_fast: MeanSd,
+    #[serde(default)]
+    pub matched_lag_slow: MeanSd,
     /// Per-revolution statistics for the relative changes (eq. 32).
     pub rms: MeanSd,
     pub kurtosis: MeanSd,
@@ -244,7 +251,7 @@ impl Learner {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
         let mut avg = vec![0.0; bins];
-        let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 3] {
+        let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 4] {
             avg.iter_mut().for_each(|v| *v = 0.0);
             let block = kf.min(centred.len());
             let mut taken = 0;
@@ -259,18 +266,20 @@ impl Learner {
             }
             avg.iter_mut().for_each(|v| *v /= k as f64);
             filter.apply(&avg, &mut out);
+            let m = matched.peak(&out);
             [
                 peak_window_power(&out, window) + bias(k),
                 power(&out) + bias(k),
-                matched.peak(&out),
+                m,
+                matched.at_lag(0),
             ]
         };
         const DRAWS: usize = 400;
-        let col = |v: &[[f64; 3]], i: usize| -> MeanSd {
+        let col = |v: &[[f64; 4]], i: usize| -> MeanSd {
             MeanSd::of(&v.iter().map(|d| d[i]).collect::<Vec<_>>())
         };
-        let f: Vec<[f64; 3]> = (0..DRAWS).map(|_| draw(kf, &mut rng)).collect();
-        let sl: Vec<[f64; 3]> = (0..DRAWS).map(|_| draw(ks, &mut rng)).collect();
+        let f: Vec<[f64; 4]> = (0..DRAWS).map(|_| draw(kf, &mut rng)).collect();
+        let sl: Vec<[f64; 4]> = (0..DRAWS).map(|_| draw(ks, &mut rng)).collect();
         Baseline {
             speed_rpm,
             load_nm,
@@ -282,6 +291,8 @@ impl Learner {
             power_slow: col(&sl, 1),
             matched_fast: col(&f, 2),
             matched_slow: col(&sl, 2),
+            matched_lag_fast: col(&f, 3),
+            matched_lag_slow: col(&sl, 3),
             rms: MeanSd::of(&self.per_rev[0]),
             kurtosis: MeanSd::of(&self.per_rev[1]),
             residual_rms: MeanSd::of(&self.per_rev[2]),

@@ -145,6 +145,12 @@ impl MatchedFilter {
             .process_with_scratch(&mut self.buf, &mut self.scratch);
         self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
     }
+
+    /// The cross-correlation of the last [`MatchedFilter::peak`] record at lag `m` (the
+    /// baseline's per-lag spread comes from it).
+    pub fn at_lag(&self, m: usize) -> f64 {
+        self.buf.get(m).map_or(f64::NAN, |c| c.re)
+    }
 }
 
 /// Mean square of `x`.

@@ -512,16 +512,12 @@ impl Monitor {
         ind.tsa_residual_rms = ef.sqrt();
         ind.tsa_residual_kurtosis = stats::kurtosis(&filt);
         ind.peak_power_fast = pf;
-        let (ps, es, ms) = if p.slow.full() {
+        let (ps, ms) = if p.slow.full() {
             p.slow.mean(&mut avg);
             p.filter.apply(&avg, &mut filt);
-            (
-                peak_window_power(&filt, p.window),
-                power(&filt),
-                p.matched.peak(&filt),
-            )
+            (peak_window_power(&filt, p.window), p.matched.peak(&filt))
         } else {
-            (f64::NAN, f64::NAN, f64::NAN)
+            (f64::NAN, f64::NAN)
         };
         ind.matched_slow = ms;
         ind.peak_power_slow = ps;
@@ -580,11 +576,11 @@ impl Monitor {
         };
         let th = Thresholds {
             alert_fast: setpoint(&b.peak_fast, c.alert_sigma),
-            alert_slow: setpoint(&b.peak_slow, c.alert_sigma),
+            alert_slow: setpoint(&b.peak_slow, c.alert_sigma_slow),
             clear_fast: b.peak_fast.mean + c.clear_sigma * b.peak_fast.sd,
             clear_slow: b.peak_slow.mean + c.clear_sigma * b.peak_slow.sd,
             alert_matched_fast: setpoint(&b.matched_fast, c.alert_sigma),
-            alert_matched_slow: setpoint(&b.matched_slow, c.alert_sigma),
+            alert_matched_slow: setpoint(&b.matched_slow, c.alert_sigma_slow),
             clear_matched_fast: b.matched_fast.mean + c.clear_sigma * b.matched_fast.sd,
             clear_matched_slow: b.matched_slow.mean + c.clear_sigma * b.matched_slow.sd,
             danger_depth_mm: c.danger_depth_mm,
@@ -598,19 +594,23 @@ impl Monitor {
             && (ps.is_nan() || ps < th.clear_slow)
             && mf < th.clear_matched_fast
             && (ms.is_nan() || ms < th.clear_matched_slow);
-        // Severity from the fast average when it is clearly above noise, else the slow.
-        let (e_sig, sd) = if ind.z_fast > 10.0 || es.is_nan() {
-            (ef - b.power_fast.mean, b.power_fast.sd)
+        // Severity: the matched amplitude of the fast average when it is clearly out of
+        // the null, else of the slow one, through the model's sweep of the same amplitude.
+        // Within the null (z < 3) nothing is measurable and the estimate is 0; above it
+        // the maximum sits on the crack's lag, where the noise is the per-lag spread.
+        let (a_sig, z, sd) = if ind.z_matched_fast > 10.0 || ms.is_nan() {
+            (mf, ind.z_matched_fast, b.matched_lag_fast.sd)
         } else {
-            (es - b.power_slow.mean, b.power_slow.sd)
+            (ms, ind.z_matched_slow, b.matched_lag_slow.sd)
         };
+        let a_sig = if z < 3.0 { 0.0 } else { a_sig };
         let reference = &p.reference;
-        let q = reference.depth_for(e_sig);
+        let q = reference.depth_for_matched(a_sig);
         ind.estimated_depth_mm = q.map(|q| q * 1e3);
-        let top = reference.severity.last().map_or(0.0, |s| s.0);
+        let top = reference.severity_matched.last().map_or(0.0, |s| s.0);
         ind.depth_range_mm = q.map(|_| {
-            let lo = reference.depth_for(e_sig - 2.0 * sd).unwrap_or(0.0);
-            let hi = reference.depth_for(e_sig + 2.0 * sd).unwrap_or(top);
+            let lo = reference.depth_for_matched(a_sig - 2.0 * sd).unwrap_or(0.0);
+            let hi = reference.depth_for_matched(a_sig + 2.0 * sd).unwrap_or(top);
             [lo * 1e3, hi * 1e3]
         });
         let danger = exceed
@@ -644,8 +644,13 @@ impl Monitor {
                     c.danger_depth_mm
                 ),
                 _ => format!(
-                    "residual above the setpoint in {n_exceed} of the last {n} revolutions (z of peak power fast {:.1}, slow {:.1}; of matched filter fast {:.1}, slow {:.1}; setpoint {} sigma)",
-                    ind.z_fast, ind.z_slow, ind.z_matched_fast, ind.z_matched_slow, c.alert_sigma
+                    "residual above the setpoint in {n_exceed} of the last {n} revolutions (z of peak power fast {:.1}, slow {:.1}; of matched filter fast {:.1}, slow {:.1}; setpoints {} sigma fast, {} sigma slow)",
+                    ind.z_fast,
+                    ind.z_slow,
+                    ind.z_matched_fast,
+                    ind.z_matched_slow,
+                    c.alert_sigma,
+                    c.alert_sigma_slow
                 ),
             };
         }

@@ -47,6 +47,12 @@ pub struct Outcome {
     pub depth_range_mm: Option<[f64; 2]>,
     pub simulated_s: f64,
     pub revolutions: u64,
+    /// Largest z-scores (peak power fast, slow; matched filter fast, slow) seen while
+    /// judging, before the onset (the null's extremes) and after it (how far the crack
+    /// got): how close a missed case came to the setpoint, and how much margin the null
+    /// leaves.
+    pub peak_z_before: [f64; 4],
+    pub peak_z_after: [f64; 4],
 }
 
 /// Builds the reference for the monitor's wanted operating point.
@@ -149,6 +155,22 @@ pub fn run(
             mon.set_reference(r, baseline.cloned());
         }
         let st = mon.status();
+        if st.baseline_ready && st.state != State::NotOk {
+            let i = &st.indicators;
+            let peak = if switched {
+                &mut out.peak_z_after
+            } else {
+                &mut out.peak_z_before
+            };
+            for (m, z) in
+                peak.iter_mut()
+                    .zip([i.z_fast, i.z_slow, i.z_matched_fast, i.z_matched_slow])
+            {
+                if z.is_finite() {
+                    *m = m.max(z);
+                }
+            }
+        }
         if switched
             && st.baseline_ready
             && let (Some(q), Some(r)) = (

@@ -40,6 +40,11 @@ pub struct Reference {
     /// The crack's order-filtered residual over one revolution at the sweep depth nearest
     /// 1 mm: the matched filter's shape (its cracked tooth at bin 0).
     pub signature: Vec<f64>,
+    /// Model crack sweep in matched-filter terms: (depth m, ⟨residual, signature⟩/‖signature‖
+    /// (m/s²)) at the crack's own lag. A projection on one shape: unlike the power, it
+    /// does not rest on subtracting the null's mean power, which is ten times a small
+    /// crack's and moves with every detail of the template.
+    pub severity_matched: Vec<(f64, f64)>,
 }
 
 /// Upper edge of the band the indicators use, as a fraction of the sample rate: above
@@ -122,6 +127,7 @@ impl Reference {
             healthy_rms: crate::signal::stats::rms(x),
             severity: Vec::new(),
             signature: Vec::new(),
+            severity_matched: Vec::new(),
         };
         let fit_err: Vec<f64> = x
             .iter()
@@ -129,6 +135,7 @@ impl Reference {
             .map(|(v, th)| v - reference.healthy(*th))
             .collect();
         reference.fit_rms = (power(&fit_err)).sqrt();
+        let mut revs = Vec::with_capacity(depths_m.len());
         for &q in depths_m {
             opts.crack = Some(CrackSpec::uniform(
                 q,
@@ -142,9 +149,21 @@ impl Reference {
             reference.severity.push((q, p));
             let near = |d: f64| (d - 1e-3).abs();
             if reference.signature.is_empty() || depths_m.iter().all(|&d| near(q) <= near(d)) {
-                reference.signature = rev;
+                reference.signature = rev.clone();
             }
+            revs.push((q, rev));
         }
+        let sig = &reference.signature;
+        let norm = sig.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
+        reference.severity_matched = revs
+            .iter()
+            .map(|(q, r)| {
+                (
+                    *q,
+                    r.iter().zip(sig).map(|(a, b)| a * b).sum::<f64>() / norm,
+                )
+            })
+            .collect();
         Ok(reference)
     }
 
@@ -188,19 +207,15 @@ impl Reference {
     /// (depth, √power); below the first point √power is taken proportional to depth².
     /// None when `p` is beyond the sweep's last point.
     pub fn depth_for(&self, p: f64) -> Option<f64> {
-        let s = p.max(0.0).sqrt();
         let pts: Vec<(f64, f64)> = self.severity.iter().map(|(q, e)| (*q, e.sqrt())).collect();
-        let (q0, s0) = *pts.first()?;
-        if s <= s0 {
-            return Some(q0 * (s / s0.max(1e-300)).sqrt());
-        }
-        for w in pts.windows(2) {
-            let ((qa, sa), (qb, sb)) = (w[0], w[1]);
-            if s <= sb {
-                return Some(qa + (qb - qa) * (s - sa) / (sb - sa).max(1e-300));
-            }
-        }
-        None
+        invert(&pts, p.max(0.0).sqrt())
+    }
+
+    /// Depth (m) whose model matched-filter amplitude is `a` (same interpolation as
+    /// [`Reference::depth_for`]; the amplitude, like √power, grows about as depth²
+    /// for small cracks). None beyond the sweep's last point.
+    pub fn depth_for_matched(&self, a: f64) -> Option<f64> {
+        invert(&self.severity_matched, a.max(0.0))
     }
 
     /// Driven-gear revolutions per hunting cycle: z1 / gcd(z1, z2).
@@ -220,5 +235,69 @@ impl Reference {
     /// Driven-gear rotation frequency (Hz).
     pub fn driven_hz(&self) -> f64 {
         self.speed_rpm / 60.0 * self.teeth[0] as f64 / self.teeth[1] as f64
+    }
+}
+
+/// Inverts a monotone sweep (depth, amplitude) at amplitude `s`: linear between points,
+/// amplitude ∝ depth² below the first. None beyond the last point.
+fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
+    let (q0, s0) = *pts.first()?;
+    if s <= s0 {
+        return Some(q0 * (s / s0.max(1e-300)).sqrt());
+    }
+    for w in pts.windows(2) {
+        let ((qa, sa), (qb, sb)) = (w[0], w[1]);
+        if s <= sb {
+            return Some(qa + (qb - qa) * (s - sa) / (sb - sa).max(1e-300));
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sweep inversion: exact at the points, linear between, ∝ depth² below the
+    /// first point, None beyond the last.
+    #[test]
+    fn invert_interpolates_the_sweep() {
+        let pts = [(1.0, 2.0), (2.0, 6.0), (3.0, 7.0)];
+        assert_eq!(invert(&pts, 2.0), Some(1.0));
+        assert_eq!(invert(&pts, 4.0), Some(1.5));
+        assert_eq!(invert(&pts, 7.0), Some(3.0));
+        assert_eq!(invert(&pts, 0.5), Some(0.5));
+        assert_eq!(invert(&pts, 7.5), None);
+        assert_eq!(invert(&[], 1.0), None);
+    }
+
+    /// The model's matched amplitude grows with depth over the default sweep (the
+    /// inversion needs a monotone curve), at the embedded operating point.
+    #[test]
+    fn matched_severity_is_monotone_in_depth() {
+        let cfg = Config::embedded();
+        let depths: Vec<f64> = cfg
+            .detector
+            .severity_depths_mm
+            .iter()
+            .map(|d| d * 1e-3)
+            .collect();
+        let ch = cfg
+            .channel_names()
+            .iter()
+            .position(|n| *n == cfg.simulation.measurement_channel)
+            .unwrap();
+        let r = Reference::build(
+            &cfg,
+            cfg.operating.speed_rpm,
+            cfg.operating.load_torque_nm,
+            ch,
+            &depths,
+        )
+        .unwrap();
+        assert_eq!(r.severity_matched.len(), depths.len());
+        for w in r.severity_matched.windows(2) {
+            assert!(w[1].1 > w[0].1, "{:?}", r.severity_matched);
+        }
     }
 }

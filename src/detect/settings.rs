@@ -26,8 +26,12 @@ pub struct DetectorConfig {
     pub slow_average_revolutions: usize,
     /// Length of the sliding window of the peak-power indicator (tooth pitches).
     pub window_teeth: f64,
-    /// ALERT setpoint: baseline mean + this many baseline σ.
+    /// ALERT setpoint of the fast average's statistics: baseline mean + this many
+    /// baseline σ.
     pub alert_sigma: f64,
+    /// ALERT setpoint of the slow average's statistics (its null is narrower in the tail
+    /// than the fast one's: see config/gearbox.toml).
+    pub alert_sigma_slow: f64,
     /// Clear level (hysteresis): below mean + this many σ.
     pub clear_sigma: f64,
     /// Threshold floor: at least this much (%) above the baseline mean.
@@ -62,6 +66,7 @@ impl DetectorConfig {
             ("load_tolerance_pct", self.load_tolerance_pct),
             ("window_teeth", self.window_teeth),
             ("alert_sigma", self.alert_sigma),
+            ("alert_sigma_slow", self.alert_sigma_slow),
             ("frame_deadline_s", self.frame_deadline_s),
             ("danger_depth_mm", self.danger_depth_mm),
         ] {
@@ -69,12 +74,13 @@ impl DetectorConfig {
                 return bad(k, format!("{v}: must be a finite number > 0"));
             }
         }
-        if !(self.clear_sigma.is_finite() && self.clear_sigma < self.alert_sigma) {
+        let lowest = self.alert_sigma.min(self.alert_sigma_slow);
+        if !(self.clear_sigma.is_finite() && self.clear_sigma < lowest) {
             return bad(
                 "clear_sigma",
                 format!(
-                    "{}: must be below alert_sigma ({})",
-                    self.clear_sigma, self.alert_sigma
+                    "{}: must be below alert_sigma and alert_sigma_slow ({lowest})",
+                    self.clear_sigma
                 ),
             );
         }

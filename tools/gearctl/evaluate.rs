@@ -108,10 +108,16 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             "estimated_depth_mm": o.estimated_depth_mm,
             "depth_range_mm": o.depth_range_mm,
             "false_alarms_before_onset": o.false_alarms,
+            "peak_z": {
+                "names": ["peak_power_fast", "peak_power_slow", "matched_fast", "matched_slow"],
+                "before_onset": o.peak_z_before,
+                "after_onset": o.peak_z_after,
+            },
         }));
     }
     let mut healthy_alarms = 0;
     let mut healthy_hours = 0.0;
+    let mut healthy_peak_z = [0.0; 4];
     if a.hours > 0.0 {
         let t1 = Instant::now();
         let (o, _) = offline::run(
@@ -129,6 +135,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         )?;
         healthy_alarms = o.false_alarms;
         healthy_hours = o.simulated_s / 3600.0;
+        healthy_peak_z = o.peak_z_before;
         if !a.json {
             eprintln!(
                 "healthy: {healthy_alarms} false alarms in {healthy_hours:.3} h ({} revolutions, {:.0} s wall)",
@@ -185,6 +192,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         "snr_db": a.snr_db,
         "healthy_hours": healthy_hours,
         "false_alarms": healthy_alarms,
+        "healthy_peak_z": healthy_peak_z,
         "false_alarms_per_hour": if healthy_hours > 0.0 { Some(healthy_alarms as f64 / healthy_hours) } else { None },
         "false_alarms_in_cases_before_onset": false_alarms,
         "speed_load_change_false_alarms": sc.false_alarms,
