@@ -129,6 +129,11 @@ pub struct Baseline {
     pub matched_lag_fast: MeanSd,
     #[serde(default)]
     pub matched_lag_slow: MeanSd,
+    /// Weights per FFT bin of the whitened matched filter (the inverse of the slow
+    /// average's null power); `matched_fast`/`matched_slow` are its statistics. Empty in
+    /// baselines saved before session 3: the plain matched filter is used then.
+    #[serde(default)]
+    pub matched_weights: Vec<f64>,
     /// Per-revolution statistics for the relative changes (eq. 32).
     pub rms: MeanSd,
     pub kurtosis: MeanSd,
@@ -249,28 +254,39 @@ impl Learner {
             let sum_c2 = ((h - r) * q * q + r * (q + 1) * (q + 1)) as f64;
             noise * 3.0 * h as f64 / n_total * sum_c2 / (k * k) as f64
         };
-        let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
+        let block = kf.min(centred.len());
+        // The slow average's null power per FFT bin (its own seeded draws), whose inverse
+        // weights the whitened matched filter.
+        let mut rng = ChaCha8Rng::seed_from_u64(0x7768_6974);
         let mut avg = vec![0.0; bins];
-        let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 4] {
-            avg.iter_mut().for_each(|v| *v = 0.0);
-            let block = kf.min(centred.len());
-            let mut taken = 0;
-            while taken < k {
-                let start = rng.random_range(0..=centred.len() - block);
-                for r in &centred[start..start + block.min(k - taken)] {
-                    for (a, v) in avg.iter_mut().zip(r) {
-                        *a += v;
-                    }
-                    taken += 1;
-                }
-            }
-            avg.iter_mut().for_each(|v| *v /= k as f64);
+        let mut spectrum = vec![0.0; bins];
+        const SPECTRUM_DRAWS: usize = 200;
+        for _ in 0..SPECTRUM_DRAWS {
+            bootstrap_average(&centred, block, ks, &mut rng, &mut avg);
             filter.apply(&avg, &mut out);
-            let m = matched.peak(&out);
+            matched.accumulate_power(&out, &mut spectrum);
+        }
+        let top = spectrum.iter().copied().fold(0.0, f64::max);
+        let weights: Vec<f64> = spectrum
+            .iter()
+            .map(|&p| {
+                if p > 1e-9 * top {
+                    SPECTRUM_DRAWS as f64 / p
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut whitened = matched.whitened(&weights);
+        let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
+        let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 4] {
+            bootstrap_average(&centred, block, k, rng, &mut avg);
+            filter.apply(&avg, &mut out);
+            matched.peak(&out);
             [
                 peak_window_power(&out, window) + bias(k),
                 power(&out) + bias(k),
-                m,
+                whitened.peak(&out),
                 matched.at_lag(0),
             ]
         };
@@ -293,6 +309,7 @@ impl Learner {
             matched_slow: col(&sl, 2),
             matched_lag_fast: col(&f, 3),
             matched_lag_slow: col(&sl, 3),
+            matched_weights: weights,
             rms: MeanSd::of(&self.per_rev[0]),
             kurtosis: MeanSd::of(&self.per_rev[1]),
             residual_rms: MeanSd::of(&self.per_rev[2]),
@@ -300,6 +317,29 @@ impl Learner {
             classic_variance: MeanSd::of(&self.classic_var).mean,
         }
     }
+}
+
+/// Mean of `k` revolutions drawn from `centred` in contiguous blocks of `block` (the
+/// block bootstrap: blocks keep the slow fluctuations' correlation between revolutions).
+fn bootstrap_average(
+    centred: &[Vec<f64>],
+    block: usize,
+    k: usize,
+    rng: &mut ChaCha8Rng,
+    avg: &mut [f64],
+) {
+    avg.iter_mut().for_each(|v| *v = 0.0);
+    let mut taken = 0;
+    while taken < k {
+        let start = rng.random_range(0..=centred.len() - block);
+        for r in &centred[start..start + block.min(k - taken)] {
+            for (a, v) in avg.iter_mut().zip(r) {
+                *a += v;
+            }
+            taken += 1;
+        }
+    }
+    avg.iter_mut().for_each(|v| *v /= k as f64);
 }
 
 #[cfg(test)]

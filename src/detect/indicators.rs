@@ -93,9 +93,17 @@ impl OrderFilter {
 /// cracked is not known): the largest circular cross-correlation of a record with the
 /// signature over all lags, divided by the signature's norm. For white noise of variance
 /// σ² per bin it is a maximum of N(0, σ²) values; a signature of energy E adds √E.
+///
+/// [`MatchedFilter::whitened`] weights the correlation by the inverse of the null's
+/// power per order (the optimal detector for a known shape in coloured noise): the
+/// residual's null is not white, the plant's speed-fluctuation response piles up in some
+/// orders, and the orders where the crack is clearest against the null then count most.
+#[derive(Clone)]
 pub struct MatchedFilter {
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
+    /// The signature's spectrum, unweighted and unscaled.
+    spec: Vec<Complex<f64>>,
     sig: Vec<Complex<f64>>,
     buf: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
@@ -108,26 +116,63 @@ impl MatchedFilter {
         let mut p = FftPlanner::new();
         let fwd = p.plan_fft_forward(n);
         let inv = p.plan_fft_inverse(n);
-        let norm = signature.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let mut sig: Vec<Complex<f64>> = signature.iter().map(|v| Complex::new(*v, 0.0)).collect();
-        sig.resize(n, Complex::default());
+        let mut spec: Vec<Complex<f64>> = signature.iter().map(|v| Complex::new(*v, 0.0)).collect();
+        spec.resize(n, Complex::default());
         let len = fwd
             .get_inplace_scratch_len()
             .max(inv.get_inplace_scratch_len());
         let mut scratch = vec![Complex::default(); len];
-        fwd.process_with_scratch(&mut sig, &mut scratch);
-        let scale = if norm > 0.0 {
-            1.0 / (norm * n as f64)
+        fwd.process_with_scratch(&mut spec, &mut scratch);
+        let mut m = Self {
+            fwd,
+            inv,
+            sig: spec.clone(),
+            spec,
+            buf: vec![Complex::default(); n],
+            scratch,
+        };
+        m.weigh(&[]);
+        m
+    }
+
+    /// The same signature with the correlation weighted by `weights` per FFT bin (the
+    /// inverse null power; empty = unweighted). The output is normalised so that the
+    /// signature itself scores √(Σ_k |S_k|²·w_k / n), which for unit weights is its norm.
+    pub fn whitened(&self, weights: &[f64]) -> Self {
+        let mut m = self.clone();
+        m.weigh(weights);
+        m
+    }
+
+    fn weigh(&mut self, weights: &[f64]) {
+        let n = self.spec.len();
+        let w = |k: usize| {
+            if weights.is_empty() {
+                1.0
+            } else {
+                weights.get(k).copied().unwrap_or(0.0)
+            }
+        };
+        let energy = (0..n).map(|k| self.spec[k].norm_sqr() * w(k)).sum::<f64>() / n as f64;
+        let scale = if energy > 0.0 {
+            1.0 / (energy.sqrt() * n as f64)
         } else {
             0.0
         };
-        sig.iter_mut().for_each(|c| *c = c.conj() * scale);
-        Self {
-            fwd,
-            inv,
-            sig,
-            buf: vec![Complex::default(); n],
-            scratch,
+        for k in 0..n {
+            self.sig[k] = self.spec[k].conj() * (w(k) * scale);
+        }
+    }
+
+    /// Adds |X_k|² of `x` to `acc` (the null power spectrum for [`MatchedFilter::whitened`]).
+    pub fn accumulate_power(&mut self, x: &[f64], acc: &mut [f64]) {
+        for (b, v) in self.buf.iter_mut().zip(x) {
+            *b = Complex::new(*v, 0.0);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (a, b) in acc.iter_mut().zip(&self.buf) {
+            *a += b.norm_sqr();
         }
     }
 
@@ -259,6 +304,44 @@ mod tests {
         let got = mf.peak(&x);
         assert!((got - naive).abs() < 1e-9, "{got} vs {naive}");
         assert!((got - 2.0 * norm).abs() < 0.05 * norm);
+    }
+
+    /// Whitening: unit weights change nothing; with weights w_k the signature scores
+    /// √(Σ|S_k|²·w_k / n) at its lag (the normalisation the baseline's z rests on), and
+    /// a tone the weights suppress no longer moves the statistic while the plain filter
+    /// follows it.
+    #[test]
+    fn whitened_matched_filter() {
+        let n = 128;
+        let sig: Vec<f64> = (0..n)
+            .map(|j| if j < 6 { (j as f64 * 0.9).sin() } else { 0.0 })
+            .collect();
+        let mut plain = MatchedFilter::new(&sig);
+        let mut unit = plain.whitened(&vec![1.0; n]);
+        let x: Vec<f64> = (0..n).map(|j| sig[(j + n - 40) % n]).collect();
+        assert!((plain.peak(&x) - unit.peak(&x)).abs() < 1e-12);
+        // Weight 0 on bin ±5 (a strong null tone), 1 elsewhere.
+        let mut w = vec![1.0; n];
+        (w[5], w[n - 5]) = (0.0, 0.0);
+        let mut white = plain.whitened(&w);
+        let spec: Vec<f64> = (0..n)
+            .map(|k| {
+                let (re, im) = (0..n).fold((0.0, 0.0), |(a, b), j| {
+                    let ph = -std::f64::consts::TAU * (k * j) as f64 / n as f64;
+                    (a + sig[j] * ph.cos(), b + sig[j] * ph.sin())
+                });
+                re * re + im * im
+            })
+            .collect();
+        let expect = ((0..n).map(|k| spec[k] * w[k]).sum::<f64>() / n as f64).sqrt();
+        assert!((white.peak(&sig) - expect).abs() < 1e-9);
+        let tone: Vec<f64> = (0..n)
+            .map(|j| 3.0 * (std::f64::consts::TAU * 5.0 * j as f64 / n as f64).cos())
+            .collect();
+        let with: Vec<f64> = x.iter().zip(&tone).map(|(a, b)| a + b).collect();
+        let (w0, w1) = (white.peak(&x), white.peak(&with));
+        assert!((w0 - w1).abs() < 1e-9, "{w0} vs {w1}");
+        assert!((plain.peak(&with) - plain.peak(&x)).abs() > 0.1);
     }
 
     #[test]

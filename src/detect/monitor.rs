@@ -145,12 +145,47 @@ struct Processing {
     raw: Average,
     window: usize,
     matched: MatchedFilter,
+    /// The whitened matched filter of the baseline (None while learning, or for a
+    /// baseline without weights).
+    whitened: Option<MatchedFilter>,
+    /// Work buffers reused frame after frame and revolution after revolution.
+    scratch: Scratch,
+}
+
+/// Buffers of [`Monitor::process`] and [`Monitor::revolution`], kept between calls so
+/// that judging allocates nothing but the resampler's revolutions.
+#[derive(Default)]
+struct Scratch {
+    angles: [Vec<f64>; 2],
+    residual: Vec<f64>,
+    pred: Vec<f64>,
+    d: Vec<f64>,
+    avg: Vec<f64>,
+    filt: Vec<f64>,
+    diff: Vec<f64>,
+}
+
+/// The whitened matched filter for a baseline's weights (None when it has none).
+fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
+    (!b.matched_weights.is_empty()).then(|| plain.whitened(&b.matched_weights))
+}
+
+/// (plain peak, decision peak) of one filtered average: the decision peak is the
+/// whitened filter's when there is one.
+fn matched_pair(
+    plain: &mut MatchedFilter,
+    whitened: Option<&mut MatchedFilter>,
+    x: &[f64],
+) -> (f64, f64) {
+    let a = plain.peak(x);
+    (a, whitened.map_or(a, |w| w.peak(x)))
 }
 
 /// The monitor of one machine.
 pub struct Monitor {
     pub machine: String,
-    cfg: DetectorConfig,
+    /// Shared so that each revolution can hold it cheaply while it mutates the rest.
+    cfg: Arc<DetectorConfig>,
     proc: Option<Processing>,
     /// Operating point a reference is wanted for (the owner builds it).
     wanted: Option<(f64, f64)>,
@@ -182,7 +217,7 @@ impl Monitor {
     pub fn new(machine: &str, cfg: DetectorConfig) -> Self {
         Self {
             machine: machine.into(),
-            cfg,
+            cfg: Arc::new(cfg),
             proc: None,
             wanted: None,
             held: None,
@@ -213,7 +248,7 @@ impl Monitor {
     /// New thresholds and rules (SIGHUP). The baseline is kept; setpoints are
     /// recomputed from it at the next revolution.
     pub fn set_config(&mut self, cfg: DetectorConfig) {
-        self.cfg = cfg;
+        self.cfg = Arc::new(cfg);
     }
 
     /// The operating point a reference should be built for, if one is wanted and not
@@ -258,9 +293,16 @@ impl Monitor {
             slow: Average::new(c.slow_average_revolutions, bins),
             raw: Average::new(c.fast_average_revolutions, bins),
             window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
+            whitened: None,
+            scratch: Scratch::default(),
             matched: MatchedFilter::new(&r.signature),
             reference: r,
         });
+        if let Some(p) = &mut self.proc
+            && let Some(b) = &p.baseline
+        {
+            p.whitened = whitened_for(&p.matched, b);
+        }
         self.history.clear();
         self.resync = false;
     }
@@ -415,7 +457,8 @@ impl Monitor {
         let n = h.x.len();
         let t_frame = n as f64 / h.fs;
         let ratio = p.reference.teeth[0] as f64 / p.reference.teeth[1] as f64;
-        let mut ang = [vec![0.0; n], vec![0.0; n]];
+        let sc = &mut p.scratch;
+        let ang = &mut sc.angles;
         for g in 0..2 {
             let a0 = h.a[g];
             // θ(t) = a0 + b t + c t² over the frame.
@@ -428,18 +471,21 @@ impl Monitor {
                 (None, Some(n1)) => ((n1[g] - a0) / t_frame, 0.0),
                 _ => (w, 0.0),
             };
-            for (i, v) in ang[g].iter_mut().enumerate() {
+            ang[g].clear();
+            ang[g].extend((0..n).map(|i| {
                 let t = i as f64 / h.fs;
-                *v = a0 + b * t + c * t * t;
-            }
+                a0 + b * t + c * t * t
+            }));
         }
-        let r: Vec<f64> =
+        let r = &mut sc.residual;
+        r.clear();
+        r.extend(
             h.x.iter()
                 .zip(&ang[0])
-                .map(|(x, th)| x - p.reference.healthy(*th))
-                .collect();
+                .map(|(x, th)| x - p.reference.healthy(*th)),
+        );
         let mut revs = Vec::new();
-        p.resampler.push(&ang[1], &[&h.x, &r], |rev| revs.push(rev));
+        p.resampler.push(&ang[1], &[&h.x, r], |rev| revs.push(rev));
         self.last_sample = h.first_sample + n as u64;
         for rev in revs {
             self.revolution(rev, out);
@@ -448,7 +494,7 @@ impl Monitor {
 
     fn revolution(&mut self, rev: Revolution, out: &mut Vec<Event>) {
         self.revolutions += 1;
-        let c = self.cfg.clone();
+        let c = Arc::clone(&self.cfg);
         // Trend record: the state and the latest indicators, every N revolutions
         // (learning included).
         if (self.revolutions as usize).is_multiple_of(c.trend_interval_revolutions) {
@@ -470,54 +516,59 @@ impl Monitor {
             return;
         }
         let slot = p.learner.slot(rev.index);
-        let mut pred = Vec::new();
+        let Scratch {
+            pred,
+            d,
+            avg,
+            filt,
+            diff,
+            ..
+        } = &mut p.scratch;
         match &p.baseline {
-            Some(b) => b.template.predict(slot, delta, &mut pred),
-            None => p
-                .learner
-                .template()
-                .unwrap()
-                .predict(slot, delta, &mut pred),
+            Some(b) => b.template.predict(slot, delta, pred),
+            None => p.learner.template().unwrap().predict(slot, delta, pred),
         }
-        let d: Vec<f64> = r.iter().zip(&pred).map(|(a, b)| a - b).collect();
-        p.fast.push(&d);
-        p.slow.push(&d);
+        d.clear();
+        d.extend(r.iter().zip(pred.iter()).map(|(a, b)| a - b));
+        let d = &*d;
+        p.fast.push(d);
+        p.slow.push(d);
         p.raw.push(x);
         let mut ind = Indicators {
             revolution: rev.index,
             rms: stats::rms(x),
             kurtosis: stats::kurtosis(x),
-            residual_rms: stats::rms(&d),
-            residual_kurtosis: stats::kurtosis(&d),
+            residual_rms: stats::rms(d),
+            residual_kurtosis: stats::kurtosis(d),
             ..Default::default()
         };
         // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
-        let mut avg = Vec::new();
-        let mut filt = Vec::new();
-        p.raw.mean(&mut avg);
-        p.classic.apply(&avg, &mut filt);
-        ind.crest_factor = indicators::crest_factor(&filt);
+        p.raw.mean(avg);
+        p.classic.apply(avg, filt);
+        ind.crest_factor = indicators::crest_factor(filt);
         ind.sideband_energy_ratio =
             indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
-        let classic_var = power(&filt);
-        let mut diff = Vec::new();
-        p.difference.apply(&avg, &mut diff);
-        ind.fm4 = stats::kurtosis(&diff);
+        let classic_var = power(filt);
+        p.difference.apply(avg, diff);
+        ind.fm4 = stats::kurtosis(diff);
         // Residual averages.
-        p.fast.mean(&mut avg);
-        p.filter.apply(&avg, &mut filt);
-        let (pf, ef) = (peak_window_power(&filt, p.window), power(&filt));
-        let mf = p.matched.peak(&filt);
+        p.fast.mean(avg);
+        p.filter.apply(avg, filt);
+        let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
+        // The plain matched filter gives the crack's amplitude (severity); the whitened
+        // one, once a baseline has its weights, is the decision statistic.
+        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), filt);
         ind.matched_fast = mf;
         ind.tsa_residual_rms = ef.sqrt();
-        ind.tsa_residual_kurtosis = stats::kurtosis(&filt);
+        ind.tsa_residual_kurtosis = stats::kurtosis(filt);
         ind.peak_power_fast = pf;
-        let (ps, ms) = if p.slow.full() {
-            p.slow.mean(&mut avg);
-            p.filter.apply(&avg, &mut filt);
-            (peak_window_power(&filt, p.window), p.matched.peak(&filt))
+        let (ps, ms_amp, ms) = if p.slow.full() {
+            p.slow.mean(avg);
+            p.filter.apply(avg, filt);
+            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), filt);
+            (peak_window_power(filt, p.window), a, m)
         } else {
-            (f64::NAN, f64::NAN)
+            (f64::NAN, f64::NAN, f64::NAN)
         };
         ind.matched_slow = ms;
         ind.peak_power_slow = ps;
@@ -537,6 +588,7 @@ impl Monitor {
                     &mut p.matched,
                 );
                 tracing::info!(machine = %self.machine, speed_rpm = b.speed_rpm, "baseline learnt");
+                p.whitened = whitened_for(&p.matched, &b);
                 p.baseline = Some(b);
                 // The averages restart on the final template.
                 p.fast.clear();
@@ -599,9 +651,9 @@ impl Monitor {
         // Within the null (z < 3) nothing is measurable and the estimate is 0; above it
         // the maximum sits on the crack's lag, where the noise is the per-lag spread.
         let (a_sig, z, sd) = if ind.z_matched_fast > 10.0 || ms.is_nan() {
-            (mf, ind.z_matched_fast, b.matched_lag_fast.sd)
+            (mf_amp, ind.z_matched_fast, b.matched_lag_fast.sd)
         } else {
-            (ms, ind.z_matched_slow, b.matched_lag_slow.sd)
+            (ms_amp, ind.z_matched_slow, b.matched_lag_slow.sd)
         };
         let a_sig = if z < 3.0 { 0.0 } else { a_sig };
         let reference = &p.reference;

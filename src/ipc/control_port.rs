@@ -2,7 +2,6 @@
 
 use super::control::{ControlReply, ControlRequest, control_service};
 use super::{IpcError, service_name};
-use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
@@ -63,26 +62,11 @@ pub fn request(
             Err(_) => return Err(RequestError::NoSimulator(machine.to_string())),
         }
     };
-    let client: Client<ipc::Service, ControlRequest, (), ControlReply, ()> = svc
-        .client_builder()
-        .create()
-        .map_err(|e| IpcError::new(format!("client of {name}"), e))?;
-    let pending = client
-        .send_copy(req)
-        .map_err(|e| IpcError::new(format!("sending to {name}"), e))?;
-    loop {
-        if let Some(resp) = pending
-            .receive()
-            .map_err(|e| IpcError::new(format!("reply from {name}"), e))?
-        {
-            return Ok(*resp.payload());
-        }
-        if t0.elapsed() > timeout {
-            return Err(RequestError::Timeout {
-                machine: machine.to_string(),
-                seconds: timeout.as_secs_f64(),
-            });
-        }
-        std::thread::sleep(Duration::from_millis(2));
+    match super::round_trip(&svc, req, &name, t0 + timeout)? {
+        Some(reply) => Ok(reply),
+        None => Err(RequestError::Timeout {
+            machine: machine.to_string(),
+            seconds: timeout.as_secs_f64(),
+        }),
     }
 }

@@ -3,7 +3,6 @@
 //! the alarm log's JSON line, with a history so a late `gearctl alarms` sees recent ones).
 
 use super::{IpcError, service_name};
-use iceoryx2::port::client::Client;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
@@ -193,26 +192,10 @@ pub fn request_with(
             Err(e) => return Err(e),
         }
     };
-    let client: Client<ipc::Service, DetectorRequest, (), JsonMessage, ()> = svc
-        .client_builder()
-        .create()
-        .map_err(|e| IpcError::new("detector client", e))?;
-    let pending = client
-        .send_copy(req)
-        .map_err(|e| IpcError::new("sending to the detector", e))?;
-    loop {
-        if let Some(resp) = pending
-            .receive()
-            .map_err(|e| IpcError::new("detector reply", e))?
-        {
-            return Ok(*resp.payload());
-        }
-        if t0.elapsed() > timeout {
-            return Err(IpcError::new(
-                format!("the detector of machine {machine:?} did not answer"),
-                format!("within {} s", timeout.as_secs_f64()),
-            ));
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    super::round_trip(&svc, req, "the detector", t0 + timeout)?.ok_or_else(|| {
+        IpcError::new(
+            format!("the detector of machine {machine:?} did not answer"),
+            format!("within {} s", timeout.as_secs_f64()),
+        )
+    })
 }

@@ -140,3 +140,44 @@ pub fn monotonic_ns() -> u64 {
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
+
+/// One request-response round trip on an opened service: a client, the request sent by
+/// copy, replies polled every 2 ms until `deadline`. `Ok(None)` means no reply in time
+/// (each caller words that for its own service). Shared by the control and the detector
+/// requests.
+pub fn round_trip<Req, Resp>(
+    svc: &iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        Req,
+        (),
+        Resp,
+        (),
+    >,
+    req: Req,
+    what: &str,
+    deadline: std::time::Instant,
+) -> Result<Option<Resp>, IpcError>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy,
+    Resp: std::fmt::Debug + ZeroCopySend + Copy,
+{
+    let client = svc
+        .client_builder()
+        .create()
+        .map_err(|e| IpcError::new(format!("client of {what}"), e))?;
+    let pending = client
+        .send_copy(req)
+        .map_err(|e| IpcError::new(format!("sending to {what}"), e))?;
+    loop {
+        if let Some(resp) = pending
+            .receive()
+            .map_err(|e| IpcError::new(format!("reply from {what}"), e))?
+        {
+            return Ok(Some(*resp.payload()));
+        }
+        if std::time::Instant::now() >= deadline {
+            return Ok(None);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}

@@ -19,10 +19,11 @@ use rand_distr::{Distribution, StandardNormal, Uniform};
 /// The deviations of one simulated gearbox, drawn once from a seed.
 #[derive(Debug, Clone)]
 pub struct Plant {
-    /// Position error per tooth of each gear (m).
-    pitch: [Vec<f64>; 2],
-    /// Profile bump amplitude per tooth of each gear (m).
-    profile: [Vec<f64>; 2],
+    /// Per pair over the hunting cycle (pair n mod lcm(N1, N2) meshes tooth n mod N1 with
+    /// tooth n mod N2): the two teeth's position errors (m) summed, and their profile
+    /// bump amplitudes (m) summed. The stepping loop reads two numbers per pair instead of four.
+    pair_pitch: Vec<f64>,
+    pair_profile: Vec<f64>,
     /// Bearing stiffness multipliers [x, y] per bearing, driving shaft first.
     pub bearing_scale: Vec<[f64; 2]>,
     speed_amp: f64,
@@ -59,9 +60,17 @@ impl Plant {
                 ]
             })
             .collect();
+        let (n1, n2) = (pitch[0].len(), pitch[1].len());
+        let hunt = lcm(n1.max(1), n2.max(1));
+        let pair_pitch = (0..hunt)
+            .map(|h| pitch[0][h % n1] + pitch[1][h % n2])
+            .collect();
+        let pair_profile = (0..hunt)
+            .map(|h| profile[0][h % n1] + profile[1][h % n2])
+            .collect();
         Self {
-            pitch,
-            profile,
+            pair_pitch,
+            pair_profile,
             bearing_scale,
             speed_amp: cfg.speed_fluctuation_pct / 100.0,
             speed_hz: cfg.speed_fluctuation_hz,
@@ -74,26 +83,21 @@ impl Plant {
     /// stiffness (N/m) there, from one pass over the pairs in contact.
     #[inline]
     pub fn transmission_error(&self, table: &MeshStiffness, theta: f64) -> (f64, f64) {
-        let (n1, n2) = (self.pitch[0].len() as i64, self.pitch[1].len() as i64);
+        let hunt = self.pair_pitch.len() as i64;
         let span = table.contact_span();
         let inv_span = 1.0 / span;
         let (mut ke, mut k) = (0.0, 0.0);
-        // Pairs come as n, n − 1, n − 2: the tooth indices are reduced once and then
+        // Pairs come as n, n − 1, n − 2: the hunting index is reduced once and then
         // stepped down with wrap-around (integer division was the plant's largest cost).
-        let mut teeth: Option<(usize, usize)> = None;
+        let mut idx: Option<usize> = None;
         table.for_each_pair(theta, |n, local, kp| {
-            let (a, b) = match teeth {
-                None => (n.rem_euclid(n1) as usize, n.rem_euclid(n2) as usize),
-                Some((a, b)) => (
-                    if a == 0 { n1 as usize - 1 } else { a - 1 },
-                    if b == 0 { n2 as usize - 1 } else { b - 1 },
-                ),
+            let h = match idx {
+                None => n.rem_euclid(hunt) as usize,
+                Some(0) => hunt as usize - 1,
+                Some(h) => h - 1,
             };
-            teeth = Some((a, b));
-            let bump = bump(local * inv_span);
-            let e = self.pitch[0][a]
-                + self.pitch[1][b]
-                + (self.profile[0][a] + self.profile[1][b]) * bump;
+            idx = Some(h);
+            let e = self.pair_pitch[h] + self.pair_profile[h] * bump(local * inv_span);
             ke += kp * e;
             k += kp;
         });
@@ -141,6 +145,15 @@ impl Plant {
     pub fn load(&self, t: f64) -> f64 {
         self.load_amp * (std::f64::consts::TAU * self.load_hz * t).sin()
     }
+}
+
+/// Least common multiple.
+fn lcm(a: usize, b: usize) -> usize {
+    let (mut x, mut y) = (a, b);
+    while y != 0 {
+        (x, y) = (y, x % y);
+    }
+    a / x * b
 }
 
 /// The profile form deviation's shape over a contact, s = 0 at entry to 1 at exit:
