@@ -604,7 +604,7 @@ impl Monitor {
         }
         self.resync = false;
         let b = p.baseline.as_ref().unwrap();
-        ind.na4 = indicators::na4_star(&filt, b.classic_variance);
+        ind.na4 = indicators::na4_star(filt, b.classic_variance);
         ind.rms_change_pct = stats::relative_change_pct(ind.rms, b.rms.mean);
         ind.kurtosis_change_pct = stats::relative_change_pct(ind.kurtosis, b.kurtosis.mean);
         ind.residual_rms_change_pct =
