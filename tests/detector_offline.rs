@@ -78,6 +78,31 @@ fn case_b_alert_within_20_revolutions() {
     assert!((q - 1.28).abs() / 1.28 < 0.15, "estimate {q} mm");
 }
 
+/// The 10 % crack (0.64 mm): ALERT within 100 revolutions of the onset, none before,
+/// estimated depth within 25 % (a seed other than `gearctl evaluate`'s).
+#[test]
+fn ten_percent_crack_alert_within_100_revolutions() {
+    let cfg = Config::embedded();
+    let (o, _) = plant_run(
+        &cfg,
+        4.0 + 100.0 / f2(&cfg),
+        Some(4.0),
+        Some(crack(0.64)),
+        24,
+        Vec::new(),
+        Some(baseline()),
+    );
+    assert_eq!(o.false_alarms, 0, "{:?}", o.changes);
+    println!(
+        "0.64 mm: ALERT after {:?} revolutions, estimate {:?} mm, peak z after onset {:?}",
+        o.alert_delay_revolutions, o.estimated_depth_mm, o.peak_z_after
+    );
+    let d = o.alert_delay_revolutions.expect("ALERT raised within 100 revolutions");
+    assert!(d <= 100.0, "delay {d} revolutions");
+    let q = o.estimated_depth_mm.unwrap();
+    assert!((q - 0.64).abs() / 0.64 < 0.25, "estimate {q} mm");
+}
+
 /// Table 3 case C (2.57 mm): ALERT, estimate within 15 %; a 3.2 mm crack: DANGER
 /// (setpoint 2.5 mm estimated).
 #[test]
@@ -114,9 +139,10 @@ fn case_c_danger_and_depth_estimate() {
 #[test]
 fn healthy_speed_change_relearns_without_alarm() {
     let cfg = Config::embedded();
+    // Re-learning takes template + statistics revolutions (710 at 1200 rpm: ~48 s).
     let (o, mon) = plant_run(
         &cfg,
-        50.0,
+        80.0,
         None,
         None,
         27,

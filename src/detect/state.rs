@@ -65,8 +65,10 @@ pub struct Indicators {
     /// Their distance from the baseline in baseline σ (decision statistics).
     pub z_fast: f64,
     pub z_slow: f64,
-    /// Matched filter (the model's crack signature, best lag) on both averages, and its
-    /// distance from the baseline in σ (decision statistics).
+    /// Whitened matched filter (the model's crack signature, best lag, orders weighted by
+    /// the inverse null power: dimensionless) on both averages, and its distance from the
+    /// baseline in σ (decision statistics). The plain filter's m/s² amplitude is what the
+    /// depth estimate inverts.
     pub matched_fast: f64,
     pub matched_slow: f64,
     pub z_matched_fast: f64,
@@ -82,7 +84,8 @@ pub struct Indicators {
     pub depth_range_mm: Option<[f64; 2]>,
 }
 
-/// Setpoints that decide the state (peak power in (m/s²)², matched filter in m/s²).
+/// Setpoints that decide the state (peak power in (m/s²)², whitened matched filter
+/// dimensionless).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Thresholds {
     pub alert_fast: f64,

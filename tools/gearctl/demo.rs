@@ -153,7 +153,9 @@ pub fn run(a: DemoArgs) -> Result<()> {
         kind: kind::STATUS,
         ..Default::default()
     };
-    let baseline_estimate_s = 480.0 / f2;
+    // Learning: the template and statistics revolutions plus the averages' fill-up.
+    let dc = &cfg.detector;
+    let baseline_estimate_s = (dc.template_revolutions + dc.stats_revolutions + 70) as f64 / f2;
     println!(
         "{:>8}  {:>7}  {:<7} {:>10} {:>9} {:>10}  progress",
         "sim s", "true mm", "state", "tsa res", "kurtosis", "est mm"

@@ -49,7 +49,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     let baseline = offline::learn_baseline(&cfg, snr, a.seed)?;
     if !a.json {
         eprintln!(
-            "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4} m/s²)",
+            "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; whitened matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4})",
             t0.elapsed().as_secs_f64(),
             baseline.peak_fast.mean,
             baseline.peak_fast.sd,
