@@ -97,7 +97,9 @@ fn ten_percent_crack_alert_within_100_revolutions() {
         "0.64 mm: ALERT after {:?} revolutions, estimate {:?} mm, peak z after onset {:?}",
         o.alert_delay_revolutions, o.estimated_depth_mm, o.peak_z_after
     );
-    let d = o.alert_delay_revolutions.expect("ALERT raised within 100 revolutions");
+    let d = o
+        .alert_delay_revolutions
+        .expect("ALERT raised within 100 revolutions");
     assert!(d <= 100.0, "delay {d} revolutions");
     let q = o.estimated_depth_mm.unwrap();
     assert!((q - 0.64).abs() / 0.64 < 0.25, "estimate {q} mm");
