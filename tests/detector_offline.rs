@@ -52,57 +52,44 @@ fn f2(cfg: &Config) -> f64 {
     cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64 / cfg.gears.driven.teeth as f64
 }
 
-/// Table 3 case B (q = 1.28 mm, 20 %): ALERT within 20 driven-gear revolutions of the
-/// onset (the delay counts from the onset to the end of the frame that decided, one frame
-/// of look-ahead included), none before it; estimated depth within 15 %.
-#[test]
-fn case_b_alert_within_20_revolutions() {
+/// A crack of `q_mm` from 4 s on, 100 revolutions judged after the onset: checks no
+/// alarm before it, an ALERT within `max_delay` revolutions, and the depth estimate within
+/// `tolerance` (relative). Prints the figures.
+fn crack_case(q_mm: f64, seed: u64, max_delay: f64, tolerance: f64) {
     let cfg = Config::embedded();
     let (o, _) = plant_run(
         &cfg,
         4.0 + 100.0 / f2(&cfg),
         Some(4.0),
-        Some(crack(1.28)),
-        21,
+        Some(crack(q_mm)),
+        seed,
         Vec::new(),
         Some(baseline()),
     );
     assert_eq!(o.false_alarms, 0, "{:?}", o.changes);
-    let d = o.alert_delay_revolutions.expect("ALERT raised");
     println!(
-        "1.28 mm: ALERT after {d:.1} revolutions, estimate {:?} mm",
-        o.estimated_depth_mm
+        "{q_mm} mm: ALERT after {:?} revolutions, estimate {:?} mm, peak z after onset {:?}",
+        o.alert_delay_revolutions, o.estimated_depth_mm, o.peak_z_after
     );
-    assert!(d <= 20.0, "delay {d} revolutions");
+    let d = o.alert_delay_revolutions.expect("ALERT raised");
+    assert!(d <= max_delay, "delay {d} revolutions");
     let q = o.estimated_depth_mm.unwrap();
-    assert!((q - 1.28).abs() / 1.28 < 0.15, "estimate {q} mm");
+    assert!((q - q_mm).abs() / q_mm < tolerance, "estimate {q} mm");
+}
+
+/// Table 3 case B (q = 1.28 mm, 20 %): ALERT within 20 driven-gear revolutions of the
+/// onset (the delay counts from the onset to the end of the frame that decided, one frame
+/// of look-ahead included), none before it; estimated depth within 15 %.
+#[test]
+fn case_b_alert_within_20_revolutions() {
+    crack_case(1.28, 21, 20.0, 0.15);
 }
 
 /// The 10 % crack (0.64 mm): ALERT within 100 revolutions of the onset, none before,
 /// estimated depth within 25 % (a seed other than `gearctl evaluate`'s).
 #[test]
 fn ten_percent_crack_alert_within_100_revolutions() {
-    let cfg = Config::embedded();
-    let (o, _) = plant_run(
-        &cfg,
-        4.0 + 100.0 / f2(&cfg),
-        Some(4.0),
-        Some(crack(0.64)),
-        24,
-        Vec::new(),
-        Some(baseline()),
-    );
-    assert_eq!(o.false_alarms, 0, "{:?}", o.changes);
-    println!(
-        "0.64 mm: ALERT after {:?} revolutions, estimate {:?} mm, peak z after onset {:?}",
-        o.alert_delay_revolutions, o.estimated_depth_mm, o.peak_z_after
-    );
-    let d = o
-        .alert_delay_revolutions
-        .expect("ALERT raised within 100 revolutions");
-    assert!(d <= 100.0, "delay {d} revolutions");
-    let q = o.estimated_depth_mm.unwrap();
-    assert!((q - 0.64).abs() / 0.64 < 0.25, "estimate {q} mm");
+    crack_case(0.64, 24, 100.0, 0.25);
 }
 
 /// Table 3 case C (2.57 mm): ALERT, estimate within 15 %; a 3.2 mm crack: DANGER
