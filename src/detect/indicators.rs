@@ -285,14 +285,19 @@ mod tests {
         }
     }
 
+    /// A six-point burst at the start of an n-point record (the tests' crack signature).
+    fn short_signature(n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|j| if j < 6 { (j as f64 * 0.9).sin() } else { 0.0 })
+            .collect()
+    }
+
     /// The matched filter finds a shifted copy of its signature with its full norm, and
     /// agrees with a naive correlation.
     #[test]
     fn matched_filter_against_naive_correlation() {
         let n = 128;
-        let sig: Vec<f64> = (0..n)
-            .map(|j| if j < 6 { (j as f64 * 0.9).sin() } else { 0.0 })
-            .collect();
+        let sig = short_signature(n);
         let norm = sig.iter().map(|v| v * v).sum::<f64>().sqrt();
         let x: Vec<f64> = (0..n)
             .map(|j| 2.0 * sig[(j + n - 40) % n] + 0.01 * (j as f64).cos())
@@ -313,9 +318,7 @@ mod tests {
     #[test]
     fn whitened_matched_filter() {
         let n = 128;
-        let sig: Vec<f64> = (0..n)
-            .map(|j| if j < 6 { (j as f64 * 0.9).sin() } else { 0.0 })
-            .collect();
+        let sig = short_signature(n);
         let mut plain = MatchedFilter::new(&sig);
         let mut unit = plain.whitened(&vec![1.0; n]);
         let x: Vec<f64> = (0..n).map(|j| sig[(j + n - 40) % n]).collect();
