@@ -58,11 +58,12 @@ fn rms_converges_when_the_time_step_is_halved() {
     let mut fine = cfg.clone();
     fine.simulation.time_step_s = cfg.simulation.time_step_s / 2.0;
     fine.simulation.anti_alias_taps = 2 * cfg.simulation.anti_alias_taps - 1;
-    for c in [None, Some(crack(3.0, 45.0, 35.0, None, None))] {
-        let a = rms(&record(&cfg, false, c, 0.5, None));
-        let b = rms(&record(&fine, false, c, 0.5, None));
+    let cracked = Some(crack(3.0, 45.0, 35.0, None, None));
+    for (plant, c) in [(false, None), (false, cracked), (true, cracked)] {
+        let a = rms(&record(&cfg, plant, c, 0.5, None));
+        let b = rms(&record(&fine, plant, c, 0.5, None));
         println!(
-            "crack {:?}: rms dt {a:.5}, dt/2 {b:.5}, change {:.3} %",
+            "plant {plant}, crack {:?}: rms dt {a:.5}, dt/2 {b:.5}, change {:.3} %",
             c.is_some(),
             (a / b - 1.0) * 100.0
         );

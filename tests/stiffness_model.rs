@@ -185,6 +185,48 @@ fn revolution_table_is_periodic_and_cracked_only_where_the_tooth_meshes() {
     assert!(c.at(1.2 * t) < h.at(1.2 * t));
 }
 
+/// The time stepping's stiffness is the mean over one step's rotation: it must equal
+/// the mean of the point lookup over the window (here by a 4000-point midpoint rule),
+/// also across a pair's entry and exit, where the point value jumps; w = 0 is the point.
+#[test]
+fn window_mean_is_the_mean_of_the_stiffness_over_the_window() {
+    let pair = paper_pair(Method::Improved);
+    let c = MeshStiffness::build(&pair, Some(&crack(3.0, 45.0, 35.0, None, None)), 40).unwrap();
+    let (t, span) = (pair.mesh_period, pair.contact_span());
+    // Half a step at 1000 rpm and dt = 1/130 000 s, and ten times that. The window mean
+    // takes each pair's curve as linear over the window; the table's grid (about 1e-3
+    // rad) puts kinks inside it: 3e-5 at entry for the step's window. A point sample
+    // there would be off by half a pair's stiffness (tens of percent).
+    for (w, tol) in [(0.5 * 104.72 / 130_000.0, 1e-4), (5.0 * 104.72 / 130_000.0, 5e-4)] {
+        // Across entries (k·T), exits (span + k·T), the cracked pair's, and in between.
+        for th in [
+            0.0,
+            1e-5,
+            span,
+            span - 2e-5,
+            t,
+            1.5 * t,
+            t + span,
+            17.3 * t + 1e-4,
+        ] {
+            let m = 4000;
+            let quad: f64 = (0..m)
+                .map(|i| c.at(th - w + 2.0 * w * (i as f64 + 0.5) / m as f64))
+                .sum::<f64>()
+                / m as f64;
+            let win = c.at_window(th, w);
+            assert!(
+                (win - quad).abs() < tol * quad,
+                "w {w:.2e} at {th}: window {win:.6e} vs quadrature {quad:.6e}"
+            );
+        }
+    }
+    for i in 0..500 {
+        let th = c.revolution() * i as f64 / 500.0 + 3e-4;
+        assert_eq!(c.at_window(th, 0.0), c.at(th));
+    }
+}
+
 fn table1_gear(teeth: u32, bore_mm: f64) -> GearGeometry {
     GearGeometry {
         teeth,

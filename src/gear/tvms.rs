@@ -130,23 +130,58 @@ impl MeshStiffness {
     /// the pair's index n (it entered contact at θ = n·T, so it meshes pinion tooth
     /// n mod N1 with driven tooth n mod N2), the rotation since it entered contact, and its
     /// stiffness. The plant's transmission error weights tooth errors by these.
+    ///
+    /// With `half_window` w > 0 each pair's stiffness is its mean over [θ − w, θ + w]
+    /// (see [`MeshStiffness::at_window`]) and `local` is the middle of the window's part
+    /// inside the contact; pairs are visited in descending order of n.
     #[inline]
-    pub fn for_each_pair(&self, theta: f64, mut f: impl FnMut(i64, f64, f64)) {
+    pub fn for_each_pair(&self, theta: f64, half_window: f64, mut f: impl FnMut(i64, f64, f64)) {
         let rev = self.revolution();
         let turns = floor_fast(theta * self.inv_rev);
         let th = theta - turns * rev;
         let base = turns as i64 * self.driven_teeth;
         let n = floor_fast(th * self.inv_period);
-        let mut pair = n as i64;
-        let mut local = th - n * self.period;
-        while local < self.span {
-            // pair ∈ [−3, N2] here (th ∈ [0, rev) up to rounding): no integer division.
+        let w = half_window.max(0.0);
+        // Start one pair early: the pair about to enter may already lie inside the window.
+        let mut pair = n as i64 + 1;
+        let mut local = th - n * self.period - self.period;
+        let inv_2w = if w > 0.0 { 0.5 / w } else { 0.0 };
+        while local < self.span + w {
+            // pair ∈ [−3, N2 + 1] here (th ∈ [0, rev) up to rounding): no integer division.
             debug_assert!(pair > -self.driven_teeth && pair < 2 * self.driven_teeth);
             let cracked = pair == 0 || pair == self.driven_teeth;
-            f(base + pair, local, self.pair_curve(cracked, local));
+            if w == 0.0 {
+                if local >= 0.0 {
+                    f(base + pair, local, self.pair_curve(cracked, local));
+                }
+            } else {
+                let lo = (local - w).max(0.0);
+                let hi = (local + w).min(self.span);
+                if hi > lo {
+                    let mid = 0.5 * (lo + hi);
+                    f(
+                        base + pair,
+                        mid,
+                        (hi - lo) * inv_2w * self.pair_curve(cracked, mid),
+                    );
+                }
+            }
             pair -= 1;
             local += self.period;
         }
+    }
+
+    /// Mean total mesh stiffness (N/m) over pinion angles [θ − w, θ + w]: each pair's
+    /// share of the window times its stiffness at the middle of that share (exact for a
+    /// pair curve linear over the window). The time stepping uses the mean over one step
+    /// (w = Ω·dt/2) instead of the value at the step's end: a pair entering or leaving
+    /// contact is a jump, and a point sample places it anywhere within the step, an error
+    /// of first order in dt; the window mean keeps it where it is (second order).
+    #[inline]
+    pub fn at_window(&self, theta: f64, half_window: f64) -> f64 {
+        let mut k = 0.0;
+        self.for_each_pair(theta, half_window, |_, _, kp| k += kp);
+        k
     }
 
     /// Rotation during which one pair stays in contact, ε·T (rad).

@@ -81,8 +81,14 @@ impl Plant {
 
     /// Loaded static transmission error (m) at pinion angle `theta`, and the mesh
     /// stiffness (N/m) there, from one pass over the pairs in contact.
+    /// `half_window` as in [`MeshStiffness::for_each_pair`].
     #[inline]
-    pub fn transmission_error(&self, table: &MeshStiffness, theta: f64) -> (f64, f64) {
+    pub fn transmission_error(
+        &self,
+        table: &MeshStiffness,
+        theta: f64,
+        half_window: f64,
+    ) -> (f64, f64) {
         let hunt = self.pair_pitch.len() as i64;
         let span = table.contact_span();
         let inv_span = 1.0 / span;
@@ -90,7 +96,7 @@ impl Plant {
         // Pairs come as n, n − 1, n − 2: the hunting index is reduced once and then
         // stepped down with wrap-around (integer division was the plant's largest cost).
         let mut idx: Option<usize> = None;
-        table.for_each_pair(theta, |n, local, kp| {
+        table.for_each_pair(theta, half_window, |n, local, kp| {
             let h = match idx {
                 None => n.rem_euclid(hunt) as usize,
                 Some(0) => hunt as usize - 1,

@@ -110,10 +110,17 @@ pub struct Simulator {
     step: i64,
     dt: f64,
     omega: f64,
+    /// Half the pinion rotation of one step, Ω·dt/2: the stiffness is averaged over it.
+    half_window: f64,
     teeth: [u32; 2],
     acc: Vec<f64>,
     out: Vec<f64>,
+    /// Step inputs one step apart: e12 at the previous step, the input of the current
+    /// step and the next one (its transmission error gives ė12 by a central difference,
+    /// second order like the integrator; a backward difference was first order).
     e_prev: f64,
+    cur: StepInput,
+    nxt: StepInput,
     noise: Option<(ChaCha8Rng, Vec<Normal<f64>>)>,
     /// Channel names, in output order.
     pub channel_names: Vec<String>,
@@ -131,8 +138,8 @@ pub struct Simulator {
     base_load: f64,
     /// (from step, θ0, ω) of the operating points the delayed output still needs.
     segments: Vec<(i64, f64, f64)>,
-    /// [cos, sin] of the speed and load fluctuation phases at the current step, and their
-    /// rotation per step.
+    /// [cos, sin] of the speed and load fluctuation phases at the next step (the one
+    /// `nxt` is for), and their rotation per step.
     osc: [[f64; 2]; 2],
     osc_step: [[f64; 2]; 2],
 }
@@ -194,6 +201,9 @@ impl Simulator {
             )));
         }
         let ratio = ratio_f.round() as i64;
+        // Exactly 1/(ratio·f_out): a config value rounded to a few digits (1/130 000 s)
+        // must not make the output clock drift.
+        let dt = 1.0 / (ratio as f64 * cfg.simulation.output_rate_hz);
         let integ = ModalNewmark::new(&red, omega, dt)?;
         let highest_mode_hz = red.highest_hz;
         let nch = model.channels.len();
@@ -223,10 +233,13 @@ impl Simulator {
             step: -settle_steps,
             dt,
             omega,
+            half_window: 0.5 * omega * dt,
             teeth: [g1.teeth, g2.teeth],
             acc: vec![0.0; nch],
             out: vec![0.0; nch],
             e_prev: 0.0,
+            cur: StepInput::default(),
+            nxt: StepInput::default(),
             noise,
             channel_names: names,
             measurement,
@@ -242,49 +255,51 @@ impl Simulator {
             osc_step: [[1.0, 0.0]; 2],
         };
         let [ws, wl] = sim.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
-        let t0 = sim.step as f64 * dt;
-        sim.osc = [
-            [(ws * t0).cos(), (ws * t0).sin()],
-            [(wl * t0).cos(), (wl * t0).sin()],
-        ];
         sim.osc_step = [
             [(ws * dt).cos(), (ws * dt).sin()],
             [(wl * dt).cos(), (wl * dt).sin()],
         ];
-        let input = sim.input_at(sim.step);
-        sim.e_prev = input.e;
-        sim.integ.start_static(StepInput {
-            e_dot: 0.0,
-            ..input
-        });
+        sim.refresh_inputs();
+        sim.e_prev = sim.cur.e;
+        sim.integ.start_static(sim.cur);
         Ok(sim)
     }
 
-    #[inline]
-    fn input_at(&self, g: i64) -> StepInput {
-        let t = g as f64 * self.dt;
+    /// Recomputes the current and the next step's inputs (after a change of operating
+    /// point or table), and the fluctuation phasors for the next step.
+    fn refresh_inputs(&mut self) {
         let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
-        self.input_with(g, (ws * t).cos(), (wl * t).sin())
+        let t = self.step as f64 * self.dt;
+        self.cur = self.input_with(self.step, (ws * t).cos(), (wl * t).sin());
+        let t1 = t + self.dt;
+        self.osc = [
+            [(ws * t1).cos(), (ws * t1).sin()],
+            [(wl * t1).cos(), (wl * t1).sin()],
+        ];
+        self.nxt = self.input_with(self.step + 1, self.osc[0][0], self.osc[1][1]);
     }
 
-    /// The step input at step `g` given cos(ω_speed·t) and sin(ω_load·t) of the plant's
-    /// slow fluctuations (the stepping loop keeps those by rotation, not libm calls).
+    /// The step input at step `g` (ė12 left 0: the stepping loop fills it) given
+    /// cos(ω_speed·t) and sin(ω_load·t) of the plant's slow fluctuations (the stepping
+    /// loop keeps those by rotation, not libm calls).
     #[inline]
     fn input_with(&self, g: i64, cos_speed: f64, sin_load: f64) -> StepInput {
         let t = g as f64 * self.dt;
         match &self.plant {
             Some(p) => {
                 let th = self.theta0 + p.angle_with(self.omega, t, cos_speed);
-                let (e, k) = p.transmission_error(&self.table, th);
+                let (e, k) = p.transmission_error(&self.table, th, self.half_window);
                 StepInput {
                     k,
                     e,
-                    e_dot: (e - self.e_prev) / self.dt,
+                    e_dot: 0.0,
                     load: self.load_scale * (1.0 + p.load_with(sin_load)) - 1.0,
                 }
             }
             None => StepInput {
-                k: self.table.at(self.theta0 + self.omega * t),
+                k: self
+                    .table
+                    .at_window(self.theta0 + self.omega * t, self.half_window),
                 e: 0.0,
                 e_dot: 0.0,
                 load: self.load_scale - 1.0,
@@ -358,9 +373,14 @@ impl Simulator {
         self.theta0 = now - self.angle_at(omega, t);
         self.segments.push((self.step, self.theta0, omega));
         self.omega = omega;
+        self.half_window = 0.5 * omega * self.dt;
         self.load_scale = load_nm / self.base_load;
         self.load_nm = load_nm;
-        let input = self.input_at(self.step);
+        self.refresh_inputs();
+        let input = StepInput {
+            e_dot: (self.nxt.e - self.e_prev) / (2.0 * self.dt),
+            ..self.cur
+        };
         integ.set_state(&self.integ.displacement(), &self.integ.velocity(), input);
         self.integ = integ;
         Ok(())
@@ -389,14 +409,20 @@ impl Simulator {
     /// Switches to another mesh stiffness table (a new crack state) from the next step.
     pub fn set_table(&mut self, table: Arc<MeshStiffness>) {
         self.table = table;
+        let (ws, wl) = (self.osc[0][0], self.osc[1][1]);
+        self.nxt = self.input_with(self.step + 1, ws, wl);
     }
 
     #[inline]
     fn advance(&mut self) {
         self.step += 1;
-        // Slow-fluctuation phasors: rotated by one step, re-anchored exactly every 4096.
-        if self.step % 4096 == 0 {
-            let t = self.step as f64 * self.dt;
+        self.e_prev = self.cur.e;
+        self.cur = self.nxt;
+        // Slow-fluctuation phasors (for step + 1): rotated by one step, re-anchored exactly
+        // every 4096.
+        let ahead = self.step + 1;
+        if ahead % 4096 == 0 {
+            let t = ahead as f64 * self.dt;
             let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
             self.osc = [
                 [(ws * t).cos(), (ws * t).sin()],
@@ -407,8 +433,11 @@ impl Simulator {
                 *o = [o[0] * r[0] - o[1] * r[1], o[1] * r[0] + o[0] * r[1]];
             }
         }
-        let input = self.input_with(self.step, self.osc[0][0], self.osc[1][1]);
-        self.e_prev = input.e;
+        self.nxt = self.input_with(ahead, self.osc[0][0], self.osc[1][1]);
+        let input = StepInput {
+            e_dot: (self.nxt.e - self.e_prev) / (2.0 * self.dt),
+            ..self.cur
+        };
         self.integ.step(input, &mut self.acc);
         self.dec.push(&self.acc);
     }
