@@ -197,7 +197,10 @@ fn window_mean_is_the_mean_of_the_stiffness_over_the_window() {
     // takes each pair's curve as linear over the window; the table's grid (about 1e-3
     // rad) puts kinks inside it: 3e-5 at entry for the step's window. A point sample
     // there would be off by half a pair's stiffness (tens of percent).
-    for (w, tol) in [(0.5 * 104.72 / 130_000.0, 1e-4), (5.0 * 104.72 / 130_000.0, 5e-4)] {
+    for (w, tol) in [
+        (0.5 * 104.72 / 130_000.0, 1e-4),
+        (5.0 * 104.72 / 130_000.0, 5e-4),
+    ] {
         // Across entries (k·T), exits (span + k·T), the cracked pair's, and in between.
         for th in [
             0.0,

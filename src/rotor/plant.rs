@@ -24,6 +24,8 @@ pub struct Plant {
     /// bump amplitudes (m) summed. The stepping loop reads two numbers per pair instead of four.
     pair_pitch: Vec<f64>,
     pair_profile: Vec<f64>,
+    /// 1 / (number of pairs in the hunting cycle).
+    inv_hunt: f64,
     /// Bearing stiffness multipliers [x, y] per bearing, driving shaft first.
     pub bearing_scale: Vec<[f64; 2]>,
     speed_amp: f64,
@@ -69,6 +71,7 @@ impl Plant {
             .map(|h| profile[0][h % n1] + profile[1][h % n2])
             .collect();
         Self {
+            inv_hunt: 1.0 / hunt as f64,
             pair_pitch,
             pair_profile,
             bearing_scale,
@@ -90,6 +93,7 @@ impl Plant {
         half_window: f64,
     ) -> (f64, f64) {
         let hunt = self.pair_pitch.len() as i64;
+        let inv_hunt = self.inv_hunt;
         let span = table.contact_span();
         let inv_span = 1.0 / span;
         let (mut ke, mut k) = (0.0, 0.0);
@@ -98,7 +102,17 @@ impl Plant {
         let mut idx: Option<usize> = None;
         table.for_each_pair(theta, half_window, |n, local, kp| {
             let h = match idx {
-                None => n.rem_euclid(hunt) as usize,
+                None => {
+                    // n mod hunt by a float reciprocal (exact after one correction for
+                    // |n| < 2⁵²): an i64 division costs tens of cycles on this path.
+                    let mut r = n - (n as f64 * inv_hunt) as i64 * hunt;
+                    if r < 0 {
+                        r += hunt;
+                    } else if r >= hunt {
+                        r -= hunt;
+                    }
+                    r as usize
+                }
                 Some(0) => hunt as usize - 1,
                 Some(h) => h - 1,
             };
@@ -163,12 +177,20 @@ fn lcm(a: usize, b: usize) -> usize {
 }
 
 /// The profile form deviation's shape over a contact, s = 0 at entry to 1 at exit:
-/// Bhaskara's rational bump 16s(1−s)/(5 − 4s(1−s)) (within 0.0016 of sin πs, at a tenth
-/// of its cost in the stepping loop; zero at both ends, 1 in the middle).
+/// sin(πs) = cos(πx/2) with x = 2s − 1, as its Taylor series in u = x² to degree 4, less
+/// u times the series' value at u = 1 so that it is exactly 0 at both ends (within 3e-5
+/// of the sine; no libm call or division in the stepping loop).
 #[inline]
 pub fn bump(s: f64) -> f64 {
-    let p = s * (1.0 - s);
-    16.0 * p / (5.0 - 4.0 * p)
+    let x = 2.0 * s - 1.0;
+    let u = x * x;
+    // cos(πx/2) = Σ (−1)^j (π/2)^{2j} u^j / (2j)!
+    const C1: f64 = -1.233_700_550_136_169_8; // −(π/2)²/2
+    const C2: f64 = 0.253_669_507_901_048; // (π/2)⁴/24
+    const C3: f64 = -0.020_863_480_763_352_96; // −(π/2)⁶/720
+    const C4: f64 = 0.000_919_260_274_839_426_4; // (π/2)⁸/40320
+    const END: f64 = 1.0 + C1 + C2 + C3 + C4;
+    1.0 + u * (C1 - END + u * (C2 + u * (C3 + u * C4)))
 }
 
 #[cfg(test)]
@@ -177,9 +199,10 @@ mod tests {
     fn bump_is_a_sine_bump() {
         for i in 0..=100 {
             let s = i as f64 / 100.0;
-            assert!((super::bump(s) - (std::f64::consts::PI * s).sin()).abs() < 0.0017);
+            assert!((super::bump(s) - (std::f64::consts::PI * s).sin()).abs() < 3e-5);
         }
         assert_eq!(super::bump(0.0), 0.0);
+        assert_eq!(super::bump(1.0), 0.0);
         assert_eq!(super::bump(0.5), 1.0);
     }
 }
