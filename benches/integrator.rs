@@ -54,13 +54,14 @@ fn integrator(c: &mut Criterion) {
             |b| {
                 b.iter(|| {
                     t += h;
-                    black_box(nm.step(
+                    nm.step(
                         StepInput {
                             k: table.at(omega * t),
                             ..Default::default()
                         },
                         &mut acc,
-                    ))
+                    );
+                    black_box(&acc);
                 })
             },
         );

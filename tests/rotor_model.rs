@@ -141,7 +141,8 @@ fn modal_newmark_reproduces_physical_newmark() {
     let (mut err, mut rms) = (0.0f64, 0.0f64);
     let (mut perr, mut pmax) = (0.0f64, 0.0f64);
     for i in 1..=1500 {
-        let pm = modal.step(input(i), &mut acc);
+        modal.step(input(i), &mut acc);
+        let pm = modal.mesh_deflection();
         let pp = phys.step(input(i));
         err = err.max((acc[ch] - phys.acc[dof]).abs());
         rms += phys.acc[dof].powi(2);

@@ -49,7 +49,8 @@ pub struct StepInput {
 pub struct ModalNewmark {
     h: f64,
     n: usize,
-    /// Coordinate rows padded to a multiple of 8 (vectors are this long, zeros past n).
+    /// Coordinate rows plus at least one, padded to a multiple of 8 (vectors are this
+    /// long, zeros past n); row n of the stacked product is vᵀ·A⁻¹·(…).
     nq: usize,
     /// Rows of the stacked product: nq coordinate rows, then the channel rows, padded to
     /// a multiple of 8. Column stride of `pl` and `pd`.
@@ -65,6 +66,8 @@ pub struct ModalNewmark {
     oaf: Vec<f64>,
     ow: Vec<f64>,
     vw: f64,
+    /// vᵀ·A⁻¹·f_r.
+    vaf: f64,
     lambda: Vec<f64>,
     v: Vec<f64>,
     load: Vec<f64>,
@@ -148,7 +151,8 @@ impl ModalNewmark {
     pub fn new(red: &ReducedModel, omega: f64, h: f64) -> Result<Self, super::linalg::EigenError> {
         let n = red.n;
         let nch = red.channel_rows.nrows();
-        let nq = n.div_ceil(8) * 8;
+        // At least one padding row below the coordinates: it carries vᵀ·A⁻¹·(…).
+        let nq = (n + 1).div_ceil(8) * 8;
         let stride = nq + nch.div_ceil(8) * 8;
         let dp = Mat::from_fn(n, n, |i, j| {
             red.damping[(i, j)] + omega * red.gyroscopic[(i, j)]
@@ -166,6 +170,7 @@ impl ModalNewmark {
                 for i in 0..n {
                     out[j * stride + i] = m[(i, j)];
                 }
+                out[j * stride + n] = (0..n).map(|i| red.mesh[i] * m[(i, j)]).sum();
                 for c in 0..nch {
                     out[j * stride + nq + c] = om[(c, j)];
                 }
@@ -181,6 +186,7 @@ impl ModalNewmark {
         let af = mat_vec(&ainv, &red.load);
         let w = mat_vec(&ainv, &red.mesh);
         let vw = dot(&red.mesh, &w);
+        let vaf = dot(&red.mesh, &af);
         let image = |x: &[f64]| -> Vec<f64> {
             (0..nch)
                 .map(|c| (0..n).map(|j| o[(c, j)] * x[j]).sum())
@@ -199,6 +205,7 @@ impl ModalNewmark {
             af: padv(af),
             w: padv(w),
             vw,
+            vaf,
             lambda: red.lambda.clone(),
             v: padv(red.mesh.clone()),
             load: red.load.clone(),
@@ -262,10 +269,10 @@ impl ModalNewmark {
     }
 
     /// Advances one step; writes the channel accelerations at t + h into `acc` (m/s²)
-    /// and returns the mesh deflection Vᵀu (m). Uses an AVX-512 or AVX2/FMA build of the
+    /// ([`ModalNewmark::mesh_deflection`] gives Vᵀu). Uses an AVX-512 or AVX2/FMA build of the
     /// same code when the CPU has it (detected at run time), the portable one otherwise.
     #[inline]
-    pub fn step(&mut self, input: StepInput, acc: &mut [f64]) -> f64 {
+    pub fn step(&mut self, input: StepInput, acc: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
@@ -286,22 +293,18 @@ impl ModalNewmark {
     // ymm of 16; 16 rows = 8 + 8 xmm of 16.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2,fma")]
-    unsafe fn step_avx512(&mut self, input: StepInput, acc: &mut [f64]) -> f64 {
+    unsafe fn step_avx512(&mut self, input: StepInput, acc: &mut [f64]) {
         self.step_impl::<true, 40>(input, acc)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn step_avx2(&mut self, input: StepInput, acc: &mut [f64]) -> f64 {
+    unsafe fn step_avx2(&mut self, input: StepInput, acc: &mut [f64]) {
         self.step_impl::<true, 24>(input, acc)
     }
 
     #[inline(always)]
-    fn step_impl<const FMA: bool, const B: usize>(
-        &mut self,
-        input: StepInput,
-        acc: &mut [f64],
-    ) -> f64 {
+    fn step_impl<const FMA: bool, const B: usize>(&mut self, input: StepInput, acc: &mut [f64]) {
         let (h, n, nq, st) = (self.h, self.n, self.nq, self.stride);
         let h2 = 0.25 * h * h;
         let hh = 0.5 * h;
@@ -317,6 +320,9 @@ impl ModalNewmark {
         let ps = dotp_impl::<FMA>(v, qs);
         let fm = input.k * input.e + self.c_mesh * input.e_dot - s * ps;
         let lf = 1.0 + input.load;
+        // Known before the sweep, so its division overlaps it.
+        let sh = h2 * s;
+        let inv_den = 1.0 / (1.0 + sh * self.vw);
         // ys = [A⁻¹; O·A⁻¹]·(Λq* + D'v*), in register blocks of B rows, then of 8.
         let ys = &mut self.ys[..st];
         let (pl, pd) = (self.pl.as_slice(), self.pd.as_slice());
@@ -329,14 +335,16 @@ impl ModalNewmark {
             rows::<8, FMA>(pl, pd, qs, vs, st, row, n, ys);
             row += 8;
         }
-        // q̈ = A⁻¹·(f − Λq* − D'v*), then the Sherman–Morrison correction.
+        // q̈ = A⁻¹·(f − Λq* − D'v*), then the Sherman–Morrison correction, which needs
+        // vᵀ·q̈ = vᵀA⁻¹f_r·(1 + δ) + vᵀw·f_m − (row n of ys): no dot product after the sweep.
         let (yq, ych) = ys.split_at(nq);
+        let vy = self.vaf * lf + self.vw * fm - yq[n];
         for i in 0..nq {
             qdd[i] = af[i] * lf + w[i] * fm - yq[i];
         }
-        let vy = dotp_impl::<FMA>(v, qdd);
-        let sh = h2 * s;
-        let coef = sh * vy / (1.0 + sh * self.vw);
+        // Row n is vᵀ·A⁻¹·(…), not a coordinate: its q, q̇, q̈ stay 0.
+        qdd[n] = 0.0;
+        let coef = sh * vy * inv_den;
         for i in 0..nq {
             qdd[i] -= coef * w[i];
             q[i] = qs[i] + h2 * qdd[i];
@@ -348,7 +356,11 @@ impl ModalNewmark {
         for c in 0..nch {
             acc[c] = self.oaf[c] * lf + self.ow[c] * g - ych[c];
         }
-        dotp_impl::<FMA>(v, q)
+    }
+
+    /// Mesh deflection Vᵀu = vᵀq (m) at the current step.
+    pub fn mesh_deflection(&self) -> f64 {
+        dot(&self.v[..self.n], &self.q[..self.n])
     }
 
     /// Generalized displacements q.
