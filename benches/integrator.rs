@@ -92,7 +92,7 @@ fn real_time_factors() {
             best = best.max(2.0 / t0.elapsed().as_secs_f64());
         }
         println!(
-            "  {label:<40} {best:>6.1}  (dt = {} s)",
+            "  {label:<40} {best:>6.1}  (dt = {:.4e} s)",
             cfg.simulation.time_step_s
         );
     }

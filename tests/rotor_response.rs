@@ -71,6 +71,58 @@ fn rms_converges_when_the_time_step_is_halved() {
     }
 }
 
+/// RMS at `steps` integration steps per output sample (dt = 1/(steps·10 kHz)), with the
+/// decimation filter kept at the same length in time.
+fn rms_at_steps(cfg: &Config, steps: usize, plant: bool, rpm: f64) -> f64 {
+    let mut c = cfg.clone();
+    c.simulation.time_step_s = 1.0 / (steps as f64 * c.simulation.output_rate_hz);
+    c.simulation.anti_alias_taps = 16 * steps + 1;
+    c.operating.speed_rpm = rpm;
+    rms(&record(
+        &c,
+        plant,
+        Some(crack(3.0, 45.0, 35.0, None, None)),
+        0.5,
+        None,
+    ))
+}
+
+/// The error of the RMS against a fine reference (dt = 1/1.6 MHz) falls 4× per halving
+/// of dt: second order, as Newmark's average acceleration is. (A point-sampled mesh
+/// stiffness and a backward-difference ė12 gave first-order parts: 3.66× then 2.87×.)
+/// Also prints the halving change of the default step at speeds where a mesh harmonic
+/// meets a resonance (documented in the README and config).
+#[test]
+fn time_step_error_is_second_order() {
+    let cfg = Config::embedded();
+    for plant in [false, true] {
+        let reference = rms_at_steps(&cfg, 160, plant, 1000.0);
+        let err: Vec<f64> = [10, 20, 40]
+            .iter()
+            .map(|&s| (rms_at_steps(&cfg, s, plant, 1000.0) / reference - 1.0).abs())
+            .collect();
+        println!(
+            "plant {plant}: RMS error vs dt = 6.25e-7 s: {:.3} % (1e-5 s), {:.3} % (5e-6 s), \
+             {:.3} % (2.5e-6 s)",
+            err[0] * 100.0,
+            err[1] * 100.0,
+            err[2] * 100.0
+        );
+        for w in err.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!((3.2..5.5).contains(&ratio), "plant {plant}: ratio {ratio}");
+        }
+    }
+    for rpm in [1400.0, 2200.0] {
+        let change = rms_at_steps(&cfg, 13, false, rpm) / rms_at_steps(&cfg, 26, false, rpm) - 1.0;
+        println!(
+            "{rpm} rpm: halving 1/130 000 s changes the RMS by {:.2} %",
+            change * 100.0
+        );
+        assert!(change.abs() < 0.03, "{rpm} rpm: {change}");
+    }
+}
+
 #[test]
 fn reduced_model_matches_the_full_model_in_time() {
     let cfg = Config::embedded();
