@@ -174,19 +174,24 @@ mod tests {
 
     #[test]
     fn passband_and_stopband_of_the_default_filter() {
-        // 200 kHz in, 10 kHz out, 321 taps (the default configuration).
-        let taps = lowpass(321, 0.02);
+        // The default configuration: 130 kHz in, 10 kHz out, 209 taps.
+        let sim = crate::config::Config::embedded().simulation;
+        let fs = 1.0 / sim.time_step_s;
+        let taps = lowpass(
+            sim.anti_alias_taps,
+            CUTOFF_FRACTION * sim.output_rate_hz / fs,
+        );
         assert!(
-            (gain(&taps, 916.67 / 2e5) - 1.0).abs() < 1e-3,
+            (gain(&taps, 916.67 / fs) - 1.0).abs() < 1e-3,
             "mesh frequency passes"
         );
         assert!(
-            (gain(&taps, 1833.3 / 2e5) - 1.0).abs() < 1e-2,
+            (gain(&taps, 1833.3 / fs) - 1.0).abs() < 1e-2,
             "second harmonic passes"
         );
         for f in [6500.0, 8000.0, 12000.0, 30000.0] {
             assert!(
-                gain(&taps, f / 2e5) < 1e-3,
+                gain(&taps, f / fs) < 1e-3,
                 "{f} Hz must be stopped (aliases below 3.5 kHz)"
             );
         }
