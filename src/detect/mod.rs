@@ -7,7 +7,8 @@
 //! - [`resample`]: angle-domain revolutions from samples and angles.
 //! - [`indicators`]: order filtering and indicator arithmetic.
 //! - [`baseline`]: what is learnt from the healthy start of each operating point.
-//! - [`monitor`]: frames in, states out, for one machine.
+//! - [`monitor`]: frames in, states out, for one machine; `pipeline` does its
+//!   per-revolution work.
 //! - [`state`]: states and log records.
 //! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
 
@@ -15,6 +16,7 @@ pub mod baseline;
 pub mod indicators;
 pub mod monitor;
 pub mod offline;
+mod pipeline;
 pub mod reference;
 pub mod resample;
 pub mod settings;

@@ -9,15 +9,18 @@
 //! indicators. State detection: baseline statistics, M-of-N persistence, hysteresis,
 //! latching until acknowledged; NOT_OK for missing or unusable input.
 //!
+//! The per-revolution work (averages, indicators, baseline, each revolution's verdict)
+//! is `pipeline.rs`'s; this file owns frames, angles, the model residual and the state
+//! machine across revolutions.
+//!
 //! The monitor never sees the header's ground-truth crack fields: [`FrameIn`] has none.
 
-use super::baseline::{Baseline, Learner};
-use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
-use super::reference::{Reference, order_filter};
-use super::resample::{AngleResampler, Revolution};
+use super::baseline::Baseline;
+use super::pipeline::{Judgement, Outcome, Processing};
+use super::reference::Reference;
+use super::resample::Revolution;
 use super::settings::DetectorConfig;
 use super::state::{Event, Indicators, State, StateChange, Thresholds, Trend, now_rfc3339};
-use crate::signal::stats;
 use std::collections::VecDeque;
 use std::sync::Arc;
 
@@ -75,47 +78,6 @@ struct Held {
     off: bool,
 }
 
-/// Synchronous average of the last K revolutions (running sum).
-struct Average {
-    k: usize,
-    ring: VecDeque<Vec<f64>>,
-    sum: Vec<f64>,
-}
-
-impl Average {
-    fn new(k: usize, bins: usize) -> Self {
-        Self {
-            k,
-            ring: VecDeque::with_capacity(k + 1),
-            sum: vec![0.0; bins],
-        }
-    }
-    fn push(&mut self, d: &[f64]) {
-        for (s, v) in self.sum.iter_mut().zip(d) {
-            *s += v;
-        }
-        self.ring.push_back(d.to_vec());
-        if self.ring.len() > self.k {
-            let old = self.ring.pop_front().unwrap();
-            for (s, v) in self.sum.iter_mut().zip(&old) {
-                *s -= v;
-            }
-        }
-    }
-    fn full(&self) -> bool {
-        self.ring.len() == self.k
-    }
-    fn mean(&self, out: &mut Vec<f64>) {
-        out.clear();
-        let n = self.ring.len().max(1) as f64;
-        out.extend(self.sum.iter().map(|s| s / n));
-    }
-    fn clear(&mut self) {
-        self.ring.clear();
-        self.sum.iter_mut().for_each(|s| *s = 0.0);
-    }
-}
-
 /// Per-machine status for status queries.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Status {
@@ -129,56 +91,6 @@ pub struct Status {
     pub reference_speed_rpm: Option<f64>,
     pub indicators: Indicators,
     pub acknowledged: bool,
-}
-
-/// Processing stages of one operating point.
-struct Processing {
-    reference: Arc<Reference>,
-    resampler: AngleResampler,
-    filter: OrderFilter,
-    classic: OrderFilter,
-    difference: OrderFilter,
-    learner: Learner,
-    baseline: Option<Baseline>,
-    fast: Average,
-    slow: Average,
-    raw: Average,
-    window: usize,
-    matched: MatchedFilter,
-    /// The whitened matched filter of the baseline (None while learning, or for a
-    /// baseline without weights).
-    whitened: Option<MatchedFilter>,
-    /// Work buffers reused frame after frame and revolution after revolution.
-    scratch: Scratch,
-}
-
-/// Buffers of [`Monitor::process`] and [`Monitor::revolution`], kept between calls so
-/// that judging allocates nothing but the resampler's revolutions.
-#[derive(Default)]
-struct Scratch {
-    angles: [Vec<f64>; 2],
-    residual: Vec<f64>,
-    pred: Vec<f64>,
-    d: Vec<f64>,
-    avg: Vec<f64>,
-    filt: Vec<f64>,
-    diff: Vec<f64>,
-}
-
-/// The whitened matched filter for a baseline's weights (None when it has none).
-fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
-    (!b.matched_weights.is_empty()).then(|| plain.whitened(&b.matched_weights))
-}
-
-/// (plain peak, decision peak) of one filtered average: the decision peak is the
-/// whitened filter's when there is one.
-fn matched_pair(
-    plain: &mut MatchedFilter,
-    whitened: Option<&mut MatchedFilter>,
-    x: &[f64],
-) -> (f64, f64) {
-    let a = plain.peak(x);
-    (a, whitened.map_or(a, |w| w.peak(x)))
 }
 
 /// The monitor of one machine.
@@ -267,7 +179,6 @@ impl Monitor {
         }
         self.wanted = None;
         let bins = r.bins;
-        let teeth = r.teeth[1] as usize;
         let c = &self.cfg;
         // A saved baseline serves if it belongs to (nearly) this operating point: within
         // a quarter of the re-learning tolerances.
@@ -277,39 +188,14 @@ impl Monitor {
                 && (b.load_nm - r.load_nm).abs()
                     <= r.load_nm.abs().max(1.0) * c.load_tolerance_pct / 400.0
         });
-        self.proc = Some(Processing {
-            resampler: AngleResampler::new(bins, 2),
-            filter: order_filter(bins, r.teeth[1], r.max_order()),
-            classic: OrderFilter::new(bins, teeth, 2, 0).with_max_order(r.max_order()),
-            difference: OrderFilter::new(bins, teeth, 2, 1).with_max_order(r.max_order()),
-            learner: Learner::new(
-                r.hunting_revolutions(),
-                bins,
-                c.template_revolutions,
-                c.stats_revolutions,
-            ),
-            baseline,
-            fast: Average::new(c.fast_average_revolutions, bins),
-            slow: Average::new(c.slow_average_revolutions, bins),
-            raw: Average::new(c.fast_average_revolutions, bins),
-            window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
-            whitened: None,
-            scratch: Scratch::default(),
-            matched: MatchedFilter::new(&r.signature),
-            reference: r,
-        });
-        if let Some(p) = &mut self.proc
-            && let Some(b) = &p.baseline
-        {
-            p.whitened = whitened_for(&p.matched, b);
-        }
+        self.proc = Some(Processing::new(r, baseline, c));
         self.history.clear();
         self.resync = false;
     }
 
     /// The learnt baseline (to save with --baseline).
     pub fn baseline(&self) -> Option<&Baseline> {
-        self.proc.as_ref()?.baseline.as_ref()
+        self.proc.as_ref()?.baseline()
     }
 
     /// Takes one frame. `now` is a monotonic wall clock in seconds (deadlines).
@@ -392,10 +278,7 @@ impl Monitor {
         self.prev_start = None;
         self.resync = true;
         if let Some(p) = &mut self.proc {
-            p.resampler.reset();
-            p.fast.clear();
-            p.slow.clear();
-            p.raw.clear();
+            p.restart();
         }
         self.history.clear();
     }
@@ -507,164 +390,21 @@ impl Monitor {
             })));
         }
         let Some(p) = &mut self.proc else { return };
-        let (x, r) = (&rev.signals[0], &rev.signals[1]);
-        // The revolution's mean driving speed from its length in samples.
-        let ratio = p.reference.teeth[1] as f64 / p.reference.teeth[0] as f64;
-        let rpm = 60.0 * self.fs / rev.samples.max(1.0) * ratio;
-        let delta = rpm / p.reference.speed_rpm - 1.0;
-        if p.baseline.is_none() && !p.learner.add_template(rev.index, delta, r) {
-            return;
-        }
-        let slot = p.learner.slot(rev.index);
-        let Scratch {
-            pred,
-            d,
-            avg,
-            filt,
-            diff,
-            ..
-        } = &mut p.scratch;
-        match &p.baseline {
-            Some(b) => b.template.predict(slot, delta, pred),
-            None => p.learner.template().unwrap().predict(slot, delta, pred),
-        }
-        d.clear();
-        d.extend(r.iter().zip(pred.iter()).map(|(a, b)| a - b));
-        let d = &*d;
-        p.fast.push(d);
-        p.slow.push(d);
-        p.raw.push(x);
-        let mut ind = Indicators {
-            revolution: rev.index,
-            rms: stats::rms(x),
-            kurtosis: stats::kurtosis(x),
-            residual_rms: stats::rms(d),
-            residual_kurtosis: stats::kurtosis(d),
-            ..Default::default()
-        };
-        // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
-        p.raw.mean(avg);
-        p.classic.apply(avg, filt);
-        ind.crest_factor = indicators::crest_factor(filt);
-        ind.sideband_energy_ratio =
-            indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
-        let classic_var = power(filt);
-        p.difference.apply(avg, diff);
-        ind.fm4 = stats::kurtosis(diff);
-        // Residual averages.
-        p.fast.mean(avg);
-        p.filter.apply(avg, filt);
-        let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
-        // The plain matched filter gives the crack's amplitude (severity); the whitened
-        // one, once a baseline has its weights, is the decision statistic.
-        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), filt);
-        ind.matched_fast = mf;
-        ind.tsa_residual_rms = ef.sqrt();
-        ind.tsa_residual_kurtosis = stats::kurtosis(filt);
-        ind.peak_power_fast = pf;
-        let (ps, ms_amp, ms) = if p.slow.full() {
-            p.slow.mean(avg);
-            p.filter.apply(avg, filt);
-            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), filt);
-            (peak_window_power(filt, p.window), a, m)
-        } else {
-            (f64::NAN, f64::NAN, f64::NAN)
-        };
-        ind.matched_slow = ms;
-        ind.peak_power_slow = ps;
-        if p.baseline.is_none() {
-            p.learner.stored.push((slot, delta, r.clone()));
-            p.learner.per_rev[0].push(ind.rms);
-            p.learner.per_rev[1].push(ind.kurtosis);
-            p.learner.per_rev[2].push(ind.residual_rms);
-            p.learner.per_rev[3].push(ind.residual_kurtosis);
-            p.learner.classic_var.push(classic_var);
-            if p.learner.stats_done() {
-                let b = p.learner.finish(
-                    (p.reference.speed_rpm, p.reference.load_nm),
-                    [c.fast_average_revolutions, c.slow_average_revolutions],
-                    p.window,
-                    &mut p.filter,
-                    &mut p.matched,
-                );
-                tracing::info!(machine = %self.machine, speed_rpm = b.speed_rpm, "baseline learnt");
-                p.whitened = whitened_for(&p.matched, &b);
-                p.baseline = Some(b);
-                // The averages restart on the final template.
-                p.fast.clear();
-                p.slow.clear();
-                p.raw.clear();
+        let j = match p.revolution(&rev, self.fs, &c, &self.machine) {
+            Outcome::Template => return,
+            Outcome::Learning(ind) => {
+                self.last = *ind;
+                return;
             }
-            self.last = ind;
-            return;
-        }
-        if !p.fast.full() {
-            self.last = ind;
-            return;
-        }
+            Outcome::Judged(j) => j,
+        };
         self.resync = false;
-        let b = p.baseline.as_ref().unwrap();
-        ind.na4 = indicators::na4_star(filt, b.classic_variance);
-        ind.rms_change_pct = stats::relative_change_pct(ind.rms, b.rms.mean);
-        ind.kurtosis_change_pct = stats::relative_change_pct(ind.kurtosis, b.kurtosis.mean);
-        ind.residual_rms_change_pct =
-            stats::relative_change_pct(ind.residual_rms, b.residual_rms.mean);
-        ind.residual_kurtosis_change_pct =
-            stats::relative_change_pct(ind.residual_kurtosis, b.residual_kurtosis.mean);
-        ind.z_fast = b.peak_fast.z(pf);
-        ind.z_slow = if ps.is_nan() {
-            f64::NAN
-        } else {
-            b.peak_slow.z(ps)
-        };
-        ind.z_matched_fast = b.matched_fast.z(mf);
-        ind.z_matched_slow = if ms.is_nan() {
-            f64::NAN
-        } else {
-            b.matched_slow.z(ms)
-        };
-        let setpoint = |m: &super::baseline::MeanSd, k: f64| {
-            (m.mean + k * m.sd).max(m.mean * (1.0 + c.floor_pct / 100.0))
-        };
-        let th = Thresholds {
-            alert_fast: setpoint(&b.peak_fast, c.alert_sigma),
-            alert_slow: setpoint(&b.peak_slow, c.alert_sigma_slow),
-            clear_fast: b.peak_fast.mean + c.clear_sigma * b.peak_fast.sd,
-            clear_slow: b.peak_slow.mean + c.clear_sigma * b.peak_slow.sd,
-            alert_matched_fast: setpoint(&b.matched_fast, c.alert_sigma),
-            alert_matched_slow: setpoint(&b.matched_slow, c.alert_sigma_slow),
-            clear_matched_fast: b.matched_fast.mean + c.clear_sigma * b.matched_fast.sd,
-            clear_matched_slow: b.matched_slow.mean + c.clear_sigma * b.matched_slow.sd,
-            danger_depth_mm: c.danger_depth_mm,
-        };
-        let exceed = pf > th.alert_fast
-            || ps > th.alert_slow
-            || mf > th.alert_matched_fast
-            || ms > th.alert_matched_slow;
-        // A slow average not yet full (NaN) does not hold the condition up.
-        let below = pf < th.clear_fast
-            && (ps.is_nan() || ps < th.clear_slow)
-            && mf < th.clear_matched_fast
-            && (ms.is_nan() || ms < th.clear_matched_slow);
-        // Severity: the matched amplitude of the fast average when it is clearly out of
-        // the null, else of the slow one, through the model's sweep of the same amplitude.
-        // Within the null (z < 3) nothing is measurable and the estimate is 0; above it
-        // the maximum sits on the crack's lag, where the noise is the per-lag spread.
-        let (a_sig, z, sd) = if ind.z_matched_fast > 10.0 || ms.is_nan() {
-            (mf_amp, ind.z_matched_fast, b.matched_lag_fast.sd)
-        } else {
-            (ms_amp, ind.z_matched_slow, b.matched_lag_slow.sd)
-        };
-        let a_sig = if z < 3.0 { 0.0 } else { a_sig };
-        let reference = &p.reference;
-        let q = reference.depth_for_matched(a_sig);
-        ind.estimated_depth_mm = q.map(|q| q * 1e3);
-        let top = reference.severity_matched.last().map_or(0.0, |s| s.0);
-        ind.depth_range_mm = q.map(|_| {
-            let lo = reference.depth_for_matched(a_sig - 2.0 * sd).unwrap_or(0.0);
-            let hi = reference.depth_for_matched(a_sig + 2.0 * sd).unwrap_or(top);
-            [lo * 1e3, hi * 1e3]
-        });
+        let Judgement {
+            ind,
+            thresholds,
+            exceed,
+            below,
+        } = *j;
         let danger = exceed
             && ind
                 .estimated_depth_mm
@@ -706,7 +446,7 @@ impl Monitor {
                 ),
             };
         }
-        self.thresholds = th;
+        self.thresholds = thresholds;
         self.last = ind;
         self.release_if_cleared();
         self.emit_if_changed(out);
@@ -733,8 +473,7 @@ impl Monitor {
                 format!("reference not ready: preparing the healthy model at {s} rpm, {l} N·m"),
             );
         };
-        if p.baseline.is_none() {
-            let l = &p.learner;
+        if let Some(l) = p.learning() {
             return (
                 State::NotOk,
                 format!(
