@@ -102,6 +102,9 @@ pub struct Monitor {
     /// Operating point a reference is wanted for (the owner builds it).
     wanted: Option<(f64, f64)>,
     held: Option<Held>,
+    /// A frame buffer and a revolution list kept for reuse.
+    spare: Vec<f64>,
+    revs: Vec<Revolution>,
     prev_start: Option<(u64, [f64; 2])>,
     resync: bool,
     off_point: u32,
@@ -133,6 +136,8 @@ impl Monitor {
             proc: None,
             wanted: None,
             held: None,
+            spare: Vec::new(),
+            revs: Vec::new(),
             prev_start: None,
             resync: false,
             off_point: 0,
@@ -212,7 +217,7 @@ impl Monitor {
                 self.prev_start = None;
                 self.resynchronise();
             } else if f.sequence == h.sequence + 1 {
-                self.process(h, Some(next_a), out);
+                self.process(&h, Some(next_a), out);
             } else {
                 self.gaps += 1;
                 let why = if f.sequence <= h.sequence {
@@ -224,10 +229,15 @@ impl Monitor {
                     format!("sequence gap: {} frames lost", f.sequence - h.sequence - 1)
                 };
                 tracing::warn!(machine = %self.machine, "{why}");
-                self.process(h, None, out);
+                self.process(&h, None, out);
                 self.resynchronise();
             }
+            // Its sample buffer serves the next frame (no allocation per frame).
+            self.spare = h.x;
         }
+        let mut x = std::mem::take(&mut self.spare);
+        x.clear();
+        x.extend(f.samples.iter().map(|v| *v as f64));
         self.held = Some(Held {
             sequence: f.sequence,
             first_sample: f.first_sample,
@@ -235,7 +245,7 @@ impl Monitor {
             speed_rpm: f.speed_rpm,
             load_nm: f.load_nm,
             a: next_a,
-            x: f.samples.iter().map(|v| *v as f64).collect(),
+            x,
             off,
         });
         self.emit_if_changed(out);
@@ -324,7 +334,7 @@ impl Monitor {
     }
 
     /// Per-sample angles of a held frame, then its residual and revolutions.
-    fn process(&mut self, h: Held, next: Option<[f64; 2]>, out: &mut Vec<Event>) {
+    fn process(&mut self, h: &Held, next: Option<[f64; 2]>, out: &mut Vec<Event>) {
         let prev = self
             .prev_start
             .filter(|(s, _)| *s + 1 == h.sequence)
@@ -367,12 +377,13 @@ impl Monitor {
                 .zip(&ang[0])
                 .map(|(x, th)| x - p.reference.healthy(*th)),
         );
-        let mut revs = Vec::new();
+        let mut revs = std::mem::take(&mut self.revs);
         p.resampler.push(&ang[1], &[&h.x, r], |rev| revs.push(rev));
         self.last_sample = h.first_sample + n as u64;
-        for rev in revs {
+        for rev in revs.drain(..) {
             self.revolution(rev, out);
         }
+        self.revs = revs;
     }
 
     fn revolution(&mut self, rev: Revolution, out: &mut Vec<Event>) {
