@@ -268,15 +268,30 @@ impl Simulator {
     /// Recomputes the current and the next step's inputs (after a change of operating
     /// point or table), and the fluctuation phasors for the next step.
     fn refresh_inputs(&mut self) {
-        let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
         let t = self.step as f64 * self.dt;
-        self.cur = self.input_with(self.step, (ws * t).cos(), (wl * t).sin());
-        let t1 = t + self.dt;
-        self.osc = [
-            [(ws * t1).cos(), (ws * t1).sin()],
-            [(wl * t1).cos(), (wl * t1).sin()],
-        ];
+        let now = self.phasors_at(t);
+        self.cur = self.input_with(self.step, now[0][0], now[1][1]);
+        self.osc = self.phasors_at(t + self.dt);
         self.nxt = self.input_with(self.step + 1, self.osc[0][0], self.osc[1][1]);
+    }
+
+    /// The current step's input, with ė12 by central difference.
+    #[inline]
+    fn current_input(&self) -> StepInput {
+        StepInput {
+            e_dot: (self.nxt.e - self.e_prev) / (2.0 * self.dt),
+            ..self.cur
+        }
+    }
+
+    /// [cos, sin] of the speed and load fluctuation phases at time `t` (libm; the
+    /// stepping loop rotates them instead and re-anchors here).
+    fn phasors_at(&self, t: f64) -> [[f64; 2]; 2] {
+        let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
+        [
+            [(ws * t).cos(), (ws * t).sin()],
+            [(wl * t).cos(), (wl * t).sin()],
+        ]
     }
 
     /// The step input at step `g` (ė12 left 0: the stepping loop fills it) given
@@ -377,10 +392,7 @@ impl Simulator {
         self.load_scale = load_nm / self.base_load;
         self.load_nm = load_nm;
         self.refresh_inputs();
-        let input = StepInput {
-            e_dot: (self.nxt.e - self.e_prev) / (2.0 * self.dt),
-            ..self.cur
-        };
+        let input = self.current_input();
         integ.set_state(&self.integ.displacement(), &self.integ.velocity(), input);
         self.integ = integ;
         Ok(())
@@ -422,22 +434,14 @@ impl Simulator {
         // every 4096.
         let ahead = self.step + 1;
         if ahead % 4096 == 0 {
-            let t = ahead as f64 * self.dt;
-            let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
-            self.osc = [
-                [(ws * t).cos(), (ws * t).sin()],
-                [(wl * t).cos(), (wl * t).sin()],
-            ];
+            self.osc = self.phasors_at(ahead as f64 * self.dt);
         } else {
             for (o, r) in self.osc.iter_mut().zip(&self.osc_step) {
                 *o = [o[0] * r[0] - o[1] * r[1], o[1] * r[0] + o[0] * r[1]];
             }
         }
         self.nxt = self.input_with(ahead, self.osc[0][0], self.osc[1][1]);
-        let input = StepInput {
-            e_dot: (self.nxt.e - self.e_prev) / (2.0 * self.dt),
-            ..self.cur
-        };
+        let input = self.current_input();
         self.integ.step(input, &mut self.acc);
         self.dec.push(&self.acc);
     }
