@@ -9,9 +9,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use gearwatch::config::{Config, Which};
 use gearwatch::gear::{GearPair, MeshStiffness};
 use gearwatch::rotor::RotorModel;
-use gearwatch::rotor::newmark::{ModalNewmark, StepInput};
-use gearwatch::rotor::reduce::{Damping, ReducedModel};
 use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
+use gearwatch::rotor::{Damping, ReducedModel};
+use gearwatch::rotor::{ModalNewmark, StepInput};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -25,7 +25,7 @@ fn integrator(c: &mut Criterion) {
     .unwrap();
     let table = MeshStiffness::build(&pair, None, 40).unwrap();
     let k = table.healthy_mean();
-    let model = RotorModel::new(&cfg, None);
+    let model = RotorModel::new(&cfg.gearbox(), cfg.operating.load_torque_nm, None);
     let d = &cfg.damping;
     let damp = Damping {
         mesh_ratio: d.mesh_damping_ratio,
@@ -79,12 +79,12 @@ fn real_time_factors() {
         ("default: reduced, plant deviations", true, None),
         ("full model, ideal gearbox", false, Some(0.0)),
     ] {
-        let mut opts = SimOptions::from_config(&cfg);
+        let mut opts = SimOptions::nominal(&cfg.gearbox());
         opts.plant = plant;
         opts.mode_cutoff_hz = cut;
         let mut best: f64 = 0.0;
         for _ in 0..3 {
-            let mut sim = Simulator::new(&cfg, &opts).unwrap();
+            let mut sim = Simulator::new(&cfg.gearbox(), &opts).unwrap();
             let mut b = Block::default();
             let n = (2.0 * sim.sample_rate()) as usize;
             let t0 = Instant::now();

@@ -7,11 +7,7 @@
 //! Direction and position default to the paper's 45° and 35°.
 
 use crate::gear::CrackSpec;
-
-/// Paper's default propagation direction ν (degrees).
-pub const DEFAULT_DIRECTION_DEG: f64 = 45.0;
-/// Paper's default initial position ψ (degrees).
-pub const DEFAULT_POSITION_DEG: f64 = 35.0;
+pub use crate::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 
 /// Crack flags.
 #[derive(Debug, Clone, Default, clap::Args, serde::Serialize, serde::Deserialize, PartialEq)]

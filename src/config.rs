@@ -7,6 +7,13 @@
 //! error names the file, the dotted key and the reason.
 
 use crate::gear::{GearGeometry, Method};
+use crate::rotor::Damping;
+use crate::rotor::element::ShaftMaterial;
+pub use crate::rotor::spec::Rotation;
+use crate::rotor::spec::{
+    BearingStiffness, GearBody, Gearbox, PlantSpec, ShaftLayout, ShaftSegment, SimulationSpec,
+    StiffnessSpec,
+};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -169,14 +176,6 @@ pub struct BearingConfig {
     pub k_theta_y_mn_m_per_rad: f64,
 }
 
-/// Direction of rotation of gear 1 (eqs. 24–25).
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum Rotation {
-    Counterclockwise,
-    Clockwise,
-}
-
 /// `[operating]`.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -198,6 +197,8 @@ pub enum Which {
 impl Config {
     /// The embedded defaults (the paper's gearbox).
     pub fn embedded() -> Self {
+        // cannot fail: the embedded file is parsed and validated by the tests
+        // (`embedded_defaults_are_the_paper_gearbox`).
         Self::from_toml(DEFAULT_TOML, DEFAULT_SOURCE).expect("embedded config is valid")
     }
 
@@ -384,6 +385,8 @@ impl Config {
             );
         }
         v.non_negative("simulation.mode_cutoff_hz", sim.mode_cutoff_hz);
+        let (lo, hi) = crate::rotor::sim::SNR_RANGE_DB;
+        v.range("simulation.noise_snr_db", sim.noise_snr_db, lo, hi);
         v.non_negative("simulation.settle_s", sim.settle_s);
         if sim.anti_alias_taps.is_multiple_of(2) || !(3..=4001).contains(&sim.anti_alias_taps) {
             v.fail(
@@ -446,18 +449,92 @@ impl Config {
     /// Names of the acceleration channels: x and y at every bearing node, driving shaft
     /// first (`driving_node13_x` is the right journal of the driving shaft, x).
     pub fn channel_names(&self) -> Vec<String> {
-        let mut out = Vec::new();
-        for (name, shaft) in [
-            ("driving", &self.shafts.driving),
-            ("driven", &self.shafts.driven),
-        ] {
-            for n in &shaft.bearing_nodes {
-                for axis in ["x", "y"] {
-                    out.push(format!("{name}_node{n}_{axis}"));
-                }
-            }
+        self.gearbox().channel_names()
+    }
+
+    /// What an offline detector run needs (`gearctl evaluate`, tests): the gearbox, the
+    /// detector settings and the machine name.
+    pub fn offline_setup(&self) -> crate::detect::offline::Setup {
+        crate::detect::offline::Setup {
+            gearbox: self.gearbox(),
+            detector: self.detector.clone(),
+            machine: self.machine.name.clone(),
         }
-        out
+    }
+
+    /// The gearbox in the rotor layer's SI terms (what the model and simulator take).
+    pub fn gearbox(&self) -> Gearbox {
+        let body = |g: &GearConfig| GearBody {
+            mass: g.mass_kg,
+            inertia_xy: g.inertia_xy_kg_mm2 * 1e-6,
+            inertia_z: g.inertia_z_kg_mm2 * 1e-6,
+        };
+        let shaft = |s: &ShaftConfig| ShaftLayout {
+            segments: s
+                .segments
+                .iter()
+                .map(|g| ShaftSegment {
+                    diameter: g.diameter_mm * 1e-3,
+                    length: g.length_mm * 1e-3,
+                    elements: g.elements,
+                })
+                .collect(),
+            gear_node: s.gear_node,
+            bearing_nodes: s.bearing_nodes.clone(),
+        };
+        let (b, d, sim, p) = (&self.bearings, &self.damping, &self.simulation, &self.plant);
+        Gearbox {
+            gears: [
+                self.gear_geometry(Which::Driving),
+                self.gear_geometry(Which::Driven),
+            ],
+            bodies: [body(&self.gears.driving), body(&self.gears.driven)],
+            stiffness: StiffnessSpec {
+                method: self.stiffness.method,
+                width_slices: self.stiffness.width_slices,
+                contact_grid_nodes: self.stiffness.contact_grid_nodes,
+            },
+            material: ShaftMaterial {
+                youngs_modulus: self.shafts.youngs_modulus_gpa * 1e9,
+                poisson: self.shafts.poisson_ratio,
+                density: self.shafts.density_kg_m3,
+            },
+            shafts: [shaft(&self.shafts.driving), shaft(&self.shafts.driven)],
+            bearings: BearingStiffness {
+                k_xx: b.k_xx_mn_per_m * 1e6,
+                k_yy: b.k_yy_mn_per_m * 1e6,
+                k_zz: b.k_zz_mn_per_m * 1e6,
+                k_theta_x: b.k_theta_x_mn_m_per_rad * 1e6,
+                k_theta_y: b.k_theta_y_mn_m_per_rad * 1e6,
+            },
+            rotation: self.operating.rotation,
+            speed_rpm: self.operating.speed_rpm,
+            load_nm: self.operating.load_torque_nm,
+            damping: Damping {
+                mesh_ratio: d.mesh_damping_ratio,
+                alpha: d.rayleigh_alpha_per_s,
+                beta: d.rayleigh_beta_s,
+            },
+            simulation: SimulationSpec {
+                time_step: sim.time_step_s,
+                output_rate: sim.output_rate_hz,
+                mode_cutoff: sim.mode_cutoff_hz,
+                settle: sim.settle_s,
+                measurement_channel: sim.measurement_channel.clone(),
+                anti_alias_taps: sim.anti_alias_taps,
+            },
+            plant: PlantSpec {
+                seed: p.seed,
+                runout: p.runout_um.map(|v| v * 1e-6),
+                pitch_error: p.pitch_error_um.map(|v| v * 1e-6),
+                profile_error: p.profile_error_um.map(|v| v * 1e-6),
+                bearing_scatter: p.bearing_scatter_pct / 100.0,
+                speed_fluctuation: p.speed_fluctuation_pct / 100.0,
+                speed_fluctuation_hz: p.speed_fluctuation_hz,
+                load_fluctuation: p.load_fluctuation_pct / 100.0,
+                load_fluctuation_hz: p.load_fluctuation_hz,
+            },
+        }
     }
 
     /// SI geometry of one gear.
@@ -570,6 +647,11 @@ mod tests {
                 "gears.face_width_mm",
             ),
             ("teeth = 75", "teeth = 11", "gears.driven.teeth"),
+            (
+                "noise_snr_db = 20.0",
+                "noise_snr_db = -7000.0",
+                "simulation.noise_snr_db",
+            ),
             (
                 "bore_radius_mm = 16.0",
                 "bore_radius_mm = 60.0",

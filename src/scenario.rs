@@ -19,8 +19,8 @@
 //! `depth_mm`, `crack_width_mm`, `end_depth_mm`, `speed_rpm`, `load_nm` ([start, end]),
 //! and constant `direction_deg`, `position_deg`.
 
-use crate::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use crate::gear::CrackSpec;
+use crate::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use crate::ipc::control::{ControlRequest, kind};
 use serde::Deserialize;
 use toml::Spanned;

@@ -5,11 +5,9 @@
 use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
 use gearwatch::detect::baseline::Baseline;
-use gearwatch::detect::offline::{self, FRAME, Run};
-use gearwatch::detect::{FrameIn, Monitor, State};
+use gearwatch::detect::offline::{self, Run};
+use gearwatch::detect::{Monitor, State};
 use gearwatch::gear::CrackSpec;
-use gearwatch::ipc::FrameHeader;
-use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
 use std::sync::OnceLock;
 
 const SNR: Option<f64> = Some(20.0);
@@ -24,7 +22,7 @@ fn crack(q_mm: f64) -> CrackSpec {
 
 fn baseline() -> &'static Baseline {
     static B: OnceLock<Baseline> = OnceLock::new();
-    B.get_or_init(|| offline::learn_baseline(&Config::embedded(), SNR, 11).unwrap())
+    B.get_or_init(|| offline::learn_baseline(&Config::embedded().offline_setup(), SNR, 11).unwrap())
 }
 
 /// One offline run of the plant (20 dB noise) through a monitor.
@@ -45,7 +43,7 @@ fn plant_run(
         seed,
         changes,
     };
-    offline::run(cfg, &run, baseline, |_, _| {}).unwrap()
+    offline::run(&cfg.offline_setup(), &run, baseline, |_, _| {}).unwrap()
 }
 
 fn f2(cfg: &Config) -> f64 {
@@ -175,8 +173,8 @@ fn saved_baseline_decides_the_same() {
         seed: 28,
         changes: Vec::new(),
     };
-    let (a, _) = offline::run(&cfg, &case, Some(baseline()), |_, _| {}).unwrap();
-    let (b, _) = offline::run(&cfg, &case, Some(&loaded), |_, _| {}).unwrap();
+    let (a, _) = offline::run(&cfg.offline_setup(), &case, Some(baseline()), |_, _| {}).unwrap();
+    let (b, _) = offline::run(&cfg.offline_setup(), &case, Some(&loaded), |_, _| {}).unwrap();
     let key = |o: &offline::Outcome| {
         o.changes
             .iter()
@@ -270,81 +268,4 @@ fn growth_goes_ok_alert_danger_without_flapping() {
         }
         humantime::parse_rfc3339(j["time"].as_str().unwrap()).expect("RFC 3339 time");
     }
-}
-
-/// The header's ground truth cannot steer the monitor: the same frames with scrambled
-/// crack-state ids and samples give the same state changes and indicators.
-#[test]
-fn scrambled_ground_truth_changes_nothing() {
-    let cfg = Config::embedded();
-    let mut opts = SimOptions::from_config(&cfg);
-    opts.plant = true;
-    opts.crack = Some(crack(2.57));
-    let mut sim = Simulator::new(&cfg, &opts).unwrap();
-    let mut frames = Vec::new();
-    let mut block = Block::default();
-    let n = 80;
-    for seq in 0..n {
-        sim.run(FRAME, &mut block);
-        let (speed, load) =
-            sim.operating_at(block.time[0] + 0.5 * FRAME as f64 / sim.sample_rate());
-        let h = FrameHeader {
-            version: gearwatch::ipc::FORMAT_VERSION,
-            channels: 1,
-            samples: FRAME as u32,
-            sequence: seq,
-            first_sample: seq * FRAME as u64,
-            sample_rate_hz: sim.sample_rate(),
-            speed_rpm: speed,
-            load_nm: load,
-            angle_driving_rad: block.angle[0][0],
-            angle_driven_rad: block.angle[1][0],
-            ..Default::default()
-        };
-        let x: Vec<f32> = block.channels[sim.measurement]
-            .iter()
-            .map(|v| *v as f32)
-            .collect();
-        frames.push((h, x));
-    }
-    let run = |scramble: bool| {
-        let mut mon = Monitor::new("t", cfg.detector.clone());
-        let mut out = Vec::new();
-        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
-        for (h, x) in &frames {
-            let mut h = *h;
-            if scramble {
-                rng ^= rng << 13;
-                rng ^= rng >> 7;
-                rng ^= rng << 17;
-                h.crack_state_id = rng;
-                h.crack_since_sample = rng >> 3;
-            }
-            let f = FrameIn::from_header(&h, x, 0).unwrap();
-            mon.push_frame(&f, h.sequence as f64 * 0.1, &mut out);
-            if let Some(p) = mon.wanted_reference() {
-                let r = offline::reference_for(&cfg, &cfg.detector, p, 0).unwrap();
-                mon.set_reference(r, Some(baseline().clone()));
-            }
-        }
-        let states: Vec<(State, String)> = out
-            .iter()
-            .filter_map(|e| match e {
-                gearwatch::detect::Event::Change(c) => Some((c.state, c.reason.clone())),
-                _ => None,
-            })
-            .collect();
-        (
-            states,
-            serde_json::to_string(&mon.status().indicators).unwrap(),
-        )
-    };
-    let (a, b) = (run(false), run(true));
-    assert!(
-        a.0.iter()
-            .any(|s| matches!(s.0, State::Alert | State::Danger)),
-        "{:?}",
-        a.0
-    );
-    assert_eq!(a, b);
 }

@@ -8,7 +8,7 @@ use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
 use gearwatch::signal::stats::rms;
 
 fn opts(cfg: &Config) -> SimOptions {
-    SimOptions::from_config(cfg)
+    SimOptions::nominal(&cfg.gearbox())
 }
 
 /// Retargeting to the same point is invisible (state carried over exactly).
@@ -17,8 +17,8 @@ fn retarget_to_the_same_point_changes_nothing() {
     let cfg = Config::embedded();
     let o = opts(&cfg);
     let (mut a, mut b) = (
-        Simulator::new(&cfg, &o).unwrap(),
-        Simulator::new(&cfg, &o).unwrap(),
+        Simulator::new(&cfg.gearbox(), &o).unwrap(),
+        Simulator::new(&cfg.gearbox(), &o).unwrap(),
     );
     let (mut ba, mut bb) = (Block::default(), Block::default());
     a.run(500, &mut ba);
@@ -44,7 +44,7 @@ fn retarget_to_the_same_point_changes_nothing() {
 #[test]
 fn retarget_reaches_the_new_steady_state() {
     let cfg = Config::embedded();
-    let mut sim = Simulator::new(&cfg, &opts(&cfg)).unwrap();
+    let mut sim = Simulator::new(&cfg.gearbox(), &opts(&cfg)).unwrap();
     let mut b = Block::default();
     sim.run(1000, &mut b);
     let last = *b.angle[0].last().unwrap();
@@ -65,7 +65,7 @@ fn retarget_reaches_the_new_steady_state() {
     let mut o = opts(&cfg);
     o.speed_rpm = 1200.0;
     o.load_nm = 80.0;
-    let mut fresh = Simulator::new(&cfg, &o).unwrap();
+    let mut fresh = Simulator::new(&cfg.gearbox(), &o).unwrap();
     let mut f = Block::default();
     fresh.run(3000, &mut f);
     let m = sim.measurement;

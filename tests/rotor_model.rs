@@ -11,10 +11,10 @@ use faer::Mat;
 use gearwatch::config::Config;
 use gearwatch::gear::{MeshStiffness, Method};
 use gearwatch::rotor::RotorModel;
+use gearwatch::rotor::coupled_frequencies;
 use gearwatch::rotor::linalg::solve_complement;
-use gearwatch::rotor::modes::coupled_frequencies;
-use gearwatch::rotor::newmark::{ModalNewmark, PhysicalNewmark, StepInput};
-use gearwatch::rotor::reduce::{Damping, ReducedModel};
+use gearwatch::rotor::{Damping, ReducedModel};
+use gearwatch::rotor::{ModalNewmark, PhysicalNewmark, StepInput};
 
 const DAMP: Damping = Damping {
     mesh_ratio: 0.05,
@@ -25,7 +25,7 @@ const OMEGA: f64 = 1000.0 * std::f64::consts::PI / 30.0;
 
 fn setup() -> (Config, RotorModel, MeshStiffness, f64) {
     let cfg = Config::embedded();
-    let model = RotorModel::new(&cfg, None);
+    let model = RotorModel::new(&cfg.gearbox(), cfg.operating.load_torque_nm, None);
     let table = MeshStiffness::build(&paper_pair(Method::Improved), None, 40).unwrap();
     let k = table.healthy_mean();
     (cfg, model, table, k)
@@ -199,7 +199,7 @@ fn frequencies_converge_under_mesh_refinement() {
         s.gear_node = 15;
         s.bearing_nodes = vec![3, 25];
     }
-    let fm = RotorModel::new(&fine, None);
+    let fm = RotorModel::new(&fine.gearbox(), fine.operating.load_torque_nm, None);
     let a = coupled_frequencies(&model, k, OMEGA).unwrap();
     let b = coupled_frequencies(&fm, k, OMEGA).unwrap();
     for i in 0..10 {

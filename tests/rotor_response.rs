@@ -26,11 +26,11 @@ fn record(
     seconds: f64,
     cutoff: Option<f64>,
 ) -> Vec<f64> {
-    let mut o = SimOptions::from_config(cfg);
+    let mut o = SimOptions::nominal(&cfg.gearbox());
     o.plant = plant;
     o.crack = c;
     o.mode_cutoff_hz = cutoff;
-    let mut sim = Simulator::new(cfg, &o).unwrap();
+    let mut sim = Simulator::new(&cfg.gearbox(), &o).unwrap();
     let mut b = Block::default();
     sim.run((seconds * sim.sample_rate()).round() as usize, &mut b);
     b.channels[sim.measurement].clone()

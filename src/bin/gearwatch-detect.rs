@@ -12,9 +12,9 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use gearwatch::config::Config;
 use gearwatch::detect::baseline::Baseline;
-use gearwatch::detect::offline::reference_for;
 use gearwatch::detect::reference::Reference;
-use gearwatch::detect::{Event, FrameIn, Monitor};
+use gearwatch::detect::reference::reference_for;
+use gearwatch::detect::{Event, Monitor};
 use gearwatch::ipc::detector::{self, JsonMessage, kind};
 use gearwatch::ipc::subscribe::{FrameSubscriber, Wake};
 use gearwatch::ipc::{self, monotonic_ns};
@@ -274,7 +274,7 @@ fn watch(
             };
             // The monitor's view of the frame: no ground-truth fields (see FrameIn).
             let frame = (h.version == ipc::FORMAT_VERSION)
-                .then(|| FrameIn::from_header(h, payload, channel))
+                .then(|| h.frame_in(payload, channel))
                 .flatten();
             let Some(f) = frame else {
                 rejected += 1;
@@ -311,7 +311,8 @@ fn watch(
                 "building the healthy reference"
             );
             std::thread::spawn(move || {
-                let r = reference_for(&c, &c.detector, p, channel).map_err(|e| e.to_string());
+                let r =
+                    reference_for(&c.gearbox(), &c.detector, p, channel).map_err(|e| e.to_string());
                 let _ = tx.send((p.0, p.1, r));
             });
         }

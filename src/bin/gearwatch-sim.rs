@@ -101,15 +101,16 @@ fn run(a: Args) -> Result<()> {
     let hup = Arc::new(AtomicBool::new(false));
     signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&hup))
         .context("installing the SIGHUP handler")?;
-    let mut opts = SimOptions::from_config(&cfg);
+    let gb = cfg.gearbox();
+    let mut opts = SimOptions::nominal(&gb);
     opts.plant = !a.ideal;
     opts.seed = a.seed;
     let node = ipc::node(&format!("gearwatch-sim-{machine}"))?;
-    let mut sim = Simulator::new(&cfg, &opts)?;
+    let mut sim = Simulator::new(&gb, &opts)?;
     let snr = (!a.no_noise).then(|| a.noise_snr_db.unwrap_or(cfg.simulation.noise_snr_db));
     if let Some(snr) = snr {
-        let sigma = noise_sigma_for_snr(&cfg, &opts, snr, 0.5)?;
-        sim.set_noise(Some(&sigma), a.seed);
+        let sigma = noise_sigma_for_snr(&gb, &opts, snr, 0.5)?;
+        sim.set_noise(Some(&sigma), a.seed)?;
     }
     let nch = sim.channels();
     let publisher = FramePublisher::new(&node, &machine, nch, a.frame_samples)?;
@@ -338,7 +339,7 @@ fn spawn_prepare(
     tracing::info!(change = ?change, "preparing");
     std::thread::spawn(move || {
         let sigma_at = |o: &SimOptions, snr: Option<f64>| -> Result<Option<Vec<f64>>, String> {
-            snr.map(|s| noise_sigma_for_snr(&cfg, o, s, 0.5).map_err(|e| e.to_string()))
+            snr.map(|s| noise_sigma_for_snr(&cfg.gearbox(), o, s, 0.5).map_err(|e| e.to_string()))
                 .transpose()
         };
         let r = match &change {
@@ -399,7 +400,8 @@ fn apply(
         }
     }
     if let Some(sigma) = p.sigma {
-        sim.set_noise(sigma.as_deref(), seed ^ at);
+        sim.set_noise(sigma.as_deref(), seed ^ at)
+            .map_err(|e| e.to_string())?;
     }
     Ok(())
 }

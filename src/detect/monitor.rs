@@ -38,33 +38,6 @@ pub struct FrameIn<'a> {
     pub samples: &'a [f32],
 }
 
-impl<'a> FrameIn<'a> {
-    /// The monitor's view of a wire frame: channel `channel` of the payload and the
-    /// header fields an acquisition system has. The header's crack-state id and its
-    /// sample are dropped here, so no decision can depend on them. None when the
-    /// payload is shorter than the header says.
-    pub fn from_header(
-        h: &'a crate::ipc::FrameHeader,
-        payload: &'a [f32],
-        channel: usize,
-    ) -> Option<Self> {
-        let s = h.samples as usize;
-        if s == 0 || payload.len() < (channel + 1) * s {
-            return None;
-        }
-        Some(Self {
-            sequence: h.sequence,
-            first_sample: h.first_sample,
-            sample_rate_hz: h.sample_rate_hz,
-            speed_rpm: h.speed_rpm,
-            load_nm: h.load_nm,
-            angle_driving_rad: h.angle_driving_rad,
-            angle_driven_rad: h.angle_driven_rad,
-            samples: &payload[channel * s..(channel + 1) * s],
-        })
-    }
-}
-
 /// An owned frame waiting for the next one's start angles.
 struct Held {
     sequence: u64,

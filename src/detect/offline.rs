@@ -9,10 +9,11 @@
 use super::baseline::Baseline;
 use super::monitor::{FrameIn, Monitor};
 use super::reference::Reference;
+use super::reference::reference_for;
 use super::settings::DetectorConfig;
 use super::state::{Event, State, StateChange};
-use crate::config::Config;
 use crate::gear::{CrackSpec, MeshStiffness};
+use crate::rotor::Gearbox;
 use crate::rotor::sim::{Block, SimError, SimOptions, Simulator, noise_sigma_for_snr};
 use std::sync::Arc;
 
@@ -55,40 +56,31 @@ pub struct Outcome {
     pub peak_z_after: [f64; 4],
 }
 
-/// Builds the reference for the monitor's wanted operating point.
-pub fn reference_for(
-    cfg: &Config,
-    dc: &DetectorConfig,
-    point: (f64, f64),
-    channel: usize,
-) -> Result<Arc<Reference>, SimError> {
-    let depths: Vec<f64> = dc.severity_depths_mm.iter().map(|d| d * 1e-3).collect();
-    let r = Reference::build(cfg, point.0, point.1, channel, &depths)?;
-    if std::env::var_os("GEARWATCH_DEBUG_REFERENCE").is_some() {
-        eprintln!(
-            "reference {:?} fit_rms {} severity {:?}",
-            point, r.fit_rms, r.severity
-        );
-    }
-    Ok(Arc::new(r))
+/// What an offline run is made of: the simulated gearbox (its plant deviations
+/// included), the detector's settings, and the machine name its records carry.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub gearbox: Gearbox,
+    pub detector: DetectorConfig,
+    pub machine: String,
 }
 
 /// Runs the plant through a monitor. `baseline`: a learnt baseline to load (skips
 /// learning); `on_revolution` sees each frame's events and the monitor (live views).
 pub fn run(
-    cfg: &Config,
+    setup: &Setup,
     run: &Run,
     baseline: Option<&Baseline>,
     mut on_frame: impl FnMut(&Monitor, &[Event]),
 ) -> Result<(Outcome, Monitor), SimError> {
-    let dc = cfg.detector.clone();
-    let mut opts = SimOptions::from_config(cfg);
+    let (gb, dc) = (&setup.gearbox, setup.detector.clone());
+    let mut opts = SimOptions::nominal(gb);
     opts.plant = true;
     opts.seed = run.seed;
     if let Some(snr) = run.snr_db {
-        opts.noise_sigma = Some(noise_sigma_for_snr(cfg, &opts, snr, 0.5)?);
+        opts.noise_sigma = Some(noise_sigma_for_snr(gb, &opts, snr, 0.5)?);
     }
-    let mut sim = Simulator::new(cfg, &opts)?;
+    let mut sim = Simulator::new(gb, &opts)?;
     let cracked = match &run.crack {
         Some(c) => Some(Arc::new(MeshStiffness::build(
             sim.pair(),
@@ -99,8 +91,8 @@ pub fn run(
     };
     let fs = sim.sample_rate();
     let ch = sim.measurement;
-    let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
-    let mut mon = Monitor::new(&cfg.machine.name, dc.clone());
+    let teeth = gb.teeth();
+    let mut mon = Monitor::new(&setup.machine, dc.clone());
     let mut reference: Option<Arc<Reference>> = None;
     let mut out = Outcome::default();
     let mut block = Block::default();
@@ -120,9 +112,9 @@ pub fn run(
                 let mut o = opts.clone();
                 (o.speed_rpm, o.load_nm) = (speed, load);
                 sim.set_noise(
-                    Some(&noise_sigma_for_snr(cfg, &o, snr, 0.5)?),
+                    Some(&noise_sigma_for_snr(gb, &o, snr, 0.5)?),
                     run.seed ^ seq,
-                );
+                )?;
             }
         }
         if let (Some(on), Some(c), false) = (run.onset_s, &cracked, switched)
@@ -149,7 +141,7 @@ pub fn run(
         if let Some(point) = mon.wanted_reference() {
             let r = match &reference {
                 Some(r) if (r.speed_rpm, r.load_nm) == point => Arc::clone(r),
-                _ => reference_for(cfg, &dc, point, ch)?,
+                _ => reference_for(gb, &dc, point, ch)?,
             };
             reference = Some(Arc::clone(&r));
             mon.set_reference(r, baseline.cloned());
@@ -217,11 +209,10 @@ pub fn run(
 }
 
 /// Learns a baseline on the healthy plant (the first run of an evaluation).
-pub fn learn_baseline(cfg: &Config, snr_db: Option<f64>, seed: u64) -> Result<Baseline, SimError> {
-    let dc = &cfg.detector;
-    let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
-        / cfg.gears.driven.teeth as f64;
-    let (z1, z2) = (cfg.gears.driving.teeth, cfg.gears.driven.teeth);
+pub fn learn_baseline(setup: &Setup, snr_db: Option<f64>, seed: u64) -> Result<Baseline, SimError> {
+    let (gb, dc) = (&setup.gearbox, &setup.detector);
+    let [z1, z2] = gb.teeth();
+    let f2 = gb.speed_rpm / 60.0 * z1 as f64 / z2 as f64;
     let (mut a, mut b) = (z1, z2);
     while b != 0 {
         (a, b) = (b, a % b);
@@ -231,7 +222,7 @@ pub fn learn_baseline(cfg: &Config, snr_db: Option<f64>, seed: u64) -> Result<Ba
         + dc.stats_revolutions as f64
         + 10.0;
     let (_, mon) = run(
-        cfg,
+        setup,
         &Run {
             seconds: revs / f2,
             onset_s: None,

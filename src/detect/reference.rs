@@ -9,11 +9,13 @@
 
 use super::indicators::{OrderFilter, power};
 use super::resample::AngleResampler;
-use crate::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
-use crate::config::Config;
+use super::settings::DetectorConfig;
 use crate::gear::CrackSpec;
+use crate::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use crate::rotor::Gearbox;
 use crate::rotor::sim::{Block, SimError, SimOptions, Simulator};
 use nalgebra::{DMatrix, DVector};
+use std::sync::Arc;
 
 /// Healthy reference and severity curve at one operating point.
 #[derive(Debug, Clone)]
@@ -47,6 +49,21 @@ pub struct Reference {
     pub severity_matched: Vec<(f64, f64)>,
 }
 
+/// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
+/// of `dc`, on the ideal healthy model of `gb`. About a second of work: the daemons run
+/// it on a worker thread.
+pub fn reference_for(
+    gb: &Gearbox,
+    dc: &DetectorConfig,
+    point: (f64, f64),
+    channel: usize,
+) -> Result<Arc<Reference>, SimError> {
+    let depths: Vec<f64> = dc.severity_depths_mm.iter().map(|d| d * 1e-3).collect();
+    let r = Reference::build(gb, point.0, point.1, channel, &depths)?;
+    tracing::debug!(?point, fit_rms = r.fit_rms, severity = ?r.severity, "reference built");
+    Ok(Arc::new(r))
+}
+
 /// Upper edge of the band the indicators use, as a fraction of the sample rate: above
 /// it the simulator's (and any real) anti-alias filter passes aliased content that does
 /// not follow the shaft angle (the filter's cut-off is 0.4·fs, its stop band 0.56·fs).
@@ -71,17 +88,17 @@ impl Reference {
     /// Builds the reference: a healthy fit and the depth sweep (ν, ψ at the `gearctl
     /// tvms` defaults). Takes about a second; run it off any latency-critical thread.
     pub fn build(
-        cfg: &Config,
+        gb: &Gearbox,
         speed_rpm: f64,
         load_nm: f64,
         channel: usize,
         depths_m: &[f64],
     ) -> Result<Self, SimError> {
-        let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
-        let mut opts = SimOptions::from_config(cfg);
+        let teeth = gb.teeth();
+        let mut opts = SimOptions::nominal(gb);
         opts.speed_rpm = speed_rpm;
         opts.load_nm = load_nm;
-        let mut sim = Simulator::new(cfg, &opts)?;
+        let mut sim = Simulator::new(gb, &opts)?;
         let fs = sim.sample_rate();
         let channel = channel.min(sim.channels() - 1);
         let f2 = speed_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64;
@@ -142,7 +159,7 @@ impl Reference {
                 DEFAULT_DIRECTION_DEG.to_radians(),
                 DEFAULT_POSITION_DEG.to_radians(),
             ));
-            let mut s = Simulator::new(cfg, &opts)?;
+            let mut s = Simulator::new(gb, &opts)?;
             let mut cracked = Block::default();
             s.run(n, &mut cracked);
             let (p, rev) = reference.residual_power(&cracked, &block);
@@ -269,35 +286,5 @@ mod tests {
         assert_eq!(invert(&pts, 0.5), Some(0.5));
         assert_eq!(invert(&pts, 7.5), None);
         assert_eq!(invert(&[], 1.0), None);
-    }
-
-    /// The model's matched amplitude grows with depth over the default sweep (the
-    /// inversion needs a monotone curve), at the embedded operating point.
-    #[test]
-    fn matched_severity_is_monotone_in_depth() {
-        let cfg = Config::embedded();
-        let depths: Vec<f64> = cfg
-            .detector
-            .severity_depths_mm
-            .iter()
-            .map(|d| d * 1e-3)
-            .collect();
-        let ch = cfg
-            .channel_names()
-            .iter()
-            .position(|n| *n == cfg.simulation.measurement_channel)
-            .unwrap();
-        let r = Reference::build(
-            &cfg,
-            cfg.operating.speed_rpm,
-            cfg.operating.load_torque_nm,
-            ch,
-            &depths,
-        )
-        .unwrap();
-        assert_eq!(r.severity_matched.len(), depths.len());
-        for w in r.severity_matched.windows(2) {
-            assert!(w[1].1 > w[0].1, "{:?}", r.severity_matched);
-        }
     }
 }

@@ -24,6 +24,12 @@ use std::f64::consts::FRAC_PI_2;
 /// Fraction of the tip half-thickness that the stage-2 ligament must keep.
 pub const MIN_TIP_LIGAMENT: f64 = 0.05;
 
+/// The paper's default propagation direction ν (degrees): what a crack is assumed to
+/// have when only its depth is given.
+pub const DEFAULT_DIRECTION_DEG: f64 = 45.0;
+/// The paper's default initial position ψ on the transition curve (degrees).
+pub const DEFAULT_POSITION_DEG: f64 = 35.0;
+
 /// How the crack's depth varies across the face width.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CrackSpec {
@@ -85,6 +91,15 @@ pub enum CrackError {
 }
 
 impl CrackSpec {
+    /// A uniform crack of `depth` (m) at the paper's default direction and position.
+    pub fn paper_default(depth: f64) -> Self {
+        Self::uniform(
+            depth,
+            DEFAULT_DIRECTION_DEG.to_radians(),
+            DEFAULT_POSITION_DEG.to_radians(),
+        )
+    }
+
     /// A crack through the whole width with uniform depth (Tables 3–4, 7–10).
     pub fn uniform(depth: f64, direction: f64, position: f64) -> Self {
         Self {

@@ -14,7 +14,6 @@ pub mod foundation;
 pub mod geometry;
 pub mod pair;
 pub mod profile;
-pub mod summary;
 pub mod tvms;
 
 pub use crack::{CrackError, CrackSpec};

@@ -8,6 +8,7 @@
 //! mesh phase exact over days (f32 would lose it within an hour). `crack_state_id` and
 //! `crack_since_sample` are ground truth for scoring only: a detector must not read them.
 
+use crate::detect::FrameIn;
 use iceoryx2::prelude::*;
 
 /// Version of [`FrameHeader`]; bump on any layout change.
@@ -46,4 +47,85 @@ pub struct FrameHeader {
     pub crack_state_id: u64,
     /// Ground truth, scoring only: sample index from which that state applies.
     pub crack_since_sample: u64,
+}
+
+impl FrameHeader {
+    /// The monitor's view of a wire frame: channel `channel` of the payload and the
+    /// header fields an acquisition system has. The header's crack-state id and its
+    /// sample are dropped here (a [`FrameIn`] has no field for them), so no decision can
+    /// depend on them. `None` when the payload is shorter than the header says or the
+    /// frame has no samples.
+    pub fn frame_in<'a>(&self, payload: &'a [f32], channel: usize) -> Option<FrameIn<'a>> {
+        let s = self.samples as usize;
+        if s == 0 || payload.len() < (channel + 1) * s {
+            return None;
+        }
+        Some(FrameIn {
+            sequence: self.sequence,
+            first_sample: self.first_sample,
+            sample_rate_hz: self.sample_rate_hz,
+            speed_rpm: self.speed_rpm,
+            load_nm: self.load_nm,
+            angle_driving_rad: self.angle_driving_rad,
+            angle_driven_rad: self.angle_driven_rad,
+            samples: &payload[channel * s..(channel + 1) * s],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> FrameHeader {
+        FrameHeader {
+            version: FORMAT_VERSION,
+            channels: 3,
+            samples: 4,
+            measurement_channel: 1,
+            sequence: 17,
+            first_sample: 17 * 4,
+            sample_rate_hz: 10_000.0,
+            send_time_ns: 123,
+            speed_rpm: 1000.5,
+            load_nm: 49.5,
+            angle_driving_rad: 1.25,
+            angle_driven_rad: 0.75,
+            crack_state_id: 9,
+            crack_since_sample: 40,
+        }
+    }
+
+    /// Every acquisition field reaches the monitor's view unchanged, the samples are
+    /// the requested channel's, and the ground truth has nowhere to go: two headers
+    /// that differ only in it give the same view.
+    #[test]
+    fn frame_in_copies_the_acquisition_fields_and_drops_the_ground_truth() {
+        let payload: Vec<f32> = (0..12).map(|i| i as f32).collect();
+        let h = header();
+        let f = h.frame_in(&payload, 2).unwrap();
+        assert_eq!(f.sequence, 17);
+        assert_eq!(f.first_sample, 68);
+        assert_eq!(f.sample_rate_hz, 10_000.0);
+        assert_eq!((f.speed_rpm, f.load_nm), (1000.5, 49.5));
+        assert_eq!((f.angle_driving_rad, f.angle_driven_rad), (1.25, 0.75));
+        assert_eq!(f.samples, &[8.0, 9.0, 10.0, 11.0]);
+        let mut other = h;
+        other.crack_state_id = 0;
+        other.crack_since_sample = 0;
+        let g = other.frame_in(&payload, 2).unwrap();
+        assert_eq!(format!("{f:?}"), format!("{g:?}"));
+    }
+
+    /// A payload shorter than the header's channel × samples, or a frame without
+    /// samples, gives no view (the daemon counts it as rejected).
+    #[test]
+    fn frame_in_refuses_short_payloads_and_empty_frames() {
+        let payload = vec![0.0f32; 11];
+        assert!(header().frame_in(&payload, 2).is_none());
+        assert!(header().frame_in(&payload, 1).is_some());
+        let mut h = header();
+        h.samples = 0;
+        assert!(h.frame_in(&payload, 0).is_none());
+    }
 }

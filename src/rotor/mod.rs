@@ -1,8 +1,24 @@
 //! The geared rotor (the paper's sections 3–4): finite element model, modal analysis,
 //! modal reduction and the Newmark-β integrator that the simulator steps forever.
+//! Built on [`crate::gear`] (mesh stiffness) and [`crate::signal`] (decimation); knows
+//! nothing of files, flags or processes: [`Gearbox`] is its whole input.
 //!
+//! - [`spec`]: [`Gearbox`], the SI description everything here is built from.
 //! - [`element`]: Timoshenko shaft element and gear disk matrices.
-//! - [`model`]: assembly of the two-shaft system, mesh coupling, loads, channels.
+//! - [`model`]: [`RotorModel`], assembly of the two-shaft system, mesh coupling, loads,
+//!   channels.
+//! - [`linalg`]: the dense helpers (products, generalized symmetric eigenproblem).
+//! - [`modes`]: natural frequencies of M·ü + Ω·G·u̇ + K·u = 0.
+//! - [`reduce`]: [`ReducedModel`], the modal reduction with the mesh as a rank-one
+//!   term, and [`coupled_frequencies`] of the assembled rotor.
+//! - [`step`]: [`StepInput`], the inputs of one time step.
+//! - [`newmark`]: [`ModalNewmark`], the production integrator (one stacked sweep per
+//!   step, Sherman–Morrison for the mesh).
+//! - [`physical`]: [`PhysicalNewmark`], the textbook integrator in physical coordinates
+//!   that the modal one must reproduce.
+//! - [`plant`]: [`Plant`], what the simulated gearbox has and the model does not.
+//! - [`sim`]: [`Simulator`], model + stiffness table + plant + decimation + noise,
+//!   producing output samples forever.
 
 pub mod element;
 pub mod linalg;
@@ -13,5 +29,14 @@ pub mod physical;
 pub mod plant;
 pub mod reduce;
 pub mod sim;
+pub mod spec;
+pub mod step;
 
 pub use model::RotorModel;
+pub use newmark::ModalNewmark;
+pub use physical::PhysicalNewmark;
+pub use plant::Plant;
+pub use reduce::{Damping, ReducedModel, coupled_frequencies};
+pub use sim::{Block, SimError, SimOptions, Simulator};
+pub use spec::Gearbox;
+pub use step::StepInput;

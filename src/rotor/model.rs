@@ -12,7 +12,7 @@
 //! Ω·N1/N2, which is folded into it.
 
 use super::element::{ShaftElement, ShaftMaterial, disk};
-use crate::config::{Config, Rotation, ShaftConfig, Which};
+use super::spec::{Gearbox, Rotation, ShaftLayout};
 use faer::Mat;
 
 /// One measurement channel: acceleration of a DOF.
@@ -57,35 +57,31 @@ pub struct RotorModel {
 /// bearing scatter. `None` everywhere means nominal.
 pub type BearingScale = Vec<[f64; 2]>;
 
-fn node_positions(s: &ShaftConfig) -> Vec<(f64, f64)> {
+fn node_positions(s: &ShaftLayout) -> Vec<(f64, f64)> {
     // (element length, diameter) per element, metres.
     s.segments
         .iter()
         .flat_map(|seg| {
-            let l = seg.length_mm * 1e-3 / seg.elements as f64;
-            std::iter::repeat_n((l, seg.diameter_mm * 1e-3), seg.elements)
+            let l = seg.length / seg.elements as f64;
+            std::iter::repeat_n((l, seg.diameter), seg.elements)
         })
         .collect()
 }
 
 impl RotorModel {
-    /// Assembles the model from a configuration; `bearing_scale` (one entry per bearing,
-    /// driving shaft first) scales each bearing's radial stiffness.
-    pub fn new(cfg: &Config, bearing_scale: Option<&BearingScale>) -> Self {
-        let mat = ShaftMaterial {
-            youngs_modulus: cfg.shafts.youngs_modulus_gpa * 1e9,
-            poisson: cfg.shafts.poisson_ratio,
-            density: cfg.shafts.density_kg_m3,
-        };
-        let shafts = [&cfg.shafts.driving, &cfg.shafts.driven];
+    /// Assembles the model of `gb` under load torque `load_nm` on the driving shaft;
+    /// `bearing_scale` (one entry per bearing, driving shaft first) scales each
+    /// bearing's radial stiffness.
+    pub fn new(gb: &Gearbox, load_nm: f64, bearing_scale: Option<&BearingScale>) -> Self {
+        let mat: ShaftMaterial = gb.material;
+        let shafts = [&gb.shafts[0], &gb.shafts[1]];
         let elems: Vec<Vec<(f64, f64)>> = shafts.iter().map(|s| node_positions(s)).collect();
         let nodes = [elems[0].len() + 1, elems[1].len() + 1];
         let ndof = 6 * (nodes[0] + nodes[1]);
         let mut m = Mat::<f64>::zeros(ndof, ndof);
         let mut k = Mat::<f64>::zeros(ndof, ndof);
         let mut g = Mat::<f64>::zeros(ndof, ndof);
-        let g1 = cfg.gear_geometry(Which::Driving);
-        let g2 = cfg.gear_geometry(Which::Driven);
+        let [g1, g2] = &gb.gears;
         let spin = [1.0, -(g1.teeth as f64) / g2.teeth as f64];
         for (si, es) in elems.iter().enumerate() {
             let base = if si == 0 { 0 } else { 6 * nodes[0] };
@@ -105,12 +101,8 @@ impl RotorModel {
             6 * (shafts[0].gear_node - 1),
             6 * (nodes[0] + shafts[1].gear_node - 1),
         ];
-        for (i, gc) in [&cfg.gears.driving, &cfg.gears.driven].iter().enumerate() {
-            let (dm, dg) = disk(
-                gc.mass_kg,
-                gc.inertia_xy_kg_mm2 * 1e-6,
-                gc.inertia_z_kg_mm2 * 1e-6,
-            );
+        for (i, body) in gb.bodies.iter().enumerate() {
+            let (dm, dg) = disk(body.mass, body.inertia_xy, body.inertia_z);
             let o = gear_dof[i];
             for r in 0..6 {
                 for c in 0..6 {
@@ -119,15 +111,8 @@ impl RotorModel {
                 }
             }
         }
-        let b = &cfg.bearings;
-        let kb = [
-            b.k_xx_mn_per_m * 1e6,
-            b.k_yy_mn_per_m * 1e6,
-            b.k_zz_mn_per_m * 1e6,
-            b.k_theta_x_mn_m_per_rad * 1e6,
-            b.k_theta_y_mn_m_per_rad * 1e6,
-            0.0,
-        ];
+        let b = &gb.bearings;
+        let kb = [b.k_xx, b.k_yy, b.k_zz, b.k_theta_x, b.k_theta_y, 0.0];
         let mut channels = Vec::new();
         let mut bi = 0;
         for (si, (name, s)) in [("driving", shafts[0]), ("driven", shafts[1])]
@@ -157,7 +142,7 @@ impl RotorModel {
             }
         }
         let alpha = g1.pressure_angle;
-        let (psi, sigma) = match cfg.operating.rotation {
+        let (psi, sigma) = match gb.rotation {
             Rotation::Counterclockwise => (-alpha, 1.0),
             Rotation::Clockwise => (alpha - std::f64::consts::PI, -1.0),
         };
@@ -170,7 +155,7 @@ impl RotorModel {
         v[gear_dof[1]] = s;
         v[gear_dof[1] + 1] = -c;
         v[gear_dof[1] + 5] = sigma * rb[1];
-        let t1 = cfg.operating.load_torque_nm;
+        let t1 = load_nm;
         let mut load = vec![0.0; ndof];
         load[gear_dof[0] + 5] = sigma * t1;
         load[gear_dof[1] + 5] = sigma * t1 * rb[1] / rb[0];
@@ -181,10 +166,7 @@ impl RotorModel {
         for n in 0..nodes[1] {
             rigid[6 * (nodes[0] + n) + 5] = -rb[0] / rb[1];
         }
-        let (i1, i2) = (
-            cfg.gears.driving.inertia_z_kg_mm2 * 1e-6,
-            cfg.gears.driven.inertia_z_kg_mm2 * 1e-6,
-        );
+        let (i1, i2) = (gb.bodies[0].inertia_z, gb.bodies[1].inertia_z);
         let mesh_mass = i1 * i2 / (i1 * rb[1] * rb[1] + i2 * rb[0] * rb[0]);
         Self {
             ndof,

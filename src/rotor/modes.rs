@@ -38,28 +38,6 @@ pub fn natural_frequencies(
     Ok(f)
 }
 
-/// Natural frequencies (Hz, ascending, rigid rolling mode excluded) of the assembled
-/// rotor with mesh stiffness `k_mesh` at spin `omega` (rad/s of shaft 1), gyroscopic terms
-/// included, undamped.
-///
-/// The state matrix is formed in the M-orthonormal modal coordinates of the
-/// non-rotating system rather than in physical DOFs: physical M⁻¹K mixes translations and
-/// rotations whose scales differ by many orders of magnitude, and the general eigen-solver
-/// then loses about 0.2 % on the low modes (measured), while the modal form is well scaled.
-pub fn coupled_frequencies(
-    model: &super::RotorModel,
-    k_mesh: f64,
-    omega: f64,
-) -> Result<Vec<f64>, EigenError> {
-    let none = super::reduce::Damping {
-        mesh_ratio: 0.0,
-        alpha: 0.0,
-        beta: 0.0,
-    };
-    let red = super::reduce::ReducedModel::new(model, k_mesh, None, none)?;
-    red.natural_frequencies(k_mesh, omega)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

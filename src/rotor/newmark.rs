@@ -25,24 +25,10 @@
 
 use super::linalg::{dot, mat_vec};
 use super::reduce::ReducedModel;
+use super::step::StepInput;
 use crate::simd::Aligned;
 use faer::Mat;
 use faer::linalg::solvers::DenseSolveCore;
-
-pub use super::physical::PhysicalNewmark;
-
-/// Inputs of one step, all at the new time t + h.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepInput {
-    /// Mesh stiffness k12 (N/m).
-    pub k: f64,
-    /// Static transmission error e12 (m).
-    pub e: f64,
-    /// Its rate de12/dt (m/s).
-    pub e_dot: f64,
-    /// Relative load change δ: torques are F·(1 + δ).
-    pub load: f64,
-}
 
 /// Newmark on the modal model (see the module doc).
 #[derive(Debug, Clone)]

@@ -4,8 +4,8 @@
 
 use super::linalg::{dot, mat_vec, solve_complement};
 use super::model::RotorModel;
-use super::newmark::StepInput;
 use super::reduce::Damping;
+use super::step::StepInput;
 use faer::Mat;
 use faer::prelude::*;
 

@@ -10,7 +10,7 @@
 //! the pairs in contact. Runout of the driving gear gives the sidebands at f1 that the
 //! paper's measured healthy spectrum shows (Figure 26).
 
-use crate::config::PlantConfig;
+use super::spec::PlantSpec;
 use crate::gear::MeshStiffness;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -36,9 +36,10 @@ pub struct Plant {
 
 impl Plant {
     /// Draws the deviations for gears of `teeth` and `bearings` bearings.
-    pub fn new(cfg: &PlantConfig, teeth: [u32; 2], bearings: usize) -> Self {
+    pub fn new(cfg: &PlantSpec, teeth: [u32; 2], bearings: usize) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let normal = |rng: &mut ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
+        // cannot fail: 0 < 2π is a valid, finite range.
         let phase = Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
         let mut pitch = [vec![], vec![]];
         let mut profile = [vec![], vec![]];
@@ -46,16 +47,14 @@ impl Plant {
             let n = teeth[g] as usize;
             let ph = phase.sample(&mut rng);
             for j in 0..n {
-                let run = cfg.runout_um[g]
-                    * 1e-6
-                    * (std::f64::consts::TAU * j as f64 / n as f64 + ph).sin();
-                pitch[g].push(run + cfg.pitch_error_um[g] * 1e-6 * normal(&mut rng));
-                profile[g].push(cfg.profile_error_um[g] * 1e-6 * normal(&mut rng));
+                let run = cfg.runout[g] * (std::f64::consts::TAU * j as f64 / n as f64 + ph).sin();
+                pitch[g].push(run + cfg.pitch_error[g] * normal(&mut rng));
+                profile[g].push(cfg.profile_error[g] * normal(&mut rng));
             }
         }
         let bearing_scale = (0..bearings)
             .map(|_| {
-                let s = cfg.bearing_scatter_pct / 100.0;
+                let s = cfg.bearing_scatter;
                 [
                     (1.0 + s * normal(&mut rng)).max(0.5),
                     (1.0 + s * normal(&mut rng)).max(0.5),
@@ -75,9 +74,9 @@ impl Plant {
             pair_pitch,
             pair_profile,
             bearing_scale,
-            speed_amp: cfg.speed_fluctuation_pct / 100.0,
+            speed_amp: cfg.speed_fluctuation,
             speed_hz: cfg.speed_fluctuation_hz,
-            load_amp: cfg.load_fluctuation_pct / 100.0,
+            load_amp: cfg.load_fluctuation,
             load_hz: cfg.load_fluctuation_hz,
         }
     }

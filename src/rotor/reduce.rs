@@ -13,6 +13,7 @@
 
 use super::linalg::{EigenError, col, dot, generalized_symmetric, mat_vec, solve_complement};
 use super::model::RotorModel;
+use super::modes::natural_frequencies;
 use faer::Mat;
 
 /// Damping parameters (SI).
@@ -210,6 +211,28 @@ impl ReducedModel {
     /// Natural frequencies (Hz) of the reduced system at spin `omega` and mesh stiffness `k`.
     pub fn natural_frequencies(&self, k: f64, omega: f64) -> Result<Vec<f64>, EigenError> {
         let eye = Mat::from_fn(self.n, self.n, |i, j| f64::from(i == j));
-        super::modes::natural_frequencies(&eye, &self.stiffness(k), &self.gyroscopic, omega)
+        natural_frequencies(&eye, &self.stiffness(k), &self.gyroscopic, omega)
     }
+}
+
+/// Natural frequencies (Hz, ascending, rigid rolling mode excluded) of the assembled
+/// rotor with mesh stiffness `k_mesh` at spin `omega` (rad/s of shaft 1), gyroscopic terms
+/// included, undamped.
+///
+/// The state matrix is formed in the M-orthonormal modal coordinates of the
+/// non-rotating system rather than in physical DOFs: physical M⁻¹K mixes translations and
+/// rotations whose scales differ by many orders of magnitude, and the general eigen-solver
+/// then loses about 0.2 % on the low modes (measured), while the modal form is well scaled.
+pub fn coupled_frequencies(
+    model: &RotorModel,
+    k_mesh: f64,
+    omega: f64,
+) -> Result<Vec<f64>, EigenError> {
+    let none = Damping {
+        mesh_ratio: 0.0,
+        alpha: 0.0,
+        beta: 0.0,
+    };
+    let red = ReducedModel::new(model, k_mesh, None, none)?;
+    red.natural_frequencies(k_mesh, omega)
 }

@@ -13,10 +13,11 @@
 //! tooth 0 and driven tooth 0 (the one that carries a crack) enter contact.
 
 use super::model::RotorModel;
-use super::newmark::{ModalNewmark, StepInput};
+use super::newmark::ModalNewmark;
 use super::plant::Plant;
 use super::reduce::{Damping, ReducedModel};
-use crate::config::{Config, Which};
+use super::spec::Gearbox;
+use super::step::StepInput;
 use crate::gear::{CrackError, CrackSpec, GearPair, MeshStiffness, PairError};
 use crate::signal::decimate::Decimator;
 use rand::SeedableRng;
@@ -48,11 +49,11 @@ pub struct SimOptions {
 }
 
 impl SimOptions {
-    /// The configured operating point, ideal gearbox, healthy, no noise.
-    pub fn from_config(cfg: &Config) -> Self {
+    /// The gearbox's nominal operating point, ideal gearbox, healthy, no noise.
+    pub fn nominal(gb: &Gearbox) -> Self {
         Self {
-            speed_rpm: cfg.operating.speed_rpm,
-            load_nm: cfg.operating.load_torque_nm,
+            speed_rpm: gb.speed_rpm,
+            load_nm: gb.load_nm,
             plant: false,
             crack: None,
             noise_sigma: None,
@@ -146,24 +147,23 @@ pub struct Simulator {
 
 impl Simulator {
     /// Builds the model and settles it (static start at t = −settle, integrated to 0).
-    pub fn new(cfg: &Config, opts: &SimOptions) -> Result<Self, SimError> {
-        let mut sim = Self::prepare(cfg, opts)?;
+    pub fn new(gb: &Gearbox, opts: &SimOptions) -> Result<Self, SimError> {
+        let mut sim = Self::prepare(gb, opts)?;
         sim.settle();
         Ok(sim)
     }
 
     /// Builds without settling (the caller runs [`Simulator::settle`], e.g. to time it).
-    pub fn prepare(cfg: &Config, opts: &SimOptions) -> Result<Self, SimError> {
+    pub fn prepare(gb: &Gearbox, opts: &SimOptions) -> Result<Self, SimError> {
         check_operating(opts.speed_rpm, opts.load_nm)?;
-        let g1 = cfg.gear_geometry(Which::Driving);
-        let g2 = cfg.gear_geometry(Which::Driven);
+        let [g1, g2] = &gb.gears;
         let pair = Arc::new(GearPair::with_grid(
-            &g1,
-            &g2,
-            cfg.stiffness.method,
-            cfg.stiffness.contact_grid_nodes,
+            g1,
+            g2,
+            gb.stiffness.method,
+            gb.stiffness.contact_grid_nodes,
         )?);
-        let slices = cfg.stiffness.width_slices;
+        let slices = gb.stiffness.width_slices;
         let healthy = MeshStiffness::build(&pair, None, slices)?;
         let k_mean = healthy.healthy_mean();
         let table = Arc::new(match &opts.crack {
@@ -176,51 +176,47 @@ impl Simulator {
         } else {
             1.0
         };
-        let mut c = cfg.clone();
-        c.operating.load_torque_nm = base_load;
-        let nbear = cfg.shafts.driving.bearing_nodes.len() + cfg.shafts.driven.bearing_nodes.len();
         let plant = opts
             .plant
-            .then(|| Plant::new(&cfg.plant, [g1.teeth, g2.teeth], nbear));
-        let model = RotorModel::new(&c, plant.as_ref().map(|p| &p.bearing_scale));
-        let d = &cfg.damping;
-        let damp = Damping {
-            mesh_ratio: d.mesh_damping_ratio,
-            alpha: d.rayleigh_alpha_per_s,
-            beta: d.rayleigh_beta_s,
-        };
-        let cutoff = opts.mode_cutoff_hz.unwrap_or(cfg.simulation.mode_cutoff_hz);
+            .then(|| Plant::new(&gb.plant, gb.teeth(), gb.bearings()));
+        let model = RotorModel::new(gb, base_load, plant.as_ref().map(|p| &p.bearing_scale));
+        let damp: Damping = gb.damping;
+        let cutoff = opts.mode_cutoff_hz.unwrap_or(gb.simulation.mode_cutoff);
         let red = ReducedModel::new(&model, k_mean, (cutoff > 0.0).then_some(cutoff), damp)?;
         let omega = opts.speed_rpm * std::f64::consts::TAU / 60.0;
-        let dt = opts.time_step.unwrap_or(cfg.simulation.time_step_s);
-        let ratio_f = 1.0 / (dt * cfg.simulation.output_rate_hz);
-        if (ratio_f - ratio_f.round()).abs() > 1e-6 || ratio_f < 1.0 {
+        let f_out = gb.simulation.output_rate;
+        let dt = opts.time_step.unwrap_or(gb.simulation.time_step);
+        let ratio_f = 1.0 / (dt * f_out);
+        if !ratio_f.is_finite() || (ratio_f - ratio_f.round()).abs() > 1e-6 || ratio_f < 1.0 {
             return Err(SimError::Invalid(format!(
-                "time step {dt} s does not divide the output period 1/{} s",
-                cfg.simulation.output_rate_hz
+                "time step {dt} s does not divide the output period 1/{f_out} s"
             )));
         }
         let ratio = ratio_f.round() as i64;
         // Exactly 1/(ratio·f_out): a config value rounded to a few digits (1/130 000 s)
         // must not make the output clock drift.
-        let dt = 1.0 / (ratio as f64 * cfg.simulation.output_rate_hz);
+        let dt = 1.0 / (ratio as f64 * f_out);
         let integ = ModalNewmark::new(&red, omega, dt)?;
         let highest_mode_hz = red.highest_hz;
         let nch = model.channels.len();
-        let dec = Decimator::new(cfg.simulation.anti_alias_taps, ratio as usize, nch);
+        let dec = Decimator::new(gb.simulation.anti_alias_taps, ratio as usize, nch);
         let delay = dec.delay() as i64;
-        let noise = opts.noise_sigma.as_ref().map(|s| {
-            let dists = (0..nch)
-                .map(|c| Normal::new(0.0, s.get(c).copied().unwrap_or(0.0).max(0.0)).unwrap())
-                .collect();
-            (ChaCha8Rng::seed_from_u64(opts.seed), dists)
-        });
+        let noise = match &opts.noise_sigma {
+            Some(s) => Some(noise_source(s, nch, opts.seed)?),
+            None => None,
+        };
         let names: Vec<String> = model.channels.iter().map(|c| c.name.clone()).collect();
         let measurement = names
             .iter()
-            .position(|n| *n == cfg.simulation.measurement_channel)
-            .unwrap_or(0);
-        let settle_steps = (cfg.simulation.settle_s / dt).round() as i64 + delay;
+            .position(|n| *n == gb.simulation.measurement_channel)
+            .ok_or_else(|| {
+                SimError::Invalid(format!(
+                    "measurement channel {:?}: not a channel; the channels are {}",
+                    gb.simulation.measurement_channel,
+                    names.join(", ")
+                ))
+            })?;
+        let settle_steps = (gb.simulation.settle / dt).round() as i64 + delay;
         let mut sim = Self {
             pair,
             table,
@@ -398,14 +394,14 @@ impl Simulator {
         Ok(())
     }
 
-    /// Replaces the measurement noise (σ per channel, m/s²; None = noise-free).
-    pub fn set_noise(&mut self, sigma: Option<&[f64]>, seed: u64) {
-        self.noise = sigma.map(|s| {
-            let dists = (0..self.acc.len())
-                .map(|c| Normal::new(0.0, s.get(c).copied().unwrap_or(0.0).max(0.0)).unwrap())
-                .collect();
-            (ChaCha8Rng::seed_from_u64(seed), dists)
-        });
+    /// Replaces the measurement noise (σ per channel, m/s²; None = noise-free). A σ
+    /// that is not a finite number ≥ 0 is refused and the noise in force is kept.
+    pub fn set_noise(&mut self, sigma: Option<&[f64]>, seed: u64) -> Result<(), SimError> {
+        self.noise = match sigma {
+            Some(s) => Some(noise_source(s, self.acc.len(), seed)?),
+            None => None,
+        };
+        Ok(())
     }
 
     /// The stiffness table in use.
@@ -505,23 +501,53 @@ pub fn check_operating(speed_rpm: f64, load_nm: f64) -> Result<(), SimError> {
     Ok(())
 }
 
+/// SNRs the simulator accepts for its measurement noise (dB vs the healthy RMS).
+pub const SNR_RANGE_DB: (f64, f64) = (-40.0, 200.0);
+
+/// Rejects an SNR outside [`SNR_RANGE_DB`] (or not a number), naming the value.
+pub fn check_snr(snr_db: f64) -> Result<(), SimError> {
+    let (lo, hi) = SNR_RANGE_DB;
+    if snr_db.is_finite() && (lo..=hi).contains(&snr_db) {
+        Ok(())
+    } else {
+        Err(SimError::Invalid(format!(
+            "noise_snr_db = {snr_db}: must lie in {lo}..={hi} dB"
+        )))
+    }
+}
+
+/// The noise generator for σ per channel (missing channels: no noise).
+fn noise_source(
+    sigma: &[f64],
+    channels: usize,
+    seed: u64,
+) -> Result<(ChaCha8Rng, Vec<Normal<f64>>), SimError> {
+    let dists = (0..channels)
+        .map(|c| {
+            let s = sigma.get(c).copied().unwrap_or(0.0);
+            Normal::new(0.0, s).map_err(|_| {
+                SimError::Invalid(format!(
+                    "noise sigma {s} m/s² on channel {c}: must be a finite number >= 0"
+                ))
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    Ok((ChaCha8Rng::seed_from_u64(seed), dists))
+}
+
 /// Noise σ per channel for an SNR in dB relative to the noise-free healthy RMS of each
 /// channel under `opts` (crack and noise ignored), from `seconds` of simulation.
 pub fn noise_sigma_for_snr(
-    cfg: &Config,
+    gb: &Gearbox,
     opts: &SimOptions,
     snr_db: f64,
     seconds: f64,
 ) -> Result<Vec<f64>, SimError> {
-    if !snr_db.is_finite() {
-        return Err(SimError::Invalid(format!(
-            "noise_snr_db = {snr_db}: must be finite"
-        )));
-    }
+    check_snr(snr_db)?;
     let mut o = opts.clone();
     o.crack = None;
     o.noise_sigma = None;
-    let mut sim = Simulator::new(cfg, &o)?;
+    let mut sim = Simulator::new(gb, &o)?;
     let mut b = Block::default();
     let n = (seconds * sim.sample_rate()).round().max(16.0) as usize;
     sim.run(n, &mut b);

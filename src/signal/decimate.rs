@@ -11,7 +11,7 @@ use crate::simd::Aligned;
 /// Kaiser window parameter (about 80 dB stop-band attenuation).
 const KAISER_BETA: f64 = 8.0;
 /// Cut-off as a fraction of the output sample rate.
-const CUTOFF_FRACTION: f64 = 0.4;
+pub const CUTOFF_FRACTION: f64 = 0.4;
 
 /// Zeroth-order modified Bessel function of the first kind (power series).
 pub fn bessel_i0(x: f64) -> f64 {
@@ -171,31 +171,6 @@ impl Decimator {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn passband_and_stopband_of_the_default_filter() {
-        // The default configuration: 130 kHz in, 10 kHz out, 209 taps.
-        let sim = crate::config::Config::embedded().simulation;
-        let fs = 1.0 / sim.time_step_s;
-        let taps = lowpass(
-            sim.anti_alias_taps,
-            CUTOFF_FRACTION * sim.output_rate_hz / fs,
-        );
-        assert!(
-            (gain(&taps, 916.67 / fs) - 1.0).abs() < 1e-3,
-            "mesh frequency passes"
-        );
-        assert!(
-            (gain(&taps, 1833.3 / fs) - 1.0).abs() < 1e-2,
-            "second harmonic passes"
-        );
-        for f in [6500.0, 8000.0, 12000.0, 30000.0] {
-            assert!(
-                gain(&taps, f / fs) < 1e-3,
-                "{f} Hz must be stopped (aliases below 3.5 kHz)"
-            );
-        }
-    }
 
     #[test]
     fn a_delayed_sine_comes_out_at_the_stated_delay() {

@@ -46,7 +46,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     let depths = a.depths_mm.clone().unwrap_or(vec![0.64, 1.28, 2.57, 3.85]);
     let snr = Some(a.snr_db);
     let t0 = Instant::now();
-    let baseline = offline::learn_baseline(&cfg, snr, a.seed)?;
+    let baseline = offline::learn_baseline(&cfg.offline_setup(), snr, a.seed)?;
     if !a.json {
         eprintln!(
             "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; whitened matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4})",
@@ -73,7 +73,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             DEFAULT_POSITION_DEG.to_radians(),
         );
         let (o, _) = offline::run(
-            &cfg,
+            &cfg.offline_setup(),
             &Run {
                 seconds: onset + a.revolutions as f64 / f2,
                 onset_s: Some(onset),
@@ -121,7 +121,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     if a.hours > 0.0 {
         let t1 = Instant::now();
         let (o, _) = offline::run(
-            &cfg,
+            &cfg.offline_setup(),
             &Run {
                 seconds: a.hours * 3600.0,
                 onset_s: None,
@@ -146,7 +146,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     }
     // A healthy gear through a speed step and a load step: re-learning, no alarm.
     let (sc, _) = offline::run(
-        &cfg,
+        &cfg.offline_setup(),
         &Run {
             seconds: 140.0,
             onset_s: None,

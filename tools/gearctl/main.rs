@@ -12,6 +12,7 @@ mod record;
 mod scenario;
 mod simulate;
 mod tvms;
+mod tvms_report;
 
 use clap::{Parser, Subcommand};
 

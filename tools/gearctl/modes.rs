@@ -4,7 +4,7 @@ use anyhow::Result;
 use gearwatch::config::{Config, Which};
 use gearwatch::gear::{GearPair, MeshStiffness};
 use gearwatch::rotor::RotorModel;
-use gearwatch::rotor::modes::coupled_frequencies;
+use gearwatch::rotor::coupled_frequencies;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -36,7 +36,7 @@ pub fn run(a: ModesArgs) -> Result<()> {
         cfg.stiffness.method,
     )?;
     let k = MeshStiffness::build(&pair, None, 1)?.healthy_mean();
-    let model = RotorModel::new(&cfg, None);
+    let model = RotorModel::new(&cfg.gearbox(), cfg.operating.load_torque_nm, None);
     let f = coupled_frequencies(&model, k, speed * std::f64::consts::TAU / 60.0)?;
     let f: Vec<f64> = f.into_iter().take(a.count).collect();
     if a.json {

@@ -52,7 +52,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         "--seconds {}: must be > 0",
         a.seconds
     );
-    let mut opts = SimOptions::from_config(&cfg);
+    let mut opts = SimOptions::nominal(&cfg.gearbox());
     opts.speed_rpm = a.speed_rpm.unwrap_or(opts.speed_rpm);
     opts.load_nm = a.load_nm.unwrap_or(opts.load_nm);
     opts.plant = a.plant;
@@ -60,7 +60,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let crack = a.crack.to_spec()?;
     // The noise-free healthy run under the same conditions: residual reference and the
     // RMS the SNR refers to.
-    let mut healthy = Simulator::new(&cfg, &opts)?;
+    let mut healthy = Simulator::new(&cfg.gearbox(), &opts)?;
     let n = (a.seconds * healthy.sample_rate()).round().max(1.0) as usize;
     let mut href = Block::default();
     let t0 = Instant::now();
@@ -78,7 +78,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
                     .collect(),
             );
         }
-        let mut sim = Simulator::new(&cfg, &opts)?;
+        let mut sim = Simulator::new(&cfg.gearbox(), &opts)?;
         let mut b = Block::default();
         let t0 = Instant::now();
         sim.run(n, &mut b);

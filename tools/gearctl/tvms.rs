@@ -1,10 +1,10 @@
 //! `gearctl tvms`: the mesh stiffness curve and the tables' means.
 
+use crate::tvms_report::{Span, summarize};
 use anyhow::{Context, Result};
 use gearwatch::cli::CrackArgs;
 use gearwatch::config::Config;
 use gearwatch::gear::Method;
-use gearwatch::gear::summary::{Span, summarize};
 use std::io::Write;
 use std::path::PathBuf;
 

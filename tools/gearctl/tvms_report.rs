@@ -1,11 +1,9 @@
-//! What `gearctl tvms` reports: the stiffness curve over a chosen span and the means the
+//! What `gearctl tvms` reports (a gearctl-only report, above the library): the stiffness curve over a chosen span and the means the
 //! paper's tables quote, computed from a configuration and an optional crack.
 
-use super::crack::{self, CrackSpec};
-use super::pair::GearPair;
-use super::profile::Method;
-use super::tvms::MeshStiffness;
-use crate::config::{Config, Which};
+use gearwatch::config::{Config, Which};
+use gearwatch::gear::crack::{self, CrackSpec};
+use gearwatch::gear::{GearPair, MeshStiffness, Method, PairError};
 use serde::Serialize;
 
 /// Which stretch of pinion rotation the curve covers.
@@ -45,7 +43,7 @@ pub struct TvmsSummary {
 #[derive(Debug, thiserror::Error)]
 pub enum SummaryError {
     #[error(transparent)]
-    Pair(#[from] super::pair::PairError),
+    Pair(#[from] PairError),
     #[error(transparent)]
     Crack(#[from] crack::CrackError),
 }
