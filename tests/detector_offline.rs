@@ -139,7 +139,7 @@ fn healthy_speed_change_relearns_without_alarm() {
     let states: Vec<State> = o
         .changes
         .iter()
-        .filter(|c| c.event == "state_change")
+        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
         .map(|c| c.state)
         .collect();
     assert_eq!(
@@ -222,7 +222,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
     let states: Vec<State> = o
         .changes
         .iter()
-        .filter(|c| c.event == "state_change")
+        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
         .map(|c| c.state)
         .collect();
     assert_eq!(states, vec![State::Ok, State::Alert], "{states:?}");
@@ -239,7 +239,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
     let states2: Vec<State> = o2
         .changes
         .iter()
-        .filter(|c| c.event == "state_change")
+        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
         .map(|c| c.state)
         .collect();
     assert_eq!(

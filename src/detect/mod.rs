@@ -14,6 +14,7 @@
 
 pub mod baseline;
 pub mod indicators;
+pub mod latch;
 pub mod monitor;
 pub mod offline;
 mod pipeline;
@@ -22,6 +23,7 @@ pub mod resample;
 pub mod settings;
 pub mod state;
 
-pub use monitor::{FrameIn, Monitor, Status};
+pub use latch::{AlarmLatch, Reason};
+pub use monitor::{Feed, FrameIn, Monitor, Status};
 pub use settings::DetectorConfig;
-pub use state::{Event, Indicators, State, StateChange};
+pub use state::{Event, EventKind, Indicators, State, StateChange, Trend};

@@ -13,15 +13,22 @@
 //! is `pipeline.rs`'s; this file owns frames, angles, the model residual and the state
 //! machine across revolutions.
 //!
+//! The state has two parts: the input's condition ([`Feed`]: waiting, live, off the
+//! modelled range, stale) and the judgement's stage ([`Stage`]: idle, preparing a
+//! reference, running with or without a pending resynchronisation); the alarm latch is
+//! [`AlarmLatch`]. The reported state and its [`Reason`] follow from those three.
+//!
 //! The monitor never sees the header's ground-truth crack fields: [`FrameIn`] has none.
 
 use super::baseline::Baseline;
+use super::latch::{AlarmCause, AlarmLatch, Reason, Verdict};
 use super::pipeline::{Judgement, Outcome, Processing};
 use super::reference::Reference;
 use super::resample::Revolution;
 use super::settings::DetectorConfig;
-use super::state::{Event, Indicators, State, StateChange, Thresholds, Trend, now_rfc3339};
-use std::collections::VecDeque;
+use super::state::{
+    Event, EventKind, Indicators, State, StateChange, Thresholds, Trend, now_rfc3339,
+};
 use std::sync::Arc;
 
 /// What the monitor takes from a frame: the measurement channel and the header fields a
@@ -52,7 +59,7 @@ struct Held {
 }
 
 /// Per-machine status for status queries.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Status {
     pub machine: String,
     pub state: State,
@@ -66,29 +73,46 @@ pub struct Status {
     pub acknowledged: bool,
 }
 
+/// The input's condition, from the frames and their deadline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Feed {
+    /// No frame yet.
+    Waiting,
+    /// Frames arrive, at a speed inside the modelled range.
+    Live,
+    /// The latest frame's speed is outside the modelled range (such frames are not judged).
+    OffRange { speed_rpm: f64 },
+    /// No frame within the deadline.
+    Stale,
+}
+
+/// Where the judgement stands.
+enum Stage {
+    /// No operating point known yet.
+    Idle,
+    /// A reference is wanted for this operating point (rpm, N·m); the owner builds it.
+    Preparing((f64, f64)),
+    /// A reference is in use. `resync`: the averages restart after an interruption and
+    /// nothing has been judged since.
+    Running { proc: Box<Processing>, resync: bool },
+}
+
 /// The monitor of one machine.
 pub struct Monitor {
     pub machine: String,
     /// Shared so that each revolution can hold it cheaply while it mutates the rest.
     cfg: Arc<DetectorConfig>,
-    proc: Option<Processing>,
-    /// Operating point a reference is wanted for (the owner builds it).
-    wanted: Option<(f64, f64)>,
+    feed: Feed,
+    stage: Stage,
+    latch: AlarmLatch,
     held: Option<Held>,
     /// A frame buffer and a revolution list kept for reuse.
     spare: Vec<f64>,
     revs: Vec<Revolution>,
     prev_start: Option<(u64, [f64; 2])>,
-    resync: bool,
+    /// Frames in a row off the reference's operating point.
     off_point: u32,
-    op_fault: Option<String>,
     last_frame_at: Option<f64>,
-    stale: bool,
-    history: VecDeque<(bool, bool)>,
-    below_clear: usize,
-    latched: Option<State>,
-    latched_reason: String,
-    acked: bool,
     reported: State,
     last: Indicators,
     thresholds: Thresholds,
@@ -106,22 +130,15 @@ impl Monitor {
         Self {
             machine: machine.into(),
             cfg: Arc::new(cfg),
-            proc: None,
-            wanted: None,
+            feed: Feed::Waiting,
+            stage: Stage::Idle,
+            latch: AlarmLatch::default(),
             held: None,
             spare: Vec::new(),
             revs: Vec::new(),
             prev_start: None,
-            resync: false,
             off_point: 0,
-            op_fault: None,
             last_frame_at: None,
-            stale: false,
-            history: VecDeque::new(),
-            below_clear: 0,
-            latched: None,
-            latched_reason: String::new(),
-            acked: false,
             reported: State::NotOk,
             last: Indicators::default(),
             thresholds: Thresholds::default(),
@@ -144,18 +161,32 @@ impl Monitor {
     /// The operating point a reference should be built for, if one is wanted and not
     /// yet supplied.
     pub fn wanted_reference(&self) -> Option<(f64, f64)> {
-        self.wanted
+        match self.stage {
+            Stage::Preparing(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// The input's condition.
+    pub fn feed(&self) -> Feed {
+        self.feed
+    }
+
+    fn processing(&self) -> Option<&Processing> {
+        match &self.stage {
+            Stage::Running { proc, .. } => Some(proc),
+            _ => None,
+        }
     }
 
     /// Supplies the reference for the wanted operating point (ignored if no longer
     /// wanted, e.g. the speed moved on meanwhile). A baseline saved for the same point
     /// may be given to skip learning.
     pub fn set_reference(&mut self, r: Arc<Reference>, baseline: Option<Baseline>) {
-        match self.wanted {
-            Some((s, l)) if s == r.speed_rpm && l == r.load_nm => {}
+        match self.stage {
+            Stage::Preparing((s, l)) if s == r.speed_rpm && l == r.load_nm => {}
             _ => return,
         }
-        self.wanted = None;
         let bins = r.bins;
         let c = &self.cfg;
         // A saved baseline serves if it belongs to (nearly) this operating point: within
@@ -166,20 +197,24 @@ impl Monitor {
                 && (b.load_nm - r.load_nm).abs()
                     <= r.load_nm.abs().max(1.0) * c.load_tolerance_pct / 400.0
         });
-        self.proc = Some(Processing::new(r, baseline, c));
-        self.history.clear();
-        self.resync = false;
+        self.stage = Stage::Running {
+            proc: Box::new(Processing::new(r, baseline, c)),
+            resync: false,
+        };
+        self.latch.forget_history();
     }
 
     /// The learnt baseline (to save with --baseline).
     pub fn baseline(&self) -> Option<&Baseline> {
-        self.proc.as_ref()?.baseline()
+        self.processing()?.baseline()
     }
 
     /// Takes one frame. `now` is a monotonic wall clock in seconds (deadlines).
     pub fn push_frame(&mut self, f: &FrameIn, now: f64, out: &mut Vec<Event>) {
         self.last_frame_at = Some(now);
-        self.stale = false;
+        if self.feed == Feed::Stale || self.feed == Feed::Waiting {
+            self.feed = Feed::Live;
+        }
         self.frames += 1;
         let next_a = [f.angle_driving_rad, f.angle_driven_rad];
         let off = self.check_operating_point(f.speed_rpm, f.load_nm);
@@ -227,10 +262,10 @@ impl Monitor {
     /// Deadline check; call periodically.
     pub fn tick(&mut self, now: f64, out: &mut Vec<Event>) {
         if let Some(t) = self.last_frame_at
-            && !self.stale
+            && self.feed != Feed::Stale
             && now - t > self.cfg.frame_deadline_s
         {
-            self.stale = true;
+            self.feed = Feed::Stale;
             self.held = None;
             self.resynchronise();
         }
@@ -239,31 +274,24 @@ impl Monitor {
 
     /// Operator acknowledgement: latched alarms clear once their condition has cleared.
     pub fn acknowledge(&mut self, out: &mut Vec<Event>) {
-        self.acked = true;
         let state = self.effective().0;
         out.push(Event::Change(Box::new(self.record(
-            "acknowledge",
+            EventKind::Acknowledge,
             state,
             state,
-            "operator acknowledged".into(),
+            Reason::Acknowledged,
         ))));
-        self.release_if_cleared();
+        self.latch.acknowledge(self.cfg.clear_revolutions);
         self.emit_if_changed(out);
-    }
-
-    fn release_if_cleared(&mut self) {
-        if self.latched.is_some() && self.acked && self.below_clear >= self.cfg.clear_revolutions {
-            self.latched = None;
-        }
     }
 
     fn resynchronise(&mut self) {
         self.prev_start = None;
-        self.resync = true;
-        if let Some(p) = &mut self.proc {
-            p.restart();
+        if let Stage::Running { proc, resync } = &mut self.stage {
+            *resync = true;
+            proc.restart();
         }
-        self.history.clear();
+        self.latch.forget_history();
     }
 
     /// Checks a new frame's operating point; true when the frame does not belong to the
@@ -271,25 +299,19 @@ impl Monitor {
     fn check_operating_point(&mut self, speed: f64, load: f64) -> bool {
         let [lo, hi] = self.cfg.speed_range_rpm;
         if !(speed.is_finite() && (lo..=hi).contains(&speed) && load.is_finite()) {
-            if self.op_fault.is_none() {
+            if !matches!(self.feed, Feed::OffRange { .. }) {
                 self.resynchronise();
             }
-            self.op_fault = Some(format!(
-                "speed {speed:.1} rpm outside the modelled range {lo}..{hi} rpm"
-            ));
+            self.feed = Feed::OffRange { speed_rpm: speed };
             return true;
         }
-        self.op_fault = None;
+        self.feed = Feed::Live;
         let point = (speed.round(), (load * 10.0).round() / 10.0);
-        let reference = self
-            .proc
-            .as_ref()
-            .map(|p| (p.reference.speed_rpm, p.reference.load_nm));
-        let (rs, rl) = match (reference, self.wanted) {
-            (Some(r), _) => r,
-            (None, Some(w)) => w,
-            (None, None) => {
-                self.wanted = Some(point);
+        let (rs, rl) = match &self.stage {
+            Stage::Running { proc, .. } => (proc.reference.speed_rpm, proc.reference.load_nm),
+            Stage::Preparing(w) => *w,
+            Stage::Idle => {
+                self.stage = Stage::Preparing(point);
                 return false;
             }
         };
@@ -299,8 +321,7 @@ impl Monitor {
         if self.off_point >= 2 {
             tracing::info!(machine = %self.machine, speed_rpm = speed, load_nm = load, "operating point changed: preparing a new reference");
             self.off_point = 0;
-            self.proc = None;
-            self.wanted = Some(point);
+            self.stage = Stage::Preparing(point);
             self.resynchronise();
         }
         off
@@ -316,10 +337,12 @@ impl Monitor {
         self.last_seq = h.sequence;
         self.last_op = (h.speed_rpm, h.load_nm);
         self.fs = h.fs;
-        if self.op_fault.is_some() {
+        if matches!(self.feed, Feed::OffRange { .. }) {
             return;
         }
-        let Some(p) = &mut self.proc else { return };
+        let Stage::Running { proc: p, .. } = &mut self.stage else {
+            return;
+        };
         let n = h.x.len();
         let t_frame = n as f64 / h.fs;
         let ratio = p.reference.teeth[0] as f64 / p.reference.teeth[1] as f64;
@@ -373,7 +396,9 @@ impl Monitor {
                 indicators: self.last.clone(),
             })));
         }
-        let Some(p) = &mut self.proc else { return };
+        let Stage::Running { proc: p, resync } = &mut self.stage else {
+            return;
+        };
         let j = match p.revolution(&rev, self.fs, &c, &self.machine) {
             Outcome::Template => return,
             Outcome::Learning(ind) => {
@@ -382,7 +407,7 @@ impl Monitor {
             }
             Outcome::Judged(j) => j,
         };
-        self.resync = false;
+        *resync = false;
         let Judgement {
             ind,
             thresholds,
@@ -393,112 +418,102 @@ impl Monitor {
             && ind
                 .estimated_depth_mm
                 .is_none_or(|q| q >= c.danger_depth_mm);
-        let [m, n] = c.persistence;
-        self.history.push_back((exceed, danger));
-        while self.history.len() > n {
-            self.history.pop_front();
-        }
-        let n_exceed = self.history.iter().filter(|h| h.0).count();
-        let n_danger = self.history.iter().filter(|h| h.1).count();
-        let level = if n_danger >= m {
-            Some(State::Danger)
-        } else if n_exceed >= m {
-            Some(State::Alert)
-        } else {
-            None
+        let verdict = Verdict {
+            exceed,
+            danger,
+            below,
         };
-        self.below_clear = if below { self.below_clear + 1 } else { 0 };
-        if let Some(l) = level
-            && self.latched.is_none_or(|x| l > x)
-        {
-            self.latched = Some(l);
-            self.acked = false;
-            self.latched_reason = match l {
-                State::Danger => format!(
-                    "estimated crack depth {:.2} mm >= {} mm in {n_danger} of the last {n} revolutions",
-                    ind.estimated_depth_mm.unwrap_or(f64::NAN),
-                    c.danger_depth_mm
-                ),
-                _ => format!(
-                    "residual above the setpoint in {n_exceed} of the last {n} revolutions (z of peak power fast {:.1}, slow {:.1}; of matched filter fast {:.1}, slow {:.1}; setpoints {} sigma fast, {} sigma slow)",
-                    ind.z_fast,
-                    ind.z_slow,
-                    ind.z_matched_fast,
-                    ind.z_matched_slow,
-                    c.alert_sigma,
-                    c.alert_sigma_slow
-                ),
-            };
-        }
+        self.latch.judge(
+            verdict,
+            c.persistence,
+            c.clear_revolutions,
+            |l, count, of| match l {
+                State::Danger => AlarmCause::Danger {
+                    depth_mm: ind.estimated_depth_mm.unwrap_or(f64::NAN),
+                    setpoint_mm: c.danger_depth_mm,
+                    count,
+                    of,
+                },
+                _ => AlarmCause::Alert {
+                    count,
+                    of,
+                    z: [
+                        ind.z_fast,
+                        ind.z_slow,
+                        ind.z_matched_fast,
+                        ind.z_matched_slow,
+                    ],
+                    sigma: [c.alert_sigma, c.alert_sigma_slow],
+                },
+            },
+        );
         self.thresholds = thresholds;
         self.last = ind;
-        self.release_if_cleared();
         self.emit_if_changed(out);
     }
 
-    /// The state now and why.
-    fn effective(&self) -> (State, String) {
-        if self.stale {
-            return (
-                State::NotOk,
-                format!("no frame for more than {} s", self.cfg.frame_deadline_s),
-            );
+    /// The state now and why: the input's condition first, then the judgement's stage,
+    /// then the latch.
+    fn effective(&self) -> (State, Reason) {
+        let c = &self.cfg;
+        match self.feed {
+            Feed::Stale => {
+                return (
+                    State::NotOk,
+                    Reason::NoFrames {
+                        deadline_s: c.frame_deadline_s,
+                    },
+                );
+            }
+            Feed::Waiting => return (State::NotOk, Reason::WaitingForFrames),
+            Feed::OffRange { speed_rpm } => {
+                return (
+                    State::NotOk,
+                    Reason::SpeedOutOfRange {
+                        speed_rpm,
+                        range: c.speed_range_rpm,
+                    },
+                );
+            }
+            Feed::Live => {}
         }
-        if self.last_frame_at.is_none() {
-            return (State::NotOk, "waiting for frames".into());
-        }
-        if let Some(f) = &self.op_fault {
-            return (State::NotOk, f.clone());
-        }
-        let Some(p) = &self.proc else {
-            let (s, l) = self.wanted.unwrap_or(self.last_op);
-            return (
-                State::NotOk,
-                format!("reference not ready: preparing the healthy model at {s} rpm, {l} N·m"),
-            );
+        let (proc, resync) = match &self.stage {
+            Stage::Running { proc, resync } => (proc, *resync),
+            Stage::Idle | Stage::Preparing(_) => {
+                let (speed_rpm, load_nm) = self.wanted_reference().unwrap_or(self.last_op);
+                return (
+                    State::NotOk,
+                    Reason::PreparingReference { speed_rpm, load_nm },
+                );
+            }
         };
-        if let Some(l) = p.learning() {
+        if let Some(l) = proc.learning() {
             return (
                 State::NotOk,
-                format!(
-                    "learning the baseline: {} of {} template revolutions, {} of {} statistics revolutions",
-                    l.template_seen().min(l.template_target),
-                    l.template_target,
-                    l.stored.len(),
-                    l.stats_target
-                ),
+                Reason::Learning {
+                    template_seen: l.template_seen().min(l.template_target),
+                    template_target: l.template_target,
+                    stats_seen: l.stored.len(),
+                    stats_target: l.stats_target,
+                },
             );
         }
-        if self.resync {
-            return (State::NotOk, "resynchronising after an interruption".into());
+        if resync {
+            return (State::NotOk, Reason::Resynchronising);
         }
-        match self.latched {
-            Some(l) if self.below_clear >= self.cfg.clear_revolutions => (
-                l,
-                format!(
-                    "{} (condition cleared, awaiting acknowledgement)",
-                    self.latched_reason
-                ),
-            ),
-            Some(l) => (l, self.latched_reason.clone()),
-            None => (State::Ok, "no crack indication".into()),
-        }
+        self.latch
+            .latched(c.clear_revolutions)
+            .unwrap_or((State::Ok, Reason::NoCrackIndication))
     }
 
-    fn record(
-        &self,
-        event: &'static str,
-        state: State,
-        prev: State,
-        reason: String,
-    ) -> StateChange {
+    fn record(&self, event: EventKind, state: State, prev: State, reason: Reason) -> StateChange {
         StateChange {
             time: now_rfc3339(),
             machine: self.machine.clone(),
             event,
             state,
             previous_state: prev,
-            reason,
+            reason: reason.to_string(),
             sequence: self.last_seq,
             sample_index: self.last_sample,
             speed_rpm: self.last_op.0,
@@ -513,7 +528,7 @@ impl Monitor {
     fn emit_if_changed(&mut self, out: &mut Vec<Event>) {
         let (state, reason) = self.effective();
         if state != self.reported {
-            let rec = self.record("state_change", state, self.reported, reason);
+            let rec = self.record(EventKind::StateChange, state, self.reported, reason);
             tracing::info!(machine = %self.machine, state = state.as_str(), previous = self.reported.as_str(), reason = %rec.reason, "state change");
             self.reported = state;
             out.push(Event::Change(Box::new(rec)));
@@ -526,14 +541,14 @@ impl Monitor {
         Status {
             machine: self.machine.clone(),
             state,
-            reason,
+            reason: reason.to_string(),
             baseline_ready: self.baseline().is_some(),
             frames_processed: self.frames,
             gaps_seen: self.gaps,
             revolutions: self.revolutions,
-            reference_speed_rpm: self.proc.as_ref().map(|p| p.reference.speed_rpm),
+            reference_speed_rpm: self.processing().map(|p| p.reference.speed_rpm),
             indicators: self.last.clone(),
-            acknowledged: self.acked,
+            acknowledged: self.latch.acknowledged(),
         }
     }
 }

@@ -11,7 +11,7 @@ use super::monitor::{FrameIn, Monitor};
 use super::reference::Reference;
 use super::reference::reference_for;
 use super::settings::DetectorConfig;
-use super::state::{Event, State, StateChange};
+use super::state::{Event, EventKind, State, StateChange};
 use crate::gear::{CrackSpec, MeshStiffness};
 use crate::rotor::Gearbox;
 use crate::rotor::sim::{Block, SimError, SimOptions, Simulator, noise_sigma_for_snr};
@@ -174,7 +174,9 @@ pub fn run(
         }
         for e in &events {
             if let Event::Change(c) = e {
-                if c.event == "state_change" && matches!(c.state, State::Alert | State::Danger) {
+                if c.event == EventKind::StateChange
+                    && matches!(c.state, State::Alert | State::Danger)
+                {
                     let t_alarm = c.sample_index as f64 / fs;
                     match run.onset_s.filter(|_| run.crack.is_some()) {
                         Some(on) if t_alarm >= on => {

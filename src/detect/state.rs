@@ -1,10 +1,12 @@
 //! Monitor states and the records the monitor emits (state changes, trend records,
-//! acknowledgements), serialised as the JSON lines of the alarm and trend logs.
+//! acknowledgements), serialised as the JSON lines of the alarm and trend logs. The same
+//! types deserialise those lines: `gearctl`, the tests and other programs read them
+//! through these structs, so a key renamed here is renamed everywhere.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Monitor state of one machine, ordered by severity for OK/ALERT/DANGER.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum State {
     #[serde(rename = "OK")]
     Ok,
@@ -42,7 +44,7 @@ impl State {
 }
 
 /// Indicator values of the latest judged revolution. Power values are in (m/s²)².
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Indicators {
     /// Driven-gear revolution number.
     pub revolution: i64,
@@ -86,7 +88,7 @@ pub struct Indicators {
 
 /// Setpoints that decide the state (peak power in (m/s²)², whitened matched filter
 /// dimensionless).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Thresholds {
     pub alert_fast: f64,
     pub alert_slow: f64,
@@ -99,13 +101,23 @@ pub struct Thresholds {
     pub danger_depth_mm: f64,
 }
 
+/// What an alarm-log line records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The state changed (`previous_state` → `state`).
+    StateChange,
+    /// An operator acknowledged the latched alarms (the state may stay).
+    Acknowledge,
+}
+
 /// One line of the alarm log: a state change (or an acknowledgement).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StateChange {
     pub time: String,
     pub machine: String,
-    /// "state_change" or "acknowledge".
-    pub event: &'static str,
+    /// `state_change` or `acknowledge`.
+    pub event: EventKind,
     pub state: State,
     pub previous_state: State,
     pub reason: String,
@@ -120,7 +132,7 @@ pub struct StateChange {
 }
 
 /// One line of the trend log.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trend {
     pub time: String,
     pub machine: String,

@@ -1,9 +1,12 @@
-//! Opening the control service from either side.
+//! Opening the control service from either side: the simulator's server, and one
+//! request-reply round trip for `gearctl`.
 
 use super::control::{ControlReply, ControlRequest, control_service};
+use super::errors::{OpenError, OpenKind};
 use super::{IpcError, service_name};
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::server::ServerCreateError;
 use std::time::{Duration, Instant};
 
 /// The simulator's control server.
@@ -18,10 +21,15 @@ pub fn server(
         .max_servers(1)
         .max_clients(16)
         .open_or_create()
-        .map_err(|e| IpcError::new(format!("opening {name}"), e))?;
-    svc.server_builder()
-        .create()
-        .map_err(|e| IpcError::new(format!("serving {name}"), e))
+        .map_err(|e| e.into_ipc(&name))?;
+    svc.server_builder().create().map_err(|e| match e {
+        ServerCreateError::ExceedsMaxSupportedServers => IpcError::Occupied {
+            who: "simulator",
+            role: "serves",
+            service: name.clone(),
+        },
+        e => IpcError::failed(format!("serving {name}"), e),
+    })
 }
 
 /// Why a request got no reply.
@@ -50,7 +58,9 @@ pub fn request(
     let name = control_service(machine);
     let sname = service_name(&name)?;
     let t0 = Instant::now();
-    // A simulator that was just started may not serve yet: retry until the timeout.
+    // A simulator that was just started may not serve yet: retry until the timeout. Any
+    // other failure (a service of another gearwatch version, permissions) is reported
+    // as it is, not as "no simulator".
     let svc = loop {
         match node
             .service_builder(&sname)
@@ -58,8 +68,13 @@ pub fn request(
             .open()
         {
             Ok(s) => break s,
-            Err(_) if t0.elapsed() < timeout => std::thread::sleep(Duration::from_millis(50)),
-            Err(_) => return Err(RequestError::NoSimulator(machine.to_string())),
+            Err(e) if e.kind() == OpenKind::Missing => {
+                if t0.elapsed() >= timeout {
+                    return Err(RequestError::NoSimulator(machine.to_string()));
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            Err(e) => return Err(e.into_ipc(&name).into()),
         }
     };
     match super::round_trip(&svc, req, &name, t0 + timeout)? {

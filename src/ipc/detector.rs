@@ -2,11 +2,13 @@
 //! and `gearwatch/<m>/alarms` (publish-subscribe: one message per state change, carrying
 //! the alarm log's JSON line, with a history so a late `gearctl alarms` sees recent ones).
 
+use super::errors::{OpenError, OpenKind};
 use super::{IpcError, service_name};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::server::ServerCreateError;
 use std::time::{Duration, Instant};
 
 /// Request kinds.
@@ -47,19 +49,35 @@ impl Default for JsonMessage {
 }
 
 impl JsonMessage {
-    /// A message carrying `text` (truncated at a char boundary if too long).
-    pub fn new(ok: bool, text: &str) -> Self {
+    /// A message carrying `text`; refused (not truncated: a cut JSON document is not
+    /// JSON) when it does not fit in [`JSON_BYTES`].
+    pub fn new(ok: bool, text: &str) -> Result<Self, IpcError> {
+        if text.len() > JSON_BYTES {
+            return Err(IpcError::TooLong {
+                what: "a detector message".into(),
+                len: text.len(),
+                max: JSON_BYTES,
+            });
+        }
         let mut m = Self {
             ok: ok as u32,
             ..Default::default()
         };
-        let mut n = text.len().min(JSON_BYTES);
-        while !text.is_char_boundary(n) {
-            n -= 1;
-        }
-        m.json[..n].copy_from_slice(&text.as_bytes()[..n]);
-        m.len = n as u32;
-        m
+        m.json[..text.len()].copy_from_slice(text.as_bytes());
+        m.len = text.len() as u32;
+        Ok(m)
+    }
+
+    /// A message carrying `value` as JSON.
+    pub fn of<T: serde::Serialize>(ok: bool, value: &T) -> Result<Self, IpcError> {
+        let text = serde_json::to_string(value)
+            .map_err(|e| IpcError::failed("serialising a detector message", e))?;
+        Self::new(ok, &text)
+    }
+
+    /// The message's JSON as `T`.
+    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, serde_json::Error> {
+        serde_json::from_str(self.text())
     }
 
     pub fn text(&self) -> &str {
@@ -86,22 +104,14 @@ type Rr = iceoryx2::service::port_factory::request_response::PortFactory<
     (),
 >;
 
-fn rr(node: &Node<ipc::Service>, machine: &str, create: bool) -> Result<Rr, IpcError> {
+fn rr(node: &Node<ipc::Service>, machine: &str) -> Result<Rr, IpcError> {
     let name = detector_service(machine);
-    let b = node
-        .service_builder(&service_name(&name)?)
+    node.service_builder(&service_name(&name)?)
         .request_response::<DetectorRequest, JsonMessage>()
         .max_servers(1)
-        .max_clients(16);
-    if create {
-        b.open_or_create()
-            .map_err(|e| IpcError::new(format!("opening {name}"), e))
-    } else {
-        node.service_builder(&service_name(&name)?)
-            .request_response::<DetectorRequest, JsonMessage>()
-            .open()
-            .map_err(|e| IpcError::new(format!("no detector serves {name}"), e))
-    }
+        .max_clients(16)
+        .open_or_create()
+        .map_err(|e| e.into_ipc(&name))
 }
 
 /// The detector's status/ack server for `machine`. Fails if another detector serves it.
@@ -109,17 +119,16 @@ pub fn server(
     node: &Node<ipc::Service>,
     machine: &str,
 ) -> Result<Server<ipc::Service, DetectorRequest, (), JsonMessage, ()>, IpcError> {
-    rr(node, machine, true)?
+    rr(node, machine)?
         .server_builder()
         .create()
-        .map_err(|e| {
-            IpcError::new(
-                format!(
-                    "serving {} (is another detector watching this machine?)",
-                    detector_service(machine)
-                ),
-                e,
-            )
+        .map_err(|e| match e {
+            ServerCreateError::ExceedsMaxSupportedServers => IpcError::Occupied {
+                who: "detector",
+                role: "serves",
+                service: detector_service(machine),
+            },
+            e => IpcError::failed(format!("serving {}", detector_service(machine)), e),
         })
 }
 
@@ -138,7 +147,7 @@ fn alarm_port_factory(
         .max_publishers(1)
         .max_subscribers(16)
         .open_or_create()
-        .map_err(|e| IpcError::new(format!("opening {name}"), e))
+        .map_err(|e| e.into_ipc(&name))
 }
 
 /// The alarm publisher of `machine`.
@@ -149,7 +158,7 @@ pub fn alarm_publisher(
     alarm_port_factory(node, machine)?
         .publisher_builder()
         .create()
-        .map_err(|e| IpcError::new(format!("publishing on {}", alarm_service(machine)), e))
+        .map_err(|e| IpcError::failed(format!("publishing on {}", alarm_service(machine)), e))
 }
 
 /// A subscriber to `machine`'s alarms (history included).
@@ -161,7 +170,7 @@ pub fn alarm_subscriber(
         .subscriber_builder()
         .buffer_size(ALARM_HISTORY)
         .create()
-        .map_err(|e| IpcError::new(format!("subscribing to {}", alarm_service(machine)), e))
+        .map_err(|e| IpcError::failed(format!("subscribing to {}", alarm_service(machine)), e))
 }
 
 /// Sends one request to the detector of `machine` and waits for the reply (and, within
@@ -185,17 +194,52 @@ pub fn request_with(
     timeout: Duration,
 ) -> Result<JsonMessage, IpcError> {
     let t0 = Instant::now();
+    let name = detector_service(machine);
+    let sname = service_name(&name)?;
     let svc = loop {
-        match rr(node, machine, false) {
+        match node
+            .service_builder(&sname)
+            .request_response::<DetectorRequest, JsonMessage>()
+            .open()
+        {
             Ok(s) => break s,
-            Err(_) if t0.elapsed() < open_wait => std::thread::sleep(Duration::from_millis(50)),
-            Err(e) => return Err(e),
+            Err(e) if e.kind() == OpenKind::Missing && t0.elapsed() < open_wait => {
+                std::thread::sleep(Duration::from_millis(50))
+            }
+            Err(e) => return Err(e.into_ipc(&name)),
         }
     };
-    super::round_trip(&svc, req, "the detector", t0 + timeout)?.ok_or_else(|| {
-        IpcError::new(
-            format!("the detector of machine {machine:?} did not answer"),
-            format!("within {} s", timeout.as_secs_f64()),
-        )
+    super::round_trip(&svc, req, "the detector", t0 + timeout)?.ok_or_else(|| IpcError::Timeout {
+        what: format!("the detector of machine {machine:?}"),
+        seconds: timeout.as_secs_f64(),
     })
+}
+
+/// Processing time of one frame in the detector (µs): the latest and the largest.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Latency {
+    pub last: f64,
+    pub max: f64,
+}
+
+/// The detector's reply to a status request (and to an acknowledgement): the monitor's
+/// status and the frame path's counters. `gearctl` reads it through this struct.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DetectorStatus {
+    #[serde(flatten)]
+    pub monitor: crate::detect::Status,
+    pub processing_latency_us: Latency,
+    /// Frames missing from the sequence (lost before the detector read them).
+    pub frames_lost: u64,
+    /// Frames refused (wrong format version or size).
+    pub frames_rejected: u64,
+    /// Age of the latest frame when its processing ended: send (CLOCK_MONOTONIC) to
+    /// decision (µs).
+    pub frame_to_decision_us: f64,
+}
+
+/// The detector's reply to a request it refuses.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ErrorReply {
+    pub error: String,
 }

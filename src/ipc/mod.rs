@@ -19,34 +19,90 @@
 pub mod control;
 pub mod control_port;
 pub mod detector;
+mod errors;
 pub mod frame;
 pub mod publish;
 pub mod subscribe;
 
+use errors::OpenError;
 pub use frame::{FORMAT_VERSION, FrameHeader};
 use iceoryx2::prelude::*;
 
 /// Environment variable carrying the iceoryx2 resource prefix.
 pub const PREFIX_ENV: &str = "GEARWATCH_IOX_PREFIX";
 
-/// Error of an iceoryx2 operation, naming the operation.
+/// An iceoryx2 error, boxed as the source of an [`IpcError`].
+pub type Source = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Error of an iceoryx2 operation. The message names the service or operation; the
+/// iceoryx2 error, when there is one, is the source.
 #[derive(Debug, thiserror::Error)]
-#[error("{what}: {detail}")]
-pub struct IpcError {
-    /// What was being done.
-    pub what: String,
-    /// iceoryx2's error.
-    pub detail: String,
+pub enum IpcError {
+    /// The single port of this kind is taken (a second simulator for a machine, a second
+    /// detector for a machine).
+    #[error("another {who} already {role} {service} (stop it first, or use another --machine)")]
+    Occupied {
+        who: &'static str,
+        role: &'static str,
+        service: String,
+    },
+    /// The service does not exist: nobody offers it (under this prefix).
+    #[error("{service} does not exist (is its daemon running under this iceoryx2 prefix?)")]
+    Missing { service: String },
+    /// The service exists with other message types or settings: another gearwatch
+    /// version, or another program using the name.
+    #[error("{service} exists with other message types or settings (another gearwatch version?)")]
+    Incompatible {
+        service: String,
+        #[source]
+        source: Source,
+    },
+    /// A name or setting iceoryx2 refuses.
+    #[error("{what}: {reason}")]
+    Invalid { what: String, reason: String },
+    /// No answer in time.
+    #[error("{what} did not answer within {seconds} s")]
+    Timeout { what: String, seconds: f64 },
+    /// A message longer than its fixed-size slot.
+    #[error("{what} is {len} bytes, more than the {max} its message holds")]
+    TooLong {
+        what: String,
+        len: usize,
+        max: usize,
+    },
+    /// Any other failure of an operation.
+    #[error("{what} failed")]
+    Failed {
+        what: String,
+        #[source]
+        source: Source,
+    },
 }
 
 impl IpcError {
-    /// Wraps an iceoryx2 error.
-    pub fn new(what: impl Into<String>, detail: impl std::fmt::Debug) -> Self {
-        Self {
+    /// Wraps an iceoryx2 error as the source of a failed operation.
+    pub fn failed(
+        what: impl Into<String>,
+        e: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        Self::Failed {
             what: what.into(),
-            detail: format!("{detail:?}"),
+            source: Box::new(e),
         }
     }
+}
+
+/// The whole chain of an error, "outer: inner: ...", for log lines (`tracing` prints
+/// only the outer message of a `dyn Error`).
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut out = e.to_string();
+    let mut cur = e.source();
+    while let Some(s) = cur {
+        out.push_str(": ");
+        out.push_str(&s.to_string());
+        cur = s.source();
+    }
+    out
 }
 
 /// Service name of the acceleration frames of a machine.
@@ -67,8 +123,10 @@ pub fn config() -> Result<Config, IpcError> {
     set_log_level(LogLevel::Error);
     let mut cfg = Config::global_config().clone();
     if let Ok(p) = std::env::var(PREFIX_ENV) {
-        cfg.global.prefix = FileName::new(p.as_bytes())
-            .map_err(|e| IpcError::new(format!("{PREFIX_ENV}={p:?}"), e))?;
+        cfg.global.prefix = FileName::new(p.as_bytes()).map_err(|_| IpcError::Invalid {
+            what: format!("{PREFIX_ENV}={p:?}"),
+            reason: "not a valid file name prefix (letters, digits, '-', '_', '.')".into(),
+        })?;
     }
     Ok(cfg)
 }
@@ -76,15 +134,16 @@ pub fn config() -> Result<Config, IpcError> {
 /// A node with iceoryx2's signal handling disabled.
 pub fn node(name: &str) -> Result<Node<ipc::Service>, IpcError> {
     let cfg = config()?;
-    let node_name: NodeName = name
-        .try_into()
-        .map_err(|e| IpcError::new(format!("node name {name:?}"), e))?;
+    let node_name: NodeName = name.try_into().map_err(|_| IpcError::Invalid {
+        what: format!("node name {name:?}"),
+        reason: "not a valid iceoryx2 node name".into(),
+    })?;
     NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .config(&cfg)
         .create::<ipc::Service>()
-        .map_err(|e| IpcError::new("creating the iceoryx2 node", e))
+        .map_err(|e| IpcError::failed("creating the iceoryx2 node", e))
 }
 
 /// The frame services of a machine, opened or created with the one set of QoS values
@@ -113,20 +172,22 @@ pub(crate) fn open_accel(
         .history_size(0)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| IpcError::new(format!("opening {name}"), e))?;
+        .map_err(|e| e.into_ipc(&name))?;
     let ev = accel_event_service(machine);
     let event = node
         .service_builder(&service_name(&ev)?)
         .event()
         .open_or_create()
-        .map_err(|e| IpcError::new(format!("opening {ev}"), e))?;
+        .map_err(|e| e.into_ipc(&ev))?;
     Ok((frames, event))
 }
 
 /// A service name, checked.
 pub fn service_name(s: &str) -> Result<ServiceName, IpcError> {
-    s.try_into()
-        .map_err(|e| IpcError::new(format!("service name {s:?}"), e))
+    s.try_into().map_err(|_| IpcError::Invalid {
+        what: format!("service name {s:?}"),
+        reason: "not a valid iceoryx2 service name".into(),
+    })
 }
 
 /// Monotonic clock (CLOCK_MONOTONIC) in nanoseconds: comparable across processes on one
@@ -164,14 +225,14 @@ where
     let client = svc
         .client_builder()
         .create()
-        .map_err(|e| IpcError::new(format!("client of {what}"), e))?;
+        .map_err(|e| IpcError::failed(format!("client of {what}"), e))?;
     let pending = client
         .send_copy(req)
-        .map_err(|e| IpcError::new(format!("sending to {what}"), e))?;
+        .map_err(|e| IpcError::failed(format!("sending to {what}"), e))?;
     loop {
         if let Some(resp) = pending
             .receive()
-            .map_err(|e| IpcError::new(format!("reply from {what}"), e))?
+            .map_err(|e| IpcError::failed(format!("reply from {what}"), e))?
         {
             return Ok(Some(*resp.payload()));
         }

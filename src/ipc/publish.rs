@@ -3,7 +3,7 @@
 
 use super::{FrameHeader, IpcError, accel_event_service, accel_service};
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::prelude::*;
 
 /// Frames a slow subscriber may hold before it loses the oldest.
@@ -33,22 +33,19 @@ impl FramePublisher {
             .publisher_builder()
             .initial_max_slice_len(len)
             .create()
-            .map_err(|e| {
-                let detail = format!("{e:?}");
-                if detail.contains("ExceedsMaxSupportedPublishers") {
-                    IpcError {
-                        what: format!("another simulator already publishes on {name}"),
-                        detail: "stop it first, or use another --machine".into(),
-                    }
-                } else {
-                    IpcError::new(format!("creating the publisher of {name}"), e)
-                }
+            .map_err(|e| match e {
+                PublisherCreateError::ExceedsMaxSupportedPublishers => IpcError::Occupied {
+                    who: "simulator",
+                    role: "publishes on",
+                    service: name.clone(),
+                },
+                e => IpcError::failed(format!("creating the publisher of {name}"), e),
             })?;
         let ev = accel_event_service(machine);
         let notifier = evs
             .notifier_builder()
             .create()
-            .map_err(|e| IpcError::new(format!("notifier of {ev}"), e))?;
+            .map_err(|e| IpcError::failed(format!("notifier of {ev}"), e))?;
         Ok(Self {
             publisher,
             notifier,
@@ -68,16 +65,16 @@ impl FramePublisher {
         let mut sample = self
             .publisher
             .loan_slice_uninit(self.len)
-            .map_err(|e| IpcError::new("loaning a frame", e))?;
+            .map_err(|e| IpcError::failed("loaning a frame", e))?;
         header.send_time_ns = super::monotonic_ns();
         *sample.user_header_mut() = header;
         let sample = sample.write_from_fn(fill);
         let n = sample
             .send()
-            .map_err(|e| IpcError::new("sending a frame", e))?;
+            .map_err(|e| IpcError::failed("sending a frame", e))?;
         self.notifier
             .notify()
-            .map_err(|e| IpcError::new("notifying subscribers", e))?;
+            .map_err(|e| IpcError::failed("notifying subscribers", e))?;
         Ok(n)
     }
 }

@@ -39,12 +39,12 @@ impl FrameSubscriber {
             .subscriber_builder()
             .buffer_size(SUBSCRIBER_BUFFER)
             .create()
-            .map_err(|e| IpcError::new(format!("subscribing to {name}"), e))?;
+            .map_err(|e| IpcError::failed(format!("subscribing to {name}"), e))?;
         let ev = accel_event_service(machine);
         let listener = evs
             .listener_builder()
             .create()
-            .map_err(|e| IpcError::new(format!("listener of {ev}"), e))?;
+            .map_err(|e| IpcError::failed(format!("listener of {ev}"), e))?;
         Ok(Self {
             subscriber,
             listener,
@@ -70,7 +70,7 @@ impl FrameSubscriber {
                 Ok(n) if n > 0 => result = Wake::Frames,
                 Ok(_) => {}
                 Err(ListenerWaitError::InterruptSignal) => result = Wake::Interrupted,
-                Err(e) => return Err(IpcError::new("waiting for frames", e)),
+                Err(e) => return Err(IpcError::failed("waiting for frames", e)),
             }
         } else {
             // Busy-poll mode: consume pending notifications without sleeping.
@@ -92,7 +92,7 @@ impl FrameSubscriber {
                 }
                 Ok(None) => break,
                 Err(e) => {
-                    failure = Some(IpcError::new("receiving a frame", e));
+                    failure = Some(IpcError::failed("receiving a frame", e));
                     break;
                 }
             }

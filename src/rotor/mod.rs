@@ -7,6 +7,7 @@
 //! - [`element`]: Timoshenko shaft element and gear disk matrices.
 //! - [`model`]: [`RotorModel`], assembly of the two-shaft system, mesh coupling, loads,
 //!   channels.
+//! - [`limits`]: operating points and noise levels the simulator accepts.
 //! - [`linalg`]: the dense helpers (products, generalized symmetric eigenproblem).
 //! - [`modes`]: natural frequencies of M·ü + Ω·G·u̇ + K·u = 0.
 //! - [`reduce`]: [`ReducedModel`], the modal reduction with the mesh as a rank-one
@@ -21,6 +22,7 @@
 //!   producing output samples forever.
 
 pub mod element;
+pub mod limits;
 pub mod linalg;
 pub mod model;
 pub mod modes;

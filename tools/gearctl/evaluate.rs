@@ -172,7 +172,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     let relearn: Vec<String> = sc
         .changes
         .iter()
-        .filter(|c| c.event == "state_change")
+        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
         .map(|c| {
             format!(
                 "{} at {:.1} s",

@@ -1,0 +1,110 @@
+//! The two daemons as library types, on top of every other layer: [`sim::SimDaemon`]
+//! (gearwatch-sim) and [`detect::DetectDaemon`] (gearwatch-detect). Each owns its ports,
+//! its workers and its state, with one method per concern; the binaries parse
+//! arguments, set up logging and signals, and call [`sim::run`] or [`detect::run`].
+//!
+//! - [`worker`]: [`worker::Worker`], a background job polled for its end; a failure or
+//!   panic is reported and the daemon stays up.
+//! - [`sim`]: the simulator daemon ([`sim::SimCore`] holds the machine and its control
+//!   logic without ports, so it is tested in-process).
+//! - [`detect`], [`watch`], [`logs`]: the detector daemon, its per-machine loop, and its
+//!   alarm and trend logs.
+
+pub mod detect;
+pub mod logs;
+pub mod sim;
+pub mod watch;
+pub mod worker;
+
+use crate::config::ConfigError;
+use crate::ipc::IpcError;
+use crate::rotor::SimError;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Why a daemon could not start (or, for the supervisor, stopped).
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    /// A command-line value or combination that cannot work, named.
+    #[error("{0}")]
+    Invalid(String),
+    /// A file or thread operation.
+    #[error("{what}")]
+    Io {
+        what: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl DaemonError {
+    pub(crate) fn io(what: impl Into<String>, source: std::io::Error) -> Self {
+        Self::Io {
+            what: what.into(),
+            source,
+        }
+    }
+}
+
+/// The flags the daemons' signal handlers set: stop (SIGINT, SIGTERM) and reload
+/// (SIGHUP). Tests build them with [`Signals::manual`] and set them by hand.
+#[derive(Debug, Clone, Default)]
+pub struct Signals {
+    stop: Arc<AtomicBool>,
+    hup: Arc<AtomicBool>,
+}
+
+impl Signals {
+    /// Flags set by SIGINT/SIGTERM (stop) and SIGHUP (reload), via signal-hook.
+    pub fn install() -> Result<Self, DaemonError> {
+        let s = Self::manual();
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&s.stop))
+                .map_err(|e| DaemonError::io("installing the SIGINT/SIGTERM handlers", e))?;
+        }
+        signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&s.hup))
+            .map_err(|e| DaemonError::io("installing the SIGHUP handler", e))?;
+        Ok(s)
+    }
+
+    /// Flags no signal touches.
+    pub fn manual() -> Self {
+        Self::default()
+    }
+
+    /// A stop was requested.
+    pub fn stopping(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+
+    /// Requests a stop.
+    pub fn request_stop(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+
+    /// Requests a reload (as SIGHUP does).
+    pub fn request_reload(&self) {
+        self.hup.store(true, Ordering::Relaxed);
+    }
+
+    /// Takes a pending reload request.
+    pub fn take_reload(&self) -> bool {
+        self.hup.swap(false, Ordering::Relaxed)
+    }
+}
+
+pub use crate::ipc::error_chain;
+
+/// A machine name from the command line (checked like `machine.name`) or the config's.
+pub(crate) fn machine_name(
+    cfg: &crate::config::Config,
+    arg: Option<&str>,
+) -> Result<String, DaemonError> {
+    cfg.machine_name(arg).map_err(DaemonError::Invalid)
+}

@@ -1,0 +1,656 @@
+//! The simulator daemon: runs the geared-rotor model continuously and publishes
+//! acceleration frames on `gearwatch/<machine>/accel` (iceoryx2 shared memory, zero copy).
+//!
+//! Control (`gearwatch/<m>/control`): status, set/clear crack, set speed, set load, set
+//! noise. Each change is checked at once (a rejected request changes nothing), prepared on
+//! a [`Worker`] (stiffness table, noise σ at the new operating point) and switched in at a
+//! frame boundary; the reply says from which sample it applies. SIGHUP reloads the
+//! config's runtime-changeable values (operating speed and load, simulation.noise_snr_db);
+//! a bad file is refused and logged, and the daemon keeps its old config.
+//!
+//! [`SimCore`] is the machine and its control logic without ports (tested in-process);
+//! [`SimDaemon`] adds the publisher, the control server and pacing.
+
+use super::worker::{Worker, WorkerError, take_finished};
+use super::{DaemonError, Signals, error_chain, machine_name};
+use crate::config::{Config, Which};
+use crate::gear::{CrackSpec, MeshStiffness};
+use crate::ipc::control::{ControlReply, ControlRequest, kind};
+use crate::ipc::{self, FORMAT_VERSION, FrameHeader, control_port, publish::FramePublisher};
+use crate::rotor::limits::check_operating;
+use crate::rotor::sim::{Block, SimOptions, Simulator, check_snr, noise_sigma_for_snr};
+use crate::rotor::{Gearbox, SimError};
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::port::server::Server;
+use iceoryx2::prelude::ipc as ioxipc;
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How fast to run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// As fast as possible.
+    Max,
+    /// A multiple of wall-clock time (1 = real time).
+    Factor(f64),
+}
+
+impl std::str::FromStr for Pace {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "realtime" => Ok(Pace::Factor(1.0)),
+            "max" => Ok(Pace::Max),
+            x => match x.parse::<f64>() {
+                Ok(f) if f.is_finite() && f > 0.0 => Ok(Pace::Factor(f)),
+                _ => Err(format!(
+                    "{x:?}: use realtime, max, or a positive number (multiple of real time)"
+                )),
+            },
+        }
+    }
+}
+
+/// What the simulator daemon is started with (the command line).
+#[derive(Debug, Clone)]
+pub struct SimSettings {
+    /// Gearbox configuration; the embedded one when `None`.
+    pub config: Option<PathBuf>,
+    /// Machine name (default: the config's).
+    pub machine: Option<String>,
+    pub pace: Pace,
+    /// Seed of the measurement noise.
+    pub seed: u64,
+    /// Simulate the ideal gearbox (no plant deviations).
+    pub ideal: bool,
+    /// Noise SNR (dB); the config's `simulation.noise_snr_db` when `None`.
+    pub noise_snr_db: Option<f64>,
+    /// No measurement noise at all.
+    pub no_noise: bool,
+    /// Samples per channel per frame.
+    pub frame_samples: usize,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            config: None,
+            machine: None,
+            pace: Pace::Factor(1.0),
+            seed: 1,
+            ideal: false,
+            noise_snr_db: None,
+            no_noise: false,
+            frame_samples: 1024,
+        }
+    }
+}
+
+/// The simulated machine's state in force (what status replies report).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MachineState {
+    pub crack: Option<CrackSpec>,
+    /// +1 per crack change (0 = healthy at start).
+    pub crack_id: u64,
+    /// Sample from which the crack state applies.
+    pub since: u64,
+    /// Noise SNR (dB), `None` = no noise.
+    pub snr: Option<f64>,
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+}
+
+/// A change of the simulated machine, as requested.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Change {
+    Crack(Option<CrackSpec>),
+    Operating { speed: f64, load: f64 },
+    Noise(Option<f64>),
+}
+
+/// A change made ready off the publishing thread.
+#[derive(Debug)]
+pub struct Prepared {
+    pub change: Change,
+    /// The stiffness table of a crack change.
+    pub table: Option<MeshStiffness>,
+    /// New noise σ per channel (`Some(None)` = noise off), when the change needs one.
+    pub sigma: Option<Option<Vec<f64>>>,
+}
+
+/// What became of a control request.
+#[derive(Debug)]
+pub enum Requested {
+    /// Answered at once (a status query, or a rejection: nothing changed).
+    Reply(Box<ControlReply>),
+    /// A change is being prepared; its reply comes from [`SimCore::poll`].
+    Started,
+}
+
+/// The machine and its control logic, without ports.
+pub struct SimCore {
+    settings: SimSettings,
+    cfg: Config,
+    gearbox: Gearbox,
+    opts: SimOptions,
+    sim: Simulator,
+    state: MachineState,
+    /// The change being prepared, and whether a requester waits for its reply.
+    worker: Option<Worker<Prepared, SimError>>,
+    requested: bool,
+    /// Changes from a reload, prepared one after the other.
+    queued: VecDeque<Change>,
+    block: Block,
+    seq: u64,
+    start: Instant,
+    face_width: f64,
+}
+
+impl SimCore {
+    /// Loads the config, builds and settles the model, sets the noise.
+    pub fn new(settings: SimSettings) -> Result<Self, DaemonError> {
+        if !(1..=65536).contains(&settings.frame_samples) {
+            return Err(DaemonError::Invalid(format!(
+                "--frame-samples {}: must be 1..=65536",
+                settings.frame_samples
+            )));
+        }
+        if let Some(snr) = settings.noise_snr_db {
+            check_snr(snr).map_err(|e| DaemonError::Invalid(format!("--{e}")))?;
+        }
+        let cfg = Config::load(settings.config.as_deref())?;
+        let gearbox = cfg.gearbox();
+        let mut opts = SimOptions::nominal(&gearbox);
+        opts.plant = !settings.ideal;
+        opts.seed = settings.seed;
+        let mut sim = Simulator::new(&gearbox, &opts)?;
+        let snr = (!settings.no_noise)
+            .then(|| settings.noise_snr_db.unwrap_or(cfg.simulation.noise_snr_db));
+        if let Some(snr) = snr {
+            let sigma = noise_sigma_for_snr(&gearbox, &opts, snr, 0.5)?;
+            sim.set_noise(Some(&sigma), settings.seed)?;
+        }
+        let state = MachineState {
+            crack: None,
+            crack_id: 0,
+            since: 0,
+            snr,
+            speed_rpm: opts.speed_rpm,
+            load_nm: opts.load_nm,
+        };
+        Ok(Self {
+            face_width: cfg.gear_geometry(Which::Driven).face_width,
+            settings,
+            cfg,
+            gearbox,
+            opts,
+            sim,
+            state,
+            worker: None,
+            requested: false,
+            queued: VecDeque::new(),
+            block: Block::default(),
+            seq: 0,
+            start: Instant::now(),
+        })
+    }
+
+    /// The state in force.
+    pub fn state(&self) -> &MachineState {
+        &self.state
+    }
+
+    /// The configuration in force.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// The simulator.
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// Frames produced so far.
+    pub fn frames(&self) -> u64 {
+        self.seq
+    }
+
+    /// True while a change is being prepared.
+    pub fn busy(&self) -> bool {
+        self.worker.is_some()
+    }
+
+    /// Takes one control request: a status query or a rejection is answered at once;
+    /// a valid change starts its preparation.
+    pub fn request(&mut self, r: &ControlRequest) -> Requested {
+        if r.kind == kind::STATUS {
+            let mut reply = self.status();
+            reply.ok = 1;
+            return Requested::Reply(Box::new(reply));
+        }
+        let refused = |core: &Self, msg: &str| {
+            let mut reply = core.status();
+            reply.set_error(msg);
+            Requested::Reply(Box::new(reply))
+        };
+        let change = match self.check(r) {
+            Ok(c) => c,
+            Err(e) => return refused(self, &e),
+        };
+        if self.busy() {
+            return refused(self, "busy: a change is still being prepared; retry");
+        }
+        match self.start_preparing(change) {
+            Ok(()) => {
+                self.requested = true;
+                Requested::Started
+            }
+            Err(e) => refused(self, &format!("cannot start preparing the change: {e}")),
+        }
+    }
+
+    /// Checks a request and turns it into a change; the error names the field.
+    pub fn check(&self, r: &ControlRequest) -> Result<Change, String> {
+        match r.kind {
+            kind::SET_CRACK => {
+                let c = r.crack();
+                c.validate(&self.sim.pair().gear)
+                    .map_err(|e| e.to_string())?;
+                Ok(Change::Crack(Some(c)))
+            }
+            kind::CLEAR_CRACK => Ok(Change::Crack(None)),
+            kind::SET_SPEED | kind::SET_LOAD => {
+                let (speed, load) = self.sim.nominal_operating();
+                let (speed, load) = if r.kind == kind::SET_SPEED {
+                    (r.value, load)
+                } else {
+                    (speed, r.value)
+                };
+                check_operating(speed, load).map_err(|e| e.to_string())?;
+                Ok(Change::Operating { speed, load })
+            }
+            kind::SET_NOISE if r.value.is_nan() => Ok(Change::Noise(None)),
+            kind::SET_NOISE => {
+                check_snr(r.value).map_err(|e| format!("{e} (NaN = no noise)"))?;
+                Ok(Change::Noise(Some(r.value)))
+            }
+            k => Err(format!(
+                "kind = {k}: unknown request (0 status, 1 set crack, 2 clear crack, 3 set speed, 4 set load, 5 set noise)"
+            )),
+        }
+    }
+
+    /// Starts preparing `change` on a worker: a stiffness table for a crack, the noise
+    /// σ for an SNR at the (new) operating point.
+    fn start_preparing(&mut self, change: Change) -> Result<(), std::io::Error> {
+        let (pair, slices) = (Arc::clone(self.sim.pair()), self.sim.slices());
+        let (gb, mut o) = (self.gearbox.clone(), self.opts.clone());
+        (o.speed_rpm, o.load_nm) = (self.state.speed_rpm, self.state.load_nm);
+        let snr = self.state.snr;
+        tracing::info!(change = ?change, "preparing");
+        let worker = Worker::spawn("sim-prepare", move || {
+            let sigma_at = |o: &SimOptions, snr: Option<f64>| {
+                snr.map(|s| noise_sigma_for_snr(&gb, o, s, 0.5)).transpose()
+            };
+            let (table, sigma) = match &change {
+                Change::Crack(c) => (Some(MeshStiffness::build(&pair, c.as_ref(), slices)?), None),
+                Change::Operating { speed, load } => {
+                    (o.speed_rpm, o.load_nm) = (*speed, *load);
+                    (None, snr.map(|_| sigma_at(&o, snr)).transpose()?)
+                }
+                Change::Noise(n) => (None, Some(sigma_at(&o, *n)?)),
+            };
+            Ok(Prepared {
+                change,
+                table,
+                sigma,
+            })
+        })?;
+        self.worker = Some(worker);
+        Ok(())
+    }
+
+    /// At a frame boundary: switches in a prepared change (the reply for its requester,
+    /// if one waits) and starts the next queued one.
+    pub fn poll(&mut self) -> Option<ControlReply> {
+        let mut answer = None;
+        if let Some(result) = take_finished(&mut self.worker) {
+            let at = self.seq * self.settings.frame_samples as u64;
+            let mut reply = ControlReply::default();
+            match self.finish(result, at) {
+                Ok(()) => {
+                    reply.ok = 1;
+                }
+                Err(e) => {
+                    tracing::error!("change not applied: {e}");
+                    reply.set_error(&e);
+                }
+            }
+            self.fill_status(&mut reply);
+            if reply.ok == 1 {
+                reply.applies_from_sample = at;
+            }
+            if std::mem::take(&mut self.requested) {
+                answer = Some(reply);
+            }
+        }
+        if !self.busy()
+            && let Some(c) = self.queued.pop_front()
+            && let Err(e) = self.start_preparing(c)
+        {
+            tracing::error!("cannot start preparing a reloaded change: {e}");
+        }
+        answer
+    }
+
+    /// Applies a finished preparation at sample `at`. A failed or panicked worker, or a
+    /// change the simulator refuses, leaves the machine as it was.
+    pub fn finish(
+        &mut self,
+        result: Result<Prepared, WorkerError<SimError>>,
+        at: u64,
+    ) -> Result<(), String> {
+        let p = result.map_err(|e| format!("preparing the change failed: {}", error_chain(&e)))?;
+        // Check what can fail before changing anything.
+        if let Change::Operating { speed, load } = p.change {
+            check_operating(speed, load).map_err(|e| e.to_string())?;
+        }
+        let table = match (&p.change, p.table) {
+            (Change::Crack(_), Some(t)) => Some(t),
+            (Change::Crack(_), None) => return Err("prepared crack change has no table".into()),
+            _ => None,
+        };
+        if let Some(Some(s)) = &p.sigma
+            && let Some(bad) = s.iter().find(|v| !(v.is_finite() && **v >= 0.0))
+        {
+            return Err(format!(
+                "prepared noise sigma {bad} m/s² is not a finite number >= 0"
+            ));
+        }
+        match p.change {
+            Change::Crack(c) => {
+                if let Some(t) = table {
+                    self.sim.set_table(Arc::new(t));
+                }
+                self.state.crack = c;
+                self.state.crack_id += 1;
+                self.state.since = at;
+                tracing::info!(crack_depth_mm = ?c.map(|c| c.depth * 1e3), state_id = self.state.crack_id, from_sample = at, "crack state changed");
+            }
+            Change::Operating { speed, load } => {
+                self.sim.retarget(speed, load).map_err(|e| e.to_string())?;
+                (self.state.speed_rpm, self.state.load_nm) = (speed, load);
+                tracing::info!(
+                    speed_rpm = speed,
+                    load_nm = load,
+                    from_sample = at,
+                    "operating point changed"
+                );
+            }
+            Change::Noise(n) => {
+                self.state.snr = n;
+                tracing::info!(noise_snr_db = ?n, from_sample = at, "noise changed");
+            }
+        }
+        if let Some(sigma) = p.sigma {
+            // cannot fail: every σ was checked finite and >= 0 above.
+            self.sim
+                .set_noise(sigma.as_deref(), self.settings.seed ^ at)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+
+    /// SIGHUP: reloads the config file. A file that does not load (or names values the
+    /// simulator refuses) changes nothing; otherwise the runtime-changeable values that
+    /// differ are queued as changes (returned), and other changed sections are logged as
+    /// needing a restart.
+    pub fn reload(&mut self) -> Result<Vec<Change>, DaemonError> {
+        let new = Config::load(self.settings.config.as_deref())?;
+        let changes = self.changes_from(&new);
+        for c in &changes {
+            if let Change::Operating { speed, load } = c {
+                check_operating(*speed, *load)?;
+            }
+        }
+        let mut rest_old = self.cfg.clone();
+        rest_old.operating = new.operating.clone();
+        rest_old.simulation.noise_snr_db = new.simulation.noise_snr_db;
+        rest_old.detector = new.detector.clone();
+        if rest_old != new {
+            tracing::warn!(
+                "SIGHUP: other changed values (model, plant, machine) need a restart; not applied"
+            );
+        }
+        if changes.is_empty() {
+            tracing::info!("SIGHUP: no runtime-changeable value changed");
+        }
+        self.queued.extend(changes.iter().cloned());
+        self.cfg = new;
+        Ok(changes)
+    }
+
+    /// The runtime-changeable values of `new` that differ from the old config and from
+    /// the state in force.
+    fn changes_from(&self, new: &Config) -> Vec<Change> {
+        let (old, s) = (&self.cfg, &self.state);
+        let mut out = Vec::new();
+        let (speed, load) = (new.operating.speed_rpm, new.operating.load_torque_nm);
+        if (speed, load) != (old.operating.speed_rpm, old.operating.load_torque_nm)
+            && (speed, load) != (s.speed_rpm, s.load_nm)
+        {
+            tracing::info!(
+                "SIGHUP: operating point {} rpm, {} N·m -> {speed} rpm, {load} N·m",
+                s.speed_rpm,
+                s.load_nm
+            );
+            out.push(Change::Operating { speed, load });
+        }
+        let snr = new.simulation.noise_snr_db;
+        let from_flags = self.settings.no_noise || self.settings.noise_snr_db.is_some();
+        if !from_flags && snr != old.simulation.noise_snr_db {
+            tracing::info!("SIGHUP: noise {:?} dB -> {snr} dB", s.snr);
+            out.push(Change::Noise(Some(snr)));
+        }
+        out
+    }
+
+    /// Runs the model for one frame; returns its header (send time unstamped) and block.
+    pub fn next_frame(&mut self) -> (FrameHeader, &Block) {
+        let n = self.settings.frame_samples;
+        self.sim.run(n, &mut self.block);
+        let fs = self.sim.sample_rate();
+        let (speed, load) = self
+            .sim
+            .operating_at(self.block.time[0] + 0.5 * n as f64 / fs);
+        let header = FrameHeader {
+            version: FORMAT_VERSION,
+            channels: self.sim.channels() as u32,
+            samples: n as u32,
+            measurement_channel: self.sim.measurement as u32,
+            sequence: self.seq,
+            first_sample: self.seq * n as u64,
+            sample_rate_hz: fs,
+            send_time_ns: 0,
+            speed_rpm: speed,
+            load_nm: load,
+            angle_driving_rad: self.block.angle[0][0],
+            angle_driven_rad: self.block.angle[1][0],
+            crack_state_id: self.state.crack_id,
+            crack_since_sample: self.state.since,
+        };
+        self.seq += 1;
+        (header, &self.block)
+    }
+
+    /// A status reply (`ok` left 0: the caller decides).
+    pub fn status(&self) -> ControlReply {
+        let mut r = ControlReply::default();
+        self.fill_status(&mut r);
+        r
+    }
+
+    fn fill_status(&self, r: &mut ControlReply) {
+        let (s, sim) = (&self.state, &self.sim);
+        r.set_crack(s.crack.as_ref(), self.face_width);
+        let (speed, load) = sim.operating_at(sim.time());
+        r.speed_rpm = speed;
+        r.load_nm = load;
+        r.noise_snr_db = s.snr.unwrap_or(f64::NAN);
+        r.frames_published = self.seq;
+        r.uptime_s = self.start.elapsed().as_secs_f64();
+        r.pace_achieved = self.simulated_s() / r.uptime_s.max(1e-9);
+        r.crack_state_id = s.crack_id;
+        r.applies_from_sample = s.since;
+        r.sample_rate_hz = sim.sample_rate();
+        r.samples_per_frame = self.settings.frame_samples as u64;
+    }
+
+    /// Simulated seconds published.
+    pub fn simulated_s(&self) -> f64 {
+        self.seq as f64 * self.settings.frame_samples as f64 / self.sim.sample_rate()
+    }
+}
+
+type PendingRequest = ActiveRequest<ioxipc::Service, ControlRequest, (), ControlReply, ()>;
+
+/// The simulator daemon: [`SimCore`] plus its ports and pacing.
+pub struct SimDaemon {
+    core: SimCore,
+    machine: String,
+    publisher: FramePublisher,
+    server: Server<ioxipc::Service, ControlRequest, (), ControlReply, ()>,
+    /// The requester waiting for the change in preparation.
+    pending: Option<PendingRequest>,
+    // Kept last: the ports above must drop before their node.
+    _node: iceoryx2::node::Node<ioxipc::Service>,
+}
+
+impl SimDaemon {
+    /// Builds the model and opens the frame and control services.
+    pub fn new(settings: SimSettings) -> Result<Self, DaemonError> {
+        let core = SimCore::new(settings)?;
+        let machine = machine_name(core.config(), core.settings.machine.as_deref())?;
+        let node = ipc::node(&format!("gearwatch-sim-{machine}"))?;
+        let nch = core.sim.channels();
+        let publisher = FramePublisher::new(&node, &machine, nch, core.settings.frame_samples)?;
+        let server = control_port::server(&node, &machine)?;
+        tracing::info!(
+            machine = %machine, channels = nch, samples = core.settings.frame_samples,
+            sample_rate_hz = core.sim.sample_rate(), plant = !core.settings.ideal,
+            pace = ?core.settings.pace, "publishing on {}", ipc::accel_service(&machine)
+        );
+        Ok(Self {
+            core,
+            machine,
+            publisher,
+            server,
+            pending: None,
+            _node: node,
+        })
+    }
+
+    /// Publishes until a stop is requested; serves control and reloads between frames.
+    pub fn run(&mut self, signals: &Signals) -> Result<(), DaemonError> {
+        let start = Instant::now();
+        let mut published = 0u64;
+        while !signals.stopping() {
+            self.finish_changes();
+            if signals.take_reload() {
+                self.reload();
+            }
+            self.serve_control()?;
+            self.publish()?;
+            published += 1;
+            self.pace(start, published, signals);
+        }
+        let wall = start.elapsed().as_secs_f64();
+        tracing::info!(
+            machine = %self.machine,
+            frames = self.core.frames(),
+            simulated_s = self.core.simulated_s(),
+            pace_achieved = self.core.simulated_s() / wall.max(1e-9),
+            "stopped"
+        );
+        Ok(())
+    }
+
+    /// Switches in a prepared change and answers its requester.
+    fn finish_changes(&mut self) {
+        if let Some(reply) = self.core.poll()
+            && let Some(p) = self.pending.take()
+        {
+            let _ = p.send_copy(reply);
+        }
+    }
+
+    /// SIGHUP.
+    fn reload(&mut self) {
+        match self.core.reload() {
+            Ok(_) => {}
+            Err(e) => tracing::error!(
+                "SIGHUP: config not reloaded, keeping the old one: {}",
+                error_chain(&e)
+            ),
+        }
+    }
+
+    /// Answers the control requests that arrived.
+    fn serve_control(&mut self) -> Result<(), DaemonError> {
+        loop {
+            let req = match self.server.receive() {
+                Ok(Some(req)) => req,
+                Ok(None) => return Ok(()),
+                Err(e) => {
+                    // A broken request must not stop the machine: log it and go on.
+                    tracing::error!("control receive failed: {e}");
+                    return Ok(());
+                }
+            };
+            let r = *req.payload();
+            match self.core.request(&r) {
+                Requested::Reply(reply) => {
+                    let _ = req.send_copy(*reply);
+                }
+                Requested::Started => self.pending = Some(req),
+            }
+        }
+    }
+
+    /// Runs one frame and publishes it in place in shared memory.
+    fn publish(&mut self) -> Result<(), DaemonError> {
+        let (header, block) = self.core.next_frame();
+        let s = header.samples as usize;
+        self.publisher
+            .publish(header, |i| block.channels[i / s][i % s] as f32)?;
+        Ok(())
+    }
+
+    /// Sleeps until frame `published` is due at the pace factor, in short slices so a
+    /// stop request is served within ~10 ms.
+    fn pace(&self, start: Instant, published: u64, signals: &Signals) {
+        let Pace::Factor(f) = self.core.settings.pace else {
+            return;
+        };
+        let frame_s = self.core.settings.frame_samples as f64 / self.core.sim.sample_rate();
+        let due = start + Duration::from_secs_f64(published as f64 * frame_s / f);
+        while !signals.stopping() {
+            let now = Instant::now();
+            if now >= due {
+                break;
+            }
+            std::thread::sleep((due - now).min(Duration::from_millis(10)));
+        }
+    }
+}
+
+/// gearwatch-sim's whole run: the daemon until SIGINT/SIGTERM.
+pub fn run(settings: SimSettings, signals: &Signals) -> Result<(), DaemonError> {
+    SimDaemon::new(settings)?.run(signals)
+}
+
+#[cfg(test)]
+#[path = "sim_tests.rs"]
+mod tests;

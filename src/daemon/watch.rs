@@ -1,0 +1,387 @@
+//! One machine's loop in the detector daemon: frames → [`Monitor`] → alarm log and alarm
+//! service; status and acknowledgement requests; healthy references built on a
+//! [`Worker`] while frames keep being read (the state reads NOT_OK meanwhile); the
+//! baseline loaded from and saved to `--baseline`; SIGHUP's new settings.
+
+use super::logs::Logs;
+use super::worker::{Worker, take_finished};
+use super::{DaemonError, error_chain};
+use crate::config::Config;
+use crate::detect::baseline::Baseline;
+use crate::detect::reference::{Reference, reference_for};
+use crate::detect::{Event, Monitor};
+use crate::ipc::detector::{
+    self, DetectorRequest, DetectorStatus, ErrorReply, JsonMessage, Latency, kind,
+};
+use crate::ipc::subscribe::{FrameSubscriber, Wake};
+use crate::ipc::{self, FrameHeader, monotonic_ns};
+use crate::rotor::SimError;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::server::Server;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::ipc as ioxipc;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The monitored channel: the one `[detector] channel` names, or the header's
+/// measurement channel when it is empty. An unknown name is an error naming it.
+pub fn channel_index(cfg: &Config) -> Result<Option<usize>, DaemonError> {
+    let want = &cfg.detector.channel;
+    if want.is_empty() {
+        return Ok(None);
+    }
+    let names = cfg.channel_names();
+    names
+        .iter()
+        .position(|n| n == want)
+        .map(Some)
+        .ok_or_else(|| {
+            DaemonError::Invalid(format!(
+                "detector.channel = {want:?}: not a channel; the channels are {}",
+                names.join(", ")
+            ))
+        })
+}
+
+/// The frame path: what each frame goes through, apart from the subscriber (so that
+/// the subscriber's callback can borrow it).
+pub struct FramePath {
+    pub monitor: Monitor,
+    /// Configured channel (`None`: the header's measurement channel).
+    pub channel: Option<usize>,
+    /// The channel the latest frame was read from.
+    pub last_channel: usize,
+    pub events: Vec<Event>,
+    pub rejected: u64,
+    pub latency: Latency,
+    pub frame_to_decision_us: f64,
+    t0: Instant,
+}
+
+impl FramePath {
+    pub fn new(monitor: Monitor, channel: Option<usize>) -> Self {
+        Self {
+            monitor,
+            channel,
+            last_channel: 0,
+            events: Vec::new(),
+            rejected: 0,
+            latency: Latency::default(),
+            frame_to_decision_us: 0.0,
+            t0: Instant::now(),
+        }
+    }
+
+    /// Seconds since the path was built (the monitor's clock).
+    pub fn now(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64()
+    }
+
+    /// One frame from shared memory: checked, handed to the monitor, timed.
+    pub fn on_frame(&mut self, h: &FrameHeader, payload: &[f32]) {
+        let recv = Instant::now();
+        let channel = self.channel.unwrap_or(h.measurement_channel as usize);
+        let frame = (h.version == ipc::FORMAT_VERSION)
+            .then(|| h.frame_in(payload, channel))
+            .flatten();
+        let Some(f) = frame else {
+            self.rejected += 1;
+            tracing::warn!(
+                machine = %self.monitor.machine,
+                version = h.version,
+                samples = h.samples,
+                channels = h.channels,
+                channel,
+                payload = payload.len(),
+                "frame rejected: wrong format version or size"
+            );
+            return;
+        };
+        self.last_channel = channel;
+        let now = self.now();
+        self.monitor.push_frame(&f, now, &mut self.events);
+        let us = recv.elapsed().as_secs_f64() * 1e6;
+        self.latency = Latency {
+            last: us,
+            max: self.latency.max.max(us),
+        };
+        self.frame_to_decision_us = monotonic_ns().saturating_sub(h.send_time_ns) as f64 / 1e3;
+    }
+}
+
+/// One machine's loop.
+pub struct Watch {
+    machine: String,
+    cfg: Config,
+    path: FramePath,
+    sub: FrameSubscriber,
+    server: Server<ioxipc::Service, DetectorRequest, (), JsonMessage, ()>,
+    alarms: Publisher<ioxipc::Service, JsonMessage, ()>,
+    logs: Logs,
+    busy_poll: bool,
+    /// The reference being built, and for which operating point.
+    builder: Option<Worker<Arc<Reference>, SimError>>,
+    building: Option<(f64, f64)>,
+    baseline_path: Option<PathBuf>,
+    loaded: Option<Baseline>,
+    saved: bool,
+    // Kept last: the ports above must drop before their node.
+    _node: iceoryx2::node::Node<ioxipc::Service>,
+}
+
+impl Watch {
+    /// Opens the machine's services (the detector's server fails if another detector
+    /// serves this machine) and the logs; loads the baseline file if there is one.
+    pub fn new(
+        machine: &str,
+        cfg: Config,
+        logs: Logs,
+        baseline_path: Option<PathBuf>,
+        busy_poll: bool,
+    ) -> Result<Self, DaemonError> {
+        let channel = channel_index(&cfg)?;
+        let node = ipc::node(&format!("gearwatch-detect-{machine}"))?;
+        let server = detector::server(&node, machine)?;
+        let alarms = detector::alarm_publisher(&node, machine)?;
+        let sub = FrameSubscriber::new(&node, machine)?;
+        let loaded = baseline_path
+            .as_deref()
+            .filter(|p| p.exists())
+            .and_then(|p| match load_baseline(p) {
+                Ok(b) => {
+                    tracing::info!(machine, "baseline loaded from {}", p.display());
+                    Some(b)
+                }
+                Err(e) => {
+                    tracing::warn!(machine, "baseline {} not loaded: {e}", p.display());
+                    None
+                }
+            });
+        Ok(Self {
+            machine: machine.into(),
+            path: FramePath::new(Monitor::new(machine, cfg.detector.clone()), channel),
+            cfg,
+            sub,
+            server,
+            alarms,
+            logs,
+            busy_poll,
+            builder: None,
+            building: None,
+            baseline_path,
+            saved: loaded.is_some(),
+            loaded,
+            _node: node,
+        })
+    }
+
+    /// One turn of the loop: frames (or a deadline), references, baseline, requests,
+    /// events. Returns an error only for a failure of the frame service itself.
+    pub fn turn(&mut self) -> Result<(), DaemonError> {
+        if self.frames()? == Wake::Interrupted {
+            return Ok(());
+        }
+        let now = self.path.now();
+        self.path.monitor.tick(now, &mut self.path.events);
+        self.references();
+        self.save_baseline();
+        self.serve_requests();
+        // Late subscribers (`gearctl alarms`) get the history when connections update.
+        let _ = self.alarms.update_connections();
+        self.publish_events();
+        Ok(())
+    }
+
+    /// Waits for frames (100 ms deadline; none with busy polling) and processes them.
+    fn frames(&mut self) -> Result<Wake, DaemonError> {
+        let deadline = if self.busy_poll {
+            Duration::ZERO
+        } else {
+            Duration::from_millis(100)
+        };
+        let path = &mut self.path;
+        Ok(self.sub.wait(deadline, |h, p| path.on_frame(h, p))?)
+    }
+
+    /// Starts the reference the monitor wants; hands a finished one over. A monitor
+    /// that moved on to another operating point meanwhile ignores the old one.
+    fn references(&mut self) {
+        if let Some(point) = self.path.monitor.wanted_reference()
+            && self.building != Some(point)
+            && self.builder.is_none()
+        {
+            tracing::info!(machine = %self.machine, speed_rpm = point.0, load_nm = point.1, "building the healthy reference");
+            let (gb, dc, ch) = (
+                self.cfg.gearbox(),
+                self.cfg.detector.clone(),
+                self.path.last_channel,
+            );
+            match Worker::spawn("reference", move || reference_for(&gb, &dc, point, ch)) {
+                Ok(w) => (self.builder, self.building) = (Some(w), Some(point)),
+                Err(e) => {
+                    tracing::error!(machine = %self.machine, "cannot start the reference builder: {e}")
+                }
+            }
+        }
+        match take_finished(&mut self.builder) {
+            None => {}
+            Some(Ok(r)) => {
+                self.building = None;
+                self.path.monitor.set_reference(r, self.loaded.clone());
+            }
+            Some(Err(e)) => {
+                // Not retried at once: the same inputs would fail the same way. A new
+                // operating point (or a restart) tries again.
+                tracing::error!(machine = %self.machine, "healthy reference failed: {}", error_chain(&e));
+            }
+        }
+    }
+
+    /// Saves a newly learnt baseline once (with `--baseline`).
+    fn save_baseline(&mut self) {
+        if self.saved {
+            return;
+        }
+        let (Some(p), Some(b)) = (&self.baseline_path, self.path.monitor.baseline()) else {
+            return;
+        };
+        match serde_json::to_string(b)
+            .map_err(|e| e.to_string())
+            .and_then(|t| std::fs::write(p, t).map_err(|e| e.to_string()))
+        {
+            Ok(()) => tracing::info!(machine = %self.machine, "baseline saved to {}", p.display()),
+            Err(e) => {
+                tracing::error!(machine = %self.machine, "saving the baseline to {}: {e}", p.display())
+            }
+        }
+        self.saved = true;
+    }
+
+    /// The daemon's status reply.
+    pub fn status(&self) -> DetectorStatus {
+        DetectorStatus {
+            monitor: self.path.monitor.status(),
+            processing_latency_us: self.path.latency,
+            frames_lost: self.sub.lost,
+            frames_rejected: self.path.rejected,
+            frame_to_decision_us: self.path.frame_to_decision_us,
+        }
+    }
+
+    /// Answers status and acknowledgement requests.
+    fn serve_requests(&mut self) {
+        loop {
+            let req = match self.server.receive() {
+                Ok(Some(r)) => r,
+                Ok(None) => return,
+                Err(e) => {
+                    tracing::error!(machine = %self.machine, "detector request receive failed: {e}");
+                    return;
+                }
+            };
+            let reply = match req.payload().kind {
+                kind::STATUS => JsonMessage::of(true, &self.status()),
+                kind::ACK => {
+                    self.path.monitor.acknowledge(&mut self.path.events);
+                    JsonMessage::of(true, &self.status())
+                }
+                k => JsonMessage::of(
+                    false,
+                    &ErrorReply {
+                        error: format!("kind = {k}: unknown request (0 status, 1 acknowledge)"),
+                    },
+                ),
+            };
+            let reply = reply.unwrap_or_else(|e| {
+                tracing::error!(machine = %self.machine, "status reply: {e}");
+                let error = format!("the status does not fit in a reply: {e}");
+                // cannot fail: the error text is a few hundred bytes, far below JSON_BYTES.
+                JsonMessage::of(false, &ErrorReply { error }).unwrap_or_default()
+            });
+            let _ = req.send_copy(reply);
+        }
+    }
+
+    /// Writes the monitor's events: alarm lines to the log (synced) then the alarm
+    /// service; trend lines to the trend log.
+    fn publish_events(&mut self) {
+        for e in self.path.events.drain(..) {
+            match e {
+                Event::Change(c) => {
+                    let line = match serde_json::to_string(&c) {
+                        Ok(l) => l,
+                        Err(err) => {
+                            tracing::error!(machine = %self.machine, "alarm line not serialised: {err}");
+                            continue;
+                        }
+                    };
+                    if let Err(err) = self.logs.alarm_line(&line) {
+                        tracing::error!(machine = %self.machine, "alarm log write failed: {err}");
+                    }
+                    match JsonMessage::new(true, &line) {
+                        Ok(m) => {
+                            if let Err(err) = self.alarms.send_copy(m) {
+                                tracing::error!(machine = %self.machine, "alarm publish failed: {err}");
+                            }
+                        }
+                        Err(err) => {
+                            tracing::error!(machine = %self.machine, "alarm not published: {err}")
+                        }
+                    }
+                }
+                Event::Trend(t) => match serde_json::to_string(&t) {
+                    Ok(line) => {
+                        if let Err(err) = self.logs.trend_line(&line) {
+                            tracing::error!(machine = %self.machine, "trend log write failed: {err}");
+                        }
+                    }
+                    Err(err) => {
+                        tracing::error!(machine = %self.machine, "trend line not serialised: {err}")
+                    }
+                },
+            }
+        }
+    }
+
+    /// SIGHUP: new detector settings (a bad channel name is refused, the old settings
+    /// kept) and the logs reopened.
+    pub fn reload(&mut self, cfg: Config) {
+        match channel_index(&cfg) {
+            Ok(ch) => {
+                self.path.channel = ch;
+                self.path.monitor.set_config(cfg.detector.clone());
+                self.cfg = cfg;
+            }
+            Err(e) => {
+                tracing::error!(machine = %self.machine, "SIGHUP: detector settings not changed: {e}")
+            }
+        }
+        match self.logs.reopen() {
+            Ok(()) => tracing::info!(machine = %self.machine, "SIGHUP: log files reopened"),
+            Err(e) => {
+                tracing::error!(machine = %self.machine, "SIGHUP: reopening logs: {}", error_chain(&e))
+            }
+        }
+    }
+}
+
+fn load_baseline(p: &std::path::Path) -> Result<Baseline, String> {
+    let text = std::fs::read_to_string(p).map_err(|e| e.to_string())?;
+    serde_json::from_str(&text).map_err(|e| e.to_string())
+}
+
+/// The baseline file of one of several machines: "-<machine>" before the extension.
+pub fn baseline_path(base: &std::path::Path, machine: &str, several: bool) -> PathBuf {
+    if !several {
+        return base.to_path_buf();
+    }
+    let stem = base
+        .file_stem()
+        .map_or("baseline".into(), |s| s.to_string_lossy().to_string());
+    let ext = base
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    base.with_file_name(format!("{stem}-{machine}{ext}"))
+}

@@ -1,0 +1,336 @@
+//! The alarm side of the monitor's state machine: M-of-N persistence over judged
+//! revolutions, the latch that holds a raised alarm until it has cleared *and* been
+//! acknowledged, and the reasons a state is in force. Reasons are small values, formatted
+//! only when a state change or a status reply needs the text.
+
+use super::state::State;
+use std::collections::VecDeque;
+use std::fmt;
+
+/// Why an alarm was raised (captured when it was latched).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AlarmCause {
+    /// The depth estimate passed the DANGER setpoint in `count` of `of` revolutions.
+    Danger {
+        depth_mm: f64,
+        setpoint_mm: f64,
+        count: usize,
+        of: usize,
+    },
+    /// A decision statistic passed its ALERT setpoint in `count` of `of` revolutions.
+    Alert {
+        count: usize,
+        of: usize,
+        /// z of peak power fast, slow; of the matched filter fast, slow.
+        z: [f64; 4],
+        /// Setpoints (σ) fast, slow.
+        sigma: [f64; 2],
+    },
+}
+
+impl fmt::Display for AlarmCause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            AlarmCause::Danger {
+                depth_mm,
+                setpoint_mm,
+                count,
+                of,
+            } => write!(
+                f,
+                "estimated crack depth {depth_mm:.2} mm >= {setpoint_mm} mm in {count} of the last {of} revolutions"
+            ),
+            AlarmCause::Alert {
+                count,
+                of,
+                z,
+                sigma,
+            } => write!(
+                f,
+                "residual above the setpoint in {count} of the last {of} revolutions (z of peak power fast {:.1}, slow {:.1}; of matched filter fast {:.1}, slow {:.1}; setpoints {} sigma fast, {} sigma slow)",
+                z[0], z[1], z[2], z[3], sigma[0], sigma[1]
+            ),
+        }
+    }
+}
+
+/// Why the monitor is in the state it reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reason {
+    /// No frame has arrived yet.
+    WaitingForFrames,
+    /// Frames stopped for longer than the deadline.
+    NoFrames { deadline_s: f64 },
+    /// The tachometer reads a speed outside the modelled range.
+    SpeedOutOfRange { speed_rpm: f64, range: [f64; 2] },
+    /// The healthy model for this operating point is being built.
+    PreparingReference { speed_rpm: f64, load_nm: f64 },
+    /// The baseline is being learnt.
+    Learning {
+        template_seen: usize,
+        template_target: usize,
+        stats_seen: usize,
+        stats_target: usize,
+    },
+    /// The averages restart after a gap, a stall or an operating-point change.
+    Resynchronising,
+    /// Judging, nothing found.
+    NoCrackIndication,
+    /// A latched alarm; `cleared`: its condition is gone, it awaits acknowledgement.
+    Alarm { cause: AlarmCause, cleared: bool },
+    /// An operator acknowledged (the alarm-log line of the acknowledgement).
+    Acknowledged,
+}
+
+impl fmt::Display for Reason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Reason::WaitingForFrames => f.write_str("waiting for frames"),
+            Reason::NoFrames { deadline_s } => write!(f, "no frame for more than {deadline_s} s"),
+            Reason::SpeedOutOfRange {
+                speed_rpm,
+                range: [lo, hi],
+            } => write!(
+                f,
+                "speed {speed_rpm:.1} rpm outside the modelled range {lo}..{hi} rpm"
+            ),
+            Reason::PreparingReference { speed_rpm, load_nm } => write!(
+                f,
+                "reference not ready: preparing the healthy model at {speed_rpm} rpm, {load_nm} N·m"
+            ),
+            Reason::Learning {
+                template_seen,
+                template_target,
+                stats_seen,
+                stats_target,
+            } => write!(
+                f,
+                "learning the baseline: {template_seen} of {template_target} template revolutions, {stats_seen} of {stats_target} statistics revolutions"
+            ),
+            Reason::Resynchronising => f.write_str("resynchronising after an interruption"),
+            Reason::NoCrackIndication => f.write_str("no crack indication"),
+            Reason::Alarm {
+                cause,
+                cleared: false,
+            } => write!(f, "{cause}"),
+            Reason::Alarm {
+                cause,
+                cleared: true,
+            } => write!(f, "{cause} (condition cleared, awaiting acknowledgement)"),
+            Reason::Acknowledged => f.write_str("operator acknowledged"),
+        }
+    }
+}
+
+/// One judged revolution's verdict, as the latch takes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verdict {
+    /// Some statistic above its ALERT setpoint.
+    pub exceed: bool,
+    /// Above the ALERT setpoint with a depth estimate at or past the DANGER setpoint.
+    pub danger: bool,
+    /// Every statistic below its clear level.
+    pub below: bool,
+}
+
+/// M-of-N persistence and the latched alarm.
+#[derive(Debug, Clone, Default)]
+pub struct AlarmLatch {
+    /// (exceed, danger) of the last N judged revolutions.
+    history: VecDeque<(bool, bool)>,
+    /// Judged revolutions in a row with every statistic below its clear level.
+    below_clear: usize,
+    latched: Option<(State, AlarmCause)>,
+    acked: bool,
+}
+
+impl AlarmLatch {
+    /// Takes one judged revolution. `persistence` = [M, N]: a level is reached when M of
+    /// the last N revolutions reach it. `cause` describes the level for the log; it is
+    /// asked for only when the latch rises. Returns true when the latch rose.
+    pub fn judge(
+        &mut self,
+        v: Verdict,
+        persistence: [usize; 2],
+        clear_revolutions: usize,
+        cause: impl FnOnce(State, usize, usize) -> AlarmCause,
+    ) -> bool {
+        let [m, n] = persistence;
+        self.history.push_back((v.exceed, v.danger));
+        while self.history.len() > n {
+            self.history.pop_front();
+        }
+        let n_exceed = self.history.iter().filter(|h| h.0).count();
+        let n_danger = self.history.iter().filter(|h| h.1).count();
+        let level = if n_danger >= m {
+            Some((State::Danger, n_danger))
+        } else if n_exceed >= m {
+            Some((State::Alert, n_exceed))
+        } else {
+            None
+        };
+        self.below_clear = if v.below { self.below_clear + 1 } else { 0 };
+        let mut rose = false;
+        if let Some((l, count)) = level
+            && self.latched.is_none_or(|(x, _)| l > x)
+        {
+            self.latched = Some((l, cause(l, count, n)));
+            self.acked = false;
+            rose = true;
+        }
+        self.release_if_cleared(clear_revolutions);
+        rose
+    }
+
+    /// Operator acknowledgement: the latch opens once its condition has cleared for
+    /// `clear_revolutions` (now or later).
+    pub fn acknowledge(&mut self, clear_revolutions: usize) {
+        self.acked = true;
+        self.release_if_cleared(clear_revolutions);
+    }
+
+    fn release_if_cleared(&mut self, clear_revolutions: usize) {
+        if self.latched.is_some() && self.acked && self.below_clear >= clear_revolutions {
+            self.latched = None;
+        }
+    }
+
+    /// Forgets the persistence history (after an interruption the averages restart;
+    /// old verdicts must not combine with new ones). The latch stays.
+    pub fn forget_history(&mut self) {
+        self.history.clear();
+    }
+
+    /// The latched alarm, as (state, reason), or `None` when nothing is latched.
+    pub fn latched(&self, clear_revolutions: usize) -> Option<(State, Reason)> {
+        self.latched.map(|(s, cause)| {
+            (
+                s,
+                Reason::Alarm {
+                    cause,
+                    cleared: self.below_clear >= clear_revolutions,
+                },
+            )
+        })
+    }
+
+    /// Acknowledged since the last alarm was raised.
+    pub fn acknowledged(&self) -> bool {
+        self.acked
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const EXCEED: Verdict = Verdict {
+        exceed: true,
+        danger: false,
+        below: false,
+    };
+    const DANGER: Verdict = Verdict {
+        exceed: true,
+        danger: true,
+        below: false,
+    };
+    const QUIET: Verdict = Verdict {
+        exceed: false,
+        danger: false,
+        below: true,
+    };
+
+    fn alert_cause(_: State, count: usize, of: usize) -> AlarmCause {
+        AlarmCause::Alert {
+            count,
+            of,
+            z: [1.0; 4],
+            sigma: [10.0, 6.0],
+        }
+    }
+
+    fn state(l: &AlarmLatch) -> Option<State> {
+        l.latched(3).map(|(s, _)| s)
+    }
+
+    /// Two of three revolutions raise ALERT; one alone does not.
+    #[test]
+    fn persistence_needs_m_of_n() {
+        let mut l = AlarmLatch::default();
+        assert!(!l.judge(EXCEED, [2, 3], 3, alert_cause));
+        assert_eq!(state(&l), None);
+        assert!(!l.judge(QUIET, [2, 3], 3, alert_cause));
+        assert!(l.judge(EXCEED, [2, 3], 3, alert_cause));
+        assert_eq!(state(&l), Some(State::Alert));
+    }
+
+    /// A latched alarm stays through quiet revolutions until acknowledged, and an
+    /// acknowledgement before the condition clears releases it only once it has.
+    #[test]
+    fn latch_holds_until_cleared_and_acknowledged() {
+        let mut l = AlarmLatch::default();
+        l.judge(EXCEED, [1, 1], 3, alert_cause);
+        for _ in 0..5 {
+            l.judge(QUIET, [1, 1], 3, alert_cause);
+        }
+        let (s, r) = l.latched(3).unwrap();
+        assert_eq!(s, State::Alert);
+        assert!(r.to_string().ends_with("awaiting acknowledgement)"), "{r}");
+        l.acknowledge(3);
+        assert_eq!(state(&l), None);
+
+        l.judge(EXCEED, [1, 1], 3, alert_cause);
+        l.acknowledge(3);
+        assert_eq!(state(&l), Some(State::Alert), "not cleared yet");
+        assert!(l.acknowledged());
+        for _ in 0..2 {
+            l.judge(QUIET, [1, 1], 3, alert_cause);
+        }
+        assert_eq!(
+            state(&l),
+            Some(State::Alert),
+            "two of three clear revolutions"
+        );
+        l.judge(QUIET, [1, 1], 3, alert_cause);
+        assert_eq!(state(&l), None, "released once cleared");
+    }
+
+    /// DANGER outranks a latched ALERT and clears the acknowledgement; a lower level
+    /// does not replace a higher one.
+    #[test]
+    fn higher_level_replaces_lower_and_needs_a_new_acknowledgement() {
+        let mut l = AlarmLatch::default();
+        l.judge(EXCEED, [1, 1], 3, alert_cause);
+        l.acknowledge(3);
+        let danger = |s: State, count, of| {
+            assert_eq!(s, State::Danger);
+            AlarmCause::Danger {
+                depth_mm: 3.1,
+                setpoint_mm: 2.5,
+                count,
+                of,
+            }
+        };
+        assert!(l.judge(DANGER, [1, 1], 3, danger));
+        assert!(!l.acknowledged());
+        assert!(!l.judge(EXCEED, [1, 1], 3, alert_cause));
+        let (s, r) = l.latched(3).unwrap();
+        assert_eq!(s, State::Danger);
+        assert_eq!(
+            r.to_string(),
+            "estimated crack depth 3.10 mm >= 2.5 mm in 1 of the last 1 revolutions"
+        );
+    }
+
+    /// Forgetting the history keeps the latch but restarts persistence.
+    #[test]
+    fn forgetting_history_restarts_persistence_only() {
+        let mut l = AlarmLatch::default();
+        l.judge(EXCEED, [2, 3], 3, alert_cause);
+        l.forget_history();
+        assert!(!l.judge(EXCEED, [2, 3], 3, alert_cause));
+        assert!(l.judge(EXCEED, [2, 3], 3, alert_cause));
+        l.forget_history();
+        assert_eq!(state(&l), Some(State::Alert));
+    }
+}
