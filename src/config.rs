@@ -424,6 +424,16 @@ impl Config {
             50.0,
         );
         v.non_negative("plant.load_fluctuation_hz", p.load_fluctuation_hz);
+        let dch = &self.detector.channel;
+        if !dch.is_empty() && !names.contains(dch) {
+            v.fail(
+                "detector.channel".into(),
+                format!(
+                    "{dch:?}: not a channel; the channels are {} (or \"\" for the frame's measurement channel)",
+                    names.join(", ")
+                ),
+            );
+        }
         if let Err((k, r)) = self.detector.check() {
             v.fail(k, r);
         }
@@ -647,6 +657,7 @@ mod tests {
                 "gears.face_width_mm",
             ),
             ("teeth = 75", "teeth = 11", "gears.driven.teeth"),
+            ("channel = \"\"", "channel = \"node99\"", "detector.channel"),
             (
                 "noise_snr_db = 20.0",
                 "noise_snr_db = -7000.0",

@@ -53,6 +53,32 @@ fn frames_are_recorded_contiguous_at_the_sample_rate() {
             w[1]
         );
     }
+    // The same through --npy: rows × (time, two angles, 8 channels), time first.
+    let npy = dir.join("rec.npy");
+    let out = gearctl(
+        &px,
+        &[
+            "record",
+            "--machine",
+            "rec",
+            "--seconds",
+            "0.1",
+            "--npy",
+            npy.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let arr = npyz::NpyFile::new(std::fs::File::open(&npy).unwrap()).unwrap();
+    assert_eq!(arr.shape(), &[1000, 11]);
+    let v: Vec<f64> = arr.into_vec().unwrap();
+    for r in 1..1000 {
+        let dt = v[r * 11] - v[(r - 1) * 11];
+        assert!((dt - 1e-4).abs() < 1e-9, "row {r}: time step {dt}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -157,8 +157,13 @@ impl SimCore {
                 settings.frame_samples
             )));
         }
-        if let Some(snr) = settings.noise_snr_db {
-            check_snr(snr).map_err(|e| DaemonError::Invalid(format!("--{e}")))?;
+        if let Some(snr) = settings.noise_snr_db
+            && check_snr(snr).is_err()
+        {
+            let (lo, hi) = crate::rotor::sim::SNR_RANGE_DB;
+            return Err(DaemonError::Invalid(format!(
+                "--noise-snr-db {snr}: must lie in {lo}..={hi} dB"
+            )));
         }
         let cfg = Config::load(settings.config.as_deref())?;
         let gearbox = cfg.gearbox();

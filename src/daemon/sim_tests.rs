@@ -129,7 +129,7 @@ fn a_bad_noise_level_is_refused_at_start() {
         ..settings()
     };
     let e = SimCore::new(s).err().unwrap().to_string();
-    assert!(e.contains("-7000"), "{e}");
+    assert!(e.contains("--noise-snr-db -7000"), "{e}");
     let s = SimSettings {
         config: Some(config_file(
             "start",

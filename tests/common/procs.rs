@@ -1,6 +1,9 @@
 //! Processes of the multi-process tests: a unique iceoryx2 prefix per test, and children
-//! that are always stopped (SIGTERM, then SIGKILL) when their handle is dropped.
+//! that are always stopped (SIGTERM, then SIGKILL) when their handle is dropped. A
+//! daemon's stderr goes to a file (a pipe nobody reads would block a chatty child once
+//! full); [`Proc::log`] reads it.
 
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
@@ -17,11 +20,43 @@ pub fn prefix() -> String {
 }
 
 /// Stops the child when dropped: SIGTERM (so it releases its shared memory), then
-/// SIGKILL if it has not exited within 3 s.
-pub struct Proc(pub Child);
+/// SIGKILL if it has not exited within 3 s. `.1` is the file its stderr goes to.
+pub struct Proc(pub Child, pub PathBuf);
+
+impl Proc {
+    /// What the child wrote to stderr so far.
+    #[allow(dead_code)]
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.1).unwrap_or_default()
+    }
+}
+
+/// A fresh file for a child's stderr.
+fn log_file(prefix: &str, what: &str) -> (Stdio, PathBuf) {
+    let dir = std::env::temp_dir().join("gearwatch-test-logs");
+    std::fs::create_dir_all(&dir).expect("log directory");
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let p = dir.join(format!("{prefix}{what}-{n}.log"));
+    let f = std::fs::File::create(&p).expect("log file");
+    (Stdio::from(f), p)
+}
+
+/// Starts `exe` under `prefix` with stderr to a file.
+fn spawn(exe: &str, what: &str, prefix: &str, args: &[&str]) -> Proc {
+    let (err, path) = log_file(prefix, what);
+    let child = Command::new(exe)
+        .args(args)
+        .env("GEARWATCH_IOX_PREFIX", prefix)
+        .stdout(Stdio::null())
+        .stderr(err)
+        .spawn()
+        .unwrap_or_else(|e| panic!("start {what}: {e}"));
+    Proc(child, path)
+}
 
 impl Drop for Proc {
     fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.1);
         if let Ok(None) = self.0.try_wait() {
             // SAFETY: signalling our own child process.
             unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
@@ -39,15 +74,7 @@ impl Drop for Proc {
 }
 
 pub fn sim(prefix: &str, args: &[&str]) -> Proc {
-    Proc(
-        Command::new(env!("CARGO_BIN_EXE_gearwatch-sim"))
-            .args(args)
-            .env("GEARWATCH_IOX_PREFIX", prefix)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start gearwatch-sim"),
-    )
+    spawn(env!("CARGO_BIN_EXE_gearwatch-sim"), "sim", prefix, args)
 }
 
 pub fn gearctl_px(prefix: &str, args: &[&str]) -> std::process::Output {
@@ -71,13 +98,10 @@ pub fn wait_exit(p: &mut Proc, within: Duration) -> Option<std::process::ExitSta
 
 /// Starts gearwatch-detect under `prefix`.
 pub fn detector(prefix: &str, args: &[&str]) -> Proc {
-    Proc(
-        Command::new(env!("CARGO_BIN_EXE_gearwatch-detect"))
-            .args(args)
-            .env("GEARWATCH_IOX_PREFIX", prefix)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start gearwatch-detect"),
+    spawn(
+        env!("CARGO_BIN_EXE_gearwatch-detect"),
+        "detect",
+        prefix,
+        args,
     )
 }

@@ -2,7 +2,9 @@
 //! `gearctl ack` (acknowledge the raised alarms of a machine).
 
 use crate::control::machine_of;
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
+use gearwatch::detect::{EventKind, StateChange};
+use gearwatch::ipc::detector::{DetectorStatus, ErrorReply};
 use gearwatch::ipc::{self, detector};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -38,29 +40,27 @@ pub struct AckArgs {
 }
 
 /// One alarm line for people.
-pub fn summary(j: &serde_json::Value) -> String {
-    let depth = j["estimated_depth_mm"]
-        .as_f64()
+pub fn summary(c: &StateChange) -> String {
+    let depth = c
+        .estimated_depth_mm
         .map(|q| {
-            let r = &j["depth_range_mm"];
-            format!(
-                ", estimated depth {q:.2} mm ({:.2}..{:.2})",
-                r[0].as_f64().unwrap_or(f64::NAN),
-                r[1].as_f64().unwrap_or(f64::NAN)
-            )
+            let [lo, hi] = c.depth_range_mm.unwrap_or([f64::NAN; 2]);
+            format!(", estimated depth {q:.2} mm ({lo:.2}..{hi:.2})")
         })
         .unwrap_or_default();
+    let event = match c.event {
+        EventKind::StateChange => "state_change",
+        EventKind::Acknowledge => "acknowledge",
+    };
     format!(
-        "{} {} {} {} -> {}: {}{} (frame {}, sample {})",
-        j["time"].as_str().unwrap_or(""),
-        j["machine"].as_str().unwrap_or(""),
-        j["event"].as_str().unwrap_or(""),
-        j["previous_state"].as_str().unwrap_or(""),
-        j["state"].as_str().unwrap_or(""),
-        j["reason"].as_str().unwrap_or(""),
-        depth,
-        j["sequence"],
-        j["sample_index"]
+        "{} {} {event} {} -> {}: {}{depth} (frame {}, sample {})",
+        c.time,
+        c.machine,
+        c.previous_state.as_str(),
+        c.state.as_str(),
+        c.reason,
+        c.sequence,
+        c.sample_index
     )
 }
 
@@ -76,18 +76,17 @@ pub fn alarms(a: AlarmsArgs) -> Result<()> {
     std::thread::sleep(Duration::from_millis(50));
     loop {
         let mut any = false;
-        while let Some(s) = sub
-            .receive()
-            .map_err(|e| anyhow::anyhow!("receiving alarms: {e:?}"))?
-        {
+        while let Some(s) = sub.receive().context("receiving alarms")? {
             any = true;
             let text = s.payload().text().to_string();
             if a.json {
                 println!("{text}");
             } else {
-                match serde_json::from_str::<serde_json::Value>(&text) {
-                    Ok(j) => println!("{}", summary(&j)),
-                    Err(_) => println!("{text}"),
+                match serde_json::from_str::<StateChange>(&text) {
+                    Ok(c) => println!("{}", summary(&c)),
+                    Err(e) => {
+                        eprintln!("gearctl: an alarm message is not an alarm line ({e}): {text}")
+                    }
                 }
             }
         }
@@ -111,13 +110,16 @@ pub fn ack(a: AckArgs) -> Result<()> {
         Duration::from_secs_f64(a.timeout_s),
     )?;
     if r.ok == 0 {
-        bail!("rejected by the detector: {}", r.text());
+        let why = r
+            .parse::<ErrorReply>()
+            .map_or_else(|_| r.text().to_string(), |e| e.error);
+        bail!("rejected by the detector: {why}");
     }
-    let j: serde_json::Value = serde_json::from_str(r.text()).unwrap_or_default();
+    let s: DetectorStatus = r.parse().context("the detector's reply")?;
     println!(
         "machine {machine}: acknowledged; state now {} ({})",
-        j["state"].as_str().unwrap_or("?"),
-        j["reason"].as_str().unwrap_or("")
+        s.monitor.state.as_str(),
+        s.monitor.reason
     );
     Ok(())
 }

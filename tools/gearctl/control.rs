@@ -197,10 +197,10 @@ pub fn status(a: StatusArgs) -> Result<()> {
         Duration::from_millis(500),
     )
     .ok()
-    .and_then(|m| serde_json::from_str::<serde_json::Value>(m.text()).ok());
+    .and_then(|m| m.parse::<gearwatch::ipc::detector::DetectorStatus>().ok());
     if a.json {
         let mut j = reply_json(&machine, &r);
-        j["detector"] = det.unwrap_or(serde_json::Value::Null);
+        j["detector"] = serde_json::to_value(&det)?;
         println!("{j}");
         return Ok(());
     }
@@ -208,11 +208,11 @@ pub fn status(a: StatusArgs) -> Result<()> {
     match det {
         Some(d) => println!(
             "detector: {} ({}); baseline ready {}; {} frames, {} gaps",
-            d["state"].as_str().unwrap_or("?"),
-            d["reason"].as_str().unwrap_or(""),
-            d["baseline_ready"],
-            d["frames_processed"],
-            d["gaps_seen"]
+            d.monitor.state.as_str(),
+            d.monitor.reason,
+            d.monitor.baseline_ready,
+            d.monitor.frames_processed,
+            d.monitor.gaps_seen
         ),
         None => println!("detector: none answering for machine {machine}"),
     }

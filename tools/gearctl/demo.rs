@@ -6,8 +6,10 @@
 use anyhow::{Context, Result, bail};
 use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
+use gearwatch::detect::{EventKind, State, StateChange};
 use gearwatch::gear::CrackSpec;
 use gearwatch::ipc::control::{ControlRequest, kind};
+use gearwatch::ipc::detector::DetectorStatus;
 use gearwatch::ipc::{self, control_port, detector};
 use std::io::Write;
 use std::path::PathBuf;
@@ -168,37 +170,39 @@ pub fn run(a: DemoArgs) -> Result<()> {
         std::thread::sleep(Duration::from_millis(100));
         let s = control_port::request(&node, &machine, status_req, Duration::from_secs(5))?;
         let sim_t = (s.frames_published * FRAME) as f64 / fs;
-        let d: serde_json::Value = detector::request(
+        let d: Option<DetectorStatus> = detector::request(
             &node,
             &machine,
             detector::DetectorRequest::default(),
             Duration::from_secs(2),
         )
         .ok()
-        .and_then(|m| serde_json::from_str(m.text()).ok())
-        .unwrap_or_default();
-        while let Some(m) = alarms
-            .receive()
-            .map_err(|e| anyhow::anyhow!("alarms: {e:?}"))?
-        {
-            let j: serde_json::Value = serde_json::from_str(m.payload().text()).unwrap_or_default();
-            let state = j["state"].as_str().unwrap_or("");
-            let sample = j["sample_index"].as_u64().unwrap_or(0);
-            if j["event"] == "state_change" && matches!(state, "ALERT" | "DANGER") {
+        .and_then(|m| m.parse().ok());
+        while let Some(m) = alarms.receive().context("receiving alarms")? {
+            let c: StateChange = match m.payload().parse() {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("gearctl: an alarm message is not an alarm line: {e}");
+                    continue;
+                }
+            };
+            if c.event == EventKind::StateChange && matches!(c.state, State::Alert | State::Danger)
+            {
                 match onset {
-                    Some(o) if sample >= o => {
-                        let i = (state == "DANGER") as usize;
-                        first[i].get_or_insert(sample);
+                    Some(o) if c.sample_index >= o => {
+                        let i = (c.state == State::Danger) as usize;
+                        first[i].get_or_insert(c.sample_index);
                         if i == 1 {
-                            first[0].get_or_insert(sample);
+                            first[0].get_or_insert(c.sample_index);
                         }
                     }
                     _ => false_alarms += 1,
                 }
             }
-            println!("  ALARM {}", crate::alarms::summary(&j));
+            println!("  ALARM {}", crate::alarms::summary(&c));
         }
-        if t0.is_none() && d["baseline_ready"] == true {
+        let ready = d.as_ref().is_some_and(|d| d.monitor.baseline_ready);
+        if t0.is_none() && ready {
             t0 = Some(sim_t);
             println!("{sim_t:8.1}  baseline learnt: running the crack-growth scenario");
         }
@@ -229,22 +233,26 @@ pub fn run(a: DemoArgs) -> Result<()> {
                 next += 1;
             }
         }
-        let ind = &d["indicators"];
-        last_est = ind["estimated_depth_mm"]
-            .as_f64()
-            .or(last_est.filter(|_| false));
-        final_state = d["state"].as_str().unwrap_or("?").to_string();
+        let ind = d.as_ref().map(|d| &d.monitor.indicators);
+        last_est = ind.and_then(|i| i.estimated_depth_mm);
+        final_state = d
+            .as_ref()
+            .map_or("?", |d| d.monitor.state.as_str())
+            .to_string();
         let total = t0.unwrap_or(baseline_estimate_s) + END_S;
         if last_line.elapsed() >= Duration::from_millis(700) {
             last_line = Instant::now();
-            let est = ind["estimated_depth_mm"]
-                .as_f64()
-                .map_or("-".into(), |q| format!("{q:.2}"));
+            let est = last_est.map_or("-".into(), |q| format!("{q:.2}"));
+            // While NOT_OK, say why (building the reference, learning with its progress).
+            let why = d
+                .as_ref()
+                .filter(|d| d.monitor.state == State::NotOk)
+                .map_or(String::new(), |d| format!("  ({})", d.monitor.reason));
             println!(
-                "{sim_t:8.1}  {true_depth:7.2}  {:<7} {:>10.4} {:>9.2} {:>10}  {}",
+                "{sim_t:8.1}  {true_depth:7.2}  {:<7} {:>10.4} {:>9.2} {:>10}  {}{why}",
                 final_state,
-                ind["tsa_residual_rms"].as_f64().unwrap_or(f64::NAN),
-                ind["tsa_residual_kurtosis"].as_f64().unwrap_or(f64::NAN),
+                ind.map_or(f64::NAN, |i| i.tsa_residual_rms),
+                ind.map_or(f64::NAN, |i| i.tsa_residual_kurtosis),
                 est,
                 bar(sim_t / total)
             );

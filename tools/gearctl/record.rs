@@ -134,28 +134,21 @@ pub fn run(a: RecordArgs) -> Result<()> {
     Ok(())
 }
 
-/// NumPy format 1.0: magic, header dict padded to 64 bytes, little-endian f64 rows.
+/// A NumPy `.npy` array (little-endian f64, C order, rows × cols), written by npyz.
 fn write_npy(path: &PathBuf, rows: &[Vec<f64>], cols: usize) -> Result<()> {
-    let dict = format!(
-        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {}), }}",
-        rows.len(),
-        cols
-    );
-    let mut head = dict.into_bytes();
-    let total = 10 + head.len() + 1;
-    head.extend(std::iter::repeat_n(b' ', (64 - total % 64) % 64));
-    head.push(b'\n');
-    let mut f = std::io::BufWriter::new(
+    use npyz::WriterBuilder;
+    let file = std::io::BufWriter::new(
         std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
     );
-    f.write_all(b"\x93NUMPY\x01\x00")?;
-    f.write_all(&(head.len() as u16).to_le_bytes())?;
-    f.write_all(&head)?;
-    for r in rows {
-        for v in r {
-            f.write_all(&v.to_le_bytes())?;
-        }
-    }
-    f.flush()?;
+    let mut w = npyz::WriteOptions::<f64>::new()
+        .default_dtype()
+        .shape(&[rows.len() as u64, cols as u64])
+        .writer(file)
+        .begin_nd()
+        .with_context(|| format!("writing {}", path.display()))?;
+    w.extend(rows.iter().flatten().copied())
+        .with_context(|| format!("writing {}", path.display()))?;
+    w.finish()
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
