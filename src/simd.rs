@@ -45,3 +45,80 @@ impl Aligned {
         unsafe { std::slice::from_raw_parts(self.0.as_ptr().cast::<f64>(), self.0.len() * 8) }
     }
 }
+
+/// A build of a vector kernel: the same code compiled for AVX-512, for AVX2 with FMA, or
+/// for the x86-64 baseline (SSE2; and every other architecture).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    Avx512,
+    Avx2,
+    Portable,
+}
+
+/// Environment variable that forces a kernel: `avx512`, `avx2` or `portable` (so a
+/// machine with AVX-512 can measure the AVX2 figures).
+pub const KERNEL_ENV: &str = "GEARWATCH_KERNEL";
+
+impl Kernel {
+    /// The kernel's name as `GEARWATCH_KERNEL` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Avx512 => "avx512",
+            Kernel::Avx2 => "avx2",
+            Kernel::Portable => "portable",
+        }
+    }
+
+    /// From its name.
+    pub fn parse(s: &str) -> Option<Self> {
+        [Kernel::Avx512, Kernel::Avx2, Kernel::Portable]
+            .into_iter()
+            .find(|k| k.name() == s)
+    }
+
+    /// True when this CPU can run the kernel.
+    pub fn available(self) -> bool {
+        match self {
+            Kernel::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The fastest kernel this CPU runs, unless `GEARWATCH_KERNEL` names another one it
+    /// runs (a name it cannot run, or an unknown name, is ignored with a warning).
+    pub fn detect() -> Self {
+        let best = [Kernel::Avx512, Kernel::Avx2]
+            .into_iter()
+            .find(|k| k.available())
+            .unwrap_or(Kernel::Portable);
+        let Ok(want) = std::env::var(KERNEL_ENV) else {
+            return best;
+        };
+        match Kernel::parse(&want) {
+            Some(k) if k.available() => k,
+            Some(k) => {
+                tracing::warn!(
+                    "{KERNEL_ENV}={want}: this CPU cannot run {}; using {}",
+                    k.name(),
+                    best.name()
+                );
+                best
+            }
+            None => {
+                tracing::warn!(
+                    "{KERNEL_ENV}={want:?}: use avx512, avx2 or portable; using {}",
+                    best.name()
+                );
+                best
+            }
+        }
+    }
+}

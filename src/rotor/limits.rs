@@ -1,12 +1,26 @@
 //! What the simulator accepts, checked before anything changes: operating points,
 //! noise levels (SNR and σ), and the noise σ that gives an SNR at an operating point.
-//! Every refusal names the field and the range.
+//! Every refusal names the field and the range; [`SimError`] is what building or
+//! changing a simulator can fail with.
 
-use super::sim::{Block, SimError, SimOptions, Simulator};
-use super::spec::Gearbox;
+use super::linalg::EigenError;
+use crate::gear::{CrackError, PairError};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::Normal;
+
+/// Why a simulator could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Pair(#[from] PairError),
+    #[error(transparent)]
+    Crack(#[from] CrackError),
+    #[error(transparent)]
+    Eigen(#[from] EigenError),
+    #[error("{0}")]
+    Invalid(String),
+}
 
 /// Speeds and loads the simulator accepts.
 pub const SPEED_RANGE_RPM: (f64, f64) = (10.0, 10_000.0);
@@ -60,26 +74,4 @@ pub(super) fn noise_source(
         })
         .collect::<Result<_, _>>()?;
     Ok((ChaCha8Rng::seed_from_u64(seed), dists))
-}
-
-/// Noise σ per channel for an SNR in dB relative to the noise-free healthy RMS of each
-/// channel under `opts` (crack and noise ignored), from `seconds` of simulation.
-pub fn noise_sigma_for_snr(
-    gb: &Gearbox,
-    opts: &SimOptions,
-    snr_db: f64,
-    seconds: f64,
-) -> Result<Vec<f64>, SimError> {
-    check_snr(snr_db)?;
-    let mut o = opts.clone();
-    o.crack = None;
-    o.noise_sigma = None;
-    let mut sim = Simulator::new(gb, &o)?;
-    let mut b = Block::default();
-    let n = (seconds * sim.sample_rate()).round().max(16.0) as usize;
-    sim.run(n, &mut b);
-    Ok(b.channels
-        .iter()
-        .map(|c| crate::signal::stats::rms(c) / 10f64.powf(snr_db / 20.0))
-        .collect())
 }

@@ -26,7 +26,7 @@
 use super::linalg::{dot, mat_vec};
 use super::reduce::ReducedModel;
 use super::step::StepInput;
-use crate::simd::Aligned;
+use crate::simd::{Aligned, Kernel};
 use faer::Mat;
 use faer::linalg::solvers::DenseSolveCore;
 
@@ -67,6 +67,8 @@ pub struct ModalNewmark {
     qdd: Vec<f64>,
     qs: Vec<f64>,
     vs: Vec<f64>,
+    /// The build of the step that runs (chosen once, at construction).
+    kernel: Kernel,
 }
 
 /// Σ a·b over equal-length slices with eight accumulators (vectorises); `FMA` selects
@@ -204,6 +206,7 @@ impl ModalNewmark {
             qdd: vec![0.0; nq],
             qs: vec![0.0; nq],
             vs: vec![0.0; nq],
+            kernel: Kernel::detect(),
         })
     }
 
@@ -254,25 +257,36 @@ impl ModalNewmark {
         }
     }
 
+    /// The build of the step in use.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Runs `kernel`'s build of the step from now on; refused (`false`, nothing changed)
+    /// when this CPU cannot run it.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
+        if kernel.available() {
+            self.kernel = kernel;
+        }
+        self.kernel == kernel
+    }
+
     /// Advances one step; writes the channel accelerations at t + h into `acc` (m/s²)
-    /// ([`ModalNewmark::mesh_deflection`] gives Vᵀu). Uses an AVX-512 or AVX2/FMA build of the
-    /// same code when the CPU has it (detected at run time), the portable one otherwise.
+    /// ([`ModalNewmark::mesh_deflection`] gives Vᵀu). Runs the AVX-512, AVX2/FMA or
+    /// portable build of the same code ([`ModalNewmark::kernel`]: the fastest the CPU
+    /// has, or the one `GEARWATCH_KERNEL` forces).
     #[inline]
     pub fn step(&mut self, input: StepInput, acc: &mut [f64]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the feature the function is compiled for was just detected.
-                return unsafe { self.step_avx512(input, acc) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the features the function is compiled for were just detected.
-                return unsafe { self.step_avx2(input, acc) };
-            }
+        match self.kernel {
+            // SAFETY: `kernel` is only ever a kernel whose features were detected
+            // (`Kernel::detect`, `set_kernel` check `available`).
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { self.step_avx512(input, acc) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { self.step_avx2(input, acc) },
+            _ => self.step_impl::<false, 16>(input, acc),
         }
-        self.step_impl::<false, 16>(input, acc)
     }
 
     // Block heights: 40 rows = 5 + 5 zmm accumulators of 32 registers; 24 rows = 6 + 6

@@ -4,7 +4,7 @@
 
 use super::linalg::{dot, mat_vec, solve_complement};
 use super::model::RotorModel;
-use super::reduce::Damping;
+use super::spec::Damping;
 use super::step::StepInput;
 use faer::Mat;
 use faer::prelude::*;

@@ -14,18 +14,8 @@
 use super::linalg::{EigenError, col, dot, generalized_symmetric, mat_vec, solve_complement};
 use super::model::RotorModel;
 use super::modes::natural_frequencies;
+use super::spec::Damping;
 use faer::Mat;
-
-/// Damping parameters (SI).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Damping {
-    /// Mesh damping ratio ζ_m: c_m = 2·ζ_m·sqrt(k̄·M_eq).
-    pub mesh_ratio: f64,
-    /// Rayleigh α (1/s).
-    pub alpha: f64,
-    /// Rayleigh β (s).
-    pub beta: f64,
-}
 
 /// The reduced linear system q̈ + (C + Ω·G)·q̇ + (Λ + Δk(t)·v·vᵀ)·q = f_r·(1 + δ(t)) + v·φ(t).
 #[derive(Debug, Clone)]

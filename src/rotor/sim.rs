@@ -12,15 +12,16 @@
 //! rotation), θ2 = θ1·N1/N2 the driven gear's in its own direction. θ1 = 0 when pinion
 //! tooth 0 and driven tooth 0 (the one that carries a crack) enter contact.
 
-pub use super::limits::{SNR_RANGE_DB, check_snr, noise_sigma_for_snr};
+pub use super::limits::{SNR_RANGE_DB, SimError, check_snr};
 use super::limits::{check_operating, noise_source};
 use super::model::RotorModel;
 use super::newmark::ModalNewmark;
 use super::plant::Plant;
-use super::reduce::{Damping, ReducedModel};
+use super::reduce::ReducedModel;
+use super::spec::Damping;
 use super::spec::Gearbox;
 use super::step::StepInput;
-use crate::gear::{CrackError, CrackSpec, GearPair, MeshStiffness, PairError};
+use crate::gear::{CrackSpec, GearPair, MeshStiffness};
 use crate::signal::decimate::Decimator;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -64,19 +65,6 @@ impl SimOptions {
             start_angle: 0.0,
         }
     }
-}
-
-/// Why a simulator could not be built.
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    #[error(transparent)]
-    Pair(#[from] PairError),
-    #[error(transparent)]
-    Crack(#[from] CrackError),
-    #[error(transparent)]
-    Eigen(#[from] super::linalg::EigenError),
-    #[error("{0}")]
-    Invalid(String),
 }
 
 /// A block of output samples.
@@ -480,4 +468,26 @@ impl Simulator {
             }
         }
     }
+}
+
+/// Noise σ per channel for an SNR in dB relative to the noise-free healthy RMS of each
+/// channel under `opts` (crack and noise ignored), from `seconds` of simulation.
+pub fn noise_sigma_for_snr(
+    gb: &Gearbox,
+    opts: &SimOptions,
+    snr_db: f64,
+    seconds: f64,
+) -> Result<Vec<f64>, SimError> {
+    check_snr(snr_db)?;
+    let mut o = opts.clone();
+    o.crack = None;
+    o.noise_sigma = None;
+    let mut sim = Simulator::new(gb, &o)?;
+    let mut b = Block::default();
+    let n = (seconds * sim.sample_rate()).round().max(16.0) as usize;
+    sim.run(n, &mut b);
+    Ok(b.channels
+        .iter()
+        .map(|c| crate::signal::stats::rms(c) / 10f64.powf(snr_db / 20.0))
+        .collect())
 }

@@ -3,8 +3,18 @@
 //! MN/m keys) onto it; nothing here knows about files or flags.
 
 use super::element::ShaftMaterial;
-use super::reduce::Damping;
 use crate::gear::{GearGeometry, Method};
+
+/// Damping parameters (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Damping {
+    /// Mesh damping ratio ζ_m: c_m = 2·ζ_m·sqrt(k̄·M_eq).
+    pub mesh_ratio: f64,
+    /// Rayleigh α (1/s).
+    pub alpha: f64,
+    /// Rayleigh β (s).
+    pub beta: f64,
+}
 
 /// Mass properties of one gear body.
 #[derive(Debug, Clone, Copy, PartialEq)]
