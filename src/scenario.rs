@@ -203,7 +203,7 @@ impl Scenario {
                         return Err(err(line, &key(k), format!("{v}: must be finite")));
                     }
                     reqs.push(ControlRequest::with_value(code, v));
-                    text_parts.push(format!("{} {v} {unit}", k.split('_').next().unwrap()));
+                    text_parts.push(format!("{} {v} {unit}", k.split('_').next().unwrap_or(k)));
                 }
             }
             if s.no_noise == Some(true) {

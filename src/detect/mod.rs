@@ -24,6 +24,6 @@ pub mod settings;
 pub mod state;
 
 pub use latch::{AlarmLatch, Reason};
-pub use monitor::{Feed, FrameIn, Monitor, Status};
+pub use monitor::{Feed, Monitor};
 pub use settings::DetectorConfig;
-pub use state::{Event, EventKind, Indicators, State, StateChange, Trend};
+pub use state::{Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Trend};

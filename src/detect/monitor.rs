@@ -27,23 +27,10 @@ use super::reference::Reference;
 use super::resample::Revolution;
 use super::settings::DetectorConfig;
 use super::state::{
-    Event, EventKind, Indicators, State, StateChange, Thresholds, Trend, now_rfc3339,
+    Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Thresholds, Trend,
+    now_rfc3339,
 };
 use std::sync::Arc;
-
-/// What the monitor takes from a frame: the measurement channel and the header fields a
-/// real acquisition system has (no ground truth).
-#[derive(Debug, Clone, Copy)]
-pub struct FrameIn<'a> {
-    pub sequence: u64,
-    pub first_sample: u64,
-    pub sample_rate_hz: f64,
-    pub speed_rpm: f64,
-    pub load_nm: f64,
-    pub angle_driving_rad: f64,
-    pub angle_driven_rad: f64,
-    pub samples: &'a [f32],
-}
 
 /// An owned frame waiting for the next one's start angles.
 struct Held {
@@ -56,21 +43,6 @@ struct Held {
     x: Vec<f64>,
     /// Off the reference's operating point when it arrived.
     off: bool,
-}
-
-/// Per-machine status for status queries.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Status {
-    pub machine: String,
-    pub state: State,
-    pub reason: String,
-    pub baseline_ready: bool,
-    pub frames_processed: u64,
-    pub gaps_seen: u64,
-    pub revolutions: u64,
-    pub reference_speed_rpm: Option<f64>,
-    pub indicators: Indicators,
-    pub acknowledged: bool,
 }
 
 /// The input's condition, from the frames and their deadline.
@@ -552,3 +524,7 @@ impl Monitor {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "monitor_tests.rs"]
+mod tests;

@@ -7,10 +7,11 @@
 //! to the cracked stiffness table, and run on. Alarms before the onset are false alarms.
 
 use super::baseline::Baseline;
-use super::monitor::{FrameIn, Monitor};
+use super::monitor::Monitor;
 use super::reference::Reference;
 use super::reference::reference_for;
 use super::settings::DetectorConfig;
+use super::state::FrameIn;
 use super::state::{Event, EventKind, State, StateChange};
 use crate::gear::{CrackSpec, MeshStiffness};
 use crate::rotor::Gearbox;

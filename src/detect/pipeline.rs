@@ -37,8 +37,12 @@ impl Average {
             *s += v;
         }
         // The revolution leaving the window lends its buffer to the one entering.
-        let mut slot = if self.ring.len() >= self.k {
-            let old = self.ring.pop_front().unwrap();
+        let leaving = if self.ring.len() >= self.k {
+            self.ring.pop_front()
+        } else {
+            None
+        };
+        let mut slot = if let Some(old) = leaving {
             for (s, v) in self.sum.iter_mut().zip(&old) {
                 *s -= v;
             }
@@ -213,7 +217,10 @@ impl Processing {
         } = &mut p.scratch;
         match &p.baseline {
             Some(b) => b.template.predict(slot, delta, pred),
-            None => p.learner.template().unwrap().predict(slot, delta, pred),
+            None => match p.learner.template() {
+                Some(t) => t.predict(slot, delta, pred),
+                None => return Outcome::Template,
+            },
         }
         d.clear();
         d.extend(r.iter().zip(pred.iter()).map(|(a, b)| a - b));
@@ -287,7 +294,9 @@ impl Processing {
         if !p.fast.full() {
             return Outcome::Learning(Box::new(ind));
         }
-        let b = p.baseline.as_ref().unwrap();
+        let Some(b) = p.baseline.as_ref() else {
+            return Outcome::Learning(Box::new(ind));
+        };
         ind.na4 = indicators::na4_star(filt, b.classic_variance);
         ind.rms_change_pct = stats::relative_change_pct(ind.rms, b.rms.mean);
         ind.kurtosis_change_pct = stats::relative_change_pct(ind.kurtosis, b.kurtosis.mean);

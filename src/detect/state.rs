@@ -131,6 +131,35 @@ pub struct StateChange {
     pub thresholds: Thresholds,
 }
 
+/// What the monitor takes from a frame: the measurement channel and the header fields a
+/// real acquisition system has (no ground truth).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameIn<'a> {
+    pub sequence: u64,
+    pub first_sample: u64,
+    pub sample_rate_hz: f64,
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+    pub angle_driving_rad: f64,
+    pub angle_driven_rad: f64,
+    pub samples: &'a [f32],
+}
+
+/// Per-machine status for status queries.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Status {
+    pub machine: String,
+    pub state: State,
+    pub reason: String,
+    pub baseline_ready: bool,
+    pub frames_processed: u64,
+    pub gaps_seen: u64,
+    pub revolutions: u64,
+    pub reference_speed_rpm: Option<f64>,
+    pub indicators: Indicators,
+    pub acknowledged: bool,
+}
+
 /// One line of the trend log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trend {

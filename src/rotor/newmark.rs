@@ -117,7 +117,10 @@ fn rows<const B: usize, const FMA: bool>(
     for j in 0..n {
         let (x, z) = (a[j], b[j]);
         let o = j * st + row0;
+        // cannot fail: each slice is exactly B long (an out-of-range o would panic on the
+        // slicing, and `stride` pads the columns so that it cannot be).
         let cl: &[f64; B] = pl[o..o + B].try_into().expect("block in range");
+        // cannot fail: as above.
         let cd: &[f64; B] = pd[o..o + B].try_into().expect("block in range");
         for r in 0..B {
             if FMA {

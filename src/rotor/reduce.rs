@@ -64,7 +64,7 @@ impl ReducedModel {
                 let pb = dot(&col(&phi, b), &mn).abs();
                 pa.total_cmp(&pb)
             })
-            .unwrap();
+            .ok_or_else(|| EigenError("the model has no modes".into()))?;
         let wcut = cutoff_hz.map(|f| (2.0 * std::f64::consts::PI * f).powi(2));
         // Each candidate vector travels with K̄ times itself, known exactly from identities
         // (K̄φ = λMφ, K̄·K̄⁺V = V, K̄·K̄⁺F = F, K̄n = 0): forming Φᵀ·K̄·Φ by products in
