@@ -2,16 +2,25 @@
 //!
 //! The physics follows "Fault Feature Analysis of a Cracked Gear Coupled Rotor System"
 //! (the paper in the project's shared folder):
-//! - [`gear`]: the improved time-varying mesh stiffness (TVMS), healthy and cracked.
-//! - [`cli`]: flags shared by every binary (the crack state).
-//! - [`config`]: the gearbox description (TOML), validated, with embedded defaults.
-//! - [`detect`]: the crack detector (healthy-model residual, indicators, alarm states).
+//! Layers, bottom to top (a file imports only its own layer and those below;
+//! `tests/layering.rs` checks it):
+//! - [`quad`], [`simd`]: quadrature and interpolation; cache-line-aligned buffers and the
+//!   vector-kernel choice ([`simd::Kernel`]).
+//! - [`gear`]: the improved time-varying mesh stiffness, healthy and cracked
+//!   ([`gear::GearPair`], [`gear::CrackSpec`], [`gear::MeshStiffness`]).
+//! - [`signal`]: statistics, spectra, decimation ([`signal::decimate::Decimator`]).
+//! - [`rotor`]: the geared rotor from its SI description ([`rotor::Gearbox`]): FE model
+//!   ([`rotor::RotorModel`]), modes, reduction, Newmark ([`rotor::ModalNewmark`]) and the
+//!   stepping [`rotor::Simulator`].
+//! - [`detect`]: the crack detector ([`detect::Monitor`]: healthy-model residual,
+//!   indicators, alarm states with [`detect::AlarmLatch`]).
+//! - [`config`], [`cli`]: the gearbox file ([`config::Config`], validated, embedded
+//!   defaults) and the flags every binary shares, mapped onto the layers' own types.
+//! - [`ipc`]: iceoryx2 services and wire types ([`ipc::FrameHeader`],
+//!   [`ipc::publish::FramePublisher`], [`ipc::subscribe::FrameSubscriber`]).
 //! - [`scenario`]: crack-growth scenario files.
-//! - [`rotor`]: the geared rotor FE model, modes and time integration.
-//! - [`signal`]: statistics, spectra, decimation.
-//! - [`ipc`]: iceoryx2 services, node setup and the frame header wire format.
-//! - [`quad`]: quadrature and interpolation helpers.
-//! - [`simd`]: cache-line-aligned buffers for the vector kernels.
+//! - [`daemon`]: the simulator and detector daemons as types
+//!   ([`daemon::sim::SimDaemon`], [`daemon::detect::DetectDaemon`]).
 //!
 //! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
 //! degrees appear only at the edges (config keys, CLI flags, printed output), and then

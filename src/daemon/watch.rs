@@ -371,7 +371,7 @@ fn load_baseline(p: &std::path::Path) -> Result<Baseline, String> {
     serde_json::from_str(&text).map_err(|e| e.to_string())
 }
 
-/// The baseline file of one of several machines: "-<machine>" before the extension.
+/// The baseline file of one of several machines: `-<machine>` before the extension.
 pub fn baseline_path(base: &std::path::Path, machine: &str, several: bool) -> PathBuf {
     if !several {
         return base.to_path_buf();

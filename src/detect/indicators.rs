@@ -176,7 +176,7 @@ impl MatchedFilter {
         }
     }
 
-    /// max over lags m of Σ_j x[j]·s[j − m] / ‖s‖.
+    /// max over lags m of `Σ_j x[j]·s[j − m]` / ‖s‖.
     pub fn peak(&mut self, x: &[f64]) -> f64 {
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);

@@ -1,15 +1,22 @@
 //! The crack detector: a healthy model of the gearbox, the residual of the measured
 //! signal against it, indicators per driven-gear revolution, and alarm states.
 //!
-//! - [`settings`]: the `[detector]` config section.
-//! - [`reference`]: the detector's own model at an operating point (healthy response as
-//!   a function of shaft angle; crack-depth sweep for severity).
+//! Built on [`crate::rotor`] (its reference model is the same physics, ideal and healthy)
+//! and [`crate::signal`]; knows nothing of files, processes or shared memory.
+//!
+//! - [`settings`]: [`DetectorConfig`], the `[detector]` settings.
+//! - [`reference`](mod@reference): the detector's own model at an operating point
+//!   ([`reference::Reference`]: healthy response as a function of shaft angle, crack-depth
+//!   sweep for severity), built by [`reference::reference_for`].
 //! - [`resample`]: angle-domain revolutions from samples and angles.
-//! - [`indicators`]: order filtering and indicator arithmetic.
-//! - [`baseline`]: what is learnt from the healthy start of each operating point.
-//! - [`monitor`]: frames in, states out, for one machine; `pipeline` does its
+//! - [`indicators`]: order filtering, matched filter and indicator arithmetic.
+//! - [`baseline`]: what is learnt from the healthy start of each operating point
+//!   ([`baseline::Baseline`]).
+//! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; `pipeline` does its
 //!   per-revolution work.
-//! - [`state`]: states and log records.
+//! - [`latch`]: [`AlarmLatch`] (persistence, latching, acknowledgement) and [`Reason`].
+//! - [`state`]: states, the frame view [`FrameIn`], and the records emitted
+//!   ([`StateChange`], [`Trend`], [`Status`]), serialised as JSON lines.
 //! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
 
 pub mod baseline;

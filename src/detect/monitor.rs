@@ -14,7 +14,7 @@
 //! machine across revolutions.
 //!
 //! The state has two parts: the input's condition ([`Feed`]: waiting, live, off the
-//! modelled range, stale) and the judgement's stage ([`Stage`]: idle, preparing a
+//! modelled range, stale) and the judgement's stage (`Stage`: idle, preparing a
 //! reference, running with or without a pending resynchronisation); the alarm latch is
 //! [`AlarmLatch`]. The reported state and its [`Reason`] follow from those three.
 //!

@@ -15,6 +15,12 @@
 //! Test isolation: `GEARWATCH_IOX_PREFIX` sets iceoryx2's `global.prefix`, so parallel
 //! tests (and several installations on one host) do not see each other's services.
 //! API details verified from the 0.10 sources are in `NOTES-iceoryx2-0.10.md` here.
+//!
+//! Files: [`frame`] ([`FrameHeader`], the view a monitor takes of it), [`publish`]
+//! ([`publish::FramePublisher`]), [`subscribe`] ([`subscribe::FrameSubscriber`]),
+//! [`control`] and [`control_port`] (the simulator's control request/reply, its server
+//! and one round trip), [`detector`] (status/ack, the alarm service, the typed
+//! [`detector::DetectorStatus`]), `errors.rs` (iceoryx2's open errors onto [`IpcError`]).
 
 pub mod control;
 pub mod control_port;

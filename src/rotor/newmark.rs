@@ -20,7 +20,7 @@
 //! conditioned where x and y modes nearly coincide, costing 1e-3 of accuracy and once a
 //! non-converging eigen-solve. The dense form is robust and fast enough.)
 //!
-//! [`PhysicalNewmark`] (in `physical.rs`) is the textbook form in physical coordinates:
+//! [`super::physical::PhysicalNewmark`] is the textbook form in physical coordinates:
 //! slower, the reference the modal integrator must reproduce.
 
 use super::linalg::{dot, mat_vec};
