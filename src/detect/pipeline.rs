@@ -358,3 +358,30 @@ impl Processing {
         }))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The running sum is the mean of the last K revolutions, also after the window
+    /// slides, and a cleared average starts again from nothing.
+    #[test]
+    fn the_average_is_the_mean_of_the_last_k_revolutions() {
+        let mut a = Average::new(3, 2);
+        let mut m = Vec::new();
+        for (i, r) in [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]]
+            .iter()
+            .enumerate()
+        {
+            a.push(r);
+            assert_eq!(a.full(), i >= 2);
+        }
+        a.mean(&mut m);
+        assert_eq!(m, vec![5.0, 6.0]);
+        a.clear();
+        assert!(!a.full());
+        a.push(&[2.0, 2.0]);
+        a.mean(&mut m);
+        assert_eq!(m, vec![2.0, 2.0]);
+    }
+}

@@ -181,3 +181,52 @@ pub enum Event {
 pub fn now_rfc3339() -> String {
     humantime::format_rfc3339_millis(std::time::SystemTime::now()).to_string()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The alarm line keeps the keys other programs read, spells states and events as
+    /// the log does, and reads back into the same record.
+    #[test]
+    fn an_alarm_line_keeps_its_keys_and_round_trips() {
+        let c = StateChange {
+            time: "2026-12-16T00:00:00.000Z".into(),
+            machine: "m".into(),
+            event: EventKind::StateChange,
+            state: State::Alert,
+            previous_state: State::Ok,
+            reason: "r".into(),
+            sequence: 3,
+            sample_index: 4096,
+            speed_rpm: 1000.0,
+            load_nm: 50.0,
+            estimated_depth_mm: Some(1.3),
+            depth_range_mm: Some([1.1, 1.5]),
+            indicators: Indicators::default(),
+            thresholds: Thresholds::default(),
+        };
+        let line = serde_json::to_string(&c).unwrap();
+        let j: serde_json::Value = serde_json::from_str(&line).unwrap();
+        assert_eq!(j["event"], "state_change");
+        assert_eq!(
+            (j["state"].as_str(), j["previous_state"].as_str()),
+            (Some("ALERT"), Some("OK"))
+        );
+        assert_eq!(j["depth_range_mm"], serde_json::json!([1.1, 1.5]));
+        for k in [
+            "time",
+            "machine",
+            "reason",
+            "sequence",
+            "sample_index",
+            "indicators",
+            "thresholds",
+        ] {
+            assert!(j.get(k).is_some(), "{k}");
+        }
+        assert_eq!(serde_json::from_str::<StateChange>(&line).unwrap(), c);
+        assert_eq!(State::from_code(State::NotOk.code()), Some(State::NotOk));
+        assert_eq!(State::from_code(4), None);
+    }
+}

@@ -66,12 +66,39 @@ pub(super) fn noise_source(
     let dists = (0..channels)
         .map(|c| {
             let s = sigma.get(c).copied().unwrap_or(0.0);
-            Normal::new(0.0, s).map_err(|_| {
+            // rand_distr takes a negative σ (mirrored); refuse it here, with non-finite ones.
+            let bad = || {
                 SimError::Invalid(format!(
                     "noise sigma {s} m/s² on channel {c}: must be a finite number >= 0"
                 ))
-            })
+            };
+            if !(s.is_finite() && s >= 0.0) {
+                return Err(bad());
+            }
+            Normal::new(0.0, s).map_err(|_| bad())
         })
         .collect::<Result<_, _>>()?;
     Ok((ChaCha8Rng::seed_from_u64(seed), dists))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_name_the_field_and_the_range() {
+        assert!(check_operating(1000.0, 50.0).is_ok());
+        let e = check_operating(f64::NAN, 50.0).unwrap_err().to_string();
+        assert!(e.starts_with("speed_rpm = NaN"), "{e}");
+        let e = check_operating(1000.0, -1.0).unwrap_err().to_string();
+        assert!(e.starts_with("load_nm = -1"), "{e}");
+        assert!(check_snr(20.0).is_ok());
+        for bad in [-7000.0, f64::INFINITY, f64::NAN, 201.0] {
+            let e = check_snr(bad).unwrap_err().to_string();
+            assert!(e.contains("noise_snr_db") && e.contains("-40..=200"), "{e}");
+        }
+        assert!(noise_source(&[0.1, 0.0], 2, 1).is_ok());
+        let e = noise_source(&[0.1, -1.0], 2, 1).unwrap_err().to_string();
+        assert!(e.contains("channel 1"), "{e}");
+    }
 }

@@ -1,92 +1,21 @@
-//! The simulator daemon: runs the geared-rotor model continuously and publishes
-//! acceleration frames on `gearwatch/<machine>/accel` (iceoryx2 shared memory, zero copy).
-//!
-//! Control (`gearwatch/<m>/control`): status, set/clear crack, set speed, set load, set
-//! noise. Each change is checked at once (a rejected request changes nothing), prepared on
-//! a [`Worker`] (stiffness table, noise σ at the new operating point) and switched in at a
-//! frame boundary; the reply says from which sample it applies. SIGHUP reloads the
-//! config's runtime-changeable values (operating speed and load, simulation.noise_snr_db);
-//! a bad file is refused and logged, and the daemon keeps its old config.
-//!
-//! [`SimCore`] is the machine and its control logic without ports (tested in-process);
-//! [`SimDaemon`] adds the publisher, the control server and pacing.
+//! The simulated machine and its control logic, without ports: the state in force,
+//! requests checked and turned into changes, changes prepared on a [`Worker`] and
+//! switched in at a frame boundary, SIGHUP reloads, and the frames themselves. Tested
+//! in-process (`tests.rs`), no iceoryx2 needed.
 
-use super::worker::{Worker, WorkerError, take_finished};
-use super::{DaemonError, Signals, error_chain, machine_name};
+use super::SimSettings;
 use crate::config::{Config, Which};
+use crate::daemon::worker::{Worker, WorkerError, take_finished};
+use crate::daemon::{DaemonError, error_chain};
 use crate::gear::{CrackSpec, MeshStiffness};
 use crate::ipc::control::{ControlReply, ControlRequest, kind};
-use crate::ipc::{self, FORMAT_VERSION, FrameHeader, control_port, publish::FramePublisher};
+use crate::ipc::{FORMAT_VERSION, FrameHeader};
 use crate::rotor::limits::check_operating;
 use crate::rotor::sim::{Block, SimOptions, Simulator, check_snr, noise_sigma_for_snr};
 use crate::rotor::{Gearbox, SimError};
-use iceoryx2::active_request::ActiveRequest;
-use iceoryx2::port::server::Server;
-use iceoryx2::prelude::ipc as ioxipc;
 use std::collections::VecDeque;
-use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
-
-/// How fast to run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Pace {
-    /// As fast as possible.
-    Max,
-    /// A multiple of wall-clock time (1 = real time).
-    Factor(f64),
-}
-
-impl std::str::FromStr for Pace {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "realtime" => Ok(Pace::Factor(1.0)),
-            "max" => Ok(Pace::Max),
-            x => match x.parse::<f64>() {
-                Ok(f) if f.is_finite() && f > 0.0 => Ok(Pace::Factor(f)),
-                _ => Err(format!(
-                    "{x:?}: use realtime, max, or a positive number (multiple of real time)"
-                )),
-            },
-        }
-    }
-}
-
-/// What the simulator daemon is started with (the command line).
-#[derive(Debug, Clone)]
-pub struct SimSettings {
-    /// Gearbox configuration; the embedded one when `None`.
-    pub config: Option<PathBuf>,
-    /// Machine name (default: the config's).
-    pub machine: Option<String>,
-    pub pace: Pace,
-    /// Seed of the measurement noise.
-    pub seed: u64,
-    /// Simulate the ideal gearbox (no plant deviations).
-    pub ideal: bool,
-    /// Noise SNR (dB); the config's `simulation.noise_snr_db` when `None`.
-    pub noise_snr_db: Option<f64>,
-    /// No measurement noise at all.
-    pub no_noise: bool,
-    /// Samples per channel per frame.
-    pub frame_samples: usize,
-}
-
-impl Default for SimSettings {
-    fn default() -> Self {
-        Self {
-            config: None,
-            machine: None,
-            pace: Pace::Factor(1.0),
-            seed: 1,
-            ideal: false,
-            noise_snr_db: None,
-            no_noise: false,
-            frame_samples: 1024,
-        }
-    }
-}
+use std::time::Instant;
 
 /// The simulated machine's state in force (what status replies report).
 #[derive(Debug, Clone, PartialEq)]
@@ -131,11 +60,11 @@ pub enum Requested {
 
 /// The machine and its control logic, without ports.
 pub struct SimCore {
-    settings: SimSettings,
+    pub(super) settings: SimSettings,
     cfg: Config,
     gearbox: Gearbox,
     opts: SimOptions,
-    sim: Simulator,
+    pub(super) sim: Simulator,
     state: MachineState,
     /// The change being prepared, and whether a requester waits for its reply.
     worker: Option<Worker<Prepared, SimError>>,
@@ -518,144 +447,3 @@ impl SimCore {
         self.seq as f64 * self.settings.frame_samples as f64 / self.sim.sample_rate()
     }
 }
-
-type PendingRequest = ActiveRequest<ioxipc::Service, ControlRequest, (), ControlReply, ()>;
-
-/// The simulator daemon: [`SimCore`] plus its ports and pacing.
-pub struct SimDaemon {
-    core: SimCore,
-    machine: String,
-    publisher: FramePublisher,
-    server: Server<ioxipc::Service, ControlRequest, (), ControlReply, ()>,
-    /// The requester waiting for the change in preparation.
-    pending: Option<PendingRequest>,
-    // Kept last: the ports above must drop before their node.
-    _node: iceoryx2::node::Node<ioxipc::Service>,
-}
-
-impl SimDaemon {
-    /// Builds the model and opens the frame and control services.
-    pub fn new(settings: SimSettings) -> Result<Self, DaemonError> {
-        let core = SimCore::new(settings)?;
-        let machine = machine_name(core.config(), core.settings.machine.as_deref())?;
-        let node = ipc::node(&format!("gearwatch-sim-{machine}"))?;
-        let nch = core.sim.channels();
-        let publisher = FramePublisher::new(&node, &machine, nch, core.settings.frame_samples)?;
-        let server = control_port::server(&node, &machine)?;
-        tracing::info!(
-            machine = %machine, channels = nch, samples = core.settings.frame_samples,
-            sample_rate_hz = core.sim.sample_rate(), plant = !core.settings.ideal,
-            pace = ?core.settings.pace, "publishing on {}", ipc::accel_service(&machine)
-        );
-        Ok(Self {
-            core,
-            machine,
-            publisher,
-            server,
-            pending: None,
-            _node: node,
-        })
-    }
-
-    /// Publishes until a stop is requested; serves control and reloads between frames.
-    pub fn run(&mut self, signals: &Signals) -> Result<(), DaemonError> {
-        let start = Instant::now();
-        let mut published = 0u64;
-        while !signals.stopping() {
-            self.finish_changes();
-            if signals.take_reload() {
-                self.reload();
-            }
-            self.serve_control()?;
-            self.publish()?;
-            published += 1;
-            self.pace(start, published, signals);
-        }
-        let wall = start.elapsed().as_secs_f64();
-        tracing::info!(
-            machine = %self.machine,
-            frames = self.core.frames(),
-            simulated_s = self.core.simulated_s(),
-            pace_achieved = self.core.simulated_s() / wall.max(1e-9),
-            "stopped"
-        );
-        Ok(())
-    }
-
-    /// Switches in a prepared change and answers its requester.
-    fn finish_changes(&mut self) {
-        if let Some(reply) = self.core.poll()
-            && let Some(p) = self.pending.take()
-        {
-            let _ = p.send_copy(reply);
-        }
-    }
-
-    /// SIGHUP.
-    fn reload(&mut self) {
-        match self.core.reload() {
-            Ok(_) => {}
-            Err(e) => tracing::error!(
-                "SIGHUP: config not reloaded, keeping the old one: {}",
-                error_chain(&e)
-            ),
-        }
-    }
-
-    /// Answers the control requests that arrived.
-    fn serve_control(&mut self) -> Result<(), DaemonError> {
-        loop {
-            let req = match self.server.receive() {
-                Ok(Some(req)) => req,
-                Ok(None) => return Ok(()),
-                Err(e) => {
-                    // A broken request must not stop the machine: log it and go on.
-                    tracing::error!("control receive failed: {e}");
-                    return Ok(());
-                }
-            };
-            let r = *req.payload();
-            match self.core.request(&r) {
-                Requested::Reply(reply) => {
-                    let _ = req.send_copy(*reply);
-                }
-                Requested::Started => self.pending = Some(req),
-            }
-        }
-    }
-
-    /// Runs one frame and publishes it in place in shared memory.
-    fn publish(&mut self) -> Result<(), DaemonError> {
-        let (header, block) = self.core.next_frame();
-        let s = header.samples as usize;
-        self.publisher
-            .publish(header, |i| block.channels[i / s][i % s] as f32)?;
-        Ok(())
-    }
-
-    /// Sleeps until frame `published` is due at the pace factor, in short slices so a
-    /// stop request is served within ~10 ms.
-    fn pace(&self, start: Instant, published: u64, signals: &Signals) {
-        let Pace::Factor(f) = self.core.settings.pace else {
-            return;
-        };
-        let frame_s = self.core.settings.frame_samples as f64 / self.core.sim.sample_rate();
-        let due = start + Duration::from_secs_f64(published as f64 * frame_s / f);
-        while !signals.stopping() {
-            let now = Instant::now();
-            if now >= due {
-                break;
-            }
-            std::thread::sleep((due - now).min(Duration::from_millis(10)));
-        }
-    }
-}
-
-/// gearwatch-sim's whole run: the daemon until SIGINT/SIGTERM.
-pub fn run(settings: SimSettings, signals: &Signals) -> Result<(), DaemonError> {
-    SimDaemon::new(settings)?.run(signals)
-}
-
-#[cfg(test)]
-#[path = "sim_tests.rs"]
-mod tests;

@@ -3,6 +3,10 @@
 
 use super::*;
 use crate::config::DEFAULT_TOML;
+use crate::daemon::worker::WorkerError;
+use crate::gear::CrackSpec;
+use crate::ipc::control::kind;
+use crate::rotor::SimError;
 use std::time::{Duration, Instant};
 
 fn settings() -> SimSettings {
