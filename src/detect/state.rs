@@ -3,7 +3,19 @@
 //! types deserialise those lines: `gearctl`, the tests and other programs read them
 //! through these structs, so a key renamed here is renamed everywhere.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// serde_json writes a non-finite f64 as `null`; this reads `null` back as NaN, so a
+/// record with a not-yet-defined indicator (NaN) survives the round trip.
+pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// As [`f64_or_nan`] for an optional pair (a depth range with a NaN bound).
+pub fn pair_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    Ok(Option::<[Option<f64>; 2]>::deserialize(d)?
+        .map(|[a, b]| [a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN)]))
+}
 
 /// Monitor state of one machine, ordered by severity for OK/ALERT/DANGER.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -49,40 +61,63 @@ pub struct Indicators {
     /// Driven-gear revolution number.
     pub revolution: i64,
     /// Original signal, one revolution (eqs. 30–31) and change vs baseline (eq. 32, %).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub rms: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub kurtosis: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub rms_change_pct: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub kurtosis_change_pct: f64,
     /// Model residual minus its learnt repeatable part, one revolution.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub residual_rms: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub residual_kurtosis: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub residual_rms_change_pct: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub residual_kurtosis_change_pct: f64,
     /// Synchronous averages of that residual (fast, slow) with shaft and mesh orders
     /// removed: RMS, kurtosis, and peak power over a window of a few teeth.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub tsa_residual_rms: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub tsa_residual_kurtosis: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub peak_power_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub peak_power_slow: f64,
     /// Their distance from the baseline in baseline σ (decision statistics).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub z_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub z_slow: f64,
     /// Whitened matched filter (the model's crack signature, best lag, orders weighted by
     /// the inverse null power: dimensionless) on both averages, and its distance from the
     /// baseline in σ (decision statistics). The plain filter's m/s² amplitude is what the
     /// depth estimate inverts.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub matched_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub z_matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub z_matched_slow: f64,
     /// Classic, model-free view on the TSA of the raw signal: crest factor, FM4 of the
     /// difference signal, NA4* and sideband energy ratio of the residual.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub crest_factor: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub fm4: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub na4: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub sideband_energy_ratio: f64,
     /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range.
     pub estimated_depth_mm: Option<f64>,
+    #[serde(deserialize_with = "pair_or_nan")]
     pub depth_range_mm: Option<[f64; 2]>,
 }
 
@@ -90,14 +125,23 @@ pub struct Indicators {
 /// dimensionless).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Thresholds {
+    #[serde(deserialize_with = "f64_or_nan")]
     pub alert_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub alert_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub clear_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub clear_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub alert_matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub alert_matched_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub clear_matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub clear_matched_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub danger_depth_mm: f64,
 }
 
@@ -123,9 +167,12 @@ pub struct StateChange {
     pub reason: String,
     pub sequence: u64,
     pub sample_index: u64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub speed_rpm: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
     pub load_nm: f64,
     pub estimated_depth_mm: Option<f64>,
+    #[serde(deserialize_with = "pair_or_nan")]
     pub depth_range_mm: Option<[f64; 2]>,
     pub indicators: Indicators,
     pub thresholds: Thresholds,
@@ -203,10 +250,18 @@ mod tests {
             load_nm: 50.0,
             estimated_depth_mm: Some(1.3),
             depth_range_mm: Some([1.1, 1.5]),
-            indicators: Indicators::default(),
+            indicators: Indicators {
+                kurtosis: f64::NAN,
+                ..Indicators::default()
+            },
             thresholds: Thresholds::default(),
         };
         let line = serde_json::to_string(&c).unwrap();
+        // NaN goes out as null and comes back as NaN (PartialEq would fail on NaN, so
+        // compare the JSON).
+        let back: StateChange = serde_json::from_str(&line).unwrap();
+        assert!(back.indicators.kurtosis.is_nan());
+        assert_eq!(serde_json::to_string(&back).unwrap(), line);
         let j: serde_json::Value = serde_json::from_str(&line).unwrap();
         assert_eq!(j["event"], "state_change");
         assert_eq!(
@@ -225,7 +280,6 @@ mod tests {
         ] {
             assert!(j.get(k).is_some(), "{k}");
         }
-        assert_eq!(serde_json::from_str::<StateChange>(&line).unwrap(), c);
         assert_eq!(State::from_code(State::NotOk.code()), Some(State::NotOk));
         assert_eq!(State::from_code(4), None);
     }

@@ -218,7 +218,9 @@ pub fn request_with(
 /// Processing time of one frame in the detector (µs): the latest and the largest.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Latency {
+    #[serde(deserialize_with = "crate::detect::state::f64_or_nan")]
     pub last: f64,
+    #[serde(deserialize_with = "crate::detect::state::f64_or_nan")]
     pub max: f64,
 }
 
@@ -235,6 +237,7 @@ pub struct DetectorStatus {
     pub frames_rejected: u64,
     /// Age of the latest frame when its processing ended: send (CLOCK_MONOTONIC) to
     /// decision (µs).
+    #[serde(deserialize_with = "crate::detect::state::f64_or_nan")]
     pub frame_to_decision_us: f64,
 }
 

@@ -197,7 +197,15 @@ pub fn status(a: StatusArgs) -> Result<()> {
         Duration::from_millis(500),
     )
     .ok()
-    .and_then(|m| m.parse::<gearwatch::ipc::detector::DetectorStatus>().ok());
+    .and_then(
+        |m| match m.parse::<gearwatch::ipc::detector::DetectorStatus>() {
+            Ok(d) => Some(d),
+            Err(e) => {
+                eprintln!("gearctl: the detector's status does not parse: {e}");
+                None
+            }
+        },
+    );
     if a.json {
         let mut j = reply_json(&machine, &r);
         j["detector"] = serde_json::to_value(&det)?;

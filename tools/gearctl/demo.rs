@@ -177,7 +177,14 @@ pub fn run(a: DemoArgs) -> Result<()> {
             Duration::from_secs(2),
         )
         .ok()
-        .and_then(|m| m.parse().ok());
+        .and_then(|m| match m.parse() {
+            Ok(d) => Some(d),
+            Err(e) => {
+                // A reply that does not parse is a version mismatch or a bug: say so.
+                eprintln!("gearctl: the detector's status does not parse: {e}");
+                None
+            }
+        });
         while let Some(m) = alarms.receive().context("receiving alarms")? {
             let c: StateChange = match m.payload().parse() {
                 Ok(c) => c,
