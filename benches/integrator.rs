@@ -3,7 +3,9 @@
 //! stepping, setup excluded) at the default settings, ideal and with plant deviations,
 //! reduced and full. Target: real-time factor ≥ 20 at the default settings.
 //!
-//! Run: `cargo bench --bench integrator`. The real-time factors are printed at the end.
+//! Run: `cargo bench --bench integrator`. The CPU, its vector features and the kernel
+//! that runs are printed first, the real-time factors at the end. `GEARWATCH_KERNEL=avx2`
+//! (or `portable`) forces a kernel, so an AVX-512 machine measures the AVX2 figures.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use gearwatch::config::{Config, Which};
@@ -12,6 +14,7 @@ use gearwatch::rotor::RotorModel;
 use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
 use gearwatch::rotor::{Damping, ReducedModel};
 use gearwatch::rotor::{ModalNewmark, StepInput};
+use gearwatch::simd::Kernel;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -98,7 +101,39 @@ fn real_time_factors() {
     }
 }
 
+/// The CPU model and the vector features the kernels depend on.
+fn machine() {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let features: Vec<&str> = [
+        ("avx512f", Kernel::Avx512.available()),
+        ("avx2+fma", Kernel::Avx2.available()),
+    ]
+    .into_iter()
+    .filter_map(|(n, on)| on.then_some(n))
+    .collect();
+    println!(
+        "\nCPU: {cpu}; cores: {}; vector features: {}; kernel in use: {} (GEARWATCH_KERNEL={})\n",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        if features.is_empty() {
+            "none".into()
+        } else {
+            features.join(", ")
+        },
+        Kernel::detect().name(),
+        std::env::var("GEARWATCH_KERNEL").unwrap_or_else(|_| "unset".into()),
+    );
+}
+
 fn all(c: &mut Criterion) {
+    machine();
     integrator(c);
     real_time_factors();
 }

@@ -274,3 +274,42 @@ fn improved_vs_traditional_on_table_1_pairs() {
     // Near 41 teeth the circles nearly coincide and the two models are closest.
     assert!(r41.abs() < r22.abs().min(r62.abs()), "41 teeth: {r41}");
 }
+
+/// At every pair entry of a revolution, sampled the way `gearctl tvms --csv` samples
+/// (angle = T·periods·i/n, which rounds a hair to either side of i·T), the value is the
+/// right side's (the entering pair included), never the left side's: an interpolated
+/// file then has no false once-per-revolution steps. Both sides differ by the jump.
+#[test]
+fn jumps_are_sampled_on_the_same_side_at_every_entry() {
+    let pair = paper_pair(Method::Improved);
+    let t = MeshStiffness::build(&pair, None, 40).unwrap();
+    let period = t.mesh_period();
+    let teeth = 75usize;
+    let per = 360usize;
+    let n = per * teeth;
+    let (mut left_side, mut jumps) = (0, 0);
+    for k in 0..teeth {
+        let i = k * per;
+        let angle = period * teeth as f64 * i as f64 / n as f64;
+        let at = t.at(angle);
+        let right = t.at(k as f64 * period + 1e-6 * period);
+        let left = t.at(k as f64 * period - 1e-6 * period);
+        let jump = (right - left).abs();
+        assert!(
+            jump > 0.05 * right,
+            "period {k}: no jump at entry ({left} -> {right})"
+        );
+        jumps += 1;
+        if (at - right).abs() > 1e-3 * jump {
+            left_side += 1;
+        }
+        // The zero-width window agrees with the point value there.
+        let w0 = t.at_window(angle, 0.0);
+        assert!((w0 - at).abs() <= 1e-12 * at, "period {k}: {w0} vs {at}");
+    }
+    assert_eq!(jumps, teeth);
+    assert_eq!(
+        left_side, 0,
+        "{left_side} of {teeth} entries sampled on the left side"
+    );
+}

@@ -107,15 +107,22 @@ impl MeshStiffness {
     }
 
     /// Total mesh stiffness (N/m) at pinion angle `theta` (rad, any real value).
+    ///
+    /// Right-continuous: at a pair's entry the value includes the entering pair, at its
+    /// exit it excludes the leaving one (each pair counts over [entry, exit)). An angle
+    /// within [`SNAP`] mesh periods of a jump counts as on it, so that an angle computed
+    /// as i·T (or i·T·p/m), which rounds a hair to either side, always lands on the same
+    /// side of the jump.
     #[inline]
     pub fn at(&self, theta: f64) -> f64 {
         let rev = self.revolution();
         let th = theta - floor_fast(theta * self.inv_rev) * rev;
-        let n = floor_fast(th * self.inv_period);
+        let n = floor_fast(th * self.inv_period + SNAP);
         let mut pair = n as i64;
         let mut local = th - n * self.period;
         let mut k = 0.0;
-        while local < self.span {
+        let exit = self.span - SNAP * self.period;
+        while local < exit {
             // pair ∈ [−3, N2] here (th ∈ [0, rev) up to rounding): no integer division.
             debug_assert!(pair > -self.driven_teeth && pair < 2 * self.driven_teeth);
             let cracked = pair == 0 || pair == self.driven_teeth;
@@ -151,8 +158,11 @@ impl MeshStiffness {
             debug_assert!(pair > -self.driven_teeth && pair < 2 * self.driven_teeth);
             let cracked = pair == 0 || pair == self.driven_teeth;
             if w == 0.0 {
-                if local >= 0.0 {
-                    f(base + pair, local, self.pair_curve(cracked, local));
+                // Right-continuous, as `at`: [entry, exit) with the same snap.
+                let snap = SNAP * self.period;
+                if local >= -snap && local < self.span - snap {
+                    let l = local.max(0.0);
+                    f(base + pair, l, self.pair_curve(cracked, l));
                 }
             } else {
                 let lo = (local - w).max(0.0);
@@ -212,6 +222,11 @@ impl MeshStiffness {
         (h + c) / (2.0 * self.period)
     }
 }
+
+/// Angles within this many mesh periods of a pair's entry or exit count as on it (see
+/// [`MeshStiffness::at`]): far above f64 rounding of i·T (1e-16 relative), far below any
+/// physical scale (1e-9 T is 8e-11 rad at 55 teeth).
+pub const SNAP: f64 = 1e-9;
 
 /// ⌊x⌋ for |x| < 2⁶³ by truncation: `f64::floor` is a libm call on the baseline x86-64
 /// target (no SSE4.1) and the stiffness lookup runs once per time step; `rem_euclid`
