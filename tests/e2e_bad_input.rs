@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::procs::{gearctl_px as gearctl, prefix, sim, wait_exit};
+use common::procs::{prefix, sim, status_json as status, wait_exit};
 use gearwatch::config::DEFAULT_TOML;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -17,27 +17,6 @@ fn config_with(tag: &str, from: &str, to: &str) -> PathBuf {
     assert!(DEFAULT_TOML.contains(from));
     std::fs::write(&p, DEFAULT_TOML.replacen(from, to, 1)).unwrap();
     p
-}
-
-/// The simulator's status as JSON, waiting up to 30 s for it to serve.
-fn status(px: &str, machine: &str) -> serde_json::Value {
-    let out = gearctl(
-        px,
-        &[
-            "status",
-            "--machine",
-            machine,
-            "--json",
-            "--timeout-s",
-            "30",
-        ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 #[test]

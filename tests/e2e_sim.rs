@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::procs::{gearctl_px as gearctl, prefix, sim, wait_exit};
+use common::procs::{gearctl_px as gearctl, prefix, sim, status_json, wait_exit};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -149,26 +149,6 @@ fn sigterm_stops_the_simulator_with_exit_0() {
     let status =
         wait_exit(&mut s, Duration::from_secs(5)).expect("simulator did not stop within 5 s");
     assert!(status.success(), "exit status {status:?}");
-}
-
-fn status_json(prefix: &str, machine: &str) -> serde_json::Value {
-    let out = gearctl(
-        prefix,
-        &[
-            "status",
-            "--machine",
-            machine,
-            "--json",
-            "--timeout-s",
-            "30",
-        ],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 /// The parts of a status that a rejected command must leave alone.

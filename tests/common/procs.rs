@@ -105,3 +105,25 @@ pub fn detector(prefix: &str, args: &[&str]) -> Proc {
         args,
     )
 }
+
+/// `gearctl status --json` of `machine` under `prefix`, waiting up to 30 s for it to serve.
+#[allow(dead_code)]
+pub fn status_json(prefix: &str, machine: &str) -> serde_json::Value {
+    let out = gearctl_px(
+        prefix,
+        &[
+            "status",
+            "--machine",
+            machine,
+            "--json",
+            "--timeout-s",
+            "30",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
