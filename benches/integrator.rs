@@ -13,7 +13,7 @@ use gearwatch::gear::{GearPair, MeshStiffness};
 use gearwatch::rotor::RotorModel;
 use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
 use gearwatch::rotor::{Damping, ReducedModel};
-use gearwatch::rotor::{ModalNewmark, StepInput};
+use gearwatch::rotor::{Integrator, ModalNewmark, SpectralNewmark, StepInput};
 use gearwatch::simd::Kernel;
 use std::hint::black_box;
 use std::time::Instant;
@@ -45,29 +45,38 @@ fn integrator(c: &mut Criterion) {
         ("full (all 167 modes)", None),
     ] {
         let red = ReducedModel::new(&model, k, cut, damp).unwrap();
-        let mut nm = ModalNewmark::new(&red, omega, h).unwrap();
-        nm.start_static(StepInput {
-            k,
-            ..Default::default()
-        });
-        let mut acc = vec![0.0; model.channels.len()];
-        let mut t = 0.0;
-        c.bench_function(
-            &format!("one Newmark step, {name}, {} coordinates", red.n),
-            |b| {
-                b.iter(|| {
-                    t += h;
-                    nm.step(
-                        StepInput {
-                            k: table.at(omega * t),
-                            ..Default::default()
-                        },
-                        &mut acc,
-                    );
-                    black_box(&acc);
-                })
-            },
-        );
+        let steps = [
+            Integrator::Spectral(Box::new(SpectralNewmark::new(&red, omega, h).unwrap())),
+            Integrator::Dense(Box::new(ModalNewmark::new(&red, omega, h).unwrap())),
+        ];
+        for mut nm in steps {
+            nm.start_static(StepInput {
+                k,
+                ..Default::default()
+            });
+            let mut acc = vec![0.0; model.channels.len()];
+            let mut t = 0.0;
+            c.bench_function(
+                &format!(
+                    "one Newmark step, {} step, {name}, {} coordinates",
+                    nm.name(),
+                    red.n
+                ),
+                |b| {
+                    b.iter(|| {
+                        t += h;
+                        nm.step(
+                            StepInput {
+                                k: table.at(omega * t),
+                                ..Default::default()
+                            },
+                            &mut acc,
+                        );
+                        black_box(&acc);
+                    })
+                },
+            );
+        }
     }
 }
 

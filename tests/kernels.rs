@@ -1,4 +1,5 @@
-//! The AVX-512, AVX2/FMA and portable builds of the Newmark step compute the same thing:
+//! The AVX-512, AVX2/FMA and portable builds of the Newmark step (of both forms, the
+//! diagonal one the simulator uses and the dense fallback) compute the same thing:
 //! each kernel this CPU runs is stepped through the same mesh-stiffness history from the
 //! same static start, and its channel accelerations and mesh deflection must agree with
 //! the portable build's to 1e-12 of their RMS (FMA and summation order differ, so not
@@ -6,10 +7,12 @@
 
 use gearwatch::config::Config;
 use gearwatch::gear::MeshStiffness;
-use gearwatch::rotor::{Damping, ModalNewmark, ReducedModel, RotorModel, StepInput};
+use gearwatch::rotor::{
+    Damping, Integrator, ModalNewmark, ReducedModel, RotorModel, SpectralNewmark, StepInput,
+};
 use gearwatch::simd::Kernel;
 
-fn run(kernel: Kernel, full: bool) -> Option<(Vec<f64>, Vec<f64>)> {
+fn run(kernel: Kernel, full: bool, spectral: bool) -> Option<(Vec<f64>, Vec<f64>)> {
     let cfg = Config::embedded();
     let gb = cfg.gearbox();
     let model = RotorModel::new(&gb, gb.load_nm, None);
@@ -27,7 +30,11 @@ fn run(kernel: Kernel, full: bool) -> Option<(Vec<f64>, Vec<f64>)> {
     let red = ReducedModel::new(&model, k_mean, cutoff, damping).unwrap();
     let omega = gb.speed_rpm * std::f64::consts::TAU / 60.0;
     let h = 1.0 / 130_000.0;
-    let mut integ = ModalNewmark::new(&red, omega, h).unwrap();
+    let mut integ = if spectral {
+        Integrator::Spectral(Box::new(SpectralNewmark::new(&red, omega, h).unwrap()))
+    } else {
+        Integrator::Dense(Box::new(ModalNewmark::new(&red, omega, h).unwrap()))
+    };
     if !integ.set_kernel(kernel) {
         return None;
     }
@@ -53,12 +60,12 @@ fn rms(x: &[f64]) -> f64 {
     (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
 }
 
-fn compare(full: bool) {
-    let (base, base_d) = run(Kernel::Portable, full).expect("portable always runs");
+fn compare(full: bool, spectral: bool) {
+    let (base, base_d) = run(Kernel::Portable, full, spectral).expect("portable always runs");
     let (scale, scale_d) = (rms(&base), rms(&base_d));
     assert!(scale > 0.0 && scale_d > 0.0);
     for k in [Kernel::Avx2, Kernel::Avx512] {
-        let Some((out, d)) = run(k, full) else {
+        let Some((out, d)) = run(k, full, spectral) else {
             eprintln!("{}: not available on this CPU, not compared", k.name());
             continue;
         };
@@ -73,9 +80,10 @@ fn compare(full: bool) {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         eprintln!(
-            "{} vs portable ({}): max |Δacc| / rms {:.2e}, max |Δdeflection| / rms {:.2e}",
+            "{} vs portable ({}, {} step): max |Δacc| / rms {:.2e}, max |Δdeflection| / rms {:.2e}",
             k.name(),
             if full { "full model" } else { "reduced model" },
+            if spectral { "diagonal" } else { "dense" },
             err / scale,
             err_d / scale_d
         );
@@ -90,10 +98,12 @@ fn compare(full: bool) {
 
 #[test]
 fn kernels_agree_on_the_reduced_model() {
-    compare(false);
+    compare(false, true);
+    compare(false, false);
 }
 
 #[test]
 fn kernels_agree_on_the_full_model() {
-    compare(true);
+    compare(true, true);
+    compare(true, false);
 }

@@ -14,7 +14,7 @@ use gearwatch::rotor::RotorModel;
 use gearwatch::rotor::coupled_frequencies;
 use gearwatch::rotor::linalg::solve_complement;
 use gearwatch::rotor::{Damping, ReducedModel};
-use gearwatch::rotor::{ModalNewmark, PhysicalNewmark, StepInput};
+use gearwatch::rotor::{Integrator, ModalNewmark, PhysicalNewmark, SpectralNewmark, StepInput};
 
 const DAMP: Damping = Damping {
     mesh_ratio: 0.05,
@@ -94,23 +94,39 @@ fn single_dof_newmark_free_vibration_matches_closed_form() {
         0.0,
         0.0,
     );
-    let mut nm = ModalNewmark::new(&red, 0.0, h).unwrap();
-    nm.set_state(&[1.0], &[0.0], StepInput::default());
-    let theta = 2.0 * (w * h / 2.0).atan();
-    let mut acc = [0.0];
-    for n in 1..=5000 {
-        nm.step(StepInput::default(), &mut acc);
-        let q = nm.displacement()[0];
-        assert!((q - (n as f64 * theta).cos()).abs() < 1e-9, "step {n}: {q}");
-        assert!(
-            (acc[0] + w * w * q).abs() < 1e-6 * w * w,
-            "acceleration = −ω²q"
-        );
+    for mut nm in both(&red, 0.0, h) {
+        nm.set_state(&[1.0], &[0.0], StepInput::default());
+        let theta = 2.0 * (w * h / 2.0).atan();
+        let mut acc = [0.0];
+        for n in 1..=5000 {
+            nm.step(StepInput::default(), &mut acc);
+            let q = nm.displacement()[0];
+            assert!(
+                (q - (n as f64 * theta).cos()).abs() < 1e-9,
+                "{}, step {n}: {q}",
+                nm.name()
+            );
+            assert!(
+                (acc[0] + w * w * q).abs() < 1e-6 * w * w,
+                "{}: acceleration = −ω²q",
+                nm.name()
+            );
+        }
     }
+}
+
+/// The dense and the diagonal Newmark step on the same model (the diagonal one must
+/// have a usable eigenbasis here).
+fn both(red: &ReducedModel, omega: f64, h: f64) -> [Integrator; 2] {
+    [
+        Integrator::Dense(Box::new(ModalNewmark::new(red, omega, h).unwrap())),
+        Integrator::Spectral(Box::new(SpectralNewmark::new(red, omega, h).unwrap())),
+    ]
 }
 
 /// The modal integrator with every mode kept is Newmark in another basis: it must
 /// reproduce the textbook physical-coordinate Newmark step by step, cracked TVMS included.
+/// Both builds of the step (dense and diagonal) are checked.
 #[test]
 fn modal_newmark_reproduces_physical_newmark() {
     let (_, model, _, k) = setup();
@@ -122,8 +138,6 @@ fn modal_newmark_reproduces_physical_newmark() {
     .unwrap();
     let h = 1e-5;
     let red = ReducedModel::new(&model, k, None, DAMP).unwrap();
-    let mut modal = ModalNewmark::new(&red, OMEGA, h).unwrap();
-    let mut phys = PhysicalNewmark::new(&model, k, DAMP, OMEGA, h);
     let input = |i: usize| {
         let t = i as f64 * h;
         StepInput {
@@ -133,31 +147,42 @@ fn modal_newmark_reproduces_physical_newmark() {
             load: 0.05 * (300.0 * t).sin(),
         }
     };
-    modal.start_static(input(0));
-    phys.start_static(input(0));
     let ch = model.channel("driving_node13_x").unwrap();
     let dof = model.channels[ch].dof;
-    let mut acc = vec![0.0; model.channels.len()];
-    let (mut err, mut rms) = (0.0f64, 0.0f64);
-    let (mut perr, mut pmax) = (0.0f64, 0.0f64);
-    for i in 1..=1500 {
-        modal.step(input(i), &mut acc);
-        let pm = modal.mesh_deflection();
-        let pp = phys.step(input(i));
-        err = err.max((acc[ch] - phys.acc[dof]).abs());
-        rms += phys.acc[dof].powi(2);
-        perr = perr.max((pm - pp).abs());
-        pmax = pmax.max(pp.abs());
+    for mut modal in both(&red, OMEGA, h) {
+        let mut phys = PhysicalNewmark::new(&model, k, DAMP, OMEGA, h);
+        modal.start_static(input(0));
+        phys.start_static(input(0));
+        let mut acc = vec![0.0; model.channels.len()];
+        let (mut err, mut rms) = (0.0f64, 0.0f64);
+        let (mut perr, mut pmax) = (0.0f64, 0.0f64);
+        for i in 1..=1500 {
+            modal.step(input(i), &mut acc);
+            let pm = modal.mesh_deflection();
+            let pp = phys.step(input(i));
+            err = err.max((acc[ch] - phys.acc[dof]).abs());
+            rms += phys.acc[dof].powi(2);
+            perr = perr.max((pm - pp).abs());
+            pmax = pmax.max(pp.abs());
+        }
+        let rms = (rms / 1500.0).sqrt();
+        println!(
+            "{}: max accel difference {:.2e} of the RMS, mesh deflection {:.2e} of its max",
+            modal.name(),
+            err / rms,
+            perr / pmax
+        );
+        assert!(
+            err < 1e-6 * rms,
+            "{}: max accel difference {err:e} vs rms {rms:e}",
+            modal.name()
+        );
+        assert!(
+            perr < 1e-9 * pmax,
+            "{}: mesh deflection difference {perr:e} of {pmax:e}",
+            modal.name()
+        );
     }
-    let rms = (rms / 1500.0).sqrt();
-    assert!(
-        err < 1e-6 * rms,
-        "max accel difference {err:e} vs rms {rms:e}"
-    );
-    assert!(
-        perr < 1e-9 * pmax,
-        "mesh deflection difference {perr:e} of {pmax:e}"
-    );
 }
 
 /// The 20 kHz reduction against the full model: natural frequencies below 5 kHz within

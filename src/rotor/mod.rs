@@ -13,15 +13,21 @@
 //! - [`reduce`]: [`ReducedModel`], the modal reduction with the mesh as a rank-one
 //!   term, and [`coupled_frequencies`] of the assembled rotor.
 //! - [`step`]: [`StepInput`], the inputs of one time step.
-//! - [`newmark`]: [`ModalNewmark`], the production integrator (one stacked sweep per
-//!   step, Sherman–Morrison for the mesh).
+//! - [`eigenbasis`]: the complex eigenbasis of the scaled state matrix.
+//! - [`spectral`]: [`SpectralNewmark`], the production integrator: Newmark-β as a diagonal
+//!   step in that eigenbasis, the mesh stiffness solved as one scalar equation.
+//! - [`newmark`]: [`ModalNewmark`], the same scheme as one dense stacked sweep per step
+//!   (Sherman–Morrison for the mesh): the fallback when no usable eigenbasis exists.
+//! - [`integrator`]: [`Integrator`], whichever of the two applies.
 //! - [`physical`]: [`PhysicalNewmark`], the textbook integrator in physical coordinates
 //!   that the modal one must reproduce.
 //! - [`plant`]: [`Plant`], what the simulated gearbox has and the model does not.
 //! - [`sim`]: [`Simulator`], model + stiffness table + plant + decimation + noise,
 //!   producing output samples forever.
 
+pub mod eigenbasis;
 pub mod element;
+pub mod integrator;
 pub mod limits;
 pub mod linalg;
 pub mod model;
@@ -32,8 +38,10 @@ pub mod plant;
 pub mod reduce;
 pub mod sim;
 pub mod spec;
+pub mod spectral;
 pub mod step;
 
+pub use integrator::Integrator;
 pub use model::RotorModel;
 pub use newmark::ModalNewmark;
 pub use physical::PhysicalNewmark;
@@ -41,4 +49,5 @@ pub use plant::Plant;
 pub use reduce::{ReducedModel, coupled_frequencies};
 pub use sim::{Block, SimError, SimOptions, Simulator};
 pub use spec::{Damping, Gearbox};
+pub use spectral::SpectralNewmark;
 pub use step::StepInput;

@@ -254,7 +254,7 @@ impl ModalNewmark {
         for i in 0..n {
             let dq: f64 = (0..n).map(|j| self.dp[j * n + i] * self.qd[j]).sum();
             self.qdd[i] = self.load[i] * (1.0 + input.load)
-                + self.v[i] * (input.k * input.e - s * p)
+                + self.v[i] * (input.k * input.e + self.c_mesh * input.e_dot - s * p)
                 - self.lambda[i] * self.q[i]
                 - dq;
         }

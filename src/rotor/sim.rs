@@ -12,10 +12,10 @@
 //! rotation), θ2 = θ1·N1/N2 the driven gear's in its own direction. θ1 = 0 when pinion
 //! tooth 0 and driven tooth 0 (the one that carries a crack) enter contact.
 
+use super::integrator::Integrator;
 pub use super::limits::{SNR_RANGE_DB, SimError, check_snr};
 use super::limits::{check_operating, noise_source};
 use super::model::RotorModel;
-use super::newmark::ModalNewmark;
 use super::plant::Plant;
 use super::reduce::ReducedModel;
 use super::spec::Damping;
@@ -93,7 +93,7 @@ pub struct Simulator {
     pair: Arc<GearPair>,
     table: Arc<MeshStiffness>,
     plant: Option<Plant>,
-    integ: ModalNewmark,
+    integ: Integrator,
     dec: Decimator,
     ratio: i64,
     delay: i64,
@@ -185,7 +185,7 @@ impl Simulator {
         // Exactly 1/(ratio·f_out): a config value rounded to a few digits (1/130 000 s)
         // must not make the output clock drift.
         let dt = 1.0 / (ratio as f64 * f_out);
-        let integ = ModalNewmark::new(&red, omega, dt)?;
+        let integ = Integrator::new(&red, omega, dt)?;
         let highest_mode_hz = red.highest_hz;
         let nch = model.channels.len();
         let dec = Decimator::new(gb.simulation.anti_alias_taps, ratio as usize, nch);
@@ -366,7 +366,7 @@ impl Simulator {
     pub fn retarget(&mut self, speed_rpm: f64, load_nm: f64) -> Result<(), SimError> {
         check_operating(speed_rpm, load_nm)?;
         let omega = speed_rpm * std::f64::consts::TAU / 60.0;
-        let mut integ = ModalNewmark::new(&self.red, omega, self.dt)?;
+        let mut integ = Integrator::new(&self.red, omega, self.dt)?;
         let t = self.step as f64 * self.dt;
         let now = self.angle_at(self.omega, t);
         self.theta0 = 0.0;
