@@ -36,7 +36,10 @@ fn integrator(c: &mut Criterion) {
         beta: d.rayleigh_beta_s,
     };
     let omega = cfg.operating.speed_rpm * std::f64::consts::TAU / 60.0;
-    let h = cfg.simulation.time_step_s;
+    // The step the simulator chooses at the default speed (the rule, rotor::timestep).
+    let h = Simulator::new(&cfg.gearbox(), &SimOptions::nominal(&cfg.gearbox()))
+        .unwrap()
+        .time_step();
     for (name, cut) in [
         (
             "reduced (default, modes < 20 kHz)",
@@ -103,9 +106,10 @@ fn real_time_factors() {
             sim.run(n, &mut b);
             best = best.max(2.0 / t0.elapsed().as_secs_f64());
         }
+        let dt = Simulator::new(&cfg.gearbox(), &opts).unwrap().time_step();
         println!(
-            "  {label:<40} {best:>6.1}  (dt = {:.4e} s)",
-            cfg.simulation.time_step_s
+            "  {label:<40} {best:>6.1}  (dt = {dt:.4e} s, {:.0} steps per output sample)",
+            1.0 / (dt * cfg.simulation.output_rate_hz)
         );
     }
 }

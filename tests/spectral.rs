@@ -30,8 +30,8 @@ fn diagonal_step_reproduces_the_dense_step() {
     for plant in [false, true] {
         let p = plant.then(|| Plant::new(&gb.plant, gb.teeth(), gb.bearings()));
         let model = RotorModel::new(&gb, gb.load_nm, p.as_ref().map(|p| &p.bearing_scale));
-        let red = ReducedModel::new(&model, k_mean, Some(gb.simulation.mode_cutoff), damping)
-            .unwrap();
+        let red =
+            ReducedModel::new(&model, k_mean, Some(gb.simulation.mode_cutoff), damping).unwrap();
         for rpm in [0.0, 300.0, 1000.0, 3000.0] {
             let omega = rpm * std::f64::consts::TAU / 60.0;
             let mut diag = SpectralNewmark::new(&red, omega, h).unwrap();
@@ -69,8 +69,14 @@ fn diagonal_step_reproduces_the_dense_step() {
                 err / rms,
                 perr / prms
             );
-            assert!(err <= 1e-9 * rms, "{rpm} rpm, plant {plant}: {err:e} vs {rms:e}");
-            assert!(perr <= 1e-9 * prms, "{rpm} rpm, plant {plant}: {perr:e} vs {prms:e}");
+            assert!(
+                err <= 1e-9 * rms,
+                "{rpm} rpm, plant {plant}: {err:e} vs {rms:e}"
+            );
+            assert!(
+                perr <= 1e-9 * prms,
+                "{rpm} rpm, plant {plant}: {perr:e} vs {prms:e}"
+            );
         }
     }
 }
@@ -82,15 +88,29 @@ fn state_round_trips_through_the_eigenbasis() {
     let cfg = Config::embedded();
     let gb = cfg.gearbox();
     let model = RotorModel::new(&gb, gb.load_nm, None);
-    let red = ReducedModel::new(&model, 1.0e8, Some(gb.simulation.mode_cutoff), gb.damping)
-        .unwrap();
+    let red =
+        ReducedModel::new(&model, 1.0e8, Some(gb.simulation.mode_cutoff), gb.damping).unwrap();
     let mut s = SpectralNewmark::new(&red, 100.0, 1e-5).unwrap();
-    let q: Vec<f64> = (0..red.n).map(|i| 1e-6 * ((i as f64) * 0.7).sin()).collect();
-    let qd: Vec<f64> = (0..red.n).map(|i| 1e-3 * ((i as f64) * 1.3).cos()).collect();
+    let q: Vec<f64> = (0..red.n)
+        .map(|i| 1e-6 * ((i as f64) * 0.7).sin())
+        .collect();
+    let qd: Vec<f64> = (0..red.n)
+        .map(|i| 1e-3 * ((i as f64) * 1.3).cos())
+        .collect();
     s.set_state(&q, &qd, StepInput::default());
     let (q2, qd2) = (s.displacement(), s.velocity());
     for i in 0..red.n {
-        assert!((q2[i] - q[i]).abs() <= 1e-10 * 1e-6, "q[{i}]: {} vs {}", q2[i], q[i]);
-        assert!((qd2[i] - qd[i]).abs() <= 1e-10 * 1e-3, "q̇[{i}]: {} vs {}", qd2[i], qd[i]);
+        assert!(
+            (q2[i] - q[i]).abs() <= 1e-10 * 1e-6,
+            "q[{i}]: {} vs {}",
+            q2[i],
+            q[i]
+        );
+        assert!(
+            (qd2[i] - qd[i]).abs() <= 1e-10 * 1e-3,
+            "q̇[{i}]: {} vs {}",
+            qd2[i],
+            qd[i]
+        );
     }
 }

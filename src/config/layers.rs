@@ -79,7 +79,6 @@ impl Config {
                 mode_cutoff: sim.mode_cutoff_hz,
                 settle: sim.settle_s,
                 measurement_channel: sim.measurement_channel.clone(),
-                anti_alias_taps: sim.anti_alias_taps,
             },
             plant: PlantSpec {
                 seed: p.seed,

@@ -75,7 +75,6 @@ pub struct SimulationConfig {
     pub mode_cutoff_hz: f64,
     pub settle_s: f64,
     pub measurement_channel: String,
-    pub anti_alias_taps: usize,
     /// Measurement noise of the simulator daemon (dB SNR vs the healthy RMS).
     pub noise_snr_db: f64,
 }

@@ -119,16 +119,28 @@ impl Config {
         v.non_negative("damping.rayleigh_alpha_per_s", d.rayleigh_alpha_per_s);
         v.non_negative("damping.rayleigh_beta_s", d.rayleigh_beta_s);
         let sim = &self.simulation;
-        v.range("simulation.time_step_s", sim.time_step_s, 1e-7, 1e-3);
         v.positive("simulation.output_rate_hz", sim.output_rate_hz);
+        // 0 = chosen from the speed (rotor::timestep); otherwise an even number of steps
+        // per output sample (the two-stage decimator halves the rate last).
         let ratio = 1.0 / (sim.time_step_s * sim.output_rate_hz);
-        if sim.output_rate_hz.is_finite() && (ratio < 1.0 || (ratio - ratio.round()).abs() > 1e-6) {
+        if sim.time_step_s != 0.0 {
+            v.range("simulation.time_step_s", sim.time_step_s, 1e-7, 1e-3);
+        }
+        if sim.time_step_s > 0.0
+            && sim.output_rate_hz.is_finite()
+            && (ratio < 2.0
+                || (ratio - ratio.round()).abs() > 1e-6
+                || !(ratio.round() as u64).is_multiple_of(2))
+        {
             v.fail(
-                "simulation.output_rate_hz".into(),
+                "simulation.time_step_s".into(),
                 format!(
-                    "{}: must divide the integration rate 1/time_step_s = {} Hz by a whole number",
-                    sim.output_rate_hz,
-                    1.0 / sim.time_step_s
+                    "{}: must give an even number of steps per output sample \
+                     (1/time_step_s = {} Hz over output_rate_hz = {} Hz gives {ratio:.3}); \
+                     or 0 to choose it from the speed",
+                    sim.time_step_s,
+                    1.0 / sim.time_step_s,
+                    sim.output_rate_hz
                 ),
             );
         }
@@ -147,12 +159,6 @@ impl Config {
         let (lo, hi) = crate::rotor::sim::SNR_RANGE_DB;
         v.range("simulation.noise_snr_db", sim.noise_snr_db, lo, hi);
         v.non_negative("simulation.settle_s", sim.settle_s);
-        if sim.anti_alias_taps.is_multiple_of(2) || !(3..=4001).contains(&sim.anti_alias_taps) {
-            v.fail(
-                "simulation.anti_alias_taps".into(),
-                format!("{}: must be odd, 3..=4001", sim.anti_alias_taps),
-            );
-        }
         let p = &self.plant;
         for (k, arr) in [
             ("runout_um", p.runout_um),

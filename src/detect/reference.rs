@@ -64,10 +64,11 @@ pub fn reference_for(
     Ok(Arc::new(r))
 }
 
-/// Upper edge of the band the indicators use, as a fraction of the sample rate: above
-/// it the simulator's (and any real) anti-alias filter passes aliased content that does
-/// not follow the shaft angle (the filter's cut-off is 0.4·fs, its stop band 0.56·fs).
-pub const BAND_FRACTION: f64 = 0.42;
+/// Upper edge of the band the indicators use, as a fraction of the sample rate: the
+/// simulator's decimation (as a data-acquisition anti-alias filter) is flat and alias-free
+/// to 0.45·fs ([`crate::signal::decimate::PASS_FRACTION`]); above it, what comes back
+/// aliased does not follow the shaft angle.
+pub const BAND_FRACTION: f64 = crate::signal::decimate::PASS_FRACTION;
 
 /// Orders removed from residual revolutions before the power indicators: 0 and 1 (shaft),
 /// the mesh harmonics, and everything above `max_order`.
@@ -181,6 +182,17 @@ impl Reference {
                 )
             })
             .collect();
+        // The matched amplitude saturates for deep cracks (their signature's shape moves
+        // away from the 1 mm template: flat to 0.45·fs it peaks near 3.5 mm at the
+        // defaults). Depths past the first point that does not rise cannot be told apart,
+        // so the sweep ends there and the estimate reads "beyond" (None) above it.
+        if let Some(top) = reference
+            .severity_matched
+            .windows(2)
+            .position(|w| w[1].1 <= w[0].1)
+        {
+            reference.severity_matched.truncate(top + 1);
+        }
         Ok(reference)
     }
 

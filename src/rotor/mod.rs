@@ -13,6 +13,7 @@
 //! - [`reduce`]: [`ReducedModel`], the modal reduction with the mesh as a rank-one
 //!   term, and [`coupled_frequencies`] of the assembled rotor.
 //! - [`step`]: [`StepInput`], the inputs of one time step.
+//! - [`timestep`]: the Newmark step chosen from the speed.
 //! - [`eigenbasis`]: the complex eigenbasis of the scaled state matrix.
 //! - [`spectral`]: [`SpectralNewmark`], the production integrator: Newmark-β as a diagonal
 //!   step in that eigenbasis, the mesh stiffness solved as one scalar equation.
@@ -40,6 +41,7 @@ pub mod sim;
 pub mod spec;
 pub mod spectral;
 pub mod step;
+pub mod timestep;
 
 pub use integrator::Integrator;
 pub use model::RotorModel;

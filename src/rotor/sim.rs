@@ -5,8 +5,14 @@
 //! at rest) so that the start-up transient is gone by t = 0, where the first output
 //! sample is taken and the pinion angle is 0 (the cracked tooth entering mesh): runs with
 //! the same settings line up sample by sample. Output sample k is at t = k / f_out; the
-//! FIR's delay of D steps is accounted for by emitting it D steps later, stamped with its
-//! own time and the shaft angles at that time.
+//! decimator's delay (30 output periods) is accounted for by emitting it that much later,
+//! stamped with its own time and the shaft angles at that time.
+//!
+//! Step: R = 1/(dt·f_out) steps per output sample, even, from the speed
+//! ([`super::timestep`]) unless fixed by the options or the configuration. A speed change
+//! that calls for another R switches at the integrator's next output-grid instant (which
+//! is where [`Simulator::run`] always stops): the step counter is renumbered g → g·R'/R,
+//! so t = g·dt stays exact, and the decimator resamples its first stage's history.
 //!
 //! Angles: θ1 is the driving gear's rotation (rad, unwrapped, in its direction of
 //! rotation), θ2 = θ1·N1/N2 the driven gear's in its own direction. θ1 = 0 when pinion
@@ -96,9 +102,21 @@ pub struct Simulator {
     integ: Integrator,
     dec: Decimator,
     ratio: i64,
+    /// Steps per output sample fixed by the options or the configuration (else chosen
+    /// from the speed).
+    fixed_ratio: Option<i64>,
+    f_out: f64,
+    /// Mesh teeth of the driving gear (mesh frequency = teeth·speed).
+    mesh_teeth: f64,
+    /// Harmonics of the healthy stiffness variation, for the step rule.
+    harmonics: Vec<faer::c64>,
+    /// Output index completed by the last step, not yet collected.
+    ready: Option<i64>,
     delay: i64,
     step: i64,
     dt: f64,
+    /// 1/(2·dt), for the central difference of e12.
+    inv_2dt: f64,
     omega: f64,
     /// Half the pinion rotation of one step, Ω·dt/2: the stiffness is averaged over it.
     half_window: f64,
@@ -126,8 +144,8 @@ pub struct Simulator {
     red: ReducedModel,
     load_scale: f64,
     base_load: f64,
-    /// (from step, θ0, ω) of the operating points the delayed output still needs.
-    segments: Vec<(i64, f64, f64)>,
+    /// (from time, θ0, ω) of the operating points the delayed output still needs.
+    segments: Vec<(f64, f64, f64)>,
     /// [cos, sin] of the speed and load fluctuation phases at the next step (the one
     /// `nxt` is for), and their rotation per step.
     osc: [[f64; 2]; 2],
@@ -157,7 +175,7 @@ impl Simulator {
         let k_mean = healthy.healthy_mean();
         let table = Arc::new(match &opts.crack {
             Some(c) => MeshStiffness::build(&pair, Some(c), slices)?,
-            None => healthy,
+            None => healthy.clone(),
         });
         // The model's load vector is built for a base torque; a load change scales it.
         let base_load = if opts.load_nm > 0.0 {
@@ -174,22 +192,33 @@ impl Simulator {
         let red = ReducedModel::new(&model, k_mean, (cutoff > 0.0).then_some(cutoff), damp)?;
         let omega = opts.speed_rpm * std::f64::consts::TAU / 60.0;
         let f_out = gb.simulation.output_rate;
-        let dt = opts.time_step.unwrap_or(gb.simulation.time_step);
-        let ratio_f = 1.0 / (dt * f_out);
-        if !ratio_f.is_finite() || (ratio_f - ratio_f.round()).abs() > 1e-6 || ratio_f < 1.0 {
-            return Err(SimError::Invalid(format!(
-                "time step {dt} s does not divide the output period 1/{f_out} s"
-            )));
-        }
-        let ratio = ratio_f.round() as i64;
+        let mesh_teeth = f64::from(g1.teeth);
+        let fixed = opts.time_step.unwrap_or(gb.simulation.time_step);
+        let fixed_ratio = if fixed > 0.0 {
+            let ratio_f = 1.0 / (fixed * f_out);
+            if !ratio_f.is_finite() || (ratio_f - ratio_f.round()).abs() > 1e-6 || ratio_f < 2.0 {
+                return Err(SimError::Invalid(format!(
+                    "time step {fixed} s does not divide the output period 1/{f_out} s"
+                )));
+            }
+            Some(ratio_f.round() as i64)
+        } else {
+            None
+        };
+        // The stiffness variation's harmonics, for the step rule (speed-independent).
+        let harmonics = super::timestep::stiffness_harmonics(&healthy_period(&healthy));
+        let ratio = match fixed_ratio {
+            Some(r) => r,
+            None => step_rule(&red, omega, mesh_teeth, f_out, &harmonics)?,
+        };
         // Exactly 1/(ratio·f_out): a config value rounded to a few digits (1/130 000 s)
         // must not make the output clock drift.
         let dt = 1.0 / (ratio as f64 * f_out);
         let integ = Integrator::new(&red, omega, dt)?;
         let highest_mode_hz = red.highest_hz;
         let nch = model.channels.len();
-        let dec = Decimator::new(gb.simulation.anti_alias_taps, ratio as usize, nch);
-        let delay = dec.delay() as i64;
+        let dec = Decimator::new(ratio as usize, nch).map_err(SimError::Invalid)?;
+        let delay = dec.delay_steps();
         let noise = match &opts.noise_sigma {
             Some(s) => Some(noise_source(s, nch, opts.seed)?),
             None => None,
@@ -214,9 +243,15 @@ impl Simulator {
             integ,
             dec,
             ratio,
+            fixed_ratio,
+            f_out,
+            mesh_teeth,
+            harmonics,
+            ready: None,
             delay,
             step: -settle_steps,
             dt,
+            inv_2dt: 0.5 / dt,
             omega,
             half_window: 0.5 * omega * dt,
             teeth: [g1.teeth, g2.teeth],
@@ -235,7 +270,7 @@ impl Simulator {
             red,
             load_scale: opts.load_nm / base_load,
             base_load,
-            segments: vec![(i64::MIN, opts.start_angle, omega)],
+            segments: vec![(f64::NEG_INFINITY, opts.start_angle, omega)],
             osc: [[1.0, 0.0]; 2],
             osc_step: [[1.0, 0.0]; 2],
         };
@@ -264,7 +299,7 @@ impl Simulator {
     #[inline]
     fn current_input(&self) -> StepInput {
         StepInput {
-            e_dot: (self.nxt.e - self.e_prev) / (2.0 * self.dt),
+            e_dot: (self.nxt.e - self.e_prev) * self.inv_2dt,
             ..self.cur
         }
     }
@@ -321,7 +356,7 @@ impl Simulator {
 
     /// Output sample rate (Hz).
     pub fn sample_rate(&self) -> f64 {
-        1.0 / (self.dt * self.ratio as f64)
+        self.f_out
     }
 
     /// Current simulation time of the integrator (s).
@@ -366,17 +401,51 @@ impl Simulator {
     pub fn retarget(&mut self, speed_rpm: f64, load_nm: f64) -> Result<(), SimError> {
         check_operating(speed_rpm, load_nm)?;
         let omega = speed_rpm * std::f64::consts::TAU / 60.0;
-        let mut integ = Integrator::new(&self.red, omega, self.dt)?;
+        let ratio = match self.fixed_ratio {
+            Some(r) => r,
+            None => step_rule(
+                &self.red,
+                omega,
+                self.mesh_teeth,
+                self.f_out,
+                &self.harmonics,
+            )?,
+        };
+        // Only on the output grid (where `run` and `settle` stop) do both step grids meet.
+        let retime = ratio != self.ratio && self.step.rem_euclid(self.ratio) == 0;
+        let dt = if retime {
+            1.0 / (ratio as f64 * self.f_out)
+        } else {
+            self.dt
+        };
+        let mut integ = Integrator::new(&self.red, omega, dt)?;
+        if retime {
+            self.dec.retime(ratio as usize).map_err(SimError::Invalid)?;
+            self.step = self.step / self.ratio * ratio;
+            self.ratio = ratio;
+            self.dt = dt;
+            self.inv_2dt = 0.5 / dt;
+            self.delay = self.dec.delay_steps();
+            let [ws, wl] = self.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
+            self.osc_step = [
+                [(ws * dt).cos(), (ws * dt).sin()],
+                [(wl * dt).cos(), (wl * dt).sin()],
+            ];
+        }
         let t = self.step as f64 * self.dt;
         let now = self.angle_at(self.omega, t);
         self.theta0 = 0.0;
         self.theta0 = now - self.angle_at(omega, t);
-        self.segments.push((self.step, self.theta0, omega));
+        self.segments.push((t, self.theta0, omega));
         self.omega = omega;
         self.half_window = 0.5 * omega * self.dt;
         self.load_scale = load_nm / self.base_load;
         self.load_nm = load_nm;
         self.refresh_inputs();
+        if retime {
+            let ph = self.phasors_at(t - self.dt);
+            self.e_prev = self.input_with(self.step - 1, ph[0][0], ph[1][1]).e;
+        }
         let input = self.current_input();
         integ.set_state(&self.integ.displacement(), &self.integ.velocity(), input);
         self.integ = integ;
@@ -428,7 +497,7 @@ impl Simulator {
         self.nxt = self.input_with(ahead, self.osc[0][0], self.osc[1][1]);
         let input = self.current_input();
         self.integ.step(input, &mut self.acc);
-        self.dec.push(&self.acc);
+        self.ready = self.dec.push(self.step, &self.acc);
     }
 
     /// Runs until `n` more output samples are produced, appending them to `block`
@@ -438,23 +507,27 @@ impl Simulator {
         block.clear(nch);
         let ratio_teeth = self.teeth[0] as f64 / self.teeth[1] as f64;
         while block.time.len() < n {
-            self.advance();
-            let g = self.step - self.delay;
-            if g >= 0 && g % self.ratio == 0 {
-                self.dec.output(&mut self.out);
+            // The output the last step completed (settle leaves sample 0 here).
+            let Some(k) = self.ready.take().filter(|k| *k >= 0) else {
+                self.advance();
+                continue;
+            };
+            {
+                let nch = self.out.len();
+                self.out.copy_from_slice(&self.dec.output()[..nch]);
                 if let Some((rng, dists)) = &mut self.noise {
                     for (o, d) in self.out.iter_mut().zip(dists.iter()) {
                         *o += d.sample(rng);
                     }
                 }
-                let t = g as f64 * self.dt;
+                let t = k as f64 / self.f_out;
                 // The output lags the integrator by the filter delay: before a recent
                 // retarget its angle follows the old speed.
-                while self.segments.len() > 1 && self.segments[1].0 <= g {
+                while self.segments.len() > 1 && self.segments[1].0 <= t {
                     self.segments.remove(0);
                 }
                 let (from, th0, w) = self.segments[0];
-                let th = if from <= g {
+                let th = if from <= t {
                     th0 + self.plant.as_ref().map_or(w * t, |p| p.angle(w, t))
                 } else {
                     self.angle_at(self.omega, t)
@@ -466,6 +539,31 @@ impl Simulator {
                     c.push(*v);
                 }
             }
+        }
+    }
+}
+
+/// k(θ) at 4096 equal angles over one mesh period of the healthy gear.
+fn healthy_period(table: &MeshStiffness) -> Vec<f64> {
+    let t = table.mesh_period();
+    (0..4096).map(|i| table.at(t * i as f64 / 4096.0)).collect()
+}
+
+/// Steps per output sample from [`super::timestep::choose`] at spin `omega` (rad/s).
+fn step_rule(
+    red: &ReducedModel,
+    omega: f64,
+    teeth: f64,
+    f_out: f64,
+    harmonics: &[faer::c64],
+) -> Result<i64, SimError> {
+    let f_mesh = omega * teeth / std::f64::consts::TAU;
+    match super::timestep::choose(red, omega, f_mesh, f_out, harmonics) {
+        Ok(c) => Ok(c.steps as i64),
+        Err(e) => {
+            let r = super::timestep::FALLBACK_STEPS;
+            tracing::warn!("time step rule unavailable ({e}); {r} steps per output sample");
+            Ok(r as i64)
         }
     }
 }

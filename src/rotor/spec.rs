@@ -84,7 +84,8 @@ pub struct StiffnessSpec {
 /// Time integration and output.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimulationSpec {
-    /// Newmark step (s); snapped to divide the output period exactly.
+    /// Newmark step (s), snapped to divide the output period exactly; 0 = chosen from
+    /// the speed ([`super::timestep`]).
     pub time_step: f64,
     /// Output sample rate (Hz).
     pub output_rate: f64,
@@ -94,8 +95,6 @@ pub struct SimulationSpec {
     pub settle: f64,
     /// Name of the measurement channel.
     pub measurement_channel: String,
-    /// Taps of the decimation filter (odd).
-    pub anti_alias_taps: usize,
 }
 
 /// Deviations of the simulated gearbox from the ideal model (SI; drawn from `seed`).
