@@ -73,6 +73,9 @@ impl SimOptions {
     }
 }
 
+/// Steps whose inputs are computed together, ahead of the integrator.
+const INPUT_BATCH: usize = 64;
+
 /// A block of output samples.
 #[derive(Debug, Clone, Default)]
 pub struct Block {
@@ -123,12 +126,13 @@ pub struct Simulator {
     teeth: [u32; 2],
     acc: Vec<f64>,
     out: Vec<f64>,
-    /// Step inputs one step apart: e12 at the previous step, the input of the current
-    /// step and the next one (its transmission error gives ė12 by a central difference,
-    /// second order like the integrator; a backward difference was first order).
-    e_prev: f64,
-    cur: StepInput,
-    nxt: StepInput,
+    /// Raw step inputs (ė12 left 0) of steps r0, r0 + 1, … with the fluctuation phasors
+    /// each used, computed [`INPUT_BATCH`] at a time ahead of the integrator: they do not
+    /// depend on its state, and in a loop of their own the CPU overlaps one step's lookup
+    /// latency with the next's. Always holds the current step − 1 to + 1 (ė12 is a central
+    /// difference, second order like the integrator).
+    inputs: Vec<(StepInput, [[f64; 2]; 2])>,
+    r0: i64,
     noise: Option<(ChaCha8Rng, Vec<Normal<f64>>)>,
     /// Channel names, in output order.
     pub channel_names: Vec<String>,
@@ -146,9 +150,7 @@ pub struct Simulator {
     base_load: f64,
     /// (from time, θ0, ω) of the operating points the delayed output still needs.
     segments: Vec<(f64, f64, f64)>,
-    /// [cos, sin] of the speed and load fluctuation phases at the next step (the one
-    /// `nxt` is for), and their rotation per step.
-    osc: [[f64; 2]; 2],
+    /// Rotation per step of the speed and load fluctuation phasors.
     osc_step: [[f64; 2]; 2],
 }
 
@@ -257,9 +259,8 @@ impl Simulator {
             teeth: [g1.teeth, g2.teeth],
             acc: vec![0.0; nch],
             out: vec![0.0; nch],
-            e_prev: 0.0,
-            cur: StepInput::default(),
-            nxt: StepInput::default(),
+            inputs: Vec::with_capacity(2 * INPUT_BATCH + 4),
+            r0: 0,
             noise,
             channel_names: names,
             measurement,
@@ -271,7 +272,6 @@ impl Simulator {
             load_scale: opts.load_nm / base_load,
             base_load,
             segments: vec![(f64::NEG_INFINITY, opts.start_angle, omega)],
-            osc: [[1.0, 0.0]; 2],
             osc_step: [[1.0, 0.0]; 2],
         };
         let [ws, wl] = sim.plant.as_ref().map_or([0.0; 2], Plant::fluctuation_w);
@@ -280,27 +280,77 @@ impl Simulator {
             [(wl * dt).cos(), (wl * dt).sin()],
         ];
         sim.refresh_inputs();
-        sim.e_prev = sim.cur.e;
-        sim.integ.start_static(sim.cur);
+        let start = sim.current_input();
+        sim.integ.start_static(StepInput {
+            e_dot: 0.0,
+            ..start
+        });
         Ok(sim)
     }
 
     /// Recomputes the current and the next step's inputs (after a change of operating
-    /// point or table), and the fluctuation phasors for the next step.
+    /// point), keeping the previous step's (ė12 at the change takes the old e12 as its
+    /// past; at the start there is none, and the current one stands in).
     fn refresh_inputs(&mut self) {
-        let t = self.step as f64 * self.dt;
+        let g = self.step;
+        let t = g as f64 * self.dt;
         let now = self.phasors_at(t);
-        self.cur = self.input_with(self.step, now[0][0], now[1][1]);
-        self.osc = self.phasors_at(t + self.dt);
-        self.nxt = self.input_with(self.step + 1, self.osc[0][0], self.osc[1][1]);
+        let cur = (self.input_with(g, now[0][0], now[1][1]), now);
+        let prev = self.entry(g - 1).unwrap_or(cur);
+        let next_ph = self.phasors_at(t + self.dt);
+        let next = (
+            self.input_with(g + 1, next_ph[0][0], next_ph[1][1]),
+            next_ph,
+        );
+        self.inputs.clear();
+        self.inputs.extend([prev, cur, next]);
+        self.r0 = g - 1;
+    }
+
+    /// The stored raw input of step `g`, if held.
+    fn entry(&self, g: i64) -> Option<(StepInput, [[f64; 2]; 2])> {
+        let i = usize::try_from(g - self.r0).ok()?;
+        self.inputs.get(i).copied()
+    }
+
+    /// Appends the raw inputs of the next [`INPUT_BATCH`] steps (phasors rotated by one
+    /// step each, re-anchored exactly every 4096 steps), first dropping those more than
+    /// one step behind `self.step`.
+    fn extend_inputs(&mut self) {
+        let keep_from = (self.step - 1 - self.r0).max(0) as usize;
+        if keep_from > 0 {
+            self.inputs.drain(..keep_from.min(self.inputs.len()));
+            self.r0 += keep_from as i64;
+        }
+        // cannot fail: `refresh_inputs` leaves three entries and nothing empties the
+        // buffer; the fallback only avoids a panic path.
+        let (_, mut osc) = self
+            .inputs
+            .last()
+            .copied()
+            .unwrap_or((StepInput::default(), [[1.0, 0.0]; 2]));
+        let first = self.r0 + self.inputs.len() as i64;
+        for h in first..first + INPUT_BATCH as i64 {
+            if h % 4096 == 0 {
+                osc = self.phasors_at(h as f64 * self.dt);
+            } else {
+                for (o, r) in osc.iter_mut().zip(&self.osc_step) {
+                    *o = [o[0] * r[0] - o[1] * r[1], o[1] * r[0] + o[0] * r[1]];
+                }
+            }
+            let input = self.input_with(h, osc[0][0], osc[1][1]);
+            self.inputs.push((input, osc));
+        }
     }
 
     /// The current step's input, with ė12 by central difference.
     #[inline]
     fn current_input(&self) -> StepInput {
+        let i = (self.step - self.r0) as usize;
+        let (prev, cur, next) = (self.inputs[i - 1].0, self.inputs[i].0, self.inputs[i + 1].0);
         StepInput {
-            e_dot: (self.nxt.e - self.e_prev) * self.inv_2dt,
-            ..self.cur
+            e_dot: (next.e - prev.e) * self.inv_2dt,
+            ..cur
         }
     }
 
@@ -443,8 +493,9 @@ impl Simulator {
         self.load_nm = load_nm;
         self.refresh_inputs();
         if retime {
+            // The previous step on the new grid (the stored one lies on the old).
             let ph = self.phasors_at(t - self.dt);
-            self.e_prev = self.input_with(self.step - 1, ph[0][0], ph[1][1]).e;
+            self.inputs[0] = (self.input_with(self.step - 1, ph[0][0], ph[1][1]), ph);
         }
         let input = self.current_input();
         integ.set_state(&self.integ.displacement(), &self.integ.velocity(), input);
@@ -475,26 +526,20 @@ impl Simulator {
     /// Switches to another mesh stiffness table (a new crack state) from the next step.
     pub fn set_table(&mut self, table: Arc<MeshStiffness>) {
         self.table = table;
-        let (ws, wl) = (self.osc[0][0], self.osc[1][1]);
-        self.nxt = self.input_with(self.step + 1, ws, wl);
+        // Steps after the current one take the new table; their phasors stay.
+        let i = (self.step + 1 - self.r0) as usize;
+        self.inputs.truncate(i + 1);
+        if let Some(&(_, ph)) = self.inputs.get(i) {
+            self.inputs[i] = (self.input_with(self.step + 1, ph[0][0], ph[1][1]), ph);
+        }
     }
 
     #[inline]
     fn advance(&mut self) {
         self.step += 1;
-        self.e_prev = self.cur.e;
-        self.cur = self.nxt;
-        // Slow-fluctuation phasors (for step + 1): rotated by one step, re-anchored exactly
-        // every 4096.
-        let ahead = self.step + 1;
-        if ahead % 4096 == 0 {
-            self.osc = self.phasors_at(ahead as f64 * self.dt);
-        } else {
-            for (o, r) in self.osc.iter_mut().zip(&self.osc_step) {
-                *o = [o[0] * r[0] - o[1] * r[1], o[1] * r[0] + o[0] * r[1]];
-            }
+        if self.step + 1 >= self.r0 + self.inputs.len() as i64 {
+            self.extend_inputs();
         }
-        self.nxt = self.input_with(ahead, self.osc[0][0], self.osc[1][1]);
         let input = self.current_input();
         self.integ.step(input, &mut self.acc);
         self.ready = self.dec.push(self.step, &self.acc);

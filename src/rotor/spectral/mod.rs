@@ -298,6 +298,8 @@ impl SpectralNewmark {
         let s1 = input.k - self.k_mean;
         let g1 = input.k * input.e + self.c_mesh * input.e_dot;
         let a = self.uf + uf1;
+        // Known before the sweep, so the division overlaps it.
+        let inv_den = 1.0 / (1.0 + s1 * self.rb[0]);
         let d = &mut self.d[..self.rp];
         let (zr, zi) = (&self.zr.as_slice()[..mp], &self.zi.as_slice()[..mp]);
         let coef = self.coef.as_slice();
@@ -312,13 +314,15 @@ impl SpectralNewmark {
             _ => kernels::sweep_portable(zr, zi, coef, d),
         }
         // p⁺ = d0 + a·ra0 + (u_m + g⁺ − s⁺·p⁺)·rb0, solved for p⁺.
-        let p1 = (d[0] + a * self.ra[0] + (self.um + g1) * self.rb[0]) / (1.0 + s1 * self.rb[0]);
+        let p1 = (d[0] + a * self.ra[0] + (self.um + g1) * self.rb[0]) * inv_den;
         let um1 = g1 - s1 * p1;
         let b = self.um + um1;
+        // Channel rows: zipped slices, so the loop vectorises without bounds checks.
         let nch = self.nch.min(acc.len());
-        for c in 0..nch {
-            let r = 1 + c;
-            acc[c] = d[r] + a * self.ra[r] + b * self.rb[r] + self.of[c] * uf1 + self.ov[c] * um1;
+        let rows = d[1..].iter().zip(&self.ra[1..]).zip(&self.rb[1..]);
+        let feed = self.of.iter().zip(&self.ov);
+        for ((o, ((dr, ra), rb)), (of, ov)) in acc[..nch].iter_mut().zip(rows).zip(feed) {
+            *o = dr + a * ra + b * rb + of * uf1 + ov * um1;
         }
         let u = Update {
             lr: self.lr.as_slice(),
