@@ -76,6 +76,15 @@ impl Kernel {
             .find(|k| k.name() == s)
     }
 
+    /// Switches `current` to `wanted` if this CPU runs it; true when `current` is then
+    /// `wanted` (the integrators' `set_kernel`).
+    pub fn switch(current: &mut Kernel, wanted: Kernel) -> bool {
+        if wanted.available() {
+            *current = wanted;
+        }
+        *current == wanted
+    }
+
     /// True when this CPU can run the kernel.
     pub fn available(self) -> bool {
         match self {

@@ -39,6 +39,14 @@ fn check(rpm: f64, plant: bool, crack: bool) -> (f64, f64) {
         change * 100.0,
         error * 100.0
     );
+    assert!(
+        change.abs() <= 0.01,
+        "{rpm} rpm: halving changes the RMS {change:e}"
+    );
+    assert!(
+        error.abs() < 0.01,
+        "{rpm} rpm: error vs the limit {error:e}"
+    );
     (change, error)
 }
 
@@ -48,14 +56,6 @@ fn chosen_step_is_converged_from_300_to_3000_rpm() {
     for rpm in (3..=30).map(|i| i as f64 * 100.0) {
         let (change, error) = check(rpm, false, false);
         worst = (worst.0.max(change.abs()), worst.1.max(error.abs()));
-        assert!(
-            change.abs() <= 0.01,
-            "{rpm} rpm: halving changes the RMS {change:e}"
-        );
-        assert!(
-            error.abs() < 0.01,
-            "{rpm} rpm: error vs the limit {error:e}"
-        );
     }
     println!(
         "worst: halving change {:.2} %, error vs limit {:.2} %",
@@ -69,14 +69,6 @@ fn chosen_step_is_converged_from_300_to_3000_rpm() {
 #[test]
 fn chosen_step_is_converged_with_plant_and_crack() {
     for rpm in [500.0, 1000.0, 1100.0, 2200.0, 2400.0, 2800.0] {
-        let (change, error) = check(rpm, true, true);
-        assert!(
-            change.abs() <= 0.01,
-            "{rpm} rpm: halving changes the RMS {change:e}"
-        );
-        assert!(
-            error.abs() < 0.01,
-            "{rpm} rpm: error vs the limit {error:e}"
-        );
+        check(rpm, true, true);
     }
 }

@@ -3,6 +3,7 @@
 //! otherwise the dense one ([`super::newmark::ModalNewmark`]), which needs none. Both
 //! are the same Newmark-β scheme; the choice is made once per operating point.
 
+use super::eigenbasis::Eigenbasis;
 use super::linalg::EigenError;
 use super::newmark::ModalNewmark;
 use super::reduce::ReducedModel;
@@ -31,8 +32,21 @@ impl Integrator {
     /// The diagonal step if the eigenbasis at `omega` is usable, else the dense step
     /// (logged: it is several times slower).
     pub fn new(red: &ReducedModel, omega: f64, h: f64) -> Result<Self, EigenError> {
-        match SpectralNewmark::new(red, omega, h) {
-            Ok(s) => Ok(Self::Spectral(Box::new(s))),
+        Self::from_basis(red, Eigenbasis::new(red, omega), omega, h)
+    }
+
+    /// The diagonal step on `basis` if there is one (computed for `red` at `omega`),
+    /// else the dense step (logged, with `why`).
+    pub fn from_basis(
+        red: &ReducedModel,
+        basis: Result<Eigenbasis, EigenError>,
+        omega: f64,
+        h: f64,
+    ) -> Result<Self, EigenError> {
+        match basis {
+            Ok(b) => Ok(Self::Spectral(Box::new(SpectralNewmark::with_basis(
+                red, b, h,
+            )))),
             Err(e) => {
                 tracing::warn!("diagonal Newmark step unavailable ({e}); using the dense step");
                 Ok(Self::Dense(Box::new(ModalNewmark::new(red, omega, h)?)))

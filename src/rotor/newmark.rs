@@ -268,10 +268,7 @@ impl ModalNewmark {
     /// Runs `kernel`'s build of the step from now on; refused (`false`, nothing changed)
     /// when this CPU cannot run it.
     pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
-        if kernel.available() {
-            self.kernel = kernel;
-        }
-        self.kernel == kernel
+        Kernel::switch(&mut self.kernel, kernel)
     }
 
     /// Advances one step; writes the channel accelerations at t + h into `acc` (m/s²)

@@ -18,9 +18,11 @@
 //! rotation), θ2 = θ1·N1/N2 the driven gear's in its own direction. θ1 = 0 when pinion
 //! tooth 0 and driven tooth 0 (the one that carries a crack) enter contact.
 
+use super::eigenbasis::Eigenbasis;
 use super::integrator::Integrator;
 pub use super::limits::{SNR_RANGE_DB, SimError, check_snr};
 use super::limits::{check_operating, noise_source};
+use super::linalg::EigenError;
 use super::model::RotorModel;
 use super::plant::Plant;
 use super::reduce::ReducedModel;
@@ -209,14 +211,16 @@ impl Simulator {
         };
         // The stiffness variation's harmonics, for the step rule (speed-independent).
         let harmonics = super::timestep::stiffness_harmonics(&healthy_period(&healthy));
+        // One eigenbasis per operating point, for the step rule and the step.
+        let basis = Eigenbasis::new(&red, omega);
         let ratio = match fixed_ratio {
             Some(r) => r,
-            None => step_rule(&red, omega, mesh_teeth, f_out, &harmonics)?,
+            None => step_rule(&red, &basis, omega, mesh_teeth, f_out, &harmonics),
         };
         // Exactly 1/(ratio·f_out): a config value rounded to a few digits (1/130 000 s)
         // must not make the output clock drift.
         let dt = 1.0 / (ratio as f64 * f_out);
-        let integ = Integrator::new(&red, omega, dt)?;
+        let integ = Integrator::from_basis(&red, basis, omega, dt)?;
         let highest_mode_hz = red.highest_hz;
         let nch = model.channels.len();
         let dec = Decimator::new(ratio as usize, nch).map_err(SimError::Invalid)?;
@@ -451,15 +455,17 @@ impl Simulator {
     pub fn retarget(&mut self, speed_rpm: f64, load_nm: f64) -> Result<(), SimError> {
         check_operating(speed_rpm, load_nm)?;
         let omega = speed_rpm * std::f64::consts::TAU / 60.0;
+        let basis = Eigenbasis::new(&self.red, omega);
         let ratio = match self.fixed_ratio {
             Some(r) => r,
             None => step_rule(
                 &self.red,
+                &basis,
                 omega,
                 self.mesh_teeth,
                 self.f_out,
                 &self.harmonics,
-            )?,
+            ),
         };
         // Only on the output grid (where `run` and `settle` stop) do both step grids meet.
         let retime = ratio != self.ratio && self.step.rem_euclid(self.ratio) == 0;
@@ -468,7 +474,7 @@ impl Simulator {
         } else {
             self.dt
         };
-        let mut integ = Integrator::new(&self.red, omega, dt)?;
+        let mut integ = Integrator::from_basis(&self.red, basis, omega, dt)?;
         if retime {
             self.dec.retime(ratio as usize).map_err(SimError::Invalid)?;
             self.step = self.step / self.ratio * ratio;
@@ -594,21 +600,27 @@ fn healthy_period(table: &MeshStiffness) -> Vec<f64> {
     (0..4096).map(|i| table.at(t * i as f64 / 4096.0)).collect()
 }
 
-/// Steps per output sample from [`super::timestep::choose`] at spin `omega` (rad/s).
+/// Steps per output sample from [`super::timestep::choose`] at spin `omega` (rad/s),
+/// or the fallback (logged) when there is no eigenbasis or the balance fails.
 fn step_rule(
     red: &ReducedModel,
+    basis: &Result<Eigenbasis, EigenError>,
     omega: f64,
     teeth: f64,
     f_out: f64,
     harmonics: &[faer::c64],
-) -> Result<i64, SimError> {
+) -> i64 {
     let f_mesh = omega * teeth / std::f64::consts::TAU;
-    match super::timestep::choose(red, omega, f_mesh, f_out, harmonics) {
-        Ok(c) => Ok(c.steps as i64),
+    let choice = basis
+        .as_ref()
+        .map_err(Clone::clone)
+        .and_then(|b| super::timestep::choose(red, b, f_mesh, f_out, harmonics));
+    match choice {
+        Ok(c) => c.steps as i64,
         Err(e) => {
             let r = super::timestep::FALLBACK_STEPS;
             tracing::warn!("time step rule unavailable ({e}); {r} steps per output sample");
-            Ok(r as i64)
+            r as i64
         }
     }
 }

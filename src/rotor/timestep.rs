@@ -189,18 +189,17 @@ pub struct Choice {
     pub tried: Vec<(usize, f64)>,
 }
 
-/// The steps per output sample for the reduced model `red` at spin `omega` (rad/s of
-/// shaft 1), mesh frequency `f_mesh` (Hz), output rate `fs` and stiffness harmonics `s`
-/// ([`stiffness_harmonics`]).
+/// The steps per output sample for the reduced model `red`, from its eigenbasis at the
+/// speed (`basis`), mesh frequency `f_mesh` (Hz), output rate `fs` and stiffness
+/// harmonics `s` ([`stiffness_harmonics`]).
 pub fn choose(
     red: &ReducedModel,
-    omega: f64,
+    basis: &Eigenbasis,
     f_mesh: f64,
     fs: f64,
     s: &[c64],
 ) -> Result<Choice, EigenError> {
-    let basis = Eigenbasis::new(red, omega)?;
-    let resp = Responses::new(&basis, red);
+    let resp = Responses::new(basis, red);
     let exact = steady_power(&resp, s, f_mesh, fs, None)?;
     let error = |steps: usize| -> Result<f64, EigenError> {
         let h = 1.0 / (steps as f64 * fs);

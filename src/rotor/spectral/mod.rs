@@ -76,7 +76,12 @@ impl SpectralNewmark {
     /// Prepares the step for spin `omega` (rad/s of shaft 1) and step `h` (s). Fails when
     /// the eigenbasis is unusable ([`Eigenbasis::new`]); the dense step then applies.
     pub fn new(red: &ReducedModel, omega: f64, h: f64) -> Result<Self, EigenError> {
-        let basis = Eigenbasis::new(red, omega)?;
+        Ok(Self::with_basis(red, Eigenbasis::new(red, omega)?, h))
+    }
+
+    /// The step on an eigenbasis already computed for `red` at the speed (the step rule
+    /// needs the same one).
+    pub fn with_basis(red: &ReducedModel, basis: Eigenbasis, h: f64) -> Self {
         let (n, m) = (red.n, basis.len());
         let nch = red.channel_rows.nrows();
         let mp = m.div_ceil(8).max(1) * 8;
@@ -127,7 +132,7 @@ impl SpectralNewmark {
             .map(|c| (0..n).map(|i| red.channel_rows[(c, i)] * red.mesh[i]).sum())
             .collect();
         let al = |v: &[f64]| Aligned::from_vec(v);
-        Ok(Self {
+        Self {
             h,
             n,
             mp,
@@ -157,7 +162,7 @@ impl SpectralNewmark {
             k_mean: red.k_mean,
             c_mesh: red.c_mesh,
             kernel: Kernel::detect(),
-        })
+        }
     }
 
     /// Number of generalized coordinates (the model's, not the complex states').
@@ -257,10 +262,7 @@ impl SpectralNewmark {
     /// Runs `kernel`'s build from now on; refused (`false`, nothing changed) when this
     /// CPU cannot run it.
     pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
-        if kernel.available() {
-            self.kernel = kernel;
-        }
-        self.kernel == kernel
+        Kernel::switch(&mut self.kernel, kernel)
     }
 
     /// Advances one step; writes the channel accelerations at t + h into `acc` (m/s²).
