@@ -1,7 +1,10 @@
 //! Integrator cost (issue 3): one Newmark step of the reduced (default) and the full
 //! model, and the simulator's real-time factor (simulated seconds per wall second of
 //! stepping, setup excluded) at the default settings, ideal and with plant deviations,
-//! reduced and full. Target: real-time factor ≥ 20 at the default settings.
+//! reduced and full, and with plant deviations at speeds from 300 to 3000 rpm (the step
+//! rule takes 16-42 steps per output sample there). Targets (issue 16, on an AVX2 core):
+//! ≥ 30 at the defaults with plant deviations, ≥ 20 where the step is finer, ≥ 1.5 for
+//! the full model.
 //!
 //! Run: `cargo bench --bench integrator`. The CPU, its vector features and the kernel
 //! that runs are printed first, the real-time factors at the end. `GEARWATCH_KERNEL=avx2`
@@ -89,14 +92,36 @@ fn real_time_factors() {
     println!(
         "\nreal-time factor (simulated s per wall s, stepping only, 2 s simulated, best of 3):"
     );
-    for (label, plant, cut) in [
-        ("default: reduced, ideal gearbox", false, None),
-        ("default: reduced, plant deviations", true, None),
-        ("full model, ideal gearbox", false, Some(0.0)),
-    ] {
+    let nominal = cfg.operating.speed_rpm;
+    let mut cases = vec![
+        (
+            "default: reduced, ideal gearbox".to_string(),
+            false,
+            None,
+            nominal,
+        ),
+        (
+            "default: reduced, plant deviations".into(),
+            true,
+            None,
+            nominal,
+        ),
+        (
+            "full model, ideal gearbox".into(),
+            false,
+            Some(0.0),
+            nominal,
+        ),
+    ];
+    // The speeds where the step rule chooses a finer step (and two coarser ones).
+    for rpm in [300.0, 600.0, 1400.0, 2200.0, 3000.0] {
+        cases.push((format!("plant deviations at {rpm:.0} rpm"), true, None, rpm));
+    }
+    for (label, plant, cut, rpm) in cases {
         let mut opts = SimOptions::nominal(&cfg.gearbox());
         opts.plant = plant;
         opts.mode_cutoff_hz = cut;
+        opts.speed_rpm = rpm;
         let mut best: f64 = 0.0;
         for _ in 0..3 {
             let mut sim = Simulator::new(&cfg.gearbox(), &opts).unwrap();

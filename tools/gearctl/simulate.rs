@@ -133,6 +133,8 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         "residual_kurtosis": kurtosis(&residual),
         "mesh_frequency_hz": mesh_hz,
         "real_time_factor": simulated / wall,
+        "time_step_s": healthy.time_step(),
+        "steps_per_output": (1.0 / (healthy.time_step() * healthy.sample_rate())).round(),
         "modal_states": healthy.states,
         "highest_mode_hz": healthy.highest_mode_hz,
     });
@@ -152,8 +154,10 @@ pub fn run(a: SimulateArgs) -> Result<()> {
             kurtosis(&residual)
         );
         println!(
-            "mesh frequency {mesh_hz:.2} Hz; real-time factor {:.1}",
-            simulated / wall
+            "mesh frequency {mesh_hz:.2} Hz; real-time factor {:.1} (dt {:.4e} s, {:.0} steps per output sample)",
+            simulated / wall,
+            healthy.time_step(),
+            1.0 / (healthy.time_step() * healthy.sample_rate())
         );
     }
     Ok(())
