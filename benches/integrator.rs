@@ -141,30 +141,11 @@ fn real_time_factors() {
 
 /// The CPU model and the vector features the kernels depend on.
 fn machine() {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let features: Vec<&str> = [
-        ("avx512f", Kernel::Avx512.available()),
-        ("avx2+fma", Kernel::Avx2.available()),
-    ]
-    .into_iter()
-    .filter_map(|(n, on)| on.then_some(n))
-    .collect();
     println!(
-        "\nCPU: {cpu}; cores: {}; vector features: {}; kernel in use: {} (GEARWATCH_KERNEL={})\n",
+        "\nCPU: {}; cores: {}; vector features: {}; kernel in use: {} (GEARWATCH_KERNEL={})\n",
+        gearwatch::simd::cpu_model(),
         std::thread::available_parallelism().map_or(0, |n| n.get()),
-        if features.is_empty() {
-            "none".into()
-        } else {
-            features.join(", ")
-        },
+        gearwatch::simd::vector_features(),
         Kernel::detect().name(),
         std::env::var("GEARWATCH_KERNEL").unwrap_or_else(|_| "unset".into()),
     );

@@ -18,7 +18,8 @@
 //!   defaults) and the flags every binary shares, mapped onto the layers' own types.
 //! - [`ipc`]: iceoryx2 services and wire types ([`ipc::FrameHeader`],
 //!   [`ipc::publish::FramePublisher`], [`ipc::subscribe::FrameSubscriber`]).
-//! - [`scenario`]: crack-growth scenario files.
+//! - [`scenario`]: crack-growth scenario files; [`bench`]: the latency benchmark's
+//!   frames, publisher loop and percentiles (`gearctl bench`).
 //! - [`daemon`]: the simulator and detector daemons as types
 //!   ([`daemon::sim::SimDaemon`], [`daemon::detect::DetectDaemon`]).
 //!
@@ -29,6 +30,7 @@
 // Numerical kernels index several arrays in lock-step; iterator chains there read worse.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod daemon;

@@ -131,3 +131,33 @@ impl Kernel {
         }
     }
 }
+
+/// The CPU model as `/proc/cpuinfo` names it ("unknown CPU" elsewhere): printed beside
+/// every speed figure.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
+/// The vector features the kernels use that this CPU has, e.g. "avx512f, avx2+fma".
+pub fn vector_features() -> String {
+    let f: Vec<&str> = [
+        ("avx512f", Kernel::Avx512.available()),
+        ("avx2+fma", Kernel::Avx2.available()),
+    ]
+    .into_iter()
+    .filter_map(|(n, on)| on.then_some(n))
+    .collect();
+    if f.is_empty() {
+        "none".into()
+    } else {
+        f.join(", ")
+    }
+}

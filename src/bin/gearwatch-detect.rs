@@ -6,7 +6,7 @@
 
 use clap::Parser;
 use gearwatch::daemon::Signals;
-use gearwatch::daemon::detect::{self, DetectSettings};
+use gearwatch::daemon::detect::{self, DetectSettings, FrameInput};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -31,6 +31,19 @@ struct Args {
     /// Spin on the subscriber instead of sleeping on the event (latency benchmarks).
     #[arg(long)]
     busy_poll: bool,
+    /// Read frames from a Unix stream socket listening at this path instead of shared
+    /// memory (the comparison transport of `gearctl bench`; one machine).
+    #[arg(long, value_name = "PATH")]
+    frames_from_socket: Option<PathBuf>,
+    /// Publish per-frame receive and finish times on gearwatch/<machine>/stamps.
+    #[arg(long)]
+    stamps: bool,
+    /// Receive and stamp frames without running the monitor (transport benchmarks).
+    #[arg(long)]
+    transport_only: bool,
+    /// Pin the daemon to this CPU (sched_setaffinity).
+    #[arg(long)]
+    cpu: Option<usize>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +56,12 @@ fn main() -> std::process::ExitCode {
             trend_log: a.trend_log,
             baseline: a.baseline,
             busy_poll: a.busy_poll,
+            input: a
+                .frames_from_socket
+                .map_or(FrameInput::SharedMemory, FrameInput::UnixSocket),
+            stamps: a.stamps,
+            transport_only: a.transport_only,
+            cpu: a.cpu,
         };
         Ok(detect::run(settings, &Signals::install()?)?)
     })

@@ -34,6 +34,34 @@ pub struct DetectSettings {
     pub baseline: Option<PathBuf>,
     /// Spin on the subscriber instead of sleeping on the event.
     pub busy_poll: bool,
+    /// Where frames come from (shared memory in production).
+    pub input: FrameInput,
+    /// Publish per-frame timestamps on `gearwatch/<m>/stamps` (latency benchmarks).
+    pub stamps: bool,
+    /// Receive and stamp frames without running the monitor (transport benchmarks).
+    pub transport_only: bool,
+    /// Pin the daemon to this CPU.
+    pub cpu: Option<usize>,
+}
+
+/// The frame transport a detector reads.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum FrameInput {
+    /// iceoryx2 shared memory, `gearwatch/<m>/accel` (production).
+    #[default]
+    SharedMemory,
+    /// A Unix stream socket the detector listens on (the benchmark's comparison path;
+    /// one machine only).
+    UnixSocket(PathBuf),
+}
+
+/// What a machine's loop is started with besides its config.
+#[derive(Debug, Clone, Default)]
+pub struct LoopOptions {
+    pub busy_poll: bool,
+    pub input: FrameInput,
+    pub stamps: bool,
+    pub transport_only: bool,
 }
 
 /// Pause before a failed machine loop is started again.
@@ -59,6 +87,9 @@ impl DetectDaemon {
     pub fn new(settings: DetectSettings) -> Result<Self, DaemonError> {
         let cfg = Config::load(settings.config.as_deref())?;
         channel_index(&cfg)?;
+        if let Some(cpu) = settings.cpu {
+            super::pin_to_cpu(cpu)?;
+        }
         let machines = if settings.machines.is_empty() {
             vec![cfg.machine.name.clone()]
         } else {
@@ -68,6 +99,12 @@ impl DetectDaemon {
                 .map(|m| super::machine_name(&cfg, Some(m)))
                 .collect::<Result<_, _>>()?
         };
+        if machines.len() > 1 && settings.input != FrameInput::SharedMemory {
+            return Err(DaemonError::Invalid(format!(
+                "a Unix socket input serves one machine; {} were given",
+                machines.len()
+            )));
+        }
         Ok(Self {
             running: (0..machines.len()).map(|_| None).collect(),
             settings,
@@ -83,14 +120,20 @@ impl DetectDaemon {
         let several = self.machines.len() > 1;
         let bpath = s.baseline.as_ref().map(|b| baseline_path(b, &m, several));
         let logs = Logs::open(s.alarm_log.clone(), s.trend_log.clone())?;
-        let (cfg, busy, stop) = (self.cfg.clone(), s.busy_poll, signals.clone());
+        let (cfg, stop) = (self.cfg.clone(), signals.clone());
+        let opts = LoopOptions {
+            busy_poll: s.busy_poll,
+            input: s.input.clone(),
+            stamps: s.stamps,
+            transport_only: s.transport_only,
+        };
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), DaemonError>>();
         let (reload_tx, reload_rx) = mpsc::channel::<Config>();
         let machine = m.clone();
         let thread = std::thread::Builder::new()
             .name(format!("watch-{m}"))
             .spawn(move || {
-                let mut w = match Watch::new(&machine, cfg, logs, bpath, busy) {
+                let mut w = match Watch::new(&machine, cfg, logs, bpath, opts) {
                     Ok(w) => {
                         let _ = ready_tx.send(Ok(()));
                         w

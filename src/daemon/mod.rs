@@ -101,6 +101,33 @@ impl Signals {
 
 pub use crate::ipc::error_chain;
 
+/// Pins the calling thread (and the threads it starts afterwards) to CPU `cpu`
+/// (`sched_setaffinity`): latency benchmarks put the publisher and the detector on
+/// different cores. A CPU this process may not use is an error naming it.
+pub fn pin_to_cpu(cpu: usize) -> Result<(), DaemonError> {
+    let max = 8 * std::mem::size_of::<libc::cpu_set_t>();
+    if cpu >= max {
+        return Err(DaemonError::Invalid(format!(
+            "--cpu {cpu}: above the largest CPU number this build can pin ({})",
+            max - 1
+        )));
+    }
+    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes inside it (cpu < its
+    // bit count, checked above); sched_setaffinity reads the set we own.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc != 0 {
+        return Err(DaemonError::io(
+            format!("--cpu {cpu}: pinning to this CPU"),
+            std::io::Error::last_os_error(),
+        ));
+    }
+    Ok(())
+}
+
 /// A machine name from the command line (checked like `machine.name`) or the config's.
 pub(crate) fn machine_name(
     cfg: &crate::config::Config,

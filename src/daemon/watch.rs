@@ -1,8 +1,12 @@
 //! One machine's loop in the detector daemon: frames → [`Monitor`] → alarm log and alarm
 //! service; status and acknowledgement requests; healthy references built on a
 //! [`Worker`] while frames keep being read (the state reads NOT_OK meanwhile); the
-//! baseline loaded from and saved to `--baseline`; SIGHUP's new settings.
+//! baseline loaded from and saved to `--baseline`; SIGHUP's new settings. Frames come
+//! from shared memory (production) or, for `gearctl bench`'s comparison, a Unix socket;
+//! with `--stamps` every frame's receive and finish instants go out on the stamps
+//! service.
 
+use super::detect::{FrameInput, LoopOptions};
 use super::logs::Logs;
 use super::worker::{Worker, take_finished};
 use super::{DaemonError, error_chain};
@@ -13,7 +17,9 @@ use crate::detect::{Event, Monitor};
 use crate::ipc::detector::{
     self, DetectorRequest, DetectorStatus, ErrorReply, JsonMessage, Latency, kind,
 };
+use crate::ipc::stamps::{FrameStamp, stamp_publisher};
 use crate::ipc::subscribe::{FrameSubscriber, Wake};
+use crate::ipc::uds::UdsFrameSource;
 use crate::ipc::{self, FrameHeader, monotonic_ns};
 use crate::rotor::SimError;
 use iceoryx2::port::publisher::Publisher;
@@ -56,6 +62,8 @@ pub struct FramePath {
     pub rejected: u64,
     pub latency: Latency,
     pub frame_to_decision_us: f64,
+    /// Receive and stamp only; the monitor sees no frame (transport benchmarks).
+    pub transport_only: bool,
     t0: Instant,
 }
 
@@ -69,6 +77,7 @@ impl FramePath {
             rejected: 0,
             latency: Latency::default(),
             frame_to_decision_us: 0.0,
+            transport_only: false,
             t0: Instant::now(),
         }
     }
@@ -78,9 +87,18 @@ impl FramePath {
         self.t0.elapsed().as_secs_f64()
     }
 
-    /// One frame from shared memory: checked, handed to the monitor, timed.
-    pub fn on_frame(&mut self, h: &FrameHeader, payload: &[f32]) {
+    /// One frame, received at `receive_ns` (CLOCK_MONOTONIC): checked, handed to the
+    /// monitor, timed. Returns its stamps. The monitor judges a frame when the next one
+    /// arrives (it needs that frame's first angles to place its last samples), so the
+    /// revolutions a frame completes are judged, and counted here, one frame later.
+    pub fn on_frame(&mut self, h: &FrameHeader, payload: &[f32], receive_ns: u64) -> FrameStamp {
         let recv = Instant::now();
+        let mut stamp = FrameStamp {
+            sequence: h.sequence,
+            send_ns: h.send_time_ns,
+            receive_ns,
+            ..Default::default()
+        };
         let channel = self.channel.unwrap_or(h.measurement_channel as usize);
         let frame = (h.version == ipc::FORMAT_VERSION)
             .then(|| h.frame_in(payload, channel))
@@ -96,17 +114,40 @@ impl FramePath {
                 payload = payload.len(),
                 "frame rejected: wrong format version or size"
             );
-            return;
+            stamp.rejected = 1;
+            stamp.done_ns = monotonic_ns();
+            return stamp;
         };
         self.last_channel = channel;
-        let now = self.now();
-        self.monitor.push_frame(&f, now, &mut self.events);
+        if !self.transport_only {
+            let now = self.now();
+            let before = self.monitor.revolutions();
+            self.monitor.push_frame(&f, now, &mut self.events);
+            stamp.revolutions = (self.monitor.revolutions() - before) as u32;
+        }
         let us = recv.elapsed().as_secs_f64() * 1e6;
         self.latency = Latency {
             last: us,
             max: self.latency.max.max(us),
         };
-        self.frame_to_decision_us = monotonic_ns().saturating_sub(h.send_time_ns) as f64 / 1e3;
+        stamp.done_ns = monotonic_ns();
+        self.frame_to_decision_us = stamp.done_ns.saturating_sub(h.send_time_ns) as f64 / 1e3;
+        stamp
+    }
+}
+
+/// Where a machine's frames come from.
+enum Source {
+    Shm(FrameSubscriber),
+    Uds(UdsFrameSource),
+}
+
+impl Source {
+    fn lost(&self) -> u64 {
+        match self {
+            Source::Shm(s) => s.lost,
+            Source::Uds(u) => u.lost,
+        }
     }
 }
 
@@ -115,7 +156,8 @@ pub struct Watch {
     machine: String,
     cfg: Config,
     path: FramePath,
-    sub: FrameSubscriber,
+    source: Source,
+    stamps: Option<Publisher<ioxipc::Service, FrameStamp, ()>>,
     server: Server<ioxipc::Service, DetectorRequest, (), JsonMessage, ()>,
     alarms: Publisher<ioxipc::Service, JsonMessage, ()>,
     logs: Logs,
@@ -138,13 +180,21 @@ impl Watch {
         cfg: Config,
         logs: Logs,
         baseline_path: Option<PathBuf>,
-        busy_poll: bool,
+        opts: LoopOptions,
     ) -> Result<Self, DaemonError> {
         let channel = channel_index(&cfg)?;
         let node = ipc::node(&format!("gearwatch-detect-{machine}"))?;
         let server = detector::server(&node, machine)?;
         let alarms = detector::alarm_publisher(&node, machine)?;
-        let sub = FrameSubscriber::new(&node, machine)?;
+        let source = match &opts.input {
+            FrameInput::SharedMemory => Source::Shm(FrameSubscriber::new(&node, machine)?),
+            FrameInput::UnixSocket(p) => Source::Uds(UdsFrameSource::bind(p)?),
+        };
+        let stamps = if opts.stamps {
+            Some(stamp_publisher(&node, machine)?)
+        } else {
+            None
+        };
         let loaded = baseline_path
             .as_deref()
             .filter(|p| p.exists())
@@ -158,15 +208,18 @@ impl Watch {
                     None
                 }
             });
+        let mut path = FramePath::new(Monitor::new(machine, cfg.detector.clone()), channel);
+        path.transport_only = opts.transport_only;
         Ok(Self {
             machine: machine.into(),
-            path: FramePath::new(Monitor::new(machine, cfg.detector.clone()), channel),
+            path,
             cfg,
-            sub,
+            source,
+            stamps,
             server,
             alarms,
             logs,
-            busy_poll,
+            busy_poll: opts.busy_poll,
             builder: None,
             building: None,
             baseline_path,
@@ -201,7 +254,19 @@ impl Watch {
             Duration::from_millis(100)
         };
         let path = &mut self.path;
-        Ok(self.sub.wait(deadline, |h, p| path.on_frame(h, p))?)
+        let stamps = &self.stamps;
+        let emit = |st: FrameStamp| {
+            if let Some(p) = stamps {
+                // A bench that stopped reading loses stamps, never the detector's turn.
+                let _ = p.send_copy(st);
+            }
+        };
+        Ok(match &mut self.source {
+            Source::Shm(sub) => {
+                sub.wait(deadline, |h, p| emit(path.on_frame(h, p, monotonic_ns())))?
+            }
+            Source::Uds(u) => u.wait(deadline, |h, p, at| emit(path.on_frame(h, p, at)))?,
+        })
     }
 
     /// Starts the reference the monitor wants; hands a finished one over. A monitor
@@ -263,7 +328,7 @@ impl Watch {
         DetectorStatus {
             monitor: self.path.monitor.status(),
             processing_latency_us: self.path.latency,
-            frames_lost: self.sub.lost,
+            frames_lost: self.source.lost(),
             frames_rejected: self.path.rejected,
             frame_to_decision_us: self.path.frame_to_decision_us,
         }

@@ -507,6 +507,11 @@ impl Monitor {
         }
     }
 
+    /// Revolutions judged so far.
+    pub fn revolutions(&self) -> u64 {
+        self.revolutions
+    }
+
     /// Status snapshot.
     pub fn status(&self) -> Status {
         let (state, reason) = self.effective();

@@ -20,7 +20,9 @@
 //! ([`publish::FramePublisher`]), [`subscribe`] ([`subscribe::FrameSubscriber`]),
 //! [`control`] and [`control_port`] (the simulator's control request/reply, its server
 //! and one round trip), [`detector`] (status/ack, the alarm service, the typed
-//! [`detector::DetectorStatus`]), `errors.rs` (iceoryx2's open errors onto [`IpcError`]).
+//! [`detector::DetectorStatus`]), [`stamps`] (per-frame timestamps for latency
+//! benchmarks), [`uds`] (frames over a Unix socket, the benchmark's comparison
+//! transport), `errors.rs` (iceoryx2's open errors onto [`IpcError`]).
 
 pub mod control;
 pub mod control_port;
@@ -28,7 +30,9 @@ pub mod detector;
 mod errors;
 pub mod frame;
 pub mod publish;
+pub mod stamps;
 pub mod subscribe;
+pub mod uds;
 
 use errors::OpenError;
 pub use frame::{FORMAT_VERSION, FrameHeader};

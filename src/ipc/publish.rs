@@ -54,21 +54,22 @@ impl FramePublisher {
     }
 
     /// Loans a frame from shared memory, lets `fill` write the payload in place
-    /// (channel-major, `channels × samples` values), stamps the send time into the header
-    /// and sends it: zero copy, the subscriber reads this very memory. Then wakes the
+    /// (channel-major, `channels × samples` values), then stamps the send time into the
+    /// header and sends it: zero copy, the subscriber reads this very memory. Then wakes the
     /// subscribers. Returns the number of subscribers reached.
     pub fn publish(
         &self,
         mut header: FrameHeader,
         fill: impl FnMut(usize) -> f32,
     ) -> Result<usize, IpcError> {
-        let mut sample = self
+        let sample = self
             .publisher
             .loan_slice_uninit(self.len)
             .map_err(|e| IpcError::failed("loaning a frame", e))?;
+        let mut sample = sample.write_from_fn(fill);
+        // Stamped once the payload is written: send → receive is the transport alone.
         header.send_time_ns = super::monotonic_ns();
         *sample.user_header_mut() = header;
-        let sample = sample.write_from_fn(fill);
         let n = sample
             .send()
             .map_err(|e| IpcError::failed("sending a frame", e))?;

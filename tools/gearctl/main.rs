@@ -3,6 +3,8 @@
 //! demo that runs them together.
 
 mod alarms;
+mod bench;
+mod bench_report;
 mod control;
 mod demo;
 mod evaluate;
@@ -50,6 +52,11 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Detection quality offline: delay and depth estimate per crack depth, false alarms.
     Evaluate(evaluate::EvaluateArgs),
+    /// Detector latency benchmark: shared memory against a Unix socket, busy and event modes.
+    Bench(bench::BenchArgs),
+    /// The publisher process of `gearctl bench` (started by it).
+    #[command(hide = true)]
+    BenchPublisher(bench::PublisherArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -67,6 +74,8 @@ fn main() -> std::process::ExitCode {
         Command::Alarms(a) => alarms::alarms(a),
         Command::Ack(a) => alarms::ack(a),
         Command::Demo(a) => demo::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::BenchPublisher(a) => bench::publisher(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,9 @@
+//! Latency benchmarking of the detector (`gearctl bench`): [`replay`] (the frames: one
+//! hunting period of the simulator's output, replayed), [`publisher`] (the publisher
+//! process's loop, shared memory or Unix socket, fixed interval), [`stats`] (stamps into
+//! hdrhistogram percentiles and the JSON shape). The detector side is the production
+//! daemon with `--stamps` (`ipc::stamps`); the orchestration is in `tools/gearctl`.
+
+pub mod publisher;
+pub mod replay;
+pub mod stats;

@@ -1,0 +1,264 @@
+//! `gearctl bench`'s sequence of runs and its output: per mode, shared memory then the
+//! Unix socket; the optional payload sweep; one JSON object (`machine`, `settings`,
+//! `modes.{busy,event}.{shm,uds,ratio_median}`, `payload_sweep`) or a short table with
+//! the machine and the settings, so that a pasted result stands on its own.
+
+use super::bench::{BenchArgs, Env, Run, run_one};
+use anyhow::Result;
+use gearwatch::bench::stats::TransportResult;
+use serde_json::{Value, json};
+
+/// Frame sizes of the payload sweep (bytes): 1 KiB to 4 MiB, powers of 4.
+const SWEEP_BYTES: [usize; 7] = [
+    1 << 10,
+    1 << 12,
+    1 << 14,
+    1 << 16,
+    1 << 18,
+    1 << 20,
+    1 << 22,
+];
+/// Frames per size and transport in the sweep.
+const SWEEP_FRAMES: u64 = 500;
+
+fn machine() -> Value {
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_default();
+    json!({
+        "cpu": gearwatch::simd::cpu_model(),
+        "cores": std::thread::available_parallelism().map_or(0, |n| n.get()),
+        "vector_features": gearwatch::simd::vector_features(),
+        "kernel": kernel,
+    })
+}
+
+fn ratio(shm: &TransportResult, uds: &TransportResult) -> f64 {
+    if shm.receive.median_us > 0.0 {
+        uds.receive.median_us / shm.receive.median_us
+    } else {
+        f64::NAN
+    }
+}
+
+/// Runs everything asked for and prints the result.
+pub(crate) fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
+    let modes: Vec<bool> = match a.mode {
+        super::bench::ModeArg::Busy => vec![true],
+        super::bench::ModeArg::Event => vec![false],
+        super::bench::ModeArg::Both => vec![true, false],
+    };
+    let mut out_modes = serde_json::Map::new();
+    let mut rss = serde_json::Map::new();
+    for &busy in &modes {
+        let name = if busy { "busy" } else { "event" };
+        let mut t = Vec::new();
+        for socket in [false, true] {
+            if !a.json {
+                eprintln!(
+                    "{name} mode, {}: {frames} frames every {} µs…",
+                    if socket {
+                        "Unix socket"
+                    } else {
+                        "shared memory"
+                    },
+                    a.interval_us
+                );
+            }
+            let m = run_one(
+                env,
+                &Run {
+                    busy,
+                    socket,
+                    frame_samples: a.frame_samples,
+                    channels: a.channels,
+                    frames,
+                    transport_only: false,
+                    a,
+                },
+            )?;
+            rss.insert(
+                format!("{name}_{}", if socket { "uds" } else { "shm" }),
+                json!({"start": m.rss_kib[0], "end": m.rss_kib[1]}),
+            );
+            t.push(m.result);
+        }
+        let r = ratio(&t[0], &t[1]);
+        out_modes.insert(
+            name.into(),
+            json!({"shm": t[0], "uds": t[1], "ratio_median": r}),
+        );
+    }
+    let mut sweep = Vec::new();
+    if a.payload_sweep {
+        for &busy in &modes {
+            for bytes in SWEEP_BYTES {
+                let values = bytes / 4;
+                let channels = a.channels.clamp(1, values);
+                let samples = values / channels;
+                let mut t = Vec::new();
+                for socket in [false, true] {
+                    if !a.json {
+                        eprintln!(
+                            "payload sweep, {}: {} KiB, {}",
+                            if busy { "busy" } else { "event" },
+                            bytes / 1024,
+                            if socket {
+                                "Unix socket"
+                            } else {
+                                "shared memory"
+                            }
+                        );
+                    }
+                    let m = run_one(
+                        env,
+                        &Run {
+                            busy,
+                            socket,
+                            frame_samples: samples,
+                            channels,
+                            frames: SWEEP_FRAMES.min(frames),
+                            transport_only: true,
+                            a,
+                        },
+                    )?;
+                    t.push(m.result);
+                }
+                sweep.push(json!({
+                    "mode": if busy { "busy" } else { "event" },
+                    "bytes": channels * samples * 4,
+                    "shm": {"receive": t[0].receive, "sent": t[0].sent, "received": t[0].received, "lost": t[0].lost},
+                    "uds": {"receive": t[1].receive, "sent": t[1].sent, "received": t[1].received, "lost": t[1].lost},
+                    "ratio_median": ratio(&t[0], &t[1]),
+                }));
+            }
+        }
+    }
+    let settings = json!({
+        "frames": frames,
+        "frame_samples": a.frame_samples,
+        "channels": a.channels,
+        "frame_bytes": a.frame_samples * a.channels * 4,
+        "interval_us": a.interval_us,
+        "mode": format!("{:?}", a.mode).to_lowercase(),
+        "seconds": a.seconds,
+        "busy_cpus": {"publisher": a.cpus[0], "detector": a.cpus[1]},
+        "payload_sweep": a.payload_sweep,
+        "config": a.config.as_ref().map(|p| p.display().to_string()),
+    });
+    let mut doc = json!({
+        "machine": machine(),
+        "settings": settings,
+        "modes": Value::Object(out_modes),
+        "detector_rss_kib": Value::Object(rss),
+    });
+    if a.payload_sweep {
+        doc["payload_sweep"] = Value::Array(sweep);
+    }
+    if a.json {
+        println!("{doc}");
+    } else {
+        print_table(&doc);
+    }
+    Ok(())
+}
+
+fn f(v: &Value) -> String {
+    v.as_f64().map_or("-".into(), |x| format!("{x:.1}"))
+}
+
+fn print_table(doc: &Value) {
+    let m = &doc["machine"];
+    let s = &doc["settings"];
+    println!(
+        "machine: {} ({} cores, {}), Linux {}",
+        m["cpu"].as_str().unwrap_or("?"),
+        m["cores"],
+        m["vector_features"].as_str().unwrap_or("?"),
+        m["kernel"].as_str().unwrap_or("?")
+    );
+    println!(
+        "settings: {} frames of {} samples x {} channels ({} B) every {} µs; busy mode pins the publisher to CPU {} and the detector to CPU {}",
+        s["frames"],
+        s["frame_samples"],
+        s["channels"],
+        s["frame_bytes"],
+        s["interval_us"],
+        s["busy_cpus"]["publisher"],
+        s["busy_cpus"]["detector"]
+    );
+    println!(
+        "{:<6} {:<4} {:>26}   {:>26}   {:>9} {:>6} {:>5}",
+        "mode", "via", "send->receive µs", "send->decision µs", "frames/s", "lost", "order"
+    );
+    println!(
+        "{:<6} {:<4} {:>8} {:>8} {:>8}   {:>8} {:>8} {:>8}",
+        "", "", "median", "p99.9", "max", "median", "p99.9", "max"
+    );
+    if let Some(modes) = doc["modes"].as_object() {
+        for (mode, v) in modes {
+            for t in ["shm", "uds"] {
+                let r = &v[t];
+                println!(
+                    "{:<6} {:<4} {:>8} {:>8} {:>8}   {:>8} {:>8} {:>8}   {:>9} {:>6} {:>5}",
+                    mode,
+                    t,
+                    f(&r["receive"]["median_us"]),
+                    f(&r["receive"]["p999_us"]),
+                    f(&r["receive"]["max_us"]),
+                    f(&r["decision"]["median_us"]),
+                    f(&r["decision"]["p999_us"]),
+                    f(&r["decision"]["max_us"]),
+                    f(&r["frames_per_s"]),
+                    r["lost"],
+                    if r["out_of_order"] == 0 { "ok" } else { "BAD" }
+                );
+            }
+            let d = &v["shm"]["decision_frames"];
+            println!(
+                "{:<6} decision frames over shm ({}): send->decision median {} µs, p99.9 {} µs; socket/shm receive median ratio {}",
+                mode,
+                d["decision"]["count"],
+                f(&d["decision"]["median_us"]),
+                f(&d["decision"]["p999_us"]),
+                f(&v["ratio_median"])
+            );
+            for t in ["shm", "uds"] {
+                if let Some(pm) = v[t]["receive_median_per_minute_us"].as_array() {
+                    let list: Vec<String> = pm.iter().map(f).collect();
+                    println!(
+                        "{mode:<6} {t} send->receive median per minute (µs): {}",
+                        list.join(" ")
+                    );
+                }
+            }
+        }
+    }
+    if let Some(rss) = doc["detector_rss_kib"].as_object() {
+        let list: Vec<String> = rss
+            .iter()
+            .map(|(k, v)| format!("{k} {}→{}", v["start"], v["end"]))
+            .collect();
+        println!(
+            "detector resident memory (KiB, measuring start→end): {}",
+            list.join(", ")
+        );
+    }
+    if let Some(sw) = doc["payload_sweep"].as_array() {
+        println!("payload sweep (send->receive median µs, detector receiving only):");
+        println!(
+            "{:<6} {:>9} {:>9} {:>9} {:>7}",
+            "mode", "bytes", "shm", "uds", "ratio"
+        );
+        for e in sw {
+            println!(
+                "{:<6} {:>9} {:>9} {:>9} {:>7}",
+                e["mode"].as_str().unwrap_or("?"),
+                e["bytes"],
+                f(&e["shm"]["receive"]["median_us"]),
+                f(&e["uds"]["receive"]["median_us"]),
+                f(&e["ratio_median"])
+            );
+        }
+    }
+}
