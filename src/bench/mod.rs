@@ -1,9 +1,11 @@
 //! Latency benchmarking of the detector (`gearctl bench`): [`replay`] (the frames: one
 //! hunting period of the simulator's output, replayed), [`publisher`] (the publisher
 //! process's loop, shared memory or Unix socket, fixed interval), [`stats`] (stamps into
-//! hdrhistogram percentiles and the JSON shape). The detector side is the production
+//! hdrhistogram percentiles and the JSON shape), [`steady`] (a monitor past learning,
+//! fed in process: the compute bench and the allocation test). The detector side is the production
 //! daemon with `--stamps` (`ipc::stamps`); the orchestration is in `tools/gearctl`.
 
 pub mod publisher;
 pub mod replay;
 pub mod stats;
+pub mod steady;

@@ -21,8 +21,11 @@ pub struct Replay {
     pub period: usize,
     /// `channels[c][i]`: the loop's sample i of source channel c.
     channels: Vec<Vec<f32>>,
-    /// Which source channel each frame channel carries (0: the measurement channel).
+    /// Which source channel each frame channel carries: the model's channels in order,
+    /// repeated when more are asked for.
     map: Vec<usize>,
+    /// The measurement channel (same index in frames and model).
+    measurement: usize,
     frame_samples: usize,
     fs: f64,
     speed_rpm: f64,
@@ -40,8 +43,8 @@ fn gcd(a: u64, b: u64) -> u64 {
 impl Replay {
     /// Simulates the configured gearbox (ideal, healthy, noise at the config's SNR) and
     /// keeps one hunting period. Frames carry `channels` channels of `frame_samples`
-    /// samples; frame channel 0 is the measurement channel, the others the remaining
-    /// channels in order (repeated if more are asked for than the model has).
+    /// samples: the model's channels in order (repeated if more are asked for than it
+    /// has), which must include the measurement channel.
     pub fn new(cfg: &Config, frame_samples: usize, channels: usize) -> Result<Self, SimError> {
         if frame_samples == 0 || channels == 0 {
             return Err(SimError::Invalid(format!(
@@ -79,9 +82,15 @@ impl Replay {
         sim.run(skip + period, &mut b);
         let nch = b.channels.len();
         let m = sim.measurement;
-        let map = (0..channels)
-            .map(|c| if c == 0 { m } else { (m + c) % nch })
-            .collect();
+        if m >= channels {
+            return Err(SimError::Invalid(format!(
+                "frames of {channels} channels: the measurement channel is channel {m} of the \
+                 model's {nch}, so frames need at least {} (the detector's reference is built \
+                 for the channel the header names)",
+                m + 1
+            )));
+        }
+        let map = (0..channels).map(|c| c % nch).collect();
         let (w1, w2) = (
             opts.speed_rpm * std::f64::consts::TAU / 60.0,
             opts.speed_rpm * std::f64::consts::TAU / 60.0 * n1 as f64 / n2 as f64,
@@ -94,6 +103,7 @@ impl Replay {
                 .map(|c| c[skip..].iter().map(|v| *v as f32).collect())
                 .collect(),
             map,
+            measurement: m,
             frame_samples,
             fs,
             speed_rpm: opts.speed_rpm,
@@ -126,7 +136,7 @@ impl Replay {
             version: FORMAT_VERSION,
             channels: self.map.len() as u32,
             samples: self.frame_samples as u32,
-            measurement_channel: 0,
+            measurement_channel: self.measurement as u32,
             sequence: seq,
             first_sample: first,
             sample_rate_hz: self.fs,

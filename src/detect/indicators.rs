@@ -17,6 +17,9 @@ pub struct OrderFilter {
     scratch: Vec<Complex<f64>>,
     /// Amplitude per order 0..=bins/2 of the last record given to `apply`.
     pub amplitude: Vec<f64>,
+    /// The spectrum of the last output (the kept orders of the input's): a matched
+    /// filter applied to the output starts from it instead of transforming it again.
+    spectrum: Vec<Complex<f64>>,
 }
 
 impl OrderFilter {
@@ -52,7 +55,13 @@ impl OrderFilter {
             buf: vec![Complex::default(); bins],
             scratch: vec![Complex::default(); n],
             amplitude: vec![0.0; half + 1],
+            spectrum: vec![Complex::default(); bins],
         }
+    }
+
+    /// The spectrum (unnormalised DFT) of the last output of [`OrderFilter::apply`].
+    pub fn spectrum(&self) -> &[Complex<f64>] {
+        &self.spectrum
     }
 
     /// Also removes every order above `max` (the aliased band).
@@ -75,12 +84,14 @@ impl OrderFilter {
             .process_with_scratch(&mut self.buf, &mut self.scratch);
         for (k, a) in self.amplitude.iter_mut().enumerate() {
             let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
-            *a = s * self.buf[k].norm() / n as f64;
+            // |X_k| without hypot (a libm call; no overflow at these magnitudes).
+            *a = s * self.buf[k].norm_sqr().sqrt() / n as f64;
         }
-        for (b, k) in self.buf.iter_mut().zip(&self.keep) {
+        for ((b, k), sp) in self.buf.iter_mut().zip(&self.keep).zip(&mut self.spectrum) {
             if !k {
                 *b = Complex::default();
             }
+            *sp = *b;
         }
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
@@ -191,6 +202,17 @@ impl MatchedFilter {
         self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
     }
 
+    /// [`MatchedFilter::peak`] of a record given by its spectrum (its unnormalised DFT,
+    /// e.g. [`OrderFilter::spectrum`]): one inverse transform, no forward one.
+    pub fn peak_of_spectrum(&mut self, spectrum: &[Complex<f64>]) -> f64 {
+        for ((b, x), s) in self.buf.iter_mut().zip(spectrum).zip(&self.sig) {
+            *b = x * s;
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
+    }
+
     /// The cross-correlation of the last [`MatchedFilter::peak`] record at lag `m` (the
     /// baseline's per-lag spread comes from it).
     pub fn at_lag(&self, m: usize) -> f64 {
@@ -200,18 +222,23 @@ impl MatchedFilter {
 
 /// Mean square of `x`.
 pub fn power(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64
+    stats::sum_by(x, |v| v * v) / x.len().max(1) as f64
 }
 
 /// Largest mean square over circular windows of `w` points: the energy of a localized
 /// event (one tooth) stands out of it where the whole-record power dilutes it.
 pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
     let n = x.len();
-    let w = w.clamp(1, n.max(1));
+    if n == 0 {
+        return 0.0;
+    }
+    let w = w.clamp(1, n);
     let mut s: f64 = x[..w].iter().map(|v| v * v).sum();
     let mut best = s;
+    // The window [i + 1, i + w] slides once round; its end wraps at n − w (no modulo).
     for i in 0..n {
-        s += x[(i + w) % n].powi(2) - x[i].powi(2);
+        let j = if i + w < n { i + w } else { i + w - n };
+        s += x[j] * x[j] - x[i] * x[i];
         best = best.max(s);
     }
     best / w as f64
@@ -228,7 +255,7 @@ pub fn crest_factor(x: &[f64]) -> f64 {
 /// baseline's variance (the baseline held fixed, as NA4* prescribes).
 pub fn na4_star(x: &[f64], baseline_variance: f64) -> f64 {
     let m = stats::mean(x);
-    let m4 = x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / x.len().max(1) as f64;
+    let m4 = stats::sum_by(x, |v| (v - m).powi(4)) / x.len().max(1) as f64;
     if baseline_variance > 0.0 {
         m4 / (baseline_variance * baseline_variance)
     } else {
@@ -253,6 +280,52 @@ pub fn sideband_energy_ratio(amplitude: &[f64], teeth: usize) -> f64 {
 mod tests {
     use super::*;
     use std::f64::consts::TAU;
+
+    /// A pseudo-random record (fixed LCG seed) of n values in [−1, 1).
+    fn noise(n: usize, seed: u64) -> Vec<f64> {
+        let mut x = seed;
+        (0..n)
+            .map(|_| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (x >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+            })
+            .collect()
+    }
+
+    /// The matched filter from the order filter's spectrum equals the matched filter of
+    /// the order filter's output (what it replaces: a second forward transform).
+    #[test]
+    fn matched_filter_from_the_spectrum_equals_from_the_record() {
+        let n = 1024;
+        let mut f = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        let x = noise(n, 7);
+        let mut out = Vec::new();
+        f.apply(&x, &mut out);
+        let sig = noise(n, 11);
+        let mut m = MatchedFilter::new(&sig);
+        let from_record = m.peak(&out);
+        let from_spectrum = m.peak_of_spectrum(f.spectrum());
+        assert!(
+            (from_record - from_spectrum).abs() < 1e-12 * from_record.abs().max(1.0),
+            "{from_record} vs {from_spectrum}"
+        );
+    }
+
+    /// The sliding window against a direct sum over every circular window.
+    #[test]
+    fn peak_window_power_matches_a_direct_sum() {
+        let x = noise(200, 3);
+        for w in [1, 7, 50, 200] {
+            let direct = (0..x.len())
+                .map(|i| (0..w).map(|k| x[(i + k) % x.len()].powi(2)).sum::<f64>())
+                .fold(f64::MIN, f64::max)
+                / w as f64;
+            let got = peak_window_power(&x, w);
+            assert!((got - direct).abs() < 1e-12, "w {w}: {got} vs {direct}");
+        }
+    }
 
     /// A naive DFT's amplitudes and the filter's removal of mesh orders.
     #[test]

@@ -320,6 +320,7 @@ impl Monitor {
         let ratio = p.reference.teeth[0] as f64 / p.reference.teeth[1] as f64;
         let sc = &mut p.scratch;
         let ang = &mut sc.angles;
+        let mut driving = (0.0, 0.0, 0.0);
         for g in 0..2 {
             let a0 = h.a[g];
             // θ(t) = a0 + b t + c t² over the frame.
@@ -332,6 +333,10 @@ impl Monitor {
                 (None, Some(n1)) => ((n1[g] - a0) / t_frame, 0.0),
                 _ => (w, 0.0),
             };
+            if g == 0 {
+                driving = (a0, b, c);
+                continue;
+            }
             ang[g].clear();
             ang[g].extend((0..n).map(|i| {
                 let t = i as f64 / h.fs;
@@ -339,22 +344,29 @@ impl Monitor {
             }));
         }
         let r = &mut sc.residual;
-        r.clear();
-        r.extend(
-            h.x.iter()
-                .zip(&ang[0])
-                .map(|(x, th)| x - p.reference.healthy(*th)),
-        );
+        let (a0, b, c) = driving;
+        p.reference.healthy_quadratic(a0, b, c, h.fs, n, r);
+        r.iter_mut().zip(&h.x).for_each(|(v, x)| *v = x - *v);
+        // Completed revolutions are copied into kept buffers (the resampler lends them):
+        // no allocation per revolution once the pool has one per revolution a frame holds.
         let mut revs = std::mem::take(&mut self.revs);
-        p.resampler.push(&ang[1], &[&h.x, r], |rev| revs.push(rev));
+        let mut used = 0;
+        p.resampler.push(&ang[1], &[&h.x, r], |rev| {
+            if used == revs.len() {
+                revs.push(rev.clone());
+            } else {
+                revs[used].copy_from(rev);
+            }
+            used += 1;
+        });
         self.last_sample = h.first_sample + n as u64;
-        for rev in revs.drain(..) {
+        for rev in &revs[..used] {
             self.revolution(rev, out);
         }
         self.revs = revs;
     }
 
-    fn revolution(&mut self, rev: Revolution, out: &mut Vec<Event>) {
+    fn revolution(&mut self, rev: &Revolution, out: &mut Vec<Event>) {
         self.revolutions += 1;
         let c = Arc::clone(&self.cfg);
         // Trend record: the state and the latest indicators, every N revolutions
@@ -371,10 +383,10 @@ impl Monitor {
         let Stage::Running { proc: p, resync } = &mut self.stage else {
             return;
         };
-        let j = match p.revolution(&rev, self.fs, &c, &self.machine) {
+        let j = match p.revolution(rev, self.fs, &c, &self.machine) {
             Outcome::Template => return,
             Outcome::Learning(ind) => {
-                self.last = *ind;
+                self.last = ind;
                 return;
             }
             Outcome::Judged(j) => j,
@@ -385,7 +397,7 @@ impl Monitor {
             thresholds,
             exceed,
             below,
-        } = *j;
+        } = j;
         let danger = exceed
             && ind
                 .estimated_depth_mm

@@ -109,24 +109,31 @@ fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
 
 /// (plain peak, decision peak) of one filtered average: the decision peak is the
 /// whitened filter's when there is one.
+/// The plain and the whitened matched filter of the record `filter` last produced,
+/// from its spectrum (the order filter already has it).
 fn matched_pair(
     plain: &mut MatchedFilter,
     whitened: Option<&mut MatchedFilter>,
-    x: &[f64],
+    filter: &OrderFilter,
 ) -> (f64, f64) {
-    let a = plain.peak(x);
-    (a, whitened.map_or(a, |w| w.peak(x)))
+    let a = plain.peak_of_spectrum(filter.spectrum());
+    (
+        a,
+        whitened.map_or(a, |w| w.peak_of_spectrum(filter.spectrum())),
+    )
 }
 
-/// What one revolution gave.
+/// What one revolution gave. Held by value, not boxed: a revolution allocates nothing
+/// in steady state (the variants' size difference costs a copy of a few hundred bytes).
+#[allow(clippy::large_enum_variant)]
 pub(super) enum Outcome {
     /// The template is still being learnt: nothing to report.
     Template,
     /// Not judged (statistics being learnt, or the fast average refilling): the
     /// indicators so far.
-    Learning(Box<Indicators>),
+    Learning(Indicators),
     /// Judged against the baseline.
-    Judged(Box<Judgement>),
+    Judged(Judgement),
 }
 
 /// A judged revolution.
@@ -251,7 +258,7 @@ impl Processing {
         let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
         // The plain matched filter gives the crack's amplitude (severity); the whitened
         // one, once a baseline has its weights, is the decision statistic.
-        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), filt);
+        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), &p.filter);
         ind.matched_fast = mf;
         ind.tsa_residual_rms = ef.sqrt();
         ind.tsa_residual_kurtosis = stats::kurtosis(filt);
@@ -259,7 +266,7 @@ impl Processing {
         let (ps, ms_amp, ms) = if p.slow.full() {
             p.slow.mean(avg);
             p.filter.apply(avg, filt);
-            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), filt);
+            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), &p.filter);
             (peak_window_power(filt, p.window), a, m)
         } else {
             (f64::NAN, f64::NAN, f64::NAN)
@@ -289,13 +296,13 @@ impl Processing {
                 p.slow.clear();
                 p.raw.clear();
             }
-            return Outcome::Learning(Box::new(ind));
+            return Outcome::Learning(ind);
         }
         if !p.fast.full() {
-            return Outcome::Learning(Box::new(ind));
+            return Outcome::Learning(ind);
         }
         let Some(b) = p.baseline.as_ref() else {
-            return Outcome::Learning(Box::new(ind));
+            return Outcome::Learning(ind);
         };
         ind.na4 = indicators::na4_star(filt, b.classic_variance);
         ind.rms_change_pct = stats::relative_change_pct(ind.rms, b.rms.mean);
@@ -350,12 +357,12 @@ impl Processing {
             let hi = reference.depth_for_matched(a_sig + 2.0 * sd).unwrap_or(top);
             [lo * 1e3, hi * 1e3]
         });
-        Outcome::Judged(Box::new(Judgement {
+        Outcome::Judged(Judgement {
             ind,
             thresholds: th,
             exceed,
             below,
-        }))
+        })
     }
 }
 

@@ -17,6 +17,9 @@ use crate::rotor::sim::{Block, SimError, SimOptions, Simulator};
 use nalgebra::{DMatrix, DVector};
 use std::sync::Arc;
 
+/// Samples between exact phasors in [`Reference::healthy_quadratic`].
+const ANCHOR: usize = 64;
+
 /// Healthy reference and severity curve at one operating point.
 #[derive(Debug, Clone)]
 pub struct Reference {
@@ -207,6 +210,53 @@ impl Reference {
         v
     }
 
+    /// The healthy response at the `n` driving-gear angles θ(t) = a0 + b·t + c·t²,
+    /// t = i/fs, into `out` (cleared first): [`Reference::healthy`] sample by sample,
+    /// with the mesh phasor advanced by rotation (the phase increment itself rotates by
+    /// a constant for a quadratic angle) and the harmonics by powers of it, so that a
+    /// frame costs two sine/cosine pairs per [`ANCHOR`] samples instead of two per
+    /// harmonic per sample. Re-anchoring bounds the rounding drift to ~1e-14.
+    pub fn healthy_quadratic(
+        &self,
+        a0: f64,
+        b: f64,
+        c: f64,
+        fs: f64,
+        n: usize,
+        out: &mut Vec<f64>,
+    ) {
+        out.clear();
+        let z1 = self.teeth[0] as f64;
+        let dt = 1.0 / fs;
+        let q = {
+            let (s, co) = (2.0 * z1 * c * dt * dt).sin_cos();
+            (co, s)
+        };
+        let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+        let (mut z, mut r) = ((1.0, 0.0), (1.0, 0.0));
+        for i in 0..n {
+            if i % ANCHOR == 0 {
+                let t = i as f64 * dt;
+                let (s, co) = (z1 * (a0 + b * t + c * t * t)).sin_cos();
+                z = (co, s);
+                // φ(i+1) − φ(i)
+                let (s, co) = (z1 * (b * dt + c * dt * dt * (2 * i + 1) as f64)).sin_cos();
+                r = (co, s);
+            }
+            let mut v = self.coeffs[0].0;
+            let mut zk = z;
+            for (k, (a, bk)) in self.coeffs.iter().enumerate().skip(1) {
+                if k > 1 {
+                    zk = mul(zk, z);
+                }
+                v += a * zk.0 + bk * zk.1;
+            }
+            out.push(v);
+            z = mul(z, r);
+            r = mul(r, q);
+        }
+    }
+
     /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
     /// lined up sample by sample, as the monitor computes it from a synchronous average;
     /// and the mean filtered revolution itself.
@@ -286,6 +336,48 @@ fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The rotated phasors of `healthy_quadratic` against `healthy` evaluated sample by
+    /// sample with libm, over a frame with a speed change inside it. Both take the 5th
+    /// harmonic's phase, about 3.4e4 rad here, which f64 holds to ~4e-12 rad: they agree
+    /// within 5e-11 of the coefficients' scale (~3); a wrong recurrence is off by O(1).
+    #[test]
+    fn healthy_along_a_quadratic_angle_matches_pointwise() {
+        let r = Reference {
+            speed_rpm: 1000.0,
+            load_nm: 50.0,
+            teeth: [55, 75],
+            channel: 0,
+            sample_rate_hz: 10_000.0,
+            bins: 1024,
+            coeffs: vec![
+                (0.3, 0.0),
+                (2.0, -1.0),
+                (0.5, 0.25),
+                (-0.1, 0.7),
+                (0.05, 0.02),
+                (0.3, -0.2),
+            ],
+            fit_rms: 0.0,
+            healthy_rms: 1.0,
+            severity: Vec::new(),
+            signature: Vec::new(),
+            severity_matched: Vec::new(),
+        };
+        let (a0, b, c, fs) = (123.456, 104.72, 3.5, 10_000.0);
+        let mut out = Vec::new();
+        r.healthy_quadratic(a0, b, c, fs, 1500, &mut out);
+        assert_eq!(out.len(), 1500);
+        let worst = out
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let t = i as f64 / fs;
+                (v - r.healthy(a0 + b * t + c * t * t)).abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 5e-11, "worst {worst:e}");
+    }
 
     /// The sweep inversion: exact at the points, linear between, ∝ depth² below the
     /// first point, None beyond the last.

@@ -25,6 +25,20 @@ pub struct Revolution {
     pub samples: f64,
 }
 
+impl Revolution {
+    /// Becomes a copy of `other`, reusing its own buffers (no allocation once they
+    /// have the size).
+    pub fn copy_from(&mut self, other: &Revolution) {
+        self.index = other.index;
+        self.samples = other.samples;
+        self.signals.resize_with(other.signals.len(), Vec::new);
+        for (d, s) in self.signals.iter_mut().zip(&other.signals) {
+            d.clear();
+            d.extend_from_slice(s);
+        }
+    }
+}
+
 /// Streaming resampler of `nsig` signals sharing one angle track.
 pub struct AngleResampler {
     bins: usize,
@@ -39,12 +53,14 @@ pub struct AngleResampler {
     dropped: usize,
     /// Global fractional sample index of the current revolution's bin 0.
     rev_start: f64,
-    /// Per-signal accumulator of one bin (reused: nothing is allocated per bin).
-    acc: Vec<f64>,
-    inv_i0_beta: f64,
+    /// The interpolated weights of one bin.
+    weights: [f64; 2 * HALF],
+    table: &'static [f64],
+    /// The revolution being filled (handed to the caller by reference when complete).
+    done: Revolution,
 }
 
-/// Kaiser-windowed sinc; `inv_i0_beta` = 1 / I0(β), computed once per resampler.
+/// Kaiser-windowed sinc; `inv_i0_beta` = 1 / I0(β).
 fn kernel(t: f64, inv_i0_beta: f64) -> f64 {
     let h = HALF as f64;
     if t.abs() >= h {
@@ -56,6 +72,34 @@ fn kernel(t: f64, inv_i0_beta: f64) -> f64 {
         (PI * t).sin() / (PI * t)
     };
     sinc * bessel_i0(BETA * (1.0 - (t / h).powi(2)).sqrt()) * inv_i0_beta
+}
+
+/// Fractional offsets tabulated per sample: the kernel's 2·HALF taps at offsets p/PHASES,
+/// p = 0..=PHASES, interpolated linearly in between. The taps' second derivative is at
+/// most π²/3, so the weights are within (1/PHASES)²/8·π²/3 ≈ 1.6e-6 of the kernel's
+/// (and then normalised to unit sum): one table read per tap instead of a sine and a
+/// Bessel series, which were 80 % of the detector's time per frame.
+const PHASES: usize = 512;
+
+/// The polyphase table, `(PHASES + 1) × 2·HALF`, row p holding kernel(p/PHASES − d) for
+/// d = 1 − HALF ..= HALF; built once per process.
+fn table() -> &'static [f64] {
+    static TABLE: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let inv = 1.0 / bessel_i0(BETA);
+        let mut t = Vec::with_capacity((PHASES + 1) * 2 * HALF);
+        for p in 0..=PHASES {
+            let u = p as f64 / PHASES as f64;
+            let row: Vec<f64> = (0..2 * HALF)
+                .map(|m| kernel(u - (m as f64 + 1.0 - HALF as f64), inv))
+                .collect();
+            // Unit sum per row (DC gain 1), so that the interpolated weights sum to 1 too
+            // (interpolation is linear) and a bin needs no division by their sum.
+            let sum: f64 = row.iter().sum();
+            t.extend(row.iter().map(|w| w / sum));
+        }
+        t
+    })
 }
 
 impl AngleResampler {
@@ -70,8 +114,13 @@ impl AngleResampler {
             cursor: 0,
             dropped: 0,
             rev_start: 0.0,
-            acc: vec![0.0; nsig],
-            inv_i0_beta: 1.0 / bessel_i0(BETA),
+            weights: [0.0; 2 * HALF],
+            table: table(),
+            done: Revolution {
+                index: 0,
+                signals: vec![vec![0.0; bins]; nsig],
+                samples: 0.0,
+            },
         }
     }
 
@@ -91,8 +140,10 @@ impl AngleResampler {
     }
 
     /// Appends samples (angle in rad, increasing; one slice per signal) and calls `done`
-    /// for every revolution completed.
-    pub fn push(&mut self, angle: &[f64], signals: &[&[f64]], mut done: impl FnMut(Revolution)) {
+    /// for every revolution completed. The revolution is lent: a caller that keeps it
+    /// copies it (into buffers it reuses, with [`Revolution::copy_from`]); nothing here
+    /// allocates once the buffers have grown to a frame's size.
+    pub fn push(&mut self, angle: &[f64], signals: &[&[f64]], mut done: impl FnMut(&Revolution)) {
         if angle.is_empty() {
             return;
         }
@@ -106,8 +157,9 @@ impl AngleResampler {
             self.next = Some(((a / TAU).floor() as i64 + 1, 0));
         }
         let n = self.angle.len();
+        let bin_angle = TAU / self.bins as f64;
         while let Some((m, j)) = self.next {
-            let target = TAU * (m as f64 + j as f64 / self.bins as f64);
+            let target = TAU * m as f64 + bin_angle * j as f64;
             while self.cursor + 1 < n && self.angle[self.cursor + 1] <= target {
                 self.cursor += 1;
             }
@@ -121,18 +173,28 @@ impl AngleResampler {
                 continue;
             }
             let (a0, a1) = (self.angle[i], self.angle[i + 1]);
-            let u = (target - a0) / (a1 - a0).max(1e-300);
-            let mut wsum = 0.0;
-            self.acc.iter_mut().for_each(|a| *a = 0.0);
-            for k in (i + 1 - HALF)..=(i + HALF) {
-                let w = kernel(u - (k as f64 - i as f64), self.inv_i0_beta);
-                wsum += w;
-                for (a, d) in self.acc.iter_mut().zip(&self.data) {
-                    *a += w * d[k];
-                }
+            let u = ((target - a0) / (a1 - a0).max(1e-300)).clamp(0.0, 1.0);
+            let pf = u * PHASES as f64;
+            let p = (pf as usize).min(PHASES - 1);
+            let f = pf - p as f64;
+            let (r0, r1) = (
+                &self.table[p * 2 * HALF..(p + 1) * 2 * HALF],
+                &self.table[(p + 1) * 2 * HALF..(p + 2) * 2 * HALF],
+            );
+            for ((w, a), b) in self.weights.iter_mut().zip(r0).zip(r1) {
+                *w = a + f * (b - a);
             }
-            for (c, a) in self.current.iter_mut().zip(&self.acc) {
-                c[j] = a / wsum;
+            let lo = i + 1 - HALF;
+            for (d, c) in self.data.iter().zip(&mut self.current) {
+                let x = &d[lo..lo + 2 * HALF];
+                // Four partial sums: independent chains the compiler keeps in registers.
+                let mut acc = [0.0; 4];
+                for k in (0..2 * HALF).step_by(4) {
+                    for q in 0..4 {
+                        acc[q] += self.weights[k + q] * x[k + q];
+                    }
+                }
+                c[j] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
             }
             let at = (self.dropped + i) as f64 + u;
             if j == 0 {
@@ -140,11 +202,11 @@ impl AngleResampler {
             }
             if j + 1 == self.bins {
                 let b = self.bins as f64;
-                done(Revolution {
-                    index: m,
-                    signals: self.current.clone(),
-                    samples: (at - self.rev_start) * b / (b - 1.0),
-                });
+                // Swapped, not copied: `current` takes the old buffers for the next one.
+                std::mem::swap(&mut self.done.signals, &mut self.current);
+                self.done.index = m;
+                self.done.samples = (at - self.rev_start) * b / (b - 1.0);
+                done(&self.done);
                 self.next = Some((m + 1, 0));
             } else {
                 self.next = Some((m, j + 1));

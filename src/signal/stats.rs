@@ -1,22 +1,42 @@
 //! Statistical indicators of a record (the paper's eqs. 30–32).
 
+/// Σ f(v) over `x` with eight independent partial sums: a plain iterator sum is one
+/// chain of dependent additions (a few cycles each, 1024 of them per revolution record,
+/// several records per revolution); eight chains fill the vector units. The order of
+/// the additions differs from a left-to-right sum by rounding only (~1e-16 relative).
+#[inline]
+pub fn sum_by(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0; 8];
+    let mut chunks = x.chunks_exact(8);
+    for c in &mut chunks {
+        for q in 0..8 {
+            acc[q] += f(c[q]);
+        }
+    }
+    let tail: f64 = chunks.remainder().iter().map(|v| f(*v)).sum();
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+}
+
 /// Mean.
 pub fn mean(x: &[f64]) -> f64 {
-    x.iter().sum::<f64>() / x.len().max(1) as f64
+    sum_by(x, |v| v) / x.len().max(1) as f64
 }
 
 /// RMS about the mean (eq. 30).
 pub fn rms(x: &[f64]) -> f64 {
     let m = mean(x);
-    (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len().max(1) as f64).sqrt()
+    (sum_by(x, |v| (v - m) * (v - m)) / x.len().max(1) as f64).sqrt()
 }
 
 /// Kurtosis, not excess: 3 for Gaussian noise (eq. 31). 0 for a constant record.
 pub fn kurtosis(x: &[f64]) -> f64 {
     let m = mean(x);
     let n = x.len().max(1) as f64;
-    let m2 = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
-    let m4 = x.iter().map(|v| (v - m).powi(4)).sum::<f64>() / n;
+    let m2 = sum_by(x, |v| (v - m) * (v - m)) / n;
+    let m4 = sum_by(x, |v| {
+        let d2 = (v - m) * (v - m);
+        d2 * d2
+    }) / n;
     if m2 > 0.0 { m4 / (m2 * m2) } else { 0.0 }
 }
 

@@ -1,0 +1,80 @@
+//! Detector compute (issue 12): the monitor's work per 1024-sample frame in steady state
+//! (model residual, angle resampling, and per completed revolution the averages, order
+//! and matched filters, indicators, alarm state), on replayed healthy frames of the
+//! default gearbox (`gearwatch::bench::steady`). Then, with 256-sample frames so that
+//! most frames complete no revolution, the cost of a frame without a decision and of the
+//! revolution's decision on its own, and what that means in 10 kHz channels per core.
+//!
+//! Run: `cargo bench --bench detector`. The CPU is printed first. Target: under 100 µs
+//! per 1024-sample frame (40 channels at 10 kHz per core), aim 20 µs.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use gearwatch::bench::steady::SteadyMonitor;
+use gearwatch::config::Config;
+use std::time::{Duration, Instant};
+
+fn per_frame(c: &mut Criterion) {
+    let cfg = Config::embedded();
+    let mut m = SteadyMonitor::new(&cfg, 1024).expect("steady state");
+    c.bench_function("detector: one 1024-sample frame, steady state", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                m.prepare();
+                let t = Instant::now();
+                m.push();
+                total += t.elapsed();
+            }
+            total
+        })
+    });
+}
+
+/// Mean cost of frames that judged no revolution and of those that judged one, with
+/// 256-sample frames (a revolution is about 818 samples at the defaults).
+fn split() {
+    let cfg = Config::embedded();
+    let fs = cfg.simulation.output_rate_hz;
+    let mut m = SteadyMonitor::new(&cfg, 256).expect("steady state");
+    let (mut plain, mut np, mut dec, mut nd) = (Duration::ZERO, 0u32, Duration::ZERO, 0u32);
+    for _ in 0..20_000 {
+        m.prepare();
+        let t = Instant::now();
+        let revs = m.push();
+        let e = t.elapsed();
+        if revs == 0 {
+            plain += e;
+            np += 1;
+        } else if revs == 1 {
+            dec += e;
+            nd += 1;
+        }
+    }
+    let per_sample = plain.as_secs_f64() / np.max(1) as f64 / 256.0;
+    let per_rev = dec.as_secs_f64() / nd.max(1) as f64 - per_sample * 256.0;
+    let rev_samples = fs * 60.0 / cfg.operating.speed_rpm * cfg.gears.driven.teeth as f64
+        / cfg.gears.driving.teeth as f64;
+    let per_1024 = per_sample * 1024.0 + per_rev * 1024.0 / rev_samples;
+    println!(
+        "\nsplit (256-sample frames, {np} without a decision, {nd} with one):\n  per sample (residual, resampling): {:.3} µs\n  per revolution (decision): {:.1} µs\n  per 1024-sample frame at the defaults ({:.2} revolutions): {:.1} µs → {:.0} channels at {fs:.0} Hz per core",
+        per_sample * 1e6,
+        per_rev * 1e6,
+        1024.0 / rev_samples,
+        per_1024 * 1e6,
+        1024.0 / fs / per_1024
+    );
+}
+
+fn all(c: &mut Criterion) {
+    println!(
+        "\nCPU: {}; cores: {}; vector features: {}\n",
+        gearwatch::simd::cpu_model(),
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        gearwatch::simd::vector_features()
+    );
+    per_frame(c);
+    split();
+}
+
+criterion_group!(benches, all);
+criterion_main!(benches);
