@@ -10,6 +10,7 @@
 //! reported and restarted after a pause; only a failure to start ends the daemon.
 
 use super::logs::Logs;
+pub use super::watch::{FrameInput, LoopOptions};
 use super::watch::{Watch, baseline_path, channel_index};
 use super::worker::panic_message;
 use super::{DaemonError, Signals, error_chain};
@@ -42,26 +43,6 @@ pub struct DetectSettings {
     pub transport_only: bool,
     /// Pin the daemon to this CPU.
     pub cpu: Option<usize>,
-}
-
-/// The frame transport a detector reads.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub enum FrameInput {
-    /// iceoryx2 shared memory, `gearwatch/<m>/accel` (production).
-    #[default]
-    SharedMemory,
-    /// A Unix stream socket the detector listens on (the benchmark's comparison path;
-    /// one machine only).
-    UnixSocket(PathBuf),
-}
-
-/// What a machine's loop is started with besides its config.
-#[derive(Debug, Clone, Default)]
-pub struct LoopOptions {
-    pub busy_poll: bool,
-    pub input: FrameInput,
-    pub stamps: bool,
-    pub transport_only: bool,
 }
 
 /// Pause before a failed machine loop is started again.

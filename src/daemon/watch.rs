@@ -6,7 +6,6 @@
 //! with `--stamps` every frame's receive and finish instants go out on the stamps
 //! service.
 
-use super::detect::{FrameInput, LoopOptions};
 use super::logs::Logs;
 use super::worker::{Worker, take_finished};
 use super::{DaemonError, error_chain};
@@ -149,6 +148,26 @@ impl Source {
             Source::Uds(u) => u.lost,
         }
     }
+}
+
+/// The frame transport a detector reads.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum FrameInput {
+    /// iceoryx2 shared memory, `gearwatch/<m>/accel` (production).
+    #[default]
+    SharedMemory,
+    /// A Unix stream socket the detector listens on (the benchmark's comparison path;
+    /// one machine only).
+    UnixSocket(PathBuf),
+}
+
+/// What a machine's loop is started with besides its config.
+#[derive(Debug, Clone, Default)]
+pub struct LoopOptions {
+    pub busy_poll: bool,
+    pub input: FrameInput,
+    pub stamps: bool,
+    pub transport_only: bool,
 }
 
 /// One machine's loop.

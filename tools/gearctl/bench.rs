@@ -139,6 +139,17 @@ pub fn publisher(a: PublisherArgs) -> Result<()> {
     Ok(())
 }
 
+/// Set by SIGINT/SIGTERM while `gearctl bench` runs.
+static INTERRUPTED: std::sync::LazyLock<Arc<AtomicBool>> =
+    std::sync::LazyLock::new(|| Arc::new(AtomicBool::new(false)));
+
+fn check_interrupted() -> Result<()> {
+    if INTERRUPTED.load(Ordering::Relaxed) {
+        bail!("interrupted: the publisher and the detector were stopped");
+    }
+    Ok(())
+}
+
 /// A child stopped with SIGTERM (then SIGKILL) when dropped.
 struct Proc {
     child: Child,
@@ -231,7 +242,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     if r.transport_only {
         det.arg("--transport-only");
     }
-    let det = Proc {
+    let mut det = Proc {
         child: det
             .stdout(Stdio::null())
             .stderr(log(format!("detector-{tag}.log"))?)
@@ -267,7 +278,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     let mut stdin = publ.child.stdin.take().context("publisher stdin")?;
     expect_line(&lines, "ready", Duration::from_secs(120), &env.dir, &tag)?;
     if !r.transport_only {
-        wait_steady(&env.node, &machine, &det, Duration::from_secs(300))?;
+        wait_steady(&env.node, &machine, &mut det, Duration::from_secs(300))?;
     }
     let mut all: Vec<FrameStamp> = Vec::with_capacity(r.frames as usize + 64);
     drain(&stamps, &mut Vec::new())?;
@@ -281,6 +292,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     let expected = Duration::from_micros(r.a.interval_us) * (r.frames as u32 + 8);
     let deadline = Instant::now() + expected * 3 + Duration::from_secs(30);
     let sent = loop {
+        check_interrupted()?;
         drain(&stamps, &mut all)?;
         match lines.recv_timeout(Duration::from_millis(250)) {
             Ok(l) if l.starts_with("done") => {
@@ -353,7 +365,7 @@ fn expect_line(
 fn wait_steady(
     node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
     machine: &str,
-    det: &Proc,
+    det: &mut Proc,
     within: Duration,
 ) -> Result<()> {
     let t = Instant::now();
@@ -363,7 +375,10 @@ fn wait_steady(
     };
     while t.elapsed() < within {
         std::thread::sleep(Duration::from_millis(200));
-        let _ = det;
+        check_interrupted()?;
+        if let Ok(Some(status)) = det.child.try_wait() {
+            bail!("the detector exited ({status}) before reaching steady state");
+        }
         let Ok(m) = detector::request(node, machine, req, Duration::from_secs(5)) else {
             continue;
         };
@@ -406,7 +421,12 @@ pub fn run(a: BenchArgs) -> Result<()> {
         a.frame_samples,
         a.channels,
     )?;
-    let prefix = format!("gwbench{}_", std::process::id());
+    // Its own iceoryx2 resources, under the caller's prefix if one is set.
+    let prefix = format!(
+        "{}gwbench{}_",
+        std::env::var(ipc::PREFIX_ENV).unwrap_or_default(),
+        std::process::id()
+    );
     // SAFETY: set before this process starts any thread.
     unsafe { std::env::set_var(ipc::PREFIX_ENV, &prefix) };
     let (dir, temp) = match &a.dir {
@@ -417,6 +437,10 @@ pub fn run(a: BenchArgs) -> Result<()> {
         ),
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    // SIGINT/SIGTERM end the runs cleanly: the children are stopped, not orphaned.
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&INTERRUPTED))?;
+    }
     let bin = std::env::current_exe()?
         .parent()
         .map(PathBuf::from)

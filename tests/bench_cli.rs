@@ -1,0 +1,77 @@
+//! `gearctl bench` end to end (issue 12): a short run of both modes through both
+//! transports, under its own iceoryx2 prefix (gearctl bench derives one per process from
+//! GEARWATCH_IOX_PREFIX and its pid). Checks the JSON document's structure and that
+//! every measured frame arrived, in order, over shared memory and the socket. No timing
+//! is asserted: the figures come from `gearctl bench` itself (docs/performance.md).
+
+mod common;
+
+use serde_json::Value;
+
+fn percentiles(p: &Value, what: &str) {
+    for k in ["median_us", "p90_us", "p99_us", "p999_us", "max_us"] {
+        let v = p[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{what}.{k} missing: {p}"));
+        assert!(v.is_finite() && v >= 0.0, "{what}.{k} = {v}");
+    }
+    let (m, x) = (
+        p["median_us"].as_f64().unwrap(),
+        p["max_us"].as_f64().unwrap(),
+    );
+    assert!(m <= x, "{what}: median {m} above max {x}");
+}
+
+#[test]
+fn bench_reports_both_modes_and_transports_with_every_frame_in_order() {
+    let frames = 1500u64;
+    let prefix = common::procs::prefix();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gearctl"))
+        .args([
+            "bench",
+            "--frames",
+            &frames.to_string(),
+            "--interval-us",
+            "500",
+            "--json",
+        ])
+        .env("GEARWATCH_IOX_PREFIX", &prefix)
+        .output()
+        .expect("run gearctl bench");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: Value = serde_json::from_slice(&out.stdout).expect("one JSON object on stdout");
+    assert!(doc["machine"]["cpu"].is_string());
+    assert!(doc["machine"]["cores"].as_u64().unwrap_or(0) >= 1);
+    let s = &doc["settings"];
+    assert_eq!(s["frames"].as_u64(), Some(frames));
+    assert_eq!(s["frame_samples"].as_u64(), Some(1024));
+    assert_eq!(s["channels"].as_u64(), Some(4));
+    assert_eq!(s["interval_us"].as_u64(), Some(500));
+    for mode in ["busy", "event"] {
+        let m = &doc["modes"][mode];
+        assert!(m["ratio_median"].is_number(), "{mode}: {m}");
+        for t in ["shm", "uds"] {
+            let r = &m[t];
+            let what = format!("{mode}.{t}");
+            percentiles(&r["receive"], &format!("{what}.receive"));
+            percentiles(&r["decision"], &format!("{what}.decision"));
+            assert_eq!(r["sent"].as_u64(), Some(frames), "{what}: {r}");
+            assert_eq!(r["received"].as_u64(), Some(frames), "{what}: {r}");
+            assert_eq!(r["lost"].as_u64(), Some(0), "{what}: {r}");
+            assert_eq!(r["out_of_order"].as_u64(), Some(0), "{what}: {r}");
+            assert!(
+                r["frames_per_s"].as_f64().unwrap_or(0.0) > 0.0,
+                "{what}: {r}"
+            );
+            // Decision latency includes the receive.
+            assert!(
+                r["decision"]["median_us"].as_f64() >= r["receive"]["median_us"].as_f64(),
+                "{what}: {r}"
+            );
+        }
+    }
+}
