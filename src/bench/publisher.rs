@@ -47,6 +47,8 @@ pub enum Progress {
     Done { first: u64, sent: u64 },
 }
 
+// One per process, never moved in a loop: the size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
 enum Port {
     Shm {
         publisher: FramePublisher,

@@ -137,7 +137,8 @@ impl FramePath {
 
 /// Where a machine's frames come from.
 enum Source {
-    Shm(FrameSubscriber),
+    // Boxed: the iceoryx2 ports are large beside a socket (one allocation at start).
+    Shm(Box<FrameSubscriber>),
     Uds(UdsFrameSource),
 }
 
@@ -206,7 +207,9 @@ impl Watch {
         let server = detector::server(&node, machine)?;
         let alarms = detector::alarm_publisher(&node, machine)?;
         let source = match &opts.input {
-            FrameInput::SharedMemory => Source::Shm(FrameSubscriber::new(&node, machine)?),
+            FrameInput::SharedMemory => {
+                Source::Shm(Box::new(FrameSubscriber::new(&node, machine)?))
+            }
             FrameInput::UnixSocket(p) => Source::Uds(UdsFrameSource::bind(p)?),
         };
         let stamps = if opts.stamps {

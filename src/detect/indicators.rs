@@ -20,6 +20,8 @@ pub struct OrderFilter {
     /// The spectrum of the last output (the kept orders of the input's): a matched
     /// filter applied to the output starts from it instead of transforming it again.
     spectrum: Vec<Complex<f64>>,
+    /// The second output's spectrum after [`OrderFilter::apply2`].
+    spectrum2: Vec<Complex<f64>>,
 }
 
 impl OrderFilter {
@@ -56,6 +58,7 @@ impl OrderFilter {
             scratch: vec![Complex::default(); n],
             amplitude: vec![0.0; half + 1],
             spectrum: vec![Complex::default(); bins],
+            spectrum2: vec![Complex::default(); bins],
         }
     }
 
@@ -97,6 +100,88 @@ impl OrderFilter {
             .process_with_scratch(&mut self.buf, &mut self.scratch);
         out.clear();
         out.extend(self.buf.iter().map(|c| c.re / n as f64));
+    }
+}
+
+impl OrderFilter {
+    /// Two records through this filter with one forward and one inverse transform (two
+    /// real records ride as the real and imaginary parts of one complex one; the mask is
+    /// symmetric, so it keeps them apart). Outputs into `out_x`, `out_y`; the spectra of
+    /// both outputs are kept ([`OrderFilter::spectrum`] is x's, [`OrderFilter::spectrum2`]
+    /// y's). [`OrderFilter::amplitude`] is left as it was.
+    pub fn apply2(&mut self, x: &[f64], y: &[f64], out_x: &mut Vec<f64>, out_y: &mut Vec<f64>) {
+        let n = self.buf.len();
+        for ((b, a), c) in self.buf.iter_mut().zip(x).zip(y) {
+            *b = Complex::new(*a, *c);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (b, k) in self.buf.iter_mut().zip(&self.keep) {
+            if !k {
+                *b = Complex::default();
+            }
+        }
+        // X_k = (Z_k + conj Z_{n−k}) / 2, Y_k = (Z_k − conj Z_{n−k}) / 2i.
+        self.spectrum2.resize(n, Complex::default());
+        for k in 0..n {
+            let (z, zc) = (self.buf[k], self.buf[if k == 0 { 0 } else { n - k }].conj());
+            self.spectrum[k] = (z + zc) * 0.5;
+            let d = (z - zc) * 0.5;
+            self.spectrum2[k] = Complex::new(d.im, -d.re);
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out_x.clear();
+        out_x.extend(self.buf.iter().map(|c| c.re / n as f64));
+        out_y.clear();
+        out_y.extend(self.buf.iter().map(|c| c.im / n as f64));
+    }
+
+    /// The spectrum of the second output of the last [`OrderFilter::apply2`].
+    pub fn spectrum2(&self) -> &[Complex<f64>] {
+        &self.spectrum2
+    }
+
+    /// One record through this filter and `other` with one forward and one inverse
+    /// transform: the input's spectrum is masked twice and the two (real) outputs ride
+    /// in the real and imaginary parts of one inverse. This filter's amplitudes are
+    /// recorded as by [`OrderFilter::apply`]; `other`'s spectrum is not kept.
+    pub fn apply_with(
+        &mut self,
+        other: &OrderFilter,
+        x: &[f64],
+        out: &mut Vec<f64>,
+        out_other: &mut Vec<f64>,
+    ) {
+        let n = self.buf.len();
+        for (b, v) in self.buf.iter_mut().zip(x) {
+            *b = Complex::new(*v, 0.0);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (k, a) in self.amplitude.iter_mut().enumerate() {
+            let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
+            *a = s * self.buf[k].norm_sqr().sqrt() / n as f64;
+        }
+        for (((b, k), ko), sp) in self
+            .buf
+            .iter_mut()
+            .zip(&self.keep)
+            .zip(&other.keep)
+            .zip(&mut self.spectrum)
+        {
+            let x = *b;
+            let mine = if *k { x } else { Complex::default() };
+            let theirs = if *ko { x } else { Complex::default() };
+            *sp = mine;
+            *b = mine + Complex::new(-theirs.im, theirs.re);
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out.clear();
+        out.extend(self.buf.iter().map(|c| c.re / n as f64));
+        out_other.clear();
+        out_other.extend(self.buf.iter().map(|c| c.im / n as f64));
     }
 }
 
@@ -213,6 +298,30 @@ impl MatchedFilter {
         self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
     }
 
+    /// [`MatchedFilter::peak_of_spectrum`] of this filter and `other` at once, with one
+    /// inverse transform: both correlations of a real record are real, so one rides in
+    /// the real part and the other in the imaginary part. Returns (this, other).
+    pub fn peak_pair_of_spectrum(
+        &mut self,
+        other: &MatchedFilter,
+        spectrum: &[Complex<f64>],
+    ) -> (f64, f64) {
+        for (((b, x), s1), s2) in self
+            .buf
+            .iter_mut()
+            .zip(spectrum)
+            .zip(&self.sig)
+            .zip(&other.sig)
+        {
+            *b = x * (s1 + Complex::new(-s2.im, s2.re));
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        self.buf
+            .iter()
+            .fold((f64::MIN, f64::MIN), |(a, b), c| (a.max(c.re), b.max(c.im)))
+    }
+
     /// The cross-correlation of the last [`MatchedFilter::peak`] record at lag `m` (the
     /// baseline's per-lag spread comes from it).
     pub fn at_lag(&self, m: usize) -> f64 {
@@ -221,12 +330,14 @@ impl MatchedFilter {
 }
 
 /// Mean square of `x`.
+#[inline]
 pub fn power(x: &[f64]) -> f64 {
     stats::sum_by(x, |v| v * v) / x.len().max(1) as f64
 }
 
 /// Largest mean square over circular windows of `w` points: the energy of a localized
 /// event (one tooth) stands out of it where the whole-record power dilutes it.
+#[inline]
 pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
     let n = x.len();
     if n == 0 {
@@ -245,6 +356,7 @@ pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
 }
 
 /// Crest factor: peak |x| over RMS.
+#[inline]
 pub fn crest_factor(x: &[f64]) -> f64 {
     let r = stats::rms(x);
     let p = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -253,6 +365,7 @@ pub fn crest_factor(x: &[f64]) -> f64 {
 
 /// NA4* of a residual record: its fourth moment over the square of the healthy
 /// baseline's variance (the baseline held fixed, as NA4* prescribes).
+#[inline]
 pub fn na4_star(x: &[f64], baseline_variance: f64) -> f64 {
     let m = stats::mean(x);
     let m4 = stats::sum_by(x, |v| (v - m).powi(4)) / x.len().max(1) as f64;
@@ -311,6 +424,57 @@ mod tests {
             (from_record - from_spectrum).abs() < 1e-12 * from_record.abs().max(1.0),
             "{from_record} vs {from_spectrum}"
         );
+    }
+
+    /// Paired transforms give what single ones give: two records through one filter,
+    /// and one record through two filters (outputs and the spectra kept).
+    #[test]
+    fn paired_order_filters_equal_single_ones() {
+        let n = 1024;
+        let (x, y) = (noise(n, 21), noise(n, 22));
+        let mut f = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        let mut g = OrderFilter::new(n, 75, 2, 1);
+        let (mut ox, mut oy, mut sx, mut sy) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        f.apply(&x, &mut sx);
+        let spec_x = f.spectrum().to_vec();
+        f.apply(&y, &mut sy);
+        let spec_y = f.spectrum().to_vec();
+        f.apply2(&x, &y, &mut ox, &mut oy);
+        let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(u, v)| (u - v).abs() < 1e-12);
+        assert!(close(&ox, &sx) && close(&oy, &sy));
+        let cclose = |a: &[Complex<f64>], b: &[Complex<f64>]| {
+            a.iter().zip(b).all(|(u, v)| (u - v).norm() < 1e-9)
+        };
+        assert!(cclose(f.spectrum(), &spec_x) && cclose(f.spectrum2(), &spec_y));
+        let (mut a1, mut b1, mut a2, mut b2) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        g.apply(&x, &mut b1);
+        f.apply(&x, &mut a1);
+        let amp = f.amplitude.clone();
+        f.apply_with(&g, &x, &mut a2, &mut b2);
+        assert!(close(&a1, &a2) && close(&b1, &b2));
+        assert!(close(&amp, &f.amplitude));
+        assert!(cclose(f.spectrum(), &spec_x));
+    }
+
+    /// Two matched filters through one inverse transform give what each gives alone.
+    #[test]
+    fn a_pair_of_matched_filters_equals_each_alone() {
+        let n = 1024;
+        let mut f = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        let mut out = Vec::new();
+        f.apply(&noise(n, 5), &mut out);
+        let mut plain = MatchedFilter::new(&noise(n, 9));
+        let weights: Vec<f64> = (0..n)
+            .map(|k| 1.0 / (1.0 + (k.min(n - k) as f64 / 50.0).powi(2)))
+            .collect();
+        let mut white = plain.whitened(&weights);
+        let (a, b) = plain.peak_pair_of_spectrum(&white, f.spectrum());
+        let (a1, b1) = (
+            plain.peak_of_spectrum(f.spectrum()),
+            white.peak_of_spectrum(f.spectrum()),
+        );
+        assert!((a - a1).abs() < 1e-12 * a1.abs().max(1.0), "{a} vs {a1}");
+        assert!((b - b1).abs() < 1e-12 * b1.abs().max(1.0), "{b} vs {b1}");
     }
 
     /// The sliding window against a direct sum over every circular window.

@@ -87,6 +87,8 @@ pub(super) struct Processing {
     whitened: Option<MatchedFilter>,
     /// Work buffers reused frame after frame and revolution after revolution.
     pub(super) scratch: Scratch,
+    /// Run [`Processing::revolution`] compiled for AVX2/FMA.
+    vector: bool,
 }
 
 /// Buffers of the monitor's frame processing and of [`Processing::revolution`], kept
@@ -98,7 +100,9 @@ pub(super) struct Scratch {
     pred: Vec<f64>,
     d: Vec<f64>,
     avg: Vec<f64>,
+    avg2: Vec<f64>,
     filt: Vec<f64>,
+    filt2: Vec<f64>,
     diff: Vec<f64>,
 }
 
@@ -109,18 +113,20 @@ fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
 
 /// (plain peak, decision peak) of one filtered average: the decision peak is the
 /// whitened filter's when there is one.
-/// The plain and the whitened matched filter of the record `filter` last produced,
-/// from its spectrum (the order filter already has it).
+/// The plain and the whitened matched filter of a record given by its spectrum (the
+/// order filter that produced it has it), through one inverse transform.
 fn matched_pair(
     plain: &mut MatchedFilter,
     whitened: Option<&mut MatchedFilter>,
-    filter: &OrderFilter,
+    spectrum: &[rustfft::num_complex::Complex<f64>],
 ) -> (f64, f64) {
-    let a = plain.peak_of_spectrum(filter.spectrum());
-    (
-        a,
-        whitened.map_or(a, |w| w.peak_of_spectrum(filter.spectrum())),
-    )
+    match whitened {
+        Some(w) => plain.peak_pair_of_spectrum(w, spectrum),
+        None => {
+            let a = plain.peak_of_spectrum(spectrum);
+            (a, a)
+        }
+    }
 }
 
 /// What one revolution gave. Held by value, not boxed: a revolution allocates nothing
@@ -172,6 +178,7 @@ impl Processing {
             window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
             whitened,
             scratch: Scratch::default(),
+            vector: crate::simd::Kernel::detect() != crate::simd::Kernel::Portable,
             matched,
             reference: r,
         }
@@ -196,8 +203,39 @@ impl Processing {
     }
 
     /// One revolution of the driven gear (signals: original, model residual), at
-    /// output sample rate `fs`.
+    /// output sample rate `fs`. On a CPU with AVX2 and FMA (and `GEARWATCH_KERNEL` not
+    /// forbidding it) the same code is compiled for them: its two dozen passes over a
+    /// revolution's 1024 points run four-wide instead of the baseline's two. The
+    /// arithmetic is the same (no contraction into FMA), so both give the same bits.
     pub(super) fn revolution(
+        &mut self,
+        rev: &Revolution,
+        fs: f64,
+        c: &DetectorConfig,
+        machine: &str,
+    ) -> Outcome {
+        #[cfg(target_arch = "x86_64")]
+        if self.vector {
+            // SAFETY: `vector` is set only when the CPU has AVX2 and FMA.
+            return unsafe { self.revolution_avx2(rev, fs, c, machine) };
+        }
+        self.revolution_body(rev, fs, c, machine)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn revolution_avx2(
+        &mut self,
+        rev: &Revolution,
+        fs: f64,
+        c: &DetectorConfig,
+        machine: &str,
+    ) -> Outcome {
+        self.revolution_body(rev, fs, c, machine)
+    }
+
+    #[inline(always)]
+    fn revolution_body(
         &mut self,
         rev: &Revolution,
         fs: f64,
@@ -218,7 +256,9 @@ impl Processing {
             pred,
             d,
             avg,
+            avg2,
             filt,
+            filt2,
             diff,
             ..
         } = &mut p.scratch;
@@ -244,30 +284,35 @@ impl Processing {
             ..Default::default()
         };
         // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
+        // (The classic and difference views share their transforms, as do the fast and
+        // slow residual averages: two real records per complex FFT.)
         p.raw.mean(avg);
-        p.classic.apply(avg, filt);
+        p.classic.apply_with(&p.difference, avg, filt, diff);
         ind.crest_factor = indicators::crest_factor(filt);
         ind.sideband_energy_ratio =
             indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
         let classic_var = power(filt);
-        p.difference.apply(avg, diff);
         ind.fm4 = stats::kurtosis(diff);
         // Residual averages.
         p.fast.mean(avg);
-        p.filter.apply(avg, filt);
+        let slow_full = p.slow.full();
+        if slow_full {
+            p.slow.mean(avg2);
+            p.filter.apply2(avg, avg2, filt, filt2);
+        } else {
+            p.filter.apply(avg, filt);
+        }
         let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
         // The plain matched filter gives the crack's amplitude (severity); the whitened
         // one, once a baseline has its weights, is the decision statistic.
-        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), &p.filter);
+        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), p.filter.spectrum());
         ind.matched_fast = mf;
         ind.tsa_residual_rms = ef.sqrt();
         ind.tsa_residual_kurtosis = stats::kurtosis(filt);
         ind.peak_power_fast = pf;
-        let (ps, ms_amp, ms) = if p.slow.full() {
-            p.slow.mean(avg);
-            p.filter.apply(avg, filt);
-            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), &p.filter);
-            (peak_window_power(filt, p.window), a, m)
+        let (ps, ms_amp, ms) = if slow_full {
+            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), p.filter.spectrum2());
+            (peak_window_power(filt2, p.window), a, m)
         } else {
             (f64::NAN, f64::NAN, f64::NAN)
         };

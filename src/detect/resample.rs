@@ -55,6 +55,8 @@ pub struct AngleResampler {
     rev_start: f64,
     /// The interpolated weights of one bin.
     weights: [f64; 2 * HALF],
+    /// Use the AVX2/FMA bin (the CPU has it and `GEARWATCH_KERNEL` does not forbid it).
+    vector: bool,
     table: &'static [f64],
     /// The revolution being filled (handed to the caller by reference when complete).
     done: Revolution,
@@ -115,6 +117,7 @@ impl AngleResampler {
             dropped: 0,
             rev_start: 0.0,
             weights: [0.0; 2 * HALF],
+            vector: crate::simd::Kernel::detect() != crate::simd::Kernel::Portable,
             table: table(),
             done: Revolution {
                 index: 0,
@@ -181,20 +184,28 @@ impl AngleResampler {
                 &self.table[p * 2 * HALF..(p + 1) * 2 * HALF],
                 &self.table[(p + 1) * 2 * HALF..(p + 2) * 2 * HALF],
             );
-            for ((w, a), b) in self.weights.iter_mut().zip(r0).zip(r1) {
-                *w = a + f * (b - a);
-            }
             let lo = i + 1 - HALF;
-            for (d, c) in self.data.iter().zip(&mut self.current) {
-                let x = &d[lo..lo + 2 * HALF];
-                // Four partial sums: independent chains the compiler keeps in registers.
-                let mut acc = [0.0; 4];
-                for k in (0..2 * HALF).step_by(4) {
-                    for q in 0..4 {
-                        acc[q] += self.weights[k + q] * x[k + q];
-                    }
+            #[cfg(target_arch = "x86_64")]
+            let done_vector = self.vector
+                // SAFETY: `vector` is set only when the CPU has AVX2 and FMA.
+                && unsafe { x86::bin_avx2(r0, r1, f, &self.data, lo, &mut self.current, j) };
+            #[cfg(not(target_arch = "x86_64"))]
+            let done_vector = false;
+            if !done_vector {
+                for ((w, a), b) in self.weights.iter_mut().zip(r0).zip(r1) {
+                    *w = a + f * (b - a);
                 }
-                c[j] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+                for (d, c) in self.data.iter().zip(&mut self.current) {
+                    let x = &d[lo..lo + 2 * HALF];
+                    // Four partial sums: independent chains kept in registers.
+                    let mut acc = [0.0; 4];
+                    for k in (0..2 * HALF).step_by(4) {
+                        for q in 0..4 {
+                            acc[q] += self.weights[k + q] * x[k + q];
+                        }
+                    }
+                    c[j] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+                }
             }
             let at = (self.dropped + i) as f64 + u;
             if j == 0 {
@@ -225,9 +236,103 @@ impl AngleResampler {
     }
 }
 
+/// One bin with AVX2/FMA: the 16 weights interpolated in four registers, then one dot
+/// product per signal (the baseline x86-64 build does all of it in scalar SSE2).
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::HALF;
+    use std::arch::x86_64::*;
+
+    // The dot products below are written out for 16 taps.
+    const _: () = assert!(HALF == 8);
+
+    /// Writes bin `j` of every signal from taps `lo..lo + 2·HALF`; false (nothing
+    /// written) if a slice is too short, which the caller's indexing never makes.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn bin_avx2(
+        r0: &[f64],
+        r1: &[f64],
+        f: f64,
+        data: &[Vec<f64>],
+        lo: usize,
+        out: &mut [Vec<f64>],
+        j: usize,
+    ) -> bool {
+        const N: usize = 2 * HALF;
+        if r0.len() < N
+            || r1.len() < N
+            || data.iter().any(|d| d.len() < lo + N)
+            || out.iter().any(|c| c.len() <= j)
+        {
+            return false;
+        }
+        let vf = _mm256_set1_pd(f);
+        let mut w = [_mm256_setzero_pd(); N / 4];
+        for (q, wq) in w.iter_mut().enumerate() {
+            // SAFETY: 4q + 4 ≤ N ≤ the length of r0 and r1 (checked above).
+            unsafe {
+                let a = _mm256_loadu_pd(r0.as_ptr().add(4 * q));
+                let b = _mm256_loadu_pd(r1.as_ptr().add(4 * q));
+                *wq = _mm256_fmadd_pd(vf, _mm256_sub_pd(b, a), a);
+            }
+        }
+        for (d, c) in data.iter().zip(out.iter_mut()) {
+            // SAFETY: lo + N ≤ d.len() (checked above).
+            let acc = unsafe {
+                let x = d.as_ptr().add(lo);
+                let mut a0 = _mm256_mul_pd(w[0], _mm256_loadu_pd(x));
+                let mut a1 = _mm256_mul_pd(w[1], _mm256_loadu_pd(x.add(4)));
+                a0 = _mm256_fmadd_pd(w[2], _mm256_loadu_pd(x.add(8)), a0);
+                a1 = _mm256_fmadd_pd(w[3], _mm256_loadu_pd(x.add(12)), a1);
+                _mm256_add_pd(a0, a1)
+            };
+            let s = _mm_add_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd(acc, 1));
+            c[j] = _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
+        }
+        true
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The AVX2 bin and the portable one give the same revolutions (to rounding).
+    #[test]
+    fn vector_and_portable_bins_agree() {
+        let n = 20_000;
+        let ang: Vec<f64> = (0..n)
+            .map(|i| 0.0077 * i as f64 + 1e-3 * (i as f64 * 1e-3).sin())
+            .collect();
+        let x: Vec<f64> = (0..n)
+            .map(|i| (i as f64 * 0.37).sin() + 0.1 * (i as f64 * 1.9).cos())
+            .collect();
+        let y: Vec<f64> = x.iter().map(|v| v * v - 0.3).collect();
+        let run = |vector: bool| {
+            let mut rs = AngleResampler::new(1024, 2);
+            rs.vector = vector;
+            let mut out = Vec::new();
+            for c in 0..20 {
+                let r = c * 1000..(c + 1) * 1000;
+                rs.push(&ang[r.clone()], &[&x[r.clone()], &y[r]], |rev| {
+                    out.push(rev.clone())
+                });
+            }
+            out
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(a.len() >= 10 && a.len() == b.len());
+        let worst = a
+            .iter()
+            .zip(&b)
+            .flat_map(|(p, q)| p.signals.iter().flatten().zip(q.signals.iter().flatten()))
+            .map(|(u, v)| (u - v).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-13, "worst {worst:e}");
+    }
 
     /// A signal that is a pure order of the revolution comes out as that order, exactly
     /// in angle, under a strongly varying speed.

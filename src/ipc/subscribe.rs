@@ -10,6 +10,11 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use std::time::Duration;
 
+/// How long a busy-polling wait spins before returning to the caller's other work
+/// (status requests, deadlines): short against the 1 s stream deadline, long against a
+/// frame's processing.
+pub const BUSY_SPIN: Duration = Duration::from_millis(1);
+
 /// What waiting for frames produced.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
@@ -53,8 +58,8 @@ impl FrameSubscriber {
         })
     }
 
-    /// Sleeps until frames arrive (or `deadline` passes; a zero deadline polls without
-    /// sleeping), then hands each frame's header and payload to `on_frame`, in order,
+    /// Sleeps until frames arrive (or `deadline` passes; a zero deadline spins on the
+    /// subscriber for up to [`BUSY_SPIN`] instead of sleeping), then hands each frame's header and payload to `on_frame`, in order,
     /// reading shared memory in place.
     pub fn wait(
         &mut self,
@@ -73,8 +78,14 @@ impl FrameSubscriber {
                 Err(e) => return Err(IpcError::failed("waiting for frames", e)),
             }
         } else {
-            // Busy-poll mode: consume pending notifications without sleeping.
-            let _ = self.listener.try_wait(|_| {});
+            // Busy-poll mode: spin on the subscriber alone (a few hundred ns per look)
+            // until a frame is there or the spin's time is up; the notifications are
+            // consumed once frames arrived, off the latency path (the listener's check is
+            // a system call).
+            let t = std::time::Instant::now();
+            while !self.subscriber.has_samples().unwrap_or(true) && t.elapsed() < BUSY_SPIN {
+                std::hint::spin_loop();
+            }
         }
         // Drain whatever is there, even after a deadline (a frame may race the timer).
         loop {
@@ -96,6 +107,9 @@ impl FrameSubscriber {
                     break;
                 }
             }
+        }
+        if deadline.is_zero() && result == Wake::Frames {
+            let _ = self.listener.try_wait(|_| {});
         }
         failure.map_or(Ok(result), Err)
     }

@@ -8,7 +8,7 @@
 //! little-endian, then `channels × samples` f32 values (native order: both ends are
 //! on one host).
 
-use super::subscribe::Wake;
+use super::subscribe::{BUSY_SPIN, Wake};
 use super::{FrameHeader, IpcError};
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::AsRawFd;
@@ -200,6 +200,16 @@ impl UdsFrameSource {
         };
         let mut wait = deadline;
         let mut result = Wake::Silent;
+        if deadline.is_zero() {
+            // Busy polling: spin on a non-blocking poll(2) for up to BUSY_SPIN, as the
+            // shared-memory subscriber spins on its queue.
+            let t = Instant::now();
+            while !readable(stream.as_raw_fd(), Duration::ZERO).unwrap_or(true)
+                && t.elapsed() < BUSY_SPIN
+            {
+                std::hint::spin_loop();
+            }
+        }
         loop {
             match readable(stream.as_raw_fd(), wait) {
                 Ok(true) => {}

@@ -18,17 +18,20 @@ pub fn sum_by(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// Mean.
+#[inline]
 pub fn mean(x: &[f64]) -> f64 {
     sum_by(x, |v| v) / x.len().max(1) as f64
 }
 
 /// RMS about the mean (eq. 30).
+#[inline]
 pub fn rms(x: &[f64]) -> f64 {
     let m = mean(x);
     (sum_by(x, |v| (v - m) * (v - m)) / x.len().max(1) as f64).sqrt()
 }
 
 /// Kurtosis, not excess: 3 for Gaussian noise (eq. 31). 0 for a constant record.
+#[inline]
 pub fn kurtosis(x: &[f64]) -> f64 {
     let m = mean(x);
     let n = x.len().max(1) as f64;
