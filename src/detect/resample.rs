@@ -188,7 +188,7 @@ impl AngleResampler {
             #[cfg(target_arch = "x86_64")]
             let done_vector = self.vector
                 // SAFETY: `vector` is set only when the CPU has AVX2 and FMA.
-                && unsafe { x86::bin_avx2(r0, r1, f, &self.data, lo, &mut self.current, j) };
+                && unsafe { bin_avx2(r0, r1, f, &self.data, lo, &mut self.current, j) };
             #[cfg(not(target_arch = "x86_64"))]
             let done_vector = false;
             if !done_vector {
@@ -238,62 +238,57 @@ impl AngleResampler {
 
 /// One bin with AVX2/FMA: the 16 weights interpolated in four registers, then one dot
 /// product per signal (the baseline x86-64 build does all of it in scalar SSE2).
+/// Writes bin `j` of every signal from taps `lo..lo + 2·HALF`; false (nothing written)
+/// if a slice is too short, which the caller's indexing never makes.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
-mod x86 {
-    use super::HALF;
+#[target_feature(enable = "avx2,fma")]
+unsafe fn bin_avx2(
+    r0: &[f64],
+    r1: &[f64],
+    f: f64,
+    data: &[Vec<f64>],
+    lo: usize,
+    out: &mut [Vec<f64>],
+    j: usize,
+) -> bool {
     use std::arch::x86_64::*;
-
     // The dot products below are written out for 16 taps.
-    const _: () = assert!(HALF == 8);
-
-    /// Writes bin `j` of every signal from taps `lo..lo + 2·HALF`; false (nothing
-    /// written) if a slice is too short, which the caller's indexing never makes.
-    ///
-    /// # Safety
-    /// The CPU must have AVX2 and FMA.
-    #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn bin_avx2(
-        r0: &[f64],
-        r1: &[f64],
-        f: f64,
-        data: &[Vec<f64>],
-        lo: usize,
-        out: &mut [Vec<f64>],
-        j: usize,
-    ) -> bool {
-        const N: usize = 2 * HALF;
-        if r0.len() < N
-            || r1.len() < N
-            || data.iter().any(|d| d.len() < lo + N)
-            || out.iter().any(|c| c.len() <= j)
-        {
-            return false;
-        }
-        let vf = _mm256_set1_pd(f);
-        let mut w = [_mm256_setzero_pd(); N / 4];
-        for (q, wq) in w.iter_mut().enumerate() {
-            // SAFETY: 4q + 4 ≤ N ≤ the length of r0 and r1 (checked above).
-            unsafe {
-                let a = _mm256_loadu_pd(r0.as_ptr().add(4 * q));
-                let b = _mm256_loadu_pd(r1.as_ptr().add(4 * q));
-                *wq = _mm256_fmadd_pd(vf, _mm256_sub_pd(b, a), a);
-            }
-        }
-        for (d, c) in data.iter().zip(out.iter_mut()) {
-            // SAFETY: lo + N ≤ d.len() (checked above).
-            let acc = unsafe {
-                let x = d.as_ptr().add(lo);
-                let mut a0 = _mm256_mul_pd(w[0], _mm256_loadu_pd(x));
-                let mut a1 = _mm256_mul_pd(w[1], _mm256_loadu_pd(x.add(4)));
-                a0 = _mm256_fmadd_pd(w[2], _mm256_loadu_pd(x.add(8)), a0);
-                a1 = _mm256_fmadd_pd(w[3], _mm256_loadu_pd(x.add(12)), a1);
-                _mm256_add_pd(a0, a1)
-            };
-            let s = _mm_add_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd(acc, 1));
-            c[j] = _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
-        }
-        true
+    const N: usize = 2 * HALF;
+    const _: () = assert!(N == 16);
+    if r0.len() < N
+        || r1.len() < N
+        || data.iter().any(|d| d.len() < lo + N)
+        || out.iter().any(|c| c.len() <= j)
+    {
+        return false;
     }
+    let vf = _mm256_set1_pd(f);
+    let mut w = [_mm256_setzero_pd(); N / 4];
+    for (q, wq) in w.iter_mut().enumerate() {
+        // SAFETY: 4q + 4 ≤ N ≤ the length of r0 and r1 (checked above).
+        unsafe {
+            let a = _mm256_loadu_pd(r0.as_ptr().add(4 * q));
+            let b = _mm256_loadu_pd(r1.as_ptr().add(4 * q));
+            *wq = _mm256_fmadd_pd(vf, _mm256_sub_pd(b, a), a);
+        }
+    }
+    for (d, c) in data.iter().zip(out.iter_mut()) {
+        // SAFETY: lo + N ≤ d.len() (checked above).
+        let acc = unsafe {
+            let x = d.as_ptr().add(lo);
+            let mut a0 = _mm256_mul_pd(w[0], _mm256_loadu_pd(x));
+            let mut a1 = _mm256_mul_pd(w[1], _mm256_loadu_pd(x.add(4)));
+            a0 = _mm256_fmadd_pd(w[2], _mm256_loadu_pd(x.add(8)), a0);
+            a1 = _mm256_fmadd_pd(w[3], _mm256_loadu_pd(x.add(12)), a1);
+            _mm256_add_pd(a0, a1)
+        };
+        let s = _mm_add_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd(acc, 1));
+        c[j] = _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
+    }
+    true
 }
 
 #[cfg(test)]
