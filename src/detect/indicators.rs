@@ -77,8 +77,8 @@ impl OrderFilter {
         self
     }
 
-    /// Filters `x` into `out` (same length) and records the order amplitudes of `x`.
-    pub fn apply(&mut self, x: &[f64], out: &mut Vec<f64>) {
+    /// The DFT of the real record `x` into the work buffer, and its order amplitudes.
+    fn forward(&mut self, x: &[f64]) {
         let n = self.buf.len();
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);
@@ -90,6 +90,12 @@ impl OrderFilter {
             // |X_k| without hypot (a libm call; no overflow at these magnitudes).
             *a = s * self.buf[k].norm_sqr().sqrt() / n as f64;
         }
+    }
+
+    /// Filters `x` into `out` (same length) and records the order amplitudes of `x`.
+    pub fn apply(&mut self, x: &[f64], out: &mut Vec<f64>) {
+        let n = self.buf.len();
+        self.forward(x);
         for ((b, k), sp) in self.buf.iter_mut().zip(&self.keep).zip(&mut self.spectrum) {
             if !k {
                 *b = Complex::default();
@@ -154,15 +160,7 @@ impl OrderFilter {
         out_other: &mut Vec<f64>,
     ) {
         let n = self.buf.len();
-        for (b, v) in self.buf.iter_mut().zip(x) {
-            *b = Complex::new(*v, 0.0);
-        }
-        self.fwd
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
-        for (k, a) in self.amplitude.iter_mut().enumerate() {
-            let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
-            *a = s * self.buf[k].norm_sqr().sqrt() / n as f64;
-        }
+        self.forward(x);
         for (((b, k), ko), sp) in self
             .buf
             .iter_mut()
