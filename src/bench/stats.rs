@@ -87,7 +87,12 @@ pub struct DecisionFrames {
 /// Summarises the stamps of frames `first..first + sent`; stamps of other frames
 /// (warm-up, trailing) are ignored.
 pub fn summarise(stamps: &[FrameStamp], first: u64, sent: u64) -> TransportResult {
-    let (mut rx, mut dec, mut rx_d, mut dec_d) = Default::default();
+    let (mut rx, mut dec, mut rx_d, mut dec_d) = (
+        Latencies::default(),
+        Latencies::default(),
+        Latencies::default(),
+        Latencies::default(),
+    );
     let in_run = |s: &&FrameStamp| s.sequence >= first && s.sequence < first + sent;
     let mut prev: Option<u64> = None;
     let mut out_of_order = 0;
@@ -103,11 +108,11 @@ pub fn summarise(stamps: &[FrameStamp], first: u64, sent: u64) -> TransportResul
         prev = Some(s.sequence);
         let r = s.receive_ns.saturating_sub(s.send_ns);
         let d = s.done_ns.saturating_sub(s.send_ns);
-        record(&mut rx, r);
-        record(&mut dec, d);
+        rx.record(r);
+        dec.record(d);
         if s.revolutions > 0 {
-            record(&mut rx_d, r);
-            record(&mut dec_d, d);
+            rx_d.record(r);
+            dec_d.record(d);
         }
         t_lo = t_lo.min(s.receive_ns);
         t_hi = t_hi.max(s.receive_ns);
@@ -146,10 +151,6 @@ pub fn summarise(stamps: &[FrameStamp], first: u64, sent: u64) -> TransportResul
         out_of_order,
         receive_median_per_minute_us: per_minute,
     }
-}
-
-fn record(l: &mut Latencies, ns: u64) {
-    l.record(ns);
 }
 
 #[cfg(test)]

@@ -95,10 +95,8 @@ impl UdsFrameSender {
                         buf: Vec::new(),
                     });
                 }
-                Err(e) if t.elapsed() < timeout => {
-                    let _ = e;
-                    std::thread::sleep(Duration::from_millis(10));
-                }
+                // Not listening yet: the reader may still be starting.
+                Err(_) if t.elapsed() < timeout => std::thread::sleep(Duration::from_millis(10)),
                 Err(e) => return Err(io_err(format!("connecting to {}", path.display()), e)),
             }
         }
