@@ -19,9 +19,11 @@
 //! - [`ipc`]: iceoryx2 services and wire types ([`ipc::FrameHeader`],
 //!   [`ipc::publish::FramePublisher`], [`ipc::subscribe::FrameSubscriber`]).
 //! - [`scenario`]: crack-growth scenario files; [`bench`]: the latency benchmark's
-//!   frames, publisher loop and percentiles (`gearctl bench`).
+//!   frames, publisher loop and percentiles (`gearctl bench`); [`evaluate`]: detection
+//!   quality offline (`gearctl evaluate`).
 //! - [`daemon`]: the simulator and detector daemons as types
-//!   ([`daemon::sim::SimDaemon`], [`daemon::detect::DetectDaemon`]).
+//!   ([`daemon::sim::SimDaemon`], [`daemon::detect::DetectDaemon`]); [`report`]: the
+//!   paper reproduced in figures and tables (`gearctl report`).
 //!
 //! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
 //! degrees appear only at the edges (config keys, CLI flags, printed output), and then
@@ -35,9 +37,11 @@ pub mod cli;
 pub mod config;
 pub mod daemon;
 pub mod detect;
+pub mod evaluate;
 pub mod gear;
 pub mod ipc;
 pub mod quad;
+pub mod report;
 pub mod rotor;
 pub mod scenario;
 pub mod signal;

@@ -47,6 +47,7 @@ fn plant_run(
         snr_db: SNR,
         seed,
         changes,
+        ..Run::default()
     };
     offline::run(&cfg.offline_setup(), &run, baseline, |_, _| {}).unwrap()
 }
@@ -179,7 +180,7 @@ fn saved_baseline_decides_the_same() {
         crack: Some(crack(2.0)),
         snr_db: SNR,
         seed: 28,
-        changes: Vec::new(),
+        ..Run::default()
     };
     let (a, _) = offline::run(&cfg.offline_setup(), &case, Some(baseline()), |_, _| {}).unwrap();
     let (b, _) = offline::run(&cfg.offline_setup(), &case, Some(&loaded), |_, _| {}).unwrap();

@@ -1,7 +1,7 @@
 //! The library's structure, checked from its sources: no circular import between files,
 //! and no layer importing one above it. The order, bottom to top: `quad`, `simd`; `gear`
 //! and `signal`; `rotor`; `detect`; `config` and `cli` (mapping files and flags onto the
-//! layers' own types); `ipc`; `scenario` and `bench`; `daemon`. A file's imports are its `crate::`
+//! layers' own types); `ipc`; `scenario`, `bench` and `evaluate`; `daemon` and `report`. A file's imports are its `crate::`
 //! and `super::` paths outside comments and its `#[cfg(test)]` module (unit tests may
 //! reach for anything).
 
@@ -16,8 +16,8 @@ fn rank(top: &str) -> Option<u32> {
         "detect" => 3,
         "config" | "cli" => 4,
         "ipc" => 5,
-        "scenario" | "bench" => 6,
-        "daemon" => 7,
+        "scenario" | "bench" | "evaluate" => 6,
+        "daemon" | "report" => 7,
         _ => return None,
     })
 }

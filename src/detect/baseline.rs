@@ -20,6 +20,12 @@ pub struct MeanSd {
 }
 
 impl MeanSd {
+    /// The alert setpoint `k` σ above the mean, and at least `floor_pct` % above it (a
+    /// nearly constant statistic must not alarm on a hair's change).
+    pub fn setpoint(&self, k: f64, floor_pct: f64) -> f64 {
+        (self.mean + k * self.sd).max(self.mean * (1.0 + floor_pct / 100.0))
+    }
+
     pub fn of(v: &[f64]) -> Self {
         let n = v.len().max(1) as f64;
         let mean = v.iter().sum::<f64>() / n;

@@ -22,7 +22,7 @@ use std::sync::Arc;
 pub const FRAME: usize = 1024;
 
 /// One offline run of the plant and the monitor.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Run {
     /// Simulated seconds in all.
     pub seconds: f64,
@@ -33,6 +33,9 @@ pub struct Run {
     pub seed: u64,
     /// Operating-point steps: (time s, speed rpm, load N·m), in time order.
     pub changes: Vec<(f64, f64, f64)>,
+    /// Crack growth after the onset: (time s, crack), in time order; each replaces the
+    /// stiffness table from its time on (the report's crack-growth timeline).
+    pub growth: Vec<(f64, CrackSpec)>,
 }
 
 /// What happened.
@@ -90,6 +93,11 @@ pub fn run(
         )?)),
         None => None,
     };
+    let mut growth = Vec::with_capacity(run.growth.len());
+    for (at, c) in &run.growth {
+        growth.push((*at, Arc::new(MeshStiffness::build(sim.pair(), Some(c), sim.slices())?)));
+    }
+    let mut growth = growth.into_iter().peekable();
     let fs = sim.sample_rate();
     let ch = sim.measurement;
     let teeth = gb.teeth();
@@ -123,6 +131,11 @@ pub fn run(
         {
             sim.set_table(Arc::clone(c));
             switched = true;
+        }
+        while switched && growth.peek().is_some_and(|g| t >= g.0) {
+            if let Some((_, table)) = growth.next() {
+                sim.set_table(table);
+            }
         }
         sim.run(FRAME, &mut block);
         let (speed, load) = sim.operating_at(block.time[0] + 0.5 * FRAME as f64 / fs);
@@ -228,11 +241,9 @@ pub fn learn_baseline(setup: &Setup, snr_db: Option<f64>, seed: u64) -> Result<B
         setup,
         &Run {
             seconds: revs / f2,
-            onset_s: None,
-            crack: None,
             snr_db,
             seed,
-            changes: Vec::new(),
+            ..Run::default()
         },
         None,
         |_, _| {},

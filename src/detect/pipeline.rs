@@ -361,8 +361,7 @@ impl Processing {
         ind.z_slow = z_or_nan(&b.peak_slow, ps);
         ind.z_matched_fast = b.matched_fast.z(mf);
         ind.z_matched_slow = z_or_nan(&b.matched_slow, ms);
-        let setpoint =
-            |m: &MeanSd, k: f64| (m.mean + k * m.sd).max(m.mean * (1.0 + c.floor_pct / 100.0));
+        let setpoint = |m: &MeanSd, k: f64| m.setpoint(k, c.floor_pct);
         let th = Thresholds {
             alert_fast: setpoint(&b.peak_fast, c.alert_sigma),
             alert_slow: setpoint(&b.peak_slow, c.alert_sigma_slow),

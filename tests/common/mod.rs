@@ -1,5 +1,5 @@
-//! Helpers shared by the integration tests: the paper's tables (copied into
-//! tests/data from the project's reference folder) and the paper's gear pair.
+//! Helpers shared by the integration tests: the paper's tables (config/reference, a copy
+//! of the project's reference file, also embedded in the report) and the paper's gear pair.
 
 #![allow(dead_code)]
 
@@ -8,9 +8,9 @@ pub mod procs;
 use gearwatch::config::{Config, Which};
 use gearwatch::gear::{CrackSpec, GearPair, MeshStiffness, Method};
 
-/// The paper's numbers, parsed from tests/data/paper-tables.toml.
+/// The paper's numbers, parsed from config/reference/paper-tables.toml.
 pub fn tables() -> toml::Table {
-    let text = include_str!("../data/paper-tables.toml");
+    let text = include_str!("../../config/reference/paper-tables.toml");
     text.parse().expect("paper tables parse")
 }
 

@@ -11,6 +11,7 @@ mod evaluate;
 mod machines;
 mod modes;
 mod record;
+mod report;
 mod scenario;
 mod simulate;
 mod tvms;
@@ -52,6 +53,8 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Detection quality offline: delay and depth estimate per crack depth, false alarms.
     Evaluate(evaluate::EvaluateArgs),
+    /// The paper reproduced: figures (SVG) and tables beside the paper's values (report.md).
+    Report(report::ReportArgs),
     /// Detector latency benchmark: shared memory against a Unix socket, busy and event modes.
     Bench(bench::BenchArgs),
     /// The publisher process of `gearctl bench` (started by it).
@@ -71,6 +74,7 @@ fn main() -> std::process::ExitCode {
         Command::Machines(a) => machines::run(a),
         Command::Scenario(a) => scenario::run(a),
         Command::Evaluate(a) => evaluate::run(a),
+        Command::Report(a) => report::run(a),
         Command::Alarms(a) => alarms::alarms(a),
         Command::Ack(a) => alarms::ack(a),
         Command::Demo(a) => demo::run(a),

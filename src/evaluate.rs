@@ -1,0 +1,229 @@
+//! Detection quality offline (what `gearctl evaluate` and the report print): the library
+//! simulator with its plant deviations and noise feeding the daemon's monitor at full
+//! speed. Per crack depth: detection delay and depth estimate; per hour of healthy
+//! running: false alarms; and a healthy gear through a speed and a load step.
+
+use crate::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use crate::config::Config;
+use crate::detect::EventKind;
+use crate::detect::offline::{self, Run};
+use crate::gear::CrackSpec;
+use crate::rotor::SimError;
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// Measurement noise SNR (dB, relative to the healthy RMS).
+    pub snr_db: f64,
+    /// Simulated hours of healthy running for the false-alarm rate (0 = skip).
+    pub hours: f64,
+    /// Crack depths (mm), each a case with its onset after 4 s.
+    pub depths_mm: Vec<f64>,
+    /// Revolutions each case runs after its onset.
+    pub revolutions: usize,
+    /// Noise seed (case i uses seed + 1 + i).
+    pub seed: u64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            snr_db: 20.0,
+            hours: 1.0,
+            depths_mm: vec![0.64, 1.28, 2.57, 3.85],
+            revolutions: 150,
+            seed: 11,
+        }
+    }
+}
+
+/// One crack case.
+#[derive(Debug, Clone, Serialize)]
+pub struct Case {
+    pub depth_mm: f64,
+    pub detected: bool,
+    pub delay_revolutions: Option<f64>,
+    pub danger_delay_revolutions: Option<f64>,
+    pub estimated_depth_mm: Option<f64>,
+    pub depth_range_mm: Option<[f64; 2]>,
+    pub false_alarms_before_onset: usize,
+    pub peak_z: PeakZ,
+}
+
+/// Largest decision statistics (σ) before and after the onset.
+#[derive(Debug, Clone, Serialize)]
+pub struct PeakZ {
+    pub names: [&'static str; 4],
+    pub before_onset: [f64; 4],
+    pub after_onset: [f64; 4],
+}
+
+/// The evaluation (its JSON keys are read by other tools: keep them).
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    pub snr_db: f64,
+    pub healthy_hours: f64,
+    pub false_alarms: usize,
+    pub healthy_peak_z: [f64; 4],
+    pub false_alarms_per_hour: Option<f64>,
+    pub false_alarms_in_cases_before_onset: usize,
+    pub speed_load_change_false_alarms: usize,
+    pub speed_load_change_states: Vec<String>,
+    pub cases: Vec<Case>,
+}
+
+const Z_NAMES: [&str; 4] = [
+    "peak_power_fast",
+    "peak_power_slow",
+    "matched_fast",
+    "matched_slow",
+];
+
+/// Runs the evaluation; `log` receives one progress line per step.
+pub fn evaluate(
+    cfg: &Config,
+    s: &Settings,
+    log: &mut dyn FnMut(String),
+) -> Result<Evaluation, SimError> {
+    if !(s.hours.is_finite() && s.hours >= 0.0) {
+        return Err(SimError::Invalid(format!("hours {}: must be >= 0", s.hours)));
+    }
+    if let Some(d) = s.depths_mm.iter().find(|d| !(d.is_finite() && **d > 0.0)) {
+        return Err(SimError::Invalid(format!("depth {d} mm: must be > 0")));
+    }
+    let setup = cfg.offline_setup();
+    let snr = Some(s.snr_db);
+    let t0 = Instant::now();
+    let baseline = offline::learn_baseline(&setup, snr, s.seed)?;
+    log(format!(
+        "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; whitened matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4})",
+        t0.elapsed().as_secs_f64(),
+        baseline.peak_fast.mean,
+        baseline.peak_fast.sd,
+        baseline.peak_slow.mean,
+        baseline.peak_slow.sd,
+        baseline.matched_fast.mean,
+        baseline.matched_fast.sd,
+        baseline.matched_slow.mean,
+        baseline.matched_slow.sd
+    ));
+    let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
+        / cfg.gears.driven.teeth as f64;
+    let onset = 4.0;
+    let mut cases = Vec::new();
+    let mut false_alarms = 0usize;
+    for (i, &d) in s.depths_mm.iter().enumerate() {
+        let crack = CrackSpec::uniform(
+            d * 1e-3,
+            DEFAULT_DIRECTION_DEG.to_radians(),
+            DEFAULT_POSITION_DEG.to_radians(),
+        );
+        let (o, _) = offline::run(
+            &setup,
+            &Run {
+                seconds: onset + s.revolutions as f64 / f2,
+                onset_s: Some(onset),
+                crack: Some(crack),
+                snr_db: snr,
+                seed: s.seed + 1 + i as u64,
+                ..Run::default()
+            },
+            Some(&baseline),
+            |_, _| {},
+        )?;
+        false_alarms += o.false_alarms;
+        log(format!(
+            "depth {d:.2} mm: detected {} after {} revolutions, estimated {} mm (range {}), DANGER after {}",
+            o.alert_delay_revolutions.is_some(),
+            o.alert_delay_revolutions
+                .map_or("-".into(), |r| format!("{r:.1}")),
+            o.estimated_depth_mm
+                .map_or("-".into(), |q| format!("{q:.2}")),
+            o.depth_range_mm
+                .map_or("-".into(), |r| format!("{:.2}..{:.2}", r[0], r[1])),
+            o.danger_delay_revolutions
+                .map_or("-".into(), |r| format!("{r:.1} revolutions")),
+        ));
+        cases.push(Case {
+            depth_mm: d,
+            detected: o.alert_delay_revolutions.is_some(),
+            delay_revolutions: o.alert_delay_revolutions,
+            danger_delay_revolutions: o.danger_delay_revolutions,
+            estimated_depth_mm: o.estimated_depth_mm,
+            depth_range_mm: o.depth_range_mm,
+            false_alarms_before_onset: o.false_alarms,
+            peak_z: PeakZ {
+                names: Z_NAMES,
+                before_onset: o.peak_z_before,
+                after_onset: o.peak_z_after,
+            },
+        });
+    }
+    let (mut healthy_alarms, mut healthy_hours, mut healthy_peak_z) = (0, 0.0, [0.0; 4]);
+    if s.hours > 0.0 {
+        let t1 = Instant::now();
+        let (o, _) = offline::run(
+            &setup,
+            &Run {
+                seconds: s.hours * 3600.0,
+                snr_db: snr,
+                seed: s.seed + 1000,
+                ..Run::default()
+            },
+            Some(&baseline),
+            |_, _| {},
+        )?;
+        healthy_alarms = o.false_alarms;
+        healthy_hours = o.simulated_s / 3600.0;
+        healthy_peak_z = o.peak_z_before;
+        log(format!(
+            "healthy: {healthy_alarms} false alarms in {healthy_hours:.3} h ({} revolutions, {:.0} s wall)",
+            o.revolutions,
+            t1.elapsed().as_secs_f64()
+        ));
+    }
+    // A healthy gear through a speed step and a load step: re-learning, no alarm.
+    let (speed, load) = (cfg.operating.speed_rpm, cfg.operating.load_torque_nm);
+    let (sc, _) = offline::run(
+        &setup,
+        &Run {
+            seconds: 140.0,
+            snr_db: snr,
+            seed: s.seed + 2000,
+            changes: vec![(20.0, speed * 1.2, load), (80.0, speed * 1.2, load * 1.6)],
+            ..Run::default()
+        },
+        Some(&baseline),
+        |_, _| {},
+    )?;
+    let relearn: Vec<String> = sc
+        .changes
+        .iter()
+        .filter(|c| c.event == EventKind::StateChange)
+        .map(|c| {
+            format!(
+                "{} at {:.1} s",
+                c.state.as_str(),
+                c.sample_index as f64 / cfg.simulation.output_rate_hz
+            )
+        })
+        .collect();
+    log(format!(
+        "healthy speed step (+20 % at 20 s) and load step (+60 % at 80 s): {} false alarms; states {}",
+        sc.false_alarms,
+        relearn.join(", ")
+    ));
+    Ok(Evaluation {
+        snr_db: s.snr_db,
+        healthy_hours,
+        false_alarms: healthy_alarms,
+        healthy_peak_z,
+        false_alarms_per_hour: (healthy_hours > 0.0).then(|| healthy_alarms as f64 / healthy_hours),
+        false_alarms_in_cases_before_onset: false_alarms,
+        speed_load_change_false_alarms: sc.false_alarms,
+        speed_load_change_states: relearn,
+        cases,
+    })
+}
