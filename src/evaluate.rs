@@ -88,7 +88,10 @@ pub fn evaluate(
     log: &mut dyn FnMut(String),
 ) -> Result<Evaluation, SimError> {
     if !(s.hours.is_finite() && s.hours >= 0.0) {
-        return Err(SimError::Invalid(format!("hours {}: must be >= 0", s.hours)));
+        return Err(SimError::Invalid(format!(
+            "hours {}: must be >= 0",
+            s.hours
+        )));
     }
     if let Some(d) = s.depths_mm.iter().find(|d| !(d.is_finite() && **d > 0.0)) {
         return Err(SimError::Invalid(format!("depth {d} mm: must be > 0")));

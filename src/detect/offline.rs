@@ -95,7 +95,10 @@ pub fn run(
     };
     let mut growth = Vec::with_capacity(run.growth.len());
     for (at, c) in &run.growth {
-        growth.push((*at, Arc::new(MeshStiffness::build(sim.pair(), Some(c), sim.slices())?)));
+        growth.push((
+            *at,
+            Arc::new(MeshStiffness::build(sim.pair(), Some(c), sim.slices())?),
+        ));
     }
     let mut growth = growth.into_iter().peekable();
     let fs = sim.sample_rate();

@@ -153,7 +153,11 @@ fn detection_section(s: &mut String, c: &Contents) {
     figure(s, c, "detector_timeline");
     let tl = &c.timeline;
     let onset = tl.steps.first().map_or(f64::NAN, |x| x.0);
-    let first = |st: &[State]| tl.points.iter().find(|p| p.t >= onset && st.contains(&p.state));
+    let first = |st: &[State]| {
+        tl.points
+            .iter()
+            .find(|p| p.t >= onset && st.contains(&p.state))
+    };
     let alert = first(&[State::Alert, State::Danger]);
     let danger = first(&[State::Danger]);
     let depth_at = |t: f64| {
@@ -183,6 +187,17 @@ fn detection_section(s: &mut String, c: &Contents) {
             tl.danger_mm
         )),
     );
+    let gaps = tl
+        .points
+        .iter()
+        .filter(|p| matches!(p.state, State::Alert | State::Danger) && p.estimated_mm.is_none())
+        .count();
+    if gaps > 0 {
+        let _ = writeln!(
+            s,
+            "Known limit shown in (c): in {gaps} revolutions in ALERT or DANGER the detector gave no depth estimate; it inverts its reference model's severity sweep and reports nothing beyond the sweep's deepest point.\n"
+        );
+    }
     let ev = &c.evaluation;
     let _ = writeln!(
         s,
@@ -224,7 +239,10 @@ fn detection_section(s: &mut String, c: &Contents) {
 }
 
 fn differences(s: &mut String, c: &Contents) {
-    let _ = writeln!(s, "## 5. Where we differ from the paper, and why we think so\n");
+    let _ = writeln!(
+        s,
+        "## 5. Where we differ from the paper, and why we think so\n"
+    );
     let _ = writeln!(
         s,
         "- **FEM.** Our stiffness is the paper's improved model (IM), so it follows the IM columns; the FEM columns differ from the IM by the paper's own margin (healthy {:.3} against {:.3}, {:+.1} %), and we have no FEM of our own.",
@@ -233,17 +251,23 @@ fn differences(s: &mut String, c: &Contents) {
         (c.paper.healthy_fem_1e8 / c.paper.healthy_im_1e8 - 1.0) * 100.0
     );
     if let Some((_, _, pts)) = c.indicators.iter().find(|x| x.0 == "depth") {
-        let cracked: Vec<&IndicatorPoint> =
-            pts.iter().filter(|p| p.residual_kurtosis.is_finite()).collect();
-        if let (Some(a), Some(b)) = (cracked.first(), cracked.last()) {
+        let cracked: Vec<&IndicatorPoint> = pts
+            .iter()
+            .filter(|p| p.residual_kurtosis.is_finite())
+            .collect();
+        let low = cracked
+            .iter()
+            .min_by(|a, b| a.residual_kurtosis.total_cmp(&b.residual_kurtosis));
+        if let (Some(a), Some(b), Some(m)) = (cracked.first(), cracked.last(), low) {
             let _ = writeln!(
                 s,
-                "- **Residual kurtosis.** Over the depth sweep our residual kurtosis goes from {:.1} at q = {:.2} mm to {:.1} at q = {:.2} mm (it {}), while the residual RMS rises from {:.3} to {:.3} m/s². The paper (Figure 15b) reports kurtosis changing less than RMS. Our residual is the cracked response minus the healthy model's response, which removes the regular meshing vibration exactly and leaves one isolated impulse per driven-gear revolution: an isolated impulse has a high kurtosis whatever its size, and as the crack deepens the response to it rings longer and spreads over more of the revolution. The paper's residual (its reference [3]) removes the mesh harmonics by filtering, which keeps more of the healthy signal beside the impulse.",
+                "- **Residual kurtosis.** Over the depth sweep our residual kurtosis is {:.1} at q = {:.2} mm, {:.1} at its lowest (q = {:.2} mm) and {:.1} at q = {:.2} mm, while the residual RMS rises from {:.3} to {:.3} m/s². The paper (Figure 15b) has the residual RMS rising clearly above 20 % depth and the kurtosis changing less. Our residual is the cracked response minus the healthy model's response, which removes the regular meshing vibration exactly and leaves an isolated response to the cracked tooth once per driven-gear revolution: its kurtosis is high from the smallest crack on, so it cannot grow the way an indicator of a mixed signal does. The paper's residual (its reference [3]) removes mesh harmonics by filtering and keeps more of the signal beside the impulse. The RMS trend, which is what the paper recommends for early detection, is the same in both.",
                 a.residual_kurtosis,
                 a.x,
+                m.residual_kurtosis,
+                m.x,
                 b.residual_kurtosis,
                 b.x,
-                if b.residual_kurtosis < a.residual_kurtosis { "falls" } else { "rises" },
                 a.residual_rms,
                 b.residual_rms
             );

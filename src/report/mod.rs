@@ -120,7 +120,11 @@ pub fn generate(
     progress: &mut dyn FnMut(usize, usize, &str),
 ) -> Result<Written, ReportError> {
     let t0 = Instant::now();
-    let effort = if quick { Effort::quick() } else { Effort::full() };
+    let effort = if quick {
+        Effort::quick()
+    } else {
+        Effort::full()
+    };
     std::fs::create_dir_all(out).map_err(|source| ReportError::Io {
         path: out.display().to_string(),
         source,
@@ -147,7 +151,10 @@ pub fn generate(
     figures.push(stiffness::healthy_pair(&pair, slices)?);
     let mut means = Vec::new();
     for sw in &sweeps {
-        next(&format!("mesh stiffness: crack {} (Tables {} and {})", sw.key, sw.tables.0, sw.tables.1));
+        next(&format!(
+            "mesh stiffness: crack {} (Tables {} and {})",
+            sw.key, sw.tables.0, sw.tables.1
+        ));
         figures.push(stiffness::sweep_tvms(sw, &pair, slices)?);
         let (f, rows) = stiffness::sweep_means(sw, &paper, &pair, slices)?;
         figures.push(f);
@@ -157,7 +164,10 @@ pub fn generate(
     let k = MeshStiffness::build(&pair, None, 1)?.healthy_mean();
     let model = RotorModel::new(&gb, cfg.operating.load_torque_nm, None);
     let omega = cfg.operating.speed_rpm * std::f64::consts::TAU / 60.0;
-    let frequencies_hz: Vec<f64> = coupled_frequencies(&model, k, omega)?.into_iter().take(10).collect();
+    let frequencies_hz: Vec<f64> = coupled_frequencies(&model, k, omega)?
+        .into_iter()
+        .take(10)
+        .collect();
     next("vibration: Figures 10 and 11");
     figures.extend(response::base_case(&gb, effort.revolutions.max(3.0))?);
     let mut indicators = Vec::new();

@@ -92,8 +92,7 @@ impl PaperTables {
     /// The embedded tables. The file is part of the crate, so a parse failure is a
     /// build defect; it is still reported as an error, not a panic.
     pub fn embedded() -> Result<Self, String> {
-        let raw: Raw =
-            toml::from_str(TEXT).map_err(|e| format!("embedded paper tables: {e}"))?;
+        let raw: Raw = toml::from_str(TEXT).map_err(|e| format!("embedded paper tables: {e}"))?;
         let healthy = raw
             .depth_cases
             .first()

@@ -9,6 +9,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// Width of every figure (px): readable at a glance at 800 px.
@@ -95,6 +96,9 @@ pub struct Span {
     pub opacity: f64,
     /// Legend entry; spans with the same label share one entry.
     pub label: Option<String>,
+    /// Write the label inside the span (where it is wide enough) instead of in the
+    /// legend: a band of states reads better with its names on it.
+    pub inline: bool,
 }
 
 /// A vertical reference line (mesh harmonic, event time).
@@ -136,6 +140,19 @@ fn symlog(y: f64) -> f64 {
 }
 fn symexp(v: f64) -> f64 {
     v.signum() * (v.abs() * std::f64::consts::LN_10).exp_m1()
+}
+
+impl Panel {
+    /// Entries in the legend.
+    fn legend_rows(&self) -> usize {
+        let spans: std::collections::BTreeSet<&String> = self
+            .spans
+            .iter()
+            .filter(|s| !s.inline)
+            .filter_map(|s| s.label.as_ref())
+            .collect();
+        self.lines.iter().filter(|l| l.label.is_some()).count() + self.points.len() + spans.len()
+    }
 }
 
 /// A figure: a title and panels stacked top to bottom.
@@ -257,7 +274,7 @@ fn draw_panel(p: &Panel, area: &DrawingArea<SVGBackend, Shift>) -> Result<(), Dr
             s.xy.iter_mut().for_each(|v| v.1 = symlog(v.1));
         }
         q.y_range = p.y_range.map(|(a, b)| (symlog(a), symlog(b)));
-        return draw(&q, area, &|v| tick_2sig(symexp(v)));
+        return draw(&q, area, &|v| tick_log(symexp(v)));
     }
     draw(p, area, &|v| tick(v))
 }
@@ -279,12 +296,25 @@ fn draw(
         .flat_map(|l| l.xy.iter().map(|q| q.1))
         .chain(p.points.iter().flat_map(|s| s.xy.iter().map(|q| q.1)));
     let (x0, x1) = p.x_range.or_else(|| extent(xs)).ok_or(DrawFail::Empty)?;
+    let any_label = p.lines.iter().any(|l| l.label.is_some())
+        || !p.points.is_empty()
+        || p.spans.iter().any(|s| s.label.is_some() && !s.inline);
     let (y0, y1) = match p.y_range {
         Some(r) => r,
         None => {
+            // Room for the legend on its side, so that it covers no data.
             let (a, b) = extent(ys).ok_or(DrawFail::Empty)?;
             let m = 0.05 * (b - a);
-            (a - m, b + m)
+            let room = if any_label {
+                0.1 + 0.09 * p.legend_rows() as f64
+            } else {
+                0.0
+            } * (b - a);
+            if p.legend_lower {
+                (a - m - room, b + m)
+            } else {
+                (a - m, b + m + room)
+            }
         }
     };
     let mut b = ChartBuilder::on(area);
@@ -324,7 +354,22 @@ fn draw(
                 c.mix(o).filled(),
             )))
             .map_err(fail)?;
-        if let Some(l) = &s.label
+        if s.inline {
+            if let Some(l) = &s.label
+                && (z - a) > 0.03 * (x1 - x0)
+            {
+                let style = TextStyle::from(("sans-serif", 13))
+                    .color(&BLACK)
+                    .pos(Pos::new(HPos::Center, VPos::Center));
+                chart
+                    .draw_series(std::iter::once(Text::new(
+                        l.clone(),
+                        (0.5 * (a + z), 0.5 * (y0 + y1)),
+                        style,
+                    )))
+                    .map_err(fail)?;
+            }
+        } else if let Some(l) = &s.label
             && labelled.insert(l.clone())
         {
             r.label(l.as_str()).legend(move |(x, y)| {
@@ -340,17 +385,18 @@ fn draw(
                 .draw_series(DashedLineSeries::new(pts, 4, 4, style))
                 .map_err(fail)?;
         } else {
-            chart.draw_series(LineSeries::new(pts, style)).map_err(fail)?;
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(fail)?;
         }
     }
     for l in &p.lines {
         let style = ShapeStyle::from(l.colour).stroke_width(l.width);
-        let pts: Vec<(f64, f64)> = l
-            .xy
-            .iter()
-            .copied()
-            .filter(|q| q.0.is_finite() && q.1.is_finite())
-            .collect();
+        let pts: Vec<(f64, f64)> =
+            l.xy.iter()
+                .copied()
+                .filter(|q| q.0.is_finite() && q.1.is_finite())
+                .collect();
         let c = l.colour;
         let w = l.width;
         let r = if l.dashed {
@@ -358,7 +404,9 @@ fn draw(
                 .draw_series(DashedLineSeries::new(pts, 6, 4, style))
                 .map_err(fail)?
         } else {
-            chart.draw_series(LineSeries::new(pts, style)).map_err(fail)?
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(fail)?
         };
         if let Some(label) = &l.label {
             r.label(label.as_str()).legend(move |(x, y)| {
@@ -381,18 +429,16 @@ fn draw(
                 .map_err(fail)?,
         };
         let m = s.marker;
-        r.label(s.label.as_str())
-            .legend(move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
+        r.label(s.label.as_str()).legend(
+            move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
                 match m {
                     Marker::Circle => Circle::new((x + 9, y), 5, c.stroke_width(2)).into_dyn(),
                     Marker::Triangle => TriangleMarker::new((x + 9, y), 6, c.filled()).into_dyn(),
                     Marker::Cross => Cross::new((x + 9, y), 5, c.stroke_width(2)).into_dyn(),
                 }
-            });
+            },
+        );
     }
-    let any_label = p.lines.iter().any(|l| l.label.is_some())
-        || !p.points.is_empty()
-        || p.spans.iter().any(|s| s.label.is_some());
     if any_label {
         let pos = match (p.legend_lower, p.legend_left) {
             (false, false) => SeriesLabelPosition::UpperRight,
@@ -429,14 +475,14 @@ pub fn tick(v: f64) -> String {
     }
 }
 
-/// Two significant digits (symlog ticks: a mark at 2.16 reads "2.2"; on a log axis
-/// the 2 % shift is below a pixel's worth).
-fn tick_2sig(v: f64) -> String {
+/// Symlog ticks rounded for reading: two significant digits below 10, one above (a
+/// mark at 99 reads "100"; on a log axis the shift is below a pixel's worth).
+fn tick_log(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return tick(v);
     }
     let e = v.abs().log10().floor() as i32;
-    let scale = 10f64.powi(e - 1);
+    let scale = 10f64.powi(if v.abs() >= 10.0 { e } else { e - 1 });
     tick((v / scale).round() * scale)
 }
 

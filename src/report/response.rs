@@ -12,8 +12,8 @@ use super::ReportError;
 use super::plot::{Figure, Line, PALETTE, Panel, Span, VLine, case_colour};
 use super::sweeps::{Param, Sweep};
 use crate::gear::CrackSpec;
-use crate::rotor::sim::{Block, SimOptions, Simulator};
 use crate::rotor::Gearbox;
+use crate::rotor::sim::{Block, SimOptions, Simulator};
 use crate::signal::spectrum::Spectrum;
 use crate::signal::stats::{kurtosis, relative_change_pct, rms};
 
@@ -95,6 +95,7 @@ fn contact_spans(r: &Record, t: &Timing, a: usize, b: usize, t0: f64) -> Vec<Spa
                     colour: PALETTE[7],
                     opacity: 0.18,
                     label: Some("double-tooth contact".into()),
+                    inline: false,
                 });
                 start = None;
             }
@@ -108,6 +109,7 @@ fn contact_spans(r: &Record, t: &Timing, a: usize, b: usize, t0: f64) -> Vec<Spa
             colour: PALETTE[7],
             opacity: 0.18,
             label: Some("double-tooth contact".into()),
+            inline: false,
         });
     }
     spans
@@ -120,13 +122,14 @@ fn trace(r: &Record, a: usize, b: usize, t0_ms: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// The zoom window around the cracked tooth's mesh: from half a mesh period before its
-/// entry to two and a half after (sample range and the entry's time in ms).
+/// The zoom window around the cracked tooth's mesh: from one mesh period before its
+/// entry to five after, where the response to it rings down (sample range and the
+/// entry's time in ms).
 fn zoom(r: &Record, t: &Timing) -> (usize, usize, f64) {
     let per_mesh = r.fs / t.mesh_hz;
     let entry = crack_entry(r, t, (r.fs / t.driven_hz) as usize / 2);
-    let a = entry.saturating_sub((0.5 * per_mesh) as usize);
-    let b = (entry + (2.5 * per_mesh) as usize).min(r.x.len());
+    let a = entry.saturating_sub(per_mesh as usize);
+    let b = (entry + (5.0 * per_mesh) as usize).min(r.x.len());
     (a, b, entry as f64 / r.fs * 1e3)
 }
 
@@ -143,6 +146,13 @@ fn spectrum(r: &Record, f_max: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// Amplitudes in dB re 1 m/s² (sidebands 40 dB below the mesh line stay visible).
+fn db(s: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    s.iter()
+        .map(|&(f, a)| (f, 20.0 * a.max(1e-6).log10()))
+        .collect()
+}
+
 /// Figures 10 and 11: the base case (3 mm, ν 45°, ψ 35°) against the healthy gear.
 pub fn base_case(gb: &Gearbox, revolutions: f64) -> Result<[Figure; 2], ReportError> {
     let crack = CrackSpec::uniform(3e-3, 45f64.to_radians(), 35f64.to_radians());
@@ -153,7 +163,11 @@ pub fn base_case(gb: &Gearbox, revolutions: f64) -> Result<[Figure; 2], ReportEr
         title: Some(title.into()),
         x_label: "time (ms)".into(),
         y_label: "acceleration (m/s²)".into(),
-        lines: vec![Line::new(title, colour, trace(r, 0, three, 0.0)).thin().unlabelled()],
+        lines: vec![
+            Line::new(title, colour, trace(r, 0, three, 0.0))
+                .thin()
+                .unlabelled(),
+        ],
         ..Default::default()
     };
     let (a, b, t0) = zoom(&c, &t);
@@ -205,7 +219,10 @@ pub fn base_case(gb: &Gearbox, revolutions: f64) -> Result<[Figure; 2], ReportEr
     let sh = spectrum(&h, f_max);
     let sc = spectrum(&c, f_max);
     let band = |s: &[(f64, f64)]| -> Vec<(f64, f64)> {
-        s.iter().copied().filter(|p| p.0 >= lo && p.0 <= hi).collect()
+        s.iter()
+            .copied()
+            .filter(|p| p.0 >= lo && p.0 <= hi)
+            .collect()
     };
     let fig11 = Figure {
         name: "fig11_spectrum".into(),
@@ -230,12 +247,11 @@ pub fn base_case(gb: &Gearbox, revolutions: f64) -> Result<[Figure; 2], ReportEr
             Panel {
                 title: Some("(b) around f_e: sidebands at f_e ± k·f2 dashed".into()),
                 x_label: "frequency (Hz)".into(),
-                y_label: "amplitude (m/s²)".into(),
+                y_label: "amplitude (dB re 1 m/s²)".into(),
                 x_range: Some((lo, hi)),
-                y_range: Some((0.0, band(&sc).iter().map(|p| p.1).fold(0.0, f64::max) * 0.25)),
                 lines: vec![
-                    Line::new("healthy", PALETTE[0], band(&sh)),
-                    Line::new("cracked, q = 3 mm", PALETTE[4], band(&sc)),
+                    Line::new("healthy", PALETTE[0], db(&band(&sh))).dashed(),
+                    Line::new("cracked, q = 3 mm", PALETTE[4], db(&band(&sc))),
                 ],
                 vlines: sidebands,
                 ..Default::default()
@@ -267,7 +283,6 @@ pub fn sweep(
     let (lo, hi) = (t.mesh_hz - 6.5 * t.driven_hz, t.mesh_hz + 6.5 * t.driven_hz);
     let mut waves = Vec::new();
     let mut spectra = Vec::new();
-    let mut top: f64 = 0.0;
     for c in &sw.cases {
         let r = match &c.crack {
             None => healthy.clone(),
@@ -279,14 +294,12 @@ pub fn sweep(
             w = w.dashed();
         }
         waves.push(w);
-        let s: Vec<(f64, f64)> = spectrum(&r, hi)
-            .into_iter()
-            .filter(|p| p.0 >= lo)
-            .collect();
-        if c.crack.is_some() {
-            top = top.max(s.iter().map(|p| p.1).fold(0.0, f64::max));
-        }
-        spectra.push(Line::new(c.legend.clone(), colour, s).thin().unlabelled());
+        let s: Vec<(f64, f64)> = spectrum(&r, hi).into_iter().filter(|p| p.0 >= lo).collect();
+        spectra.push(
+            Line::new(c.legend.clone(), colour, db(&s))
+                .thin()
+                .unlabelled(),
+        );
     }
     let n = sw.cases.len();
     let fig = Figure {
@@ -311,11 +324,10 @@ pub fn sweep(
                 ..Default::default()
             },
             Panel {
-                title: Some("(b) amplitude spectra around f_e".into()),
+                title: Some("(b) amplitude spectra around f_e, sidebands f_e ± k·f2 dashed".into()),
                 x_label: "frequency (Hz)".into(),
-                y_label: "amplitude (m/s²)".into(),
+                y_label: "amplitude (dB re 1 m/s²)".into(),
                 x_range: Some((lo, hi)),
-                y_range: Some((0.0, top * 0.25)),
                 lines: spectra,
                 vlines: (-6..=6)
                     .filter(|k| *k != 0)
@@ -342,7 +354,11 @@ pub fn sweep(
             rms: rms(&r.x),
             kurtosis: kurtosis(&r.x),
             residual_rms: rms(&res),
-            residual_kurtosis: if crack.is_some() { kurtosis(&res) } else { f64::NAN },
+            residual_kurtosis: if crack.is_some() {
+                kurtosis(&res)
+            } else {
+                f64::NAN
+            },
         });
     }
     let ind = indicator_figure(sw, &pts, rms(&healthy.x), kurtosis(&healthy.x));
@@ -354,7 +370,10 @@ pub fn sweep(
 fn indicator_figure(sw: &Sweep, pts: &[IndicatorPoint], h_rms: f64, h_kurt: f64) -> Figure {
     let last = pts.last().copied();
     let rel = |v: f64, of: f64| v / of * 100.0;
-    let cracked: Vec<&IndicatorPoint> = pts.iter().filter(|p| p.residual_kurtosis.is_finite()).collect();
+    let cracked: Vec<&IndicatorPoint> = pts
+        .iter()
+        .filter(|p| p.residual_kurtosis.is_finite())
+        .collect();
     let ref_name = match sw.param {
         Param::Depth => "the deepest crack (60 %)",
         Param::Width => "120 % of the width",
@@ -368,6 +387,11 @@ fn indicator_figure(sw: &Sweep, pts: &[IndicatorPoint], h_rms: f64, h_kurt: f64)
         residual_rms: f64::NAN,
         residual_kurtosis: f64::NAN,
     });
+    let xr = pts
+        .first()
+        .zip(pts.last())
+        .map(|(a, b)| (a.x, b.x))
+        .filter(|r| r.1 > r.0);
     Figure {
         name: format!("fig{}_indicators_{}", sw.indicator_figure, sw.key),
         title: format!(
@@ -384,11 +408,14 @@ fn indicator_figure(sw: &Sweep, pts: &[IndicatorPoint], h_rms: f64, h_kurt: f64)
                 title: Some("(a) original signal, change vs healthy (eq. 32)".into()),
                 x_label: sw.axis.into(),
                 y_label: "relative change (%)".into(),
+                x_range: xr,
                 lines: vec![
                     Line::new(
                         "RMS",
                         PALETTE[1],
-                        pts.iter().map(|p| (p.x, relative_change_pct(p.rms, h_rms))).collect(),
+                        pts.iter()
+                            .map(|p| (p.x, relative_change_pct(p.rms, h_rms)))
+                            .collect(),
                     ),
                     Line::new(
                         "kurtosis",
@@ -406,11 +433,15 @@ fn indicator_figure(sw: &Sweep, pts: &[IndicatorPoint], h_rms: f64, h_kurt: f64)
                 title: Some(format!("(b) residual signal, relative to {ref_name}")),
                 x_label: sw.axis.into(),
                 y_label: "relative value (%)".into(),
+                x_range: xr,
                 lines: vec![
                     Line::new(
                         "residual RMS",
                         PALETTE[1],
-                        cracked.iter().map(|p| (p.x, rel(p.residual_rms, l.residual_rms))).collect(),
+                        cracked
+                            .iter()
+                            .map(|p| (p.x, rel(p.residual_rms, l.residual_rms)))
+                            .collect(),
                     ),
                     Line::new(
                         "residual kurtosis",

@@ -64,7 +64,10 @@ pub fn figure3(paper: &PaperTables) -> Result<Figure, ReportError> {
         let g2 = table1_gear(p, p.teeth[1]);
         let mut lines = Vec::new();
         let mut means = Vec::new();
-        for (m, colour) in [(Method::Improved, PALETTE[1]), (Method::Traditional, PALETTE[4])] {
+        for (m, colour) in [
+            (Method::Improved, PALETTE[1]),
+            (Method::Traditional, PALETTE[4]),
+        ] {
             let pair = GearPair::new(&g1, &g2, m)?;
             let t = MeshStiffness::build(&pair, None, 1)?;
             means.push(t.healthy_mean());
@@ -117,6 +120,7 @@ pub fn healthy_pair(pair: &GearPair, slices: usize) -> Result<Figure, ReportErro
             colour: PALETTE[1],
             opacity: 0.15,
             label: Some("two pairs in contact".into()),
+            inline: false,
         });
         spans.push(Span {
             x0: a + double,
@@ -124,6 +128,7 @@ pub fn healthy_pair(pair: &GearPair, slices: usize) -> Result<Figure, ReportErro
             colour: PALETTE[2],
             opacity: 0.15,
             label: Some("one pair in contact".into()),
+            inline: false,
         });
     }
     let xy = curve(&t, 2);
@@ -207,8 +212,9 @@ pub fn sweep_means(
         let k = mean(pair, c.crack.as_ref(), slices)?;
         let p = c.paper.as_ref();
         let fem_mean = p.and_then(|p| {
-            p.fem_mean_1e8
-                .or(p.fem_reduction_pct.map(|r| paper.healthy_fem_1e8 * (1.0 + r / 100.0)))
+            p.fem_mean_1e8.or(p
+                .fem_reduction_pct
+                .map(|r| paper.healthy_fem_1e8 * (1.0 + r / 100.0)))
         });
         rows.push(MeanRow {
             sweep: sweep.key,
@@ -229,7 +235,11 @@ pub fn sweep_means(
                 im.push((x, p.im_mean_1e8.unwrap_or(f64::NAN)));
                 im_r.push((x, p.im_reduction_pct));
                 fem.push((x, fem_mean.unwrap_or(f64::NAN)));
-                fem_r.push((x, p.fem_reduction_pct.unwrap_or(if c.crack.is_none() { 0.0 } else { f64::NAN })));
+                fem_r.push((
+                    x,
+                    p.fem_reduction_pct
+                        .unwrap_or(if c.crack.is_none() { 0.0 } else { f64::NAN }),
+                ));
             }
         }
     }

@@ -54,9 +54,7 @@ pub struct Sweep {
 }
 
 fn uniform(q_mm: f64, nu_deg: f64, psi_deg: f64) -> Option<CrackSpec> {
-    (q_mm > 0.0).then(|| {
-        CrackSpec::uniform(q_mm * 1e-3, nu_deg.to_radians(), psi_deg.to_radians())
-    })
+    (q_mm > 0.0).then(|| CrackSpec::uniform(q_mm * 1e-3, nu_deg.to_radians(), psi_deg.to_radians()))
 }
 
 /// The Table 5 crack: depth q0 at the loaded end, falling parabolically to `end_mm`
@@ -119,11 +117,7 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
             .collect(),
     };
     let width_pct = |w: f64, e: f64| {
-        if e > 0.0 {
-            120.0
-        } else {
-            w / FACE_MM * 100.0
-        }
+        if e > 0.0 { 120.0 } else { w / FACE_MM * 100.0 }
     };
     let mut wgrid: Vec<(f64, Option<CrackSpec>)> = lin(0.0, FACE_MM)
         .into_iter()
@@ -223,7 +217,10 @@ mod tests {
     fn every_table_case_is_a_case_and_grids_span_the_tables() {
         let p = PaperTables::embedded().unwrap();
         let s = sweeps(&p, 7);
-        assert_eq!(s.iter().map(|s| s.cases.len()).collect::<Vec<_>>(), [4, 5, 4, 7]);
+        assert_eq!(
+            s.iter().map(|s| s.cases.len()).collect::<Vec<_>>(),
+            [4, 5, 4, 7]
+        );
         for sw in &s {
             assert!(sw.cases[0].crack.is_none(), "{}: case A is healthy", sw.key);
             assert!(sw.cases[1..].iter().all(|c| c.crack.is_some()));

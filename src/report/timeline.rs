@@ -45,7 +45,8 @@ const NAMES: [&str; 4] = [
 
 /// The alert setpoints in σ of the baseline (where `(setpoint - mean) / sd` lands).
 pub fn setpoints_sigma(b: &Baseline, c: &DetectorConfig) -> [f64; 4] {
-    let s = |m: &crate::detect::baseline::MeanSd, k: f64| (m.setpoint(k, c.floor_pct) - m.mean) / m.sd;
+    let s =
+        |m: &crate::detect::baseline::MeanSd, k: f64| (m.setpoint(k, c.floor_pct) - m.mean) / m.sd;
     [
         s(&b.peak_fast, c.alert_sigma),
         s(&b.peak_slow, c.alert_sigma_slow),
@@ -73,7 +74,9 @@ pub const GROWTH_MM: [f64; 6] = [0.64, 1.28, 1.92, 2.57, 3.21, 3.85];
 /// Learns a baseline and runs a healthy stretch followed by crack growth (20 dB noise,
 /// the default plant) through the daemon's monitor.
 pub fn offline_growth(cfg: &Config, healthy_s: f64, step_s: f64) -> Result<Timeline, ReportError> {
-    let setup = cfg.offline_setup();
+    let mut setup = cfg.offline_setup();
+    // Every revolution on the timeline (the daemon's trend log thins them).
+    setup.detector.trend_interval_revolutions = 1;
     let snr = Some(20.0);
     let baseline = offline::learn_baseline(&setup, snr, 5)?;
     let crack = |q: f64| CrackSpec::uniform(q * 1e-3, 45f64.to_radians(), 35f64.to_radians());
@@ -124,9 +127,16 @@ fn state_colour(s: State) -> (usize, &'static str) {
 }
 
 /// The timeline figure.
-pub fn figure(tl: &Timeline, name: &str, title: &str, caption: &str) -> Result<Figure, ReportError> {
+pub fn figure(
+    tl: &Timeline,
+    name: &str,
+    title: &str,
+    caption: &str,
+) -> Result<Figure, ReportError> {
     if tl.points.is_empty() {
-        return Err(ReportError::NoData(format!("{name}: no revolution was recorded")));
+        return Err(ReportError::NoData(format!(
+            "{name}: no revolution was recorded"
+        )));
     }
     let colours = [PALETTE[1], PALETTE[5], PALETTE[2], PALETTE[6]];
     let mut z_lines = Vec::new();
@@ -134,21 +144,23 @@ pub fn figure(tl: &Timeline, name: &str, title: &str, caption: &str) -> Result<F
         let xy = tl
             .points
             .iter()
+            .filter(|p| p.state != State::NotOk)
             .map(|p| (p.t, p.z[k]))
             .filter(|q| q.1.is_finite())
             .collect();
-        z_lines.push(Line::new(NAMES[k], colours[k], xy).thin());
-    }
-    for k in 0..4 {
+        let label = if tl.setpoints[k].is_finite() {
+            format!("{} (setpoint {:.1} σ, dashed)", NAMES[k], tl.setpoints[k])
+        } else {
+            NAMES[k].to_string()
+        };
+        z_lines.push(Line::new(label, colours[k], xy).thin());
         if tl.setpoints[k].is_finite() {
+            let at = tl.setpoints[k];
             z_lines.push(
-                Line::new(
-                    format!("setpoint {:.1} σ", tl.setpoints[k]),
-                    colours[k],
-                    vec![(0.0, tl.setpoints[k]), (tl.end_s, tl.setpoints[k])],
-                )
-                .dashed()
-                .thin(),
+                Line::new("", colours[k], vec![(0.0, at), (tl.end_s, at)])
+                    .dashed()
+                    .thin()
+                    .unlabelled(),
             );
         }
     }
@@ -164,6 +176,7 @@ pub fn figure(tl: &Timeline, name: &str, title: &str, caption: &str) -> Result<F
                 colour: PALETTE[c],
                 opacity: 0.55,
                 label: Some(label.into()),
+                inline: true,
             });
             start = (p.t, p.state);
         }
@@ -175,6 +188,7 @@ pub fn figure(tl: &Timeline, name: &str, title: &str, caption: &str) -> Result<F
         colour: PALETTE[c],
         opacity: 0.55,
         label: Some(label.into()),
+        inline: true,
     });
     let mut truth = vec![(0.0, 0.0)];
     for &(t, q) in &tl.steps {
@@ -194,8 +208,17 @@ pub fn figure(tl: &Timeline, name: &str, title: &str, caption: &str) -> Result<F
     let mut depth_lines = vec![
         Line::new("true depth", PALETTE[0], truth),
         Line::new("estimated depth", PALETTE[1], est(&|p| p.estimated_mm)),
-        Line::new("estimate's range", PALETTE[1], est(&|p| p.range_mm.map(|r| r[0]))).dashed().thin(),
-        Line::new("", PALETTE[1], est(&|p| p.range_mm.map(|r| r[1]))).dashed().thin().unlabelled(),
+        Line::new(
+            "estimate's range",
+            PALETTE[1],
+            est(&|p| p.range_mm.map(|r| r[0])),
+        )
+        .dashed()
+        .thin(),
+        Line::new("", PALETTE[1], est(&|p| p.range_mm.map(|r| r[1])))
+            .dashed()
+            .thin()
+            .unlabelled(),
     ];
     if tl.danger_mm.is_finite() {
         depth_lines.push(
@@ -216,7 +239,9 @@ pub fn figure(tl: &Timeline, name: &str, title: &str, caption: &str) -> Result<F
         height: 900,
         panels: vec![
             Panel {
-                title: Some("(a) decision statistics per revolution against their setpoints".into()),
+                title: Some(
+                    "(a) decision statistics per revolution against their setpoints".into(),
+                ),
                 x_label: "simulated time (s)".into(),
                 y_label: "distance from the baseline (σ, log scale)".into(),
                 x_range: x,

@@ -6,11 +6,13 @@
 use anyhow::{Context, Result, bail};
 use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
+use gearwatch::detect::baseline::Baseline;
 use gearwatch::detect::{EventKind, State, StateChange};
 use gearwatch::gear::CrackSpec;
 use gearwatch::ipc::control::{ControlRequest, kind};
 use gearwatch::ipc::detector::DetectorStatus;
 use gearwatch::ipc::{self, control_port, detector};
+use gearwatch::report::timeline;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -23,9 +25,13 @@ pub struct DemoArgs {
     /// Simulation speed as a multiple of real time.
     #[arg(long, default_value_t = 2.0)]
     pace: f64,
-    /// Directory for the logs [default: a new directory under the system temp dir]
+    /// Directory for the logs and the timeline figure [default: a new directory under
+    /// the system temp dir]
     #[arg(long)]
     dir: Option<PathBuf>,
+    /// Also write the run's detector timeline figure (timeline.svg) into this directory.
+    #[arg(long)]
+    report: Option<PathBuf>,
 }
 
 /// Crack depths (mm) and when they are set (simulated seconds after the baseline is
@@ -89,6 +95,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
     });
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let alarm_log = dir.join("alarms.jsonl");
+    // The baseline the detector learns in this run (its setpoints go on the figure); a
+    // file from an earlier run in the same directory would skip the learning.
+    let baseline_file = dir.join("baseline.json");
+    if baseline_file.exists() {
+        std::fs::remove_file(&baseline_file)
+            .with_context(|| format!("removing {}", baseline_file.display()))?;
+    }
     let bin = std::env::current_exe()?
         .parent()
         .map(PathBuf::from)
@@ -118,6 +131,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
             .arg(&alarm_log)
             .arg("--trend-log")
             .arg(dir.join("trend.jsonl"))
+            .arg("--baseline")
+            .arg(&baseline_file)
             .stdout(Stdio::null())
             .stderr(log("detector.log")?)
             .spawn()
@@ -151,6 +166,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let mut last_line = Instant::now() - Duration::from_secs(10);
     let mut last_est: Option<f64> = None;
     let mut final_state = String::new();
+    let mut points: Vec<timeline::Point> = Vec::new();
     let status_req = ControlRequest {
         kind: kind::STATUS,
         ..Default::default()
@@ -240,6 +256,21 @@ pub fn run(a: DemoArgs) -> Result<()> {
                 next += 1;
             }
         }
+        if let Some(d) = &d
+            && points
+                .last()
+                .is_none_or(|p| p.t < (d.monitor.frames_processed * FRAME) as f64 / fs)
+            && d.monitor.revolutions > 0
+        {
+            let i = &d.monitor.indicators;
+            points.push(timeline::Point {
+                t: (d.monitor.frames_processed * FRAME) as f64 / fs,
+                state: d.monitor.state,
+                z: [i.z_fast, i.z_slow, i.z_matched_fast, i.z_matched_slow],
+                estimated_mm: i.estimated_depth_mm,
+                range_mm: i.depth_range_mm,
+            });
+        }
         let ind = d.as_ref().map(|d| &d.monitor.indicators);
         last_est = ind.and_then(|i| i.estimated_depth_mm);
         final_state = d
@@ -312,5 +343,51 @@ pub fn run(a: DemoArgs) -> Result<()> {
         last_est.map_or("-".into(), |q| format!("{q:.2} mm"))
     );
     println!("  {:<28} {final_state}", "final detector state");
+    let fig_dir = a.report.clone().unwrap_or(dir.clone());
+    match write_timeline(&cfg, &baseline_file, &fig_dir, points, &steps, fs) {
+        Ok(path) => println!("  {:<28} {}", "timeline figure", path.display()),
+        Err(e) => eprintln!("gearctl: the timeline figure was not written: {e:#}"),
+    }
     Ok(())
+}
+
+/// The run's detector timeline (states, statistics against the setpoints of the baseline
+/// the detector saved, estimated against true depth) as `timeline.svg` in `dir`.
+fn write_timeline(
+    cfg: &Config,
+    baseline_file: &std::path::Path,
+    dir: &std::path::Path,
+    points: Vec<timeline::Point>,
+    steps: &[(u64, f64)],
+    fs: f64,
+) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let setpoints = match std::fs::read_to_string(baseline_file)
+        .map_err(anyhow::Error::from)
+        .and_then(|t| Ok(serde_json::from_str::<Baseline>(&t)?))
+    {
+        Ok(b) => timeline::setpoints_sigma(&b, &cfg.detector),
+        Err(e) => {
+            eprintln!(
+                "gearctl: no setpoints on the figure ({}: {e})",
+                baseline_file.display()
+            );
+            [f64::NAN; 4]
+        }
+    };
+    let end_s = points.last().map_or(0.0, |p| p.t);
+    let tl = timeline::Timeline {
+        points,
+        steps: steps.iter().map(|&(s, q)| (s as f64 / fs, q)).collect(),
+        setpoints,
+        danger_mm: cfg.detector.danger_depth_mm,
+        end_s,
+    };
+    let fig = timeline::figure(
+        &tl,
+        "timeline",
+        "gearctl demo: detector timeline of this run",
+        "The live detector's decision statistics, state and depth estimate as the demo polled them, against the depths the demo injected.",
+    )?;
+    Ok(dir.join(fig.write_svg(dir)?))
 }

@@ -20,7 +20,11 @@ pub struct EvaluateArgs {
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     hours: f64,
     /// Crack depths (mm) to evaluate [default: 10 % and Table 3's 20, 40, 60 %].
-    #[arg(long = "depth-mm", value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(
+        long = "depth-mm",
+        value_delimiter = ',',
+        allow_negative_numbers = true
+    )]
     depths_mm: Option<Vec<f64>>,
     /// Revolutions each crack case runs after its onset.
     #[arg(long, default_value_t = 150)]
