@@ -2,6 +2,7 @@
 //! the paper's IM and FEM values (three decimals, as the paper prints them), natural
 //! frequencies, indicator values, the detection-quality table, and where we differ.
 
+use super::plot::tick;
 use super::response::IndicatorPoint;
 use super::{Contents, Effort};
 use crate::detect::State;
@@ -69,6 +70,7 @@ pub(super) fn render(c: &Contents, e: &Effort, seconds: f64) -> String {
         figures_with(&mut s, c, &format!("_indicators_{key}"));
         indicator_table(&mut s, axis, pts);
     }
+    trends(&mut s, c);
     detection_section(&mut s, c);
     differences(&mut s, c);
     s
@@ -148,6 +150,84 @@ fn indicator_table(s: &mut String, axis: &str, pts: &[IndicatorPoint]) {
     let _ = writeln!(s);
 }
 
+/// How a curve goes: rises, falls, or where it turns.
+fn trend(v: &[(f64, f64)]) -> String {
+    let v: Vec<(f64, f64)> = v.iter().copied().filter(|p| p.1.is_finite()).collect();
+    if v.len() < 2 {
+        return "-".into();
+    }
+    // Wiggles below 2 % of the curve's span do not count as turns.
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
+    let tol = 0.02 * (hi - lo);
+    let up = v.windows(2).all(|w| w[1].1 >= w[0].1 - tol);
+    let down = v.windows(2).all(|w| w[1].1 <= w[0].1 + tol);
+    let (imax, max) = v
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.1.total_cmp(&b.1.1))
+        .map(|(i, p)| (i, p.0))
+        .unwrap_or((0, 0.0));
+    let (imin, min) = v
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.1.total_cmp(&b.1.1))
+        .map(|(i, p)| (i, p.0))
+        .unwrap_or((0, 0.0));
+    let (first, last) = (v[0].1, v[v.len() - 1].1);
+    if up {
+        format!("rises ({first:.3} to {last:.3})")
+    } else if down {
+        format!("falls ({first:.3} to {last:.3})")
+    } else if imax > 0 && imax + 1 < v.len() {
+        format!("rises then falls, highest at {}", tick(max))
+    } else if imin > 0 && imin + 1 < v.len() {
+        format!("falls then rises, lowest at {}", tick(min))
+    } else if last > first {
+        format!("rises overall, not monotonically ({first:.3} to {last:.3})")
+    } else {
+        format!("falls overall, not monotonically ({first:.3} to {last:.3})")
+    }
+}
+
+/// Our indicator trends beside the paper's qualitative claims.
+fn trends(s: &mut String, c: &Contents) {
+    let _ = writeln!(
+        s,
+        "### Indicator trends against the paper's claims
+
+| sweep | paper | ours: RMS | ours: kurtosis | ours: residual RMS | ours: residual kurtosis |
+|---|---|---|---|---|---|"
+    );
+    for (key, _, pts) in &c.indicators {
+        let claim = c
+            .paper
+            .qualitative
+            .get(&format!("indicators_vs_{key}"))
+            .map_or("-", String::as_str);
+        let col = |f: &dyn Fn(&IndicatorPoint) -> f64| {
+            trend(&pts.iter().map(|p| (p.x, f(p))).collect::<Vec<_>>())
+        };
+        let _ = writeln!(
+            s,
+            "| {key} | {claim} | {} | {} | {} | {} |",
+            col(&|p| p.rms),
+            col(&|p| p.kurtosis),
+            col(&|p| p.residual_rms),
+            col(&|p| p.residual_kurtosis),
+        );
+    }
+    let _ = writeln!(
+        s,
+        "
+Values at the sweep's grid points; positions and directions in degrees, depths in mm, widths in % of the face.
+"
+    );
+}
+
 fn detection_section(s: &mut String, c: &Contents) {
     let _ = writeln!(s, "## 4. The detector\n");
     figure(s, c, "detector_timeline");
@@ -212,18 +292,24 @@ fn detection_section(s: &mut String, c: &Contents) {
     );
     let _ = writeln!(
         s,
-        "| depth (mm) | detected | delay (revolutions) | estimated depth (mm) | range (mm) | DANGER after (revolutions) |\n|---:|---|---:|---:|---|---:|"
+        "| depth (mm) | detected | delay (revolutions) | estimated depth (mm) | range (mm) | range holds the truth | DANGER after (revolutions) |\n|---:|---|---:|---:|---|---|---:|"
     );
     for k in &ev.cases {
         let _ = writeln!(
             s,
-            "| {:.2} | {} | {} | {} | {} | {} |",
+            "| {:.2} | {} | {} | {} | {} | {} | {} |",
             k.depth_mm,
             if k.detected { "yes" } else { "no" },
             opt(k.delay_revolutions, |v| format!("{v:.1}")),
             opt(k.estimated_depth_mm, |v| format!("{v:.2}")),
             k.depth_range_mm
                 .map_or("-".into(), |r| format!("{:.2} .. {:.2}", r[0], r[1])),
+            k.depth_range_mm
+                .map_or("-", |r| if r[0] <= k.depth_mm && k.depth_mm <= r[1] {
+                    "yes"
+                } else {
+                    "no"
+                }),
             opt(k.danger_delay_revolutions, |v| format!("{v:.1}")),
         );
     }
@@ -270,6 +356,31 @@ fn differences(s: &mut String, c: &Contents) {
                 b.x,
                 a.residual_rms,
                 b.residual_rms
+            );
+        }
+    }
+    if let Some((_, _, pts)) = c.indicators.iter().find(|x| x.0 == "direction") {
+        let peak = |f: &dyn Fn(&IndicatorPoint) -> f64| {
+            pts.iter()
+                .filter(|p| f(p).is_finite())
+                .max_by(|a, b| f(a).total_cmp(&f(b)))
+                .map_or(f64::NAN, |p| p.x)
+        };
+        let (k, r) = (peak(&|p| p.kurtosis), peak(&|p| p.residual_rms));
+        let spacing = pts
+            .get(1)
+            .zip(pts.first())
+            .map_or(f64::NAN, |(b, a)| b.x - a.x);
+        let near = |x: f64| (x - 80.0).abs() <= spacing;
+        if near(k) && near(r) {
+            let _ = writeln!(
+                s,
+                "- **Direction.** The paper's indicators peak near ν = 80°, where its mean stiffness is lowest; ours peak at ν = {k:.0}° (kurtosis) and {r:.0}° (residual RMS), within this run's grid spacing of {spacing:.0}° of it, and our mean stiffness is lowest near 80° as well (Table 10 above)."
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "- **Direction.** The paper's indicators peak near ν = 80°, where its mean stiffness is lowest; ours are highest at ν = {k:.0}° (kurtosis) and {r:.0}° (residual RMS) on this run's grid ({spacing:.0}° apart), although our mean stiffness is lowest near 80° as the paper's is (Table 10 above). We have not isolated why the two differ; a finer grid (the full report) is the first check."
             );
         }
     }

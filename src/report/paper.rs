@@ -34,6 +34,8 @@ pub struct PaperTables {
     pub q1_max_mm: f64,
     /// Table 1's pairs (Figure 3): teeth, module, face width and hub bore radius.
     pub validation_pairs: Vec<ValidationPair>,
+    /// The paper's qualitative claims (Sections 4 and 6), by topic.
+    pub qualitative: std::collections::BTreeMap<String, String>,
 }
 
 /// A Table 1 pair: both gears alike.
@@ -47,6 +49,7 @@ pub struct ValidationPair {
 
 #[derive(Deserialize)]
 struct Raw {
+    qualitative: std::collections::BTreeMap<String, String>,
     validation_pairs: std::collections::BTreeMap<String, ValidationPair>,
     depth_cases: Vec<RawCase>,
     width_cases: Vec<RawCase>,
@@ -104,6 +107,7 @@ impl PaperTables {
             healthy_fem_1e8,
             q1_max_mm: raw.crack_reference.q1_max_mm,
             validation_pairs: raw.validation_pairs.into_values().collect(),
+            qualitative: raw.qualitative,
             depth: raw
                 .depth_cases
                 .into_iter()

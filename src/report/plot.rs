@@ -295,7 +295,19 @@ fn draw(
         .iter()
         .flat_map(|l| l.xy.iter().map(|q| q.1))
         .chain(p.points.iter().flat_map(|s| s.xy.iter().map(|q| q.1)));
-    let (x0, x1) = p.x_range.or_else(|| extent(xs)).ok_or(DrawFail::Empty)?;
+    let (x0, x1) = match p.x_range {
+        Some(r) => r,
+        // Markers at the ends stay whole.
+        None => {
+            let (a, b) = extent(xs).ok_or(DrawFail::Empty)?;
+            let m = if p.points.is_empty() {
+                0.0
+            } else {
+                0.025 * (b - a)
+            };
+            (a - m, b + m)
+        }
+    };
     let any_label = p.lines.iter().any(|l| l.label.is_some())
         || !p.points.is_empty()
         || p.spans.iter().any(|s| s.label.is_some() && !s.inline);
