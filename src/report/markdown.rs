@@ -12,21 +12,19 @@ fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
     v.filter(|x| x.is_finite()).map_or("-".into(), f)
 }
 
+fn embed(s: &mut String, f: &super::plot::Figure) {
+    let _ = writeln!(s, "![{}]({}.svg)\n\n*{}*\n", f.title, f.name, f.caption);
+}
+
 fn figure(s: &mut String, c: &Contents, name: &str) {
     if let Some(f) = c.figures.iter().find(|f| f.name == name) {
-        let _ = writeln!(s, "![{}]({}.svg)\n\n*{}*\n", f.title, f.name, f.caption);
+        embed(s, f);
     }
 }
 
 fn figures_with(s: &mut String, c: &Contents, part: &str) {
-    let names: Vec<String> = c
-        .figures
-        .iter()
-        .filter(|f| f.name.contains(part))
-        .map(|f| f.name.clone())
-        .collect();
-    for n in names {
-        figure(s, c, &n);
+    for f in c.figures.iter().filter(|f| f.name.contains(part)) {
+        embed(s, f);
     }
 }
 

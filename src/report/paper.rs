@@ -78,7 +78,9 @@ struct RawCase {
 }
 
 impl RawCase {
-    fn into_case(self, value: Option<f64>) -> PaperCase {
+    /// The row with the swept parameter picked by `value`.
+    fn into_case(self, value: impl Fn(&RawCase) -> Option<f64>) -> PaperCase {
+        let value = value(&self);
         PaperCase {
             case: self.case,
             value,
@@ -111,34 +113,22 @@ impl PaperTables {
             depth: raw
                 .depth_cases
                 .into_iter()
-                .map(|c| {
-                    let v = c.depth_mm;
-                    c.into_case(v)
-                })
+                .map(|c| c.into_case(|c| c.depth_mm))
                 .collect(),
             width: raw
                 .width_cases
                 .into_iter()
-                .map(|c| {
-                    let v = c.crack_width_mm;
-                    c.into_case(v)
-                })
+                .map(|c| c.into_case(|c| c.crack_width_mm))
                 .collect(),
             position: raw
                 .position_cases
                 .into_iter()
-                .map(|c| {
-                    let v = c.position_deg.as_ref().and_then(toml::Value::as_float);
-                    c.into_case(v)
-                })
+                .map(|c| c.into_case(|c| c.position_deg.as_ref().and_then(toml::Value::as_float)))
                 .collect(),
             direction: raw
                 .direction_cases
                 .into_iter()
-                .map(|c| {
-                    let v = c.direction_deg;
-                    c.into_case(v)
-                })
+                .map(|c| c.into_case(|c| c.direction_deg))
                 .collect(),
         })
     }

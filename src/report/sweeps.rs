@@ -53,6 +53,17 @@ pub struct Sweep {
     pub grid: Vec<(f64, Option<CrackSpec>)>,
 }
 
+/// A lettered case from the paper's row.
+fn case(p: &PaperCase, x: f64, legend: String, crack: Option<CrackSpec>) -> Case {
+    Case {
+        label: p.case.clone(),
+        x: Some(x),
+        legend: format!("{}: {legend}", p.case),
+        crack,
+        paper: Some(p.clone()),
+    }
+}
+
 fn uniform(q_mm: f64, nu_deg: f64, psi_deg: f64) -> Option<CrackSpec> {
     (q_mm > 0.0).then(|| CrackSpec::uniform(q_mm * 1e-3, nu_deg.to_radians(), psi_deg.to_radians()))
 }
@@ -98,17 +109,12 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
             .iter()
             .map(|c| {
                 let q = c.value.unwrap_or(0.0);
-                Case {
-                    label: c.case.clone(),
-                    x: Some(q),
-                    legend: if q > 0.0 {
-                        format!("{}: q = {q:.2} mm", c.case)
-                    } else {
-                        format!("{}: healthy", c.case)
-                    },
-                    crack: uniform(q, NU_DEG, PSI_DEG),
-                    paper: Some(c.clone()),
-                }
+                let legend = if q > 0.0 {
+                    format!("q = {q:.2} mm")
+                } else {
+                    "healthy".into()
+                };
+                case(c, q, legend, uniform(q, NU_DEG, PSI_DEG))
             })
             .collect(),
         grid: lin(0.0, 3.85)
@@ -139,17 +145,12 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
                 let w = c.value.unwrap_or(0.0);
                 let e = c.end_depth_mm.unwrap_or(0.0);
                 let pct = width_pct(w, e);
-                Case {
-                    label: c.case.clone(),
-                    x: Some(pct),
-                    legend: if w > 0.0 {
-                        format!("{}: {pct:.0} % of the width", c.case)
-                    } else {
-                        format!("{}: healthy", c.case)
-                    },
-                    crack: width_crack(w, e),
-                    paper: Some(c.clone()),
-                }
+                let legend = if w > 0.0 {
+                    format!("{pct:.0} % of the width")
+                } else {
+                    "healthy".into()
+                };
+                case(c, pct, legend, width_crack(w, e))
             })
             .collect(),
         grid: wgrid,
@@ -167,13 +168,12 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
             .iter()
             .map(|c| match c.value {
                 None => healthy_case(Some(c)),
-                Some(psi) => Case {
-                    label: c.case.clone(),
-                    x: Some(psi),
-                    legend: format!("{}: ψ = {psi:.0}°", c.case),
-                    crack: uniform(Q0_MM, NU_DEG, psi),
-                    paper: Some(c.clone()),
-                },
+                Some(psi) => case(
+                    c,
+                    psi,
+                    format!("ψ = {psi:.0}°"),
+                    uniform(Q0_MM, NU_DEG, psi),
+                ),
             })
             .collect(),
         grid: lin(25.0, 65.0)
@@ -184,13 +184,7 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
     let mut dcases = vec![healthy_case(None)];
     dcases.extend(paper.direction.iter().map(|c| {
         let nu = c.value.unwrap_or(0.0);
-        Case {
-            label: c.case.clone(),
-            x: Some(nu),
-            legend: format!("{}: ν = {nu:.0}°", c.case),
-            crack: uniform(Q0_MM, nu, PSI_DEG),
-            paper: Some(c.clone()),
-        }
+        case(c, nu, format!("ν = {nu:.0}°"), uniform(Q0_MM, nu, PSI_DEG))
     }));
     let direction = Sweep {
         param: Param::Direction,
