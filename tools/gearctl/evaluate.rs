@@ -1,10 +1,12 @@
 //! `gearctl evaluate`: detection quality offline at max speed (the library's
 //! `evaluate`: simulator + the daemon's monitor): detection delay and depth estimate per
-//! crack depth, false alarms per hour of healthy running with noise.
+//! crack depth, false alarms per hour of healthy running with noise; with `--matrix`, a
+//! grid of conditions on all cores, printed as one table (or one JSON document).
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use gearwatch::config::Config;
+use gearwatch::evaluate::matrix::{self, Condition, Matrix};
 use gearwatch::evaluate::{Settings, evaluate};
 use std::path::PathBuf;
 
@@ -14,11 +16,11 @@ pub struct EvaluateArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Measurement noise SNR (dB, relative to the healthy RMS).
-    #[arg(long = "snr-db", default_value_t = 20.0, allow_negative_numbers = true)]
-    snr_db: f64,
-    /// Simulated hours of healthy running for the false-alarm rate (0 = skip).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-    hours: f64,
+    #[arg(long = "snr-db", allow_negative_numbers = true)]
+    snr_db: Option<f64>,
+    /// Simulated hours of healthy running for the false-alarm rate (0 = skip) [default: 1]
+    #[arg(long, allow_negative_numbers = true)]
+    hours: Option<f64>,
     /// Crack depths (mm) to evaluate [default: 10 % and Table 3's 20, 40, 60 %].
     #[arg(
         long = "depth-mm",
@@ -26,35 +28,120 @@ pub struct EvaluateArgs {
         allow_negative_numbers = true
     )]
     depths_mm: Option<Vec<f64>>,
-    /// Revolutions each crack case runs after its onset.
-    #[arg(long, default_value_t = 150)]
-    revolutions: usize,
-    /// Seed of the measurement noise (cases use seed + case number).
-    #[arg(long, default_value_t = 11)]
-    seed: u64,
+    /// Revolutions each crack case runs after its onset [default: 150]
+    #[arg(long)]
+    revolutions: Option<usize>,
+    /// Seed of the measurement noise (cases use seed + case number) [default: 11]
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Driving shaft speed [default: operating.speed_rpm]
+    #[arg(long = "speed-rpm", allow_negative_numbers = true)]
+    speed_rpm: Option<f64>,
+    /// Load torque [default: operating.load_torque_nm]
+    #[arg(long = "load-nm", allow_negative_numbers = true)]
+    load_nm: Option<f64>,
+    /// Seed of the plant deviations [default: plant.seed]
+    #[arg(long = "plant-seed")]
+    plant_seed: Option<u64>,
+    /// Multiplies every plant deviation [default: 1]
+    #[arg(long = "plant-scale", allow_negative_numbers = true)]
+    plant_scale: Option<f64>,
+    /// Crack propagation direction ν (degrees) [default: 45]
+    #[arg(long = "direction-deg", allow_negative_numbers = true)]
+    direction_deg: Option<f64>,
+    /// Crack initial position ψ (degrees) [default: 35]
+    #[arg(long = "position-deg", allow_negative_numbers = true)]
+    position_deg: Option<f64>,
+    /// Crack width across the face (mm) [default: through the face]
+    #[arg(long = "crack-width-mm", allow_negative_numbers = true)]
+    crack_width_mm: Option<f64>,
+    /// Depth at the crack's end (mm; with a width, 0 = parabolic to nothing)
+    #[arg(long = "end-depth-mm", allow_negative_numbers = true)]
+    end_depth_mm: Option<f64>,
+    /// A TOML grid of conditions (`[defaults]` and `[[cell]]` tables with the keys of
+    /// these flags in snake case, e.g. config/evaluate/matrix.toml); the flags above
+    /// then act as defaults under the file's.
+    #[arg(long)]
+    matrix: Option<PathBuf>,
+    /// Threads for --matrix [default: the machine's cores]
+    #[arg(long)]
+    threads: Option<usize>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
 }
 
+impl EvaluateArgs {
+    /// The flags as one condition (the matrix's lowest layer, or the only cell).
+    fn condition(&self) -> Condition {
+        Condition {
+            name: None,
+            snr_db: self.snr_db,
+            hours: self.hours,
+            depths_mm: self.depths_mm.clone(),
+            revolutions: self.revolutions,
+            seed: self.seed,
+            speed_rpm: self.speed_rpm,
+            load_nm: self.load_nm,
+            plant_seed: self.plant_seed,
+            plant_scale: self.plant_scale,
+            direction_deg: self.direction_deg,
+            position_deg: self.position_deg,
+            crack_width_mm: self.crack_width_mm,
+            end_depth_mm: self.end_depth_mm,
+        }
+    }
+}
+
 pub fn run(a: EvaluateArgs) -> Result<()> {
     let cfg = Config::load(a.config.as_deref())?;
-    let d = Settings::default();
-    let s = Settings {
-        snr_db: a.snr_db,
-        hours: a.hours,
-        depths_mm: a.depths_mm.unwrap_or(d.depths_mm),
-        revolutions: a.revolutions,
-        seed: a.seed,
+    // The flags resolve like a one-cell matrix over the embedded defaults.
+    let flags = Matrix {
+        defaults: Condition::default(),
+        cells: vec![a.condition()],
     };
+    let (fcfg, settings) = flags
+        .resolve(0, &flags.cells[0], &cfg, &Settings::default())
+        .map_err(|e| match e {
+            matrix::MatrixError::Cell { field, msg, .. } => {
+                let flag = if field == "depths_mm" {
+                    "depth-mm".into()
+                } else {
+                    field.replace('_', "-")
+                };
+                anyhow::anyhow!("--{flag}: {msg}")
+            }
+            other => other.into(),
+        })?;
+    let Some(path) = &a.matrix else {
+        let quiet = a.json;
+        let e = evaluate(&fcfg, &settings, &mut |line| {
+            if !quiet {
+                eprintln!("{line}");
+            }
+        })?;
+        if a.json {
+            println!("{}", serde_json::to_string(&e)?);
+        }
+        return Ok(());
+    };
+    let m = Matrix::load(path, &fcfg).with_context(|| "the evaluation matrix")?;
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let quiet = a.json;
-    let e = evaluate(&cfg, &s, &mut |line| {
+    eprintln!("{} cells on {threads} threads", m.cells.len());
+    let results = matrix::run(&m, &fcfg, &settings, threads, &|line| {
         if !quiet {
             eprintln!("{line}");
         }
-    })?;
+    });
+    let summary = matrix::summarize(&results);
     if a.json {
-        println!("{}", serde_json::to_string(&e)?);
+        let j = serde_json::json!({ "settings": {"matrix": path, "threads": threads}, "cells": results, "summary": summary });
+        println!("{j}");
+        return Ok(());
     }
+    crate::evaluate_table::print(&results, &summary);
     Ok(())
 }

@@ -8,6 +8,7 @@ mod bench_report;
 mod control;
 mod demo;
 mod evaluate;
+mod evaluate_table;
 mod machines;
 mod modes;
 mod record;

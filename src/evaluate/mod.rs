@@ -2,6 +2,10 @@
 //! simulator with its plant deviations and noise feeding the daemon's monitor at full
 //! speed. Per crack depth: detection delay and depth estimate; per hour of healthy
 //! running: false alarms; and a healthy gear through a speed and a load step.
+//! [`matrix`]: a grid of conditions (plants, operating points, noise, crack geometry)
+//! evaluated in one run.
+
+pub mod matrix;
 
 use crate::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use crate::config::Config;
@@ -25,6 +29,27 @@ pub struct Settings {
     pub revolutions: usize,
     /// Noise seed (case i uses seed + 1 + i).
     pub seed: u64,
+    /// Crack geometry of the cases: direction ν and position ψ (degrees), and for a
+    /// crack across part of the face its width and end depth (mm; Tables 5-6).
+    pub direction_deg: f64,
+    pub position_deg: f64,
+    pub crack_width_mm: Option<f64>,
+    pub end_depth_mm: Option<f64>,
+}
+
+impl Settings {
+    /// The crack of depth `q_mm` with these settings' geometry (SI).
+    pub fn crack(&self, q_mm: f64) -> CrackSpec {
+        CrackSpec {
+            width: self.crack_width_mm.map(|w| w * 1e-3),
+            end_depth: self.end_depth_mm.map(|e| e * 1e-3),
+            ..CrackSpec::uniform(
+                q_mm * 1e-3,
+                self.direction_deg.to_radians(),
+                self.position_deg.to_radians(),
+            )
+        }
+    }
 }
 
 impl Default for Settings {
@@ -35,6 +60,10 @@ impl Default for Settings {
             depths_mm: vec![0.64, 1.28, 2.57, 3.85],
             revolutions: 150,
             seed: 11,
+            direction_deg: DEFAULT_DIRECTION_DEG,
+            position_deg: DEFAULT_POSITION_DEG,
+            crack_width_mm: None,
+            end_depth_mm: None,
         }
     }
 }
@@ -48,6 +77,8 @@ pub struct Case {
     pub danger_delay_revolutions: Option<f64>,
     pub estimated_depth_mm: Option<f64>,
     pub depth_range_mm: Option<[f64; 2]>,
+    /// Whether the reported range holds the true depth (None: no range reported).
+    pub range_holds_truth: Option<bool>,
     pub false_alarms_before_onset: usize,
     pub peak_z: PeakZ,
 }
@@ -118,11 +149,7 @@ pub fn evaluate(
     let mut cases = Vec::new();
     let mut false_alarms = 0usize;
     for (i, &d) in s.depths_mm.iter().enumerate() {
-        let crack = CrackSpec::uniform(
-            d * 1e-3,
-            DEFAULT_DIRECTION_DEG.to_radians(),
-            DEFAULT_POSITION_DEG.to_radians(),
-        );
+        let crack = s.crack(d);
         let (o, _) = offline::run(
             &setup,
             &Run {
@@ -156,6 +183,7 @@ pub fn evaluate(
             danger_delay_revolutions: o.danger_delay_revolutions,
             estimated_depth_mm: o.estimated_depth_mm,
             depth_range_mm: o.depth_range_mm,
+            range_holds_truth: o.depth_range_mm.map(|r| r[0] <= d && d <= r[1]),
             false_alarms_before_onset: o.false_alarms,
             peak_z: PeakZ {
                 names: Z_NAMES,

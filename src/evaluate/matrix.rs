@@ -1,0 +1,358 @@
+//! A grid of evaluation conditions (`gearctl evaluate --matrix FILE`): each cell changes
+//! what a user would turn (plant seed and deviation scale, speed, load, noise, crack
+//! geometry) on top of the configuration and the file's `[defaults]`, and the cells run
+//! on all cores. Cell results and a summary over the grid: delays, estimates, whether the
+//! ranges hold the truth, their median width, false alarms and healthy hours.
+
+use super::{Evaluation, Settings, evaluate};
+use crate::config::Config;
+use serde::{Deserialize, Serialize};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// One cell: every field optional (unset: the `[defaults]` value, then the
+/// configuration's or the evaluation's default).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Condition {
+    pub name: Option<String>,
+    pub snr_db: Option<f64>,
+    pub hours: Option<f64>,
+    pub depths_mm: Option<Vec<f64>>,
+    pub revolutions: Option<usize>,
+    pub seed: Option<u64>,
+    pub speed_rpm: Option<f64>,
+    pub load_nm: Option<f64>,
+    pub plant_seed: Option<u64>,
+    /// Multiplies every plant deviation (runout, pitch and profile errors, bearing
+    /// scatter, speed and load fluctuation).
+    pub plant_scale: Option<f64>,
+    pub direction_deg: Option<f64>,
+    pub position_deg: Option<f64>,
+    pub crack_width_mm: Option<f64>,
+    pub end_depth_mm: Option<f64>,
+}
+
+/// The matrix file.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Matrix {
+    #[serde(default)]
+    pub defaults: Condition,
+    #[serde(rename = "cell")]
+    pub cells: Vec<Condition>,
+}
+
+/// A matrix file that cannot be used, with what was wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum MatrixError {
+    #[error("{path}: {msg}")]
+    File { path: String, msg: String },
+    #[error("cell {cell}: {field}: {msg}")]
+    Cell {
+        cell: String,
+        field: &'static str,
+        msg: String,
+    },
+}
+
+impl Matrix {
+    /// Reads and checks a matrix file (every cell's values, before anything runs).
+    pub fn load(path: &std::path::Path, cfg: &Config) -> Result<Self, MatrixError> {
+        let file = |msg: String| MatrixError::File {
+            path: path.display().to_string(),
+            msg,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| file(e.to_string()))?;
+        let m: Matrix = toml::from_str(&text).map_err(|e| file(e.to_string()))?;
+        if m.cells.is_empty() {
+            return Err(file("no [[cell]]".into()));
+        }
+        for (i, c) in m.cells.iter().enumerate() {
+            m.resolve(i, c, cfg, &Settings::default())?;
+        }
+        Ok(m)
+    }
+
+    /// Cell `i`'s name: its own, else its number.
+    pub fn name(&self, i: usize) -> String {
+        self.cells[i]
+            .name
+            .clone()
+            .unwrap_or_else(|| format!("cell {}", i + 1))
+    }
+
+    /// The configuration and settings of cell `i` on top of `cfg` and `base`.
+    pub fn resolve(
+        &self,
+        i: usize,
+        c: &Condition,
+        cfg: &Config,
+        base: &Settings,
+    ) -> Result<(Config, Settings), MatrixError> {
+        let d = &self.defaults;
+        let bad = |field, msg: String| MatrixError::Cell {
+            cell: self.name(i),
+            field,
+            msg,
+        };
+        let pick = |a: Option<f64>, b: Option<f64>| a.or(b);
+        let mut cfg = cfg.clone();
+        let mut s = base.clone();
+        s.snr_db = pick(c.snr_db, d.snr_db).unwrap_or(s.snr_db);
+        s.hours = pick(c.hours, d.hours).unwrap_or(s.hours);
+        s.depths_mm = c
+            .depths_mm
+            .clone()
+            .or(d.depths_mm.clone())
+            .unwrap_or(s.depths_mm);
+        s.revolutions = c.revolutions.or(d.revolutions).unwrap_or(s.revolutions);
+        s.seed = c.seed.or(d.seed).unwrap_or(s.seed);
+        s.direction_deg = pick(c.direction_deg, d.direction_deg).unwrap_or(s.direction_deg);
+        s.position_deg = pick(c.position_deg, d.position_deg).unwrap_or(s.position_deg);
+        s.crack_width_mm = pick(c.crack_width_mm, d.crack_width_mm).or(s.crack_width_mm);
+        s.end_depth_mm = pick(c.end_depth_mm, d.end_depth_mm).or(s.end_depth_mm);
+        if let Some(v) = pick(c.speed_rpm, d.speed_rpm) {
+            let [lo, hi] = cfg.detector.speed_range_rpm;
+            if !(v.is_finite() && lo <= v && v <= hi) {
+                return Err(bad(
+                    "speed_rpm",
+                    format!("{v}: outside the detector's speed_range_rpm {lo}..{hi}"),
+                ));
+            }
+            cfg.operating.speed_rpm = v;
+        }
+        if let Some(v) = pick(c.load_nm, d.load_nm) {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad("load_nm", format!("{v}: must be > 0")));
+            }
+            cfg.operating.load_torque_nm = v;
+        }
+        if let Some(v) = c.plant_seed.or(d.plant_seed) {
+            cfg.plant.seed = v;
+        }
+        if let Some(k) = pick(c.plant_scale, d.plant_scale) {
+            if !(k.is_finite() && k >= 0.0) {
+                return Err(bad("plant_scale", format!("{k}: must be >= 0")));
+            }
+            let p = &mut cfg.plant;
+            for v in [
+                &mut p.runout_um,
+                &mut p.pitch_error_um,
+                &mut p.profile_error_um,
+            ] {
+                *v = v.map(|x| x * k);
+            }
+            p.bearing_scatter_pct *= k;
+            p.speed_fluctuation_pct *= k;
+            p.load_fluctuation_pct *= k;
+        }
+        if !s.snr_db.is_finite() {
+            return Err(bad("snr_db", format!("{}: must be finite", s.snr_db)));
+        }
+        if !(s.hours.is_finite() && s.hours >= 0.0) {
+            return Err(bad("hours", format!("{}: must be >= 0", s.hours)));
+        }
+        if s.depths_mm.is_empty() || s.depths_mm.iter().any(|q| !(q.is_finite() && *q > 0.0)) {
+            return Err(bad(
+                "depths_mm",
+                format!("{:?}: each must be > 0", s.depths_mm),
+            ));
+        }
+        let tooth = crate::gear::GearPair::new(
+            &cfg.gear_geometry(crate::config::Which::Driving),
+            &cfg.gear_geometry(crate::config::Which::Driven),
+            cfg.stiffness.method,
+        )
+        .map_err(|e| bad("gears", e.to_string()))?;
+        for q in &s.depths_mm {
+            s.crack(*q)
+                .validate(&tooth.gear)
+                .map_err(|e| bad("depths_mm", format!("{q} mm with this geometry: {e}")))?;
+        }
+        Ok((cfg, s))
+    }
+}
+
+/// One cell's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct CellResult {
+    pub name: String,
+    pub condition: Condition,
+    pub evaluation: Option<Evaluation>,
+    pub error: Option<String>,
+    pub wall_s: f64,
+}
+
+/// Over the whole grid.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub cells: usize,
+    pub failed_cells: usize,
+    pub cracked_cases: usize,
+    pub detected: usize,
+    /// Cases whose range holds the true depth, of those with a range, and of all.
+    pub range_holds_truth: usize,
+    pub ranges_reported: usize,
+    pub range_holds_truth_pct: Option<f64>,
+    pub median_range_width_mm: Option<f64>,
+    pub false_alarms: usize,
+    pub false_alarms_before_onset: usize,
+    pub speed_load_change_false_alarms: usize,
+    pub healthy_hours: f64,
+}
+
+/// Runs every cell on `threads` threads; `log` sees one line per finished cell.
+pub fn run(
+    m: &Matrix,
+    cfg: &Config,
+    base: &Settings,
+    threads: usize,
+    log: &(dyn Fn(String) + Sync),
+) -> Vec<CellResult> {
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<Option<CellResult>>> = Mutex::new(vec![None; m.cells.len()]);
+    std::thread::scope(|sc| {
+        for _ in 0..threads.max(1) {
+            sc.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= m.cells.len() {
+                        break;
+                    }
+                    let t0 = std::time::Instant::now();
+                    let c = &m.cells[i];
+                    let r = m
+                        .resolve(i, c, cfg, base)
+                        .map_err(|e| e.to_string())
+                        .and_then(|(cfg, s)| {
+                            evaluate(&cfg, &s, &mut |_| {}).map_err(|e| e.to_string())
+                        });
+                    let wall_s = t0.elapsed().as_secs_f64();
+                    log(format!(
+                        "{}: {} in {wall_s:.0} s",
+                        m.name(i),
+                        if r.is_ok() { "done" } else { "failed" }
+                    ));
+                    let (evaluation, error) = match r {
+                        Ok(e) => (Some(e), None),
+                        Err(e) => (None, Some(e)),
+                    };
+                    let res = CellResult {
+                        name: m.name(i),
+                        condition: c.clone(),
+                        evaluation,
+                        error,
+                        wall_s,
+                    };
+                    if let Ok(mut o) = out.lock() {
+                        o[i] = Some(res);
+                    }
+                }
+            });
+        }
+    });
+    out.into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// The grid's summary.
+pub fn summarize(results: &[CellResult]) -> Summary {
+    let evs: Vec<&Evaluation> = results
+        .iter()
+        .filter_map(|r| r.evaluation.as_ref())
+        .collect();
+    let cases: Vec<_> = evs.iter().flat_map(|e| e.cases.iter()).collect();
+    let mut widths: Vec<f64> = cases
+        .iter()
+        .filter_map(|c| c.depth_range_mm.map(|r| r[1] - r[0]))
+        .collect();
+    widths.sort_by(f64::total_cmp);
+    let holds = cases
+        .iter()
+        .filter(|c| c.range_holds_truth == Some(true))
+        .count();
+    let reported = cases
+        .iter()
+        .filter(|c| c.range_holds_truth.is_some())
+        .count();
+    Summary {
+        cells: results.len(),
+        failed_cells: results.iter().filter(|r| r.error.is_some()).count(),
+        cracked_cases: cases.len(),
+        detected: cases.iter().filter(|c| c.detected).count(),
+        range_holds_truth: holds,
+        ranges_reported: reported,
+        range_holds_truth_pct: (!cases.is_empty())
+            .then(|| holds as f64 / cases.len() as f64 * 100.0),
+        median_range_width_mm: widths.get(widths.len() / 2).copied(),
+        false_alarms: evs.iter().map(|e| e.false_alarms).sum(),
+        false_alarms_before_onset: evs
+            .iter()
+            .map(|e| e.false_alarms_in_cases_before_onset)
+            .sum(),
+        speed_load_change_false_alarms: evs.iter().map(|e| e.speed_load_change_false_alarms).sum(),
+        healthy_hours: evs.iter().map(|e| e.healthy_hours).sum(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn matrix(text: &str) -> Matrix {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn cells_take_their_values_then_the_defaults_then_the_base() {
+        let cfg = Config::embedded();
+        let m = matrix(
+            "[defaults]\nsnr_db = 30.0\nplant_scale = 2.0\n[[cell]]\nname = \"a\"\nspeed_rpm = 1500.0\n[[cell]]\nsnr_db = 10.0\n",
+        );
+        let (c0, s0) = m
+            .resolve(0, &m.cells[0], &cfg, &Settings::default())
+            .unwrap();
+        assert_eq!((c0.operating.speed_rpm, s0.snr_db), (1500.0, 30.0));
+        assert_eq!(c0.plant.runout_um[0], cfg.plant.runout_um[0] * 2.0);
+        let (c1, s1) = m
+            .resolve(1, &m.cells[1], &cfg, &Settings::default())
+            .unwrap();
+        assert_eq!(
+            (c1.operating.speed_rpm, s1.snr_db),
+            (cfg.operating.speed_rpm, 10.0)
+        );
+        assert_eq!(m.name(1), "cell 2");
+    }
+
+    #[test]
+    fn a_bad_cell_names_itself_and_its_field() {
+        let cfg = Config::embedded();
+        for (text, field) in [
+            (
+                "[[cell]]\nname = \"fast\"\nspeed_rpm = 90000.0\n",
+                "speed_rpm",
+            ),
+            (
+                "[[cell]]\nname = \"x\"\nplant_scale = -1.0\n",
+                "plant_scale",
+            ),
+            ("[[cell]]\nname = \"x\"\ndepths_mm = [0.0]\n", "depths_mm"),
+            (
+                "[[cell]]\nname = \"x\"\ndepths_mm = [9.0]\ndirection_deg = 80.0\n",
+                "depths_mm",
+            ),
+        ] {
+            let m = matrix(text);
+            let e = m
+                .resolve(0, &m.cells[0], &cfg, &Settings::default())
+                .unwrap_err();
+            let msg = e.to_string();
+            assert!(msg.contains(field) && msg.starts_with("cell "), "{msg}");
+        }
+        assert!(toml::from_str::<Matrix>("[[cell]]\nspeed = 1.0\n").is_err());
+    }
+}
