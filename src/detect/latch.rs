@@ -10,7 +10,8 @@ use std::fmt;
 /// Why an alarm was raised (captured when it was latched).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AlarmCause {
-    /// The depth estimate passed the DANGER setpoint in `count` of `of` revolutions.
+    /// The lower end of the depth estimate's range (`depth_mm`) passed the DANGER
+    /// setpoint in `count` of `of` revolutions.
     Danger {
         depth_mm: f64,
         setpoint_mm: f64,
@@ -38,7 +39,7 @@ impl fmt::Display for AlarmCause {
                 of,
             } => write!(
                 f,
-                "estimated crack depth {depth_mm:.2} mm >= {setpoint_mm} mm in {count} of the last {of} revolutions"
+                "crack depth at least {depth_mm:.2} mm (lower end of the estimate's range) >= {setpoint_mm} mm in {count} of the last {of} revolutions"
             ),
             AlarmCause::Alert {
                 count,
@@ -318,7 +319,7 @@ mod tests {
         assert_eq!(s, State::Danger);
         assert_eq!(
             r.to_string(),
-            "estimated crack depth 3.10 mm >= 2.5 mm in 1 of the last 1 revolutions"
+            "crack depth at least 3.10 mm (lower end of the estimate's range) >= 2.5 mm in 1 of the last 1 revolutions"
         );
     }
 

@@ -398,10 +398,9 @@ impl Monitor {
             exceed,
             below,
         } = j;
-        let danger = exceed
-            && ind
-                .estimated_depth_mm
-                .is_none_or(|q| q >= c.danger_depth_mm);
+        // DANGER on evidence: the lower end of the depth range, not the point estimate,
+        // has to pass the setpoint, so an uncertain estimate does not trip it.
+        let danger = exceed && ind.depth_range_mm.is_none_or(|r| r[0] >= c.danger_depth_mm);
         let verdict = Verdict {
             exceed,
             danger,
@@ -413,7 +412,7 @@ impl Monitor {
             c.clear_revolutions,
             |l, count, of| match l {
                 State::Danger => AlarmCause::Danger {
-                    depth_mm: ind.estimated_depth_mm.unwrap_or(f64::NAN),
+                    depth_mm: ind.depth_range_mm.map_or(f64::NAN, |r| r[0]),
                     setpoint_mm: c.danger_depth_mm,
                     count,
                     of,

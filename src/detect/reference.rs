@@ -50,6 +50,9 @@ pub struct Reference {
     /// does not rest on subtracting the null's mean power, which is ten times a small
     /// crack's and moves with every detail of the template.
     pub severity_matched: Vec<(f64, f64)>,
+    /// The model's depth limit (m) at the sweep's direction and position: the tooth is
+    /// broken beyond it. A signature past the sweep's end lies between the end and this.
+    pub depth_limit: f64,
 }
 
 /// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
@@ -149,6 +152,11 @@ impl Reference {
             severity: Vec::new(),
             signature: Vec::new(),
             severity_matched: Vec::new(),
+            depth_limit: crate::gear::crack::depth_limit(
+                &sim.pair().gear,
+                DEFAULT_DIRECTION_DEG.to_radians(),
+                DEFAULT_POSITION_DEG.to_radians(),
+            ),
         };
         let fit_err: Vec<f64> = x
             .iter()
@@ -363,6 +371,7 @@ mod tests {
             severity: Vec::new(),
             signature: Vec::new(),
             severity_matched: Vec::new(),
+            depth_limit: f64::INFINITY,
         };
         let (a0, b, c, fs) = (123.456, 104.72, 3.5, 10_000.0);
         let mut out = Vec::new();

@@ -115,7 +115,8 @@ pub struct Indicators {
     pub na4: f64,
     #[serde(deserialize_with = "f64_or_nan")]
     pub sideband_energy_ratio: f64,
-    /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range.
+    /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range; past the
+    /// model sweep's end, the end (a lower bound) and a range up to the depth limit.
     pub estimated_depth_mm: Option<f64>,
     #[serde(deserialize_with = "pair_or_nan")]
     pub depth_range_mm: Option<[f64; 2]>,

@@ -1,0 +1,67 @@
+//! `gearctl evaluate --matrix`: a short grid runs every cell, prints one JSON document
+//! whose ranges are ordered and whose summary counts the cells' cases; the shipped
+//! matrix (config/evaluate/matrix.toml) loads and every one of its cells resolves;
+//! a bad cell is refused before anything runs, naming the cell and the field.
+//! Structure only: no timing and no detection-quality assertion.
+
+mod common;
+use common::*;
+use gearwatch::config::Config;
+use gearwatch::evaluate::matrix::Matrix;
+
+fn temp(name: &str, text: &str) -> std::path::PathBuf {
+    let p = std::env::temp_dir().join(format!("gw-matrix-{}-{name}.toml", std::process::id()));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
+    let p = temp(
+        "short",
+        "[defaults]\nhours = 0.0\nrevolutions = 20\ndepths_mm = [2.57]\n[[cell]]\nname = \"default\"\n[[cell]]\nname = \"fast\"\nspeed_rpm = 1800.0\nload_nm = 70.0\n[[cell]]\nname = \"geometry\"\ndirection_deg = 30.0\nposition_deg = 60.0\n",
+    );
+    let j = json(&["evaluate", "--matrix", p.to_str().unwrap(), "--json"]);
+    let cells = j["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 3);
+    let mut cases = 0;
+    for (c, name) in cells.iter().zip(["default", "fast", "geometry"]) {
+        assert_eq!(c["name"], name);
+        assert!(c["error"].is_null(), "{name}: {}", c["error"]);
+        for k in c["evaluation"]["cases"].as_array().unwrap() {
+            cases += 1;
+            assert_eq!(k["depth_mm"], 2.57);
+            if let Some(r) = k["depth_range_mm"].as_array() {
+                let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+                assert!(lo <= hi, "{name}: range {lo}..{hi}");
+                assert_eq!(k["range_holds_truth"], lo <= 2.57 && 2.57 <= hi);
+            }
+        }
+    }
+    assert_eq!(j["summary"]["cells"], 3);
+    assert_eq!(j["summary"]["cracked_cases"], cases);
+    let _ = std::fs::remove_file(p);
+}
+
+#[test]
+fn the_shipped_matrix_loads_and_every_cell_resolves() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/evaluate/matrix.toml");
+    let m = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
+    assert!(m.cells.len() >= 16, "{} cells", m.cells.len());
+}
+
+#[test]
+fn a_bad_cell_is_refused_before_anything_runs() {
+    let p = temp(
+        "bad",
+        "[[cell]]\nname = \"ok\"\n[[cell]]\nname = \"too fast\"\nspeed_rpm = 5000.0\n",
+    );
+    let out = gearctl(&["evaluate", "--matrix", p.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("too fast") && err.contains("speed_rpm"),
+        "{err}"
+    );
+    let _ = std::fs::remove_file(p);
+}
