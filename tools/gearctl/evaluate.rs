@@ -129,13 +129,9 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
     let threads = a
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let quiet = a.json;
+    // Progress on stderr in both modes (stdout carries only the table or the JSON).
     eprintln!("{} cells on {threads} threads", m.cells.len());
-    let results = matrix::run(&m, &fcfg, &settings, threads, &|line| {
-        if !quiet {
-            eprintln!("{line}");
-        }
-    });
+    let results = matrix::run(&m, &fcfg, &settings, threads, &|line| eprintln!("{line}"));
     let summary = matrix::summarize(&results);
     if a.json {
         let j = serde_json::json!({ "settings": {"matrix": path, "threads": threads}, "cells": results, "summary": summary });
