@@ -89,6 +89,10 @@ impl CrackArgs {
     }
 }
 
+/// The default log filter: info, with Zenoh's crates at warn.
+pub const ZENOH_QUIET: &str = "info,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn,\
+     zenoh_link_tls=warn,zenoh_link_commons=warn,zenoh_config=warn,zenoh_runtime=warn";
+
 /// The `main` of a daemon binary: tracing to stderr (colours only on a terminal), then
 /// `run`; an error is printed as `<name>: error: <chain>` and the exit code is 1.
 pub fn daemon_main<E: std::fmt::Display>(
@@ -96,7 +100,12 @@ pub fn daemon_main<E: std::fmt::Display>(
     run: impl FnOnce() -> Result<(), E>,
 ) -> std::process::ExitCode {
     use std::io::IsTerminal;
+    // RUST_LOG when set; else our info lines and only Zenoh's warnings (its info lines
+    // are per connection).
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(ZENOH_QUIET));
     tracing_subscriber::fmt()
+        .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal())
         .with_target(false)

@@ -20,9 +20,11 @@
 //!   [`ipc::publish::FramePublisher`], [`ipc::subscribe::FrameSubscriber`]).
 //! - [`scenario`]: crack-growth scenario files; [`bench`]: the latency benchmark's
 //!   frames, publisher loop and percentiles (`gearctl bench`); [`evaluate`]: detection
-//!   quality offline (`gearctl evaluate`).
-//! - [`daemon`]: the simulator and detector daemons as types
-//!   ([`daemon::sim::SimDaemon`], [`daemon::detect::DetectDaemon`]); [`report`]: the
+//!   quality offline (`gearctl evaluate`); [`fleet`]: Zenoh across hosts (sessions,
+//!   the records that cross, one watched machine, the fleet view, remote frames).
+//! - [`daemon`]: the simulator, detector and fleet-bridge daemons as types
+//!   ([`daemon::sim::SimDaemon`], [`daemon::detect::DetectDaemon`],
+//!   [`daemon::bridge::Bridge`]); [`report`]: the
 //!   paper reproduced in figures and tables (`gearctl report`).
 //!
 //! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
@@ -38,6 +40,7 @@ pub mod config;
 pub mod daemon;
 pub mod detect;
 pub mod evaluate;
+pub mod fleet;
 pub mod gear;
 pub mod ipc;
 pub mod quad;

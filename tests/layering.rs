@@ -16,7 +16,7 @@ fn rank(top: &str) -> Option<u32> {
         "detect" => 3,
         "config" | "cli" => 4,
         "ipc" => 5,
-        "scenario" | "bench" | "evaluate" => 6,
+        "scenario" | "bench" | "evaluate" | "fleet" => 6,
         "daemon" | "report" => 7,
         _ => return None,
     })

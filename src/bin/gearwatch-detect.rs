@@ -1,5 +1,5 @@
 //! gearwatch-detect: the crack detector daemon. Reads a machine's acceleration frames
-//! from iceoryx2 shared memory, subtracts its own healthy-model response, and raises
+//! from iceoryx2 shared memory (or, with `--source zenoh`, another host's over Zenoh), subtracts its own healthy-model response, and raises
 //! alarms (alarm log, alarm service); serves status and acknowledgements. SIGHUP reloads
 //! the settings and reopens the logs, SIGINT/SIGTERM stop. This binary parses arguments
 //! and installs logging and signals; the daemon is `gearwatch::daemon::detect`.
@@ -7,7 +7,14 @@
 use clap::Parser;
 use gearwatch::daemon::Signals;
 use gearwatch::daemon::detect::{self, DetectSettings, FrameInput};
+use gearwatch::fleet::MachineKey;
 use std::path::PathBuf;
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Source {
+    Shm,
+    Zenoh,
+}
 
 #[derive(Parser)]
 #[command(name = "gearwatch-detect", version, about = "Crack detector daemon")]
@@ -15,9 +22,17 @@ struct Args {
     /// Gearbox configuration (TOML) with the [detector] section; embedded when omitted.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Machines to watch (repeat the flag) [default: machine.name from the config]
+    /// Machines to watch (repeat the flag) [default: machine.name from the config]. With
+    /// `--source zenoh`: one SITE/HOST/MACHINE.
     #[arg(long)]
     machine: Vec<String>,
+    /// Where frames come from: this host's shared memory, or another host's bridge
+    /// over Zenoh (started there with --forward-frames MACHINE).
+    #[arg(long, value_enum, default_value_t = Source::Shm)]
+    source: Source,
+    /// Zenoh endpoint to connect to with `--source zenoh` (repeat) [default: fleet.connect]
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
     /// Append state changes and acknowledgements here (JSON lines).
     #[arg(long)]
     alarm_log: Option<PathBuf>,
@@ -49,6 +64,20 @@ struct Args {
 fn main() -> std::process::ExitCode {
     let a = Args::parse();
     gearwatch::cli::daemon_main("gearwatch-detect", || -> anyhow::Result<()> {
+        let input = match (a.source, a.frames_from_socket) {
+            (Source::Zenoh, Some(_)) => {
+                anyhow::bail!("--frames-from-socket and --source zenoh exclude each other")
+            }
+            (Source::Zenoh, None) => match a.machine.as_slice() {
+                [m] => FrameInput::Zenoh(MachineKey::parse(m).map_err(anyhow::Error::msg)?),
+                _ => anyhow::bail!("--source zenoh needs one --machine SITE/HOST/MACHINE"),
+            },
+            (Source::Shm, Some(p)) => FrameInput::UnixSocket(p),
+            (Source::Shm, None) => FrameInput::SharedMemory,
+        };
+        if a.source == Source::Shm && !a.connect.is_empty() {
+            anyhow::bail!("--connect is for --source zenoh");
+        }
         let settings = DetectSettings {
             config: a.config,
             machines: a.machine,
@@ -56,12 +85,11 @@ fn main() -> std::process::ExitCode {
             trend_log: a.trend_log,
             baseline: a.baseline,
             busy_poll: a.busy_poll,
-            input: a
-                .frames_from_socket
-                .map_or(FrameInput::SharedMemory, FrameInput::UnixSocket),
+            input,
             stamps: a.stamps,
             transport_only: a.transport_only,
             cpu: a.cpu,
+            connect: a.connect,
         };
         Ok(detect::run(settings, &Signals::install()?)?)
     })

@@ -7,9 +7,11 @@
 //! error names the file, the dotted key and the reason.
 
 //!
-//! Files: `validate.rs` (value checks), `layers.rs` (the mapping onto the rotor layer's
+//! Files: `validate.rs` (value checks), `fleet.rs` (the optional `[fleet]` section),
+//! `layers.rs` (the mapping onto the rotor layer's
 //! `Gearbox` and the detector's offline setup), `tests.rs`.
 
+pub mod fleet;
 mod layers;
 mod validate;
 
@@ -55,6 +57,9 @@ pub struct Config {
     pub simulation: SimulationConfig,
     pub plant: PlantConfig,
     pub detector: crate::detect::DetectorConfig,
+    /// `[fleet]` (optional): Zenoh across hosts.
+    #[serde(default)]
+    pub fleet: fleet::FleetConfig,
 }
 
 /// `[damping]`.

@@ -202,6 +202,9 @@ impl Config {
         if let Err((k, r)) = self.detector.check() {
             v.fail(k, r);
         }
+        if let Err((k, r)) = self.fleet.validate() {
+            v.fail(k, r);
+        }
         v.result()
     }
 }

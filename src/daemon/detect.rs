@@ -43,6 +43,8 @@ pub struct DetectSettings {
     pub transport_only: bool,
     /// Pin the daemon to this CPU.
     pub cpu: Option<usize>,
+    /// Zenoh endpoints for a Zenoh input (override `fleet.connect`).
+    pub connect: Vec<String>,
 }
 
 /// Pause before a failed machine loop is started again.
@@ -66,12 +68,20 @@ pub struct DetectDaemon {
 impl DetectDaemon {
     /// Loads and checks the config and the machine names; starts nothing yet.
     pub fn new(settings: DetectSettings) -> Result<Self, DaemonError> {
-        let cfg = Config::load(settings.config.as_deref())?;
+        let mut cfg = Config::load(settings.config.as_deref())?;
         channel_index(&cfg)?;
+        if !settings.connect.is_empty() {
+            cfg.fleet.connect = settings.connect.clone();
+            cfg.fleet
+                .validate()
+                .map_err(|(k, r)| DaemonError::Invalid(format!("--connect: {k}: {r}")))?;
+        }
         if let Some(cpu) = settings.cpu {
             super::pin_to_cpu(cpu)?;
         }
-        let machines = if settings.machines.is_empty() {
+        let machines = if let FrameInput::Zenoh(k) = &settings.input {
+            vec![k.machine.clone()]
+        } else if settings.machines.is_empty() {
             vec![cfg.machine.name.clone()]
         } else {
             settings
@@ -82,7 +92,7 @@ impl DetectDaemon {
         };
         if machines.len() > 1 && settings.input != FrameInput::SharedMemory {
             return Err(DaemonError::Invalid(format!(
-                "a Unix socket input serves one machine; {} were given",
+                "a Unix socket or Zenoh input serves one machine; {} were given",
                 machines.len()
             )));
         }

@@ -9,7 +9,9 @@
 //!   logic without ports, so it is tested in-process).
 //! - [`detect`], [`watch`], [`logs`]: the detector daemon, its per-machine loop, and its
 //!   alarm and trend logs.
+//! - [`bridge`]: the fleet bridge (gearwatch-bridge), this host's machines onto Zenoh.
 
+pub mod bridge;
 pub mod detect;
 pub mod logs;
 pub mod sim;
@@ -31,6 +33,8 @@ pub enum DaemonError {
     Sim(#[from] SimError),
     #[error(transparent)]
     Ipc(#[from] IpcError),
+    #[error(transparent)]
+    Fleet(#[from] crate::fleet::FleetError),
     /// A command-line value or combination that cannot work, named.
     #[error("{0}")]
     Invalid(String),

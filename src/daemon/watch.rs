@@ -13,11 +13,14 @@ use crate::config::Config;
 use crate::detect::baseline::Baseline;
 use crate::detect::reference::{Reference, reference_for};
 use crate::detect::{Event, Monitor};
+use crate::fleet::frames::ZenohFrameSource;
 use crate::ipc::detector::{
     self, DetectorRequest, DetectorStatus, ErrorReply, JsonMessage, Latency, kind,
 };
+use crate::ipc::source::FrameSource;
 use crate::ipc::stamps::{FrameStamp, stamp_publisher};
 use crate::ipc::subscribe::{FrameSubscriber, Wake};
+use crate::ipc::trend::{TrendRecord, trend_publisher};
 use crate::ipc::uds::UdsFrameSource;
 use crate::ipc::{self, FrameHeader, monotonic_ns};
 use crate::rotor::SimError;
@@ -135,22 +138,6 @@ impl FramePath {
     }
 }
 
-/// Where a machine's frames come from.
-enum Source {
-    // Boxed: the iceoryx2 ports are large beside a socket (one allocation at start).
-    Shm(Box<FrameSubscriber>),
-    Uds(UdsFrameSource),
-}
-
-impl Source {
-    fn lost(&self) -> u64 {
-        match self {
-            Source::Shm(s) => s.lost,
-            Source::Uds(u) => u.lost,
-        }
-    }
-}
-
 /// The frame transport a detector reads.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub enum FrameInput {
@@ -160,6 +147,9 @@ pub enum FrameInput {
     /// A Unix stream socket the detector listens on (the benchmark's comparison path;
     /// one machine only).
     UnixSocket(PathBuf),
+    /// Zenoh: another host's machine, forwarded by its bridge (`--forward-frames`); the
+    /// session from the config's `[fleet]` section. One machine only.
+    Zenoh(crate::fleet::MachineKey),
 }
 
 /// What a machine's loop is started with besides its config.
@@ -176,10 +166,13 @@ pub struct Watch {
     machine: String,
     cfg: Config,
     path: FramePath,
-    source: Source,
+    /// Boxed: the monitor's loop does not know (or care) which transport it reads.
+    source: Box<dyn FrameSource>,
     stamps: Option<Publisher<ioxipc::Service, FrameStamp, ()>>,
     server: Server<ioxipc::Service, DetectorRequest, (), JsonMessage, ()>,
     alarms: Publisher<ioxipc::Service, JsonMessage, ()>,
+    /// One record per revolution on `gearwatch/<m>/trend` (what the fleet bridge reads).
+    trend: Publisher<ioxipc::Service, TrendRecord, ()>,
     logs: Logs,
     busy_poll: bool,
     /// The reference being built, and for which operating point.
@@ -206,11 +199,11 @@ impl Watch {
         let node = ipc::node(&format!("gearwatch-detect-{machine}"))?;
         let server = detector::server(&node, machine)?;
         let alarms = detector::alarm_publisher(&node, machine)?;
-        let source = match &opts.input {
-            FrameInput::SharedMemory => {
-                Source::Shm(Box::new(FrameSubscriber::new(&node, machine)?))
-            }
-            FrameInput::UnixSocket(p) => Source::Uds(UdsFrameSource::bind(p)?),
+        let trend = trend_publisher(&node, machine)?;
+        let source: Box<dyn FrameSource> = match &opts.input {
+            FrameInput::SharedMemory => Box::new(FrameSubscriber::new(&node, machine)?),
+            FrameInput::UnixSocket(p) => Box::new(UdsFrameSource::bind(p)?),
+            FrameInput::Zenoh(key) => Box::new(ZenohFrameSource::open(&cfg.fleet, key)?),
         };
         let stamps = if opts.stamps {
             Some(stamp_publisher(&node, machine)?)
@@ -232,6 +225,7 @@ impl Watch {
             });
         let mut path = FramePath::new(Monitor::new(machine, cfg.detector.clone()), channel);
         path.transport_only = opts.transport_only;
+        path.monitor.keep_summaries();
         Ok(Self {
             machine: machine.into(),
             path,
@@ -240,6 +234,7 @@ impl Watch {
             stamps,
             server,
             alarms,
+            trend,
             logs,
             busy_poll: opts.busy_poll,
             builder: None,
@@ -276,19 +271,27 @@ impl Watch {
             Duration::from_millis(100)
         };
         let path = &mut self.path;
-        let stamps = &self.stamps;
-        let emit = |st: FrameStamp| {
+        let (stamps, trend) = (&self.stamps, &self.trend);
+        let mut handle = |h: &FrameHeader, p: &[f32], at: u64| {
+            let st = path.on_frame(h, p, at);
+            let (seq, op) = path.monitor.latest_frame();
+            path.monitor.drain_summaries(|s| {
+                // A reader that fell behind loses the oldest records (safe overflow),
+                // never the detector's turn.
+                let _ = trend.send_copy(TrendRecord::of(
+                    s.revolution,
+                    seq,
+                    s.state,
+                    op,
+                    &s.indicators,
+                ));
+            });
             if let Some(p) = stamps {
                 // A bench that stopped reading loses stamps, never the detector's turn.
                 let _ = p.send_copy(st);
             }
         };
-        Ok(match &mut self.source {
-            Source::Shm(sub) => {
-                sub.wait(deadline, |h, p| emit(path.on_frame(h, p, monotonic_ns())))?
-            }
-            Source::Uds(u) => u.wait(deadline, |h, p, at| emit(path.on_frame(h, p, at)))?,
-        })
+        Ok(self.source.wait(deadline, &mut handle)?)
     }
 
     /// Starts the reference the monitor wants; hands a finished one over. A monitor

@@ -31,6 +31,6 @@ pub mod settings;
 pub mod state;
 
 pub use latch::{AlarmLatch, Reason};
-pub use monitor::{Feed, Monitor};
+pub use monitor::{Feed, Monitor, Summary};
 pub use settings::DetectorConfig;
 pub use state::{Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Trend};

@@ -69,6 +69,18 @@ enum Stage {
     Running { proc: Box<Processing>, resync: bool },
 }
 
+/// One revolution as the monitor left it: its counter, the state after it and the
+/// indicators (learning included).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    pub revolution: u64,
+    pub state: State,
+    pub indicators: Indicators,
+}
+
+/// Summaries kept between two drains (a frame completes one or two revolutions).
+const SUMMARY_CAPACITY: usize = 64;
+
 /// The monitor of one machine.
 pub struct Monitor {
     pub machine: String,
@@ -86,6 +98,12 @@ pub struct Monitor {
     off_point: u32,
     last_frame_at: Option<f64>,
     reported: State,
+    /// When the reported state was entered (the time of its state-change record; the
+    /// monitor's creation for the NOT_OK it starts in).
+    since: Option<String>,
+    /// Per-revolution summaries for the owner to drain (the daemon's trend service);
+    /// `None` unless asked for. Bounded by its capacity, so it never allocates per frame.
+    summaries: Option<Vec<Summary>>,
     last: Indicators,
     thresholds: Thresholds,
     frames: u64,
@@ -112,6 +130,8 @@ impl Monitor {
             off_point: 0,
             last_frame_at: None,
             reported: State::NotOk,
+            since: Some(now_rfc3339()),
+            summaries: None,
             last: Indicators::default(),
             thresholds: Thresholds::default(),
             frames: 0,
@@ -362,6 +382,7 @@ impl Monitor {
         self.last_sample = h.first_sample + n as u64;
         for rev in &revs[..used] {
             self.revolution(rev, out);
+            self.summarise();
         }
         self.revs = revs;
     }
@@ -514,6 +535,7 @@ impl Monitor {
             let rec = self.record(EventKind::StateChange, state, self.reported, reason);
             tracing::info!(machine = %self.machine, state = state.as_str(), previous = self.reported.as_str(), reason = %rec.reason, "state change");
             self.reported = state;
+            self.since = Some(rec.time.clone());
             out.push(Event::Change(Box::new(rec)));
         }
     }
@@ -523,12 +545,57 @@ impl Monitor {
         self.revolutions
     }
 
+    /// Keep a [`Summary`] of every revolution from now on, for [`Monitor::drain_summaries`].
+    pub fn keep_summaries(&mut self) {
+        self.summaries
+            .get_or_insert_with(|| Vec::with_capacity(SUMMARY_CAPACITY));
+    }
+
+    /// Hands the summaries kept since the last drain to `f`, oldest first, and forgets them.
+    pub fn drain_summaries(&mut self, mut f: impl FnMut(&Summary)) {
+        if let Some(v) = &mut self.summaries {
+            v.iter().for_each(&mut f);
+            v.clear();
+        }
+    }
+
+    /// Records the revolution just handled, if summaries are kept and there is room (a
+    /// full buffer, from an owner that does not drain, drops the newest).
+    fn summarise(&mut self) {
+        let state = self.effective().0;
+        if let Some(v) = &mut self.summaries
+            && v.len() < v.capacity()
+        {
+            v.push(Summary {
+                revolution: self.revolutions,
+                state,
+                indicators: self.last.clone(),
+            });
+        }
+    }
+
+    /// The state now (what a status request would say), without building the status.
+    pub fn state(&self) -> State {
+        self.effective().0
+    }
+
+    /// The latest revolution's indicators (learning included).
+    pub fn indicators(&self) -> &Indicators {
+        &self.last
+    }
+
+    /// The latest frame's sequence number and operating point (rpm, N·m).
+    pub fn latest_frame(&self) -> (u64, (f64, f64)) {
+        (self.last_seq, self.last_op)
+    }
+
     /// Status snapshot.
     pub fn status(&self) -> Status {
         let (state, reason) = self.effective();
         Status {
             machine: self.machine.clone(),
             state,
+            since: self.since.clone(),
             reason: reason.to_string(),
             baseline_ready: self.baseline().is_some(),
             frames_processed: self.frames,

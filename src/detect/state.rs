@@ -198,6 +198,9 @@ pub struct FrameIn<'a> {
 pub struct Status {
     pub machine: String,
     pub state: State,
+    /// When the detector entered `state` (RFC 3339; absent in replies of older versions).
+    #[serde(default)]
+    pub since: Option<String>,
     pub reason: String,
     pub baseline_ready: bool,
     pub frames_processed: u64,

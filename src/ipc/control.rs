@@ -162,6 +162,33 @@ impl ControlReply {
         self.ok = 0;
     }
 
+    /// The reply as the JSON object `gearctl status --json` documents (and the fleet
+    /// bridge's status answer carries).
+    pub fn to_json(&self, machine: &str) -> serde_json::Value {
+        let r = self;
+        let crack = (r.cracked != 0).then(|| {
+            serde_json::json!({
+                "depth_mm": r.depth_mm, "direction_deg": r.direction_deg,
+                "position_deg": r.position_deg, "crack_width_mm": r.crack_width_mm,
+                "end_depth_mm": r.end_depth_mm,
+            })
+        });
+        serde_json::json!({
+            "machine": machine,
+            "ok": r.ok != 0,
+            "error": (r.ok == 0).then(|| r.error_text().to_string()),
+            "crack": crack,
+            "speed_rpm": r.speed_rpm,
+            "load_nm": r.load_nm,
+            "noise_snr_db": r.noise_snr_db.is_finite().then_some(r.noise_snr_db),
+            "frames_published": r.frames_published,
+            "uptime_s": r.uptime_s,
+            "pace_achieved": r.pace_achieved,
+            "crack_state_id": r.crack_state_id,
+            "applies_from_sample": r.applies_from_sample,
+        })
+    }
+
     /// The error text.
     pub fn error_text(&self) -> &str {
         std::str::from_utf8(&self.error[..(self.error_len as usize).min(ERROR_BYTES)])

@@ -16,22 +16,27 @@
 //! tests (and several installations on one host) do not see each other's services.
 //! API details verified from the 0.10 sources are in `NOTES-iceoryx2-0.10.md` here.
 //!
-//! Files: [`frame`] ([`FrameHeader`], the view a monitor takes of it), [`publish`]
+//! Files: [`frame`] ([`FrameHeader`], the view a monitor takes of it), [`source`] (the
+//! frame-source trait a detector reads through, gap counting), [`publish`]
 //! ([`publish::FramePublisher`]), [`subscribe`] ([`subscribe::FrameSubscriber`]),
 //! [`control`] and [`control_port`] (the simulator's control request/reply, its server
-//! and one round trip), [`detector`] (status/ack, the alarm service, the typed
+//! and one round trip), [`discovery`] (the machines running on this host), [`detector`] (status/ack, the alarm service, the typed
 //! [`detector::DetectorStatus`]), [`stamps`] (per-frame timestamps for latency
-//! benchmarks), [`uds`] (frames over a Unix socket, the benchmark's comparison
+//! benchmarks), [`trend`] (one fixed-size record per revolution, for the fleet
+//! bridge), [`uds`] (frames over a Unix socket, the benchmark's comparison
 //! transport), `errors.rs` (iceoryx2's open errors onto [`IpcError`]).
 
 pub mod control;
 pub mod control_port;
 pub mod detector;
+pub mod discovery;
 mod errors;
 pub mod frame;
 pub mod publish;
+pub mod source;
 pub mod stamps;
 pub mod subscribe;
+pub mod trend;
 pub mod uds;
 
 use errors::OpenError;

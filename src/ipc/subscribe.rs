@@ -3,6 +3,7 @@
 //! sequence numbers.
 
 use super::publish::SUBSCRIBER_BUFFER;
+use super::source::{FrameSource, GapCounter};
 use super::{FrameHeader, IpcError, accel_event_service, accel_service};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::listener::ListenerWaitError;
@@ -30,9 +31,8 @@ pub enum Wake {
 pub struct FrameSubscriber {
     subscriber: Subscriber<ipc::Service, [f32], FrameHeader>,
     listener: Listener<ipc::Service>,
-    next_sequence: Option<u64>,
     /// Frames lost so far (sequence gaps).
-    pub lost: u64,
+    pub gaps: GapCounter,
 }
 
 impl FrameSubscriber {
@@ -53,8 +53,7 @@ impl FrameSubscriber {
         Ok(Self {
             subscriber,
             listener,
-            next_sequence: None,
-            lost: 0,
+            gaps: GapCounter::default(),
         })
     }
 
@@ -92,12 +91,7 @@ impl FrameSubscriber {
             match self.subscriber.receive() {
                 Ok(Some(sample)) => {
                     let h = *sample.user_header();
-                    if let Some(next) = self.next_sequence
-                        && h.sequence > next
-                    {
-                        self.lost += h.sequence - next;
-                    }
-                    self.next_sequence = Some(h.sequence + 1);
+                    self.gaps.see(h.sequence);
                     on_frame(&h, sample.payload());
                     result = Wake::Frames;
                 }
@@ -112,5 +106,19 @@ impl FrameSubscriber {
             let _ = self.listener.try_wait(|_| {});
         }
         failure.map_or(Ok(result), Err)
+    }
+}
+
+impl FrameSource for FrameSubscriber {
+    fn wait(
+        &mut self,
+        deadline: Duration,
+        on_frame: &mut dyn FnMut(&FrameHeader, &[f32], u64),
+    ) -> Result<Wake, IpcError> {
+        FrameSubscriber::wait(self, deadline, |h, p| on_frame(h, p, super::monotonic_ns()))
+    }
+
+    fn lost(&self) -> u64 {
+        self.gaps.lost
     }
 }

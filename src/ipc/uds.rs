@@ -8,6 +8,7 @@
 //! little-endian, then `channels × samples` f32 values (native order: both ends are
 //! on one host).
 
+use super::source::{FrameSource, GapCounter};
 use super::subscribe::{BUSY_SPIN, Wake};
 use super::{FrameHeader, IpcError};
 use std::io::{ErrorKind, Read, Write};
@@ -129,9 +130,8 @@ pub struct UdsFrameSource {
     stream: Option<UnixStream>,
     header: [u8; HEADER_BYTES],
     payload: Vec<f32>,
-    next_sequence: Option<u64>,
     /// Frames lost so far (sequence gaps).
-    pub lost: u64,
+    pub gaps: GapCounter,
 }
 
 /// Waits until `fd` is readable, at most `timeout` (zero: just checks). `Ok(false)` when
@@ -170,8 +170,7 @@ impl UdsFrameSource {
             stream: None,
             header: [0; HEADER_BYTES],
             payload: Vec::new(),
-            next_sequence: None,
-            lost: 0,
+            gaps: GapCounter::default(),
         })
     }
 
@@ -218,12 +217,7 @@ impl UdsFrameSource {
             match read_frame(stream, &mut self.header, &mut self.payload) {
                 Ok(h) => {
                     let at = super::monotonic_ns();
-                    if let Some(next) = self.next_sequence
-                        && h.sequence > next
-                    {
-                        self.lost += h.sequence - next;
-                    }
-                    self.next_sequence = Some(h.sequence + 1);
+                    self.gaps.see(h.sequence);
                     on_frame(&h, &self.payload, at);
                     result = Wake::Frames;
                 }
@@ -238,6 +232,20 @@ impl UdsFrameSource {
             }
         }
         Ok(result)
+    }
+}
+
+impl FrameSource for UdsFrameSource {
+    fn wait(
+        &mut self,
+        deadline: Duration,
+        on_frame: &mut dyn FnMut(&FrameHeader, &[f32], u64),
+    ) -> Result<Wake, IpcError> {
+        UdsFrameSource::wait(self, deadline, on_frame)
+    }
+
+    fn lost(&self) -> u64 {
+        self.gaps.lost
     }
 }
 
@@ -342,6 +350,6 @@ mod tests {
             src.wait(Duration::from_millis(50), |_, _, _| {}).unwrap(),
             Wake::Silent
         );
-        assert_eq!(src.lost, 0);
+        assert_eq!(src.gaps.lost, 0);
     }
 }

@@ -127,3 +127,23 @@ pub fn status_json(prefix: &str, machine: &str) -> serde_json::Value {
     );
     serde_json::from_slice(&out.stdout).unwrap()
 }
+
+/// Starts gearwatch-bridge under `prefix`.
+#[allow(dead_code)]
+pub fn bridge(prefix: &str, args: &[&str]) -> Proc {
+    spawn(
+        env!("CARGO_BIN_EXE_gearwatch-bridge"),
+        "bridge",
+        prefix,
+        args,
+    )
+}
+
+/// A TCP port on 127.0.0.1 free at the time of the call (bound, read, released).
+#[allow(dead_code)]
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free loopback port")
+}

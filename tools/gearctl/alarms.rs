@@ -1,4 +1,5 @@
-//! `gearctl alarms` (print a machine's alarms as the detector raises them) and
+//! `gearctl alarms` (print a machine's alarms as the detector raises them; with
+//! `--fleet --follow`, every host's through Zenoh) and
 //! `gearctl ack` (acknowledge the raised alarms of a machine).
 
 use crate::control::machine_of;
@@ -25,6 +26,12 @@ pub struct AlarmsArgs {
     /// Print the alarm log's JSON lines instead of a summary per alarm.
     #[arg(long)]
     json: bool,
+    /// Every host's alarms through their bridges over Zenoh (with --follow).
+    #[arg(long)]
+    fleet: bool,
+    /// A bridge's endpoint for --fleet (repeat) [default: fleet.connect]
+    #[arg(long, value_name = "ENDPOINT", requires = "fleet")]
+    connect: Vec<String>,
 }
 
 #[derive(clap::Args)]
@@ -65,6 +72,16 @@ pub fn summary(c: &StateChange) -> String {
 }
 
 pub fn alarms(a: AlarmsArgs) -> Result<()> {
+    if a.fleet {
+        if !a.follow {
+            bail!("--fleet follows the alarms as they are raised: add --follow");
+        }
+        let reach = crate::fleet::Reach {
+            config: a.config,
+            connect: a.connect,
+        };
+        return crate::fleet::follow_alarms(&reach, a.json);
+    }
     let machine = machine_of(&a.config, &a.machine)?;
     let node = ipc::node(&format!("gearctl-{}", std::process::id()))?;
     let sub = detector::alarm_subscriber(&node, &machine)?;

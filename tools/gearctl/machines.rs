@@ -4,9 +4,6 @@
 
 use anyhow::Result;
 use gearwatch::ipc as gw;
-use iceoryx2::node::NodeView;
-use iceoryx2::prelude::*;
-use std::collections::BTreeMap;
 
 #[derive(clap::Args)]
 pub struct MachinesArgs {
@@ -15,58 +12,9 @@ pub struct MachinesArgs {
     json: bool,
 }
 
-#[derive(Default, serde::Serialize)]
-struct Found {
-    machine: String,
-    simulator_pids: Vec<u32>,
-    detector_pids: Vec<u32>,
-}
-
 pub fn run(a: MachinesArgs) -> Result<()> {
-    let cfg = gw::config()?;
-    let mut found: BTreeMap<String, Found> = BTreeMap::new();
-    ipc::Service::list(&cfg, |svc: ServiceDetails<ipc::Service>| {
-        let name = svc.static_details.name().as_str().to_string();
-        let parts: Vec<&str> = name.split('/').collect();
-        if let ["gearwatch", m, role @ ("accel" | "detector")] = parts.as_slice() {
-            let mut pids = Vec::new();
-            if let Some(d) = &svc.dynamic_details {
-                for n in &d.nodes {
-                    if let NodeState::Alive(v) = n
-                        && let Some(det) = v.details()
-                    {
-                        let want = if *role == "accel" {
-                            "gearwatch-sim-"
-                        } else {
-                            "gearwatch-detect-"
-                        };
-                        if det.name().as_str().starts_with(want)
-                            && let Ok(pid) = v.id().pid::<ipc::Service>()
-                        {
-                            pids.push(pid.value() as u32);
-                        }
-                    }
-                }
-            }
-            if !pids.is_empty() {
-                let f = found.entry(m.to_string()).or_insert_with(|| Found {
-                    machine: m.to_string(),
-                    ..Default::default()
-                });
-                let list = if *role == "accel" {
-                    &mut f.simulator_pids
-                } else {
-                    &mut f.detector_pids
-                };
-                list.extend(pids);
-                list.sort_unstable();
-                list.dedup();
-            }
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| anyhow::anyhow!("listing iceoryx2 services: {e:?}"))?;
-    let v: Vec<&Found> = found.values().collect();
+    let found = gw::discovery::running_machines()?;
+    let v: Vec<&gw::discovery::Running> = found.values().collect();
     if a.json {
         println!("{}", serde_json::to_string(&v)?);
         return Ok(());

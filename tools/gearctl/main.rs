@@ -9,6 +9,7 @@ mod control;
 mod demo;
 mod evaluate;
 mod evaluate_table;
+mod fleet;
 mod machines;
 mod modes;
 mod record;
@@ -48,6 +49,8 @@ enum Command {
     Status(control::StatusArgs),
     /// Print a machine's alarms as the detector raises them.
     Alarms(alarms::AlarmsArgs),
+    /// Every machine on every reachable host, through their bridges over Zenoh.
+    Fleet(fleet::FleetArgs),
     /// Acknowledge the raised alarms of a machine.
     Ack(alarms::AckArgs),
     /// The main job: simulator + detector + crack growth, live view and summary.
@@ -73,6 +76,7 @@ fn main() -> std::process::ExitCode {
         Command::Inject(a) => control::inject(a),
         Command::Status(a) => control::status(a),
         Command::Machines(a) => machines::run(a),
+        Command::Fleet(a) => fleet::run(a),
         Command::Scenario(a) => scenario::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Report(a) => report::run(a),

@@ -95,10 +95,10 @@ pub fn run(a: RecordArgs) -> Result<()> {
             Wake::Silent => {}
         }
     }
-    if sub.lost > 0 {
+    if sub.gaps.lost > 0 {
         eprintln!(
             "gearctl: warning: {} frame(s) lost to sequence gaps while recording",
-            sub.lost
+            sub.gaps.lost
         );
     }
     let mut header = vec![
@@ -129,7 +129,7 @@ pub fn run(a: RecordArgs) -> Result<()> {
         "recorded {} samples × {} channels ({} frames lost)",
         rows.len(),
         channels,
-        sub.lost
+        sub.gaps.lost
     );
     Ok(())
 }

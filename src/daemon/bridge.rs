@@ -1,0 +1,386 @@
+//! The fleet bridge daemon (`gearwatch-bridge`): finds this host's machines by iceoryx2
+//! service discovery every second, and for each one publishes its alarms, trend records
+//! and state on Zenoh and holds its liveliness token ([`Watched`]); answers status
+//! queries from its cache and control queries only when allowed; forwards the frames of
+//! the machines named in `forward_frames`, each on its own thread. Machines that appear
+//! or vanish are picked up without a restart. SIGINT/SIGTERM stop it after the current
+//! turn, so every alarm read from shared memory has been put on Zenoh.
+//!
+//! Read-only by default: nothing arriving over Zenoh reaches a simulator or a detector
+//! unless the bridge runs with `allow_control`, which it refuses to do unless every way
+//! in is TLS with client certificates.
+
+use super::{DaemonError, Signals, error_chain};
+use crate::config::Config;
+use crate::config::fleet::FleetConfig;
+use crate::fleet::frames::FrameForwarder;
+use crate::fleet::session::{self, Role};
+use crate::fleet::watched::Watched;
+use crate::fleet::{MachineKey, host_name};
+use crate::gear::CrackSpec;
+use crate::ipc::control::{ControlRequest, kind as control_kind};
+use crate::ipc::detector::{self, DetectorRequest, kind as detector_kind};
+use crate::ipc::{self, control_port, discovery};
+use iceoryx2::prelude::{Node, ipc as iox};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::key_expr::KeyExpr;
+use zenoh::query::{Query, Queryable};
+
+/// What the bridge is started with (the command line); flags override `[fleet]`.
+#[derive(Debug, Clone, Default)]
+pub struct BridgeSettings {
+    pub config: Option<PathBuf>,
+    pub site: Option<String>,
+    pub host: Option<String>,
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    pub allow_control: bool,
+    pub forward_frames: Vec<String>,
+}
+
+impl BridgeSettings {
+    /// The `[fleet]` settings with the flags applied, checked.
+    pub fn fleet(&self, cfg: &Config) -> Result<FleetConfig, DaemonError> {
+        let mut f = cfg.fleet.clone();
+        if let Some(s) = &self.site {
+            f.site = s.clone();
+        }
+        if let Some(h) = &self.host {
+            f.host = h.clone();
+        }
+        if !self.listen.is_empty() {
+            f.listen = self.listen.clone();
+        }
+        if !self.connect.is_empty() {
+            f.connect = self.connect.clone();
+        }
+        f.allow_control |= self.allow_control;
+        f.forward_frames.extend(self.forward_frames.iter().cloned());
+        f.validate()
+            .map_err(|(k, r)| DaemonError::Invalid(format!("{k}: {r}")))?;
+        if f.allow_control && !f.mutually_authenticated() {
+            return Err(DaemonError::Invalid(
+                "--allow-control needs every endpoint on tls/ and fleet.tls.enable_mtls = true \
+                 (remote control only over mutually authenticated sessions)"
+                    .into(),
+            ));
+        }
+        Ok(f)
+    }
+}
+
+/// How often local machines are looked for and their daemons asked for their status.
+const POLL_EVERY: Duration = Duration::from_secs(1);
+/// Discoveries in a row without a simulator or detector before a machine is dropped.
+const GONE_AFTER: u32 = 2;
+
+/// The bridge.
+pub struct Bridge {
+    fleet: FleetConfig,
+    site: String,
+    host: String,
+    bridge_id: String,
+    watched: BTreeMap<String, Watched>,
+    /// Simulator alive, per machine, from the latest discovery.
+    simulators: BTreeMap<String, bool>,
+    missing: BTreeMap<String, u32>,
+    status_q: Queryable<FifoChannelHandler<Query>>,
+    control_q: Queryable<FifoChannelHandler<Query>>,
+    forwarders: Vec<JoinHandle<()>>,
+    session: zenoh::Session,
+    // Kept last: the ports in `watched` drop before their node.
+    node: Node<iox::Service>,
+}
+
+impl Bridge {
+    /// Loads the settings and opens the Zenoh session and the iceoryx2 node.
+    pub fn new(s: &BridgeSettings) -> Result<Self, DaemonError> {
+        let cfg = Config::load(s.config.as_deref())?;
+        let fleet = s.fleet(&cfg)?;
+        let host = host_name(&fleet.host);
+        let session = session::open(&fleet, Role::Bridge)?;
+        let node = ipc::node("gearwatch-bridge")?;
+        let queryable = |leaf: &str| {
+            let k = format!("{}/{}/{}/*/{leaf}", crate::fleet::ROOT, fleet.site, host);
+            session.declare_queryable(k.clone()).wait().map_err(|e| {
+                DaemonError::from(crate::fleet::FleetError::zenoh(format!("queryable {k}"), e))
+            })
+        };
+        let (status_q, control_q) = (queryable("status")?, queryable("control")?);
+        tracing::info!(site = %fleet.site, host = %host, listen = ?fleet.listen, connect = ?fleet.connect, allow_control = fleet.allow_control, "bridge up");
+        Ok(Self {
+            bridge_id: session.zid().to_string(),
+            site: fleet.site.clone(),
+            host,
+            fleet,
+            watched: BTreeMap::new(),
+            simulators: BTreeMap::new(),
+            missing: BTreeMap::new(),
+            status_q,
+            control_q,
+            forwarders: Vec::new(),
+            session,
+            node,
+        })
+    }
+
+    fn key(&self, machine: &str) -> MachineKey {
+        MachineKey {
+            site: self.site.clone(),
+            host: self.host.clone(),
+            machine: machine.into(),
+        }
+    }
+
+    /// Runs until a stop is requested.
+    pub fn run(&mut self, signals: &Signals) -> Result<(), DaemonError> {
+        self.start_forwarders(signals);
+        let mut polled: Option<Instant> = None;
+        while !signals.stopping() {
+            if polled.is_none_or(|t| t.elapsed() >= POLL_EVERY) {
+                polled = Some(Instant::now());
+                self.discover();
+                self.poll();
+            }
+            let mut busy = self.pump();
+            busy |= self.answer_status();
+            busy |= self.answer_control();
+            if !busy {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        // What was read before the stop is out; the tokens go with the session.
+        self.pump();
+        for f in self.forwarders.drain(..) {
+            let _ = f.join();
+        }
+        tracing::info!("bridge stopped");
+        Ok(())
+    }
+
+    /// Adds the machines that appeared, drops those whose daemons are gone.
+    fn discover(&mut self) {
+        let found = match discovery::running_machines() {
+            Ok(f) => f,
+            Err(e) => {
+                tracing::error!("looking for local machines: {}", error_chain(&e));
+                return;
+            }
+        };
+        for (m, r) in &found {
+            self.simulators
+                .insert(m.clone(), !r.simulator_pids.is_empty());
+            self.missing.remove(m);
+            if !self.watched.contains_key(m) {
+                match Watched::new(&self.node, &self.session, self.key(m), &self.bridge_id) {
+                    Ok(w) => {
+                        tracing::info!(machine = %m, "watching");
+                        self.watched.insert(m.clone(), w);
+                    }
+                    Err(e) => tracing::error!(machine = %m, "cannot watch: {}", error_chain(&e)),
+                }
+            }
+        }
+        let gone: Vec<String> = self
+            .watched
+            .keys()
+            .filter(|m| !found.contains_key(*m))
+            .cloned()
+            .collect();
+        for m in gone {
+            let n = self.missing.entry(m.clone()).or_insert(0);
+            *n += 1;
+            if *n >= GONE_AFTER {
+                tracing::info!(machine = %m, "no simulator or detector any more; not watched");
+                self.watched.remove(&m);
+                self.missing.remove(&m);
+                self.simulators.remove(&m);
+            }
+        }
+    }
+
+    fn poll(&mut self) {
+        for (m, w) in &mut self.watched {
+            let sim = self.simulators.get(m).copied().unwrap_or(false);
+            if let Err(e) = w.poll(&self.node, sim) {
+                tracing::error!(machine = %m, "state: {}", error_chain(&e));
+            }
+        }
+    }
+
+    /// Moves alarms and trend records; true when anything moved.
+    fn pump(&mut self) -> bool {
+        let mut any = false;
+        for (m, w) in &mut self.watched {
+            match w.pump() {
+                Ok(n) => any |= n.alarms + n.trends > 0,
+                Err(e) => tracing::error!(machine = %m, "{}", error_chain(&e)),
+            }
+        }
+        any
+    }
+
+    /// Answers status queries from the cache; true when there was one.
+    fn answer_status(&mut self) -> bool {
+        let mut any = false;
+        while let Ok(Some(q)) = self.status_q.try_recv() {
+            any = true;
+            for w in self.watched.values() {
+                let k = w.key.key("status");
+                if intersects(&q, &k) {
+                    let _ = q.reply(k, w.status().to_string()).wait();
+                }
+            }
+        }
+        any
+    }
+
+    /// Answers control queries: refused unless allowed; true when there was one.
+    fn answer_control(&mut self) -> bool {
+        let mut any = false;
+        while let Ok(Some(q)) = self.control_q.try_recv() {
+            any = true;
+            if !self.fleet.allow_control {
+                let _ = q
+                    .reply_err(
+                        "control refused: this bridge is read-only (start it with --allow-control, \
+                         which needs TLS with client certificates)",
+                    )
+                    .wait();
+                continue;
+            }
+            let Some(w) = self
+                .watched
+                .values()
+                .find(|w| intersects(&q, &w.key.key("control")))
+            else {
+                let _ = q
+                    .reply_err("control refused: no such machine on this host")
+                    .wait();
+                continue;
+            };
+            let (key, machine) = (w.key.key("control"), w.key.machine.clone());
+            let body = q
+                .payload()
+                .map(|p| p.try_to_string().map(|s| s.to_string()).unwrap_or_default())
+                .unwrap_or_default();
+            match control(&self.node, &machine, &body) {
+                Ok(v) => {
+                    tracing::info!(machine = %machine, request = %body, "remote control applied");
+                    let _ = q.reply(key, v.to_string()).wait();
+                }
+                Err(why) => {
+                    tracing::warn!(machine = %machine, request = %body, "remote control refused: {why}");
+                    let _ = q.reply_err(format!("control refused: {why}")).wait();
+                }
+            }
+        }
+        any
+    }
+
+    fn start_forwarders(&mut self, signals: &Signals) {
+        for m in self.fleet.forward_frames.clone() {
+            let (key, session, stop) = (self.key(&m), self.session.clone(), signals.clone());
+            let t = std::thread::Builder::new()
+                .name(format!("forward-{m}"))
+                .spawn(move || forward(key, session, stop));
+            match t {
+                Ok(t) => self.forwarders.push(t),
+                Err(e) => tracing::error!(machine = %m, "cannot start the frame forwarder: {e}"),
+            }
+        }
+    }
+}
+
+/// A forwarder's thread: frames of one machine onto Zenoh until the stop; a failure is
+/// logged and the forwarder rebuilt after a pause.
+fn forward(key: MachineKey, session: zenoh::Session, stop: Signals) {
+    while !stop.stopping() {
+        let run = || -> Result<(), DaemonError> {
+            let node = ipc::node(&format!("gearwatch-bridge-fwd-{}", key.machine))?;
+            let mut f = FrameForwarder::new(&node, &session, &key)?;
+            tracing::info!(machine = %key, "forwarding frames on {}", key.key("frames"));
+            while !stop.stopping() {
+                f.pump(Duration::from_millis(100))?;
+            }
+            Ok(())
+        };
+        if let Err(e) = run() {
+            tracing::error!(machine = %key, "frame forwarding: {}; again in 1 s", error_chain(&e));
+            std::thread::sleep(Duration::from_secs(1));
+        }
+    }
+}
+
+/// Whether the query's key expression reaches `key`.
+fn intersects(q: &Query, key: &str) -> bool {
+    KeyExpr::try_from(key).is_ok_and(|k| q.key_expr().intersects(&k))
+}
+
+/// One remote control request (JSON: `{"action": "inject", "depth_mm": ..,
+/// "direction_deg": .., "position_deg": .., "crack_width_mm"?: .., "end_depth_mm"?: ..}`,
+/// `{"action": "clear"}` or `{"action": "ack"}`) applied to the local daemons; the reply's
+/// JSON, or why not.
+fn control(
+    node: &Node<iox::Service>,
+    machine: &str,
+    body: &str,
+) -> Result<serde_json::Value, String> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields, tag = "action", rename_all = "lowercase")]
+    enum Action {
+        Inject {
+            depth_mm: f64,
+            direction_deg: f64,
+            position_deg: f64,
+            crack_width_mm: Option<f64>,
+            end_depth_mm: Option<f64>,
+        },
+        Clear,
+        Ack,
+    }
+    let a: Action = serde_json::from_str(body).map_err(|e| format!("request {body:?}: {e}"))?;
+    let timeout = Duration::from_secs(5);
+    let req = match a {
+        Action::Ack => {
+            let req = DetectorRequest {
+                kind: detector_kind::ACK,
+                reserved: 0,
+            };
+            let m = detector::request(node, machine, req, timeout).map_err(|e| error_chain(&e))?;
+            return serde_json::from_str(m.text()).map_err(|e| e.to_string());
+        }
+        Action::Clear => ControlRequest {
+            kind: control_kind::CLEAR_CRACK,
+            ..Default::default()
+        },
+        Action::Inject {
+            depth_mm,
+            direction_deg,
+            position_deg,
+            crack_width_mm,
+            end_depth_mm,
+        } => ControlRequest::set_crack(&CrackSpec {
+            depth: depth_mm * 1e-3,
+            direction: direction_deg.to_radians(),
+            position: position_deg.to_radians(),
+            width: crack_width_mm.map(|w| w * 1e-3),
+            end_depth: end_depth_mm.map(|d| d * 1e-3),
+        }),
+    };
+    let r = control_port::request(node, machine, req, timeout).map_err(|e| error_chain(&e))?;
+    if r.ok == 0 {
+        return Err(format!("rejected by the simulator: {}", r.error_text()));
+    }
+    Ok(r.to_json(machine))
+}
+
+/// gearwatch-bridge's whole run: the bridge until SIGINT/SIGTERM.
+pub fn run(settings: BridgeSettings, signals: &Signals) -> Result<(), DaemonError> {
+    Bridge::new(&settings)?.run(signals)
+}

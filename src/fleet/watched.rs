@@ -1,0 +1,258 @@
+//! One machine a bridge watches: its alarms and trend records from iceoryx2 onto Zenoh,
+//! its state polled from the detector (and the simulator) once a second and published on
+//! change and every [`STATE_EVERY`], its liveliness token, and the cached status that
+//! answers `.../status` queries without waiting on a daemon.
+
+use super::records::{LastAlarm, StateRecord, TrendJson, stamp};
+use super::{FleetError, MachineKey};
+use crate::detect::{State, StateChange};
+use crate::ipc::control::{ControlRequest, kind as control_kind};
+use crate::ipc::detector::{self, DetectorRequest, DetectorStatus, JsonMessage, alarm_subscriber};
+use crate::ipc::trend::{TrendRecord, trend_subscriber};
+use crate::ipc::{IpcError, control_port};
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{Node, ipc};
+use std::time::{Duration, Instant, SystemTime};
+use zenoh::Wait;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+
+/// A state record goes out at least this often, so a fleet view that joins late, or
+/// missed a change, has the state within this time.
+pub const STATE_EVERY: Duration = Duration::from_secs(5);
+/// How long a status request to a local daemon may take (a stopped daemon must not
+/// hold the bridge up for longer).
+const ASK_TIMEOUT: Duration = Duration::from_millis(200);
+
+/// Record kinds, each with its own sequence per machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Alarm = 0,
+    Trend = 1,
+    State = 2,
+}
+
+/// Counts of what one machine's pump moved.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Moved {
+    pub alarms: u64,
+    pub trends: u64,
+    pub states: u64,
+}
+
+/// One watched machine.
+pub struct Watched {
+    pub key: MachineKey,
+    bridge_id: String,
+    alarms: Option<Subscriber<ipc::Service, JsonMessage, ()>>,
+    trend: Option<Subscriber<ipc::Service, TrendRecord, ()>>,
+    publishers: [Publisher<'static>; 3],
+    seq: [u64; 3],
+    /// Alarms older than this came from the service's history (raised before this
+    /// bridge watched): they set `last_alarm` but are not published again.
+    watched_since: SystemTime,
+    last_alarm: Option<LastAlarm>,
+    state: Option<StateRecord>,
+    state_put: Option<Instant>,
+    /// The latest status of each daemon, as JSON (`null` when it did not answer).
+    detector_status: serde_json::Value,
+    simulator_status: serde_json::Value,
+    _token: LivelinessToken,
+}
+
+impl Watched {
+    /// Starts watching `key.machine`: declares its publishers and liveliness token and
+    /// subscribes to its alarm and trend services.
+    pub fn new(
+        node: &Node<ipc::Service>,
+        session: &zenoh::Session,
+        key: MachineKey,
+        bridge_id: &str,
+    ) -> Result<Self, FleetError> {
+        let publisher = |leaf: &str| {
+            session
+                .declare_publisher(key.key(leaf))
+                .congestion_control(CongestionControl::Block)
+                .wait()
+                .map_err(|e| FleetError::zenoh(format!("declaring {}", key.key(leaf)), e))
+        };
+        let publishers = [
+            publisher("alarm")?,
+            publisher("trend")?,
+            publisher("state")?,
+        ];
+        let token = session
+            .liveliness()
+            .declare_token(key.base())
+            .wait()
+            .map_err(|e| FleetError::zenoh(format!("liveliness token {}", key.base()), e))?;
+        let mut w = Self {
+            bridge_id: bridge_id.into(),
+            alarms: None,
+            trend: None,
+            publishers,
+            seq: [0; 3],
+            watched_since: SystemTime::now(),
+            last_alarm: None,
+            state: None,
+            state_put: None,
+            detector_status: serde_json::Value::Null,
+            simulator_status: serde_json::Value::Null,
+            _token: token,
+            key,
+        };
+        w.subscribe(node)?;
+        Ok(w)
+    }
+
+    fn subscribe(&mut self, node: &Node<ipc::Service>) -> Result<(), IpcError> {
+        if self.alarms.is_none() {
+            self.alarms = Some(alarm_subscriber(node, &self.key.machine)?);
+        }
+        if self.trend.is_none() {
+            self.trend = Some(trend_subscriber(node, &self.key.machine)?);
+        }
+        Ok(())
+    }
+
+    fn put(&mut self, kind: Kind, v: serde_json::Value) -> Result<(), FleetError> {
+        let i = kind as usize;
+        self.seq[i] += 1;
+        let v = stamp(v, &self.key, &self.bridge_id, self.seq[i]);
+        self.publishers[i].put(v.to_string()).wait().map_err(|e| {
+            FleetError::zenoh(
+                format!("publishing on {}", self.publishers[i].key_expr()),
+                e,
+            )
+        })
+    }
+
+    /// Moves the alarms and trend records waiting in shared memory onto Zenoh.
+    pub fn pump(&mut self) -> Result<Moved, FleetError> {
+        let mut moved = Moved::default();
+        let mut alarms = Vec::new();
+        if let Some(sub) = &self.alarms {
+            while let Some(m) = sub
+                .receive()
+                .map_err(|e| IpcError::failed(format!("alarms of {}", self.key.machine), e))?
+            {
+                alarms.push(m.payload().text().to_string());
+            }
+        }
+        for text in alarms {
+            let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+                tracing::warn!(machine = %self.key, "an alarm that is not JSON skipped");
+                continue;
+            };
+            let change: Option<StateChange> = serde_json::from_value(v.clone()).ok();
+            let raised_before = change.as_ref().is_some_and(|c| {
+                humantime::parse_rfc3339_weak(&c.time).is_ok_and(|t| t < self.watched_since)
+            });
+            if let Some(c) = &change {
+                self.last_alarm = Some(LastAlarm {
+                    time: c.time.clone(),
+                    state: c.state,
+                    previous_state: c.previous_state,
+                    reason: c.reason.clone(),
+                });
+            }
+            if !raised_before {
+                self.put(Kind::Alarm, v)?;
+                moved.alarms += 1;
+            }
+        }
+        let mut records = Vec::new();
+        if let Some(sub) = &self.trend {
+            while let Some(r) = sub
+                .receive()
+                .map_err(|e| IpcError::failed(format!("trend of {}", self.key.machine), e))?
+            {
+                records.push(*r.payload());
+            }
+        }
+        for r in records {
+            if let Some(j) = TrendJson::of(&self.key.machine, &r) {
+                // cannot fail: a struct of numbers and strings.
+                let v = serde_json::to_value(&j).unwrap_or_default();
+                self.put(Kind::Trend, v)?;
+                moved.trends += 1;
+            }
+        }
+        Ok(moved)
+    }
+
+    /// Asks the detector and the simulator for their status, and publishes the state
+    /// record when it changed or [`STATE_EVERY`] has passed. `simulator`: a simulator
+    /// node is alive for this machine (discovery's answer).
+    pub fn poll(&mut self, node: &Node<ipc::Service>, simulator: bool) -> Result<bool, FleetError> {
+        // The services may have appeared since (a detector started after the bridge).
+        if let Err(e) = self.subscribe(node) {
+            tracing::debug!(machine = %self.key, "not subscribed yet: {e}");
+        }
+        let det = detector::request_with(
+            node,
+            &self.key.machine,
+            DetectorRequest::default(),
+            Duration::ZERO,
+            ASK_TIMEOUT,
+        )
+        .ok()
+        .and_then(|m| m.parse::<DetectorStatus>().ok());
+        self.simulator_status = if simulator {
+            let req = ControlRequest {
+                kind: control_kind::STATUS,
+                ..Default::default()
+            };
+            control_port::request(node, &self.key.machine, req, ASK_TIMEOUT)
+                .map(|r| r.to_json(&self.key.machine))
+                .unwrap_or(serde_json::Value::Null)
+        } else {
+            serde_json::Value::Null
+        };
+        self.detector_status = serde_json::to_value(&det).unwrap_or_default();
+        let rec = match &det {
+            Some(d) => StateRecord {
+                machine: self.key.machine.clone(),
+                state: d.monitor.state,
+                since: d.monitor.since.clone(),
+                reason: d.monitor.reason.clone(),
+                estimated_depth_mm: d.monitor.indicators.estimated_depth_mm,
+                depth_range_mm: d.monitor.indicators.depth_range_mm,
+                last_alarm: self.last_alarm.clone(),
+                detector: true,
+                simulator,
+            },
+            None => StateRecord {
+                machine: self.key.machine.clone(),
+                state: State::NotOk,
+                since: None,
+                reason: "no detector answers for this machine".into(),
+                estimated_depth_mm: None,
+                depth_range_mm: None,
+                last_alarm: self.last_alarm.clone(),
+                detector: false,
+                simulator,
+            },
+        };
+        let changed = self.state.as_ref().is_none_or(|s| !s.same_state(&rec));
+        let due = self.state_put.is_none_or(|t| t.elapsed() >= STATE_EVERY);
+        self.state = Some(rec.clone());
+        if changed || due {
+            self.put(Kind::State, serde_json::to_value(&rec).unwrap_or_default())?;
+            self.state_put = Some(Instant::now());
+        }
+        Ok(changed)
+    }
+
+    /// The answer to a status query: the state record and each daemon's latest status.
+    pub fn status(&self) -> serde_json::Value {
+        let v = serde_json::json!({
+            "machine": self.key.machine,
+            "state": self.state,
+            "detector": self.detector_status,
+            "simulator": self.simulator_status,
+        });
+        stamp(v, &self.key, &self.bridge_id, 0)
+    }
+}

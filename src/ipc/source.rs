@@ -1,0 +1,59 @@
+//! Where a detector's frames come from, as the detector's loop sees it: a
+//! [`FrameSource`] hands over each frame's header and payload with the instant it was
+//! received. Shared memory ([`super::subscribe::FrameSubscriber`]) in production, a Unix
+//! socket ([`super::uds::UdsFrameSource`]) for the benchmark's comparison, Zenoh
+//! (`fleet::frames::ZenohFrameSource`) for a detector on another host: the monitor does
+//! not know which.
+
+use super::subscribe::Wake;
+use super::{FrameHeader, IpcError};
+use std::time::Duration;
+
+/// A stream of frames.
+pub trait FrameSource {
+    /// Waits until frames arrive or `deadline` passes (zero: a busy poll of at most
+    /// [`super::subscribe::BUSY_SPIN`]), then hands every frame already there to
+    /// `on_frame` in order, with its receive instant (CLOCK_MONOTONIC ns).
+    fn wait(
+        &mut self,
+        deadline: Duration,
+        on_frame: &mut dyn FnMut(&FrameHeader, &[f32], u64),
+    ) -> Result<Wake, IpcError>;
+
+    /// Frames missing from the sequence so far (lost before they were read).
+    fn lost(&self) -> u64;
+}
+
+/// Counts the frames missing between sequence numbers (a restart, sequence going back,
+/// counts nothing: the stream starts again).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GapCounter {
+    next: Option<u64>,
+    pub lost: u64,
+}
+
+impl GapCounter {
+    /// Takes the next frame's sequence number.
+    pub fn see(&mut self, sequence: u64) {
+        if let Some(next) = self.next
+            && sequence > next
+        {
+            self.lost += sequence - next;
+        }
+        self.next = Some(sequence.saturating_add(1));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gaps_are_counted_and_a_restart_is_not_a_gap() {
+        let mut g = GapCounter::default();
+        for s in [5, 6, 9, 10, 0, 1, 3] {
+            g.see(s);
+        }
+        assert_eq!(g.lost, 2 + 1);
+    }
+}
