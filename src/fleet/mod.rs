@@ -18,9 +18,11 @@
 //! Files: `session.rs` (the gearwatch `[fleet]` settings onto a Zenoh session: endpoints,
 //! scouting off, TLS), `records.rs` (the JSON records and the fleet view's entry),
 //! `watched.rs` (one machine a bridge watches; the bridge daemon itself is
-//! `daemon::bridge`), `view.rs` (what `gearctl fleet` reads), `frames.rs` (frames over Zenoh: the wire
-//! encoding, the bridge's forwarder and the remote detector's frame source).
+//! `daemon::bridge`), `view.rs` (what `gearctl fleet` reads), `control.rs` (remote
+//! control requests), `frames.rs` (frames over Zenoh: the wire encoding, the bridge's
+//! forwarder and the remote detector's frame source).
 
+pub mod control;
 pub mod frames;
 pub mod records;
 pub mod session;
@@ -41,6 +43,15 @@ pub enum FleetError {
     /// Zenoh refused an operation.
     #[error("{what}: {reason}")]
     Zenoh { what: String, reason: String },
+    /// A bridge answered with a refusal (its words).
+    #[error("{0}")]
+    Refused(String),
+    /// Nobody answered a query in time.
+    #[error(
+        "no bridge answered for {key} within {seconds} s (host unreachable, machine not \
+         watched there, or the session was not accepted: check the endpoint and certificates)"
+    )]
+    Unanswered { key: String, seconds: f64 },
     #[error(transparent)]
     Ipc(#[from] crate::ipc::IpcError),
     #[error(transparent)]

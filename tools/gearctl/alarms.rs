@@ -39,8 +39,15 @@ pub struct AckArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Machine name [default: machine.name from the config]
-    #[arg(long)]
+    #[arg(long, conflicts_with = "remote")]
     machine: Option<String>,
+    /// A machine on another host, through its bridge over Zenoh (the bridge must run
+    /// with --allow-control over TLS with client certificates).
+    #[arg(long, value_name = "SITE/HOST/MACHINE")]
+    remote: Option<String>,
+    /// The bridge's endpoint for --remote (repeat) [default: fleet.connect]
+    #[arg(long, value_name = "ENDPOINT", requires = "remote")]
+    connect: Vec<String>,
     /// Seconds to wait for the detector's reply.
     #[arg(long, default_value_t = 5.0)]
     timeout_s: f64,
@@ -115,6 +122,20 @@ pub fn alarms(a: AlarmsArgs) -> Result<()> {
 }
 
 pub fn ack(a: AckArgs) -> Result<()> {
+    if let Some(r) = &a.remote {
+        let reach = crate::fleet::Reach {
+            config: a.config.clone(),
+            connect: a.connect.clone(),
+        };
+        let body = serde_json::json!({"action": "ack"});
+        let v = crate::fleet::remote(&reach, r, &body, a.timeout_s)?;
+        println!(
+            "{r}: acknowledged; state now {} ({})",
+            v["state"].as_str().unwrap_or("?"),
+            v["reason"].as_str().unwrap_or("")
+        );
+        return Ok(());
+    }
     let machine = machine_of(&a.config, &a.machine)?;
     let node = ipc::node(&format!("gearctl-{}", std::process::id()))?;
     let r = detector::request(

@@ -19,8 +19,15 @@ pub struct InjectArgs {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Machine name [default: machine.name from the config]
-    #[arg(long)]
+    #[arg(long, conflicts_with = "remote")]
     machine: Option<String>,
+    /// A machine on another host, through its bridge over Zenoh (the bridge must run
+    /// with --allow-control over TLS with client certificates). Crack changes only.
+    #[arg(long, value_name = "SITE/HOST/MACHINE", conflicts_with_all = ["speed_rpm", "load_nm", "noise_snr_db", "no_noise"])]
+    remote: Option<String>,
+    /// The bridge's endpoint for --remote (repeat) [default: fleet.connect]
+    #[arg(long, value_name = "ENDPOINT", requires = "remote")]
+    connect: Vec<String>,
     #[command(flatten)]
     crack: CrackArgs,
     /// Remove the crack.
@@ -103,6 +110,28 @@ fn print(machine: &str, r: &ControlReply, json: bool) {
 }
 
 pub fn inject(a: InjectArgs) -> Result<()> {
+    if let Some(r) = &a.remote {
+        let body = if a.clear {
+            serde_json::json!({"action": "clear"})
+        } else if let Some(c) = a.crack.to_spec()? {
+            gearwatch::fleet::control::inject_request(&c)
+        } else {
+            bail!(
+                "nothing to inject remotely: give --depth-mm (with the other crack flags) or --clear"
+            );
+        };
+        let reach = crate::fleet::Reach {
+            config: a.config.clone(),
+            connect: a.connect.clone(),
+        };
+        let v = crate::fleet::remote(&reach, r, &body, a.timeout_s)?;
+        if a.json {
+            println!("{v}");
+        } else {
+            println!("{r}: applied: {v}");
+        }
+        return Ok(());
+    }
     let machine = machine_of(&a.config, &a.machine)?;
     // One request per change, in this order; each reply is printed.
     let mut reqs = Vec::new();

@@ -149,3 +149,20 @@ pub fn follow_alarms(reach: &Reach, json: bool) -> Result<()> {
     }
     Ok(())
 }
+
+/// One remote control request through the bridge watching `machine` (SITE/HOST/MACHINE).
+pub fn remote(
+    reach: &Reach,
+    machine: &str,
+    body: &serde_json::Value,
+    timeout_s: f64,
+) -> Result<serde_json::Value> {
+    let f = reach.fleet()?;
+    let key = gearwatch::fleet::MachineKey::parse(machine).map_err(anyhow::Error::msg)?;
+    Ok(gearwatch::fleet::control::request(
+        &f,
+        &key,
+        body,
+        Duration::from_secs_f64(timeout_s),
+    )?)
+}
