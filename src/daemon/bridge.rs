@@ -15,7 +15,7 @@ use crate::config::Config;
 use crate::config::fleet::FleetConfig;
 use crate::fleet::frames::FrameForwarder;
 use crate::fleet::session::{self, Role};
-use crate::fleet::watched::Watched;
+use crate::fleet::watched::{Answers, Clients, Watched, ask};
 use crate::fleet::{MachineKey, host_name};
 use crate::gear::CrackSpec;
 use crate::ipc::control::{ControlRequest, kind as control_kind};
@@ -24,6 +24,7 @@ use crate::ipc::{self, control_port, discovery};
 use iceoryx2::prelude::{Node, ipc as iox};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -76,6 +77,8 @@ impl BridgeSettings {
 
 /// How often local machines are looked for and their daemons asked for their status.
 const POLL_EVERY: Duration = Duration::from_secs(1);
+/// How often the loop sweeps the machines' alarm and trend services and the queries.
+const PUMP_EVERY: Duration = Duration::from_millis(20);
 /// Discoveries in a row without a simulator or detector before a machine is dropped.
 const GONE_AFTER: u32 = 2;
 
@@ -86,9 +89,9 @@ pub struct Bridge {
     host: String,
     bridge_id: String,
     watched: BTreeMap<String, Watched>,
-    /// Simulator alive, per machine, from the latest discovery.
-    simulators: BTreeMap<String, bool>,
     missing: BTreeMap<String, u32>,
+    /// What the poller thread found (discovery, the daemons' answers).
+    polled: Option<mpsc::Receiver<Polled>>,
     status_q: Queryable<FifoChannelHandler<Query>>,
     control_q: Queryable<FifoChannelHandler<Query>>,
     forwarders: Vec<JoinHandle<()>>,
@@ -119,8 +122,8 @@ impl Bridge {
             host,
             fleet,
             watched: BTreeMap::new(),
-            simulators: BTreeMap::new(),
             missing: BTreeMap::new(),
+            polled: None,
             status_q,
             control_q,
             forwarders: Vec::new(),
@@ -140,18 +143,23 @@ impl Bridge {
     /// Runs until a stop is requested.
     pub fn run(&mut self, signals: &Signals) -> Result<(), DaemonError> {
         self.start_forwarders(signals);
-        let mut polled: Option<Instant> = None;
+        let (tx, rx) = mpsc::channel();
+        let stop = signals.clone();
+        let poller = std::thread::Builder::new()
+            .name("poller".into())
+            .spawn(move || poll_loop(tx, stop))
+            .map_err(|e| DaemonError::io("starting the poller thread", e))?;
+        self.polled = Some(rx);
         while !signals.stopping() {
-            if polled.is_none_or(|t| t.elapsed() >= POLL_EVERY) {
-                polled = Some(Instant::now());
-                self.discover();
-                self.poll();
-            }
-            let mut busy = self.pump();
-            busy |= self.answer_status();
-            busy |= self.answer_control();
-            if !busy {
-                std::thread::sleep(Duration::from_millis(5));
+            // One sweep of every machine's services per PUMP_EVERY: a record waits at
+            // most that long, and a bridge of many machines does not spin on them.
+            let t = Instant::now();
+            self.take_polled();
+            self.pump();
+            self.answer_status();
+            self.answer_control();
+            if let Some(left) = PUMP_EVERY.checked_sub(t.elapsed()) {
+                std::thread::sleep(left);
             }
         }
         // What was read before the stop is out; the tokens go with the session.
@@ -159,22 +167,37 @@ impl Bridge {
         for f in self.forwarders.drain(..) {
             let _ = f.join();
         }
+        let _ = poller.join();
         tracing::info!("bridge stopped");
         Ok(())
     }
 
-    /// Adds the machines that appeared, drops those whose daemons are gone.
-    fn discover(&mut self) {
-        let found = match discovery::running_machines() {
-            Ok(f) => f,
-            Err(e) => {
-                tracing::error!("looking for local machines: {}", error_chain(&e));
-                return;
-            }
+    /// Handles what the poller sent; true when there was anything.
+    fn take_polled(&mut self) -> bool {
+        let msgs: Vec<Polled> = match &self.polled {
+            Some(rx) => rx.try_iter().collect(),
+            None => return false,
         };
-        for (m, r) in &found {
-            self.simulators
-                .insert(m.clone(), !r.simulator_pids.is_empty());
+        let any = !msgs.is_empty();
+        for m in msgs {
+            match m {
+                Polled::Found(found) => self.discovered(&found),
+                Polled::Answers(a) => {
+                    if let Some(w) = self.watched.get_mut(&a.machine) {
+                        let m = a.machine.clone();
+                        if let Err(e) = w.apply(&self.node, a) {
+                            tracing::error!(machine = %m, "state: {}", error_chain(&e));
+                        }
+                    }
+                }
+            }
+        }
+        any
+    }
+
+    /// Adds the machines that appeared, drops those whose daemons are gone.
+    fn discovered(&mut self, found: &BTreeMap<String, discovery::Running>) {
+        for m in found.keys() {
             self.missing.remove(m);
             if !self.watched.contains_key(m) {
                 match Watched::new(&self.node, &self.session, self.key(m), &self.bridge_id) {
@@ -199,16 +222,6 @@ impl Bridge {
                 tracing::info!(machine = %m, "no simulator or detector any more; not watched");
                 self.watched.remove(&m);
                 self.missing.remove(&m);
-                self.simulators.remove(&m);
-            }
-        }
-    }
-
-    fn poll(&mut self) {
-        for (m, w) in &mut self.watched {
-            let sim = self.simulators.get(m).copied().unwrap_or(false);
-            if let Err(e) = w.poll(&self.node, sim) {
-                tracing::error!(machine = %m, "state: {}", error_chain(&e));
             }
         }
     }
@@ -293,6 +306,53 @@ impl Bridge {
                 Ok(t) => self.forwarders.push(t),
                 Err(e) => tracing::error!(machine = %m, "cannot start the frame forwarder: {e}"),
             }
+        }
+    }
+}
+
+/// What the poller thread sends the bridge's loop.
+enum Polled {
+    /// The machines running on this host.
+    Found(BTreeMap<String, discovery::Running>),
+    /// One machine's daemons' answers.
+    Answers(Answers),
+}
+
+/// The poller's thread: discovery and status requests once per [`POLL_EVERY`], off the
+/// loop that moves alarms (a stopped daemon's timeout delays no record).
+fn poll_loop(tx: mpsc::Sender<Polled>, stop: Signals) {
+    let node = match ipc::node("gearwatch-bridge-poll") {
+        Ok(n) => n,
+        Err(e) => {
+            tracing::error!("poller: {}", error_chain(&e));
+            return;
+        }
+    };
+    let mut clients: BTreeMap<String, Clients> = BTreeMap::new();
+    while !stop.stopping() {
+        let t = Instant::now();
+        match discovery::running_machines() {
+            Ok(found) => {
+                let alive: Vec<(String, bool)> = found
+                    .iter()
+                    .map(|(m, r)| (m.clone(), !r.simulator_pids.is_empty()))
+                    .collect();
+                if tx.send(Polled::Found(found)).is_err() {
+                    return;
+                }
+                clients.retain(|m, _| alive.iter().any(|(a, _)| a == m));
+                for (m, sim) in alive {
+                    let c = clients.entry(m.clone()).or_default();
+                    if stop.stopping() || tx.send(Polled::Answers(ask(&node, c, &m, sim))).is_err()
+                    {
+                        return;
+                    }
+                }
+            }
+            Err(e) => tracing::error!("looking for local machines: {}", error_chain(&e)),
+        }
+        while !stop.stopping() && t.elapsed() < POLL_EVERY {
+            std::thread::sleep(Duration::from_millis(20));
         }
     }
 }

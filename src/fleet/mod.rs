@@ -20,10 +20,12 @@
 //! `watched.rs` (one machine a bridge watches; the bridge daemon itself is
 //! `daemon::bridge`), `view.rs` (what `gearctl fleet` reads), `control.rs` (remote
 //! control requests), `frames.rs` (frames over Zenoh: the wire encoding, the bridge's
-//! forwarder and the remote detector's frame source).
+//! forwarder and the remote detector's frame source), `load.rs` (the scale test's load
+//! generator and measuring subscriber).
 
 pub mod control;
 pub mod frames;
+pub mod load;
 pub mod records;
 pub mod session;
 pub mod view;

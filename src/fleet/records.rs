@@ -37,6 +37,8 @@ pub struct Stamp {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrendJson {
     pub time: String,
+    /// The same instant in nanoseconds since the Unix epoch (latency measurements).
+    pub unix_ns: u64,
     pub machine: String,
     pub revolution: u64,
     pub frame_sequence: u64,
@@ -74,6 +76,7 @@ impl TrendJson {
         let finite = |x: f64| x.is_finite().then_some(x);
         Some(Self {
             time: humantime::format_rfc3339_millis(time).to_string(),
+            unix_ns: r.unix_ns,
             machine: machine.into(),
             revolution: r.revolution,
             frame_sequence: r.frame_sequence,

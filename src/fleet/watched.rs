@@ -1,15 +1,15 @@
 //! One machine a bridge watches: its alarms and trend records from iceoryx2 onto Zenoh,
-//! its state polled from the detector (and the simulator) once a second and published on
-//! change and every [`STATE_EVERY`], its liveliness token, and the cached status that
-//! answers `.../status` queries without waiting on a daemon.
+//! its state from the detector's (and simulator's) status ([`ask`], on the bridge's
+//! poller thread) published on change and every [`STATE_EVERY`], its liveliness token,
+//! and the cached status that answers `.../status` queries without waiting on a daemon.
 
 use super::records::{LastAlarm, StateRecord, TrendJson, stamp};
 use super::{FleetError, MachineKey};
 use crate::detect::{State, StateChange};
-use crate::ipc::control::{ControlRequest, kind as control_kind};
+use crate::ipc::control::{ControlReply, ControlRequest, control_service, kind as control_kind};
 use crate::ipc::detector::{self, DetectorRequest, DetectorStatus, JsonMessage, alarm_subscriber};
 use crate::ipc::trend::{TrendRecord, trend_subscriber};
-use crate::ipc::{IpcError, control_port};
+use crate::ipc::{Asker, IpcError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{Node, ipc};
 use std::time::{Duration, Instant, SystemTime};
@@ -182,36 +182,17 @@ impl Watched {
         Ok(moved)
     }
 
-    /// Asks the detector and the simulator for their status, and publishes the state
-    /// record when it changed or [`STATE_EVERY`] has passed. `simulator`: a simulator
-    /// node is alive for this machine (discovery's answer).
-    pub fn poll(&mut self, node: &Node<ipc::Service>, simulator: bool) -> Result<bool, FleetError> {
-        // The services may have appeared since (a detector started after the bridge).
+    /// Takes what [`ask`] found and publishes the state record when it changed or
+    /// [`STATE_EVERY`] has passed; subscribes to services that appeared since (a
+    /// detector started after the bridge). Returns whether the state changed.
+    pub fn apply(&mut self, node: &Node<ipc::Service>, a: Answers) -> Result<bool, FleetError> {
         if let Err(e) = self.subscribe(node) {
             tracing::debug!(machine = %self.key, "not subscribed yet: {e}");
         }
-        let det = detector::request_with(
-            node,
-            &self.key.machine,
-            DetectorRequest::default(),
-            Duration::ZERO,
-            ASK_TIMEOUT,
-        )
-        .ok()
-        .and_then(|m| m.parse::<DetectorStatus>().ok());
-        self.simulator_status = if simulator {
-            let req = ControlRequest {
-                kind: control_kind::STATUS,
-                ..Default::default()
-            };
-            control_port::request(node, &self.key.machine, req, ASK_TIMEOUT)
-                .map(|r| r.to_json(&self.key.machine))
-                .unwrap_or(serde_json::Value::Null)
-        } else {
-            serde_json::Value::Null
-        };
-        self.detector_status = serde_json::to_value(&det).unwrap_or_default();
-        let rec = match &det {
+        self.simulator_status = a.simulator.unwrap_or(serde_json::Value::Null);
+        self.detector_status = serde_json::to_value(&a.detector).unwrap_or_default();
+        let simulator = a.simulator_alive;
+        let rec = match &a.detector {
             Some(d) => StateRecord {
                 machine: self.key.machine.clone(),
                 state: d.monitor.state,
@@ -254,5 +235,78 @@ impl Watched {
             "simulator": self.simulator_status,
         });
         stamp(v, &self.key, &self.bridge_id, 0)
+    }
+}
+
+/// What a machine's daemons said when asked for their status.
+#[derive(Debug, Clone)]
+pub struct Answers {
+    pub machine: String,
+    /// A simulator node is alive for this machine (discovery's answer).
+    pub simulator_alive: bool,
+    pub detector: Option<DetectorStatus>,
+    /// The simulator's status reply as JSON (`gearctl status --json`'s shape).
+    pub simulator: Option<serde_json::Value>,
+}
+
+/// The poller's open clients of one machine's daemons; a client that failed or timed
+/// out is dropped and opened again at the next poll (the daemon may have restarted).
+#[derive(Default)]
+pub struct Clients {
+    detector: Option<Asker<DetectorRequest, JsonMessage>>,
+    simulator: Option<Asker<ControlRequest, ControlReply>>,
+}
+
+/// Asks `machine`'s detector and (when one is alive) simulator for their status, each
+/// within [`ASK_TIMEOUT`]. Runs on the bridge's poller thread, so a stopped daemon
+/// delays no alarm.
+pub fn ask(
+    node: &Node<ipc::Service>,
+    clients: &mut Clients,
+    machine: &str,
+    simulator_alive: bool,
+) -> Answers {
+    fn once<Q, R>(
+        slot: &mut Option<Asker<Q, R>>,
+        node: &Node<ipc::Service>,
+        name: &str,
+        req: Q,
+    ) -> Option<R>
+    where
+        Q: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy,
+        R: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy,
+    {
+        if slot.is_none() {
+            *slot = Asker::open(node, name).ok();
+        }
+        let r = slot.as_ref()?.ask(req, ASK_TIMEOUT).ok().flatten();
+        if r.is_none() {
+            *slot = None;
+        }
+        r
+    }
+    let detector = once(
+        &mut clients.detector,
+        node,
+        &detector::detector_service(machine),
+        DetectorRequest::default(),
+    )
+    .and_then(|m| m.parse::<DetectorStatus>().ok());
+    let req = ControlRequest {
+        kind: control_kind::STATUS,
+        ..Default::default()
+    };
+    let simulator = if simulator_alive {
+        once(&mut clients.simulator, node, &control_service(machine), req)
+            .map(|r| r.to_json(machine))
+    } else {
+        clients.simulator = None;
+        None
+    };
+    Answers {
+        machine: machine.into(),
+        simulator_alive,
+        detector,
+        simulator,
     }
 }

@@ -217,6 +217,82 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// A request-response client kept open for repeated requests (the bridge's poller asks
+/// every machine's daemons once a second; opening the service and a client per request
+/// would cost more than the request).
+pub struct Asker<
+    Req: std::fmt::Debug + ZeroCopySend + Copy,
+    Resp: std::fmt::Debug + ZeroCopySend + Copy,
+> {
+    client: iceoryx2::port::client::Client<ipc::Service, Req, (), Resp, ()>,
+    what: String,
+    // Kept last: the client drops before its service.
+    _svc: iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        Req,
+        (),
+        Resp,
+        (),
+    >,
+}
+
+impl<Req, Resp> Asker<Req, Resp>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy,
+    Resp: std::fmt::Debug + ZeroCopySend + Copy,
+{
+    /// Opens the existing service `name` (never creates it) and a client on it.
+    pub fn open(node: &Node<ipc::Service>, name: &str) -> Result<Self, IpcError> {
+        let svc = node
+            .service_builder(&service_name(name)?)
+            .request_response::<Req, Resp>()
+            .open()
+            .map_err(|e| e.into_ipc(name))?;
+        let client = svc
+            .client_builder()
+            .create()
+            .map_err(|e| IpcError::failed(format!("client of {name}"), e))?;
+        Ok(Self {
+            client,
+            what: name.to_string(),
+            _svc: svc,
+        })
+    }
+
+    /// One request; `Ok(None)` when no reply came within `timeout`.
+    pub fn ask(&self, req: Req, timeout: std::time::Duration) -> Result<Option<Resp>, IpcError> {
+        let pending = self
+            .client
+            .send_copy(req)
+            .map_err(|e| IpcError::failed(format!("sending to {}", self.what), e))?;
+        await_reply(&pending, &self.what, std::time::Instant::now() + timeout)
+    }
+}
+
+/// Polls a pending request every 2 ms until its reply or `deadline`.
+fn await_reply<Req, Resp>(
+    pending: &iceoryx2::pending_response::PendingResponse<ipc::Service, Req, (), Resp, ()>,
+    what: &str,
+    deadline: std::time::Instant,
+) -> Result<Option<Resp>, IpcError>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy,
+    Resp: std::fmt::Debug + ZeroCopySend + Copy,
+{
+    loop {
+        if let Some(resp) = pending
+            .receive()
+            .map_err(|e| IpcError::failed(format!("reply from {what}"), e))?
+        {
+            return Ok(Some(*resp.payload()));
+        }
+        if std::time::Instant::now() >= deadline {
+            return Ok(None);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
 /// One request-response round trip on an opened service: a client, the request sent by
 /// copy, replies polled every 2 ms until `deadline`. `Ok(None)` means no reply in time
 /// (each caller words that for its own service). Shared by the control and the detector
@@ -244,16 +320,5 @@ where
     let pending = client
         .send_copy(req)
         .map_err(|e| IpcError::failed(format!("sending to {what}"), e))?;
-    loop {
-        if let Some(resp) = pending
-            .receive()
-            .map_err(|e| IpcError::failed(format!("reply from {what}"), e))?
-        {
-            return Ok(Some(*resp.payload()));
-        }
-        if std::time::Instant::now() >= deadline {
-            return Ok(None);
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
+    await_reply(&pending, what, deadline)
 }

@@ -110,7 +110,7 @@ fn factory(node: &Node<ipc::Service>, machine: &str) -> Result<Factory, IpcError
     node.service_builder(&service_name(&name)?)
         .publish_subscribe::<TrendRecord>()
         .max_publishers(1)
-        .max_subscribers(8)
+        .max_subscribers(4)
         .subscriber_max_buffer_size(TREND_BUFFER)
         .history_size(1)
         .enable_safe_overflow(true)

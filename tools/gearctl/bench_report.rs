@@ -21,7 +21,7 @@ const SWEEP_BYTES: [usize; 7] = [
 /// Frames per size and transport in the sweep.
 const SWEEP_FRAMES: u64 = 500;
 
-fn machine() -> Value {
+pub(crate) fn machine() -> Value {
     let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
         .map(|s| s.trim().to_string())
         .unwrap_or_default();

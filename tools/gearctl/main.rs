@@ -10,6 +10,7 @@ mod demo;
 mod evaluate;
 mod evaluate_table;
 mod fleet;
+mod fleet_bench;
 mod machines;
 mod modes;
 mod record;
@@ -51,6 +52,11 @@ enum Command {
     Alarms(alarms::AlarmsArgs),
     /// Every machine on every reachable host, through their bridges over Zenoh.
     Fleet(fleet::FleetArgs),
+    /// The fleet's scale figure: a load generator for many machines through one bridge.
+    FleetBench(fleet_bench::FleetBenchArgs),
+    /// The load generator of `gearctl fleet-bench` (started by it).
+    #[command(hide = true)]
+    FleetLoad(fleet_bench::LoadArgs),
     /// Acknowledge the raised alarms of a machine.
     Ack(alarms::AckArgs),
     /// The main job: simulator + detector + crack growth, live view and summary.
@@ -77,6 +83,8 @@ fn main() -> std::process::ExitCode {
         Command::Status(a) => control::status(a),
         Command::Machines(a) => machines::run(a),
         Command::Fleet(a) => fleet::run(a),
+        Command::FleetBench(a) => fleet_bench::run(a),
+        Command::FleetLoad(a) => fleet_bench::load(a),
         Command::Scenario(a) => scenario::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Report(a) => report::run(a),

@@ -1,0 +1,291 @@
+//! `gearctl fleet-bench`: the fleet's scale figure. Starts a load generator standing in
+//! for many machines (`gearctl fleet-load`, its own process) and the real
+//! `gearwatch-bridge` on an isolated iceoryx2 prefix and a loopback port, subscribes to
+//! every trend record and alarm through Zenoh as a fleet view would, and prints records
+//! per second, loss, latency from the generator's send to the subscriber, and the
+//! bridge's CPU and memory.
+
+use anyhow::{Context, Result, bail};
+use gearwatch::config::fleet::FleetConfig;
+use gearwatch::fleet::load::{self, LoadSpec};
+use gearwatch::ipc;
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct SpecArgs {
+    /// Machines the generator stands in for.
+    #[arg(long, default_value_t = 1000)]
+    machines: usize,
+    /// Trend records per machine per second (one per revolution).
+    #[arg(long, default_value_t = 12.0)]
+    rate_hz: f64,
+    /// Machines that also raise alarm bursts.
+    #[arg(long, default_value_t = 20)]
+    alarm_machines: usize,
+    /// Seconds between bursts.
+    #[arg(long, default_value_t = 5.0)]
+    burst_every_s: f64,
+    /// Alarms per burst per machine.
+    #[arg(long, default_value_t = 10)]
+    burst_len: usize,
+}
+
+impl SpecArgs {
+    fn spec(&self) -> Result<LoadSpec> {
+        anyhow::ensure!(
+            (1..=5000).contains(&self.machines),
+            "--machines {}: 1 to 5000",
+            self.machines
+        );
+        anyhow::ensure!(
+            self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0,
+            "--rate-hz {}: above 0, at most 1000",
+            self.rate_hz
+        );
+        anyhow::ensure!(
+            self.alarm_machines <= self.machines,
+            "--alarm-machines {} is more than --machines {}",
+            self.alarm_machines,
+            self.machines
+        );
+        anyhow::ensure!(
+            self.burst_every_s.is_finite() && self.burst_every_s > 0.0,
+            "--burst-every-s {}: above 0",
+            self.burst_every_s
+        );
+        Ok(LoadSpec {
+            machines: self.machines,
+            rate_hz: self.rate_hz,
+            alarm_machines: self.alarm_machines,
+            burst_every_s: self.burst_every_s,
+            burst_len: self.burst_len,
+        })
+    }
+
+    fn flags(&self) -> Vec<String> {
+        [
+            ("--machines", self.machines.to_string()),
+            ("--rate-hz", self.rate_hz.to_string()),
+            ("--alarm-machines", self.alarm_machines.to_string()),
+            ("--burst-every-s", self.burst_every_s.to_string()),
+            ("--burst-len", self.burst_len.to_string()),
+        ]
+        .into_iter()
+        .flat_map(|(k, v)| [k.to_string(), v])
+        .collect()
+    }
+}
+
+/// The scale figure of the fleet: one bridge carrying many machines' records.
+#[derive(clap::Args, Debug)]
+pub struct FleetBenchArgs {
+    #[command(flatten)]
+    spec: SpecArgs,
+    /// Seconds measured (after every machine has been heard from).
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The generator process of `gearctl fleet-bench` (started by it).
+#[derive(clap::Args, Debug)]
+pub struct LoadArgs {
+    #[command(flatten)]
+    spec: SpecArgs,
+}
+
+/// `gearctl fleet-load`: generates until SIGINT/SIGTERM, then prints what it sent.
+pub fn load(a: LoadArgs) -> Result<()> {
+    let spec = a.spec.spec()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))?;
+    }
+    let sent = load::generate(&spec, &stop)?;
+    println!("{}", serde_json::to_string(&sent)?);
+    Ok(())
+}
+
+/// A child stopped (SIGTERM, then SIGKILL after 3 s) when dropped.
+struct Kid(Child);
+
+impl Kid {
+    fn stop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            // SAFETY: signalling our own child.
+            unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_secs(3) {
+                if let Ok(Some(_)) = self.0.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = self.0.kill();
+        }
+        let _ = self.0.wait();
+    }
+}
+
+impl Drop for Kid {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// CPU seconds (user + system) of process `pid`.
+fn cpu_s(pid: u32) -> f64 {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // The fields after the command name (which may hold spaces) start after ')'.
+    let rest = text.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // SAFETY: sysconf only reads a constant.
+    let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+    let t = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    // utime and stime are fields 14 and 15 of stat, 12 and 13 after the name.
+    (t(11) + t(12)) / tick
+}
+
+/// VmRSS and VmHWM of `pid` in KiB.
+fn memory_kib(pid: u32) -> (u64, u64) {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let field = |k: &str| {
+        text.lines()
+            .find(|l| l.starts_with(k))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    };
+    (field("VmRSS:"), field("VmHWM:"))
+}
+
+pub fn run(a: FleetBenchArgs) -> Result<()> {
+    let spec = a.spec.spec()?;
+    anyhow::ensure!(
+        a.seconds.is_finite() && a.seconds > 0.0,
+        "--seconds {}: above 0",
+        a.seconds
+    );
+    let prefix = format!(
+        "{}gwfleet{}_",
+        std::env::var(ipc::PREFIX_ENV).unwrap_or_default(),
+        std::process::id()
+    );
+    let bin = std::env::current_exe()?
+        .parent()
+        .map(PathBuf::from)
+        .unwrap_or_default();
+    if !bin.join("gearwatch-bridge").exists() {
+        bail!(
+            "gearwatch-bridge not found next to gearctl: build all binaries (cargo build --release)"
+        );
+    }
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let mut generator = Kid(Command::new(std::env::current_exe()?)
+        .arg("fleet-load")
+        .args(a.spec.flags())
+        .env(ipc::PREFIX_ENV, &prefix)
+        .stdout(Stdio::piped())
+        .spawn()
+        .context("starting the load generator")?);
+    let bridge = Kid(Command::new(bin.join("gearwatch-bridge"))
+        .args(["--site", "bench", "--host", "loadhost", "--listen", &ep])
+        .env(ipc::PREFIX_ENV, &prefix)
+        .stderr(Stdio::null())
+        .spawn()
+        .context("starting gearwatch-bridge")?);
+    let f = FleetConfig {
+        connect: vec![ep.clone()],
+        ..FleetConfig::default()
+    };
+    let sub = load::Subscriber::open(&f)?;
+    let t0 = Instant::now();
+    while sub.machines() < spec.machines {
+        if t0.elapsed() > Duration::from_secs(180) {
+            bail!(
+                "only {} of {} machines heard from within 180 s",
+                sub.machines(),
+                spec.machines
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let warmup = t0.elapsed().as_secs_f64();
+    // A few seconds more, so the bridge's first pass over new machines is behind us.
+    std::thread::sleep(Duration::from_secs(3));
+    let pid = bridge.0.id();
+    let (c0, w0) = (cpu_s(pid), Instant::now());
+    sub.start_counting();
+    std::thread::sleep(Duration::from_secs_f64(a.seconds));
+    let seen = sub.seen();
+    let wall = w0.elapsed().as_secs_f64();
+    let cpu_pct = 100.0 * (cpu_s(pid) - c0) / wall;
+    let (rss, hwm) = memory_kib(pid);
+    generator.stop();
+    let mut out = String::new();
+    if let Some(mut so) = generator.0.stdout.take() {
+        let _ = so.read_to_string(&mut out);
+    }
+    let sent: serde_json::Value = serde_json::from_str(out.trim()).unwrap_or_default();
+    drop(bridge);
+    let loss = seen.revolution_gaps.max(seen.sequence_gaps);
+    let v = serde_json::json!({
+        "machine": crate::bench_report::machine(),
+        "settings": {"spec": spec, "seconds": a.seconds, "endpoint": ep},
+        "warmup_s": warmup,
+        "records_per_s": (seen.trend + seen.alarm) as f64 / wall,
+        "trend_per_s": seen.trend as f64 / wall,
+        "alarm_per_s": seen.alarm as f64 / wall,
+        "offered_trend_per_s": spec.machines as f64 * spec.rate_hz,
+        "seen": seen,
+        "loss": loss,
+        "latency_ms": {"p50": seen.latency_ms[0], "p99": seen.latency_ms[1], "max": seen.latency_ms[2]},
+        "bridge": {"cpu_pct_of_one_core": cpu_pct, "rss_kib": rss, "peak_rss_kib": hwm},
+        "generator_sent": sent,
+    });
+    if a.json {
+        println!("{v}");
+        return Ok(());
+    }
+    let m = &v["machine"];
+    println!(
+        "fleet scale on {} ({} cores, kernel {})",
+        m["cpu"].as_str().unwrap_or("?"),
+        m["cores"],
+        m["kernel"].as_str().unwrap_or("?")
+    );
+    println!(
+        "load: {} machines x {} Hz trend records, {} machines with bursts of {} alarms every {} s; one bridge, one subscriber, loopback {ep}",
+        spec.machines, spec.rate_hz, spec.alarm_machines, spec.burst_len, spec.burst_every_s
+    );
+    println!("measured {:.1} s after a {warmup:.1} s warm-up", wall);
+    println!(
+        "records/s {:.0} (trend {:.0} of {:.0} offered, alarms {:.1}); loss {loss} (revolution gaps {}, sequence gaps {})",
+        v["records_per_s"].as_f64().unwrap_or(0.0),
+        v["trend_per_s"].as_f64().unwrap_or(0.0),
+        spec.machines as f64 * spec.rate_hz,
+        v["alarm_per_s"].as_f64().unwrap_or(0.0),
+        seen.revolution_gaps,
+        seen.sequence_gaps
+    );
+    println!(
+        "latency generator -> subscriber: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        seen.latency_ms[0], seen.latency_ms[1], seen.latency_ms[2]
+    );
+    println!(
+        "bridge: CPU {cpu_pct:.1} % of one core, RSS {:.1} MiB (peak {:.1} MiB)",
+        rss as f64 / 1024.0,
+        hwm as f64 / 1024.0
+    );
+    Ok(())
+}
