@@ -185,7 +185,7 @@ impl Bridge {
                 Polled::Answers(a) => {
                     if let Some(w) = self.watched.get_mut(&a.machine) {
                         let m = a.machine.clone();
-                        if let Err(e) = w.apply(&self.node, a) {
+                        if let Err(e) = w.apply(&self.node, *a) {
                             tracing::error!(machine = %m, "state: {}", error_chain(&e));
                         }
                     }
@@ -315,7 +315,7 @@ enum Polled {
     /// The machines running on this host.
     Found(BTreeMap<String, discovery::Running>),
     /// One machine's daemons' answers.
-    Answers(Answers),
+    Answers(Box<Answers>),
 }
 
 /// The poller's thread: discovery and status requests once per [`POLL_EVERY`], off the
@@ -343,7 +343,10 @@ fn poll_loop(tx: mpsc::Sender<Polled>, stop: Signals) {
                 clients.retain(|m, _| alive.iter().any(|(a, _)| a == m));
                 for (m, sim) in alive {
                     let c = clients.entry(m.clone()).or_default();
-                    if stop.stopping() || tx.send(Polled::Answers(ask(&node, c, &m, sim))).is_err()
+                    if stop.stopping()
+                        || tx
+                            .send(Polled::Answers(Box::new(ask(&node, c, &m, sim))))
+                            .is_err()
                     {
                         return;
                     }

@@ -131,7 +131,7 @@ pub fn generate(spec: &LoadSpec, stop: &AtomicBool) -> Result<Sent, IpcError> {
 
 /// A generated alarm line (ALERT and OK in turn).
 fn alarm_line(machine: &str, k: usize) -> StateChange {
-    let (state, previous_state) = if k % 2 == 0 {
+    let (state, previous_state) = if k.is_multiple_of(2) {
         (State::Alert, State::Ok)
     } else {
         (State::Ok, State::Alert)
