@@ -71,8 +71,14 @@ impl Watched {
         bridge_id: &str,
     ) -> Result<Self, FleetError> {
         let publisher = |leaf: &str| {
+            // A declared key expression has its routes resolved once, not per record
+            // (with many machines, matching every record's key costs more than sending).
+            let ke = session
+                .declare_keyexpr(key.key(leaf))
+                .wait()
+                .map_err(|e| FleetError::zenoh(format!("declaring {}", key.key(leaf)), e))?;
             session
-                .declare_publisher(key.key(leaf))
+                .declare_publisher(ke)
                 .congestion_control(CongestionControl::Block)
                 .wait()
                 .map_err(|e| FleetError::zenoh(format!("declaring {}", key.key(leaf)), e))
