@@ -53,6 +53,10 @@ pub struct BenchArgs {
     /// Also send 1 KiB..4 MiB frames (powers of 4) through both transports, receive only.
     #[arg(long)]
     pub payload_sweep: bool,
+    /// Also measure frames through gearwatch-bridge and Zenoh on loopback to a detector
+    /// reading them with --source zenoh (a remote detector's path); key `zenoh` per mode.
+    #[arg(long)]
+    pub zenoh: bool,
     /// Measure for this long per mode and transport instead of --frames (long runs
     /// report the median of each minute).
     #[arg(long)]
@@ -184,10 +188,32 @@ fn rss_kib(pid: u32) -> Option<u64> {
         .ok()
 }
 
+/// How frames travel from the publisher to the detector in a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Via {
+    /// iceoryx2 shared memory (production).
+    Shm,
+    /// A Unix stream socket.
+    Uds,
+    /// Shared memory to `gearwatch-bridge --forward-frames`, then Zenoh over loopback
+    /// TCP to a detector with `--source zenoh` (a remote detector's path).
+    Zenoh,
+}
+
+impl Via {
+    pub(crate) fn key(self) -> &'static str {
+        match self {
+            Via::Shm => "shm",
+            Via::Uds => "uds",
+            Via::Zenoh => "zenoh",
+        }
+    }
+}
+
 /// One measured run: a mode, a transport, a frame shape.
 pub(crate) struct Run<'a> {
     pub busy: bool,
-    pub socket: bool,
+    pub via: Via,
     pub frame_samples: usize,
     pub channels: usize,
     pub frames: u64,
@@ -220,7 +246,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
         "{}-{}-{}",
         env.runs,
         if r.busy { "busy" } else { "event" },
-        if r.socket { "uds" } else { "shm" }
+        r.via.key()
     );
     let socket = env.dir.join(format!("frames-{}.sock", env.runs));
     // Subscribed before the detector starts, so no stamp is missed.
@@ -228,7 +254,10 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     let log =
         |name: String| -> Result<Stdio> { Ok(std::fs::File::create(env.dir.join(name))?.into()) };
     let mut det = Command::new(env.bin.join("gearwatch-detect"));
-    det.args(["--machine", &machine, "--stamps"]);
+    det.arg("--stamps");
+    if r.via != Via::Zenoh {
+        det.args(["--machine", &machine]);
+    }
     det.arg("--baseline").arg(&env.baseline);
     if let Some(c) = &r.a.config {
         det.arg("--config").arg(c);
@@ -236,8 +265,33 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     if r.busy {
         det.args(["--busy-poll", "--cpu", &r.a.cpus[1].to_string()]);
     }
-    if r.socket {
-        det.arg("--frames-from-socket").arg(&socket);
+    // With Zenoh: a bridge forwards the publisher's shared-memory frames, the detector
+    // reads them from Zenoh as on another host.
+    let mut _bridge = None;
+    let remote = format!("bench/benchhost/{machine}");
+    match r.via {
+        Via::Shm => {}
+        Via::Uds => {
+            det.arg("--frames-from-socket").arg(&socket);
+        }
+        Via::Zenoh => {
+            let port = std::net::TcpListener::bind("127.0.0.1:0")?
+                .local_addr()?
+                .port();
+            let ep = format!("tcp/127.0.0.1:{port}");
+            let b = Command::new(env.bin.join("gearwatch-bridge"))
+                .args(["--site", "bench", "--host", "benchhost", "--listen", &ep])
+                .args(["--forward-frames", &machine])
+                .stdout(Stdio::null())
+                .stderr(log(format!("bridge-{tag}.log"))?)
+                .spawn()
+                .context("starting gearwatch-bridge")?;
+            _bridge = Some(Proc {
+                child: b,
+                name: "gearwatch-bridge",
+            });
+            det.args(["--source", "zenoh", "--machine", &remote, "--connect", &ep]);
+        }
     }
     if r.transport_only {
         det.arg("--transport-only");
@@ -262,7 +316,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     if r.busy {
         publ.args(["--busy", "--cpu", &r.a.cpus[0].to_string()]);
     }
-    if r.socket {
+    if r.via == Via::Uds {
         publ.arg("--socket").arg(&socket);
     }
     let mut publ = Proc {

@@ -3,7 +3,7 @@
 //! `modes.{busy,event}.{shm,uds,ratio_median}`, `payload_sweep`) or a short table with
 //! the machine and the settings, so that a pasted result stands on its own.
 
-use super::bench::{BenchArgs, Env, Run, run_one};
+use super::bench::{BenchArgs, Env, Run, Via, run_one};
 use anyhow::Result;
 use gearwatch::bench::stats::TransportResult;
 use serde_json::{Value, json};
@@ -53,14 +53,18 @@ pub(crate) fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
     for &busy in &modes {
         let name = if busy { "busy" } else { "event" };
         let mut t = Vec::new();
-        for socket in [false, true] {
+        let mut vias = vec![Via::Shm, Via::Uds];
+        if a.zenoh {
+            vias.push(Via::Zenoh);
+        }
+        for via in vias {
             if !a.json {
                 eprintln!(
                     "{name} mode, {}: {frames} frames every {} µs…",
-                    if socket {
-                        "Unix socket"
-                    } else {
-                        "shared memory"
+                    match via {
+                        Via::Shm => "shared memory",
+                        Via::Uds => "Unix socket",
+                        Via::Zenoh => "bridge + Zenoh on loopback",
                     },
                     a.interval_us
                 );
@@ -69,7 +73,7 @@ pub(crate) fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
                 env,
                 &Run {
                     busy,
-                    socket,
+                    via,
                     frame_samples: a.frame_samples,
                     channels: a.channels,
                     frames,
@@ -78,16 +82,18 @@ pub(crate) fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
                 },
             )?;
             rss.insert(
-                format!("{name}_{}", if socket { "uds" } else { "shm" }),
+                format!("{name}_{}", via.key()),
                 json!({"start": m.rss_kib[0], "end": m.rss_kib[1]}),
             );
             t.push(m.result);
         }
         let r = ratio(&t[0], &t[1]);
-        out_modes.insert(
-            name.into(),
-            json!({"shm": t[0], "uds": t[1], "ratio_median": r}),
-        );
+        let mut m = json!({"shm": t[0], "uds": t[1], "ratio_median": r});
+        if let Some(z) = t.get(2) {
+            m["zenoh"] = serde_json::to_value(z)?;
+            m["zenoh_ratio_median"] = ratio(&t[0], z).into();
+        }
+        out_modes.insert(name.into(), m);
     }
     let mut sweep = Vec::new();
     if a.payload_sweep {
@@ -97,24 +103,20 @@ pub(crate) fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
                 let channels = a.channels.clamp(1, values);
                 let samples = values / channels;
                 let mut t = Vec::new();
-                for socket in [false, true] {
+                for via in [Via::Shm, Via::Uds] {
                     if !a.json {
                         eprintln!(
                             "payload sweep, {}: {} KiB, {}",
                             if busy { "busy" } else { "event" },
                             bytes / 1024,
-                            if socket {
-                                "Unix socket"
-                            } else {
-                                "shared memory"
-                            }
+                            via.key()
                         );
                     }
                     let m = run_one(
                         env,
                         &Run {
                             busy,
-                            socket,
+                            via,
                             frame_samples: samples,
                             channels,
                             frames: SWEEP_FRAMES.min(frames),
@@ -144,6 +146,7 @@ pub(crate) fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
         "seconds": a.seconds,
         "busy_cpus": {"publisher": a.cpus[0], "detector": a.cpus[1]},
         "payload_sweep": a.payload_sweep,
+        "zenoh": a.zenoh,
         "config": a.config.as_ref().map(|p| p.display().to_string()),
     });
     let mut doc = json!({
@@ -197,8 +200,11 @@ fn print_table(doc: &Value) {
     );
     if let Some(modes) = doc["modes"].as_object() {
         for (mode, v) in modes {
-            for t in ["shm", "uds"] {
+            for t in ["shm", "uds", "zenoh"] {
                 let r = &v[t];
+                if r.is_null() {
+                    continue;
+                }
                 println!(
                     "{:<6} {:<4} {:>8} {:>8} {:>8}   {:>8} {:>8} {:>8}   {:>9} {:>6} {:>5}",
                     mode,
@@ -223,6 +229,19 @@ fn print_table(doc: &Value) {
                 f(&d["decision"]["p999_us"]),
                 f(&v["ratio_median"])
             );
+            if !v["zenoh"].is_null() {
+                let z = &v["zenoh"];
+                println!(
+                    "{:<6} bridge + Zenoh: {} frames/s, {} bytes/s of payload, zenoh/shm receive median ratio {}",
+                    mode,
+                    f(&z["frames_per_s"]),
+                    z["frames_per_s"].as_f64().map_or("-".into(), |fps| format!(
+                        "{:.0}",
+                        fps * doc["settings"]["frame_bytes"].as_f64().unwrap_or(0.0)
+                    )),
+                    f(&v["zenoh_ratio_median"])
+                );
+            }
             for t in ["shm", "uds"] {
                 if let Some(pm) = v[t]["receive_median_per_minute_us"].as_array() {
                     let list: Vec<String> = pm.iter().map(f).collect();
