@@ -4,7 +4,8 @@
 //! - `gearctl fleet --json` lists both hosts' machines with their states; a crack
 //!   injected on host A shows as ALERT or DANGER; SIGKILL of host B's bridge marks its
 //!   machine unreachable within 3 s in `gearctl fleet --follow`, and its restart brings
-//!   it back; no record is missing from either bridge's sequences meanwhile.
+//!   it back; no record is missing from either bridge's sequences meanwhile; a machine
+//!   started later is picked up and one stopped is dropped without a bridge restart.
 //! - A detector on host B reading host A's frames through Zenoh raises the same alarm
 //!   for an injected 3.2 mm crack as host A's own detector.
 //!
@@ -206,6 +207,16 @@ fn two_hosts_in_one_fleet_view_with_alarms_loss_and_reconnection() {
             assert!(e.get(k).is_some(), "{k} missing: {e}");
         }
     }
+
+    // A machine that starts later is picked up, and one that stops is dropped, without
+    // restarting the bridge.
+    let a2 = sim(&pa, &["--machine", "a2"]);
+    wait_fleet(&eps, Duration::from_secs(20), "a2 listed", |v| {
+        entry(v, "a2").is_some()
+    });
+    drop(a2);
+    let (_, e) = wait_event(&events, "a2", "unreachable", Duration::from_secs(20));
+    assert_eq!(e["reachable"], false);
 
     // Host A learns its baseline, then a crack there shows in the fleet view.
     wait_fleet(&eps, Duration::from_secs(240), "a1 OK", |v| {

@@ -31,9 +31,11 @@ fn parse(text: &str) -> BTreeMap<String, BTreeMap<String, Vec<String>>> {
     out
 }
 
-const UNITS: [(&str, &str); 2] = [
-    ("gearwatch-sim.service", "gearwatch-sim"),
-    ("gearwatch-detect.service", "gearwatch-detect"),
+/// Unit, binary, and whether SIGHUP reloads it (the bridge reads its settings at start).
+const UNITS: [(&str, &str, bool); 3] = [
+    ("gearwatch-sim.service", "gearwatch-sim", true),
+    ("gearwatch-detect.service", "gearwatch-detect", true),
+    ("gearwatch-bridge.service", "gearwatch-bridge", false),
 ];
 
 fn unit_text(name: &str) -> String {
@@ -46,16 +48,17 @@ fn unit_text(name: &str) -> String {
 
 #[test]
 fn units_keep_ipc_restart_on_failure_and_stop_and_reload_by_signal() {
-    for (name, bin) in UNITS {
+    for (name, bin, reload) in UNITS {
         let u = parse(&unit_text(name));
         let s = &u["Service"];
         let one = |k: &str| s.get(k).and_then(|v| v.last()).map(String::as_str);
         assert_eq!(one("RemoveIPC"), Some("no"), "{name}");
         assert_eq!(one("Restart"), Some("on-failure"), "{name}");
         assert_eq!(one("KillSignal"), Some("SIGTERM"), "{name}");
-        assert!(
+        assert_eq!(
             one("ExecReload").is_some_and(|r| r.contains("-HUP")),
-            "{name}"
+            reload,
+            "{name}: ExecReload"
         );
         let user = one("User").unwrap_or("root");
         assert!(!user.is_empty() && user != "root", "{name}: runs as {user}");
@@ -88,9 +91,13 @@ fn systemd_analyze_verifies_the_units_with_the_built_binaries() {
             "/usr/local/bin/gearwatch-detect",
             env!("CARGO_BIN_EXE_gearwatch-detect"),
         ),
+        (
+            "/usr/local/bin/gearwatch-bridge",
+            env!("CARGO_BIN_EXE_gearwatch-bridge"),
+        ),
     ];
     let mut paths = Vec::new();
-    for (name, _) in UNITS {
+    for (name, _, _) in UNITS {
         let mut text = unit_text(name);
         for (installed, built) in bins {
             text = text.replace(installed, built);

@@ -1,10 +1,12 @@
-//! The fleet bridge daemon (`gearwatch-bridge`): finds this host's machines by iceoryx2
-//! service discovery every second, and for each one publishes its alarms, trend records
-//! and state on Zenoh and holds its liveliness token ([`Watched`]); answers status
-//! queries from its cache and control queries only when allowed; forwards the frames of
-//! the machines named in `forward_frames`, each on its own thread. Machines that appear
-//! or vanish are picked up without a restart. SIGINT/SIGTERM stop it after the current
-//! turn, so every alarm read from shared memory has been put on Zenoh.
+//! The fleet bridge daemon (`gearwatch-bridge`): a poller thread finds this host's
+//! machines by iceoryx2 service discovery every second and asks their daemons for their
+//! status (kept-open clients, so a hung daemon delays no record); the main loop sweeps
+//! every watched machine ([`Watched`]) every 20 ms, putting its alarms and trend records
+//! on Zenoh and publishing its state, answers status queries from the poller's latest
+//! answers and control queries only when allowed; the machines named in
+//! `forward_frames` have their frames forwarded, each on its own thread. Machines that
+//! appear or vanish are picked up without a restart. SIGINT/SIGTERM stop it after the
+//! current sweep, so every alarm read from shared memory has been put on Zenoh.
 //!
 //! Read-only by default: nothing arriving over Zenoh reaches a simulator or a detector
 //! unless the bridge runs with `allow_control`, which it refuses to do unless every way
@@ -17,10 +19,7 @@ use crate::fleet::frames::FrameForwarder;
 use crate::fleet::session::{self, Role};
 use crate::fleet::watched::{Answers, Clients, Watched, ask};
 use crate::fleet::{MachineKey, host_name};
-use crate::gear::CrackSpec;
-use crate::ipc::control::{ControlRequest, kind as control_kind};
-use crate::ipc::detector::{self, DetectorRequest, kind as detector_kind};
-use crate::ipc::{self, control_port, discovery};
+use crate::ipc::{self, discovery};
 use iceoryx2::prelude::{Node, ipc as iox};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -77,6 +76,8 @@ impl BridgeSettings {
 
 /// How often local machines are looked for and their daemons asked for their status.
 const POLL_EVERY: Duration = Duration::from_secs(1);
+/// Last level of the host's trend batch key, `gearwatch/<site>/<host>/trend-batch`.
+pub const BATCH_LEAF: &str = "trend-batch";
 /// How often the loop sweeps the machines' alarm and trend services and the queries.
 const PUMP_EVERY: Duration = Duration::from_millis(20);
 /// Discoveries in a row without a simulator or detector before a machine is dropped.
@@ -94,6 +95,9 @@ pub struct Bridge {
     polled: Option<mpsc::Receiver<Polled>>,
     status_q: Queryable<FifoChannelHandler<Query>>,
     control_q: Queryable<FifoChannelHandler<Query>>,
+    /// `gearwatch/<site>/<host>/trend-batch`: every sweep's trend records in one message.
+    batch: zenoh::pubsub::Publisher<'static>,
+    batch_seq: u64,
     forwarders: Vec<JoinHandle<()>>,
     session: zenoh::Session,
     // Kept last: the ports in `watched` drop before their node.
@@ -115,6 +119,17 @@ impl Bridge {
             })
         };
         let (status_q, control_q) = (queryable("status")?, queryable("control")?);
+        let bk = format!("{}/{}/{host}/{BATCH_LEAF}", crate::fleet::ROOT, fleet.site);
+        let batch = session
+            .declare_publisher(bk.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .map_err(|e| {
+                DaemonError::from(crate::fleet::FleetError::zenoh(
+                    format!("declaring {bk}"),
+                    e,
+                ))
+            })?;
         tracing::info!(site = %fleet.site, host = %host, listen = ?fleet.listen, connect = ?fleet.connect, allow_control = fleet.allow_control, "bridge up");
         Ok(Self {
             bridge_id: session.zid().to_string(),
@@ -126,6 +141,8 @@ impl Bridge {
             polled: None,
             status_q,
             control_q,
+            batch,
+            batch_seq: 0,
             forwarders: Vec::new(),
             session,
             node,
@@ -226,13 +243,34 @@ impl Bridge {
         }
     }
 
-    /// Moves alarms and trend records; true when anything moved.
+    /// Moves alarms and trend records, then puts the sweep's trend records on the
+    /// host's batch key; true when anything moved.
     fn pump(&mut self) -> bool {
         let mut any = false;
+        let mut batch = Vec::new();
         for (m, w) in &mut self.watched {
-            match w.pump() {
+            match w.pump(&mut batch) {
                 Ok(n) => any |= n.alarms + n.trends > 0,
                 Err(e) => tracing::error!(machine = %m, "{}", error_chain(&e)),
+            }
+        }
+        if !batch.is_empty() {
+            self.batch_seq += 1;
+            // The records are JSON already: the batch is written around them.
+            let head = serde_json::json!({
+                "site": self.site,
+                "host": self.host,
+                "bridge_id": self.bridge_id,
+                "bridge_seq": self.batch_seq,
+            })
+            .to_string();
+            let text = format!(
+                "{},\"records\":[{}]}}",
+                &head[..head.len() - 1],
+                batch.join(",")
+            );
+            if let Err(e) = self.batch.put(text).wait() {
+                tracing::error!("publishing the trend batch: {e}");
             }
         }
         any
@@ -259,6 +297,7 @@ impl Bridge {
         while let Ok(Some(q)) = self.control_q.try_recv() {
             any = true;
             if !self.fleet.allow_control {
+                tracing::warn!(key = %q.key_expr(), "remote control refused: read-only bridge");
                 let _ = q
                     .reply_err(
                         "control refused: this bridge is read-only (start it with --allow-control, \
@@ -282,7 +321,7 @@ impl Bridge {
                 .payload()
                 .map(|p| p.try_to_string().map(|s| s.to_string()).unwrap_or_default())
                 .unwrap_or_default();
-            match control(&self.node, &machine, &body) {
+            match crate::fleet::control::apply(&self.node, &machine, &body) {
                 Ok(v) => {
                     tracing::info!(machine = %machine, request = %body, "remote control applied");
                     let _ = q.reply(key, v.to_string()).wait();
@@ -383,64 +422,6 @@ fn forward(key: MachineKey, session: zenoh::Session, stop: Signals) {
 /// Whether the query's key expression reaches `key`.
 fn intersects(q: &Query, key: &str) -> bool {
     KeyExpr::try_from(key).is_ok_and(|k| q.key_expr().intersects(&k))
-}
-
-/// One remote control request (JSON: `{"action": "inject", "depth_mm": ..,
-/// "direction_deg": .., "position_deg": .., "crack_width_mm"?: .., "end_depth_mm"?: ..}`,
-/// `{"action": "clear"}` or `{"action": "ack"}`) applied to the local daemons; the reply's
-/// JSON, or why not.
-fn control(
-    node: &Node<iox::Service>,
-    machine: &str,
-    body: &str,
-) -> Result<serde_json::Value, String> {
-    #[derive(serde::Deserialize)]
-    #[serde(deny_unknown_fields, tag = "action", rename_all = "lowercase")]
-    enum Action {
-        Inject {
-            depth_mm: f64,
-            direction_deg: f64,
-            position_deg: f64,
-            crack_width_mm: Option<f64>,
-            end_depth_mm: Option<f64>,
-        },
-        Clear,
-        Ack,
-    }
-    let a: Action = serde_json::from_str(body).map_err(|e| format!("request {body:?}: {e}"))?;
-    let timeout = Duration::from_secs(5);
-    let req = match a {
-        Action::Ack => {
-            let req = DetectorRequest {
-                kind: detector_kind::ACK,
-                reserved: 0,
-            };
-            let m = detector::request(node, machine, req, timeout).map_err(|e| error_chain(&e))?;
-            return serde_json::from_str(m.text()).map_err(|e| e.to_string());
-        }
-        Action::Clear => ControlRequest {
-            kind: control_kind::CLEAR_CRACK,
-            ..Default::default()
-        },
-        Action::Inject {
-            depth_mm,
-            direction_deg,
-            position_deg,
-            crack_width_mm,
-            end_depth_mm,
-        } => ControlRequest::set_crack(&CrackSpec {
-            depth: depth_mm * 1e-3,
-            direction: direction_deg.to_radians(),
-            position: position_deg.to_radians(),
-            width: crack_width_mm.map(|w| w * 1e-3),
-            end_depth: end_depth_mm.map(|d| d * 1e-3),
-        }),
-    };
-    let r = control_port::request(node, machine, req, timeout).map_err(|e| error_chain(&e))?;
-    if r.ok == 0 {
-        return Err(format!("rejected by the simulator: {}", r.error_text()));
-    }
-    Ok(r.to_json(machine))
 }
 
 /// gearwatch-bridge's whole run: the bridge until SIGINT/SIGTERM.

@@ -1,12 +1,19 @@
 //! Remote control through a bridge (`gearctl inject --remote`, `gearctl ack --remote`): one
-//! Zenoh query on `gearwatch/<site>/<host>/<machine>/control` carrying a JSON request. A
-//! bridge answers only when it runs with `allow_control` over mutually authenticated
-//! TLS; otherwise it refuses, and the refusal comes back here as an error.
+//! Zenoh query on `gearwatch/<site>/<host>/<machine>/control` carrying a JSON request
+//! ([`request`], the client's side), applied to the local daemons by [`apply`] (the
+//! bridge's side). A bridge applies it only when it runs with `allow_control` over
+//! mutually authenticated TLS; otherwise it refuses, and the refusal comes back to the
+//! client as an error.
 
 use super::session::{self, Role};
 use super::{FleetError, MachineKey};
 use crate::config::fleet::FleetConfig;
 use crate::gear::CrackSpec;
+use crate::ipc::control::{ControlRequest, kind as control_kind};
+use crate::ipc::control_port;
+use crate::ipc::detector::{self, DetectorRequest, kind as detector_kind};
+use crate::ipc::error_chain;
+use iceoryx2::prelude::{Node, ipc};
 use std::time::Duration;
 use zenoh::Wait;
 use zenoh::query::QueryTarget;
@@ -62,4 +69,62 @@ pub fn request(
             seconds: timeout.as_secs_f64(),
         }),
     }
+}
+
+/// The bridge's side: one remote control request (JSON: `{"action": "inject", "depth_mm": ..,
+/// "direction_deg": .., "position_deg": .., "crack_width_mm"?: .., "end_depth_mm"?: ..}`,
+/// `{"action": "clear"}` or `{"action": "ack"}`) applied to the local daemons; the reply's
+/// JSON, or why not.
+pub fn apply(
+    node: &Node<ipc::Service>,
+    machine: &str,
+    body: &str,
+) -> Result<serde_json::Value, String> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields, tag = "action", rename_all = "lowercase")]
+    enum Action {
+        Inject {
+            depth_mm: f64,
+            direction_deg: f64,
+            position_deg: f64,
+            crack_width_mm: Option<f64>,
+            end_depth_mm: Option<f64>,
+        },
+        Clear,
+        Ack,
+    }
+    let a: Action = serde_json::from_str(body).map_err(|e| format!("request {body:?}: {e}"))?;
+    let timeout = Duration::from_secs(5);
+    let req = match a {
+        Action::Ack => {
+            let req = DetectorRequest {
+                kind: detector_kind::ACK,
+                reserved: 0,
+            };
+            let m = detector::request(node, machine, req, timeout).map_err(|e| error_chain(&e))?;
+            return serde_json::from_str(m.text()).map_err(|e| e.to_string());
+        }
+        Action::Clear => ControlRequest {
+            kind: control_kind::CLEAR_CRACK,
+            ..Default::default()
+        },
+        Action::Inject {
+            depth_mm,
+            direction_deg,
+            position_deg,
+            crack_width_mm,
+            end_depth_mm,
+        } => ControlRequest::set_crack(&CrackSpec {
+            depth: depth_mm * 1e-3,
+            direction: direction_deg.to_radians(),
+            position: position_deg.to_radians(),
+            width: crack_width_mm.map(|w| w * 1e-3),
+            end_depth: end_depth_mm.map(|d| d * 1e-3),
+        }),
+    };
+    let r = control_port::request(node, machine, req, timeout).map_err(|e| error_chain(&e))?;
+    if r.ok == 0 {
+        return Err(format!("rejected by the simulator: {}", r.error_text()));
+    }
+    Ok(r.to_json(machine))
 }

@@ -1,6 +1,11 @@
 //! The fleet's scale test (`gearctl fleet-bench`): a load generator standing in for many
 //! machines on one host, and the measuring fleet subscriber.
 //!
+//! The subscriber reads trend records from the hosts' batch keys
+//! (`gearwatch/<site>/<host>/trend-batch`, one message per bridge sweep), as a whole-fleet
+//! view should: per-machine keys cost the receiving Zenoh session a match of every
+//! record's key against every machine's.
+//!
 //! The generator is what a bridge sees of a host's detectors: for each machine a
 //! detector status server (so discovery finds it and status requests are answered), a
 //! trend publisher sending one record per revolution at a fixed rate, and, on some
@@ -86,6 +91,7 @@ pub fn generate(spec: &LoadSpec, stop: &AtomicBool) -> Result<Sent, IpcError> {
     let mut next = t0;
     let mut revolution = 0u64;
     let mut last_burst = t0;
+    let mut last_served = t0;
     let ind = Indicators {
         z_fast: 1.0,
         z_slow: 1.0,
@@ -107,10 +113,15 @@ pub fn generate(spec: &LoadSpec, stop: &AtomicBool) -> Result<Sent, IpcError> {
                 sent.trend += 1;
             }
         }
-        for (s, reply) in servers.iter().zip(&replies) {
-            while let Ok(Some(req)) = s.receive() {
-                let _ = req.send_copy(*reply);
-                sent.status_replies += 1;
+        // Status requests every 10 ms (well inside the bridge's 200 ms timeout), not at
+        // every turn: the generator must not take the CPU the bridge is measured on.
+        if last_served.elapsed() >= Duration::from_millis(10) {
+            last_served = Instant::now();
+            for (s, reply) in servers.iter().zip(&replies) {
+                while let Ok(Some(req)) = s.receive() {
+                    let _ = req.send_copy(*reply);
+                    sent.status_replies += 1;
+                }
             }
         }
         if spec.alarm_machines > 0 && last_burst.elapsed().as_secs_f64() >= spec.burst_every_s {
@@ -182,6 +193,29 @@ struct Tally {
 }
 
 impl Tally {
+    /// One trend record received at `at` (Unix ns).
+    fn record(&mut self, r: &serde_json::Value, at: u64) {
+        let Ok(j) = serde_json::from_value::<TrendJson>(r.clone()) else {
+            return;
+        };
+        let machine_key = format!("{}/{}/{}", r["site"], r["host"], j.machine);
+        self.sequence(&machine_key, "trend", r);
+        let prev = self.last_rev.insert(machine_key, j.revolution);
+        if !self.counting {
+            return;
+        }
+        self.trend += 1;
+        if let Some(p) = prev
+            && j.revolution > p + 1
+        {
+            self.revolution_gaps += j.revolution - p - 1;
+        }
+        let ns = at.saturating_sub(j.unix_ns).max(1);
+        if let Some(h) = &mut self.latency {
+            let _ = h.record(ns / 1000);
+        }
+    }
+
     fn sequence(&mut self, key: &str, kind: &'static str, v: &serde_json::Value) {
         let (Some(id), Some(seq)) = (v["bridge_id"].as_str(), v["bridge_seq"].as_u64()) else {
             return;
@@ -213,10 +247,12 @@ impl Subscriber {
             ..Tally::default()
         }));
         let mut subs = Vec::new();
-        for kind in ["trend", "alarm"] {
+        // Trend records from the hosts' batch keys (one message per bridge sweep),
+        // alarms from the machines' own keys.
+        for (pattern, kind) in [("*/*/trend-batch", "trend"), ("*/*/*/alarm", "alarm")] {
             let t = Arc::clone(&tally);
             let sub = s
-                .declare_subscriber(format!("{ROOT}/*/*/*/{kind}"))
+                .declare_subscriber(format!("{ROOT}/{pattern}"))
                 .callback(move |x: zenoh::sample::Sample| {
                     let at = now_ns();
                     let Ok(v) =
@@ -233,26 +269,12 @@ impl Subscriber {
                         }
                         return;
                     }
-                    let Ok(j) = serde_json::from_value::<TrendJson>(v) else {
-                        return;
-                    };
-                    let prev = t.last_rev.insert(j.machine.clone(), j.revolution);
-                    if !t.counting {
-                        return;
-                    }
-                    t.trend += 1;
-                    if let Some(p) = prev
-                        && j.revolution > p + 1
-                    {
-                        t.revolution_gaps += j.revolution - p - 1;
-                    }
-                    let ns = at.saturating_sub(j.unix_ns).max(1);
-                    if let Some(h) = &mut t.latency {
-                        let _ = h.record(ns / 1000);
+                    for r in v["records"].as_array().into_iter().flatten() {
+                        t.record(r, at);
                     }
                 })
                 .wait()
-                .map_err(|e| FleetError::zenoh(format!("subscribing to {kind}"), e))?;
+                .map_err(|e| FleetError::zenoh(format!("subscribing to {pattern}"), e))?;
             subs.push(sub);
         }
         Ok(Self {

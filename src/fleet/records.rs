@@ -26,6 +26,34 @@ pub fn stamp(
     v
 }
 
+/// `record`'s JSON with the bridge's stamp, serialised in one pass (the trend path: one
+/// per revolution per machine).
+pub fn stamped_text<T: Serialize>(
+    record: &T,
+    key: &MachineKey,
+    bridge_id: &str,
+    seq: u64,
+) -> String {
+    #[derive(Serialize)]
+    struct Stamped<'a, T: Serialize> {
+        #[serde(flatten)]
+        record: &'a T,
+        site: &'a str,
+        host: &'a str,
+        bridge_id: &'a str,
+        bridge_seq: u64,
+    }
+    // cannot fail: records are structs of numbers, strings and options.
+    serde_json::to_string(&Stamped {
+        record,
+        site: &key.site,
+        host: &key.host,
+        bridge_id,
+        bridge_seq: seq,
+    })
+    .unwrap_or_default()
+}
+
 /// The bridge's stamp read back from a record.
 #[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
 pub struct Stamp {
@@ -212,5 +240,9 @@ mod tests {
         let st: Stamp = serde_json::from_value(stamped.clone()).unwrap();
         assert_eq!((st.bridge_id.as_str(), st.bridge_seq), ("b1", 9));
         assert_eq!(stamped["site"], "s");
+        // The one-pass form says the same.
+        let text = stamped_text(&j, &key, "b1", 9);
+        let one: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(one, stamped);
     }
 }

@@ -3,7 +3,7 @@
 //! poller thread) published on change and every [`STATE_EVERY`], its liveliness token,
 //! and the cached status that answers `.../status` queries without waiting on a daemon.
 
-use super::records::{LastAlarm, StateRecord, TrendJson, stamp};
+use super::records::{LastAlarm, StateRecord, TrendJson, stamp, stamped_text};
 use super::{FleetError, MachineKey};
 use crate::detect::{State, StateChange};
 use crate::ipc::control::{ControlReply, ControlRequest, control_service, kind as control_kind};
@@ -122,6 +122,7 @@ impl Watched {
         Ok(())
     }
 
+    /// Stamps and publishes one record.
     fn put(&mut self, kind: Kind, v: serde_json::Value) -> Result<(), FleetError> {
         let i = kind as usize;
         self.seq[i] += 1;
@@ -134,8 +135,9 @@ impl Watched {
         })
     }
 
-    /// Moves the alarms and trend records waiting in shared memory onto Zenoh.
-    pub fn pump(&mut self) -> Result<Moved, FleetError> {
+    /// Moves the alarms and trend records waiting in shared memory onto Zenoh; the
+    /// trend records as published also go to `batch` (the host's batch key).
+    pub fn pump(&mut self, batch: &mut Vec<String>) -> Result<Moved, FleetError> {
         let mut moved = Moved::default();
         let mut alarms = Vec::new();
         if let Some(sub) = &self.alarms {
@@ -179,9 +181,17 @@ impl Watched {
         }
         for r in records {
             if let Some(j) = TrendJson::of(&self.key.machine, &r) {
-                // cannot fail: a struct of numbers and strings.
-                let v = serde_json::to_value(&j).unwrap_or_default();
-                self.put(Kind::Trend, v)?;
+                // Serialised once, straight from the struct (no JSON tree per record).
+                let i = Kind::Trend as usize;
+                self.seq[i] += 1;
+                let text = stamped_text(&j, &self.key, &self.bridge_id, self.seq[i]);
+                self.publishers[i].put(text.as_str()).wait().map_err(|e| {
+                    FleetError::zenoh(
+                        format!("publishing on {}", self.publishers[i].key_expr()),
+                        e,
+                    )
+                })?;
+                batch.push(text);
                 moved.trends += 1;
             }
         }
