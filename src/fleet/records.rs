@@ -219,6 +219,7 @@ mod tests {
     #[test]
     fn a_trend_record_becomes_json_with_nan_as_null_and_reads_back() {
         let ind = Indicators {
+            rms: f64::NAN,
             z_fast: 3.5,
             estimated_depth_mm: Some(1.2),
             depth_range_mm: Some([1.0, 1.4]),

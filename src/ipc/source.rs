@@ -1,18 +1,33 @@
 //! Where a detector's frames come from, as the detector's loop sees it: a
 //! [`FrameSource`] hands over each frame's header and payload with the instant it was
-//! received. Shared memory ([`super::subscribe::FrameSubscriber`]) in production, a Unix
-//! socket ([`super::uds::UdsFrameSource`]) for the benchmark's comparison, Zenoh
-//! (`fleet::frames::ZenohFrameSource`) for a detector on another host: the monitor does
-//! not know which.
+//! received. Shared memory (`FrameSubscriber`, subscribe.rs) in production, a Unix
+//! socket (`UdsFrameSource`, uds.rs) for the benchmark's comparison, Zenoh
+//! (`ZenohFrameSource`, fleet/frames.rs) for a detector on another host: the monitor
+//! does not know which. Also here: what a wait produced ([`Wake`]) and gap counting.
 
-use super::subscribe::Wake;
 use super::{FrameHeader, IpcError};
 use std::time::Duration;
+
+/// How long a busy-polling wait spins before returning to the caller's other work
+/// (status requests, deadlines): short against the 1 s stream deadline, long against a
+/// frame's processing.
+pub const BUSY_SPIN: Duration = Duration::from_millis(1);
+
+/// What waiting for frames produced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// Frames were handled.
+    Frames,
+    /// Nothing arrived within the deadline.
+    Silent,
+    /// A signal interrupted the wait (check the caller's flags).
+    Interrupted,
+}
 
 /// A stream of frames.
 pub trait FrameSource {
     /// Waits until frames arrive or `deadline` passes (zero: a busy poll of at most
-    /// [`super::subscribe::BUSY_SPIN`]), then hands every frame already there to
+    /// [`BUSY_SPIN`]), then hands every frame already there to
     /// `on_frame` in order, with its receive instant (CLOCK_MONOTONIC ns).
     fn wait(
         &mut self,

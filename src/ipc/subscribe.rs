@@ -3,6 +3,7 @@
 //! sequence numbers.
 
 use super::publish::SUBSCRIBER_BUFFER;
+pub use super::source::{BUSY_SPIN, Wake};
 use super::source::{FrameSource, GapCounter};
 use super::{FrameHeader, IpcError, accel_event_service, accel_service};
 use iceoryx2::port::listener::Listener;
@@ -10,22 +11,6 @@ use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use std::time::Duration;
-
-/// How long a busy-polling wait spins before returning to the caller's other work
-/// (status requests, deadlines): short against the 1 s stream deadline, long against a
-/// frame's processing.
-pub const BUSY_SPIN: Duration = Duration::from_millis(1);
-
-/// What waiting for frames produced.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Wake {
-    /// Frames were handled.
-    Frames,
-    /// Nothing arrived within the deadline.
-    Silent,
-    /// A signal interrupted the wait (check the caller's flags).
-    Interrupted,
-}
 
 /// Subscriber + listener of one machine's frames.
 pub struct FrameSubscriber {
