@@ -46,6 +46,19 @@ pub struct FleetTls {
     pub verify_name_on_connect: bool,
 }
 
+impl FleetTls {
+    /// The file settings by key (empty: not set), in the order Zenoh takes them.
+    pub fn files(&self) -> [(&'static str, &str); 5] {
+        [
+            ("root_ca_certificate", &self.root_ca_certificate),
+            ("listen_certificate", &self.listen_certificate),
+            ("listen_private_key", &self.listen_private_key),
+            ("connect_certificate", &self.connect_certificate),
+            ("connect_private_key", &self.connect_private_key),
+        ]
+    }
+}
+
 /// `[fleet]`.
 #[derive(Debug, Clone, Deserialize, PartialEq, Eq)]
 #[serde(deny_unknown_fields, default)]
@@ -195,14 +208,7 @@ impl FleetConfig {
     /// The TLS files named exist (checked when a session opens, not when the config
     /// loads: a simulator sharing the file needs no certificate).
     pub fn check_files(&self) -> Result<(), (String, String)> {
-        let t = &self.tls;
-        for (key, path) in [
-            ("root_ca_certificate", &t.root_ca_certificate),
-            ("listen_certificate", &t.listen_certificate),
-            ("listen_private_key", &t.listen_private_key),
-            ("connect_certificate", &t.connect_certificate),
-            ("connect_private_key", &t.connect_private_key),
-        ] {
+        for (key, path) in self.tls.files() {
             if !path.is_empty() && !std::path::Path::new(path).is_file() {
                 return Err((
                     format!("fleet.tls.{key}"),

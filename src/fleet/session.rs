@@ -52,18 +52,9 @@ pub fn zenoh_config(f: &FleetConfig, role: Role) -> Result<zenoh::Config, FleetE
     set("scouting/gossip/enabled", f.gossip_scouting.to_string())?;
     set("adminspace/enabled", "false".into())?;
     let t = &f.tls;
-    for (key, path) in [
-        ("root_ca_certificate", &t.root_ca_certificate),
-        ("listen_certificate", &t.listen_certificate),
-        ("listen_private_key", &t.listen_private_key),
-        ("connect_certificate", &t.connect_certificate),
-        ("connect_private_key", &t.connect_private_key),
-    ] {
+    for (key, path) in t.files() {
         if !path.is_empty() {
-            set(
-                &format!("transport/link/tls/{key}"),
-                json(&path.as_str().into()),
-            )?;
+            set(&format!("transport/link/tls/{key}"), json(&path.into()))?;
         }
     }
     set("transport/link/tls/enable_mtls", t.enable_mtls.to_string())?;
