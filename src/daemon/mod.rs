@@ -7,12 +7,14 @@
 //!   panic is reported and the daemon stays up.
 //! - [`sim`]: the simulator daemon ([`sim::SimCore`] holds the machine and its control
 //!   logic without ports, so it is tested in-process).
-//! - [`detect`], [`watch`], [`logs`]: the detector daemon, its per-machine loop, and its
-//!   alarm and trend logs.
+//! - [`detect`], [`watch`], `detect_ports.rs`, [`logs`]: the detector daemon, its
+//!   per-machine loop, that loop's iceoryx2 ports (recreated when removed underneath),
+//!   and its alarm and trend logs.
 //! - [`bridge`]: the fleet bridge (gearwatch-bridge), this host's machines onto Zenoh.
 
 pub mod bridge;
 pub mod detect;
+mod detect_ports;
 pub mod logs;
 pub mod sim;
 pub mod watch;

@@ -6,6 +6,7 @@
 //! with `--stamps` every frame's receive and finish instants go out on the stamps
 //! service.
 
+use super::detect_ports::{DetectPorts, Unpublished, watched_services};
 use super::logs::Logs;
 use super::worker::{Worker, take_finished};
 use super::{DaemonError, error_chain};
@@ -14,18 +15,15 @@ use crate::detect::baseline::Baseline;
 use crate::detect::reference::{Reference, reference_for};
 use crate::detect::{Event, Monitor};
 use crate::fleet::frames::ZenohFrameSource;
-use crate::ipc::detector::{
-    self, DetectorRequest, DetectorStatus, ErrorReply, JsonMessage, Latency, kind,
-};
+use crate::ipc::detector::{DetectorStatus, ErrorReply, JsonMessage, Latency, kind};
+use crate::ipc::health::ServiceWatch;
 use crate::ipc::source::FrameSource;
-use crate::ipc::stamps::{FrameStamp, stamp_publisher};
+use crate::ipc::stamps::FrameStamp;
 use crate::ipc::subscribe::{FrameSubscriber, Wake};
-use crate::ipc::trend::{TrendRecord, trend_publisher};
+use crate::ipc::trend::TrendRecord;
 use crate::ipc::uds::UdsFrameSource;
 use crate::ipc::{self, FrameHeader, monotonic_ns};
 use crate::rotor::SimError;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::server::Server;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc as ioxipc;
 use std::path::PathBuf;
@@ -166,13 +164,18 @@ pub struct Watch {
     machine: String,
     cfg: Config,
     path: FramePath,
+    input: FrameInput,
     /// Boxed: the monitor's loop does not know (or care) which transport it reads.
-    source: Box<dyn FrameSource>,
-    stamps: Option<Publisher<ioxipc::Service, FrameStamp, ()>>,
-    server: Server<ioxipc::Service, DetectorRequest, (), JsonMessage, ()>,
-    alarms: Publisher<ioxipc::Service, JsonMessage, ()>,
-    /// One record per revolution on `gearwatch/<m>/trend` (what the fleet bridge reads).
-    trend: Publisher<ioxipc::Service, TrendRecord, ()>,
+    /// `None` while shared-memory services are being recreated.
+    source: Option<Box<dyn FrameSource>>,
+    /// Frames lost by sources replaced since the start (the status counts them all).
+    lost_before: u64,
+    /// `None` while the services are being recreated ([`crate::ipc::health`]).
+    ports: Option<DetectPorts>,
+    services: ServiceWatch,
+    stamps: bool,
+    /// Alarm messages the alarm service could not take yet.
+    unpublished: Unpublished,
     logs: Logs,
     busy_poll: bool,
     /// The reference being built, and for which operating point.
@@ -181,8 +184,20 @@ pub struct Watch {
     baseline_path: Option<PathBuf>,
     loaded: Option<Baseline>,
     saved: bool,
-    // Kept last: the ports above must drop before their node.
-    _node: iceoryx2::node::Node<ioxipc::Service>,
+}
+
+/// The frame source `input` names; shared memory through `node`.
+fn open_source(
+    input: &FrameInput,
+    node: &iceoryx2::node::Node<ioxipc::Service>,
+    machine: &str,
+    cfg: &Config,
+) -> Result<Box<dyn FrameSource>, DaemonError> {
+    Ok(match input {
+        FrameInput::SharedMemory => Box::new(FrameSubscriber::new(node, machine)?),
+        FrameInput::UnixSocket(p) => Box::new(UdsFrameSource::bind(p)?),
+        FrameInput::Zenoh(key) => Box::new(ZenohFrameSource::open(&cfg.fleet, key)?),
+    })
 }
 
 impl Watch {
@@ -196,20 +211,8 @@ impl Watch {
         opts: LoopOptions,
     ) -> Result<Self, DaemonError> {
         let channel = channel_index(&cfg)?;
-        let node = ipc::node(&format!("gearwatch-detect-{machine}"))?;
-        let server = detector::server(&node, machine)?;
-        let alarms = detector::alarm_publisher(&node, machine)?;
-        let trend = trend_publisher(&node, machine)?;
-        let source: Box<dyn FrameSource> = match &opts.input {
-            FrameInput::SharedMemory => Box::new(FrameSubscriber::new(&node, machine)?),
-            FrameInput::UnixSocket(p) => Box::new(UdsFrameSource::bind(p)?),
-            FrameInput::Zenoh(key) => Box::new(ZenohFrameSource::open(&cfg.fleet, key)?),
-        };
-        let stamps = if opts.stamps {
-            Some(stamp_publisher(&node, machine)?)
-        } else {
-            None
-        };
+        let ports = DetectPorts::open(machine, opts.stamps)?;
+        let source = open_source(&opts.input, &ports.node, machine, &cfg)?;
         let loaded = baseline_path
             .as_deref()
             .filter(|p| p.exists())
@@ -226,15 +229,18 @@ impl Watch {
         let mut path = FramePath::new(Monitor::new(machine, cfg.detector.clone()), channel);
         path.transport_only = opts.transport_only;
         path.monitor.keep_summaries();
+        let shm = opts.input == FrameInput::SharedMemory;
         Ok(Self {
             machine: machine.into(),
             path,
             cfg,
-            source,
-            stamps,
-            server,
-            alarms,
-            trend,
+            source: Some(source),
+            lost_before: 0,
+            services: ServiceWatch::new(watched_services(machine, opts.stamps, shm)),
+            ports: Some(ports),
+            stamps: opts.stamps,
+            input: opts.input,
+            unpublished: Unpublished::default(),
             logs,
             busy_poll: opts.busy_poll,
             builder: None,
@@ -242,7 +248,6 @@ impl Watch {
             baseline_path,
             saved: loaded.is_some(),
             loaded,
-            _node: node,
         })
     }
 
@@ -256,11 +261,78 @@ impl Watch {
         self.path.monitor.tick(now, &mut self.path.events);
         self.references();
         self.save_baseline();
+        if self.services.due() {
+            self.check_services();
+        }
         self.serve_requests();
         // Late subscribers (`gearctl alarms`) get the history when connections update.
-        let _ = self.alarms.update_connections();
+        if let Some(p) = &self.ports {
+            let _ = p.alarms.update_connections();
+        }
         self.publish_events();
         Ok(())
+    }
+
+    /// Every few seconds: are the services still there? When one was removed
+    /// underneath (its files deleted from /dev/shm) or recreated by the simulator,
+    /// drop every port (and a shared-memory frame source) and open them again; the
+    /// state reads NOT_OK meanwhile, and alarm messages wait for the alarm service.
+    fn check_services(&mut self) {
+        let lost = match self.services.lost(self.ports.as_ref().map(|p| &p.node)) {
+            Ok(l) => l,
+            Err(e) => {
+                tracing::error!(machine = %self.machine, "checking the iceoryx2 services failed: {}", error_chain(&e));
+                return;
+            }
+        };
+        if lost.is_empty() {
+            return;
+        }
+        if self.ports.take().is_some() {
+            tracing::error!(
+                machine = %self.machine, lost = ?lost,
+                "iceoryx2 services removed underneath (files deleted from /dev/shm?); recreating them"
+            );
+            if self.input == FrameInput::SharedMemory
+                && let Some(s) = self.source.take()
+            {
+                self.lost_before += s.lost();
+            }
+            self.path
+                .monitor
+                .set_services_lost(true, &mut self.path.events);
+        }
+        match self.services.prepare_reopen() {
+            Ok(true) => {}
+            Ok(false) => return, // a stale description is cleared at the next check
+            Err(e) => {
+                tracing::error!(machine = %self.machine, "preparing to recreate the services failed: {}", error_chain(&e));
+                return;
+            }
+        }
+        let reopened = DetectPorts::open(&self.machine, self.stamps).and_then(|p| {
+            if self.source.is_none() {
+                self.source = Some(open_source(&self.input, &p.node, &self.machine, &self.cfg)?);
+            }
+            Ok(p)
+        });
+        match reopened {
+            Ok(p) => {
+                self.ports = Some(p);
+                tracing::warn!(
+                    machine = %self.machine, unpublished_alarms = self.unpublished.len(),
+                    "iceoryx2 services recreated; monitoring again"
+                );
+                self.path
+                    .monitor
+                    .set_services_lost(false, &mut self.path.events);
+            }
+            Err(e) => tracing::error!(
+                machine = %self.machine,
+                "recreating the iceoryx2 services failed (retrying): {}",
+                error_chain(&e)
+            ),
+        }
     }
 
     /// Waits for frames (100 ms deadline; none with busy polling) and processes them.
@@ -270,8 +342,13 @@ impl Watch {
         } else {
             Duration::from_millis(100)
         };
+        let (Some(source), Some(ports)) = (self.source.as_mut(), self.ports.as_ref()) else {
+            // Services being recreated: nothing to read; wait as a deadline would.
+            std::thread::sleep(deadline.max(Duration::from_millis(20)));
+            return Ok(Wake::Silent);
+        };
         let path = &mut self.path;
-        let (stamps, trend) = (&self.stamps, &self.trend);
+        let (stamps, trend) = (&ports.stamps, &ports.trend);
         let mut handle = |h: &FrameHeader, p: &[f32], at: u64| {
             let st = path.on_frame(h, p, at);
             let (seq, op) = path.monitor.latest_frame();
@@ -291,7 +368,7 @@ impl Watch {
                 let _ = p.send_copy(st);
             }
         };
-        Ok(self.source.wait(deadline, &mut handle)?)
+        Ok(source.wait(deadline, &mut handle)?)
     }
 
     /// Starts the reference the monitor wants; hands a finished one over. A monitor
@@ -353,7 +430,7 @@ impl Watch {
         DetectorStatus {
             monitor: self.path.monitor.status(),
             processing_latency_us: self.path.latency,
-            frames_lost: self.source.lost(),
+            frames_lost: self.lost_before + self.source.as_ref().map_or(0, |s| s.lost()),
             frames_rejected: self.path.rejected,
             frame_to_decision_us: self.path.frame_to_decision_us,
         }
@@ -361,8 +438,16 @@ impl Watch {
 
     /// Answers status and acknowledgement requests.
     fn serve_requests(&mut self) {
+        let Some(ports) = self.ports.take() else {
+            return;
+        };
+        self.answer(&ports);
+        self.ports = Some(ports);
+    }
+
+    fn answer(&mut self, ports: &DetectPorts) {
         loop {
-            let req = match self.server.receive() {
+            let req = match ports.server.receive() {
                 Ok(Some(r)) => r,
                 Ok(None) => return,
                 Err(e) => {
@@ -394,8 +479,16 @@ impl Watch {
     }
 
     /// Writes the monitor's events: alarm lines to the log (synced) then the alarm
-    /// service; trend lines to the trend log.
+    /// service (kept in order while the service is being recreated); trend lines to
+    /// the trend log.
     fn publish_events(&mut self) {
+        self.write_events();
+        if let Some(p) = &self.ports {
+            self.unpublished.flush(&p.alarms);
+        }
+    }
+
+    fn write_events(&mut self) {
         for e in self.path.events.drain(..) {
             match e {
                 Event::Change(c) => {
@@ -410,11 +503,7 @@ impl Watch {
                         tracing::error!(machine = %self.machine, "alarm log write failed: {err}");
                     }
                     match JsonMessage::new(true, &line) {
-                        Ok(m) => {
-                            if let Err(err) = self.alarms.send_copy(m) {
-                                tracing::error!(machine = %self.machine, "alarm publish failed: {err}");
-                            }
-                        }
+                        Ok(m) => self.unpublished.push(m),
                         Err(err) => {
                             tracing::error!(machine = %self.machine, "alarm not published: {err}")
                         }

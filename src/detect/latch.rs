@@ -62,6 +62,9 @@ pub enum Reason {
     WaitingForFrames,
     /// Frames stopped for longer than the deadline.
     NoFrames { deadline_s: f64 },
+    /// The daemon's iceoryx2 services were removed underneath it and are being
+    /// recreated (what it reads or reports meanwhile cannot be trusted to arrive).
+    ServicesLost,
     /// The tachometer reads a speed outside the modelled range.
     SpeedOutOfRange { speed_rpm: f64, range: [f64; 2] },
     /// The healthy model for this operating point is being built.
@@ -88,6 +91,9 @@ impl fmt::Display for Reason {
         match *self {
             Reason::WaitingForFrames => f.write_str("waiting for frames"),
             Reason::NoFrames { deadline_s } => write!(f, "no frame for more than {deadline_s} s"),
+            Reason::ServicesLost => f.write_str(
+                "iceoryx2 services removed underneath the detector (files deleted from /dev/shm); recreating them",
+            ),
             Reason::SpeedOutOfRange {
                 speed_rpm,
                 range: [lo, hi],

@@ -97,6 +97,8 @@ pub struct Monitor {
     /// Frames in a row off the reference's operating point.
     off_point: u32,
     last_frame_at: Option<f64>,
+    /// The daemon's services were removed underneath it (see `set_services_lost`).
+    services_lost: bool,
     reported: State,
     /// When the reported state was entered (the time of its state-change record; the
     /// monitor's creation for the NOT_OK it starts in).
@@ -129,6 +131,7 @@ impl Monitor {
             prev_start: None,
             off_point: 0,
             last_frame_at: None,
+            services_lost: false,
             reported: State::NotOk,
             since: Some(now_rfc3339()),
             summaries: None,
@@ -258,6 +261,20 @@ impl Monitor {
             && now - t > self.cfg.frame_deadline_s
         {
             self.feed = Feed::Stale;
+            self.held = None;
+            self.resynchronise();
+        }
+        self.emit_if_changed(out);
+    }
+
+    /// The daemon lost its iceoryx2 services (removed underneath it) or has them back:
+    /// NOT_OK while they are lost, and the averages restart, as after a stall.
+    pub fn set_services_lost(&mut self, lost: bool, out: &mut Vec<Event>) {
+        if self.services_lost == lost {
+            return;
+        }
+        self.services_lost = lost;
+        if lost {
             self.held = None;
             self.resynchronise();
         }
@@ -460,6 +477,9 @@ impl Monitor {
     /// then the latch.
     fn effective(&self) -> (State, Reason) {
         let c = &self.cfg;
+        if self.services_lost {
+            return (State::NotOk, Reason::ServicesLost);
+        }
         match self.feed {
             Feed::Stale => {
                 return (

@@ -76,12 +76,25 @@ fn not_ok_reasons_follow_the_input_and_the_stage() {
         reason(&m)
     );
 
+    // Services removed underneath the daemon outrank everything; their return gives
+    // the stage's reason back.
+    m.set_services_lost(true, &mut out);
+    assert_eq!(reason(&m), Reason::ServicesLost.to_string());
+    m.push_frame(&frame(4, 1000.0, &x), 2.1, &mut out);
+    assert_eq!(reason(&m), Reason::ServicesLost.to_string());
+    m.set_services_lost(false, &mut out);
+    assert!(
+        reason(&m).starts_with("reference not ready"),
+        "{}",
+        reason(&m)
+    );
+
     // Nothing left NOT_OK, so no state change was emitted.
     assert!(
         out.iter().all(|e| !matches!(e, Event::Change(_))),
         "{out:?}"
     );
-    assert_eq!(m.status().frames_processed, 4);
+    assert_eq!(m.status().frames_processed, 5);
 }
 
 #[test]

@@ -20,7 +20,8 @@
 //! frame-source trait a detector reads through, gap counting), [`publish`]
 //! ([`publish::FramePublisher`]), [`subscribe`] ([`subscribe::FrameSubscriber`]),
 //! [`control`] and [`control_port`] (the simulator's control request/reply, its server
-//! and one round trip), [`discovery`] (the machines running on this host), [`detector`] (status/ack, the alarm service, the typed
+//! and one round trip), [`discovery`] (the machines running on this host), [`health`]
+//! (whether a daemon's services still exist; clearing one removed underneath it), [`detector`] (status/ack, the alarm service, the typed
 //! [`detector::DetectorStatus`]), [`stamps`] (per-frame timestamps for latency
 //! benchmarks), [`trend`] (one fixed-size record per revolution, for the fleet
 //! bridge), [`uds`] (frames over a Unix socket, the benchmark's comparison
@@ -32,6 +33,7 @@ pub mod detector;
 pub mod discovery;
 mod errors;
 pub mod frame;
+pub mod health;
 pub mod publish;
 pub mod source;
 pub mod stamps;

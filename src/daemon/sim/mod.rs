@@ -8,6 +8,10 @@
 //! config's runtime-changeable values (operating speed and load, simulation.noise_snr_db);
 //! a bad file is refused and logged, and the daemon keeps its old config.
 //!
+//! Every two seconds it checks that its services still exist; services removed
+//! underneath (files deleted from /dev/shm) are recreated in place
+//! ([`crate::ipc::health`]).
+//!
 //! [`SimCore`] (`core.rs`) is the machine and its control logic without ports, tested
 //! in-process; [`SimDaemon`] here adds the publisher, the control server and pacing.
 
@@ -15,11 +19,12 @@ mod core;
 
 pub use self::core::{Change, MachineState, Prepared, Requested, SimCore};
 use super::{DaemonError, Signals, error_chain, machine_name};
-use crate::ipc::control::{ControlReply, ControlRequest};
+use crate::ipc::control::{ControlReply, ControlRequest, control_service};
+use crate::ipc::health::{ServiceWatch, Watched};
 use crate::ipc::{self, control_port, publish::FramePublisher};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::server::Server;
-use iceoryx2::prelude::ipc as ioxipc;
+use iceoryx2::prelude::{MessagingPattern, ipc as ioxipc};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -85,16 +90,51 @@ impl Default for SimSettings {
 
 type PendingRequest = ActiveRequest<ioxipc::Service, ControlRequest, (), ControlReply, ()>;
 
+/// The simulator's iceoryx2 ports, opened together and dropped together (so that a
+/// service removed underneath can be recreated: see [`crate::ipc::health`]).
+struct SimPorts {
+    publisher: FramePublisher,
+    server: Server<ioxipc::Service, ControlRequest, (), ControlReply, ()>,
+    // Kept last: the ports above must drop before their node.
+    node: iceoryx2::node::Node<ioxipc::Service>,
+}
+
+impl SimPorts {
+    fn open(machine: &str, channels: usize, samples: usize) -> Result<Self, DaemonError> {
+        let node = ipc::node(&format!("gearwatch-sim-{machine}"))?;
+        let publisher = FramePublisher::new(&node, machine, channels, samples)?;
+        let server = control_port::server(&node, machine)?;
+        Ok(Self {
+            publisher,
+            server,
+            node,
+        })
+    }
+}
+
+/// The services the simulator checks are still there.
+fn watched_services(machine: &str) -> Vec<Watched> {
+    vec![
+        Watched::new(
+            ipc::accel_service(machine),
+            MessagingPattern::PublishSubscribe,
+        ),
+        Watched::new(ipc::accel_event_service(machine), MessagingPattern::Event),
+        Watched::new(control_service(machine), MessagingPattern::RequestResponse),
+    ]
+}
+
 /// The simulator daemon: [`SimCore`] plus its ports and pacing.
 pub struct SimDaemon {
     core: SimCore,
     machine: String,
-    publisher: FramePublisher,
-    server: Server<ioxipc::Service, ControlRequest, (), ControlReply, ()>,
+    /// `None` while the services are being recreated; the machine runs on meanwhile.
+    ports: Option<SimPorts>,
+    services: ServiceWatch,
+    /// Frames computed while no ports were open (not published).
+    unpublished: u64,
     /// The requester waiting for the change in preparation.
     pending: Option<PendingRequest>,
-    // Kept last: the ports above must drop before their node.
-    _node: iceoryx2::node::Node<ioxipc::Service>,
 }
 
 impl SimDaemon {
@@ -102,10 +142,8 @@ impl SimDaemon {
     pub fn new(settings: SimSettings) -> Result<Self, DaemonError> {
         let core = SimCore::new(settings)?;
         let machine = machine_name(core.config(), core.settings.machine.as_deref())?;
-        let node = ipc::node(&format!("gearwatch-sim-{machine}"))?;
         let nch = core.sim.channels();
-        let publisher = FramePublisher::new(&node, &machine, nch, core.settings.frame_samples)?;
-        let server = control_port::server(&node, &machine)?;
+        let ports = SimPorts::open(&machine, nch, core.settings.frame_samples)?;
         tracing::info!(
             machine = %machine, channels = nch, samples = core.settings.frame_samples,
             sample_rate_hz = core.sim.sample_rate(), plant = !core.settings.ideal,
@@ -113,11 +151,11 @@ impl SimDaemon {
         );
         Ok(Self {
             core,
+            services: ServiceWatch::new(watched_services(&machine)),
             machine,
-            publisher,
-            server,
+            ports: Some(ports),
+            unpublished: 0,
             pending: None,
-            _node: node,
         })
     }
 
@@ -129,6 +167,9 @@ impl SimDaemon {
             self.finish_changes();
             if signals.take_reload() {
                 self.reload();
+            }
+            if self.services.due() {
+                self.check_services();
             }
             self.serve_control()?;
             self.publish()?;
@@ -166,10 +207,65 @@ impl SimDaemon {
         }
     }
 
+    /// Every few seconds: are the services still there? When one was removed
+    /// underneath (its files deleted from /dev/shm), drop every port and open them
+    /// again; the machine keeps running, and frames computed meanwhile are counted,
+    /// not published.
+    fn check_services(&mut self) {
+        let lost = match self.services.lost(self.ports.as_ref().map(|p| &p.node)) {
+            Ok(l) => l,
+            Err(e) => {
+                tracing::error!("checking the iceoryx2 services failed: {}", error_chain(&e));
+                return;
+            }
+        };
+        if lost.is_empty() {
+            return;
+        }
+        if self.ports.take().is_some() {
+            // The requester of a change in preparation is on the lost service.
+            self.pending = None;
+            tracing::error!(
+                machine = %self.machine, lost = ?lost,
+                "iceoryx2 services removed underneath (files deleted from /dev/shm?); recreating them"
+            );
+        }
+        match self.services.prepare_reopen() {
+            Ok(true) => {}
+            Ok(false) => return, // a stale description is cleared at the next check
+            Err(e) => {
+                tracing::error!(
+                    "preparing to recreate the services failed: {}",
+                    error_chain(&e)
+                );
+                return;
+            }
+        }
+        let (nch, samples) = (self.core.sim.channels(), self.core.settings.frame_samples);
+        match SimPorts::open(&self.machine, nch, samples) {
+            Ok(p) => {
+                self.ports = Some(p);
+                tracing::warn!(
+                    machine = %self.machine, unpublished_frames = self.unpublished,
+                    "iceoryx2 services recreated; publishing again"
+                );
+                self.unpublished = 0;
+            }
+            Err(e) => tracing::error!(
+                machine = %self.machine,
+                "recreating the iceoryx2 services failed (retrying): {}",
+                error_chain(&e)
+            ),
+        }
+    }
+
     /// Answers the control requests that arrived.
     fn serve_control(&mut self) -> Result<(), DaemonError> {
+        let Some(ports) = &self.ports else {
+            return Ok(());
+        };
         loop {
-            let req = match self.server.receive() {
+            let req = match ports.server.receive() {
                 Ok(Some(req)) => req,
                 Ok(None) => return Ok(()),
                 Err(e) => {
@@ -191,8 +287,13 @@ impl SimDaemon {
     /// Runs one frame and publishes it in place in shared memory.
     fn publish(&mut self) -> Result<(), DaemonError> {
         let (header, block) = self.core.next_frame();
+        let Some(ports) = &mut self.ports else {
+            self.unpublished += 1;
+            return Ok(());
+        };
         let s = header.samples as usize;
-        self.publisher
+        ports
+            .publisher
             .publish(header, |i| block.channels[i / s][i % s] as f32)?;
         Ok(())
     }

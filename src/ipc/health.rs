@@ -1,0 +1,186 @@
+//! Whether a daemon's iceoryx2 services still exist, and clearing what is left of one
+//! that was removed underneath it.
+//!
+//! Deleting a prefix's files in /dev/shm (systemd's `RemoveIPC=yes` when the user's last
+//! session ends, or a cleanup script) leaves running processes connected: their mappings
+//! outlive the unlinked files, so frames still flow between a simulator and a detector
+//! that were already connected. But nobody else can open the services any more: the
+//! static service description in iceoryx2's root directory (/tmp/iceoryx2) survives
+//! without its dynamic part, and an open waits for the creation timeout and fails
+//! (`HangsInCreation`). `gearctl status` and `inject` then answer "no simulator".
+//!
+//! A daemon therefore calls [`ServiceWatch::check`] every few seconds. It asks iceoryx2
+//! for each of the daemon's services. A service counts as lost when it is gone, when its
+//! dynamic part is gone, or when the daemon's node is no longer attached to it: the
+//! service was recreated by another process. The daemon then drops its ports, clears a
+//! stale description with [`clear_stale`], and opens its services again. Recreating in
+//! place, rather than exiting for a supervisor to restart, keeps the detector's baseline
+//! and alarm state and the simulator's machine state (docs/operations.md).
+
+use super::{IpcError, service_name};
+use iceoryx2::prelude::*;
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+/// How often a daemon checks its services.
+pub const CHECK_EVERY: Duration = Duration::from_secs(2);
+
+/// One service a daemon owns or reads.
+#[derive(Debug, Clone)]
+pub struct Watched {
+    pub name: String,
+    pub pattern: MessagingPattern,
+}
+
+impl Watched {
+    pub fn new(name: impl Into<String>, pattern: MessagingPattern) -> Self {
+        Self {
+            name: name.into(),
+            pattern,
+        }
+    }
+}
+
+/// What iceoryx2 knows of one service, seen from one node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Presence {
+    /// The service exists and the node is attached to it.
+    Attached,
+    /// The service exists but the node is not attached (it was recreated by another
+    /// process after this node's copy was removed).
+    Detached,
+    /// Only the static description is left; its dynamic part was removed.
+    Stale,
+    /// No trace of the service.
+    Gone,
+}
+
+/// The presence of `svc` for the node with id `node` (`None`: no node, so never
+/// attached).
+pub fn presence(
+    cfg: &Config,
+    svc: &Watched,
+    node: Option<&iceoryx2::identifiers::UniqueNodeId>,
+) -> Result<Presence, IpcError> {
+    let name = service_name(&svc.name)?;
+    let details = ipc::Service::details(&name, cfg, svc.pattern)
+        .map_err(|e| IpcError::failed(format!("looking up {}", svc.name), e))?;
+    Ok(match details {
+        None => Presence::Gone,
+        Some(d) => match d.dynamic_details {
+            None => Presence::Stale,
+            Some(dd) => {
+                let attached = node.is_some_and(|id| dd.nodes.iter().any(|n| n.node_id() == id));
+                if attached {
+                    Presence::Attached
+                } else {
+                    Presence::Detached
+                }
+            }
+        },
+    })
+}
+
+/// Removes the static description of `svc` when its dynamic part is gone, so that the
+/// service can be created again. Returns whether a file was removed. Looks again just
+/// before removing, so a service that was recreated meanwhile is left alone.
+pub fn clear_stale(cfg: &Config, svc: &Watched) -> Result<bool, IpcError> {
+    let name = service_name(&svc.name)?;
+    let Some(d) = ipc::Service::details(&name, cfg, svc.pattern)
+        .map_err(|e| IpcError::failed(format!("looking up {}", svc.name), e))?
+    else {
+        return Ok(false);
+    };
+    if d.dynamic_details.is_some() {
+        return Ok(false);
+    }
+    let g = &cfg.global;
+    let file = format!(
+        "{}/{}{}{}",
+        text(g.service_dir().as_bytes()),
+        text(g.prefix.as_bytes()),
+        d.static_details.service_hash(),
+        text(g.service.static_config_storage_suffix.as_bytes()),
+    );
+    match std::fs::remove_file(&file) {
+        Ok(()) => {
+            tracing::warn!(service = %svc.name, "removed the stale service description {file}");
+            Ok(true)
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(IpcError::failed(
+            format!("removing the stale description of {} ({file})", svc.name),
+            e,
+        )),
+    }
+}
+
+fn text(b: &[u8]) -> std::borrow::Cow<'_, str> {
+    String::from_utf8_lossy(b)
+}
+
+/// A daemon's periodic check of its services.
+#[derive(Debug)]
+pub struct ServiceWatch {
+    services: Vec<Watched>,
+    every: Duration,
+    next: Instant,
+    /// Services seen stale at the previous check: a description without its dynamic
+    /// part for a whole check interval is not a creation in progress (that takes at
+    /// most iceoryx2's creation timeout, 1 s), so it is cleared at the next check.
+    stale: BTreeSet<String>,
+}
+
+impl ServiceWatch {
+    pub fn new(services: Vec<Watched>) -> Self {
+        Self {
+            services,
+            every: CHECK_EVERY,
+            next: Instant::now() + CHECK_EVERY,
+            stale: BTreeSet::new(),
+        }
+    }
+
+    /// Whether a check is due; moves the next one on when it is.
+    pub fn due(&mut self) -> bool {
+        let now = Instant::now();
+        if now < self.next {
+            return false;
+        }
+        self.next = now + self.every;
+        true
+    }
+
+    /// The services `node` has lost (empty: all attached). `node` is `None` while the
+    /// daemon has no ports open.
+    pub fn lost(&self, node: Option<&Node<ipc::Service>>) -> Result<Vec<String>, IpcError> {
+        let cfg = super::config()?;
+        let id = node.map(|n| n.id());
+        let mut lost = Vec::new();
+        for s in &self.services {
+            if presence(&cfg, s, id)? != Presence::Attached {
+                lost.push(s.name.clone());
+            }
+        }
+        Ok(lost)
+    }
+
+    /// Before reopening: clears the descriptions that were stale at the previous check
+    /// too; returns whether every service can now be opened or created without waiting
+    /// for iceoryx2's creation timeout (none is stale).
+    pub fn prepare_reopen(&mut self) -> Result<bool, IpcError> {
+        let cfg = super::config()?;
+        let mut stale_now = BTreeSet::new();
+        for s in &self.services {
+            if presence(&cfg, s, None)? == Presence::Stale {
+                if self.stale.contains(&s.name) && clear_stale(&cfg, s)? {
+                    continue;
+                }
+                stale_now.insert(s.name.clone());
+            }
+        }
+        let ready = stale_now.is_empty();
+        self.stale = stale_now;
+        Ok(ready)
+    }
+}
