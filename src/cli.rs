@@ -9,6 +9,17 @@
 use crate::gear::CrackSpec;
 pub use crate::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 
+/// `--iox-prefix`: this process's iceoryx2 resource prefix. Overrides the config's
+/// `ipc.prefix`, which overrides `GEARWATCH_IOX_PREFIX`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct PrefixArg {
+    /// iceoryx2 resource prefix (two installations on one host with different prefixes
+    /// do not see each other) [default: ipc.prefix from the config, else
+    /// $GEARWATCH_IOX_PREFIX, else iceoryx2's iox2_]
+    #[arg(long = "iox-prefix", value_name = "PREFIX", global = true)]
+    pub iox_prefix: Option<String>,
+}
+
 /// Crack flags.
 #[derive(Debug, Clone, Default, clap::Args, serde::Serialize, serde::Deserialize, PartialEq)]
 pub struct CrackArgs {

@@ -40,6 +40,8 @@ struct Args {
     /// Also publish this machine's acceleration frames on Zenoh (repeat).
     #[arg(long, value_name = "MACHINE")]
     forward_frames: Vec<String>,
+    #[command(flatten)]
+    prefix: gearwatch::cli::PrefixArg,
 }
 
 fn main() -> std::process::ExitCode {
@@ -53,6 +55,7 @@ fn main() -> std::process::ExitCode {
             connect: a.connect,
             allow_control: a.allow_control,
             forward_frames: a.forward_frames,
+            iox_prefix: a.prefix.iox_prefix,
         };
         Ok(bridge::run(settings, &Signals::install()?)?)
     })

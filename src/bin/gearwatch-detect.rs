@@ -59,6 +59,8 @@ struct Args {
     /// Pin the daemon to this CPU (sched_setaffinity).
     #[arg(long)]
     cpu: Option<usize>,
+    #[command(flatten)]
+    prefix: gearwatch::cli::PrefixArg,
 }
 
 fn main() -> std::process::ExitCode {
@@ -90,6 +92,7 @@ fn main() -> std::process::ExitCode {
             transport_only: a.transport_only,
             cpu: a.cpu,
             connect: a.connect,
+            iox_prefix: a.prefix.iox_prefix,
         };
         Ok(detect::run(settings, &Signals::install()?)?)
     })

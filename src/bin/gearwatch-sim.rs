@@ -39,6 +39,8 @@ struct Args {
     /// Samples per channel per frame.
     #[arg(long, default_value_t = 1024)]
     frame_samples: usize,
+    #[command(flatten)]
+    prefix: gearwatch::cli::PrefixArg,
 }
 
 fn main() -> std::process::ExitCode {
@@ -53,6 +55,7 @@ fn main() -> std::process::ExitCode {
             noise_snr_db: a.noise_snr_db,
             no_noise: a.no_noise,
             frame_samples: a.frame_samples,
+            iox_prefix: a.prefix.iox_prefix,
         };
         Ok(sim::run(settings, &Signals::install()?)?)
     })

@@ -60,6 +60,32 @@ pub struct Config {
     /// `[fleet]` (optional): Zenoh across hosts.
     #[serde(default)]
     pub fleet: fleet::FleetConfig,
+    /// `[ipc]` (optional): this installation's iceoryx2 resources.
+    #[serde(default)]
+    pub ipc: IpcConfig,
+}
+
+/// `[ipc]`: which iceoryx2 resources this installation uses.
+#[derive(Debug, Clone, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct IpcConfig {
+    /// iceoryx2's resource prefix (`global.prefix`): two installations on one host with
+    /// different prefixes do not see each other. Overrides `GEARWATCH_IOX_PREFIX`; the
+    /// daemons' `--iox-prefix` overrides it.
+    pub prefix: Option<String>,
+}
+
+/// Whether `p` can be an iceoryx2 resource prefix (it starts every file name the
+/// installation creates in /dev/shm and /tmp/iceoryx2): 1 to 64 letters, digits, '-',
+/// '_' or '.'. The reason when not.
+pub fn check_iox_prefix(p: &str) -> Result<(), String> {
+    let ok_char = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
+    if p.is_empty() || p.len() > 64 || !p.chars().all(ok_char) || p.starts_with('.') {
+        return Err(format!(
+            "{p:?}: not a valid iceoryx2 prefix (1 to 64 letters, digits, '-', '_' or '.', not starting with '.')"
+        ));
+    }
+    Ok(())
 }
 
 /// `[damping]`.

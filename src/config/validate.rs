@@ -205,6 +205,11 @@ impl Config {
         if let Err((k, r)) = self.fleet.validate() {
             v.fail(k, r);
         }
+        if let Some(p) = &self.ipc.prefix
+            && let Err(r) = super::check_iox_prefix(p)
+        {
+            v.fail("ipc.prefix".into(), r);
+        }
         v.result()
     }
 }

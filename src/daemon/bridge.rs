@@ -41,6 +41,8 @@ pub struct BridgeSettings {
     pub connect: Vec<String>,
     pub allow_control: bool,
     pub forward_frames: Vec<String>,
+    /// `--iox-prefix` (see [`super::use_prefix`]).
+    pub iox_prefix: Option<String>,
 }
 
 impl BridgeSettings {
@@ -108,6 +110,7 @@ impl Bridge {
     /// Loads the settings and opens the Zenoh session and the iceoryx2 node.
     pub fn new(s: &BridgeSettings) -> Result<Self, DaemonError> {
         let cfg = Config::load(s.config.as_deref())?;
+        super::use_prefix(s.iox_prefix.as_deref(), &cfg)?;
         let fleet = s.fleet(&cfg)?;
         let host = host_name(&fleet.host);
         let session = session::open(&fleet, Role::Bridge)?;

@@ -45,6 +45,8 @@ pub struct DetectSettings {
     pub cpu: Option<usize>,
     /// Zenoh endpoints for a Zenoh input (override `fleet.connect`).
     pub connect: Vec<String>,
+    /// `--iox-prefix` (see [`super::use_prefix`]).
+    pub iox_prefix: Option<String>,
 }
 
 /// Pause before a failed machine loop is started again.
@@ -70,6 +72,7 @@ impl DetectDaemon {
     pub fn new(settings: DetectSettings) -> Result<Self, DaemonError> {
         let mut cfg = Config::load(settings.config.as_deref())?;
         channel_index(&cfg)?;
+        super::use_prefix(settings.iox_prefix.as_deref(), &cfg)?;
         if !settings.connect.is_empty() {
             cfg.fleet.connect = settings.connect.clone();
             cfg.fleet

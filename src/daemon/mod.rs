@@ -107,6 +107,16 @@ impl Signals {
 
 pub use crate::ipc::error_chain;
 
+/// Sets this process's iceoryx2 prefix: `--iox-prefix` when given, else the config's
+/// `ipc.prefix`, else `GEARWATCH_IOX_PREFIX` stays in force. Before any node is made.
+pub fn use_prefix(flag: Option<&str>, cfg: &crate::config::Config) -> Result<(), DaemonError> {
+    match flag {
+        Some(p) => crate::ipc::set_prefix(Some(p), "--iox-prefix")?,
+        None => crate::ipc::set_prefix(cfg.ipc.prefix.as_deref(), "ipc.prefix")?,
+    }
+    Ok(())
+}
+
 /// Pins the calling thread (and the threads it starts afterwards) to CPU `cpu`
 /// (`sched_setaffinity`): latency benchmarks put the publisher and the detector on
 /// different cores. A CPU this process may not use is an error naming it.

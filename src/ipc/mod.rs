@@ -132,16 +132,42 @@ pub fn accel_event_service(machine: &str) -> String {
     format!("gearwatch/{machine}/accel-event")
 }
 
-/// The iceoryx2 configuration in use: the global one, with the prefix from
-/// [`PREFIX_ENV`] when set.
+/// This process's prefix when set by a flag or a config key (see [`set_prefix`]).
+static PREFIX: std::sync::RwLock<Option<String>> = std::sync::RwLock::new(None);
+
+/// Sets this process's iceoryx2 prefix from a flag or the config's `ipc.prefix`; it
+/// overrides [`PREFIX_ENV`] for every node and lookup made afterwards. `None` leaves the
+/// environment variable (or iceoryx2's default) in force. Called by the daemons and
+/// gearctl at start, before any node exists.
+pub fn set_prefix(p: Option<&str>, what: &str) -> Result<(), IpcError> {
+    if let Some(p) = p {
+        crate::config::check_iox_prefix(p).map_err(|reason| IpcError::Invalid {
+            what: what.into(),
+            reason,
+        })?;
+    }
+    if let Some(p) = p {
+        *PREFIX.write().unwrap_or_else(|e| e.into_inner()) = Some(p.to_string());
+    }
+    Ok(())
+}
+
+/// The prefix in use: [`set_prefix`]'s, else [`PREFIX_ENV`]'s, else `None` (iceoryx2's
+/// default, `iox2_`).
+pub fn prefix() -> Option<String> {
+    let set = PREFIX.read().unwrap_or_else(|e| e.into_inner()).clone();
+    set.or_else(|| std::env::var(PREFIX_ENV).ok())
+}
+
+/// The iceoryx2 configuration in use: the global one, with [`prefix`].
 pub fn config() -> Result<Config, IpcError> {
     // iceoryx2 warns on every start that it found no config file; gearwatch ships none on
     // purpose (its defaults are what we want), so only errors are worth printing.
     set_log_level(LogLevel::Error);
     let mut cfg = Config::global_config().clone();
-    if let Ok(p) = std::env::var(PREFIX_ENV) {
+    if let Some(p) = prefix() {
         cfg.global.prefix = FileName::new(p.as_bytes()).map_err(|_| IpcError::Invalid {
-            what: format!("{PREFIX_ENV}={p:?}"),
+            what: format!("iceoryx2 prefix {p:?} (flag, ipc.prefix or {PREFIX_ENV})"),
             reason: "not a valid file name prefix (letters, digits, '-', '_', '.')".into(),
         })?;
     }

@@ -478,11 +478,12 @@ pub fn run(a: BenchArgs) -> Result<()> {
     // Its own iceoryx2 resources, under the caller's prefix if one is set.
     let prefix = format!(
         "{}gwbench{}_",
-        std::env::var(ipc::PREFIX_ENV).unwrap_or_default(),
+        ipc::prefix().unwrap_or_default(),
         std::process::id()
     );
     // SAFETY: set before this process starts any thread.
     unsafe { std::env::set_var(ipc::PREFIX_ENV, &prefix) };
+    ipc::set_prefix(Some(&prefix), "the bench's prefix")?;
     let (dir, temp) = match &a.dir {
         Some(d) => (d.clone(), false),
         None => (

@@ -85,6 +85,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let prefix = format!("gwdemo{}_", std::process::id());
     // SAFETY: set before any thread of this process exists.
     unsafe { std::env::set_var(ipc::PREFIX_ENV, &prefix) };
+    ipc::set_prefix(Some(&prefix), "the demo's prefix")?;
     let cfg = Config::embedded();
     let machine = cfg.machine.name.clone();
     let fs = cfg.simulation.output_rate_hz;

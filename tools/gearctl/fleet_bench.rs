@@ -175,7 +175,7 @@ pub fn run(a: FleetBenchArgs) -> Result<()> {
     );
     let prefix = format!(
         "{}gwfleet{}_",
-        std::env::var(ipc::PREFIX_ENV).unwrap_or_default(),
+        ipc::prefix().unwrap_or_default(),
         std::process::id()
     );
     let bin = std::env::current_exe()?

@@ -22,7 +22,7 @@ pub fn run(a: MachinesArgs) -> Result<()> {
     if v.is_empty() {
         println!(
             "no gearwatch simulator or detector running (prefix {:?})",
-            std::env::var(gw::PREFIX_ENV).unwrap_or_default()
+            gw::prefix().unwrap_or_else(|| "iox2_".into())
         );
     }
     for f in v {

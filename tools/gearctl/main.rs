@@ -28,6 +28,8 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    prefix: gearwatch::cli::PrefixArg,
 }
 
 #[derive(Subcommand)]
@@ -74,6 +76,10 @@ enum Command {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = gearwatch::ipc::set_prefix(cli.prefix.iox_prefix.as_deref(), "--iox-prefix") {
+        eprintln!("gearctl: error: {e}");
+        return std::process::ExitCode::FAILURE;
+    }
     let result = match cli.command {
         Command::Tvms(a) => tvms::run(a),
         Command::Modes(a) => modes::run(a),

@@ -71,6 +71,8 @@ pub struct SimSettings {
     pub no_noise: bool,
     /// Samples per channel per frame.
     pub frame_samples: usize,
+    /// `--iox-prefix` (see [`super::use_prefix`]).
+    pub iox_prefix: Option<String>,
 }
 
 impl Default for SimSettings {
@@ -84,6 +86,7 @@ impl Default for SimSettings {
             noise_snr_db: None,
             no_noise: false,
             frame_samples: 1024,
+            iox_prefix: None,
         }
     }
 }
@@ -142,6 +145,7 @@ impl SimDaemon {
     pub fn new(settings: SimSettings) -> Result<Self, DaemonError> {
         let core = SimCore::new(settings)?;
         let machine = machine_name(core.config(), core.settings.machine.as_deref())?;
+        super::use_prefix(core.settings.iox_prefix.as_deref(), core.config())?;
         let nch = core.sim.channels();
         let ports = SimPorts::open(&machine, nch, core.settings.frame_samples)?;
         tracing::info!(
