@@ -147,3 +147,26 @@ pub fn free_port() -> u16 {
         .map(|a| a.port())
         .expect("a free loopback port")
 }
+
+/// Starts `gearctl` under `prefix` as a long-running child (stopped when dropped).
+#[allow(dead_code)]
+pub fn gearctl_child(prefix: &str, args: &[&str]) -> Proc {
+    spawn(env!("CARGO_BIN_EXE_gearctl"), "gearctl", prefix, args)
+}
+
+/// Sends `sig` to the child.
+#[allow(dead_code)]
+pub fn signal(p: &Proc, sig: i32) {
+    // SAFETY: signalling our own child process.
+    unsafe { libc::kill(p.0.id() as i32, sig) };
+}
+
+/// Resident memory of the child (VmRSS, KiB).
+#[allow(dead_code)]
+pub fn rss_kib(p: &Proc) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{}/status", p.0.id())).unwrap_or_default();
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or(0)
+}
