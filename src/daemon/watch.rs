@@ -184,6 +184,8 @@ pub struct Watch {
     baseline_path: Option<PathBuf>,
     loaded: Option<Baseline>,
     saved: bool,
+    /// Where the baseline in use came from (the status's `baseline_origin`).
+    baseline_origin: Option<String>,
 }
 
 /// The frame source `input` names; shared memory through `node`.
@@ -248,6 +250,7 @@ impl Watch {
             baseline_path,
             saved: loaded.is_some(),
             loaded,
+            baseline_origin: None,
         })
     }
 
@@ -396,6 +399,7 @@ impl Watch {
             Some(Ok(r)) => {
                 self.building = None;
                 self.path.monitor.set_reference(r, self.loaded.clone());
+                self.note_baseline_origin();
             }
             Some(Err(e)) => {
                 // Not retried at once: the same inputs would fail the same way. A new
@@ -405,8 +409,29 @@ impl Watch {
         }
     }
 
+    /// After a reference is handed over: says whether the saved baseline serves (no
+    /// relearning from a gear that may be cracked by now) or why it does not.
+    fn note_baseline_origin(&mut self) {
+        let (Some(_), Some(p)) = (&self.loaded, &self.baseline_path) else {
+            return;
+        };
+        if self.path.monitor.baseline().is_some() {
+            tracing::info!(machine = %self.machine, "baseline restored from {}: judging at once, not relearning", p.display());
+            self.baseline_origin = Some(format!("loaded from {}", p.display()));
+        } else {
+            tracing::warn!(machine = %self.machine, "the baseline in {} is for another operating point; learning one", p.display());
+            self.baseline_origin = Some(format!(
+                "learning: the one in {} is for another operating point",
+                p.display()
+            ));
+        }
+    }
+
     /// Saves a newly learnt baseline once (with `--baseline`).
     fn save_baseline(&mut self) {
+        if self.baseline_origin.is_none() && self.path.monitor.baseline().is_some() {
+            self.baseline_origin = Some("learnt this run".into());
+        }
         if self.saved {
             return;
         }
@@ -417,7 +442,10 @@ impl Watch {
             .map_err(|e| e.to_string())
             .and_then(|t| std::fs::write(p, t).map_err(|e| e.to_string()))
         {
-            Ok(()) => tracing::info!(machine = %self.machine, "baseline saved to {}", p.display()),
+            Ok(()) => {
+                tracing::info!(machine = %self.machine, "baseline saved to {}", p.display());
+                self.baseline_origin = Some(format!("learnt this run, saved to {}", p.display()));
+            }
             Err(e) => {
                 tracing::error!(machine = %self.machine, "saving the baseline to {}: {e}", p.display())
             }
@@ -433,6 +461,7 @@ impl Watch {
             frames_lost: self.lost_before + self.source.as_ref().map_or(0, |s| s.lost()),
             frames_rejected: self.path.rejected,
             frame_to_decision_us: self.path.frame_to_decision_us,
+            baseline_origin: self.baseline_origin.clone(),
         }
     }
 

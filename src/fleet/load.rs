@@ -82,6 +82,7 @@ pub fn generate(spec: &LoadSpec, stop: &AtomicBool) -> Result<Sent, IpcError> {
             frames_lost: 0,
             frames_rejected: 0,
             frame_to_decision_us: 0.0,
+            baseline_origin: None,
         };
         replies.push(JsonMessage::of(true, &status)?);
     }

@@ -239,6 +239,11 @@ pub struct DetectorStatus {
     /// decision (µs).
     #[serde(deserialize_with = "crate::detect::state::f64_or_nan")]
     pub frame_to_decision_us: f64,
+    /// Where the baseline in use came from: "loaded from PATH" (a restart with
+    /// `--baseline` does not relearn from a possibly cracked gear), "learnt this run"
+    /// (", saved to PATH"), or why a saved one was not used. `None` before any.
+    #[serde(default)]
+    pub baseline_origin: Option<String>,
 }
 
 /// The detector's reply to a request it refuses.

@@ -43,11 +43,16 @@ fn log_file(prefix: &str, what: &str) -> (Stdio, PathBuf) {
 
 /// Starts `exe` under `prefix` with stderr to a file.
 fn spawn(exe: &str, what: &str, prefix: &str, args: &[&str]) -> Proc {
+    spawn_to(exe, what, prefix, args, Stdio::null())
+}
+
+/// Starts `exe` under `prefix` with stderr to a file and stdout to `out`.
+fn spawn_to(exe: &str, what: &str, prefix: &str, args: &[&str], out: Stdio) -> Proc {
     let (err, path) = log_file(prefix, what);
     let child = Command::new(exe)
         .args(args)
         .env("GEARWATCH_IOX_PREFIX", prefix)
-        .stdout(Stdio::null())
+        .stdout(out)
         .stderr(err)
         .spawn()
         .unwrap_or_else(|e| panic!("start {what}: {e}"));
@@ -169,4 +174,17 @@ pub fn rss_kib(p: &Proc) -> u64 {
         .find_map(|l| l.strip_prefix("VmRSS:"))
         .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
         .unwrap_or(0)
+}
+
+/// Starts `gearctl` under `prefix` with its stdout going to the file `out`.
+#[allow(dead_code)]
+pub fn gearctl_child_to(prefix: &str, args: &[&str], out: &std::path::Path) -> Proc {
+    let f = std::fs::File::create(out).expect("stdout file");
+    spawn_to(
+        env!("CARGO_BIN_EXE_gearctl"),
+        "gearctl",
+        prefix,
+        args,
+        Stdio::from(f),
+    )
 }

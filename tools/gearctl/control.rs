@@ -225,10 +225,14 @@ pub fn status(a: StatusArgs) -> Result<()> {
     print(&machine, &r, false);
     match det {
         Some(d) => println!(
-            "detector: {} ({}); baseline ready {}; {} frames, {} gaps",
+            "detector: {} ({}); baseline ready {}{}; {} frames, {} gaps",
             d.monitor.state.as_str(),
             d.monitor.reason,
             d.monitor.baseline_ready,
+            d.baseline_origin
+                .as_ref()
+                .map(|o| format!(" ({o})"))
+                .unwrap_or_default(),
             d.monitor.frames_processed,
             d.monitor.gaps_seen
         ),
