@@ -7,14 +7,16 @@
 //!   panic is reported and the daemon stays up.
 //! - [`sim`]: the simulator daemon ([`sim::SimCore`] holds the machine and its control
 //!   logic without ports, so it is tested in-process).
-//! - [`detect`], [`watch`], `detect_ports.rs`, [`logs`]: the detector daemon, its
-//!   per-machine loop, that loop's iceoryx2 ports (recreated when removed underneath),
-//!   and its alarm and trend logs.
+//! - [`detect`], [`watch`], `frame_path.rs`, `detect_ports.rs`, [`logs`]: the detector
+//!   daemon, its per-machine loop, the path each frame takes through the monitor, the
+//!   loop's iceoryx2 ports (recreated when removed underneath), and its alarm and trend
+//!   logs.
 //! - [`bridge`]: the fleet bridge (gearwatch-bridge), this host's machines onto Zenoh.
 
 pub mod bridge;
 pub mod detect;
 mod detect_ports;
+mod frame_path;
 pub mod logs;
 pub mod sim;
 pub mod watch;

@@ -7,6 +7,8 @@
 //! service.
 
 use super::detect_ports::{DetectPorts, Unpublished, watched_services};
+use super::frame_path::FramePath;
+pub use super::frame_path::channel_index;
 use super::logs::Logs;
 use super::worker::{Worker, take_finished};
 use super::{DaemonError, error_chain};
@@ -15,126 +17,19 @@ use crate::detect::baseline::Baseline;
 use crate::detect::reference::{Reference, reference_for};
 use crate::detect::{Event, Monitor};
 use crate::fleet::frames::ZenohFrameSource;
-use crate::ipc::detector::{DetectorStatus, ErrorReply, JsonMessage, Latency, kind};
+use crate::ipc::detector::{DetectorStatus, ErrorReply, JsonMessage, kind};
 use crate::ipc::health::ServiceWatch;
 use crate::ipc::source::FrameSource;
-use crate::ipc::stamps::FrameStamp;
 use crate::ipc::subscribe::{FrameSubscriber, Wake};
 use crate::ipc::trend::TrendRecord;
 use crate::ipc::uds::UdsFrameSource;
-use crate::ipc::{self, FrameHeader, monotonic_ns};
+use crate::ipc::FrameHeader;
 use crate::rotor::SimError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc as ioxipc;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
-
-/// The monitored channel: the one `[detector] channel` names, or the header's
-/// measurement channel when it is empty. An unknown name is an error naming it.
-pub fn channel_index(cfg: &Config) -> Result<Option<usize>, DaemonError> {
-    let want = &cfg.detector.channel;
-    if want.is_empty() {
-        return Ok(None);
-    }
-    let names = cfg.channel_names();
-    names
-        .iter()
-        .position(|n| n == want)
-        .map(Some)
-        .ok_or_else(|| {
-            DaemonError::Invalid(format!(
-                "detector.channel = {want:?}: not a channel; the channels are {}",
-                names.join(", ")
-            ))
-        })
-}
-
-/// The frame path: what each frame goes through, apart from the subscriber (so that
-/// the subscriber's callback can borrow it).
-pub struct FramePath {
-    pub monitor: Monitor,
-    /// Configured channel (`None`: the header's measurement channel).
-    pub channel: Option<usize>,
-    /// The channel the latest frame was read from.
-    pub last_channel: usize,
-    pub events: Vec<Event>,
-    pub rejected: u64,
-    pub latency: Latency,
-    pub frame_to_decision_us: f64,
-    /// Receive and stamp only; the monitor sees no frame (transport benchmarks).
-    pub transport_only: bool,
-    t0: Instant,
-}
-
-impl FramePath {
-    pub fn new(monitor: Monitor, channel: Option<usize>) -> Self {
-        Self {
-            monitor,
-            channel,
-            last_channel: 0,
-            events: Vec::new(),
-            rejected: 0,
-            latency: Latency::default(),
-            frame_to_decision_us: 0.0,
-            transport_only: false,
-            t0: Instant::now(),
-        }
-    }
-
-    /// Seconds since the path was built (the monitor's clock).
-    pub fn now(&self) -> f64 {
-        self.t0.elapsed().as_secs_f64()
-    }
-
-    /// One frame, received at `receive_ns` (CLOCK_MONOTONIC): checked, handed to the
-    /// monitor, timed. Returns its stamps. The monitor judges a frame when the next one
-    /// arrives (it needs that frame's first angles to place its last samples), so the
-    /// revolutions a frame completes are judged, and counted here, one frame later.
-    pub fn on_frame(&mut self, h: &FrameHeader, payload: &[f32], receive_ns: u64) -> FrameStamp {
-        let recv = Instant::now();
-        let mut stamp = FrameStamp {
-            sequence: h.sequence,
-            send_ns: h.send_time_ns,
-            receive_ns,
-            ..Default::default()
-        };
-        let channel = self.channel.unwrap_or(h.measurement_channel as usize);
-        let frame = (h.version == ipc::FORMAT_VERSION)
-            .then(|| h.frame_in(payload, channel))
-            .flatten();
-        let Some(f) = frame else {
-            self.rejected += 1;
-            tracing::warn!(
-                machine = %self.monitor.machine,
-                version = h.version,
-                samples = h.samples,
-                channels = h.channels,
-                channel,
-                payload = payload.len(),
-                "frame rejected: wrong format version or size"
-            );
-            stamp.rejected = 1;
-            stamp.done_ns = monotonic_ns();
-            return stamp;
-        };
-        self.last_channel = channel;
-        if !self.transport_only {
-            let now = self.now();
-            let before = self.monitor.revolutions();
-            self.monitor.push_frame(&f, now, &mut self.events);
-            stamp.revolutions = (self.monitor.revolutions() - before) as u32;
-        }
-        let us = recv.elapsed().as_secs_f64() * 1e6;
-        self.latency = Latency {
-            last: us,
-            max: self.latency.max.max(us),
-        };
-        stamp.done_ns = monotonic_ns();
-        self.frame_to_decision_us = stamp.done_ns.saturating_sub(h.send_time_ns) as f64 / 1e3;
-        stamp
-    }
-}
+use std::time::Duration;
 
 /// The frame transport a detector reads.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
