@@ -17,13 +17,13 @@ use crate::detect::baseline::Baseline;
 use crate::detect::reference::{Reference, reference_for};
 use crate::detect::{Event, Monitor};
 use crate::fleet::frames::ZenohFrameSource;
+use crate::ipc::FrameHeader;
 use crate::ipc::detector::{DetectorStatus, ErrorReply, JsonMessage, kind};
 use crate::ipc::health::ServiceWatch;
 use crate::ipc::source::FrameSource;
 use crate::ipc::subscribe::{FrameSubscriber, Wake};
 use crate::ipc::trend::TrendRecord;
 use crate::ipc::uds::UdsFrameSource;
-use crate::ipc::FrameHeader;
 use crate::rotor::SimError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc as ioxipc;
@@ -161,6 +161,9 @@ impl Watch {
         self.save_baseline();
         if self.services.due() {
             self.check_services();
+            if let Some(n) = self.logs.retry() {
+                tracing::warn!(machine = %self.machine, "the alarm log can be written again: {n} kept lines written");
+            }
         }
         self.serve_requests();
         // Late subscribers (`gearctl alarms`) get the history when connections update.
@@ -357,6 +360,8 @@ impl Watch {
             frames_rejected: self.path.rejected,
             frame_to_decision_us: self.path.frame_to_decision_us,
             baseline_origin: self.baseline_origin.clone(),
+            alarm_log_error: self.logs.alarm_trouble().0.map(str::to_string),
+            alarm_lines_unwritten: self.logs.alarm_trouble().1 as u64,
         }
     }
 
@@ -423,8 +428,8 @@ impl Watch {
                             continue;
                         }
                     };
-                    if let Err(err) = self.logs.alarm_line(&line) {
-                        tracing::error!(machine = %self.machine, "alarm log write failed: {err}");
+                    if let Some(why) = self.logs.alarm_line(&line) {
+                        tracing::error!(machine = %self.machine, "{why}; keeping the alarm lines in memory (and publishing them) until it can be written");
                     }
                     match JsonMessage::new(true, &line) {
                         Ok(m) => self.unpublished.push(m),
@@ -435,8 +440,8 @@ impl Watch {
                 }
                 Event::Trend(t) => match serde_json::to_string(&t) {
                     Ok(line) => {
-                        if let Err(err) = self.logs.trend_line(&line) {
-                            tracing::error!(machine = %self.machine, "trend log write failed: {err}");
+                        if let Some(why) = self.logs.trend_line(&line) {
+                            tracing::error!(machine = %self.machine, "{why}; trend lines are dropped until it can be written");
                         }
                     }
                     Err(err) => {

@@ -83,6 +83,8 @@ pub fn generate(spec: &LoadSpec, stop: &AtomicBool) -> Result<Sent, IpcError> {
             frames_rejected: 0,
             frame_to_decision_us: 0.0,
             baseline_origin: None,
+            alarm_log_error: None,
+            alarm_lines_unwritten: 0,
         };
         replies.push(JsonMessage::of(true, &status)?);
     }

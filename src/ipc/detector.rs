@@ -244,6 +244,13 @@ pub struct DetectorStatus {
     /// (", saved to PATH"), or why a saved one was not used. `None` before any.
     #[serde(default)]
     pub baseline_origin: Option<String>,
+    /// Why the alarm log cannot be written, while it cannot (the lines wait in memory
+    /// and are published meanwhile).
+    #[serde(default)]
+    pub alarm_log_error: Option<String>,
+    /// Alarm lines waiting for the log.
+    #[serde(default)]
+    pub alarm_lines_unwritten: u64,
 }
 
 /// The detector's reply to a request it refuses.

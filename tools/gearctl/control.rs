@@ -223,7 +223,7 @@ pub fn status(a: StatusArgs) -> Result<()> {
         return Ok(());
     }
     print(&machine, &r, false);
-    match det {
+    match &det {
         Some(d) => println!(
             "detector: {} ({}); baseline ready {}{}; {} frames, {} gaps",
             d.monitor.state.as_str(),
@@ -237,6 +237,14 @@ pub fn status(a: StatusArgs) -> Result<()> {
             d.monitor.gaps_seen
         ),
         None => println!("detector: none answering for machine {machine}"),
+    }
+    if let Some(d) = &det
+        && let Some(e) = &d.alarm_log_error
+    {
+        println!(
+            "detector: {e} ({} alarm lines wait in memory)",
+            d.alarm_lines_unwritten
+        );
     }
     Ok(())
 }
