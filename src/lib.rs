@@ -43,6 +43,7 @@ pub mod evaluate;
 pub mod fleet;
 pub mod gear;
 pub mod ipc;
+pub mod num;
 pub mod quad;
 pub mod report;
 pub mod rotor;

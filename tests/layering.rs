@@ -1,5 +1,5 @@
 //! The library's structure, checked from its sources: no circular import between files,
-//! and no layer importing one above it. The order, bottom to top: `quad`, `simd`; `gear`
+//! and no layer importing one above it. The order, bottom to top: `quad`, `simd`, `num`; `gear`
 //! and `signal`; `rotor`; `detect`; `config` and `cli` (mapping files and flags onto the
 //! layers' own types); `ipc`; `scenario`, `bench` and `evaluate`; `daemon` and `report`. A file's imports are its `crate::`
 //! and `super::` paths outside comments and its `#[cfg(test)]` module (unit tests may
@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 fn rank(top: &str) -> Option<u32> {
     Some(match top {
-        "quad" | "simd" => 0,
+        "quad" | "simd" | "num" => 0,
         "gear" | "signal" => 1,
         "rotor" => 2,
         "detect" => 3,

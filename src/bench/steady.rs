@@ -57,6 +57,13 @@ impl SteadyMonitor {
         )))
     }
 
+    /// The learnt monitor, the frames and the next frame's sequence number, to drive
+    /// the monitor another way (the bad-input tests feed it through the daemon's
+    /// `FramePath`).
+    pub fn into_parts(self) -> (Monitor, Replay, u64) {
+        (self.monitor, self.replay, self.seq)
+    }
+
     /// Pushes the next frame; returns the revolutions judged meanwhile.
     pub fn frame(&mut self) -> u64 {
         self.prepare();

@@ -3,6 +3,7 @@
 //! is reported with its dotted key.
 
 use super::Config;
+use crate::num::show;
 
 impl Config {
     /// Value checks beyond types. Returns the dotted key and the reason.
@@ -226,17 +227,23 @@ impl Checker {
     }
     fn positive(&mut self, key: &str, v: f64) {
         if !(v.is_finite() && v > 0.0) {
-            self.fail(key.into(), format!("{v}: must be a finite number > 0"));
+            self.fail(
+                key.into(),
+                format!("{}: must be a finite number > 0", show(v)),
+            );
         }
     }
     fn non_negative(&mut self, key: &str, v: f64) {
         if !(v.is_finite() && v >= 0.0) {
-            self.fail(key.into(), format!("{v}: must be a finite number >= 0"));
+            self.fail(
+                key.into(),
+                format!("{}: must be a finite number >= 0", show(v)),
+            );
         }
     }
     fn range(&mut self, key: &str, v: f64, lo: f64, hi: f64) {
         if !(v.is_finite() && (lo..=hi).contains(&v)) {
-            self.fail(key.into(), format!("{v}: must lie in {lo}..={hi}"));
+            self.fail(key.into(), format!("{}: must lie in {lo}..={hi}", show(v)));
         }
     }
     fn result(self) -> Result<(), (String, String)> {

@@ -7,7 +7,7 @@ use crate::config::Config;
 use crate::detect::{Event, Monitor};
 use crate::ipc::detector::Latency;
 use crate::ipc::stamps::FrameStamp;
-use crate::ipc::{self, FrameHeader, monotonic_ns};
+use crate::ipc::{FrameHeader, monotonic_ns};
 use std::time::Instant;
 
 /// The monitored channel: the one `[detector] channel` names, or the header's
@@ -80,23 +80,20 @@ impl FramePath {
             ..Default::default()
         };
         let channel = self.channel.unwrap_or(h.measurement_channel as usize);
-        let frame = (h.version == ipc::FORMAT_VERSION)
-            .then(|| h.frame_in(payload, channel))
-            .flatten();
-        let Some(f) = frame else {
-            self.rejected += 1;
-            tracing::warn!(
-                machine = %self.monitor.machine,
-                version = h.version,
-                samples = h.samples,
-                channels = h.channels,
-                channel,
-                payload = payload.len(),
-                "frame rejected: wrong format version or size"
-            );
-            stamp.rejected = 1;
-            stamp.done_ns = monotonic_ns();
-            return stamp;
+        let f = match h
+            .frame_in(payload, channel)
+            .and_then(|f| f.check().map(|()| f))
+        {
+            Ok(f) => f,
+            Err(fault) => {
+                // NOT_OK with the fault as the reason (the monitor logs it once).
+                self.rejected += 1;
+                self.monitor
+                    .reject_frame(fault, self.now(), &mut self.events);
+                stamp.rejected = 1;
+                stamp.done_ns = monotonic_ns();
+                return stamp;
+            }
         };
         self.last_channel = channel;
         if !self.transport_only {

@@ -16,7 +16,7 @@
 pub mod bridge;
 pub mod detect;
 mod detect_ports;
-mod frame_path;
+pub mod frame_path;
 pub mod logs;
 pub mod sim;
 pub mod watch;

@@ -65,6 +65,8 @@ pub enum Reason {
     /// The daemon's iceoryx2 services were removed underneath it and are being
     /// recreated (what it reads or reports meanwhile cannot be trusted to arrive).
     ServicesLost,
+    /// The latest frame cannot be judged (what is wrong with it).
+    MalformedFrame(super::frame_fault::FrameFault),
     /// The tachometer reads a speed outside the modelled range.
     SpeedOutOfRange { speed_rpm: f64, range: [f64; 2] },
     /// The healthy model for this operating point is being built.
@@ -91,6 +93,7 @@ impl fmt::Display for Reason {
         match *self {
             Reason::WaitingForFrames => f.write_str("waiting for frames"),
             Reason::NoFrames { deadline_s } => write!(f, "no frame for more than {deadline_s} s"),
+            Reason::MalformedFrame(fault) => write!(f, "malformed frame: {fault}"),
             Reason::ServicesLost => f.write_str(
                 "iceoryx2 services removed underneath the detector (files deleted from /dev/shm); recreating them",
             ),

@@ -20,6 +20,7 @@
 //! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
 
 pub mod baseline;
+pub mod frame_fault;
 pub mod indicators;
 pub mod latch;
 pub mod monitor;
@@ -30,6 +31,7 @@ pub mod resample;
 pub mod settings;
 pub mod state;
 
+pub use frame_fault::FrameFault;
 pub use latch::{AlarmLatch, Reason};
 pub use monitor::{Feed, Monitor, Summary};
 pub use settings::DetectorConfig;

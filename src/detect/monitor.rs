@@ -21,6 +21,7 @@
 //! The monitor never sees the header's ground-truth crack fields: [`FrameIn`] has none.
 
 use super::baseline::Baseline;
+use super::frame_fault::FrameFault;
 use super::latch::{AlarmCause, AlarmLatch, Reason, Verdict};
 use super::pipeline::{Judgement, Outcome, Processing};
 use super::reference::Reference;
@@ -56,6 +57,8 @@ pub enum Feed {
     OffRange { speed_rpm: f64 },
     /// No frame within the deadline.
     Stale,
+    /// The latest frame could not be judged.
+    Malformed(FrameFault),
 }
 
 /// Where the judgement stands.
@@ -206,8 +209,12 @@ impl Monitor {
 
     /// Takes one frame. `now` is a monotonic wall clock in seconds (deadlines).
     pub fn push_frame(&mut self, f: &FrameIn, now: f64, out: &mut Vec<Event>) {
+        if let Err(fault) = f.check() {
+            self.reject_frame(fault, now, out);
+            return;
+        }
         self.last_frame_at = Some(now);
-        if self.feed == Feed::Stale || self.feed == Feed::Waiting {
+        if matches!(self.feed, Feed::Stale | Feed::Waiting | Feed::Malformed(_)) {
             self.feed = Feed::Live;
         }
         self.frames += 1;
@@ -251,6 +258,20 @@ impl Monitor {
             x,
             off,
         });
+        self.emit_if_changed(out);
+    }
+
+    /// A frame that cannot be judged (its fault found by [`FrameIn::check`] or by the
+    /// wire checks): NOT_OK with the fault as the reason; the held frame is dropped and
+    /// the averages restart. Frames still arrive, so the deadline does not run.
+    pub fn reject_frame(&mut self, fault: FrameFault, now: f64, out: &mut Vec<Event>) {
+        self.last_frame_at = Some(now);
+        if !matches!(self.feed, Feed::Malformed(_)) {
+            tracing::warn!(machine = %self.machine, "malformed frame: {fault}");
+        }
+        self.feed = Feed::Malformed(fault);
+        self.held = None;
+        self.resynchronise();
         self.emit_if_changed(out);
     }
 
@@ -490,6 +511,7 @@ impl Monitor {
                 );
             }
             Feed::Waiting => return (State::NotOk, Reason::WaitingForFrames),
+            Feed::Malformed(fault) => return (State::NotOk, Reason::MalformedFrame(fault)),
             Feed::OffRange { speed_rpm } => {
                 return (
                     State::NotOk,

@@ -18,6 +18,7 @@
 
 use super::geometry::ProfilePoint;
 use super::profile::{Method, Moments, ToothModel};
+use crate::num::show;
 use crate::quad::bisect;
 use std::f64::consts::FRAC_PI_2;
 
@@ -51,24 +52,26 @@ pub struct CrackSpec {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CrackError {
     /// A value was negative, NaN or infinite.
-    #[error("{field} = {value}: must be a finite number >= 0")]
+    #[error("{field} = {}: must be a finite number >= 0", show(*value))]
     NotFiniteNonNegative { field: &'static str, value: f64 },
     /// The direction is outside 0..90 degrees.
-    #[error("direction_deg = {0}: the propagation direction must lie in 0..=90 degrees")]
+    #[error("direction_deg = {}: the propagation direction must lie in 0..=90 degrees", show(*_0))]
     Direction(f64),
     /// The position is not on the transition curve.
     #[error(
-        "position_deg = {value}: the crack must start on the transition curve, whose normal angle \
-         spans {min:.2}..={max:.2} degrees for this gear"
+        "position_deg = {}: the crack must start on the transition curve, whose normal angle \
+         spans {min:.2}..={max:.2} degrees for this gear",
+        show(*value)
     )]
     Position { value: f64, min: f64, max: f64 },
     /// The crack is wider than the face.
-    #[error("crack_width_mm = {value}: must not exceed the face width of {face} mm")]
+    #[error("crack_width_mm = {}: must not exceed the face width of {face} mm", show(*value))]
     Width { value: f64, face: f64 },
     /// End depth given for a crack that does not run through the width.
     #[error(
-        "end_depth_mm = {0}: an end depth applies only to a crack through the whole width \
-         (eq. 23); a crack narrower than the face ends at depth 0 (eq. 22)"
+        "end_depth_mm = {}: an end depth applies only to a crack through the whole width \
+         (eq. 23); a crack narrower than the face ends at depth 0 (eq. 22)",
+        show(*_0)
     )]
     EndDepthWithPartialWidth(f64),
     /// Beyond the model's depth limit.

@@ -8,7 +8,7 @@
 //! mesh phase exact over days (f32 would lose it within an hour). `crack_state_id` and
 //! `crack_since_sample` are ground truth for scoring only: a detector must not read them.
 
-use crate::detect::FrameIn;
+use crate::detect::{FrameFault, FrameIn};
 use iceoryx2::prelude::*;
 
 /// Version of [`FrameHeader`]; bump on any layout change.
@@ -53,14 +53,38 @@ impl FrameHeader {
     /// The monitor's view of a wire frame: channel `channel` of the payload and the
     /// header fields an acquisition system has. The header's crack-state id and its
     /// sample are dropped here (a [`FrameIn`] has no field for them), so no decision can
-    /// depend on them. `None` when the payload is shorter than the header says or the
-    /// frame has no samples.
-    pub fn frame_in<'a>(&self, payload: &'a [f32], channel: usize) -> Option<FrameIn<'a>> {
-        let s = self.samples as usize;
-        if s == 0 || payload.len() < (channel + 1) * s {
-            return None;
+    /// depend on them. The wire checks: the format version, samples > 0, a payload of
+    /// exactly channels × samples values, the channel among them (the value checks are
+    /// [`FrameIn::check`]'s).
+    pub fn frame_in<'a>(
+        &self,
+        payload: &'a [f32],
+        channel: usize,
+    ) -> Result<FrameIn<'a>, FrameFault> {
+        if self.version != FORMAT_VERSION {
+            return Err(FrameFault::Version {
+                found: self.version,
+                expected: FORMAT_VERSION,
+            });
         }
-        Some(FrameIn {
+        let s = self.samples as usize;
+        if s == 0 {
+            return Err(FrameFault::NoSamples);
+        }
+        if payload.len() as u64 != self.channels as u64 * self.samples as u64 {
+            return Err(FrameFault::PayloadLength {
+                payload: payload.len(),
+                channels: self.channels,
+                samples: self.samples,
+            });
+        }
+        if channel >= self.channels as usize {
+            return Err(FrameFault::Channel {
+                channel,
+                channels: self.channels,
+            });
+        }
+        Ok(FrameIn {
             sequence: self.sequence,
             first_sample: self.first_sample,
             sample_rate_hz: self.sample_rate_hz,
@@ -117,15 +141,37 @@ mod tests {
         assert_eq!(format!("{f:?}"), format!("{g:?}"));
     }
 
-    /// A payload shorter than the header's channel × samples, or a frame without
-    /// samples, gives no view (the daemon counts it as rejected).
+    /// A payload other than the header's channels × samples, a channel not among them,
+    /// a frame without samples or of another version gives no view, and the fault
+    /// names the field (the daemon counts such frames as rejected).
     #[test]
-    fn frame_in_refuses_short_payloads_and_empty_frames() {
-        let payload = vec![0.0f32; 11];
-        assert!(header().frame_in(&payload, 2).is_none());
-        assert!(header().frame_in(&payload, 1).is_some());
+    fn frame_in_refuses_inconsistent_frames_naming_the_field() {
+        let payload = vec![0.0f32; 12];
+        assert!(header().frame_in(&payload, 2).is_ok());
+        let e = header().frame_in(&payload[..11], 1).unwrap_err();
+        assert!(
+            matches!(e, FrameFault::PayloadLength { payload: 11, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("channels × samples = 3 × 4"), "{e}");
+        let e = header().frame_in(&payload, 3).unwrap_err();
+        assert_eq!(
+            e,
+            FrameFault::Channel {
+                channel: 3,
+                channels: 3
+            }
+        );
         let mut h = header();
         h.samples = 0;
-        assert!(h.frame_in(&payload, 0).is_none());
+        assert_eq!(h.frame_in(&payload, 0).unwrap_err(), FrameFault::NoSamples);
+        let mut h = header();
+        h.version += 1;
+        assert!(
+            h.frame_in(&payload, 0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("version = ")
+        );
     }
 }

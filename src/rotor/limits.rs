@@ -5,6 +5,7 @@
 
 use super::linalg::EigenError;
 use crate::gear::{CrackError, PairError};
+use crate::num::show;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::Normal;
@@ -31,12 +32,14 @@ pub fn check_operating(speed_rpm: f64, load_nm: f64) -> Result<(), SimError> {
     let (lo, hi) = SPEED_RANGE_RPM;
     if !(speed_rpm.is_finite() && (lo..=hi).contains(&speed_rpm)) {
         return Err(SimError::Invalid(format!(
-            "speed_rpm = {speed_rpm}: must lie in {lo}..={hi}"
+            "speed_rpm = {}: must lie in {lo}..={hi}",
+            show(speed_rpm)
         )));
     }
     if !(load_nm.is_finite() && (0.0..=LOAD_MAX_NM).contains(&load_nm)) {
         return Err(SimError::Invalid(format!(
-            "load_nm = {load_nm}: must lie in 0..={LOAD_MAX_NM}"
+            "load_nm = {}: must lie in 0..={LOAD_MAX_NM}",
+            show(load_nm)
         )));
     }
     Ok(())
@@ -52,7 +55,8 @@ pub fn check_snr(snr_db: f64) -> Result<(), SimError> {
         Ok(())
     } else {
         Err(SimError::Invalid(format!(
-            "noise_snr_db = {snr_db}: must lie in {lo}..={hi} dB"
+            "noise_snr_db = {}: must lie in {lo}..={hi} dB",
+            show(snr_db)
         )))
     }
 }

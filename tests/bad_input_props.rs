@@ -1,0 +1,340 @@
+//! Bad input never crashes and never changes state (issue 13), as property tests
+//! (proptest, fixed seed, so a run is repeatable):
+//! - frames with inconsistent headers or values, fed through the detector daemon's own
+//!   frame path to a monitor past learning: every one makes it NOT_OK with a reason that
+//!   names the field, none ever raises ALERT or DANGER, and healthy frames bring it back
+//!   to OK. (Sequence jumps and speed glitches are not fed here: this replayed stream
+//!   repeats one hunting period, noise included, so the baseline it learns has too
+//!   small a spread for averages whose phase a skipped frame has shifted, and the
+//!   first judged revolutions after a restart can alarm on healthy data. Restarts with
+//!   the real simulator's stream, fresh noise, are in tests/faults.rs.)
+//! - simulator control requests with any field NaN, infinite, negative or huge and any
+//!   kind: a refused one names its field and leaves the machine exactly as it was, and
+//!   whatever is accepted is finite;
+//! - config files with a numeric key made NaN, infinite, a string, removed, or an unknown
+//!   key added: refused naming the key.
+
+use gearwatch::bench::steady::SteadyMonitor;
+use gearwatch::config::{Config, DEFAULT_TOML};
+use gearwatch::daemon::frame_path::FramePath;
+use gearwatch::daemon::sim::{Requested, SimCore, SimSettings};
+use gearwatch::detect::State;
+use gearwatch::ipc::FrameHeader;
+use gearwatch::ipc::control::{ControlRequest, kind};
+use proptest::prelude::*;
+use proptest::strategy::ValueTree;
+use proptest::test_runner::{Config as PtConfig, RngAlgorithm, TestRng, TestRunner};
+
+/// `n` values drawn from `s` with a fixed seed. Drawn up front (no shrinking): the
+/// checks drive one long-lived monitor or machine, which proptest's `Fn` runner cannot
+/// mutate; a failure message prints the offending input in full instead.
+fn draw<S: Strategy>(s: S, n: usize) -> Vec<S::Value> {
+    let cfg = PtConfig {
+        failure_persistence: None,
+        ..PtConfig::default()
+    };
+    let mut r = TestRunner::new_with_rng(cfg, TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]));
+    (0..n)
+        .map(|_| s.new_tree(&mut r).expect("a value").current())
+        .collect()
+}
+
+/// A value no physical field may take.
+fn wild() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(-1.0),
+        Just(0.0),
+        Just(1e300),
+        Just(-1e300),
+        any::<f64>(),
+    ]
+}
+
+/// One fault of a frame, and the field its reason must name.
+#[derive(Debug, Clone)]
+enum Fault {
+    SampleRate(f64),
+    Speed(f64),
+    Load(f64),
+    Angle(f64),
+    PayloadShort(usize),
+    PayloadLong(usize),
+    Channels(u32),
+    Version(u32),
+    NoSamples,
+    Sample(usize, f32),
+}
+
+fn fault() -> impl Strategy<Value = Fault> {
+    let bad_rate = prop_oneof![Just(0.0), Just(-1e4), Just(f64::NAN), Just(f64::INFINITY)];
+    let bad_speed = prop_oneof![Just(-1.0), Just(f64::NAN), Just(f64::NEG_INFINITY)];
+    let non_finite = prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)];
+    let non_finite32 = prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY)];
+    prop_oneof![
+        bad_rate.prop_map(Fault::SampleRate),
+        bad_speed.prop_map(Fault::Speed),
+        non_finite.clone().prop_map(Fault::Load),
+        non_finite.prop_map(Fault::Angle),
+        (1usize..5000).prop_map(Fault::PayloadShort),
+        (1usize..5000).prop_map(Fault::PayloadLong),
+        (0u32..2).prop_map(Fault::Channels),
+        (2u32..u32::MAX).prop_map(Fault::Version),
+        Just(Fault::NoSamples),
+        ((0usize..1024), non_finite32).prop_map(|(i, v)| Fault::Sample(i, v)),
+    ]
+}
+
+/// Applies `f` to a healthy frame; the word its reason must contain.
+fn apply(f: &Fault, h: &mut FrameHeader, p: &mut Vec<f32>) -> &'static str {
+    let n = h.samples as usize;
+    let m = h.measurement_channel as usize;
+    match *f {
+        Fault::SampleRate(v) => (h.sample_rate_hz = v, "sample_rate_hz").1,
+        Fault::Speed(v) => (h.speed_rpm = v, "speed_rpm").1,
+        Fault::Load(v) => (h.load_nm = v, "load_nm").1,
+        Fault::Angle(v) => (h.angle_driven_rad = v, "angle_").1,
+        Fault::PayloadShort(k) => (p.truncate(p.len().saturating_sub(k)), "payload").1,
+        Fault::PayloadLong(k) => (p.extend(std::iter::repeat_n(0.0, k)), "payload").1,
+        Fault::Channels(c) => {
+            // Fewer channels than the monitored one, payload consistent with the header.
+            h.channels = c.min(m as u32);
+            p.truncate(h.channels as usize * n);
+            "channel"
+        }
+        Fault::Version(v) => (h.version = h.version.wrapping_add(v), "version").1,
+        Fault::NoSamples => (h.samples = 0, "samples = 0").1,
+        Fault::Sample(i, v) => (p[m * n + i] = v, "sample").1,
+    }
+}
+
+#[test]
+fn malformed_frames_make_the_detector_not_ok_naming_the_field_never_alarm() {
+    let cfg = Config::embedded();
+    let (monitor, replay, mut seq) = SteadyMonitor::new(&cfg, 1024).expect("steady").into_parts();
+    let mut path = FramePath::new(monitor, None);
+    let frame = |seq: u64| {
+        let h = replay.header(seq);
+        let p: Vec<f32> = (0..replay.values()).map(|i| replay.value(seq, i)).collect();
+        (h, p)
+    };
+    let never_alarm = |path: &FramePath, after: &dyn std::fmt::Debug| {
+        let s = path.monitor.status().state;
+        assert!(
+            !matches!(s, State::Alert | State::Danger),
+            "{s:?} after {after:?}: {}",
+            path.monitor.status().reason
+        );
+    };
+    assert_eq!(path.monitor.status().state, State::Ok);
+    let mut recovered_after = Vec::new();
+    for f in draw(fault(), 48) {
+        let (mut h, mut p) = frame(seq);
+        let word = apply(&f, &mut h, &mut p);
+        path.on_frame(&h, &p, 0);
+        seq += 1;
+        let st = path.monitor.status();
+        assert_eq!(st.state, State::NotOk, "{f:?}: {}", st.reason);
+        assert!(
+            st.reason.starts_with("malformed frame") && st.reason.contains(word),
+            "{:?}: {}",
+            f,
+            st.reason
+        );
+        path.events.clear();
+        // Healthy frames bring it back.
+        let mut n = 0;
+        while path.monitor.status().state != State::Ok {
+            let (h, p) = frame(seq);
+            path.on_frame(&h, &p, 0);
+            never_alarm(&path, &f);
+            seq += 1;
+            n += 1;
+            assert!(
+                n < 3000,
+                "not OK again after {} frames: {}",
+                n,
+                path.monitor.status().reason
+            );
+        }
+        recovered_after.push(n);
+    }
+    recovered_after.sort_unstable();
+    eprintln!(
+        "malformed frames: OK again after a median {} healthy frames (max {})",
+        recovered_after[recovered_after.len() / 2],
+        recovered_after.last().unwrap()
+    );
+}
+
+fn request() -> impl Strategy<Value = ControlRequest> {
+    (
+        0u32..8,
+        0u32..3,
+        0u32..3,
+        wild(),
+        wild(),
+        wild(),
+        wild(),
+        wild(),
+        wild(),
+    )
+        .prop_map(
+            |(k, hw, he, depth, dir, pos, width, end, value)| ControlRequest {
+                kind: k,
+                has_width: hw,
+                has_end_depth: he,
+                reserved: 0,
+                depth_mm: depth,
+                direction_deg: dir,
+                position_deg: pos,
+                crack_width_mm: width,
+                end_depth_mm: end,
+                value,
+            },
+        )
+}
+
+#[test]
+fn control_requests_with_any_field_wild_are_refused_naming_it_and_change_nothing() {
+    let mut core = SimCore::new(SimSettings {
+        frame_samples: 256,
+        ..SimSettings::default()
+    })
+    .expect("core");
+    let fields = [
+        "depth_mm",
+        "direction",
+        "position",
+        "width",
+        "end_depth",
+        "speed",
+        "load",
+        "snr",
+        "noise",
+        "kind",
+    ];
+    let (mut refused, mut accepted) = (0, 0);
+    for q in draw(request(), 256) {
+        if q.kind == kind::STATUS {
+            continue;
+        }
+        let before = core.status();
+        match core.check(&q) {
+            Err(e) => {
+                refused += 1;
+                assert!(fields.iter().any(|f| e.contains(f)), "{q:?}: {e}");
+                match core.request(&q) {
+                    Requested::Reply(reply) => {
+                        assert_eq!(reply.ok, 0);
+                        assert_eq!(reply.error_text(), e.as_str());
+                    }
+                    Requested::Started => panic!("a refused request was started: {q:?}"),
+                }
+                let mut after = core.status();
+                after.error_len = before.error_len;
+                after.error = before.error;
+                after.uptime_s = before.uptime_s;
+                assert_eq!(after, before, "{q:?} changed the machine");
+            }
+            Ok(_) => {
+                accepted += 1;
+                let used = match q.kind {
+                    kind::SET_CRACK => vec![q.depth_mm, q.direction_deg, q.position_deg],
+                    kind::SET_SPEED | kind::SET_LOAD => vec![q.value],
+                    _ => vec![],
+                };
+                assert!(used.iter().all(|v| v.is_finite()), "accepted {q:?}");
+            }
+        }
+    }
+    eprintln!("control requests: {refused} refused, {accepted} accepted");
+    assert!(refused > 100, "the generator hardly produced bad requests");
+}
+
+/// The numeric keys of the embedded config, as (section path, key).
+fn numeric_keys() -> Vec<(Vec<String>, String)> {
+    fn walk(t: &toml::Table, path: &mut Vec<String>, out: &mut Vec<(Vec<String>, String)>) {
+        for (k, v) in t {
+            match v {
+                toml::Value::Table(s) => {
+                    path.push(k.clone());
+                    walk(s, path, out);
+                    path.pop();
+                }
+                toml::Value::Float(_) | toml::Value::Integer(_) => {
+                    out.push((path.clone(), k.clone()))
+                }
+                _ => {}
+            }
+        }
+    }
+    let t: toml::Table = DEFAULT_TOML.parse().unwrap();
+    let mut out = Vec::new();
+    walk(&t, &mut Vec::new(), &mut out);
+    out
+}
+
+#[derive(Debug, Clone)]
+enum Mutation {
+    Value(f64),
+    Text,
+    Remove,
+    Unknown,
+}
+
+#[test]
+fn config_files_with_a_wild_key_are_refused_naming_it() {
+    let keys = numeric_keys();
+    assert!(keys.len() > 40, "{} numeric keys", keys.len());
+    let m = prop_oneof![
+        prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)]
+            .prop_map(Mutation::Value),
+        Just(Mutation::Text),
+        Just(Mutation::Remove),
+        Just(Mutation::Unknown),
+    ];
+    for (i, m) in draw(((0..keys.len()), m), 256) {
+        let (path, key) = &keys[i];
+        let mut t: toml::Table = DEFAULT_TOML.parse().unwrap();
+        let mut sec = &mut t;
+        for p in path {
+            sec = sec.get_mut(p).and_then(|v| v.as_table_mut()).unwrap();
+        }
+        let name = match &m {
+            Mutation::Value(v) => (sec.insert(key.clone(), toml::Value::Float(*v)), key.clone()).1,
+            Mutation::Text => {
+                (
+                    sec.insert(key.clone(), toml::Value::String("ten".into())),
+                    key.clone(),
+                )
+                    .1
+            }
+            Mutation::Remove => (sec.remove(key), key.clone()).1,
+            Mutation::Unknown => {
+                (
+                    sec.insert(format!("{key}_typo"), toml::Value::Integer(1)),
+                    format!("{key}_typo"),
+                )
+                    .1
+            }
+        };
+        let text = toml::to_string(&t).unwrap();
+        match Config::from_toml(&text, "mutated.toml") {
+            Ok(_) => panic!("accepted {}.{key} {m:?}", path.join(".")),
+            Err(e) => {
+                let msg = format!("{e:#}");
+                assert!(
+                    msg.contains(&name),
+                    "{}.{} {:?}: {}",
+                    path.join("."),
+                    key,
+                    m,
+                    msg
+                );
+            }
+        }
+    }
+}
