@@ -338,3 +338,70 @@ fn config_files_with_a_wild_key_are_refused_naming_it() {
         }
     }
 }
+
+/// Physically impossible values in a config file are refused naming the key: zero
+/// teeth, a negative bearing stiffness, a bore larger than the root circle, a Newmark
+/// step that does not divide the output period.
+#[test]
+fn physically_impossible_configs_are_refused_naming_the_key() {
+    let cases = [
+        ("teeth = 55", "teeth = 0", "teeth"),
+        (
+            "k_xx_mn_per_m = 200.0",
+            "k_xx_mn_per_m = -200.0",
+            "k_xx_mn_per_m",
+        ),
+        (
+            "bore_radius_mm = 16.0",
+            "bore_radius_mm = 80.0",
+            "bore_radius_mm",
+        ),
+        (
+            "time_step_s = 0.0",
+            "time_step_s = 7.0e-6",
+            "simulation.time_step_s",
+        ),
+    ];
+    for (from, to, key) in cases {
+        assert!(DEFAULT_TOML.contains(from), "{from}");
+        let text = DEFAULT_TOML.replacen(from, to, 1);
+        match Config::from_toml(&text, "impossible.toml") {
+            Ok(_) => panic!("accepted {to}"),
+            Err(e) => {
+                let msg = format!("{e:#}");
+                assert!(msg.contains(key), "{to}: {msg}");
+            }
+        }
+    }
+}
+
+/// Machine names a control request cannot be addressed to: an unknown one is "no
+/// simulator", an over-long or empty one is refused naming the flag; nothing runs.
+#[test]
+fn unknown_empty_and_over_long_machine_names_are_refused() {
+    let px = format!("gwprops{}_", std::process::id());
+    let long = "m".repeat(300);
+    for (name, want) in [
+        ("nosuch", "nosuch"),
+        ("", "machine"),
+        (long.as_str(), "machine"),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_gearctl"))
+            .args([
+                "inject",
+                "--machine",
+                name,
+                "--depth-mm",
+                "1.0",
+                "--timeout-s",
+                "1",
+            ])
+            .env("GEARWATCH_IOX_PREFIX", &px)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name:?} accepted");
+        assert!(err.contains(want), "{name:?}: {err}");
+        assert!(!err.contains("panicked"), "{name:?}: {err}");
+    }
+}
