@@ -75,6 +75,30 @@ pub struct IpcConfig {
     pub prefix: Option<String>,
 }
 
+/// Longest machine name: it goes into iceoryx2 service names (`gearwatch/<m>/accel-event`
+/// and the like), which have a length limit of their own.
+pub const MACHINE_NAME_MAX: usize = 64;
+
+/// Whether `m` can name a machine: 1 to [`MACHINE_NAME_MAX`] letters, digits, '-' or '_'.
+/// The reason (quoting the name, shortened) when not.
+pub fn check_machine_name(m: &str) -> Result<(), String> {
+    let ok = m
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if m.is_empty() || !ok {
+        let shown: String = m.chars().take(80).collect();
+        return Err(format!("{shown:?}: use letters, digits, '-' or '_'"));
+    }
+    if m.len() > MACHINE_NAME_MAX {
+        return Err(format!(
+            "{:?}...: {} characters, at most {MACHINE_NAME_MAX}",
+            &m[..16],
+            m.len()
+        ));
+    }
+    Ok(())
+}
+
 /// Whether `p` can be an iceoryx2 resource prefix (it starts every file name the
 /// installation creates in /dev/shm and /tmp/iceoryx2): 1 to 64 letters, digits, '-',
 /// '_' or '.'. The reason when not.
@@ -282,14 +306,9 @@ impl Config {
     pub fn machine_name(&self, arg: Option<&str>) -> Result<String, String> {
         match arg {
             None => Ok(self.machine.name.clone()),
-            Some(m)
-                if !m.is_empty()
-                    && m.chars()
-                        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') =>
-            {
-                Ok(m.into())
-            }
-            Some(m) => Err(format!("--machine {m:?}: use letters, digits, '-' or '_'")),
+            Some(m) => check_machine_name(m)
+                .map(|()| m.into())
+                .map_err(|r| format!("--machine {r}")),
         }
     }
 

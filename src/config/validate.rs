@@ -44,17 +44,8 @@ impl Config {
             v.positive(&k("inertia_xy_kg_mm2"), gear.inertia_xy_kg_mm2);
             v.positive(&k("inertia_z_kg_mm2"), gear.inertia_z_kg_mm2);
         }
-        if self.machine.name.is_empty()
-            || !self
-                .machine
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-        {
-            v.fail(
-                "machine.name".into(),
-                format!("{:?}: use letters, digits, '-' or '_'", self.machine.name),
-            );
+        if let Err(r) = super::check_machine_name(&self.machine.name) {
+            v.fail("machine.name".into(), r);
         }
         let s = &self.stiffness;
         if !(1..=2000).contains(&s.width_slices) {
