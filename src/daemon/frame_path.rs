@@ -4,7 +4,7 @@
 
 use super::DaemonError;
 use crate::config::Config;
-use crate::detect::{Event, Monitor};
+use crate::detect::{Event, Feed, Monitor};
 use crate::ipc::detector::Latency;
 use crate::ipc::stamps::FrameStamp;
 use crate::ipc::{FrameHeader, monotonic_ns};
@@ -80,10 +80,9 @@ impl FramePath {
             ..Default::default()
         };
         let channel = self.channel.unwrap_or(h.measurement_channel as usize);
-        let f = match h
-            .frame_in(payload, channel)
-            .and_then(|f| f.check().map(|()| f))
-        {
+        // The wire checks here; the value checks are the monitor's own (one pass over the
+        // samples per frame), its rejection seen in its feed afterwards.
+        let f = match h.frame_in(payload, channel) {
             Ok(f) => f,
             Err(fault) => {
                 // NOT_OK with the fault as the reason (the monitor logs it once).
@@ -101,6 +100,10 @@ impl FramePath {
             let before = self.monitor.revolutions();
             self.monitor.push_frame(&f, now, &mut self.events);
             stamp.revolutions = (self.monitor.revolutions() - before) as u32;
+            if matches!(self.monitor.feed(), Feed::Malformed(_)) {
+                self.rejected += 1;
+                stamp.rejected = 1;
+            }
         }
         let us = recv.elapsed().as_secs_f64() * 1e6;
         self.latency = Latency {

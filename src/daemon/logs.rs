@@ -88,16 +88,12 @@ impl Logs {
             Ok(()) => None,
             Err(e) => {
                 self.keep(line.to_string());
-                let why = self.describe(&e);
+                let p = self.alarm_path.as_deref().unwrap_or(Path::new("?"));
+                let why = describe(p, &e);
                 self.failure = Some(why.clone());
                 Some(why)
             }
         }
-    }
-
-    fn describe(&self, e: &std::io::Error) -> String {
-        let p = self.alarm_path.as_deref().unwrap_or(Path::new("?"));
-        format!("cannot write the alarm log {}: {e}", p.display())
     }
 
     fn keep(&mut self, line: String) {
@@ -127,8 +123,7 @@ impl Logs {
         let mut written = 0;
         while let Some(line) = self.unwritten.front() {
             if let Err(e) = write_synced(f, &mut self.buf, line) {
-                let why = format!("cannot write the alarm log {}: {e}", path.display());
-                self.failure = Some(why);
+                self.failure = Some(describe(&path, &e));
                 return None;
             }
             self.unwritten.pop_front();
@@ -161,6 +156,11 @@ impl Logs {
             }
         }
     }
+}
+
+/// Why the alarm log at `p` cannot be written.
+fn describe(p: &Path, e: &std::io::Error) -> String {
+    format!("cannot write the alarm log {}: {e}", p.display())
 }
 
 /// `line` and its newline, synced; a failed write is cut back to the file's length
