@@ -179,60 +179,50 @@ impl Watch {
     /// drop every port (and a shared-memory frame source) and open them again; the
     /// state reads NOT_OK meanwhile, and alarm messages wait for the alarm service.
     fn check_services(&mut self) {
-        let lost = match self.services.lost(self.ports.as_ref().map(|p| &p.node)) {
-            Ok(l) => l,
-            Err(e) => {
-                tracing::error!(machine = %self.machine, "checking the iceoryx2 services failed: {}", error_chain(&e));
-                return;
-            }
-        };
-        if lost.is_empty() {
-            return;
-        }
-        if self.ports.take().is_some() {
-            tracing::error!(
-                machine = %self.machine, lost = ?lost,
-                "iceoryx2 services removed underneath (files deleted from /dev/shm?); recreating them"
+        let Self {
+            machine,
+            ports,
+            services,
+            source,
+            input,
+            cfg,
+            stamps,
+            lost_before,
+            path,
+            ..
+        } = self;
+        // Both steps touch the frame source: a shared-memory one is dropped with the
+        // ports and opened again after them.
+        let source = std::cell::RefCell::new(source);
+        let reopened = services.keep(
+            machine,
+            ports,
+            |p| &p.node,
+            |_| {
+                if *input == FrameInput::SharedMemory
+                    && let Some(s) = source.borrow_mut().take()
+                {
+                    *lost_before += s.lost();
+                }
+                path.monitor.set_services_lost(true, &mut path.events);
+            },
+            || {
+                let p = DetectPorts::open(machine, *stamps)?;
+                let mut src = source.borrow_mut();
+                if src.is_none() {
+                    **src = Some(open_source(input, &p.node, machine, cfg)?);
+                }
+                Ok::<_, DaemonError>(p)
+            },
+        );
+        if reopened {
+            tracing::warn!(
+                machine = %self.machine, unpublished_alarms = self.unpublished.len(),
+                "iceoryx2 services recreated; monitoring again"
             );
-            if self.input == FrameInput::SharedMemory
-                && let Some(s) = self.source.take()
-            {
-                self.lost_before += s.lost();
-            }
             self.path
                 .monitor
-                .set_services_lost(true, &mut self.path.events);
-        }
-        match self.services.prepare_reopen() {
-            Ok(true) => {}
-            Ok(false) => return, // a stale description is cleared at the next check
-            Err(e) => {
-                tracing::error!(machine = %self.machine, "preparing to recreate the services failed: {}", error_chain(&e));
-                return;
-            }
-        }
-        let reopened = DetectPorts::open(&self.machine, self.stamps).and_then(|p| {
-            if self.source.is_none() {
-                self.source = Some(open_source(&self.input, &p.node, &self.machine, &self.cfg)?);
-            }
-            Ok(p)
-        });
-        match reopened {
-            Ok(p) => {
-                self.ports = Some(p);
-                tracing::warn!(
-                    machine = %self.machine, unpublished_alarms = self.unpublished.len(),
-                    "iceoryx2 services recreated; monitoring again"
-                );
-                self.path
-                    .monitor
-                    .set_services_lost(false, &mut self.path.events);
-            }
-            Err(e) => tracing::error!(
-                machine = %self.machine,
-                "recreating the iceoryx2 services failed (retrying): {}",
-                error_chain(&e)
-            ),
+                .set_services_lost(false, &mut self.path.events);
         }
     }
 

@@ -165,6 +165,63 @@ impl ServiceWatch {
         Ok(lost)
     }
 
+    /// The whole check of a daemon whose ports are `ports` (`None` while they are being
+    /// recreated): when services are lost, logs it, drops the ports (after `dropped`,
+    /// given the lost names, on first sight), clears stale descriptions and, once none
+    /// is stale, opens the ports again with `open`. Returns true when they were reopened
+    /// by this call. Failures are logged and retried at the next check.
+    pub fn keep<P, E: std::error::Error + 'static>(
+        &mut self,
+        machine: &str,
+        ports: &mut Option<P>,
+        node: impl Fn(&P) -> &Node<ipc::Service>,
+        dropped: impl FnOnce(&[String]),
+        open: impl FnOnce() -> Result<P, E>,
+    ) -> bool {
+        let lost = match self.lost(ports.as_ref().map(node)) {
+            Ok(l) => l,
+            Err(e) => {
+                let e = super::error_chain(&e);
+                tracing::error!(machine, "checking the iceoryx2 services failed: {e}");
+                return false;
+            }
+        };
+        if lost.is_empty() {
+            return false;
+        }
+        if ports.is_some() {
+            tracing::error!(
+                machine, lost = ?lost,
+                "iceoryx2 services removed underneath (files deleted from /dev/shm?); recreating them"
+            );
+            dropped(&lost);
+            *ports = None;
+        }
+        match self.prepare_reopen() {
+            Ok(true) => {}
+            Ok(false) => return false, // a stale description is cleared at the next check
+            Err(e) => {
+                let e = super::error_chain(&e);
+                tracing::error!(machine, "preparing to recreate the services failed: {e}");
+                return false;
+            }
+        }
+        match open() {
+            Ok(p) => {
+                *ports = Some(p);
+                true
+            }
+            Err(e) => {
+                let e = super::error_chain(&e);
+                tracing::error!(
+                    machine,
+                    "recreating the iceoryx2 services failed (retrying): {e}"
+                );
+                false
+            }
+        }
+    }
+
     /// Before reopening: clears the descriptions that were stale at the previous check
     /// too; returns whether every service can now be opened or created without waiting
     /// for iceoryx2's creation timeout (none is stale).

@@ -216,50 +216,28 @@ impl SimDaemon {
     /// again; the machine keeps running, and frames computed meanwhile are counted,
     /// not published.
     fn check_services(&mut self) {
-        let lost = match self.services.lost(self.ports.as_ref().map(|p| &p.node)) {
-            Ok(l) => l,
-            Err(e) => {
-                tracing::error!("checking the iceoryx2 services failed: {}", error_chain(&e));
-                return;
-            }
-        };
-        if lost.is_empty() {
-            return;
-        }
-        if self.ports.take().is_some() {
-            // The requester of a change in preparation is on the lost service.
-            self.pending = None;
-            tracing::error!(
-                machine = %self.machine, lost = ?lost,
-                "iceoryx2 services removed underneath (files deleted from /dev/shm?); recreating them"
-            );
-        }
-        match self.services.prepare_reopen() {
-            Ok(true) => {}
-            Ok(false) => return, // a stale description is cleared at the next check
-            Err(e) => {
-                tracing::error!(
-                    "preparing to recreate the services failed: {}",
-                    error_chain(&e)
-                );
-                return;
-            }
-        }
         let (nch, samples) = (self.core.sim.channels(), self.core.settings.frame_samples);
-        match SimPorts::open(&self.machine, nch, samples) {
-            Ok(p) => {
-                self.ports = Some(p);
-                tracing::warn!(
-                    machine = %self.machine, unpublished_frames = self.unpublished,
-                    "iceoryx2 services recreated; publishing again"
-                );
-                self.unpublished = 0;
-            }
-            Err(e) => tracing::error!(
-                machine = %self.machine,
-                "recreating the iceoryx2 services failed (retrying): {}",
-                error_chain(&e)
-            ),
+        let Self {
+            machine,
+            ports,
+            services,
+            pending,
+            ..
+        } = self;
+        let reopened = services.keep(
+            machine,
+            ports,
+            |p| &p.node,
+            // The requester of a change in preparation is on the lost service.
+            |_| *pending = None,
+            || SimPorts::open(machine, nch, samples),
+        );
+        if reopened {
+            tracing::warn!(
+                machine = %self.machine, unpublished_frames = self.unpublished,
+                "iceoryx2 services recreated; publishing again"
+            );
+            self.unpublished = 0;
         }
     }
 
