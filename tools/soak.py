@@ -85,7 +85,7 @@ def main():
     peak = {"sim": 0, "det": 0}
     fds_first = {}
     restarts = {"sim": 0, "det": 0}
-    expected = hits = false_alarms = 0
+    expected = hits = false_alarms = uncleared = 0
     shm_peak = 0
 
     def sample():
@@ -132,7 +132,13 @@ def main():
         time.sleep(1)
     c = a.cycle_s
     while time.time() < t_stop:
-        # A crack: an alarm is due if the detector was judging when it was injected.
+        # A crack, injected once the detector judges again (after a restart or a step it
+        # relearns or restores a baseline). A crack injected while it learns would be
+        # learnt into the baseline: a real detector cannot know, the scenario can. An
+        # alarm is due if the detector was judging when the crack came.
+        t_j = time.time() + 120
+        while det_state() != "OK" and time.time() < min(t_j, t_stop):
+            time.sleep(0.5)
         judging = det_state() == "OK"
         ctl("inject", "--depth-mm", "2.0")
         wait(0.4 * c)
@@ -146,6 +152,7 @@ def main():
         while det_state() not in ("OK", None) and time.time() < t_ok:
             ctl("ack")
             time.sleep(0.5)
+        uncleared += det_state() not in ("OK", None)
         # Healthy operating-point steps: re-learning (NOT_OK), never an alarm. A false
         # alarm is a new ALERT/DANGER line in the log meanwhile.
         before = alarm_lines()
@@ -202,7 +209,8 @@ def main():
     print(f"  frames published {totals['published']}, processed by the detector "
           f"{totals['processed']}, reported lost (gaps) {totals['lost']}")
     print(f"  crack injections while judging {expected}, alarmed {hits}; false alarms on "
-          f"healthy steps {false_alarms}; ALERT/DANGER lines in the log {raised} "
+          f"healthy steps {false_alarms}; alarms still raised {0.3 * c:.0f} s after the crack "
+          f"was cleared and acknowledged {uncleared}; ALERT/DANGER lines in the log {raised} "
           f"(of {len(lines)} lines, all whole JSON)")
     print(f"  restarts survived: simulator {restarts['sim']}, detector {restarts['det']}")
     for k, name in [("sim", "simulator"), ("det", "detector")]:
@@ -217,7 +225,8 @@ def main():
         if f.endswith(".global_mgmt"):
             os.remove(os.path.join("/dev/shm", f))
     bad = [f for f in left if not f.endswith(".global_mgmt")]
-    ok = not bad and hits == expected and false_alarms == 0 and s.get("ok")
+    ok = (not bad and hits == expected and false_alarms == 0 and uncleared == 0
+          and s.get("ok"))
     print("soak: " + ("passed" if ok else "FAILED"))
     return 0 if ok else 1
 

@@ -1,7 +1,8 @@
 //! One machine's loop in the detector daemon: frames → [`Monitor`] → alarm log and alarm
 //! service; status and acknowledgement requests; healthy references built on a
 //! [`Worker`] while frames keep being read (the state reads NOT_OK meanwhile); the
-//! baseline loaded from and saved to `--baseline`; SIGHUP's new settings. Frames come
+//! baselines of the operating points learnt ([`Baselines`]), loaded from and saved to
+//! `--baseline`; SIGHUP's new settings. Frames come
 //! from shared memory (production) or, for `gearctl bench`'s comparison, a Unix socket;
 //! with `--stamps` every frame's receive and finish instants go out on the stamps
 //! service.
@@ -13,7 +14,7 @@ use super::logs::Logs;
 use super::worker::{Worker, take_finished};
 use super::{DaemonError, error_chain};
 use crate::config::Config;
-use crate::detect::baseline::Baseline;
+use crate::detect::baselines::{Baselines, Origin};
 use crate::detect::reference::{Reference, reference_for};
 use crate::detect::{Event, Monitor};
 use crate::fleet::frames::ZenohFrameSource;
@@ -77,8 +78,10 @@ pub struct Watch {
     builder: Option<Worker<Arc<Reference>, SimError>>,
     building: Option<(f64, f64)>,
     baseline_path: Option<PathBuf>,
-    loaded: Option<Baseline>,
-    saved: bool,
+    /// Every baseline this machine has: from the file, and learnt since.
+    baselines: Baselines,
+    /// The monitor is learning a baseline the library does not have yet.
+    unsaved: bool,
     /// Where the baseline in use came from (the status's `baseline_origin`).
     baseline_origin: Option<String>,
 }
@@ -110,19 +113,24 @@ impl Watch {
         let channel = channel_index(&cfg)?;
         let ports = DetectPorts::open(machine, opts.stamps)?;
         let source = open_source(&opts.input, &ports.node, machine, &cfg)?;
-        let loaded = baseline_path
-            .as_deref()
-            .filter(|p| p.exists())
-            .and_then(|p| match load_baseline(p) {
+        let baselines = match baseline_path.as_deref().filter(|p| p.exists()) {
+            None => Baselines::default(),
+            Some(p) => match Baselines::load(p) {
                 Ok(b) => {
-                    tracing::info!(machine, "baseline loaded from {}", p.display());
-                    Some(b)
+                    tracing::info!(
+                        machine,
+                        "baselines loaded from {} for (rpm, N·m) {:?}",
+                        p.display(),
+                        b.points()
+                    );
+                    b
                 }
                 Err(e) => {
-                    tracing::warn!(machine, "baseline {} not loaded: {e}", p.display());
-                    None
+                    tracing::warn!(machine, "baseline file {} not loaded: {e}", p.display());
+                    Baselines::default()
                 }
-            });
+            },
+        };
         let mut path = FramePath::new(Monitor::new(machine, cfg.detector.clone()), channel);
         path.transport_only = opts.transport_only;
         path.monitor.keep_summaries();
@@ -143,8 +151,8 @@ impl Watch {
             builder: None,
             building: None,
             baseline_path,
-            saved: loaded.is_some(),
-            loaded,
+            baselines,
+            unsaved: false,
             baseline_origin: None,
         })
     }
@@ -269,13 +277,18 @@ impl Watch {
             && self.building != Some(point)
             && self.builder.is_none()
         {
-            tracing::info!(machine = %self.machine, speed_rpm = point.0, load_nm = point.1, "building the healthy reference");
+            // At a stored baseline's own point if one serves (see `Baselines`).
+            let at = self
+                .baselines
+                .for_point(point.0, point.1, None, &self.cfg.detector)
+                .map_or(point, |(b, _)| (b.speed_rpm, b.load_nm));
+            tracing::info!(machine = %self.machine, speed_rpm = at.0, load_nm = at.1, "building the healthy reference");
             let (gb, dc, ch) = (
                 self.cfg.gearbox(),
                 self.cfg.detector.clone(),
                 self.path.last_channel,
             );
-            match Worker::spawn("reference", move || reference_for(&gb, &dc, point, ch)) {
+            match Worker::spawn("reference", move || reference_for(&gb, &dc, at, ch)) {
                 Ok(w) => (self.builder, self.building) = (Some(w), Some(point)),
                 Err(e) => {
                     tracing::error!(machine = %self.machine, "cannot start the reference builder: {e}")
@@ -286,8 +299,15 @@ impl Watch {
             None => {}
             Some(Ok(r)) => {
                 self.building = None;
-                self.path.monitor.set_reference(r, self.loaded.clone());
-                self.note_baseline_origin();
+                let given = self
+                    .baselines
+                    .for_point(r.speed_rpm, r.load_nm, Some(r.bins), &self.cfg.detector)
+                    .map(|(b, o)| (b.clone(), o));
+                let origin = given.as_ref().map(|g| g.1);
+                let point = (r.speed_rpm, r.load_nm);
+                if self.path.monitor.set_reference(r, given.map(|g| g.0)) {
+                    self.note_baseline_origin(origin, point);
+                }
             }
             Some(Err(e)) => {
                 // Not retried at once: the same inputs would fail the same way. A new
@@ -297,48 +317,61 @@ impl Watch {
         }
     }
 
-    /// After a reference is handed over: says whether the saved baseline serves (no
-    /// relearning from a gear that may be cracked by now) or why it does not.
-    fn note_baseline_origin(&mut self) {
-        let (Some(_), Some(p)) = (&self.loaded, &self.baseline_path) else {
-            return;
-        };
-        if self.path.monitor.baseline().is_some() {
-            tracing::info!(machine = %self.machine, "baseline restored from {}: judging at once, not relearning", p.display());
-            self.baseline_origin = Some(format!("loaded from {}", p.display()));
-        } else {
-            tracing::warn!(machine = %self.machine, "the baseline in {} is for another operating point; learning one", p.display());
-            self.baseline_origin = Some(format!(
-                "learning: the one in {} is for another operating point",
-                p.display()
-            ));
+    /// After a reference is handed over: says whether a stored baseline serves (no
+    /// relearning from a gear that may be cracked by now) or why none does.
+    fn note_baseline_origin(&mut self, origin: Option<Origin>, (rpm, nm): (f64, f64)) {
+        let file = self.baseline_path.as_ref().map(|p| p.display().to_string());
+        self.unsaved = origin.is_none();
+        match (origin, &file) {
+            (Some(Origin::File), Some(p)) => {
+                tracing::info!(machine = %self.machine, "baseline restored from {p} ({rpm} rpm, {nm} N·m): judging at once, not relearning");
+                self.baseline_origin = Some(format!("loaded from {p}"));
+            }
+            (Some(_), _) => {
+                tracing::info!(machine = %self.machine, "baseline learnt earlier in this run restored ({rpm} rpm, {nm} N·m): judging at once, not relearning");
+                self.baseline_origin = Some(match &file {
+                    Some(p) => format!("learnt this run, saved to {p}"),
+                    None => "learnt this run".into(),
+                });
+            }
+            (None, _) if self.baselines.is_empty() => self.baseline_origin = None,
+            (None, _) => {
+                let n = self.baselines.len();
+                let whose = file
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(" (in {p})"));
+                tracing::warn!(machine = %self.machine, "none of the {n} stored baselines{whose} is for {rpm} rpm, {nm} N·m; learning one");
+                self.baseline_origin = Some(format!(
+                    "learning: none of the {n} stored baselines{whose} is for this operating point"
+                ));
+            }
         }
     }
 
-    /// Saves a newly learnt baseline once (with `--baseline`).
+    /// Keeps a newly learnt baseline beside the others, and writes them all to
+    /// `--baseline` if given.
     fn save_baseline(&mut self) {
-        if self.baseline_origin.is_none() && self.path.monitor.baseline().is_some() {
-            self.baseline_origin = Some("learnt this run".into());
-        }
-        if self.saved {
+        if !self.unsaved {
             return;
         }
-        let (Some(p), Some(b)) = (&self.baseline_path, self.path.monitor.baseline()) else {
+        let Some(b) = self.path.monitor.baseline() else {
             return;
         };
-        match serde_json::to_string(b)
-            .map_err(|e| e.to_string())
-            .and_then(|t| std::fs::write(p, t).map_err(|e| e.to_string()))
-        {
+        self.unsaved = false;
+        self.baselines.insert(b.clone(), &self.cfg.detector);
+        self.baseline_origin = Some("learnt this run".into());
+        let Some(p) = &self.baseline_path else {
+            return;
+        };
+        match self.baselines.save(p) {
             Ok(()) => {
-                tracing::info!(machine = %self.machine, "baseline saved to {}", p.display());
+                tracing::info!(machine = %self.machine, "baseline saved to {} (operating points {:?})", p.display(), self.baselines.points());
                 self.baseline_origin = Some(format!("learnt this run, saved to {}", p.display()));
             }
             Err(e) => {
                 tracing::error!(machine = %self.machine, "saving the baseline to {}: {e}", p.display())
             }
         }
-        self.saved = true;
     }
 
     /// The daemon's status reply.
@@ -462,11 +495,6 @@ impl Watch {
             }
         }
     }
-}
-
-fn load_baseline(p: &std::path::Path) -> Result<Baseline, String> {
-    let text = std::fs::read_to_string(p).map_err(|e| e.to_string())?;
-    serde_json::from_str(&text).map_err(|e| e.to_string())
 }
 
 /// The baseline file of one of several machines: `-<machine>` before the extension.

@@ -11,7 +11,8 @@
 //! - [`resample`]: angle-domain revolutions from samples and angles.
 //! - [`indicators`]: order filtering, matched filter and indicator arithmetic.
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
-//!   ([`baseline::Baseline`]).
+//!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and the
+//!   `--baseline` file that keeps them.
 //! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; `pipeline` does its
 //!   per-revolution work.
 //! - [`latch`]: [`AlarmLatch`] (persistence, latching, acknowledgement) and [`Reason`].
@@ -20,6 +21,7 @@
 //! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
 
 pub mod baseline;
+pub mod baselines;
 pub mod frame_fault;
 pub mod indicators;
 pub mod latch;

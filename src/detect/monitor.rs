@@ -21,6 +21,7 @@
 //! The monitor never sees the header's ground-truth crack fields: [`FrameIn`] has none.
 
 use super::baseline::Baseline;
+use super::baselines::serves;
 use super::frame_fault::FrameFault;
 use super::latch::{AlarmCause, AlarmLatch, Reason, Verdict};
 use super::pipeline::{Judgement, Outcome, Processing};
@@ -179,27 +180,30 @@ impl Monitor {
 
     /// Supplies the reference for the wanted operating point (ignored if no longer
     /// wanted, e.g. the speed moved on meanwhile). A baseline saved for the same point
-    /// may be given to skip learning.
-    pub fn set_reference(&mut self, r: Arc<Reference>, baseline: Option<Baseline>) {
-        match self.stage {
-            Stage::Preparing((s, l)) if s == r.speed_rpm && l == r.load_nm => {}
-            _ => return,
+    /// may be given to skip learning; the reference may then be built at the
+    /// baseline's own point instead of the wanted one, if the baseline serves the
+    /// wanted one. True when the reference was taken.
+    pub fn set_reference(&mut self, r: Arc<Reference>, baseline: Option<Baseline>) -> bool {
+        let (bins, c) = (r.bins, &self.cfg);
+        let Stage::Preparing((s, l)) = self.stage else {
+            return false;
+        };
+        let at_wanted = s == r.speed_rpm && l == r.load_nm;
+        let at_baseline = baseline.as_ref().is_some_and(|b| {
+            (b.speed_rpm, b.load_nm) == (r.speed_rpm, r.load_nm) && serves(b, s, l, bins, c)
+        });
+        if !(at_wanted || at_baseline) {
+            return false;
         }
-        let bins = r.bins;
-        let c = &self.cfg;
         // A saved baseline serves if it belongs to (nearly) this operating point: within
         // a quarter of the re-learning tolerances.
-        let baseline = baseline.filter(|b| {
-            b.bins == bins
-                && (b.speed_rpm - r.speed_rpm).abs() <= r.speed_rpm * c.speed_tolerance_pct / 400.0
-                && (b.load_nm - r.load_nm).abs()
-                    <= r.load_nm.abs().max(1.0) * c.load_tolerance_pct / 400.0
-        });
+        let baseline = baseline.filter(|b| serves(b, r.speed_rpm, r.load_nm, bins, c));
         self.stage = Stage::Running {
             proc: Box::new(Processing::new(r, baseline, c)),
             resync: false,
         };
         self.latch.forget_history();
+        true
     }
 
     /// The learnt baseline (to save with --baseline).

@@ -7,6 +7,7 @@
 //! to the cracked stiffness table, and run on. Alarms before the onset are false alarms.
 
 use super::baseline::Baseline;
+use super::baselines::serves;
 use super::monitor::Monitor;
 use super::reference::Reference;
 use super::reference::reference_for;
@@ -155,7 +156,13 @@ pub fn run(
         };
         events.clear();
         mon.push_frame(&f, t, &mut events);
-        if let Some(point) = mon.wanted_reference() {
+        if let Some(wanted) = mon.wanted_reference() {
+            // At the baseline's own point if it serves this one, as the daemon does
+            // (`detect::baselines`).
+            let point = match baseline {
+                Some(b) if serves(b, wanted.0, wanted.1, b.bins, &dc) => (b.speed_rpm, b.load_nm),
+                _ => wanted,
+            };
             let r = match &reference {
                 Some(r) if (r.speed_rpm, r.load_nm) == point => Arc::clone(r),
                 _ => reference_for(gb, &dc, point, ch)?,
