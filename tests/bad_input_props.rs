@@ -3,11 +3,14 @@
 //! - frames with inconsistent headers or values, fed through the detector daemon's own
 //!   frame path to a monitor past learning: every one makes it NOT_OK with a reason that
 //!   names the field, none ever raises ALERT or DANGER, and healthy frames bring it back
-//!   to OK. (Sequence jumps and speed glitches are not fed here: this replayed stream
-//!   repeats one hunting period, noise included, so the baseline it learns has too
-//!   small a spread for averages whose phase a skipped frame has shifted, and the
-//!   first judged revolutions after a restart can alarm on healthy data. Restarts with
-//!   the real simulator's stream, fresh noise, are in tests/faults.rs.)
+//!   to OK;
+//! - sequence gaps and rewinds and one-frame speed glitches, likewise, each named in the
+//!   reason (its size, the sequence numbers, the speed). Both checks stop at the return
+//!   to OK: this replayed stream repeats one hunting period, noise included, so the
+//!   baseline it learns has a null spread of only the template's fit error, and the
+//!   first judged revolutions after the averages restart can alarm on healthy data.
+//!   Restarts with the real simulator's stream, fresh noise, are in tests/faults.rs
+//!   and in the soak (tools/soak.sh).
 //! - simulator control requests with any field NaN, infinite, negative or huge and any
 //!   kind: a refused one names its field and leaves the machine exactly as it was, and
 //!   whatever is accepted is finite;
@@ -164,6 +167,115 @@ fn malformed_frames_make_the_detector_not_ok_naming_the_field_never_alarm() {
     recovered_after.sort_unstable();
     eprintln!(
         "malformed frames: OK again after a median {} healthy frames (max {})",
+        recovered_after[recovered_after.len() / 2],
+        recovered_after.last().unwrap()
+    );
+}
+
+/// A fault of the stream rather than of one frame's contents.
+#[derive(Debug, Clone)]
+enum StreamFault {
+    /// This many frames skipped.
+    Gap(u64),
+    /// The sequence goes back by this many (a restarted publisher).
+    Rewind(u64),
+    /// One frame at another speed inside the modelled range, beyond the re-learning
+    /// tolerance (2 %): a tachometer glitch.
+    SpeedGlitch(f64),
+    /// One frame at a speed outside the modelled range.
+    OffRange(f64),
+}
+
+fn stream_fault() -> impl Strategy<Value = StreamFault> {
+    prop_oneof![
+        (1u64..50).prop_map(StreamFault::Gap),
+        (1u64..500).prop_map(StreamFault::Rewind),
+        prop_oneof![300.0..970.0, 1030.0..3000.0].prop_map(StreamFault::SpeedGlitch),
+        prop_oneof![0.0..299.0, 3001.0..1e6].prop_map(StreamFault::OffRange),
+    ]
+}
+
+/// Sequence gaps and rewinds and one-frame speed glitches: NOT_OK with a reason naming
+/// the interruption (its size, the sequence numbers, the speed), never ALERT or DANGER,
+/// and OK again on the healthy frames that follow. As for malformed frames, the check
+/// stops at the return to OK (see this file's header).
+#[test]
+fn stream_faults_make_the_detector_not_ok_naming_the_cause_never_alarm() {
+    let cfg = Config::embedded();
+    let (monitor, replay, mut seq) = SteadyMonitor::new(&cfg, 1024).expect("steady").into_parts();
+    let mut path = FramePath::new(monitor, None);
+    let frame = |seq: u64| {
+        let h = replay.header(seq);
+        let p: Vec<f32> = (0..replay.values()).map(|i| replay.value(seq, i)).collect();
+        (h, p)
+    };
+    assert_eq!(path.monitor.status().state, State::Ok);
+    let mut recovered_after = Vec::new();
+    for f in draw(stream_fault(), 32) {
+        let want = match f {
+            StreamFault::Gap(k) => {
+                seq += k;
+                let (h, p) = frame(seq);
+                path.on_frame(&h, &p, 0);
+                format!("resynchronising after a sequence gap ({k} frames lost)")
+            }
+            StreamFault::Rewind(k) => {
+                let back = seq.saturating_sub(k);
+                let (h, p) = frame(back);
+                path.on_frame(&h, &p, 0);
+                let w = format!(
+                    "resynchronising after the stream restarted (sequence {back} after {})",
+                    seq - 1
+                );
+                seq = back;
+                w
+            }
+            StreamFault::SpeedGlitch(v) | StreamFault::OffRange(v) => {
+                let (mut h, p) = frame(seq);
+                h.speed_rpm = v;
+                path.on_frame(&h, &p, 0);
+                if matches!(f, StreamFault::SpeedGlitch(_)) {
+                    // Judged off the operating point when the next frame comes.
+                    seq += 1;
+                    let (h, p) = frame(seq);
+                    path.on_frame(&h, &p, 0);
+                    format!(
+                        "resynchronising after a frame off the reference's operating point ({v:.1} rpm"
+                    )
+                } else {
+                    format!("speed {v:.1} rpm outside the modelled range")
+                }
+            }
+        };
+        seq += 1;
+        let st = path.monitor.status();
+        assert_eq!(st.state, State::NotOk, "{f:?}: {}", st.reason);
+        assert!(
+            st.reason.starts_with(&want),
+            "{f:?}: {} (wanted {want})",
+            st.reason
+        );
+        path.events.clear();
+        let mut n = 0;
+        while path.monitor.status().state != State::Ok {
+            let (h, p) = frame(seq);
+            path.on_frame(&h, &p, 0);
+            let s = path.monitor.status();
+            assert!(
+                !matches!(s.state, State::Alert | State::Danger),
+                "{:?} after {f:?}: {}",
+                s.state,
+                s.reason
+            );
+            seq += 1;
+            n += 1;
+            assert!(n < 3000, "not OK again after {n} frames: {}", s.reason);
+        }
+        recovered_after.push(n);
+    }
+    recovered_after.sort_unstable();
+    eprintln!(
+        "stream faults: OK again after a median {} healthy frames (max {})",
         recovered_after[recovered_after.len() / 2],
         recovered_after.last().unwrap()
     );

@@ -61,9 +61,17 @@ fn points(base: &Path) -> Vec<f64> {
         .collect()
 }
 
-/// Baselines the detector has learnt (and saved) so far, from its log.
-fn learnt(det: &common::procs::Proc) -> usize {
-    det.log().matches("baseline saved to").count()
+/// Baselines the detector has learnt (and saved) so far, from its log; waits up to 10 s
+/// for `want` (the save follows the OK line within the same turn of its loop).
+fn learnt(det: &common::procs::Proc, want: usize) -> usize {
+    let t0 = Instant::now();
+    loop {
+        let n = det.log().matches("baseline saved to").count();
+        if n == want || t0.elapsed() > Duration::from_secs(10) {
+            return n;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 #[test]
@@ -84,20 +92,25 @@ fn known_operating_points_are_restored_not_relearnt() {
     let mut det = detector(&px, &args);
     let _s = sim(&px, &["--machine", "m1", "--pace", "max"]);
     let n = wait_state(&log, 0, &["OK"], long);
-    assert_eq!(learnt(&det), 1, "the first point is learnt");
+    assert_eq!(learnt(&det, 1), 1, "the first point is learnt");
     assert_eq!(points(&base).len(), 1);
 
     // A new point: learnt, and added to the file.
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1100"]);
     let n = wait_state(&log, n, &["OK"], long);
-    assert_eq!(learnt(&det), 2, "1100 rpm is new");
+    assert_eq!(learnt(&det, 2), 2, "1100 rpm is new");
     let p = points(&base);
     assert!(p.len() == 2 && (p[1] / 1100.0 - 1.0).abs() < 0.01, "{p:?}");
 
     // Back to the first: restored at once, not relearnt; and it still judges.
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1000"]);
     let n = wait_state(&log, n, &["OK"], long);
-    assert_eq!(learnt(&det), 2, "relearnt at a known point: {}", det.log());
+    assert_eq!(
+        learnt(&det, 2),
+        2,
+        "relearnt at a known point: {}",
+        det.log()
+    );
     assert!(
         det.log()
             .contains("baseline learnt earlier in this run restored")
@@ -116,7 +129,7 @@ fn known_operating_points_are_restored_not_relearnt() {
     let det2 = detector(&px, &args);
     wait_state(&log, n, &["OK"], long);
     assert_eq!(
-        learnt(&det2),
+        learnt(&det2, 0),
         0,
         "relearnt after the restart: {}",
         det2.log()

@@ -168,6 +168,52 @@ fn healthy_speed_change_relearns_without_alarm() {
     assert!((r / 1200.0 - 1.0).abs() < 0.005, "reference at {r} rpm");
 }
 
+/// A healthy gear stepped to 1100 rpm and back before the new point is learnt: back at
+/// the baseline's point the detector judges at once (no relearning), against a
+/// reference built at the baseline's own point whatever the tachometer read on the way
+/// back (the plant's ±0.3 % fluctuation), and raises no alarm. Several return instants,
+/// so the reading on return falls at different phases of the fluctuation.
+#[test]
+fn return_to_the_learnt_point_judges_at_once_without_alarm() {
+    let cfg = Config::embedded();
+    let b = baseline();
+    for (i, back_s) in [4.0, 4.33, 4.71].into_iter().enumerate() {
+        let (o, mon) = plant_run(
+            &cfg,
+            back_s + 3.0 + 150.0 / f2(&cfg),
+            None,
+            None,
+            40 + i as u64,
+            vec![(2.0, 1100.0, 50.0), (back_s, 1000.0, 50.0)],
+            Some(b),
+        );
+        let states: Vec<State> = o
+            .changes
+            .iter()
+            .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
+            .map(|c| c.state)
+            .collect();
+        let reasons: Vec<&String> = o.changes.iter().map(|c| &c.reason).collect();
+        assert_eq!(o.false_alarms, 0, "return at {back_s} s: {reasons:?}");
+        assert_eq!(
+            states,
+            vec![State::Ok, State::NotOk, State::Ok],
+            "return at {back_s} s: {reasons:?}"
+        );
+        let st = mon.status();
+        assert!(st.baseline_ready);
+        assert_eq!(
+            st.reference_speed_rpm,
+            Some(b.speed_rpm),
+            "return at {back_s} s"
+        );
+        eprintln!(
+            "return at {back_s} s: judged at once, reference at the baseline's {} rpm, {} revolutions, largest healthy z {:.1?}",
+            b.speed_rpm, o.revolutions, o.peak_z_before
+        );
+    }
+}
+
 /// A saved baseline (the `--baseline` file) loads back and decides the same.
 #[test]
 fn saved_baseline_decides_the_same() {

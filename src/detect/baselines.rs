@@ -50,13 +50,16 @@ struct FileIn {
     baselines: Vec<Baseline>,
 }
 
-/// True when `b` may serve the operating point (rpm, N·m) at `bins` resolution: within a
-/// quarter of the re-learning tolerances, so that a baseline is never stretched across
-/// the span that makes the monitor relearn.
+/// True when `b` may serve the operating point (rpm, N·m) at `bins` resolution: within
+/// half the re-learning tolerances. A running monitor keeps judging with its baseline
+/// up to the whole tolerance (a drift that never triggers a new reference), so half is
+/// inside what it already trusts; and the point is the tachometer's reading when the
+/// change was seen, which the plant's speed fluctuation (±0.3 %) moves from one visit
+/// of the same set point to the next by more than a tighter window would allow.
 pub fn serves(b: &Baseline, speed_rpm: f64, load_nm: f64, bins: usize, c: &DetectorConfig) -> bool {
     b.bins == bins
-        && (b.speed_rpm - speed_rpm).abs() <= speed_rpm * c.speed_tolerance_pct / 400.0
-        && (b.load_nm - load_nm).abs() <= load_nm.abs().max(1.0) * c.load_tolerance_pct / 400.0
+        && (b.speed_rpm - speed_rpm).abs() <= speed_rpm * c.speed_tolerance_pct / 200.0
+        && (b.load_nm - load_nm).abs() <= load_nm.abs().max(1.0) * c.load_tolerance_pct / 200.0
 }
 
 impl Baselines {
@@ -117,8 +120,8 @@ impl Baselines {
             .map(|(b, o)| (b, *o))
     }
 
-    /// Adds a newly learnt baseline. One for the same point (within a quarter of the
-    /// tolerances) is replaced; past [`MAX_BASELINES`] the oldest goes.
+    /// Adds a newly learnt baseline. One for the same point (one that [`serves`] it) is
+    /// replaced; past [`MAX_BASELINES`] the oldest goes.
     pub fn insert(&mut self, b: Baseline, c: &DetectorConfig) {
         self.list
             .retain(|(old, _)| !serves(old, b.speed_rpm, b.load_nm, b.bins, c));
@@ -176,7 +179,7 @@ mod tests {
         crate::config::Config::embedded().detector
     }
 
-    /// 2 % speed and 15 % load tolerances: a baseline serves within 0.5 % and 3.75 %.
+    /// 2 % speed and 15 % load tolerances: a baseline serves within 1 % and 7.5 %.
     #[test]
     fn nearest_serving_point_is_chosen() {
         let c = cfg();

@@ -78,14 +78,56 @@ pub enum Reason {
         stats_seen: usize,
         stats_target: usize,
     },
-    /// The averages restart after a gap, a stall or an operating-point change.
-    Resynchronising,
+    /// The averages restart after an interruption (which one).
+    Resynchronising(Interruption),
     /// Judging, nothing found.
     NoCrackIndication,
     /// A latched alarm; `cleared`: its condition is gone, it awaits acknowledgement.
     Alarm { cause: AlarmCause, cleared: bool },
     /// An operator acknowledged (the alarm-log line of the acknowledgement).
     Acknowledged,
+}
+
+/// What interrupted the stream of judged revolutions (the averages restart after it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Interruption {
+    /// Frames missing from the sequence.
+    Gap { lost: u64 },
+    /// The sequence went back (a new publisher, or a replay).
+    Restarted { sequence: u64, after: u64 },
+    /// A frame whose speed or load was off the reference's operating point (a glitch,
+    /// or the start of a change).
+    OffPoint { speed_rpm: f64, load_nm: f64 },
+    /// A speed outside the modelled range.
+    OffRange,
+    /// A frame that could not be judged.
+    Malformed,
+    /// No frame within the deadline.
+    NoFrames,
+    /// The daemon's iceoryx2 services were lost.
+    ServicesLost,
+}
+
+impl fmt::Display for Interruption {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Interruption::Gap { lost } => write!(f, "a sequence gap ({lost} frames lost)"),
+            Interruption::Restarted { sequence, after } => {
+                write!(
+                    f,
+                    "the stream restarted (sequence {sequence} after {after})"
+                )
+            }
+            Interruption::OffPoint { speed_rpm, load_nm } => write!(
+                f,
+                "a frame off the reference's operating point ({speed_rpm:.1} rpm, {load_nm:.1} N·m)"
+            ),
+            Interruption::OffRange => f.write_str("a speed outside the modelled range"),
+            Interruption::Malformed => f.write_str("a malformed frame"),
+            Interruption::NoFrames => f.write_str("a stall of the frames"),
+            Interruption::ServicesLost => f.write_str("the iceoryx2 services were recreated"),
+        }
+    }
 }
 
 impl fmt::Display for Reason {
@@ -117,7 +159,7 @@ impl fmt::Display for Reason {
                 f,
                 "learning the baseline: {template_seen} of {template_target} template revolutions, {stats_seen} of {stats_target} statistics revolutions"
             ),
-            Reason::Resynchronising => f.write_str("resynchronising after an interruption"),
+            Reason::Resynchronising(why) => write!(f, "resynchronising after {why}"),
             Reason::NoCrackIndication => f.write_str("no crack indication"),
             Reason::Alarm {
                 cause,

@@ -34,7 +34,7 @@ pub mod settings;
 pub mod state;
 
 pub use frame_fault::FrameFault;
-pub use latch::{AlarmLatch, Reason};
+pub use latch::{AlarmLatch, Interruption, Reason};
 pub use monitor::{Feed, Monitor, Summary};
 pub use settings::DetectorConfig;
 pub use state::{Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Trend};

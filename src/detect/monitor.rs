@@ -23,7 +23,7 @@
 use super::baseline::Baseline;
 use super::baselines::serves;
 use super::frame_fault::FrameFault;
-use super::latch::{AlarmCause, AlarmLatch, Reason, Verdict};
+use super::latch::{AlarmCause, AlarmLatch, Interruption, Reason, Verdict};
 use super::pipeline::{Judgement, Outcome, Processing};
 use super::reference::Reference;
 use super::resample::Revolution;
@@ -68,9 +68,12 @@ enum Stage {
     Idle,
     /// A reference is wanted for this operating point (rpm, N·m); the owner builds it.
     Preparing((f64, f64)),
-    /// A reference is in use. `resync`: the averages restart after an interruption and
-    /// nothing has been judged since.
-    Running { proc: Box<Processing>, resync: bool },
+    /// A reference is in use. `resync`: the averages restart after this interruption
+    /// and nothing has been judged since.
+    Running {
+        proc: Box<Processing>,
+        resync: Option<Interruption>,
+    },
 }
 
 /// One revolution as the monitor left it: its counter, the state after it and the
@@ -195,12 +198,12 @@ impl Monitor {
         if !(at_wanted || at_baseline) {
             return false;
         }
-        // A saved baseline serves if it belongs to (nearly) this operating point: within
-        // a quarter of the re-learning tolerances.
+        // A saved baseline serves if it belongs to (nearly) this operating point
+        // (`baselines::serves`).
         let baseline = baseline.filter(|b| serves(b, r.speed_rpm, r.load_nm, bins, c));
         self.stage = Stage::Running {
             proc: Box::new(Processing::new(r, baseline, c)),
-            resync: false,
+            resync: None,
         };
         self.latch.forget_history();
         true
@@ -229,22 +232,27 @@ impl Monitor {
                 // Taken at another operating point than the reference's (a speed or load
                 // change, or a glitch): not judged; the averages restart.
                 self.prev_start = None;
-                self.resynchronise();
+                self.resynchronise(Interruption::OffPoint {
+                    speed_rpm: h.speed_rpm,
+                    load_nm: h.load_nm,
+                });
             } else if f.sequence == h.sequence + 1 {
                 self.process(&h, Some(next_a), out);
             } else {
                 self.gaps += 1;
                 let why = if f.sequence <= h.sequence {
-                    format!(
-                        "stream restarted (sequence {} after {})",
-                        f.sequence, h.sequence
-                    )
+                    Interruption::Restarted {
+                        sequence: f.sequence,
+                        after: h.sequence,
+                    }
                 } else {
-                    format!("sequence gap: {} frames lost", f.sequence - h.sequence - 1)
+                    Interruption::Gap {
+                        lost: f.sequence - h.sequence - 1,
+                    }
                 };
                 tracing::warn!(machine = %self.machine, "{why}");
                 self.process(&h, None, out);
-                self.resynchronise();
+                self.resynchronise(why);
             }
             // Its sample buffer serves the next frame (no allocation per frame).
             self.spare = h.x;
@@ -275,7 +283,7 @@ impl Monitor {
         }
         self.feed = Feed::Malformed(fault);
         self.held = None;
-        self.resynchronise();
+        self.resynchronise(Interruption::Malformed);
         self.emit_if_changed(out);
     }
 
@@ -287,7 +295,7 @@ impl Monitor {
         {
             self.feed = Feed::Stale;
             self.held = None;
-            self.resynchronise();
+            self.resynchronise(Interruption::NoFrames);
         }
         self.emit_if_changed(out);
     }
@@ -301,7 +309,7 @@ impl Monitor {
         self.services_lost = lost;
         if lost {
             self.held = None;
-            self.resynchronise();
+            self.resynchronise(Interruption::ServicesLost);
         }
         self.emit_if_changed(out);
     }
@@ -319,10 +327,10 @@ impl Monitor {
         self.emit_if_changed(out);
     }
 
-    fn resynchronise(&mut self) {
+    fn resynchronise(&mut self, why: Interruption) {
         self.prev_start = None;
         if let Stage::Running { proc, resync } = &mut self.stage {
-            *resync = true;
+            *resync = Some(why);
             proc.restart();
         }
         self.latch.forget_history();
@@ -334,7 +342,7 @@ impl Monitor {
         let [lo, hi] = self.cfg.speed_range_rpm;
         if !(speed.is_finite() && (lo..=hi).contains(&speed) && load.is_finite()) {
             if !matches!(self.feed, Feed::OffRange { .. }) {
-                self.resynchronise();
+                self.resynchronise(Interruption::OffRange);
             }
             self.feed = Feed::OffRange { speed_rpm: speed };
             return true;
@@ -356,7 +364,10 @@ impl Monitor {
             tracing::info!(machine = %self.machine, speed_rpm = speed, load_nm = load, "operating point changed: preparing a new reference");
             self.off_point = 0;
             self.stage = Stage::Preparing(point);
-            self.resynchronise();
+            self.resynchronise(Interruption::OffPoint {
+                speed_rpm: speed,
+                load_nm: load,
+            });
         }
         off
     }
@@ -407,7 +418,8 @@ impl Monitor {
         }
         let r = &mut sc.residual;
         let (a0, b, c) = driving;
-        p.reference.healthy_quadratic(a0, b, c, h.fs, n, r);
+        p.reference
+            .healthy_quadratic(a0, b, c, h.fs, n, r, &mut sc.phasors);
         r.iter_mut().zip(&h.x).for_each(|(v, x)| *v = x - *v);
         // Completed revolutions are copied into kept buffers (the resampler lends them):
         // no allocation per revolution once the pool has one per revolution a frame holds.
@@ -454,7 +466,7 @@ impl Monitor {
             }
             Outcome::Judged(j) => j,
         };
-        *resync = false;
+        *resync = None;
         let Judgement {
             ind,
             thresholds,
@@ -548,8 +560,8 @@ impl Monitor {
                 },
             );
         }
-        if resync {
-            return (State::NotOk, Reason::Resynchronising);
+        if let Some(why) = resync {
+            return (State::NotOk, Reason::Resynchronising(why));
         }
         self.latch
             .latched(c.clear_revolutions)

@@ -9,7 +9,7 @@
 
 use super::baseline::{Baseline, Learner, MeanSd};
 use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
-use super::reference::{Reference, order_filter};
+use super::reference::{PhasorWork, Reference, order_filter};
 use super::resample::{AngleResampler, Revolution};
 use super::settings::DetectorConfig;
 use super::state::{Indicators, Thresholds};
@@ -97,6 +97,7 @@ pub(super) struct Processing {
 pub(super) struct Scratch {
     pub(super) angles: [Vec<f64>; 2],
     pub(super) residual: Vec<f64>,
+    pub(super) phasors: PhasorWork,
     pred: Vec<f64>,
     d: Vec<f64>,
     avg: Vec<f64>,

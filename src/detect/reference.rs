@@ -17,6 +17,24 @@ use crate::rotor::sim::{Block, SimError, SimOptions, Simulator};
 use nalgebra::{DMatrix, DVector};
 use std::sync::Arc;
 
+/// Work buffers of [`Reference::healthy_quadratic`], kept by its caller so that a
+/// frame allocates nothing: the mesh phasor per sample and its current power.
+#[derive(Debug, Clone, Default)]
+pub struct PhasorWork {
+    zr: Vec<f64>,
+    zi: Vec<f64>,
+    kr: Vec<f64>,
+    ki: Vec<f64>,
+}
+
+/// True when the CPU has AVX2 and FMA and `GEARWATCH_KERNEL` does not forbid them
+/// (asked once per process).
+#[cfg(target_arch = "x86_64")]
+fn vector() -> bool {
+    static V: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *V.get_or_init(|| crate::simd::Kernel::detect() != crate::simd::Kernel::Portable)
+}
+
 /// Samples between exact phasors in [`Reference::healthy_quadratic`].
 const ANCHOR: usize = 64;
 
@@ -232,8 +250,54 @@ impl Reference {
         fs: f64,
         n: usize,
         out: &mut Vec<f64>,
+        work: &mut PhasorWork,
     ) {
-        out.clear();
+        #[cfg(target_arch = "x86_64")]
+        if vector() {
+            // SAFETY: `vector()` is true only when the CPU has AVX2 and FMA.
+            unsafe { self.healthy_quadratic_avx2(a0, b, c, fs, n, out, work) };
+            return;
+        }
+        self.healthy_quadratic_body(a0, b, c, fs, n, out, work);
+    }
+
+    /// The same code compiled for AVX2 (four samples per instruction in the harmonic
+    /// passes; no contraction into FMA, so the same bits as the baseline build).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn healthy_quadratic_avx2(
+        &self,
+        a0: f64,
+        b: f64,
+        c: f64,
+        fs: f64,
+        n: usize,
+        out: &mut Vec<f64>,
+        work: &mut PhasorWork,
+    ) {
+        self.healthy_quadratic_body(a0, b, c, fs, n, out, work);
+    }
+
+    /// The mesh phasor per sample first (a serial rotation, re-anchored every
+    /// [`ANCHOR`] samples), then one pass over the frame per harmonic: its power of the
+    /// phasor and its term, independent across samples, so they vectorise (the
+    /// harmonic-inside-sample order made each sample a chain of dependent products).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn healthy_quadratic_body(
+        &self,
+        a0: f64,
+        b: f64,
+        c: f64,
+        fs: f64,
+        n: usize,
+        out: &mut Vec<f64>,
+        w: &mut PhasorWork,
+    ) {
         let z1 = self.teeth[0] as f64;
         let dt = 1.0 / fs;
         let q = {
@@ -242,6 +306,8 @@ impl Reference {
         };
         let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
         let (mut z, mut r) = ((1.0, 0.0), (1.0, 0.0));
+        w.zr.clear();
+        w.zi.clear();
         for i in 0..n {
             if i % ANCHOR == 0 {
                 let t = i as f64 * dt;
@@ -251,17 +317,29 @@ impl Reference {
                 let (s, co) = (z1 * (b * dt + c * dt * dt * (2 * i + 1) as f64)).sin_cos();
                 r = (co, s);
             }
-            let mut v = self.coeffs[0].0;
-            let mut zk = z;
-            for (k, (a, bk)) in self.coeffs.iter().enumerate().skip(1) {
-                if k > 1 {
-                    zk = mul(zk, z);
-                }
-                v += a * zk.0 + bk * zk.1;
-            }
-            out.push(v);
+            w.zr.push(z.0);
+            w.zi.push(z.1);
             z = mul(z, r);
             r = mul(r, q);
+        }
+        out.clear();
+        out.resize(n, self.coeffs[0].0);
+        w.kr.clear();
+        w.kr.extend_from_slice(&w.zr);
+        w.ki.clear();
+        w.ki.extend_from_slice(&w.zi);
+        for (k, &(a, bk)) in self.coeffs.iter().enumerate().skip(1) {
+            if k > 1 {
+                // z^k = z^(k-1) · z, sample by sample.
+                for (((x, y), u), v) in w.kr.iter_mut().zip(w.ki.iter_mut()).zip(&w.zr).zip(&w.zi) {
+                    let (p, q) = (*x, *y);
+                    *x = p * u - q * v;
+                    *y = p * v + q * u;
+                }
+            }
+            for ((o, x), y) in out.iter_mut().zip(&w.kr).zip(&w.ki) {
+                *o += a * x + bk * y;
+            }
         }
     }
 
@@ -375,8 +453,16 @@ mod tests {
         };
         let (a0, b, c, fs) = (123.456, 104.72, 3.5, 10_000.0);
         let mut out = Vec::new();
-        r.healthy_quadratic(a0, b, c, fs, 1500, &mut out);
+        r.healthy_quadratic(a0, b, c, fs, 1500, &mut out, &mut PhasorWork::default());
         assert_eq!(out.len(), 1500);
+        // The AVX2 build gives the same bits as the baseline one.
+        let mut base = Vec::new();
+        r.healthy_quadratic_body(a0, b, c, fs, 1500, &mut base, &mut PhasorWork::default());
+        assert!(
+            out.iter()
+                .zip(&base)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
         let worst = out
             .iter()
             .enumerate()

@@ -142,10 +142,11 @@ impl AngleResampler {
         self.dropped = 0;
     }
 
-    /// Appends samples (angle in rad, increasing; one slice per signal) and calls `done`
-    /// for every revolution completed. The revolution is lent: a caller that keeps it
-    /// copies it (into buffers it reuses, with [`Revolution::copy_from`]); nothing here
-    /// allocates once the buffers have grown to a frame's size.
+    /// Appends samples (angle in rad, increasing; one slice per signal, each as long as
+    /// `angle`) and calls `done` for every revolution completed. The revolution is lent:
+    /// a caller that keeps it copies it (into buffers it reuses, with
+    /// [`Revolution::copy_from`]); nothing here allocates once the buffers have grown to
+    /// a frame's size.
     pub fn push(&mut self, angle: &[f64], signals: &[&[f64]], mut done: impl FnMut(&Revolution)) {
         if angle.is_empty() {
             return;
@@ -159,6 +160,31 @@ impl AngleResampler {
             let a = self.angle[HALF.min(self.angle.len() - 1)];
             self.next = Some(((a / TAU).floor() as i64 + 1, 0));
         }
+        #[cfg(target_arch = "x86_64")]
+        if self.vector {
+            // SAFETY: `vector` is set only when the CPU has AVX2 and FMA.
+            unsafe { self.bins_avx2(&mut done) };
+            self.trim();
+            return;
+        }
+        self.fill_bins::<false>(&mut done);
+        self.trim();
+    }
+
+    /// [`Self::fill_bins`] compiled for AVX2/FMA, its bin kernel inlined (one call per bin
+    /// across a feature boundary cost as much as the bin).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn bins_avx2(&mut self, done: &mut impl FnMut(&Revolution)) {
+        self.fill_bins::<true>(done);
+    }
+
+    /// Every bin the buffered samples allow; `VECTOR`: with [`bin_avx2`].
+    #[inline(always)]
+    fn fill_bins<const VECTOR: bool>(&mut self, done: &mut impl FnMut(&Revolution)) {
         let n = self.angle.len();
         let bin_angle = TAU / self.bins as f64;
         while let Some((m, j)) = self.next {
@@ -186,8 +212,9 @@ impl AngleResampler {
             );
             let lo = i + 1 - HALF;
             #[cfg(target_arch = "x86_64")]
-            let done_vector = self.vector
-                // SAFETY: `vector` is set only when the CPU has AVX2 and FMA.
+            let done_vector = VECTOR
+                // SAFETY: VECTOR is true only inside `bins_avx2`, whose caller checked
+                // that the CPU has AVX2 and FMA.
                 && unsafe { bin_avx2(r0, r1, f, &self.data, lo, &mut self.current, j) };
             #[cfg(not(target_arch = "x86_64"))]
             let done_vector = false;
@@ -223,7 +250,10 @@ impl AngleResampler {
                 self.next = Some((m, j + 1));
             }
         }
-        // Drop samples no longer needed (keep HALF of history before the cursor).
+    }
+
+    /// Drops samples no longer needed (keeps HALF of history before the cursor).
+    fn trim(&mut self) {
         let keep_from = self.cursor.saturating_sub(HALF);
         if keep_from > 4096 {
             self.angle.drain(..keep_from);
@@ -245,6 +275,7 @@ impl AngleResampler {
 /// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
+#[inline]
 unsafe fn bin_avx2(
     r0: &[f64],
     r1: &[f64],
