@@ -30,33 +30,37 @@ fn per_frame(c: &mut Criterion) {
     });
 }
 
-/// Mean cost of frames that judged no revolution and of those that judged one, with
-/// 256-sample frames (a revolution is about 818 samples at the defaults).
+/// Median cost of frames that judged no revolution and of those that judged one, with
+/// 256-sample frames (a revolution is about 818 samples at the defaults). Medians, not
+/// means: on a shared VM a preempted frame would otherwise weigh in at milliseconds.
 fn split() {
     let cfg = Config::embedded();
     let fs = cfg.simulation.output_rate_hz;
     let mut m = SteadyMonitor::new(&cfg, 256).expect("steady state");
-    let (mut plain, mut np, mut dec, mut nd) = (Duration::ZERO, 0u32, Duration::ZERO, 0u32);
+    let (mut plain, mut dec) = (Vec::new(), Vec::new());
     for _ in 0..20_000 {
         m.prepare();
         let t = Instant::now();
         let revs = m.push();
-        let e = t.elapsed();
-        if revs == 0 {
-            plain += e;
-            np += 1;
-        } else if revs == 1 {
-            dec += e;
-            nd += 1;
+        let e = t.elapsed().as_secs_f64();
+        match revs {
+            0 => plain.push(e),
+            1 => dec.push(e),
+            _ => {}
         }
     }
-    let per_sample = plain.as_secs_f64() / np.max(1) as f64 / 256.0;
-    let per_rev = dec.as_secs_f64() / nd.max(1) as f64 - per_sample * 256.0;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let (np, nd) = (plain.len(), dec.len());
+    let per_sample = median(&mut plain) / 256.0;
+    let per_rev = median(&mut dec) - per_sample * 256.0;
     let rev_samples = fs * 60.0 / cfg.operating.speed_rpm * cfg.gears.driven.teeth as f64
         / cfg.gears.driving.teeth as f64;
     let per_1024 = per_sample * 1024.0 + per_rev * 1024.0 / rev_samples;
     println!(
-        "\nsplit (256-sample frames, {np} without a decision, {nd} with one):\n  per sample (residual, resampling): {:.3} µs\n  per revolution (decision): {:.1} µs\n  per 1024-sample frame at the defaults ({:.2} revolutions): {:.1} µs → {:.0} channels at {fs:.0} Hz per core",
+        "\nsplit (256-sample frames, medians of {np} without a decision and {nd} with one):\n  per sample (residual, resampling): {:.4} µs\n  per revolution (decision): {:.1} µs\n  per 1024-sample frame at the defaults ({:.2} revolutions): {:.1} µs → {:.0} channels at {fs:.0} Hz per core",
         per_sample * 1e6,
         per_rev * 1e6,
         1024.0 / rev_samples,

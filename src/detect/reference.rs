@@ -242,6 +242,7 @@ impl Reference {
     /// a constant for a quadratic angle) and the harmonics by powers of it, so that a
     /// frame costs two sine/cosine pairs per [`ANCHOR`] samples instead of two per
     /// harmonic per sample. Re-anchoring bounds the rounding drift to ~1e-14.
+    #[allow(clippy::too_many_arguments)]
     pub fn healthy_quadratic(
         &self,
         a0: f64,
