@@ -17,6 +17,7 @@
 //! - config files with a numeric key made NaN, infinite, a string, removed, or an unknown
 //!   key added: refused naming the key.
 
+use gearwatch::bench::replay::Replay;
 use gearwatch::bench::steady::SteadyMonitor;
 use gearwatch::config::{Config, DEFAULT_TOML};
 use gearwatch::daemon::frame_path::FramePath;
@@ -113,16 +114,25 @@ fn apply(f: &Fault, h: &mut FrameHeader, p: &mut Vec<f32>) -> &'static str {
     }
 }
 
+/// The daemon's frame path around a monitor past learning, the replay that feeds it,
+/// and the next sequence number.
+fn steady_path() -> (FramePath, Replay, u64) {
+    let (monitor, replay, seq) = SteadyMonitor::new(&Config::embedded(), 1024)
+        .expect("steady")
+        .into_parts();
+    (FramePath::new(monitor, None), replay, seq)
+}
+
+/// The replay's healthy frame `seq`: header and payload.
+fn healthy(replay: &Replay, seq: u64) -> (FrameHeader, Vec<f32>) {
+    let p = (0..replay.values()).map(|i| replay.value(seq, i)).collect();
+    (replay.header(seq), p)
+}
+
 #[test]
 fn malformed_frames_make_the_detector_not_ok_naming_the_field_never_alarm() {
-    let cfg = Config::embedded();
-    let (monitor, replay, mut seq) = SteadyMonitor::new(&cfg, 1024).expect("steady").into_parts();
-    let mut path = FramePath::new(monitor, None);
-    let frame = |seq: u64| {
-        let h = replay.header(seq);
-        let p: Vec<f32> = (0..replay.values()).map(|i| replay.value(seq, i)).collect();
-        (h, p)
-    };
+    let (mut path, replay, mut seq) = steady_path();
+    let frame = |seq: u64| healthy(&replay, seq);
     let never_alarm = |path: &FramePath, after: &dyn std::fmt::Debug| {
         let s = path.monitor.status().state;
         assert!(
@@ -201,14 +211,8 @@ fn stream_fault() -> impl Strategy<Value = StreamFault> {
 /// stops at the return to OK (see this file's header).
 #[test]
 fn stream_faults_make_the_detector_not_ok_naming_the_cause_never_alarm() {
-    let cfg = Config::embedded();
-    let (monitor, replay, mut seq) = SteadyMonitor::new(&cfg, 1024).expect("steady").into_parts();
-    let mut path = FramePath::new(monitor, None);
-    let frame = |seq: u64| {
-        let h = replay.header(seq);
-        let p: Vec<f32> = (0..replay.values()).map(|i| replay.value(seq, i)).collect();
-        (h, p)
-    };
+    let (mut path, replay, mut seq) = steady_path();
+    let frame = |seq: u64| healthy(&replay, seq);
     assert_eq!(path.monitor.status().state, State::Ok);
     let mut recovered_after = Vec::new();
     for f in draw(stream_fault(), 32) {

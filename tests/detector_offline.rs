@@ -52,6 +52,15 @@ fn plant_run(
     offline::run(&cfg.offline_setup(), &run, baseline, |_, _| {}).unwrap()
 }
 
+/// The states an outcome's state-change lines went through, in order.
+fn states(o: &offline::Outcome) -> Vec<State> {
+    o.changes
+        .iter()
+        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
+        .map(|c| c.state)
+        .collect()
+}
+
 fn f2(cfg: &Config) -> f64 {
     cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64 / cfg.gears.driven.teeth as f64
 }
@@ -145,12 +154,7 @@ fn healthy_speed_change_relearns_without_alarm() {
         vec![(5.0, 1200.0, 50.0)],
         Some(baseline()),
     );
-    let states: Vec<State> = o
-        .changes
-        .iter()
-        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
-        .map(|c| c.state)
-        .collect();
+    let states = states(&o);
     assert_eq!(
         o.false_alarms,
         0,
@@ -187,12 +191,7 @@ fn return_to_the_learnt_point_judges_at_once_without_alarm() {
             vec![(2.0, 1100.0, 50.0), (back_s, 1000.0, 50.0)],
             Some(b),
         );
-        let states: Vec<State> = o
-            .changes
-            .iter()
-            .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
-            .map(|c| c.state)
-            .collect();
+        let states = states(&o);
         let reasons: Vec<&String> = o.changes.iter().map(|c| &c.reason).collect();
         assert_eq!(o.false_alarms, 0, "return at {back_s} s: {reasons:?}");
         assert_eq!(
@@ -274,12 +273,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
         Vec::new(),
         None,
     );
-    let states: Vec<State> = o
-        .changes
-        .iter()
-        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
-        .map(|c| c.state)
-        .collect();
+    let states = states(&o);
     assert_eq!(states, vec![State::Ok, State::Alert], "{states:?}");
     let b = mon.baseline().unwrap().clone();
     let (o2, _) = plant_run(
@@ -291,12 +285,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
         Vec::new(),
         Some(&b),
     );
-    let states2: Vec<State> = o2
-        .changes
-        .iter()
-        .filter(|c| c.event == gearwatch::detect::EventKind::StateChange)
-        .map(|c| c.state)
-        .collect();
+    let states2 = crate::states(&o2);
     assert_eq!(
         states2,
         vec![State::Ok, State::Alert, State::Danger],
