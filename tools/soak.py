@@ -206,8 +206,11 @@ def main():
 
     print(f"soak: {a.minutes} min on {cpu}, pace {a.pace}, a kill every {a.kill_every_s:.0f} s, "
           f"a scenario cycle every {c:.0f} s; files in {d}")
+    # Each incarnation's counts as of its last status reply: up to a second of frames
+    # before each kill is not counted, on either side.
     print(f"  frames published {totals['published']}, processed by the detector "
-          f"{totals['processed']}, reported lost (gaps) {totals['lost']}")
+          f"{totals['processed']} (each as of the daemon's last status reply before each "
+          f"kill), reported lost (gaps) {totals['lost']}")
     print(f"  crack injections while judging {expected}, alarmed {hits}; false alarms on "
           f"healthy steps {false_alarms}; alarms still raised {0.3 * c:.0f} s after the crack "
           f"was cleared and acknowledged {uncleared}; ALERT/DANGER lines in the log {raised} "
