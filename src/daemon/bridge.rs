@@ -1,6 +1,7 @@
 //! The fleet bridge daemon (`gearwatch-bridge`): a poller thread finds this host's
 //! machines by iceoryx2 service discovery every second and asks their daemons for their
-//! status (kept-open clients, so a hung daemon delays no record); the main loop sweeps
+//! status (kept-open clients, every request out before any reply is awaited, so a hung
+//! daemon delays neither a record nor another machine's state); the main loop sweeps
 //! every watched machine ([`Watched`]) every 20 ms, putting its alarms and trend records
 //! on Zenoh and publishing its state, answers status queries from the poller's latest
 //! answers and control queries only when allowed; the machines named in
@@ -17,7 +18,7 @@ use crate::config::Config;
 use crate::config::fleet::FleetConfig;
 use crate::fleet::frames::FrameForwarder;
 use crate::fleet::session::{self, Role};
-use crate::fleet::watched::{Answers, Clients, Watched, ask};
+use crate::fleet::watched::{Answers, Clients, Watched, ask_all};
 use crate::fleet::{MachineKey, host_name};
 use crate::ipc::{self, discovery};
 use iceoryx2::prelude::{Node, ipc as iox};
@@ -383,15 +384,11 @@ fn poll_loop(tx: mpsc::Sender<Polled>, stop: Signals) {
                     return;
                 }
                 clients.retain(|m, _| alive.iter().any(|(a, _)| a == m));
-                for (m, sim) in alive {
-                    let c = clients.entry(m.clone()).or_default();
-                    if stop.stopping()
-                        || tx
-                            .send(Polled::Answers(Box::new(ask(&node, c, &m, sim))))
-                            .is_err()
-                    {
-                        return;
-                    }
+                let more = ask_all(&node, &mut clients, &alive, |a| {
+                    !stop.stopping() && tx.send(Polled::Answers(Box::new(a))).is_ok()
+                });
+                if !more {
+                    return;
                 }
             }
             Err(e) => tracing::error!("looking for local machines: {}", error_chain(&e)),

@@ -1,5 +1,5 @@
 //! One machine a bridge watches: its alarms and trend records from iceoryx2 onto Zenoh,
-//! its state from the detector's (and simulator's) status ([`ask`], on the bridge's
+//! its state from the detector's (and simulator's) status ([`ask_all`], on the bridge's
 //! poller thread) published on change and every [`STATE_EVERY`], its liveliness token,
 //! and the cached status that answers `.../status` queries without waiting on a daemon.
 
@@ -9,9 +9,11 @@ use crate::detect::{State, StateChange};
 use crate::ipc::control::{ControlReply, ControlRequest, control_service, kind as control_kind};
 use crate::ipc::detector::{self, DetectorRequest, DetectorStatus, JsonMessage, alarm_subscriber};
 use crate::ipc::trend::{TrendRecord, trend_subscriber};
-use crate::ipc::{Asker, IpcError};
+use crate::ipc::{Asker, IpcError, Pending};
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::prelude::{Node, ipc};
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant, SystemTime};
 use zenoh::Wait;
 use zenoh::liveliness::LivelinessToken;
@@ -23,7 +25,7 @@ use zenoh::qos::CongestionControl;
 pub const STATE_EVERY: Duration = Duration::from_secs(5);
 /// How long a status request to a local daemon may take (a stopped daemon must not
 /// hold the bridge up for longer).
-const ASK_TIMEOUT: Duration = Duration::from_millis(200);
+pub const ASK_TIMEOUT: Duration = Duration::from_millis(200);
 
 /// Record kinds, each with its own sequence per machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -265,64 +267,145 @@ pub struct Answers {
     pub simulator: Option<serde_json::Value>,
 }
 
-/// The poller's open clients of one machine's daemons; a client that failed or timed
-/// out is dropped and opened again at the next poll (the daemon may have restarted).
+/// The poller's open clients of one machine's daemons (see [`ask_all`]).
 #[derive(Default)]
 pub struct Clients {
     detector: Option<Asker<DetectorRequest, JsonMessage>>,
     simulator: Option<Asker<ControlRequest, ControlReply>>,
 }
 
-/// Asks `machine`'s detector and (when one is alive) simulator for their status, each
-/// within [`ASK_TIMEOUT`]. Runs on the bridge's poller thread, so a stopped daemon
-/// delays no alarm.
-pub fn ask(
-    node: &Node<ipc::Service>,
-    clients: &mut Clients,
-    machine: &str,
-    simulator_alive: bool,
-) -> Answers {
-    fn once<Q, R>(
-        slot: &mut Option<Asker<Q, R>>,
+/// A request to one daemon in a poll round: out, or settled (`None`: no reply, or the
+/// request could not be sent).
+enum Slot<Q: std::fmt::Debug + Copy + ZeroCopySend, R: std::fmt::Debug + Copy + ZeroCopySend> {
+    Out(Pending<Q, R>),
+    Settled(Option<R>),
+}
+
+impl<Q, R> Slot<Q, R>
+where
+    Q: std::fmt::Debug + Copy + ZeroCopySend,
+    R: std::fmt::Debug + Copy + ZeroCopySend,
+{
+    /// Sends `req` on the kept client (opened first when there is none).
+    fn send(
+        client: &mut Option<Asker<Q, R>>,
         node: &Node<ipc::Service>,
         name: &str,
         req: Q,
-    ) -> Option<R>
-    where
-        Q: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy,
-        R: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy,
-    {
-        if slot.is_none() {
-            *slot = Asker::open(node, name).ok();
+    ) -> Self {
+        if client.is_none() {
+            *client = Asker::open(node, name).ok();
         }
-        let r = slot.as_ref()?.ask(req, ASK_TIMEOUT).ok().flatten();
-        if r.is_none() {
-            *slot = None;
+        match client.as_ref().map(|c| c.send(req)) {
+            Some(Ok(p)) => Slot::Out(p),
+            _ => Slot::Settled(None),
         }
-        r
     }
-    let detector = once(
-        &mut clients.detector,
-        node,
-        &detector::detector_service(machine),
-        DetectorRequest::default(),
-    )
-    .and_then(|m| m.parse::<DetectorStatus>().ok());
-    let req = ControlRequest {
+
+    /// Takes the reply if it has come; true once settled.
+    fn poll(&mut self) -> bool {
+        if let Slot::Out(p) = self {
+            match p.take() {
+                Ok(None) => return false,
+                Ok(r) => *self = Slot::Settled(r),
+                Err(_) => *self = Slot::Settled(None),
+            }
+        }
+        true
+    }
+
+    /// The reply, giving up on one still out.
+    fn reply(self) -> Option<R> {
+        match self {
+            Slot::Settled(r) => r,
+            Slot::Out(_) => None,
+        }
+    }
+}
+
+/// One machine's requests in a poll round.
+struct Asking {
+    machine: String,
+    simulator_alive: bool,
+    detector: Slot<DetectorRequest, JsonMessage>,
+    simulator: Slot<ControlRequest, ControlReply>,
+}
+
+/// One poll of `machines` (name, whether a simulator is alive): asks every machine's
+/// detector and (when alive) simulator for their status, all requests sent before any
+/// reply is awaited, and hands each machine's [`Answers`] to `deliver` as soon as both
+/// its replies are in, or at [`ASK_TIMEOUT`] after the sends for those still out. A
+/// stopped daemon therefore delays only its own machine, by at most the timeout, once
+/// per round. A client that failed or timed out is dropped and opened again at the
+/// next round (the daemon may have restarted). Runs on the bridge's poller thread, so
+/// no alarm waits for it. Returns false when `deliver` did (the bridge is stopping).
+pub fn ask_all(
+    node: &Node<ipc::Service>,
+    clients: &mut BTreeMap<String, Clients>,
+    machines: &[(String, bool)],
+    mut deliver: impl FnMut(Answers) -> bool,
+) -> bool {
+    let status = ControlRequest {
         kind: control_kind::STATUS,
         ..Default::default()
     };
-    let simulator = if simulator_alive {
-        once(&mut clients.simulator, node, &control_service(machine), req)
-            .map(|r| r.to_json(machine))
-    } else {
-        clients.simulator = None;
-        None
-    };
-    Answers {
-        machine: machine.into(),
-        simulator_alive,
-        detector,
-        simulator,
+    let deadline = Instant::now() + ASK_TIMEOUT;
+    let mut out: Vec<Asking> = Vec::with_capacity(machines.len());
+    for (m, sim) in machines {
+        let c = clients.entry(m.clone()).or_default();
+        let detector = Slot::send(
+            &mut c.detector,
+            node,
+            &detector::detector_service(m),
+            DetectorRequest::default(),
+        );
+        let simulator = if *sim {
+            Slot::send(&mut c.simulator, node, &control_service(m), status)
+        } else {
+            c.simulator = None;
+            Slot::Settled(None)
+        };
+        out.push(Asking {
+            machine: m.clone(),
+            simulator_alive: *sim,
+            detector,
+            simulator,
+        });
+    }
+    loop {
+        let late = Instant::now() >= deadline;
+        let mut i = 0;
+        while i < out.len() {
+            let a = &mut out[i];
+            let settled = a.detector.poll() & a.simulator.poll();
+            if !(settled || late) {
+                i += 1;
+                continue;
+            }
+            let a = out.swap_remove(i);
+            let detector = a.detector.reply();
+            let simulator = a.simulator.reply();
+            if let Some(c) = clients.get_mut(&a.machine) {
+                if detector.is_none() {
+                    c.detector = None;
+                }
+                if simulator.is_none() {
+                    c.simulator = None;
+                }
+            }
+            let answers = Answers {
+                detector: detector.and_then(|m| m.parse::<DetectorStatus>().ok()),
+                simulator: simulator.map(|r| r.to_json(&a.machine)),
+                machine: a.machine,
+                simulator_alive: a.simulator_alive,
+            };
+            if !deliver(answers) {
+                return false;
+            }
+        }
+        if out.is_empty() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(2));
     }
 }

@@ -289,11 +289,48 @@ where
 
     /// One request; `Ok(None)` when no reply came within `timeout`.
     pub fn ask(&self, req: Req, timeout: std::time::Duration) -> Result<Option<Resp>, IpcError> {
+        let pending = self.send(req)?;
+        await_reply(
+            &pending.pending,
+            &self.what,
+            std::time::Instant::now() + timeout,
+        )
+    }
+
+    /// Sends one request without waiting: the caller collects the reply with
+    /// [`Pending::take`], so that many requests can be out at once (the bridge's poller
+    /// asks every machine before waiting on any, and a hung daemon delays only itself).
+    /// At most four requests of one client may be pending at a time.
+    pub fn send(&self, req: Req) -> Result<Pending<Req, Resp>, IpcError> {
         let pending = self
             .client
             .send_copy(req)
             .map_err(|e| IpcError::failed(format!("sending to {}", self.what), e))?;
-        await_reply(&pending, &self.what, std::time::Instant::now() + timeout)
+        Ok(Pending { pending })
+    }
+}
+
+/// A request sent by [`Asker::send`] whose reply has not been taken yet; dropping it
+/// abandons the request.
+pub struct Pending<
+    Req: std::fmt::Debug + ZeroCopySend + Copy,
+    Resp: std::fmt::Debug + ZeroCopySend + Copy,
+> {
+    pending: iceoryx2::pending_response::PendingResponse<ipc::Service, Req, (), Resp, ()>,
+}
+
+impl<Req, Resp> Pending<Req, Resp>
+where
+    Req: std::fmt::Debug + ZeroCopySend + Copy,
+    Resp: std::fmt::Debug + ZeroCopySend + Copy,
+{
+    /// The reply if it has come, without waiting.
+    pub fn take(&self) -> Result<Option<Resp>, IpcError> {
+        Ok(self
+            .pending
+            .receive()
+            .map_err(|e| IpcError::failed("receiving a reply", e))?
+            .map(|r| *r.payload()))
     }
 }
 
