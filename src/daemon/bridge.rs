@@ -77,10 +77,17 @@ impl BridgeSettings {
     }
 }
 
-/// How often local machines are looked for and their daemons asked for their status.
+/// How often local daemons are asked for their status, and local machines looked for
+/// (the latter less often on a host with many machines: see [`DISCOVERY_SHARE`]).
 const POLL_EVERY: Duration = Duration::from_secs(1);
+/// The largest share of the poller's time that discovery may take.
+const DISCOVERY_SHARE: f64 = 0.05;
 /// Last level of the host's trend batch key, `gearwatch/<site>/<host>/trend-batch`.
 pub const BATCH_LEAF: &str = "trend-batch";
+/// Last level of the host's alarm batch key, `gearwatch/<site>/<host>/alarm-batch`.
+pub const ALARM_BATCH_LEAF: &str = "alarm-batch";
+/// The most trend records in one batch message (about 400 bytes each).
+pub const BATCH_RECORDS: usize = 200;
 /// How often the loop sweeps the machines' alarm and trend services and the queries.
 const PUMP_EVERY: Duration = Duration::from_millis(20);
 /// Discoveries in a row without a simulator or detector before a machine is dropped.
@@ -98,9 +105,9 @@ pub struct Bridge {
     polled: Option<mpsc::Receiver<Polled>>,
     status_q: Queryable<FifoChannelHandler<Query>>,
     control_q: Queryable<FifoChannelHandler<Query>>,
-    /// `gearwatch/<site>/<host>/trend-batch`: every sweep's trend records in one message.
-    batch: zenoh::pubsub::Publisher<'static>,
-    batch_seq: u64,
+    /// `gearwatch/<site>/<host>/trend-batch` and `.../alarm-batch`.
+    batch: Batches,
+    alarm_batch: Batches,
     forwarders: Vec<JoinHandle<()>>,
     session: zenoh::Session,
     // Kept last: the ports in `watched` drop before their node.
@@ -123,17 +130,24 @@ impl Bridge {
             })
         };
         let (status_q, control_q) = (queryable("status")?, queryable("control")?);
-        let bk = format!("{}/{}/{host}/{BATCH_LEAF}", crate::fleet::ROOT, fleet.site);
-        let batch = session
-            .declare_publisher(bk.clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .wait()
-            .map_err(|e| {
-                DaemonError::from(crate::fleet::FleetError::zenoh(
-                    format!("declaring {bk}"),
-                    e,
-                ))
-            })?;
+        let batches = |leaf: &str| -> Result<Batches, DaemonError> {
+            let k = format!("{}/{}/{host}/{leaf}", crate::fleet::ROOT, fleet.site);
+            let publisher = session
+                .declare_publisher(k.clone())
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .wait()
+                .map_err(|e| {
+                    DaemonError::from(crate::fleet::FleetError::zenoh(format!("declaring {k}"), e))
+                })?;
+            Ok(Batches {
+                publisher,
+                seq: 0,
+                site: fleet.site.clone(),
+                host: host.clone(),
+                bridge_id: session.zid().to_string(),
+            })
+        };
+        let (batch, alarm_batch) = (batches(BATCH_LEAF)?, batches(ALARM_BATCH_LEAF)?);
         tracing::info!(site = %fleet.site, host = %host, listen = ?fleet.listen, connect = ?fleet.connect, allow_control = fleet.allow_control, "bridge up");
         Ok(Self {
             bridge_id: session.zid().to_string(),
@@ -146,7 +160,7 @@ impl Bridge {
             status_q,
             control_q,
             batch,
-            batch_seq: 0,
+            alarm_batch,
             forwarders: Vec::new(),
             session,
             node,
@@ -247,36 +261,27 @@ impl Bridge {
         }
     }
 
-    /// Moves alarms and trend records, then puts the sweep's trend records on the
-    /// host's batch key; true when anything moved.
+    /// Moves alarms and trend records, each on its machine's key and, as the sweep
+    /// goes, on the host's batch keys, [`BATCH_RECORDS`] at a time (a record read early
+    /// in a sweep of many machines does not wait for the rest of it); true when anything
+    /// moved.
     fn pump(&mut self) -> bool {
         let mut any = false;
-        let mut batch = Vec::new();
+        let mut out = crate::fleet::watched::Batched::default();
         for (m, w) in &mut self.watched {
-            match w.pump(&mut batch) {
+            match w.pump(&mut out) {
                 Ok(n) => any |= n.alarms + n.trends > 0,
                 Err(e) => tracing::error!(machine = %m, "{}", error_chain(&e)),
             }
-        }
-        if !batch.is_empty() {
-            self.batch_seq += 1;
-            // The records are JSON already: the batch is written around them.
-            let head = serde_json::json!({
-                "site": self.site,
-                "host": self.host,
-                "bridge_id": self.bridge_id,
-                "bridge_seq": self.batch_seq,
-            })
-            .to_string();
-            let text = format!(
-                "{},\"records\":[{}]}}",
-                &head[..head.len() - 1],
-                batch.join(",")
-            );
-            if let Err(e) = self.batch.put(text).wait() {
-                tracing::error!("publishing the trend batch: {e}");
+            if out.trends.len() >= BATCH_RECORDS {
+                self.batch.put(&mut out.trends);
+            }
+            if out.alarms.len() >= BATCH_RECORDS {
+                self.alarm_batch.put(&mut out.alarms);
             }
         }
+        self.batch.put(&mut out.trends);
+        self.alarm_batch.put(&mut out.alarms);
         any
     }
 
@@ -353,6 +358,48 @@ impl Bridge {
     }
 }
 
+/// One of the host's batch keys (`gearwatch/<site>/<host>/trend-batch`, `.../alarm-batch`):
+/// a sweep's records of one kind, up to [`BATCH_RECORDS`] per message, under the batch's
+/// own sequence number. A view of a whole fleet reads these: a Zenoh receiver pays a
+/// match against every declared key for each message on a machine's own key, which at
+/// 1000 machines stalled a subscriber of the machines' alarm keys for about 80 ms at
+/// each burst of 200 alarms (`gearctl fleet-bench`).
+struct Batches {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    seq: u64,
+    site: String,
+    host: String,
+    bridge_id: String,
+}
+
+impl Batches {
+    /// Puts `batch` (JSON records) out as one message and empties it.
+    fn put(&mut self, batch: &mut Vec<String>) {
+        if batch.is_empty() {
+            return;
+        }
+        self.seq += 1;
+        // The records are JSON already: the batch is written around them.
+        let head = serde_json::json!({
+            "site": self.site,
+            "host": self.host,
+            "bridge_id": self.bridge_id,
+            "bridge_seq": self.seq,
+            "sent_unix_ns": crate::fleet::records::unix_ns(),
+        })
+        .to_string();
+        let text = format!(
+            "{},\"records\":[{}]}}",
+            &head[..head.len() - 1],
+            batch.join(",")
+        );
+        batch.clear();
+        if let Err(e) = self.publisher.put(text).wait() {
+            tracing::error!("publishing on {}: {e}", self.publisher.key_expr());
+        }
+    }
+}
+
 /// What the poller thread sends the bridge's loop.
 enum Polled {
     /// The machines running on this host.
@@ -361,8 +408,13 @@ enum Polled {
     Answers(Box<Answers>),
 }
 
-/// The poller's thread: discovery and status requests once per [`POLL_EVERY`], off the
-/// loop that moves alarms (a stopped daemon's timeout delays no record).
+/// The poller's thread, off the loop that moves alarms (a stopped daemon's timeout
+/// delays no record): the daemons' status once per [`POLL_EVERY`], discovery once per
+/// [`POLL_EVERY`] or, on a host with many machines, less often. Discovery reads every
+/// service's description and opens its shared memory (0.7-0.9 ms per machine measured
+/// at 1000 machines on the AMD EPYC machine, `RUST_LOG=debug`), so it
+/// runs at most [`DISCOVERY_SHARE`] of the poller's time: at least `1 / DISCOVERY_SHARE`
+/// times its own duration apart.
 fn poll_loop(tx: mpsc::Sender<Polled>, stop: Signals) {
     let node = match ipc::node("gearwatch-bridge-poll") {
         Ok(n) => n,
@@ -372,27 +424,44 @@ fn poll_loop(tx: mpsc::Sender<Polled>, stop: Signals) {
         }
     };
     let mut clients: BTreeMap<String, Clients> = BTreeMap::new();
+    let mut alive: Vec<(String, bool)> = Vec::new();
+    let mut next_discovery = Instant::now();
     while !stop.stopping() {
         let t = Instant::now();
-        match discovery::running_machines() {
-            Ok(found) => {
-                let alive: Vec<(String, bool)> = found
-                    .iter()
-                    .map(|(m, r)| (m.clone(), !r.simulator_pids.is_empty()))
-                    .collect();
-                if tx.send(Polled::Found(found)).is_err() {
-                    return;
+        if t >= next_discovery {
+            match discovery::running_machines() {
+                Ok(found) => {
+                    alive = found
+                        .iter()
+                        .map(|(m, r)| (m.clone(), !r.simulator_pids.is_empty()))
+                        .collect();
+                    if tx.send(Polled::Found(found)).is_err() {
+                        return;
+                    }
+                    clients.retain(|m, _| alive.iter().any(|(a, _)| a == m));
                 }
-                clients.retain(|m, _| alive.iter().any(|(a, _)| a == m));
-                let more = ask_all(&node, &mut clients, &alive, |a| {
-                    !stop.stopping() && tx.send(Polled::Answers(Box::new(a))).is_ok()
-                });
-                if !more {
-                    return;
-                }
+                Err(e) => tracing::error!("looking for local machines: {}", error_chain(&e)),
             }
-            Err(e) => tracing::error!("looking for local machines: {}", error_chain(&e)),
+            let took = t.elapsed();
+            next_discovery = t + POLL_EVERY.max(took.div_f64(DISCOVERY_SHARE));
+            tracing::debug!(
+                machines = alive.len(),
+                took_ms = took.as_secs_f64() * 1e3,
+                "discovery"
+            );
         }
+        let round = Instant::now();
+        let more = ask_all(&node, &mut clients, &alive, |a| {
+            !stop.stopping() && tx.send(Polled::Answers(Box::new(a))).is_ok()
+        });
+        if !more {
+            return;
+        }
+        tracing::debug!(
+            machines = alive.len(),
+            took_ms = round.elapsed().as_secs_f64() * 1e3,
+            "status round"
+        );
         while !stop.stopping() && t.elapsed() < POLL_EVERY {
             std::thread::sleep(Duration::from_millis(20));
         }

@@ -1,10 +1,10 @@
 //! The fleet's scale test (`gearctl fleet-bench`): a load generator standing in for many
 //! machines on one host, and the measuring fleet subscriber.
 //!
-//! The subscriber reads trend records from the hosts' batch keys
-//! (`gearwatch/<site>/<host>/trend-batch`, one message per bridge sweep), as a whole-fleet
-//! view should: per-machine keys cost the receiving Zenoh session a match of every
-//! record's key against every machine's.
+//! The subscriber reads trend records and alarms from the hosts' batch keys
+//! (`gearwatch/<site>/<host>/trend-batch` and `.../alarm-batch`, up to 200 records per
+//! message), as a whole-fleet view should: per-machine keys cost the receiving Zenoh
+//! session a match of every record's key against every machine's.
 //!
 //! The generator is what a bridge sees of a host's detectors: for each machine a
 //! detector status server (so discovery finds it and status requests are answered), a
@@ -14,7 +14,7 @@
 //! measures latency end to end and counts every record missing anywhere on the way
 //! (iceoryx2, bridge, Zenoh).
 
-use super::records::TrendJson;
+use super::records::{TrendJson, unix_ns};
 use super::session::{self, Role};
 use super::{FleetError, ROOT};
 use crate::config::fleet::FleetConfig;
@@ -53,12 +53,6 @@ pub struct Sent {
     pub trend: u64,
     pub alarm: u64,
     pub status_replies: u64,
-}
-
-fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Runs the generator until `stop`; returns what it sent.
@@ -110,7 +104,7 @@ pub fn generate(spec: &LoadSpec, stop: &AtomicBool) -> Result<Sent, IpcError> {
             for p in &trends {
                 let mut r =
                     TrendRecord::of(revolution, revolution, State::Ok, (1000.0, 50.0), &ind);
-                r.unix_ns = now_ns();
+                r.unix_ns = unix_ns();
                 p.send_copy(r)
                     .map_err(|e| IpcError::failed("sending a generated trend record", e))?;
                 sent.trend += 1;
@@ -181,6 +175,11 @@ pub struct Seen {
     pub sequence_gaps: u64,
     /// Latency generator send -> subscriber receive (ms): p50, p99, max.
     pub latency_ms: [f64; 3],
+    /// The same, split at the bridge's publication of the batch (`sent_unix_ns`):
+    /// generator send -> bridge publish (the wait in shared memory and the sweep), and
+    /// bridge publish -> subscriber receive (Zenoh, TCP, the receiving session).
+    pub to_bridge_publish_ms: [f64; 3],
+    pub bridge_to_subscriber_ms: [f64; 3],
 }
 
 #[derive(Default)]
@@ -193,11 +192,14 @@ struct Tally {
     revolution_gaps: u64,
     sequence_gaps: u64,
     latency: Option<hdrhistogram::Histogram<u64>>,
+    to_bridge: Option<hdrhistogram::Histogram<u64>>,
+    from_bridge: Option<hdrhistogram::Histogram<u64>>,
 }
 
 impl Tally {
-    /// One trend record received at `at` (Unix ns).
-    fn record(&mut self, r: &serde_json::Value, at: u64) {
+    /// One trend record received at `at` (Unix ns), in a batch the bridge published at
+    /// `published` (Unix ns, 0 when the batch does not say).
+    fn record(&mut self, r: &serde_json::Value, at: u64, published: u64) {
         let Ok(j) = serde_json::from_value::<TrendJson>(r.clone()) else {
             return;
         };
@@ -213,9 +215,17 @@ impl Tally {
         {
             self.revolution_gaps += j.revolution - p - 1;
         }
-        let ns = at.saturating_sub(j.unix_ns).max(1);
+        let us = |from: u64, to: u64| to.saturating_sub(from).max(1000) / 1000;
         if let Some(h) = &mut self.latency {
-            let _ = h.record(ns / 1000);
+            let _ = h.record(us(j.unix_ns, at));
+        }
+        if published > 0 {
+            if let Some(h) = &mut self.to_bridge {
+                let _ = h.record(us(j.unix_ns, published));
+            }
+            if let Some(h) = &mut self.from_bridge {
+                let _ = h.record(us(published, at));
+            }
         }
     }
 
@@ -245,36 +255,54 @@ pub struct Subscriber {
 impl Subscriber {
     pub fn open(f: &FleetConfig) -> Result<Self, FleetError> {
         let s = session::open(f, Role::Viewer { retry: true })?;
+        let h = || hdrhistogram::Histogram::new_with_bounds(1, 600_000_000, 3).ok();
         let tally = Arc::new(Mutex::new(Tally {
-            latency: hdrhistogram::Histogram::new_with_bounds(1, 600_000_000, 3).ok(),
+            latency: h(),
+            to_bridge: h(),
+            from_bridge: h(),
             ..Tally::default()
         }));
-        let mut subs = Vec::new();
-        // Trend records from the hosts' batch keys (one message per bridge sweep),
-        // alarms from the machines' own keys.
-        for (pattern, kind) in [("*/*/trend-batch", "trend"), ("*/*/*/alarm", "alarm")] {
-            let t = Arc::clone(&tally);
-            let sub = s
-                .declare_subscriber(format!("{ROOT}/{pattern}"))
-                .callback(move |x: zenoh::sample::Sample| {
-                    let at = now_ns();
-                    let Ok(v) =
-                        serde_json::from_slice::<serde_json::Value>(&x.payload().to_bytes())
-                    else {
-                        return;
+        // Zenoh's receive thread only stamps the arrival and hands the bytes on; the
+        // parsing and counting happen on a thread of their own, so that they do not
+        // hold up the next message and count as network latency.
+        let (tx, rx) = std::sync::mpsc::channel::<(&'static str, String, u64, Vec<u8>)>();
+        let t = Arc::clone(&tally);
+        std::thread::Builder::new()
+            .name("fleet-bench-tally".into())
+            .spawn(move || {
+                for (kind, key, at, bytes) in rx {
+                    let Ok(v) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+                        continue;
                     };
-                    let key = x.key_expr().as_str().to_string();
                     let mut t = t.lock().unwrap_or_else(|p| p.into_inner());
                     t.sequence(&key, kind, &v);
                     if kind == "alarm" {
-                        if t.counting {
-                            t.alarm += 1;
+                        for r in v["records"].as_array().into_iter().flatten() {
+                            let m = format!("{}/{}/{}", r["site"], r["host"], r["machine"]);
+                            t.sequence(&m, "alarm", r);
+                            if t.counting {
+                                t.alarm += 1;
+                            }
                         }
-                        return;
+                        continue;
                     }
+                    let published = v["sent_unix_ns"].as_u64().unwrap_or(0);
                     for r in v["records"].as_array().into_iter().flatten() {
-                        t.record(r, at);
+                        t.record(r, at, published);
                     }
+                }
+            })
+            .map_err(|e| FleetError::zenoh("starting the tally thread", e))?;
+        let mut subs = Vec::new();
+        // Trend records and alarms from the hosts' batch keys.
+        for (pattern, kind) in [("*/*/trend-batch", "trend"), ("*/*/alarm-batch", "alarm")] {
+            let tx = tx.clone();
+            let sub = s
+                .declare_subscriber(format!("{ROOT}/{pattern}"))
+                .callback(move |x: zenoh::sample::Sample| {
+                    let at = unix_ns();
+                    let key = x.key_expr().as_str().to_string();
+                    let _ = tx.send((kind, key, at, x.payload().to_bytes().into_owned()));
                 })
                 .wait()
                 .map_err(|e| FleetError::zenoh(format!("subscribing to {pattern}"), e))?;
@@ -302,10 +330,14 @@ impl Subscriber {
     /// What was counted since [`Subscriber::start_counting`].
     pub fn seen(&self) -> Seen {
         let t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
-        let q = |p: f64| {
-            t.latency
-                .as_ref()
-                .map_or(f64::NAN, |h| h.value_at_quantile(p) as f64 / 1000.0)
+        let q = |h: &Option<hdrhistogram::Histogram<u64>>| {
+            h.as_ref().map_or([f64::NAN; 3], |h| {
+                [
+                    h.value_at_quantile(0.5) as f64 / 1000.0,
+                    h.value_at_quantile(0.99) as f64 / 1000.0,
+                    h.max() as f64 / 1000.0,
+                ]
+            })
         };
         Seen {
             trend: t.trend,
@@ -313,13 +345,9 @@ impl Subscriber {
             machines: t.last_rev.len(),
             revolution_gaps: t.revolution_gaps,
             sequence_gaps: t.sequence_gaps,
-            latency_ms: [
-                q(0.5),
-                q(0.99),
-                t.latency
-                    .as_ref()
-                    .map_or(f64::NAN, |h| h.max() as f64 / 1000.0),
-            ],
+            latency_ms: q(&t.latency),
+            to_bridge_publish_ms: q(&t.to_bridge),
+            bridge_to_subscriber_ms: q(&t.from_bridge),
         }
     }
 }

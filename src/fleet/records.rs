@@ -9,6 +9,14 @@ use crate::detect::state::{f64_or_nan, pair_or_nan};
 use crate::ipc::trend::TrendRecord;
 use serde::{Deserialize, Serialize};
 
+/// The wall clock in nanoseconds since the Unix epoch (0 before it): the time base of
+/// records that cross hosts (`unix_ns` of a trend record, `sent_unix_ns` of a batch).
+pub fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 /// Adds the bridge's stamp to a record object: where it comes from and its place in the
 /// machine's sequence of records of this kind.
 pub fn stamp(

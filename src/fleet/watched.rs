@@ -35,6 +35,13 @@ pub enum Kind {
     State = 2,
 }
 
+/// Records as published in one sweep, for the host's batch keys.
+#[derive(Debug, Default)]
+pub struct Batched {
+    pub trends: Vec<String>,
+    pub alarms: Vec<String>,
+}
+
 /// Counts of what one machine's pump moved.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Moved {
@@ -124,22 +131,23 @@ impl Watched {
         Ok(())
     }
 
-    /// Stamps and publishes one record.
-    fn put(&mut self, kind: Kind, v: serde_json::Value) -> Result<(), FleetError> {
+    /// Stamps and publishes one record; returns it as published.
+    fn put(&mut self, kind: Kind, v: serde_json::Value) -> Result<String, FleetError> {
         let i = kind as usize;
         self.seq[i] += 1;
-        let v = stamp(v, &self.key, &self.bridge_id, self.seq[i]);
-        self.publishers[i].put(v.to_string()).wait().map_err(|e| {
+        let text = stamp(v, &self.key, &self.bridge_id, self.seq[i]).to_string();
+        self.publishers[i].put(text.as_str()).wait().map_err(|e| {
             FleetError::zenoh(
                 format!("publishing on {}", self.publishers[i].key_expr()),
                 e,
             )
-        })
+        })?;
+        Ok(text)
     }
 
     /// Moves the alarms and trend records waiting in shared memory onto Zenoh; the
-    /// trend records as published also go to `batch` (the host's batch key).
-    pub fn pump(&mut self, batch: &mut Vec<String>) -> Result<Moved, FleetError> {
+    /// records as published also go to `out` (for the host's batch keys).
+    pub fn pump(&mut self, out: &mut Batched) -> Result<Moved, FleetError> {
         let mut moved = Moved::default();
         let mut alarms = Vec::new();
         if let Some(sub) = &self.alarms {
@@ -168,7 +176,7 @@ impl Watched {
                 });
             }
             if !raised_before {
-                self.put(Kind::Alarm, v)?;
+                out.alarms.push(self.put(Kind::Alarm, v)?);
                 moved.alarms += 1;
             }
         }
@@ -193,7 +201,7 @@ impl Watched {
                         e,
                     )
                 })?;
-                batch.push(text);
+                out.trends.push(text);
                 moved.trends += 1;
             }
         }

@@ -92,6 +92,10 @@ pub struct FleetBenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// Write the bridge's log here (with `RUST_LOG=debug`, its poller's round times);
+    /// without it the log is discarded.
+    #[arg(long, value_name = "FILE")]
+    bridge_log: Option<PathBuf>,
 }
 
 /// The generator process of `gearctl fleet-bench` (started by it).
@@ -198,10 +202,16 @@ pub fn run(a: FleetBenchArgs) -> Result<()> {
         .stdout(Stdio::piped())
         .spawn()
         .context("starting the load generator")?);
+    let log = match &a.bridge_log {
+        Some(p) => Stdio::from(
+            std::fs::File::create(p).with_context(|| format!("--bridge-log {}", p.display()))?,
+        ),
+        None => Stdio::null(),
+    };
     let bridge = Kid(Command::new(bin.join("gearwatch-bridge"))
         .args(["--site", "bench", "--host", "loadhost", "--listen", &ep])
         .env(ipc::PREFIX_ENV, &prefix)
-        .stderr(Stdio::null())
+        .stderr(log)
         .spawn()
         .context("starting gearwatch-bridge")?);
     let f = FleetConfig {
@@ -282,6 +292,18 @@ pub fn run(a: FleetBenchArgs) -> Result<()> {
         "latency generator -> subscriber: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
         seen.latency_ms[0], seen.latency_ms[1], seen.latency_ms[2]
     );
+    for (what, l) in [
+        ("  generator -> bridge publish", seen.to_bridge_publish_ms),
+        (
+            "  bridge publish -> subscriber",
+            seen.bridge_to_subscriber_ms,
+        ),
+    ] {
+        println!(
+            "{what}: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            l[0], l[1], l[2]
+        );
+    }
     println!(
         "bridge: CPU {cpu_pct:.1} % of one core, RSS {:.1} MiB (peak {:.1} MiB)",
         rss as f64 / 1024.0,
