@@ -34,16 +34,7 @@ fn a_hung_detector_delays_only_its_own_machine() {
         let up: Vec<_> = answering
             .iter()
             .map(|m| {
-                let status = detector::DetectorStatus {
-                    monitor: Monitor::new(m, cfg.clone()).status(),
-                    processing_latency_us: detector::Latency::default(),
-                    frames_lost: 0,
-                    frames_rejected: 0,
-                    frame_to_decision_us: 0.0,
-                    baseline_origin: None,
-                    alarm_log_error: None,
-                    alarm_lines_unwritten: 0,
-                };
+                let status = detector::DetectorStatus::fresh(Monitor::new(m, cfg.clone()).status());
                 (
                     detector::server(&node, m).unwrap(),
                     detector::JsonMessage::of(true, &status).unwrap(),

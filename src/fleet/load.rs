@@ -19,7 +19,7 @@ use super::session::{self, Role};
 use super::{FleetError, ROOT};
 use crate::config::fleet::FleetConfig;
 use crate::detect::{EventKind, Indicators, Monitor, State, StateChange};
-use crate::ipc::detector::{self, DetectorStatus, JsonMessage, Latency};
+use crate::ipc::detector::{self, DetectorStatus, JsonMessage};
 use crate::ipc::trend::{TrendRecord, trend_publisher};
 use crate::ipc::{self, IpcError};
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -70,16 +70,7 @@ pub fn generate(spec: &LoadSpec, stop: &AtomicBool) -> Result<Sent, IpcError> {
         if i < spec.alarm_machines {
             alarms.push((m.clone(), detector::alarm_publisher(&node, &m)?));
         }
-        let status = DetectorStatus {
-            monitor: Monitor::new(&m, cfg.clone()).status(),
-            processing_latency_us: Latency::default(),
-            frames_lost: 0,
-            frames_rejected: 0,
-            frame_to_decision_us: 0.0,
-            baseline_origin: None,
-            alarm_log_error: None,
-            alarm_lines_unwritten: 0,
-        };
+        let status = DetectorStatus::fresh(Monitor::new(&m, cfg.clone()).status());
         replies.push(JsonMessage::of(true, &status)?);
     }
     let mut sent = Sent::default();

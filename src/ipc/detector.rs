@@ -253,6 +253,24 @@ pub struct DetectorStatus {
     pub alarm_lines_unwritten: u64,
 }
 
+impl DetectorStatus {
+    /// The status of a detector that has processed no frame yet: the monitor's, with
+    /// every counter at zero (stand-ins for a detector: the fleet's load generator,
+    /// tests).
+    pub fn fresh(monitor: crate::detect::Status) -> Self {
+        Self {
+            monitor,
+            processing_latency_us: Latency::default(),
+            frames_lost: 0,
+            frames_rejected: 0,
+            frame_to_decision_us: 0.0,
+            baseline_origin: None,
+            alarm_log_error: None,
+            alarm_lines_unwritten: 0,
+        }
+    }
+}
+
 /// The detector's reply to a request it refuses.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ErrorReply {
