@@ -86,6 +86,8 @@ const DISCOVERY_SHARE: f64 = 0.05;
 pub const BATCH_LEAF: &str = "trend-batch";
 /// Last level of the host's alarm batch key, `gearwatch/<site>/<host>/alarm-batch`.
 pub const ALARM_BATCH_LEAF: &str = "alarm-batch";
+/// Last level of the host's state batch key, `gearwatch/<site>/<host>/state-batch`.
+pub const STATE_BATCH_LEAF: &str = "state-batch";
 /// The most trend records in one batch message (about 400 bytes each).
 pub const BATCH_RECORDS: usize = 200;
 /// How often the loop sweeps the machines' alarm and trend services and the queries.
@@ -105,9 +107,10 @@ pub struct Bridge {
     polled: Option<mpsc::Receiver<Polled>>,
     status_q: Queryable<FifoChannelHandler<Query>>,
     control_q: Queryable<FifoChannelHandler<Query>>,
-    /// `gearwatch/<site>/<host>/trend-batch` and `.../alarm-batch`.
+    /// `gearwatch/<site>/<host>/trend-batch`, `.../alarm-batch`, `.../state-batch`.
     batch: Batches,
     alarm_batch: Batches,
+    state_batch: Batches,
     forwarders: Vec<JoinHandle<()>>,
     session: zenoh::Session,
     // Kept last: the ports in `watched` drop before their node.
@@ -148,6 +151,7 @@ impl Bridge {
             })
         };
         let (batch, alarm_batch) = (batches(BATCH_LEAF)?, batches(ALARM_BATCH_LEAF)?);
+        let state_batch = batches(STATE_BATCH_LEAF)?;
         tracing::info!(site = %fleet.site, host = %host, listen = ?fleet.listen, connect = ?fleet.connect, allow_control = fleet.allow_control, "bridge up");
         Ok(Self {
             bridge_id: session.zid().to_string(),
@@ -161,6 +165,7 @@ impl Bridge {
             control_q,
             batch,
             alarm_batch,
+            state_batch,
             forwarders: Vec::new(),
             session,
             node,
@@ -214,19 +219,26 @@ impl Bridge {
             None => return false,
         };
         let any = !msgs.is_empty();
+        let mut states = Vec::new();
         for m in msgs {
             match m {
                 Polled::Found(found) => self.discovered(&found),
                 Polled::Answers(a) => {
                     if let Some(w) = self.watched.get_mut(&a.machine) {
                         let m = a.machine.clone();
-                        if let Err(e) = w.apply(&self.node, *a) {
-                            tracing::error!(machine = %m, "state: {}", error_chain(&e));
+                        match w.apply(&self.node, *a) {
+                            Ok(Some(text)) => states.push(text),
+                            Ok(None) => {}
+                            Err(e) => tracing::error!(machine = %m, "state: {}", error_chain(&e)),
                         }
                     }
                 }
             }
+            if states.len() >= BATCH_RECORDS {
+                self.state_batch.put(&mut states);
+            }
         }
+        self.state_batch.put(&mut states);
         any
     }
 
@@ -358,8 +370,8 @@ impl Bridge {
     }
 }
 
-/// One of the host's batch keys (`gearwatch/<site>/<host>/trend-batch`, `.../alarm-batch`):
-/// a sweep's records of one kind, up to [`BATCH_RECORDS`] per message, under the batch's
+/// One of the host's batch keys (`gearwatch/<site>/<host>/trend-batch`, `.../alarm-batch`,
+/// `.../state-batch`): a sweep's (or a poll's) records of one kind, up to [`BATCH_RECORDS`] per message, under the batch's
 /// own sequence number. A view of a whole fleet reads these: a Zenoh receiver pays a
 /// match against every declared key for each message on a machine's own key, which at
 /// 1000 machines stalled a subscriber of the machines' alarm keys for about 80 ms at

@@ -9,6 +9,9 @@
 //! gearwatch/<site>/<host>/<machine>/control  queryable: crack changes, acknowledgements
 //! gearwatch/<site>/<host>/<machine>/frames   acceleration frames (only with --forward-frames)
 //! gearwatch/<site>/<host>/<machine>          liveliness token while the bridge watches it
+//! gearwatch/<site>/<host>/trend-batch        the host's records of each kind, up to 200
+//! gearwatch/<site>/<host>/alarm-batch          per message (what a view of a whole
+//! gearwatch/<site>/<host>/state-batch          fleet reads: see `daemon::bridge`)
 //! ```
 //!
 //! Every published record keeps the detector's JSON shape and gains `site`, `host`,

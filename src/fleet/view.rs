@@ -1,7 +1,7 @@
 //! What `gearctl fleet` reads: a snapshot of every machine on every reachable host
 //! (liveliness tokens + status queries), or a [`Follower`] of state changes, alarms and
-//! machines appearing or disappearing, with loss counted from the bridges' sequence
-//! numbers.
+//! machines appearing or disappearing (from the hosts' alarm and state batch keys and
+//! the liveliness tokens), with loss counted from the bridges' sequence numbers.
 
 use super::records::{FleetEntry, LastAlarm, Stamp, StateRecord};
 use super::session::{self, Role};
@@ -96,8 +96,8 @@ pub enum Follow {
 
 enum Incoming {
     Live(Sample),
-    Alarm(Sample),
-    State(Sample),
+    /// One of a host's batch keys: `"alarm"` (`alarm-batch`) or `"state"` (`state-batch`).
+    Batch(&'static str, Sample),
 }
 
 /// Follows the fleet as it changes.
@@ -105,6 +105,8 @@ pub struct Follower {
     rx: mpsc::Receiver<Incoming>,
     entries: BTreeMap<MachineKey, FleetEntry>,
     seqs: BTreeMap<(MachineKey, &'static str), Stamp>,
+    /// Events taken from a batch and not handed out yet.
+    pending: std::collections::VecDeque<(FleetEntry, Option<serde_json::Value>)>,
     /// Records missing from the bridges' sequences so far.
     pub lost: u64,
     // Kept last: the subscribers drop before their session.
@@ -113,23 +115,26 @@ pub struct Follower {
 }
 
 impl Follower {
-    /// Opens a session that keeps trying the endpoints that are down, and subscribes.
+    /// Opens a session that keeps trying the endpoints that are down, and subscribes:
+    /// to the hosts' alarm and state batch keys (not the machines' own keys, whose
+    /// per-message match against every declared key stalls a receiver of a large fleet),
+    /// and to the machines' liveliness tokens.
     pub fn open(f: &FleetConfig, what: Follow) -> Result<Self, FleetError> {
         let s = session::open(f, Role::Viewer { retry: true })?;
         let (tx, rx) = mpsc::channel();
         let mut subs: Vec<Box<dyn std::any::Any + Send>> = Vec::new();
-        let sub = |leaf: &str, wrap: fn(Sample) -> Incoming| {
+        let sub = |leaf: &str, kind: &'static str| {
             let tx = tx.clone();
-            s.declare_subscriber(format!("{ROOT}/*/*/*/{leaf}"))
+            s.declare_subscriber(format!("{ROOT}/*/*/{leaf}"))
                 .callback(move |x| {
-                    let _ = tx.send(wrap(x));
+                    let _ = tx.send(Incoming::Batch(kind, x));
                 })
                 .wait()
                 .map_err(|e| FleetError::zenoh(format!("subscribing to {leaf}"), e))
         };
-        subs.push(Box::new(sub("alarm", Incoming::Alarm)?));
+        subs.push(Box::new(sub("alarm-batch", "alarm")?));
         if what == Follow::Everything {
-            subs.push(Box::new(sub("state", Incoming::State)?));
+            subs.push(Box::new(sub("state-batch", "state")?));
             let tx = tx.clone();
             let live = s
                 .liveliness()
@@ -146,6 +151,7 @@ impl Follower {
             rx,
             entries: BTreeMap::new(),
             seqs: BTreeMap::new(),
+            pending: Default::default(),
             lost: 0,
             _subs: subs,
             _session: s,
@@ -157,10 +163,17 @@ impl Follower {
     pub fn next(&mut self, timeout: Duration) -> Option<(FleetEntry, Option<serde_json::Value>)> {
         let deadline = std::time::Instant::now() + timeout;
         loop {
-            let left = deadline.saturating_duration_since(std::time::Instant::now());
-            let inc = self.rx.recv_timeout(left).ok()?;
-            if let Some(e) = self.take(inc) {
+            if let Some(e) = self.pending.pop_front() {
                 return Some(e);
+            }
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match self.rx.recv_timeout(left).ok()? {
+                Incoming::Live(sample) => {
+                    if let Some(e) = self.live(&sample) {
+                        return Some(e);
+                    }
+                }
+                Incoming::Batch(kind, sample) => self.batch(kind, &sample),
             }
         }
     }
@@ -185,27 +198,55 @@ impl Follower {
         self.seqs.insert((k.clone(), kind), st);
     }
 
-    fn take(&mut self, inc: Incoming) -> Option<(FleetEntry, Option<serde_json::Value>)> {
-        let (sample, leaf_kind) = match &inc {
-            Incoming::Live(s) => (s, "live"),
-            Incoming::Alarm(s) => (s, "alarm"),
-            Incoming::State(s) => (s, "state"),
-        };
+    /// A liveliness token that came or went.
+    fn live(&mut self, sample: &Sample) -> Option<(FleetEntry, Option<serde_json::Value>)> {
         let (k, _) = MachineKey::from_key(sample.key_expr().as_str())?;
-        if leaf_kind == "live" {
-            let up = sample.kind() == SampleKind::Put;
-            let e = self.entry(&k);
-            if e.event.is_some() && e.reachable == up {
-                return None;
-            }
-            e.reachable = up;
-            let mut out = e.clone();
-            out.event = Some(if up { "reachable" } else { "unreachable" }.into());
-            e.event = out.event.clone();
-            return Some((out, None));
+        let up = sample.kind() == SampleKind::Put;
+        let e = self.entry(&k);
+        if e.event.is_some() && e.reachable == up {
+            return None;
         }
-        let text = sample.payload().try_to_string().ok()?.to_string();
-        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+        e.reachable = up;
+        let mut out = e.clone();
+        out.event = Some(if up { "reachable" } else { "unreachable" }.into());
+        e.event = out.event.clone();
+        Some((out, None))
+    }
+
+    /// A host's batch of alarms or states: each record's event, in order, to `pending`.
+    fn batch(&mut self, kind: &'static str, sample: &Sample) {
+        let Ok(text) = sample.payload().try_to_string() else {
+            return;
+        };
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+            return;
+        };
+        let records = match v {
+            serde_json::Value::Object(mut m) => m.remove("records"),
+            _ => None,
+        };
+        let Some(serde_json::Value::Array(records)) = records else {
+            return;
+        };
+        for r in records {
+            let k = MachineKey {
+                site: r["site"].as_str().unwrap_or_default().into(),
+                host: r["host"].as_str().unwrap_or_default().into(),
+                machine: r["machine"].as_str().unwrap_or_default().into(),
+            };
+            if let Some(e) = self.take(k, kind, r) {
+                self.pending.push_back(e);
+            }
+        }
+    }
+
+    /// One machine's alarm or state record: the event it makes, if any.
+    fn take(
+        &mut self,
+        k: MachineKey,
+        leaf_kind: &'static str,
+        v: serde_json::Value,
+    ) -> Option<(FleetEntry, Option<serde_json::Value>)> {
         self.sequence(&k, leaf_kind, &v);
         if leaf_kind == "alarm" {
             let c: StateChange = serde_json::from_value(v.clone()).ok()?;

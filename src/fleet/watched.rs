@@ -208,10 +208,15 @@ impl Watched {
         Ok(moved)
     }
 
-    /// Takes what [`ask`] found and publishes the state record when it changed or
+    /// Takes what [`ask_all`] found and publishes the state record when it changed or
     /// [`STATE_EVERY`] has passed; subscribes to services that appeared since (a
-    /// detector started after the bridge). Returns whether the state changed.
-    pub fn apply(&mut self, node: &Node<ipc::Service>, a: Answers) -> Result<bool, FleetError> {
+    /// detector started after the bridge). Returns the record as published, if it was
+    /// (for the host's state batch).
+    pub fn apply(
+        &mut self,
+        node: &Node<ipc::Service>,
+        a: Answers,
+    ) -> Result<Option<String>, FleetError> {
         if let Err(e) = self.subscribe(node) {
             tracing::debug!(machine = %self.key, "not subscribed yet: {e}");
         }
@@ -246,10 +251,11 @@ impl Watched {
         let due = self.state_put.is_none_or(|t| t.elapsed() >= STATE_EVERY);
         self.state = Some(rec.clone());
         if changed || due {
-            self.put(Kind::State, serde_json::to_value(&rec).unwrap_or_default())?;
+            let text = self.put(Kind::State, serde_json::to_value(&rec).unwrap_or_default())?;
             self.state_put = Some(Instant::now());
+            return Ok(Some(text));
         }
-        Ok(changed)
+        Ok(None)
     }
 
     /// The answer to a status query: the state record and each daemon's latest status.
