@@ -61,18 +61,27 @@ fn points(base: &Path) -> Vec<f64> {
         .collect()
 }
 
-/// Baselines the detector has learnt (and saved) so far, from its log; waits up to 10 s
-/// for `want` (the save follows the OK line within the same turn of its loop).
-fn learnt(det: &common::procs::Proc, want: usize) -> usize {
+/// How often `needle` is in the detector's log.
+fn count(det: &common::procs::Proc, needle: &str) -> usize {
+    det.log().matches(needle).count()
+}
+
+/// Waits until `needle` is in the detector's log `want` times (panics after `within`,
+/// showing the log). The test steps on the detector's own words, not on counts of
+/// state-change lines: a sequence gap adds a NOT_OK/OK pair at any time.
+fn wait_log(det: &common::procs::Proc, needle: &str, want: usize, within: Duration) {
     let t0 = Instant::now();
-    loop {
-        let n = det.log().matches("baseline saved to").count();
-        if n == want || t0.elapsed() > Duration::from_secs(10) {
-            return n;
-        }
+    while count(det, needle) < want {
+        assert!(
+            t0.elapsed() < within,
+            "{needle:?} not {want} times within {within:?}: {}",
+            det.log()
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+const SAVED: &str = "baseline saved to";
 
 #[test]
 fn known_operating_points_are_restored_not_relearnt() {
@@ -91,52 +100,49 @@ fn known_operating_points_are_restored_not_relearnt() {
     let long = Duration::from_secs(300);
     let mut det = detector(&px, &args);
     let _s = sim(&px, &["--machine", "m1", "--pace", "max"]);
-    let n = wait_state(&log, 0, &["OK"], long);
-    assert_eq!(learnt(&det, 1), 1, "the first point is learnt");
-    assert_eq!(points(&base).len(), 1);
+    wait_log(&det, SAVED, 1, long);
+    assert_eq!(points(&base).len(), 1, "the first point is learnt");
 
     // A new point: learnt, and added to the file.
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1100"]);
-    let n = wait_state(&log, n, &["OK"], long);
-    assert_eq!(learnt(&det, 2), 2, "1100 rpm is new");
+    wait_log(&det, SAVED, 2, long);
     let p = points(&base);
     assert!(p.len() == 2 && (p[1] / 1100.0 - 1.0).abs() < 0.01, "{p:?}");
 
     // Back to the first: restored at once, not relearnt; and it still judges.
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1000"]);
-    let n = wait_state(&log, n, &["OK"], long);
-    assert_eq!(
-        learnt(&det, 2),
-        2,
-        "relearnt at a known point: {}",
-        det.log()
+    wait_log(
+        &det,
+        "baseline learnt earlier in this run restored",
+        1,
+        long,
     );
-    assert!(
-        det.log()
-            .contains("baseline learnt earlier in this run restored")
-    );
+    let n = lines(&log).len();
     ctl(&px, &["inject", "--machine", "m1", "--depth-mm", "3.2"]);
     let n = wait_state(&log, n, &["ALERT", "DANGER"], Duration::from_secs(60));
     ctl(&px, &["inject", "--machine", "m1", "--clear"]);
     std::thread::sleep(Duration::from_millis(500));
     ctl(&px, &["ack", "--machine", "m1"]);
-    let n = wait_state(&log, n, &["OK"], Duration::from_secs(60));
+    wait_state(&log, n, &["OK"], Duration::from_secs(60));
+    assert_eq!(
+        count(&det, SAVED),
+        2,
+        "relearnt at a known point: {}",
+        det.log()
+    );
 
     // A restarted detector at the second point restores it from the file.
     let _ = det.0.kill();
     let _ = det.0.wait();
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1100"]);
+    let n = lines(&log).len();
     let det2 = detector(&px, &args);
+    wait_log(&det2, "baseline restored from", 1, long);
     wait_state(&log, n, &["OK"], long);
     assert_eq!(
-        learnt(&det2, 0),
+        count(&det2, SAVED),
         0,
         "relearnt after the restart: {}",
-        det2.log()
-    );
-    assert!(
-        det2.log().contains("baseline restored from"),
-        "{}",
         det2.log()
     );
     let out = gearctl_px(&px, &["status", "--machine", "m1", "--json"]);
