@@ -6,7 +6,7 @@
 use anyhow::{Context, Result, bail};
 use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
-use gearwatch::detect::baseline::Baseline;
+use gearwatch::detect::baselines::Baselines;
 use gearwatch::detect::{EventKind, State, StateChange};
 use gearwatch::gear::CrackSpec;
 use gearwatch::ipc::control::{ControlRequest, kind};
@@ -363,11 +363,20 @@ fn write_timeline(
     fs: f64,
 ) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let setpoints = match std::fs::read_to_string(baseline_file)
-        .map_err(anyhow::Error::from)
-        .and_then(|t| Ok(serde_json::from_str::<Baseline>(&t)?))
-    {
-        Ok(b) => timeline::setpoints_sigma(&b, &cfg.detector),
+    // The file holds one baseline per operating point the detector learnt: the one
+    // for the demo's point carries the setpoints drawn.
+    let (rpm, nm) = (cfg.operating.speed_rpm, cfg.operating.load_torque_nm);
+    let setpoints = match Baselines::load(baseline_file).and_then(|all| {
+        all.for_point(rpm, nm, None, &cfg.detector)
+            .map(|(b, _)| timeline::setpoints_sigma(b, &cfg.detector))
+            .ok_or_else(|| {
+                format!(
+                    "none of its {} baselines is for {rpm} rpm, {nm} N·m",
+                    all.len()
+                )
+            })
+    }) {
+        Ok(s) => s,
         Err(e) => {
             eprintln!(
                 "gearctl: no setpoints on the figure ({}: {e})",
