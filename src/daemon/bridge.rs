@@ -1,7 +1,8 @@
 //! The fleet bridge daemon (`gearwatch-bridge`): a poller thread finds this host's
-//! machines by iceoryx2 service discovery every second and asks their daemons for their
-//! status (kept-open clients, every request out before any reply is awaited, so a hung
-//! daemon delays neither a record nor another machine's state); the main loop sweeps
+//! machines by iceoryx2 service discovery (every second, less often on a large host)
+//! and every second asks their daemons for their status (kept-open clients, every
+//! request out before any reply is awaited, so a hung daemon delays neither a record
+//! nor another machine's state); the main loop sweeps
 //! every watched machine ([`Watched`]) every 20 ms, putting its alarms and trend records
 //! on Zenoh and publishing its state, answers status queries from the poller's latest
 //! answers and control queries only when allowed; the machines named in
@@ -88,7 +89,7 @@ pub const BATCH_LEAF: &str = "trend-batch";
 pub const ALARM_BATCH_LEAF: &str = "alarm-batch";
 /// Last level of the host's state batch key, `gearwatch/<site>/<host>/state-batch`.
 pub const STATE_BATCH_LEAF: &str = "state-batch";
-/// The most trend records in one batch message (about 400 bytes each).
+/// The most records in one batch message (a trend record is about 400 bytes).
 pub const BATCH_RECORDS: usize = 200;
 /// How often the loop sweeps the machines' alarm and trend services and the queries.
 const PUMP_EVERY: Duration = Duration::from_millis(20);
@@ -371,8 +372,8 @@ impl Bridge {
 }
 
 /// One of the host's batch keys (`gearwatch/<site>/<host>/trend-batch`, `.../alarm-batch`,
-/// `.../state-batch`): a sweep's (or a poll's) records of one kind, up to [`BATCH_RECORDS`] per message, under the batch's
-/// own sequence number. A view of a whole fleet reads these: a Zenoh receiver pays a
+/// `.../state-batch`): a sweep's (or a poll's) records of one kind, up to
+/// [`BATCH_RECORDS`] per message, under the batch's own sequence number. A view of a whole fleet reads these: a Zenoh receiver pays a
 /// match against every declared key for each message on a machine's own key, which at
 /// 1000 machines stalled a subscriber of the machines' alarm keys for about 80 ms at
 /// each burst of 200 alarms (`gearctl fleet-bench`).
@@ -424,9 +425,9 @@ enum Polled {
 /// delays no record): the daemons' status once per [`POLL_EVERY`], discovery once per
 /// [`POLL_EVERY`] or, on a host with many machines, less often. Discovery reads every
 /// service's description and opens its shared memory (0.7-0.9 ms per machine measured
-/// at 1000 machines on the AMD EPYC machine, `RUST_LOG=debug`), so it
-/// runs at most [`DISCOVERY_SHARE`] of the poller's time: at least `1 / DISCOVERY_SHARE`
-/// times its own duration apart.
+/// at 1000 machines on the AMD EPYC machine, `RUST_LOG=debug`), so it runs at most
+/// [`DISCOVERY_SHARE`] of the poller's time: at least `1 / DISCOVERY_SHARE` times its
+/// own duration apart.
 fn poll_loop(tx: mpsc::Sender<Polled>, stop: Signals) {
     let node = match ipc::node("gearwatch-bridge-poll") {
         Ok(n) => n,

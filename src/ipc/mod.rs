@@ -287,16 +287,6 @@ where
         })
     }
 
-    /// One request; `Ok(None)` when no reply came within `timeout`.
-    pub fn ask(&self, req: Req, timeout: std::time::Duration) -> Result<Option<Resp>, IpcError> {
-        let pending = self.send(req)?;
-        await_reply(
-            &pending.pending,
-            &self.what,
-            std::time::Instant::now() + timeout,
-        )
-    }
-
     /// Sends one request without waiting: the caller collects the reply with
     /// [`Pending::take`], so that many requests can be out at once (the bridge's poller
     /// asks every machine before waiting on any, and a hung daemon delays only itself).
