@@ -26,6 +26,9 @@ fn matched_severity_is_monotone_in_depth() {
         "matched severity sweep (depth m, amplitude): {:?}",
         r.severity_matched
     );
+    for g in &r.family {
+        println!("{:?}: {:?}", g.geometry, g.curve);
+    }
     let top = r.severity_matched.last().map_or(0.0, |p| p.0);
     assert!(
         top >= 3.5e-3 - 1e-9,

@@ -108,8 +108,10 @@ fn ten_percent_crack_alert_within_100_revolutions() {
     crack_case(0.64, 24, 100.0, 0.35);
 }
 
-/// Table 3 case C (2.57 mm): ALERT, estimate within 30 % (target 15 %, see case B); a
-/// 3.2 mm crack: DANGER (setpoint 2.5 mm estimated).
+/// Table 3 case C (2.57 mm): ALERT, estimate within 30 % (target 15 %, see case B), and
+/// a depth range holding the true depth; a 3.85 mm crack: DANGER (the lower end of the
+/// range over the crack geometries past the 2.5 mm setpoint; a 3.2 mm crack at the
+/// assumed geometry is as strong as a 2.2 mm one at ν 80°, ψ 25°, so it does not trip it).
 #[test]
 fn case_c_danger_and_depth_estimate() {
     let cfg = Config::embedded();
@@ -127,11 +129,13 @@ fn case_c_danger_and_depth_estimate() {
     let q = o.estimated_depth_mm.unwrap();
     println!("2.57 mm: estimate {q:.2} mm, range {:?}", o.depth_range_mm);
     assert!((q - 2.57).abs() / 2.57 < 0.30, "estimate {q} mm");
+    let r = o.depth_range_mm.unwrap();
+    assert!(r[0] <= 2.57 && 2.57 <= r[1], "range {r:?}");
     let (o, _) = plant_run(
         &cfg,
         2.0 + 40.0 / f2(&cfg),
         Some(2.0),
-        Some(crack(3.2)),
+        Some(crack(3.85)),
         26,
         Vec::new(),
         Some(baseline()),
@@ -280,7 +284,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
         &cfg,
         2.0 + 40.0 / f2(&cfg),
         Some(2.0),
-        Some(crack(3.5)),
+        Some(crack(3.85)),
         25,
         Vec::new(),
         Some(&b),

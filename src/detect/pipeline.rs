@@ -395,16 +395,14 @@ impl Processing {
         let a_sig = if z < 3.0 { 0.0 } else { a_sig };
         let reference = &p.reference;
         // Past the sweep's end the amplitude no longer tells depths apart (it saturates):
-        // the estimate is the end, a lower bound, and the range runs on to the depth at
-        // which the model takes the tooth as broken. Always a value and a range.
+        // the estimate is the end, a lower bound. The range spans every crack geometry of
+        // the reference's family whose amplitude at some depth lies within the measured
+        // amplitude ± 2σ, up to the depth at which the model takes the tooth as broken.
+        // Always a value and a range.
         let top = reference.severity_matched.last().map_or(0.0, |s| s.0);
-        let limit = reference.depth_limit.max(top);
         let q = reference.depth_for_matched(a_sig).unwrap_or(top);
         ind.estimated_depth_mm = Some(q * 1e3);
-        let lo = reference.depth_for_matched(a_sig - 2.0 * sd).unwrap_or(top);
-        let hi = reference
-            .depth_for_matched(a_sig + 2.0 * sd)
-            .unwrap_or(limit);
+        let [lo, hi] = reference.depth_range(a_sig, sd);
         ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
         Outcome::Judged(Judgement {
             ind,

@@ -1,13 +1,16 @@
 //! The detector's own model of the gearbox at one operating point: the ideal, healthy
 //! geared rotor (same physics library, no plant deviations, no crack) and a crack-depth
-//! sweep of the same model for severity estimates.
+//! sweep of the same model for severity estimates: at the assumed crack geometry for the
+//! point estimate, and over a family of other geometries ([`RANGE_GEOMETRIES`]) for the
+//! range, since the depth a given vibration means depends on where and how the crack
+//! runs, which the vibration alone does not tell.
 //!
 //! The ideal healthy response is periodic in the mesh: its steady state is a Fourier
 //! series in the mesh phase φ = z1·θ1 with harmonics below the output Nyquist frequency,
 //! fitted by least squares to a simulated stretch. It is then exact at any shaft angle,
 //! which is what aligning by the header's angles needs.
 
-use super::indicators::{OrderFilter, power};
+use super::indicators::{MatchedFilter, OrderFilter, power};
 use super::resample::AngleResampler;
 use super::settings::DetectorConfig;
 use crate::gear::CrackSpec;
@@ -71,6 +74,92 @@ pub struct Reference {
     /// The model's depth limit (m) at the sweep's direction and position: the tooth is
     /// broken beyond it. A signature past the sweep's end lies between the end and this.
     pub depth_limit: f64,
+    /// The same matched sweep (projected on the same signature) for each geometry of
+    /// [`RANGE_GEOMETRIES`]: the depth range spans them all.
+    pub family: Vec<GeometrySweep>,
+}
+
+/// A crack geometry the depth range allows for: direction ν and initial position ψ
+/// (degrees), and how the crack runs across the face.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeGeometry {
+    pub direction_deg: f64,
+    pub position_deg: f64,
+    /// Crack width as a fraction of the face width (1: through the whole width).
+    pub width_fraction: f64,
+    /// Depth on the far face as a fraction of the depth on the near face, for a crack
+    /// through the whole width (1: uniform; eq. 23). A narrower crack ends at 0 (eq. 22).
+    pub end_fraction: f64,
+}
+
+impl RangeGeometry {
+    const fn uniform(direction_deg: f64, position_deg: f64) -> Self {
+        Self {
+            direction_deg,
+            position_deg,
+            width_fraction: 1.0,
+            end_fraction: 1.0,
+        }
+    }
+
+    /// The crack of depth `q` (m) of this geometry on a face of width `face` (m).
+    pub fn crack(&self, q: f64, face: f64) -> CrackSpec {
+        let through = self.width_fraction >= 1.0;
+        CrackSpec {
+            depth: q,
+            direction: self.direction_deg.to_radians(),
+            position: self.position_deg.to_radians(),
+            width: (!through).then_some(self.width_fraction * face),
+            end_depth: through.then_some(self.end_fraction * q),
+        }
+    }
+}
+
+/// The geometries, besides the assumed ν 45°, ψ 35° uniform crack, over which the depth
+/// range is taken: the corners of the directions 30–80° and positions 25–65° the detector
+/// claims to cover, and at the assumed direction and position a crack across half the
+/// face and one through the whole face whose depth falls to 0 at the far face (Tables
+/// 5–6). Narrower cracks, and width cracks at other directions, are outside the range's
+/// promise.
+pub const RANGE_GEOMETRIES: [RangeGeometry; 6] = [
+    RangeGeometry::uniform(30.0, 25.0),
+    RangeGeometry::uniform(30.0, 65.0),
+    RangeGeometry::uniform(80.0, 25.0),
+    RangeGeometry::uniform(80.0, 65.0),
+    RangeGeometry {
+        direction_deg: DEFAULT_DIRECTION_DEG,
+        position_deg: DEFAULT_POSITION_DEG,
+        width_fraction: 0.5,
+        end_fraction: 0.0,
+    },
+    RangeGeometry {
+        direction_deg: DEFAULT_DIRECTION_DEG,
+        position_deg: DEFAULT_POSITION_DEG,
+        width_fraction: 1.0,
+        end_fraction: 0.0,
+    },
+];
+
+/// One geometry's matched severity sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeometrySweep {
+    pub geometry: RangeGeometry,
+    /// (depth m, matched amplitude m/s²), rising; ends where the amplitude stops rising.
+    pub curve: Vec<(f64, f64)>,
+    /// The model's depth limit (m) at this direction and position.
+    pub depth_limit: f64,
+}
+
+impl GeometrySweep {
+    /// The depths (m) consistent with amplitudes `lo..=hi` at this geometry: past the
+    /// curve's end a depth between the end and the depth limit.
+    fn depths(&self, lo: f64, hi: f64) -> [f64; 2] {
+        let top = self.curve.last().map_or(0.0, |s| s.0);
+        [
+            invert(&self.curve, lo.max(0.0)).unwrap_or(top),
+            invert(&self.curve, hi.max(0.0)).unwrap_or(self.depth_limit.max(top)),
+        ]
+    }
 }
 
 /// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
@@ -170,6 +259,7 @@ impl Reference {
             severity: Vec::new(),
             signature: Vec::new(),
             severity_matched: Vec::new(),
+            family: Vec::new(),
             depth_limit: crate::gear::crack::depth_limit(
                 &sim.pair().gear,
                 DEFAULT_DIRECTION_DEG.to_radians(),
@@ -189,10 +279,7 @@ impl Reference {
                 DEFAULT_DIRECTION_DEG.to_radians(),
                 DEFAULT_POSITION_DEG.to_radians(),
             ));
-            let mut s = Simulator::new(gb, &opts)?;
-            let mut cracked = Block::default();
-            s.run(n, &mut cracked);
-            let (p, rev) = reference.residual_power(&cracked, &block);
+            let (p, rev) = reference.cracked_residual(gb, &opts, n, &block)?;
             reference.severity.push((q, p));
             let near = |d: f64| (d - 1e-3).abs();
             if reference.signature.is_empty() || depths_m.iter().all(|&d| near(q) <= near(d)) {
@@ -200,27 +287,38 @@ impl Reference {
             }
             revs.push((q, rev));
         }
-        let sig = &reference.signature;
-        let norm = sig.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
-        reference.severity_matched = revs
-            .iter()
-            .map(|(q, r)| {
-                (
-                    *q,
-                    r.iter().zip(sig).map(|(a, b)| a * b).sum::<f64>() / norm,
-                )
-            })
-            .collect();
-        // The matched amplitude saturates for deep cracks (their signature's shape moves
-        // away from the 1 mm template: flat to 0.45·fs it peaks near 3.5 mm at the
-        // defaults). Depths past the first point that does not rise cannot be told apart,
-        // so the sweep ends there and the estimate reads "beyond" (None) above it.
-        if let Some(top) = reference
-            .severity_matched
-            .windows(2)
-            .position(|w| w[1].1 <= w[0].1)
-        {
-            reference.severity_matched.truncate(top + 1);
+        // Amplitudes as the monitor measures them: the largest correlation with the
+        // signature over all lags, divided by the signature's norm.
+        let mut matched = MatchedFilter::new(&reference.signature);
+        reference.severity_matched = rising(revs.iter().map(|(q, r)| (*q, matched.peak(r))));
+        let tooth = sim.pair().gear.clone();
+        let face = tooth.geom.face_width;
+        for g in RANGE_GEOMETRIES {
+            let (nu, psi) = (g.direction_deg.to_radians(), g.position_deg.to_radians());
+            let limit = crate::gear::crack::depth_limit(&tooth, nu, psi);
+            // The sweep's depths up to this geometry's limit, and a last point just short
+            // of the limit when the sweep stops well before it, so that the range's ends
+            // come from the model rather than from the gap up to the limit.
+            let mut depths: Vec<f64> = depths_m.iter().copied().filter(|&q| q < limit).collect();
+            let last = 0.97 * limit;
+            if depths.last().is_some_and(|&q| q < 0.95 * last) {
+                depths.push(last);
+            }
+            let mut curve = Vec::with_capacity(depths.len());
+            for q in depths {
+                let crack = g.crack(q, face);
+                if crack.validate(&tooth).is_err() {
+                    break; // beyond this geometry's depth limit
+                }
+                opts.crack = Some(crack);
+                let (_, rev) = reference.cracked_residual(gb, &opts, n, &block)?;
+                curve.push((q, matched.peak(&rev)));
+            }
+            reference.family.push(GeometrySweep {
+                geometry: g,
+                curve: rising(curve.into_iter()),
+                depth_limit: limit,
+            });
         }
         Ok(reference)
     }
@@ -344,6 +442,40 @@ impl Reference {
         }
     }
 
+    /// The model run of `n` samples with `opts.crack`, against the healthy run `healthy`
+    /// of the same options: [`Reference::residual_power`] of the two.
+    fn cracked_residual(
+        &self,
+        gb: &Gearbox,
+        opts: &SimOptions,
+        n: usize,
+        healthy: &Block,
+    ) -> Result<(f64, Vec<f64>), SimError> {
+        let mut s = Simulator::new(gb, opts)?;
+        let mut cracked = Block::default();
+        s.run(n, &mut cracked);
+        Ok(self.residual_power(&cracked, healthy))
+    }
+
+    /// The depth range (m) consistent with a measured matched amplitude `a` whose noise
+    /// has standard deviation `sd`: every depth that some geometry of the family (the
+    /// assumed one and [`RANGE_GEOMETRIES`]) maps into `a ± 2·sd`. Past a geometry's
+    /// sweep its depths run from the sweep's end to its depth limit.
+    pub fn depth_range(&self, a: f64, sd: f64) -> [f64; 2] {
+        let assumed = GeometrySweep {
+            geometry: RangeGeometry::uniform(DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG),
+            curve: self.severity_matched.clone(),
+            depth_limit: self.depth_limit,
+        };
+        let (lo, hi) = (a - 2.0 * sd, a + 2.0 * sd);
+        std::iter::once(&assumed)
+            .chain(&self.family)
+            .map(|g| g.depths(lo, hi))
+            .fold([f64::INFINITY, 0.0], |r, d| {
+                [r[0].min(d[0]), r[1].max(d[1])]
+            })
+    }
+
     /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
     /// lined up sample by sample, as the monitor computes it from a synchronous average;
     /// and the mean filtered revolution itself.
@@ -404,6 +536,21 @@ impl Reference {
     }
 }
 
+/// The sweep's points up to the first that does not rise. The matched amplitude
+/// saturates for deep cracks (their shape moves away from the 1 mm signature: flat to
+/// 0.45·fs it peaks near 3.5 mm at the defaults); past that depths cannot be told apart,
+/// so the sweep ends there and the estimate reads "beyond" (None) above it.
+fn rising(pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for p in pts {
+        if out.last().is_some_and(|l| p.1 <= l.1) {
+            break;
+        }
+        out.push(p);
+    }
+    out
+}
+
 /// Inverts a monotone sweep (depth, amplitude) at amplitude `s`: linear between points,
 /// amplitude ∝ depth² below the first. None beyond the last point.
 fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
@@ -451,6 +598,7 @@ mod tests {
             signature: Vec::new(),
             severity_matched: Vec::new(),
             depth_limit: f64::INFINITY,
+            family: Vec::new(),
         };
         let (a0, b, c, fs) = (123.456, 104.72, 3.5, 10_000.0);
         let mut out = Vec::new();
@@ -473,6 +621,74 @@ mod tests {
             })
             .fold(0.0, f64::max);
         assert!(worst < 5e-11, "worst {worst:e}");
+    }
+
+    /// The depth range spans every geometry of the family: the most responsive one
+    /// gives its lower end, the least responsive its upper end; past a geometry's sweep
+    /// its depths run from the sweep's end to its depth limit; the noise widens both ends.
+    #[test]
+    fn depth_range_spans_the_geometries() {
+        let sweep = |curve: Vec<(f64, f64)>, depth_limit: f64| GeometrySweep {
+            geometry: RangeGeometry::uniform(45.0, 35.0),
+            curve,
+            depth_limit,
+        };
+        let r = Reference {
+            speed_rpm: 1000.0,
+            load_nm: 50.0,
+            teeth: [55, 75],
+            channel: 0,
+            sample_rate_hz: 10_000.0,
+            bins: 1024,
+            coeffs: vec![(0.0, 0.0)],
+            fit_rms: 0.0,
+            healthy_rms: 1.0,
+            severity: Vec::new(),
+            signature: Vec::new(),
+            severity_matched: vec![(1e-3, 10.0), (2e-3, 40.0)],
+            depth_limit: 4e-3,
+            family: vec![
+                // weak: a quarter of the amplitude at 1 mm
+                sweep(vec![(1e-3, 2.5), (2e-3, 10.0), (3e-3, 20.0)], 5e-3),
+                // strong, and ending early
+                sweep(vec![(1e-3, 40.0)], 1.5e-3),
+            ],
+        };
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        // 10: 1 mm assumed, 2 mm weak, 0.5 mm strong (∝ depth² below its first point).
+        assert!(
+            close(r.depth_range(10.0, 0.0), [0.5e-3, 2e-3]),
+            "{:?}",
+            r.depth_range(10.0, 0.0)
+        );
+        // 30: within the strong sweep's first point, 1 mm · √(30/40).
+        let want = [1e-3 * (30.0f64 / 40.0).sqrt(), 5e-3];
+        assert!(
+            close(r.depth_range(30.0, 0.0), want),
+            "{:?}",
+            r.depth_range(30.0, 0.0)
+        );
+        // 50: beyond every sweep: at least the strong one's end (1 mm), up to the weak
+        // one's limit (5 mm).
+        assert!(
+            close(r.depth_range(50.0, 0.0), [1e-3, 5e-3]),
+            "{:?}",
+            r.depth_range(50.0, 0.0)
+        );
+        // Noise: 10 ± 2·2.5 spans 5..15.
+        let want = [1e-3 * (5.0f64 / 40.0).sqrt(), 2.5e-3];
+        assert!(
+            close(r.depth_range(10.0, 2.5), want),
+            "{:?}",
+            r.depth_range(10.0, 2.5)
+        );
+        // Nothing measured: from 0 up to what the noise could hide at the weakest.
+        assert!(
+            close(r.depth_range(0.0, 1.25), [0.0, 1e-3]),
+            "{:?}",
+            r.depth_range(0.0, 1.25)
+        );
     }
 
     /// The sweep inversion: exact at the points, linear between, ∝ depth² below the
