@@ -59,6 +59,9 @@ pub struct Outcome {
     /// leaves.
     pub peak_z_before: [f64; 4],
     pub peak_z_after: [f64; 4],
+    /// The same four z of every revolution judged before the onset (or in a healthy
+    /// run), in order: the null's sample for an extreme-value fit.
+    pub healthy_z: Vec<[f64; 4]>,
 }
 
 /// What an offline run is made of: the simulated gearbox (its plant deviations
@@ -106,6 +109,7 @@ pub fn run(
     let ch = sim.measurement;
     let teeth = gb.teeth();
     let mut mon = Monitor::new(&setup.machine, dc.clone());
+    mon.keep_summaries();
     let mut reference: Option<Arc<Reference>> = None;
     let mut out = Outcome::default();
     let mut block = Block::default();
@@ -156,6 +160,13 @@ pub fn run(
         };
         events.clear();
         mon.push_frame(&f, t, &mut events);
+        mon.drain_summaries(|s| {
+            if !switched && s.state != State::NotOk {
+                let i = &s.indicators;
+                out.healthy_z
+                    .push([i.z_fast, i.z_slow, i.z_matched_fast, i.z_matched_slow]);
+            }
+        });
         if let Some(wanted) = mon.wanted_reference() {
             // At the baseline's own point if it serves this one, as the daemon does
             // (`detect::baselines`).

@@ -150,16 +150,15 @@ pub struct GeometrySweep {
     pub depth_limit: f64,
 }
 
-impl GeometrySweep {
-    /// The depths (m) consistent with amplitudes `lo..=hi` at this geometry: past the
-    /// curve's end a depth between the end and the depth limit.
-    fn depths(&self, lo: f64, hi: f64) -> [f64; 2] {
-        let top = self.curve.last().map_or(0.0, |s| s.0);
-        [
-            invert(&self.curve, lo.max(0.0)).unwrap_or(top),
-            invert(&self.curve, hi.max(0.0)).unwrap_or(self.depth_limit.max(top)),
-        ]
-    }
+/// The depths (m) consistent with amplitudes `lo..=hi` on a sweep `curve` whose geometry
+/// breaks the tooth at `limit`: past the curve's end a depth between the end and the
+/// limit.
+fn depths_on(curve: &[(f64, f64)], limit: f64, lo: f64, hi: f64) -> [f64; 2] {
+    let top = curve.last().map_or(0.0, |s| s.0);
+    [
+        invert(curve, lo.max(0.0)).unwrap_or(top),
+        invert(curve, hi.max(0.0)).unwrap_or(limit.max(top)),
+    ]
 }
 
 /// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
@@ -462,18 +461,13 @@ impl Reference {
     /// assumed one and [`RANGE_GEOMETRIES`]) maps into `a ± 2·sd`. Past a geometry's
     /// sweep its depths run from the sweep's end to its depth limit.
     pub fn depth_range(&self, a: f64, sd: f64) -> [f64; 2] {
-        let assumed = GeometrySweep {
-            geometry: RangeGeometry::uniform(DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG),
-            curve: self.severity_matched.clone(),
-            depth_limit: self.depth_limit,
-        };
+        // Per judged revolution: no allocation (the assumed sweep is read in place).
         let (lo, hi) = (a - 2.0 * sd, a + 2.0 * sd);
-        std::iter::once(&assumed)
-            .chain(&self.family)
-            .map(|g| g.depths(lo, hi))
-            .fold([f64::INFINITY, 0.0], |r, d| {
-                [r[0].min(d[0]), r[1].max(d[1])]
-            })
+        let assumed = depths_on(&self.severity_matched, self.depth_limit, lo, hi);
+        self.family
+            .iter()
+            .map(|g| depths_on(&g.curve, g.depth_limit, lo, hi))
+            .fold(assumed, |r, d| [r[0].min(d[0]), r[1].max(d[1])])
     }
 
     /// Mean order-filtered power per revolution of (cracked − healthy), the two runs

@@ -200,6 +200,11 @@ pub struct Summary {
     pub false_alarms_before_onset: usize,
     pub speed_load_change_false_alarms: usize,
     pub healthy_hours: f64,
+    /// Over every cell and statistic: the Gumbel fits' largest predicted exceedances of
+    /// the setpoint per year of continuous running, and the largest z they put the
+    /// setpoint at for one per year.
+    pub predicted_exceedances_per_year_max: Option<f64>,
+    pub z_for_one_per_year_max: Option<f64>,
 }
 
 /// Runs every cell on `threads` threads; `log` sees one line per finished cell.
@@ -266,6 +271,7 @@ pub fn summarize(results: &[CellResult]) -> Summary {
         .filter_map(|r| r.evaluation.as_ref())
         .collect();
     let cases: Vec<_> = evs.iter().flat_map(|e| e.cases.iter()).collect();
+    let tails: Vec<_> = evs.iter().flat_map(|e| e.healthy_tail.iter()).collect();
     let mut widths: Vec<f64> = cases
         .iter()
         .filter_map(|c| c.depth_range_mm.map(|r| r[1] - r[0]))
@@ -296,6 +302,14 @@ pub fn summarize(results: &[CellResult]) -> Summary {
             .sum(),
         speed_load_change_false_alarms: evs.iter().map(|e| e.speed_load_change_false_alarms).sum(),
         healthy_hours: evs.iter().map(|e| e.healthy_hours).sum(),
+        predicted_exceedances_per_year_max: tails
+            .iter()
+            .filter_map(|t| t.predicted_exceedances_per_year)
+            .reduce(f64::max),
+        z_for_one_per_year_max: tails
+            .iter()
+            .filter_map(|t| t.z_for_one_per_year)
+            .reduce(f64::max),
     }
 }
 

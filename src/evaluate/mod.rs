@@ -6,6 +6,7 @@
 //! evaluated in one run.
 
 pub mod matrix;
+pub mod tail;
 
 use crate::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use crate::config::Config;
@@ -103,6 +104,8 @@ pub struct Evaluation {
     pub speed_load_change_false_alarms: usize,
     pub speed_load_change_states: Vec<String>,
     pub cases: Vec<Case>,
+    /// The healthy run's null tail per statistic (empty without healthy hours).
+    pub healthy_tail: Vec<tail::TailFit>,
 }
 
 const Z_NAMES: [&str; 4] = [
@@ -193,6 +196,7 @@ pub fn evaluate(
         });
     }
     let (mut healthy_alarms, mut healthy_hours, mut healthy_peak_z) = (0, 0.0, [0.0; 4]);
+    let mut healthy_tail = Vec::new();
     if s.hours > 0.0 {
         let t1 = Instant::now();
         let (o, _) = offline::run(
@@ -209,6 +213,28 @@ pub fn evaluate(
         healthy_alarms = o.false_alarms;
         healthy_hours = o.simulated_s / 3600.0;
         healthy_peak_z = o.peak_z_before;
+        let dc = &cfg.detector;
+        let sigma = [
+            dc.alert_sigma,
+            dc.alert_sigma_slow,
+            dc.alert_sigma,
+            dc.alert_sigma_slow,
+        ];
+        healthy_tail = tail::fit(&o.healthy_z, Z_NAMES, sigma, f2);
+        for t in &healthy_tail {
+            log(format!(
+                "{}: setpoint {} sigma, {} blocks of {} revolutions, {} above it; Gumbel fit predicts {} per year (z {} for one per year)",
+                t.statistic,
+                t.setpoint_sigma,
+                t.blocks,
+                t.block_revolutions,
+                t.measured_block_exceedances,
+                t.predicted_exceedances_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                t.z_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+            ));
+        }
         log(format!(
             "healthy: {healthy_alarms} false alarms in {healthy_hours:.3} h ({} revolutions, {:.0} s wall)",
             o.revolutions,
@@ -256,5 +282,6 @@ pub fn evaluate(
         speed_load_change_false_alarms: sc.false_alarms,
         speed_load_change_states: relearn,
         cases,
+        healthy_tail,
     })
 }

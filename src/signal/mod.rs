@@ -3,7 +3,9 @@
 //! - [`stats`]: RMS, kurtosis and relative change (eqs. 30–32).
 //! - [`decimate`]: the anti-alias FIR decimator of the simulator's output.
 //! - [`spectrum`]: amplitude spectra (rustfft, plans made once).
+//! - [`extreme`]: a Gumbel fit of block maxima (false-alarm rates of setpoints).
 
 pub mod decimate;
+pub mod extreme;
 pub mod spectrum;
 pub mod stats;

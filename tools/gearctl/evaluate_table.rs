@@ -65,4 +65,9 @@ pub fn print(results: &[CellResult], s: &Summary) {
         s.false_alarms_before_onset,
         s.speed_load_change_false_alarms
     );
+    println!(
+        "null tails (Gumbel fits of 100-revolution maxima): at most {} predicted exceedances of a setpoint per year; one per year at z {} at most",
+        opt(s.predicted_exceedances_per_year_max, |v| format!("{v:.3e}")),
+        opt(s.z_for_one_per_year_max, |v| format!("{v:.2}"))
+    );
 }
