@@ -162,8 +162,9 @@ fn depths_on(curve: &[(f64, f64)], limit: f64, lo: f64, hi: f64) -> [f64; 2] {
 }
 
 /// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
-/// of `dc`, on the ideal healthy model of `gb`. About a second of work: the daemons run
-/// it on a worker thread.
+/// of `dc`, on the ideal healthy model of `gb`. About three seconds of work (seven
+/// geometries' sweeps, on the AMD EPYC of docs/detector.md): the daemons run it on a
+/// worker thread.
 pub fn reference_for(
     gb: &Gearbox,
     dc: &DetectorConfig,
@@ -198,8 +199,9 @@ pub fn bins_for(speed_rpm: f64, teeth: [u32; 2], fs: f64) -> usize {
 }
 
 impl Reference {
-    /// Builds the reference: a healthy fit and the depth sweep (ν, ψ at the `gearctl
-    /// tvms` defaults). Takes about a second; run it off any latency-critical thread.
+    /// Builds the reference: a healthy fit, the depth sweep at the assumed geometry (ν, ψ
+    /// at the `gearctl tvms` defaults) and at each of [`RANGE_GEOMETRIES`]. Takes about
+    /// three seconds; run it off any latency-critical thread.
     pub fn build(
         gb: &Gearbox,
         speed_rpm: f64,
@@ -648,41 +650,24 @@ mod tests {
                 sweep(vec![(1e-3, 40.0)], 1.5e-3),
             ],
         };
-        let close =
-            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        let check = |a: f64, sd: f64, want: [f64; 2]| {
+            let got = r.depth_range(a, sd);
+            assert!(
+                (got[0] - want[0]).abs() < 1e-12 && (got[1] - want[1]).abs() < 1e-12,
+                "a {a}, sd {sd}: {got:?}, want {want:?}"
+            );
+        };
         // 10: 1 mm assumed, 2 mm weak, 0.5 mm strong (∝ depth² below its first point).
-        assert!(
-            close(r.depth_range(10.0, 0.0), [0.5e-3, 2e-3]),
-            "{:?}",
-            r.depth_range(10.0, 0.0)
-        );
+        check(10.0, 0.0, [0.5e-3, 2e-3]);
         // 30: within the strong sweep's first point, 1 mm · √(30/40).
-        let want = [1e-3 * (30.0f64 / 40.0).sqrt(), 5e-3];
-        assert!(
-            close(r.depth_range(30.0, 0.0), want),
-            "{:?}",
-            r.depth_range(30.0, 0.0)
-        );
+        check(30.0, 0.0, [1e-3 * (30.0f64 / 40.0).sqrt(), 5e-3]);
         // 50: beyond every sweep: at least the strong one's end (1 mm), up to the weak
         // one's limit (5 mm).
-        assert!(
-            close(r.depth_range(50.0, 0.0), [1e-3, 5e-3]),
-            "{:?}",
-            r.depth_range(50.0, 0.0)
-        );
+        check(50.0, 0.0, [1e-3, 5e-3]);
         // Noise: 10 ± 2·2.5 spans 5..15.
-        let want = [1e-3 * (5.0f64 / 40.0).sqrt(), 2.5e-3];
-        assert!(
-            close(r.depth_range(10.0, 2.5), want),
-            "{:?}",
-            r.depth_range(10.0, 2.5)
-        );
+        check(10.0, 2.5, [1e-3 * (5.0f64 / 40.0).sqrt(), 2.5e-3]);
         // Nothing measured: from 0 up to what the noise could hide at the weakest.
-        assert!(
-            close(r.depth_range(0.0, 1.25), [0.0, 1e-3]),
-            "{:?}",
-            r.depth_range(0.0, 1.25)
-        );
+        check(0.0, 1.25, [0.0, 1e-3]);
     }
 
     /// The sweep inversion: exact at the points, linear between, ∝ depth² below the
