@@ -567,27 +567,16 @@ fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
 mod tests {
     use super::*;
 
-    /// The rotated phasors of `healthy_quadratic` against `healthy` evaluated sample by
-    /// sample with libm, over a frame with a speed change inside it. Both take the 5th
-    /// harmonic's phase, about 3.4e4 rad here, which f64 holds to ~4e-12 rad: they agree
-    /// within 5e-11 of the coefficients' scale (~3); a wrong recurrence is off by O(1).
-    #[test]
-    fn healthy_along_a_quadratic_angle_matches_pointwise() {
-        let r = Reference {
+    /// A reference at 1000 rpm, 50 N·m with healthy coefficients `coeffs` and no sweeps.
+    fn fixture(coeffs: Vec<(f64, f64)>) -> Reference {
+        Reference {
             speed_rpm: 1000.0,
             load_nm: 50.0,
             teeth: [55, 75],
             channel: 0,
             sample_rate_hz: 10_000.0,
             bins: 1024,
-            coeffs: vec![
-                (0.3, 0.0),
-                (2.0, -1.0),
-                (0.5, 0.25),
-                (-0.1, 0.7),
-                (0.05, 0.02),
-                (0.3, -0.2),
-            ],
+            coeffs,
             fit_rms: 0.0,
             healthy_rms: 1.0,
             severity: Vec::new(),
@@ -595,7 +584,23 @@ mod tests {
             severity_matched: Vec::new(),
             depth_limit: f64::INFINITY,
             family: Vec::new(),
-        };
+        }
+    }
+
+    /// The rotated phasors of `healthy_quadratic` against `healthy` evaluated sample by
+    /// sample with libm, over a frame with a speed change inside it. Both take the 5th
+    /// harmonic's phase, about 3.4e4 rad here, which f64 holds to ~4e-12 rad: they agree
+    /// within 5e-11 of the coefficients' scale (~3); a wrong recurrence is off by O(1).
+    #[test]
+    fn healthy_along_a_quadratic_angle_matches_pointwise() {
+        let r = fixture(vec![
+            (0.3, 0.0),
+            (2.0, -1.0),
+            (0.5, 0.25),
+            (-0.1, 0.7),
+            (0.05, 0.02),
+            (0.3, -0.2),
+        ]);
         let (a0, b, c, fs) = (123.456, 104.72, 3.5, 10_000.0);
         let mut out = Vec::new();
         r.healthy_quadratic(a0, b, c, fs, 1500, &mut out, &mut PhasorWork::default());
@@ -630,17 +635,6 @@ mod tests {
             depth_limit,
         };
         let r = Reference {
-            speed_rpm: 1000.0,
-            load_nm: 50.0,
-            teeth: [55, 75],
-            channel: 0,
-            sample_rate_hz: 10_000.0,
-            bins: 1024,
-            coeffs: vec![(0.0, 0.0)],
-            fit_rms: 0.0,
-            healthy_rms: 1.0,
-            severity: Vec::new(),
-            signature: Vec::new(),
             severity_matched: vec![(1e-3, 10.0), (2e-3, 40.0)],
             depth_limit: 4e-3,
             family: vec![
@@ -649,6 +643,7 @@ mod tests {
                 // strong, and ending early
                 sweep(vec![(1e-3, 40.0)], 1.5e-3),
             ],
+            ..fixture(vec![(0.0, 0.0)])
         };
         let check = |a: f64, sd: f64, want: [f64; 2]| {
             let got = r.depth_range(a, sd);
