@@ -1,8 +1,9 @@
 //! Zero heap allocation per frame in the detector's steady state (issue 12): a counting
 //! global allocator around a monitor past learning (`gearwatch::bench::steady`) fed
 //! 3000 replayed healthy frames of 1024 samples (about 3750 driven-gear revolutions,
-//! each judged: averages, order and matched filters, indicators, alarm state). Learning
-//! may allocate; the judged path may not.
+//! each judged: averages, order and matched filters, indicators, alarm state), with
+//! each judge (`[detector] method` model and classic). Learning may allocate; the
+//! judged path may not.
 //!
 //! Trend records are off here: a trend record (one per `trend_interval_revolutions`, 50
 //! by default) and a state change are outputs that the daemon turns into JSON lines, so
@@ -11,6 +12,7 @@
 
 use gearwatch::bench::steady::SteadyMonitor;
 use gearwatch::config::Config;
+use gearwatch::detect::Method;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
@@ -44,10 +46,26 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// One test for both methods: the counter is global, so two tests in parallel threads
+/// would count each other's allocations.
 #[test]
 fn steady_state_frames_allocate_nothing() {
+    for method in [Method::Model, Method::Classic] {
+        steady_state_of(method);
+    }
+    // The counter itself counts (so the zeros are not a dead counter).
+    ALLOCATIONS.store(0, Ordering::Relaxed);
+    COUNTING.store(true, Ordering::Relaxed);
+    let b = std::hint::black_box(vec![1u8; 64]);
+    COUNTING.store(false, Ordering::Relaxed);
+    drop(b);
+    assert_eq!(ALLOCATIONS.load(Ordering::Relaxed), 1);
+}
+
+fn steady_state_of(method: Method) {
     let mut cfg = Config::embedded();
     cfg.detector.trend_interval_revolutions = usize::MAX;
+    cfg.detector.method = method;
     let mut m = SteadyMonitor::new(&cfg, 1024).expect("steady state");
     // Warm-up in steady state: buffers reach their working size, the slow average fills.
     for _ in 0..200 {
@@ -65,18 +83,15 @@ fn steady_state_frames_allocate_nothing() {
     COUNTING.store(false, Ordering::Relaxed);
     let n = ALLOCATIONS.load(Ordering::Relaxed);
     let revs = m.monitor.revolutions() - revs0;
-    println!("3000 frames, {revs} revolutions judged, {n} allocations, {events} events");
+    println!("{method}: 3000 frames, {revs} revolutions judged, {n} allocations, {events} events");
     assert!(revs > 3000, "only {revs} revolutions");
     assert_eq!(
         events, 0,
         "a state change happened: the judged path was not the plain one"
     );
     assert_eq!(m.monitor.status().state, state);
-    assert_eq!(n, 0, "{n} heap allocations in 3000 steady-state frames");
-    // The counter itself counts (so the zero above is not a dead counter).
-    COUNTING.store(true, Ordering::Relaxed);
-    let b = std::hint::black_box(vec![1u8; 64]);
-    COUNTING.store(false, Ordering::Relaxed);
-    drop(b);
-    assert_eq!(ALLOCATIONS.load(Ordering::Relaxed), 1);
+    assert_eq!(
+        n, 0,
+        "{method}: {n} heap allocations in 3000 steady-state frames"
+    );
 }

@@ -15,6 +15,54 @@ fn temp(name: &str, text: &str) -> std::path::PathBuf {
     p
 }
 
+/// `--method both` runs each cell with each judge: the cells come in pairs, one summary
+/// per method (the model's also under "summary"), and the classic judge's cases carry no
+/// depth; without a matrix the flag is refused with the reason.
+#[test]
+fn both_methods_run_side_by_side() {
+    let p = temp(
+        "both",
+        "[defaults]\nhours = 0.0\nrevolutions = 20\ndepths_mm = [3.85]\n[[cell]]\nname = \"default\"\n",
+    );
+    let j = json(&[
+        "evaluate",
+        "--matrix",
+        p.to_str().unwrap(),
+        "--method",
+        "both",
+        "--json",
+    ]);
+    let cells = j["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 2);
+    assert_eq!(
+        cells
+            .iter()
+            .map(|c| c["method"].clone())
+            .collect::<Vec<_>>(),
+        ["model", "classic"]
+    );
+    for c in cells {
+        assert!(c["error"].is_null(), "{}", c["error"]);
+        assert_eq!(c["evaluation"]["method"], c["method"]);
+    }
+    let classic = &cells[1]["evaluation"];
+    assert_eq!(
+        classic["cases"][0]["peak_z"]["names"]
+            .as_array()
+            .unwrap()
+            .len(),
+        5
+    );
+    assert!(classic["cases"][0]["estimated_depth_mm"].is_null());
+    assert!(classic["cases"][0]["depth_range_mm"].is_null());
+    assert_eq!(j["summary"], j["summaries"]["model"]);
+    assert_eq!(j["summaries"]["classic"]["cells"], 1);
+    let out = gearctl(&["evaluate", "--method", "both", "--hours", "0"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--matrix"));
+    let _ = std::fs::remove_file(p);
+}
+
 #[test]
 fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
     let p = temp(

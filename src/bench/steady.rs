@@ -45,9 +45,8 @@ impl SteadyMonitor {
                 s.monitor.set_reference(r, None);
             }
             s.frame();
-            if s.monitor.baseline().is_some()
-                && s.monitor.status().state != crate::detect::State::NotOk
-            {
+            let st = s.monitor.status();
+            if st.baseline_ready && st.state != crate::detect::State::NotOk {
                 return Ok(s);
             }
         }

@@ -59,6 +59,11 @@ struct Args {
     /// Pin the daemon to this CPU (sched_setaffinity).
     #[arg(long)]
     cpu: Option<usize>,
+    /// The per-revolution judgement, over `[detector] method`: model (residual against
+    /// the healthy model, depth estimate, DANGER) or classic (model-free TSA indicators,
+    /// ALERT only). A changed method takes effect at the next operating point.
+    #[arg(long, value_parser = ["model", "classic"])]
+    method: Option<String>,
     #[command(flatten)]
     prefix: gearwatch::cli::PrefixArg,
 }
@@ -93,6 +98,12 @@ fn main() -> std::process::ExitCode {
             cpu: a.cpu,
             connect: a.connect,
             iox_prefix: a.prefix.iox_prefix,
+            method: a
+                .method
+                .as_deref()
+                .map(str::parse)
+                .transpose()
+                .map_err(anyhow::Error::msg)?,
         };
         Ok(detect::run(settings, &Signals::install()?)?)
     })

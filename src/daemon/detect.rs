@@ -47,6 +47,8 @@ pub struct DetectSettings {
     pub connect: Vec<String>,
     /// `--iox-prefix` (see [`super::use_prefix`]).
     pub iox_prefix: Option<String>,
+    /// `--method`: overrides `[detector] method` (also across SIGHUP reloads).
+    pub method: Option<crate::detect::Method>,
 }
 
 /// Pause before a failed machine loop is started again.
@@ -71,6 +73,9 @@ impl DetectDaemon {
     /// Loads and checks the config and the machine names; starts nothing yet.
     pub fn new(settings: DetectSettings) -> Result<Self, DaemonError> {
         let mut cfg = Config::load(settings.config.as_deref())?;
+        if let Some(m) = settings.method {
+            cfg.detector.method = m;
+        }
         channel_index(&cfg)?;
         super::use_prefix(settings.iox_prefix.as_deref(), &cfg)?;
         if !settings.connect.is_empty() {
@@ -197,7 +202,12 @@ impl DetectDaemon {
     /// SIGHUP: a config that loads and names a known channel goes to every loop.
     fn reload(&mut self) {
         let new = match Config::load(self.settings.config.as_deref()) {
-            Ok(c) => c,
+            Ok(mut c) => {
+                if let Some(m) = self.settings.method {
+                    c.detector.method = m;
+                }
+                c
+            }
             Err(e) => {
                 tracing::error!("SIGHUP: config not reloaded, keeping the old one: {e}");
                 return;

@@ -299,9 +299,17 @@ impl Watch {
             None => {}
             Some(Ok(r)) => {
                 self.building = None;
-                let given = self
-                    .baselines
-                    .for_point(r.speed_rpm, r.load_nm, Some(r.bins), &self.cfg.detector)
+                // Stored baselines are the model judge's; the classic one learns its own.
+                let given = (self.cfg.detector.method == crate::detect::Method::Model)
+                    .then(|| {
+                        self.baselines.for_point(
+                            r.speed_rpm,
+                            r.load_nm,
+                            Some(r.bins),
+                            &self.cfg.detector,
+                        )
+                    })
+                    .flatten()
                     .map(|(b, o)| (b.clone(), o));
                 let origin = given.as_ref().map(|g| g.1);
                 let point = (r.speed_rpm, r.load_nm);
@@ -322,6 +330,12 @@ impl Watch {
     fn note_baseline_origin(&mut self, origin: Option<Origin>, (rpm, nm): (f64, f64)) {
         let file = self.baseline_path.as_ref().map(|p| p.display().to_string());
         self.unsaved = origin.is_none();
+        if self.cfg.detector.method != crate::detect::Method::Model {
+            tracing::info!(machine = %self.machine, "classic method: learning its own baseline at {rpm} rpm, {nm} N·m (stored baselines are the model method's)");
+            self.baseline_origin =
+                Some("learning (classic method: learns at every operating point)".into());
+            return;
+        }
         match (origin, &file) {
             (Some(Origin::File), Some(p)) => {
                 tracing::info!(machine = %self.machine, "baseline restored from {p} ({rpm} rpm, {nm} N·m): judging at once, not relearning");

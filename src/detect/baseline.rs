@@ -327,7 +327,7 @@ impl Learner {
 
 /// Mean of `k` revolutions drawn from `centred` in contiguous blocks of `block` (the
 /// block bootstrap: blocks keep the slow fluctuations' correlation between revolutions).
-fn bootstrap_average(
+pub(super) fn bootstrap_average(
     centred: &[Vec<f64>],
     block: usize,
     k: usize,

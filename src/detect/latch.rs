@@ -22,11 +22,20 @@ pub enum AlarmCause {
     Alert {
         count: usize,
         of: usize,
-        /// z of peak power fast, slow; of the matched filter fast, slow.
-        z: [f64; 4],
-        /// Setpoints (σ) fast, slow.
-        sigma: [f64; 2],
+        /// The judge's decision statistics at that revolution.
+        statistics: Statistics,
     },
+}
+
+/// The decision statistics a judgement names in its ALERT reason: their names, their z
+/// (baseline σ) and their setpoints (σ). Fixed size, so a judgement allocates nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Statistics {
+    /// What the statistics are of ("residual", "synchronous average").
+    pub signal: &'static str,
+    pub names: &'static [&'static str],
+    pub z: [f64; 5],
+    pub sigma: [f64; 5],
 }
 
 impl fmt::Display for AlarmCause {
@@ -44,13 +53,19 @@ impl fmt::Display for AlarmCause {
             AlarmCause::Alert {
                 count,
                 of,
-                z,
-                sigma,
-            } => write!(
-                f,
-                "residual above the setpoint in {count} of the last {of} revolutions (z of peak power fast {:.1}, slow {:.1}; of matched filter fast {:.1}, slow {:.1}; setpoints {} sigma fast, {} sigma slow)",
-                z[0], z[1], z[2], z[3], sigma[0], sigma[1]
-            ),
+                statistics: s,
+            } => {
+                write!(
+                    f,
+                    "{} above the setpoint in {count} of the last {of} revolutions (z of",
+                    s.signal
+                )?;
+                for (i, name) in s.names.iter().enumerate() {
+                    let sep = if i == 0 { "" } else { "," };
+                    write!(f, "{sep} {name} {:.1} (setpoint {})", s.z[i], s.sigma[i])?;
+                }
+                write!(f, ")")
+            }
         }
     }
 }
@@ -296,8 +311,12 @@ mod tests {
         AlarmCause::Alert {
             count,
             of,
-            z: [1.0; 4],
-            sigma: [10.0, 6.0],
+            statistics: Statistics {
+                signal: "residual",
+                names: &["peak power fast", "peak power slow"],
+                z: [1.0; 5],
+                sigma: [10.0, 6.0, f64::NAN, f64::NAN, f64::NAN],
+            },
         }
     }
 

@@ -13,8 +13,10 @@
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
 //!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and the
 //!   `--baseline` file that keeps them.
-//! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; `pipeline` does its
-//!   per-revolution work.
+//! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; a judge does its
+//!   per-revolution work ([`judge`]: the [`Method`] trait object, `model_judge`: the
+//!   model-based one, `classic_judge`: the model-free TSA one; `processing` holds the
+//!   one in use with the reference and the resampler).
 //! - [`latch`]: [`AlarmLatch`] (persistence, latching, acknowledgement) and [`Reason`].
 //! - [`state`]: states, the frame view [`FrameIn`], and the records emitted
 //!   ([`StateChange`], [`Trend`], [`Status`]), serialised as JSON lines.
@@ -22,12 +24,16 @@
 
 pub mod baseline;
 pub mod baselines;
+mod classic_judge;
 pub mod frame_fault;
 pub mod indicators;
+pub mod judge;
 pub mod latch;
+pub mod method;
+mod model_judge;
 pub mod monitor;
 pub mod offline;
-mod pipeline;
+mod processing;
 pub mod reference;
 pub mod resample;
 pub mod settings;
@@ -35,6 +41,7 @@ pub mod state;
 
 pub use frame_fault::FrameFault;
 pub use latch::{AlarmLatch, Interruption, Reason};
+pub use method::Method;
 pub use monitor::{Feed, Monitor, Summary};
 pub use settings::DetectorConfig;
 pub use state::{Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Trend};

@@ -10,7 +10,8 @@
 //! latching until acknowledged; NOT_OK for missing or unusable input.
 //!
 //! The per-revolution work (averages, indicators, baseline, each revolution's verdict)
-//! is `pipeline.rs`'s; this file owns frames, angles, the model residual and the state
+//! is a [`judge`](super::judge)'s (`model_judge.rs` or `classic_judge.rs`, by
+//! `[detector] method`); this file owns frames, angles, the model residual and the state
 //! machine across revolutions.
 //!
 //! The state has two parts: the input's condition ([`Feed`]: waiting, live, off the
@@ -23,8 +24,9 @@
 use super::baseline::Baseline;
 use super::baselines::serves;
 use super::frame_fault::FrameFault;
+use super::judge::{Judgement, Outcome};
 use super::latch::{AlarmCause, AlarmLatch, Interruption, Reason, Verdict};
-use super::pipeline::{Judgement, Outcome, Processing};
+use super::processing::Processing;
 use super::reference::Reference;
 use super::resample::Revolution;
 use super::settings::DetectorConfig;
@@ -471,11 +473,10 @@ impl Monitor {
             ind,
             thresholds,
             exceed,
+            danger,
             below,
+            statistics,
         } = j;
-        // DANGER on evidence: the lower end of the depth range, not the point estimate,
-        // has to pass the setpoint, so an uncertain estimate does not trip it.
-        let danger = exceed && ind.depth_range_mm.is_none_or(|r| r[0] >= c.danger_depth_mm);
         let verdict = Verdict {
             exceed,
             danger,
@@ -495,13 +496,7 @@ impl Monitor {
                 _ => AlarmCause::Alert {
                     count,
                     of,
-                    z: [
-                        ind.z_fast,
-                        ind.z_slow,
-                        ind.z_matched_fast,
-                        ind.z_matched_slow,
-                    ],
-                    sigma: [c.alert_sigma, c.alert_sigma_slow],
+                    statistics,
                 },
             },
         );
@@ -553,9 +548,9 @@ impl Monitor {
             return (
                 State::NotOk,
                 Reason::Learning {
-                    template_seen: l.template_seen().min(l.template_target),
+                    template_seen: l.template_seen,
                     template_target: l.template_target,
-                    stats_seen: l.stored.len(),
+                    stats_seen: l.stats_seen,
                     stats_target: l.stats_target,
                 },
             );
@@ -655,7 +650,7 @@ impl Monitor {
             state,
             since: self.since.clone(),
             reason: reason.to_string(),
-            baseline_ready: self.baseline().is_some(),
+            baseline_ready: self.processing().is_some_and(|p| p.learning().is_none()),
             frames_processed: self.frames,
             gaps_seen: self.gaps,
             revolutions: self.revolutions,

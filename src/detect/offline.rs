@@ -53,15 +53,16 @@ pub struct Outcome {
     pub depth_range_mm: Option<[f64; 2]>,
     pub simulated_s: f64,
     pub revolutions: u64,
-    /// Largest z-scores (peak power fast, slow; matched filter fast, slow) seen while
-    /// judging, before the onset (the null's extremes) and after it (how far the crack
-    /// got): how close a missed case came to the setpoint, and how much margin the null
-    /// leaves.
-    pub peak_z_before: [f64; 4],
-    pub peak_z_after: [f64; 4],
-    /// The same four z of every revolution judged before the onset (or in a healthy
-    /// run), in order: the null's sample for an extreme-value fit.
-    pub healthy_z: Vec<[f64; 4]>,
+    /// Largest z-scores of the decision statistics ([`Method::statistics`]: for the
+    /// model peak power fast, slow, matched filter fast, slow; unused places 0) seen
+    /// while judging, before the onset (the null's extremes) and after it (how far the
+    /// crack got): how close a missed case came to the setpoint, and how much margin the
+    /// null leaves.
+    pub peak_z_before: [f64; 5],
+    pub peak_z_after: [f64; 5],
+    /// The same z of every revolution judged before the onset (or in a healthy run), in
+    /// order: the null's sample for an extreme-value fit.
+    pub healthy_z: Vec<[f64; 5]>,
 }
 
 /// What an offline run is made of: the simulated gearbox (its plant deviations
@@ -108,6 +109,7 @@ pub fn run(
     let fs = sim.sample_rate();
     let ch = sim.measurement;
     let teeth = gb.teeth();
+    let method = dc.method;
     let mut mon = Monitor::new(&setup.machine, dc.clone());
     mon.keep_summaries();
     let mut reference: Option<Arc<Reference>> = None;
@@ -162,9 +164,7 @@ pub fn run(
         mon.push_frame(&f, t, &mut events);
         mon.drain_summaries(|s| {
             if !switched && s.state != State::NotOk {
-                let i = &s.indicators;
-                out.healthy_z
-                    .push([i.z_fast, i.z_slow, i.z_matched_fast, i.z_matched_slow]);
+                out.healthy_z.push(method.decision_z(&s.indicators));
             }
         });
         if let Some(wanted) = mon.wanted_reference() {
@@ -183,16 +183,12 @@ pub fn run(
         }
         let st = mon.status();
         if st.baseline_ready && st.state != State::NotOk {
-            let i = &st.indicators;
             let peak = if switched {
                 &mut out.peak_z_after
             } else {
                 &mut out.peak_z_before
             };
-            for (m, z) in
-                peak.iter_mut()
-                    .zip([i.z_fast, i.z_slow, i.z_matched_fast, i.z_matched_slow])
-            {
+            for (m, z) in peak.iter_mut().zip(method.decision_z(&st.indicators)) {
                 if z.is_finite() {
                     *m = m.max(z);
                 }
@@ -245,8 +241,11 @@ pub fn run(
     Ok((out, mon))
 }
 
-/// Learns a baseline on the healthy plant (the first run of an evaluation).
-pub fn learn_baseline(setup: &Setup, snr_db: Option<f64>, seed: u64) -> Result<Baseline, SimError> {
+/// Simulated seconds a monitor needs from a cold start at the setup's operating point
+/// until it judges: both learning stages (the template rounded up to whole hunting
+/// cycles) and 10 revolutions to spare. The classic judge learns for as many
+/// revolutions.
+pub fn learning_seconds(setup: &Setup) -> f64 {
     let (gb, dc) = (&setup.gearbox, &setup.detector);
     let [z1, z2] = gb.teeth();
     let f2 = gb.speed_rpm / 60.0 * z1 as f64 / z2 as f64;
@@ -258,10 +257,16 @@ pub fn learn_baseline(setup: &Setup, snr_db: Option<f64>, seed: u64) -> Result<B
     let revs = (dc.template_revolutions as f64 / hunting).ceil() * hunting
         + dc.stats_revolutions as f64
         + 10.0;
+    revs / f2
+}
+
+/// Learns a model baseline on the healthy plant (the first run of an evaluation with
+/// `method = "model"`; the classic judge keeps no baseline to load).
+pub fn learn_baseline(setup: &Setup, snr_db: Option<f64>, seed: u64) -> Result<Baseline, SimError> {
     let (_, mon) = run(
         setup,
         &Run {
-            seconds: revs / f2,
+            seconds: learning_seconds(setup),
             snr_db,
             seed,
             ..Run::default()

@@ -7,6 +7,10 @@ use serde::Deserialize;
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct DetectorConfig {
+    /// The per-revolution judgement: "model" (model residual, crack signature,
+    /// severity) or "classic" (model-free TSA indicators, no severity).
+    #[serde(default)]
+    pub method: super::method::Method,
     /// Monitored channel name; "" = the channel the frame header names as measurement.
     pub channel: String,
     /// Speeds the healthy model is trusted for (driving shaft, rpm); outside: NOT_OK.

@@ -115,11 +115,61 @@ pub struct Indicators {
     pub na4: f64,
     #[serde(deserialize_with = "f64_or_nan")]
     pub sideband_energy_ratio: f64,
+    /// The classic judge's decision statistics on the slow TSA (`[detector] method =
+    /// "classic"`): FM4, NA4* and SER in baseline σ; NaN (null) for the model judge.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_fm4: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_na4: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_ser: f64,
     /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range; past the
     /// model sweep's end, the end (a lower bound) and a range up to the depth limit.
     pub estimated_depth_mm: Option<f64>,
     #[serde(deserialize_with = "pair_or_nan")]
     pub depth_range_mm: Option<[f64; 2]>,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+impl Indicators {
+    /// Every value NaN and no severity: what a judge has not computed stays visibly
+    /// missing (null in JSON) instead of reading as 0.
+    pub fn not_available() -> Self {
+        let n = f64::NAN;
+        Indicators {
+            revolution: 0,
+            rms: n,
+            kurtosis: n,
+            rms_change_pct: n,
+            kurtosis_change_pct: n,
+            residual_rms: n,
+            residual_kurtosis: n,
+            residual_rms_change_pct: n,
+            residual_kurtosis_change_pct: n,
+            tsa_residual_rms: n,
+            tsa_residual_kurtosis: n,
+            peak_power_fast: n,
+            peak_power_slow: n,
+            z_fast: n,
+            z_slow: n,
+            matched_fast: n,
+            matched_slow: n,
+            z_matched_fast: n,
+            z_matched_slow: n,
+            crest_factor: n,
+            fm4: n,
+            na4: n,
+            sideband_energy_ratio: n,
+            z_fm4: n,
+            z_na4: n,
+            z_ser: n,
+            estimated_depth_mm: None,
+            depth_range_mm: None,
+        }
+    }
 }
 
 /// Setpoints that decide the state (peak power in (m/s²)², whitened matched filter

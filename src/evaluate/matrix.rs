@@ -6,6 +6,7 @@
 
 use super::{Evaluation, Settings, evaluate};
 use crate::config::Config;
+use crate::detect::Method;
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -31,6 +32,9 @@ pub struct Condition {
     pub position_deg: Option<f64>,
     pub crack_width_mm: Option<f64>,
     pub end_depth_mm: Option<f64>,
+    /// The detector's judgement (`[detector] method`); `gearctl evaluate --method both`
+    /// runs every cell with each.
+    pub method: Option<Method>,
 }
 
 /// The matrix file.
@@ -128,6 +132,9 @@ impl Matrix {
             }
             cfg.operating.load_torque_nm = v;
         }
+        if let Some(v) = c.method.or(d.method) {
+            cfg.detector.method = v;
+        }
         if let Some(v) = c.plant_seed.or(d.plant_seed) {
             cfg.plant.seed = v;
         }
@@ -178,6 +185,8 @@ impl Matrix {
 #[derive(Debug, Clone, Serialize)]
 pub struct CellResult {
     pub name: String,
+    /// The judgement this run used.
+    pub method: Method,
     pub condition: Condition,
     pub evaluation: Option<Evaluation>,
     pub error: Option<String>,
@@ -207,35 +216,45 @@ pub struct Summary {
     pub z_for_one_per_year_max: Option<f64>,
 }
 
-/// Runs every cell on `threads` threads; `log` sees one line per finished cell.
+/// Runs every cell on `threads` threads, once with each of `methods` (empty: the
+/// method each cell resolves to); `log` sees one line per finished run. Results are in
+/// cell order, the methods of one cell next to each other.
 pub fn run(
     m: &Matrix,
     cfg: &Config,
     base: &Settings,
+    methods: &[Option<Method>],
     threads: usize,
     log: &(dyn Fn(String) + Sync),
 ) -> Vec<CellResult> {
+    let methods: &[Option<Method>] = if methods.is_empty() { &[None] } else { methods };
+    let jobs = m.cells.len() * methods.len();
     let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<CellResult>>> = Mutex::new(vec![None; m.cells.len()]);
+    let out: Mutex<Vec<Option<CellResult>>> = Mutex::new(vec![None; jobs]);
     std::thread::scope(|sc| {
         for _ in 0..threads.max(1) {
             sc.spawn(|| {
                 loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= m.cells.len() {
+                    let job = next.fetch_add(1, Ordering::Relaxed);
+                    if job >= jobs {
                         break;
                     }
+                    let (i, forced) = (job / methods.len(), methods[job % methods.len()]);
                     let t0 = std::time::Instant::now();
-                    let c = &m.cells[i];
-                    let r = m
-                        .resolve(i, c, cfg, base)
-                        .map_err(|e| e.to_string())
-                        .and_then(|(cfg, s)| {
-                            evaluate(&cfg, &s, &mut |_| {}).map_err(|e| e.to_string())
-                        });
+                    let mut c = m.cells[i].clone();
+                    if forced.is_some() {
+                        c.method = forced;
+                    }
+                    let resolved = m.resolve(i, &c, cfg, base).map_err(|e| e.to_string());
+                    let method = resolved
+                        .as_ref()
+                        .map_or(Method::default(), |(cfg, _)| cfg.detector.method);
+                    let r = resolved.and_then(|(cfg, s)| {
+                        evaluate(&cfg, &s, &mut |_| {}).map_err(|e| e.to_string())
+                    });
                     let wall_s = t0.elapsed().as_secs_f64();
                     log(format!(
-                        "{}: {} in {wall_s:.0} s",
+                        "{} ({method}): {} in {wall_s:.0} s",
                         m.name(i),
                         if r.is_ok() { "done" } else { "failed" }
                     ));
@@ -245,13 +264,14 @@ pub fn run(
                     };
                     let res = CellResult {
                         name: m.name(i),
-                        condition: c.clone(),
+                        method,
+                        condition: c,
                         evaluation,
                         error,
                         wall_s,
                     };
                     if let Ok(mut o) = out.lock() {
-                        o[i] = Some(res);
+                        o[job] = Some(res);
                     }
                 }
             });
@@ -264,8 +284,9 @@ pub fn run(
         .collect()
 }
 
-/// The grid's summary.
-pub fn summarize(results: &[CellResult]) -> Summary {
+/// The grid's summary over the results of `method`.
+pub fn summarize(results: &[CellResult], method: Method) -> Summary {
+    let results: Vec<&CellResult> = results.iter().filter(|r| r.method == method).collect();
     let evs: Vec<&Evaluation> = results
         .iter()
         .filter_map(|r| r.evaluation.as_ref())

@@ -10,8 +10,8 @@ pub mod tail;
 
 use crate::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use crate::config::Config;
-use crate::detect::EventKind;
 use crate::detect::offline::{self, Run};
+use crate::detect::{EventKind, Method};
 use crate::gear::CrackSpec;
 use crate::rotor::SimError;
 use serde::Serialize;
@@ -84,21 +84,24 @@ pub struct Case {
     pub peak_z: PeakZ,
 }
 
-/// Largest decision statistics (σ) before and after the onset.
+/// Largest decision statistics (σ) before and after the onset (the method's
+/// statistics, [`Method::statistics`]).
 #[derive(Debug, Clone, Serialize)]
 pub struct PeakZ {
-    pub names: [&'static str; 4],
-    pub before_onset: [f64; 4],
-    pub after_onset: [f64; 4],
+    pub names: &'static [&'static str],
+    pub before_onset: Vec<f64>,
+    pub after_onset: Vec<f64>,
 }
 
 /// The evaluation (its JSON keys are read by other tools: keep them).
 #[derive(Debug, Clone, Serialize)]
 pub struct Evaluation {
+    /// The detector's judgement (`[detector] method`).
+    pub method: Method,
     pub snr_db: f64,
     pub healthy_hours: f64,
     pub false_alarms: usize,
-    pub healthy_peak_z: [f64; 4],
+    pub healthy_peak_z: Vec<f64>,
     pub false_alarms_per_hour: Option<f64>,
     pub false_alarms_in_cases_before_onset: usize,
     pub speed_load_change_false_alarms: usize,
@@ -107,13 +110,6 @@ pub struct Evaluation {
     /// The healthy run's null tail per statistic (empty without healthy hours).
     pub healthy_tail: Vec<tail::TailFit>,
 }
-
-const Z_NAMES: [&str; 4] = [
-    "peak_power_fast",
-    "peak_power_slow",
-    "matched_fast",
-    "matched_slow",
-];
 
 /// Runs the evaluation; `log` receives one progress line per step.
 pub fn evaluate(
@@ -133,22 +129,41 @@ pub fn evaluate(
     let setup = cfg.offline_setup();
     let snr = Some(s.snr_db);
     let t0 = Instant::now();
-    let baseline = offline::learn_baseline(&setup, snr, s.seed)?;
-    log(format!(
-        "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; whitened matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4})",
-        t0.elapsed().as_secs_f64(),
-        baseline.peak_fast.mean,
-        baseline.peak_fast.sd,
-        baseline.peak_slow.mean,
-        baseline.peak_slow.sd,
-        baseline.matched_fast.mean,
-        baseline.matched_fast.sd,
-        baseline.matched_slow.mean,
-        baseline.matched_slow.sd
-    ));
+    let method = cfg.detector.method;
+    let names = method.statistics();
+    let take = |z: [f64; 5]| z[..names.len()].to_vec();
+    // The model judge learns once and every run loads its baseline; the classic judge
+    // keeps none, so each of its runs starts with the same learning time in front
+    // (`lead`) and its onsets and steps move back by as much.
+    let (baseline, lead) = match method {
+        Method::Model => {
+            let b = offline::learn_baseline(&setup, snr, s.seed)?;
+            log(format!(
+                "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; whitened matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4})",
+                t0.elapsed().as_secs_f64(),
+                b.peak_fast.mean,
+                b.peak_fast.sd,
+                b.peak_slow.mean,
+                b.peak_slow.sd,
+                b.matched_fast.mean,
+                b.matched_fast.sd,
+                b.matched_slow.mean,
+                b.matched_slow.sd
+            ));
+            (Some(b), 0.0)
+        }
+        Method::Classic => {
+            let lead = offline::learning_seconds(&setup);
+            log(format!(
+                "classic judge: each run learns its baseline first ({lead:.1} simulated s)"
+            ));
+            (None, lead)
+        }
+    };
+    let baseline = baseline.as_ref();
     let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
         / cfg.gears.driven.teeth as f64;
-    let onset = 4.0;
+    let onset = lead + 4.0;
     let mut cases = Vec::new();
     let mut false_alarms = 0usize;
     for (i, &d) in s.depths_mm.iter().enumerate() {
@@ -163,7 +178,7 @@ pub fn evaluate(
                 seed: s.seed + 1 + i as u64,
                 ..Run::default()
             },
-            Some(&baseline),
+            baseline,
             |_, _| {},
         )?;
         false_alarms += o.false_alarms;
@@ -189,38 +204,33 @@ pub fn evaluate(
             range_holds_truth: o.depth_range_mm.map(|r| r[0] <= d && d <= r[1]),
             false_alarms_before_onset: o.false_alarms,
             peak_z: PeakZ {
-                names: Z_NAMES,
-                before_onset: o.peak_z_before,
-                after_onset: o.peak_z_after,
+                names,
+                before_onset: take(o.peak_z_before),
+                after_onset: take(o.peak_z_after),
             },
         });
     }
-    let (mut healthy_alarms, mut healthy_hours, mut healthy_peak_z) = (0, 0.0, [0.0; 4]);
+    let (mut healthy_alarms, mut healthy_hours) = (0, 0.0);
+    let mut healthy_peak_z = vec![0.0; names.len()];
     let mut healthy_tail = Vec::new();
     if s.hours > 0.0 {
         let t1 = Instant::now();
         let (o, _) = offline::run(
             &setup,
             &Run {
-                seconds: s.hours * 3600.0,
+                seconds: lead + s.hours * 3600.0,
                 snr_db: snr,
                 seed: s.seed + 1000,
                 ..Run::default()
             },
-            Some(&baseline),
+            baseline,
             |_, _| {},
         )?;
         healthy_alarms = o.false_alarms;
-        healthy_hours = o.simulated_s / 3600.0;
-        healthy_peak_z = o.peak_z_before;
-        let dc = &cfg.detector;
-        let sigma = [
-            dc.alert_sigma,
-            dc.alert_sigma_slow,
-            dc.alert_sigma,
-            dc.alert_sigma_slow,
-        ];
-        healthy_tail = tail::fit(&o.healthy_z, Z_NAMES, sigma, f2);
+        healthy_hours = (o.simulated_s - lead) / 3600.0;
+        healthy_peak_z = take(o.peak_z_before);
+        let sigma = method.setpoints_sigma(cfg.detector.alert_sigma, cfg.detector.alert_sigma_slow);
+        healthy_tail = tail::fit(&o.healthy_z, names, sigma, f2);
         for t in &healthy_tail {
             log(format!(
                 "{}: setpoint {} sigma, {} blocks of {} revolutions, {} above it; Gumbel fit predicts {} per year (z {} for one per year)",
@@ -246,13 +256,16 @@ pub fn evaluate(
     let (sc, _) = offline::run(
         &setup,
         &Run {
-            seconds: 140.0,
+            seconds: lead + 140.0,
             snr_db: snr,
             seed: s.seed + 2000,
-            changes: vec![(20.0, speed * 1.2, load), (80.0, speed * 1.2, load * 1.6)],
+            changes: vec![
+                (lead + 20.0, speed * 1.2, load),
+                (lead + 80.0, speed * 1.2, load * 1.6),
+            ],
             ..Run::default()
         },
-        Some(&baseline),
+        baseline,
         |_, _| {},
     )?;
     let relearn: Vec<String> = sc
@@ -268,11 +281,14 @@ pub fn evaluate(
         })
         .collect();
     log(format!(
-        "healthy speed step (+20 % at 20 s) and load step (+60 % at 80 s): {} false alarms; states {}",
+        "healthy speed step (+20 % at {:.0} s) and load step (+60 % at {:.0} s): {} false alarms; states {}",
+        lead + 20.0,
+        lead + 80.0,
         sc.false_alarms,
         relearn.join(", ")
     ));
     Ok(Evaluation {
+        method,
         snr_db: s.snr_db,
         healthy_hours,
         false_alarms: healthy_alarms,

@@ -41,13 +41,13 @@ pub struct TailFit {
 /// Fits each of the four statistics of `z` (revolutions in order; NaN where a statistic
 /// was not available) against its setpoint `sigma` (z), at `f2` driven revolutions per
 /// second. Empty when there are fewer than ten blocks.
-pub fn fit(z: &[[f64; 4]], names: [&'static str; 4], sigma: [f64; 4], f2: f64) -> Vec<TailFit> {
+pub fn fit(z: &[[f64; 5]], names: &[&'static str], sigma: [f64; 5], f2: f64) -> Vec<TailFit> {
     if z.len() < 10 * BLOCK_REVOLUTIONS {
         return Vec::new();
     }
     let block_s = BLOCK_REVOLUTIONS as f64 / f2;
     let blocks_per_year = YEAR_S / block_s;
-    (0..4)
+    (0..names.len().min(5))
         .map(|k| {
             let column: Vec<f64> = z.iter().map(|r| r[k]).collect();
             let maxima: Vec<f64> = block_maxima(&column, BLOCK_REVOLUTIONS)
@@ -85,13 +85,13 @@ mod tests {
     #[test]
     fn a_gaussian_null_is_extrapolated_sensibly() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let z: Vec<[f64; 4]> = (0..100_000)
+        let z: Vec<[f64; 5]> = (0..100_000)
             .map(|_| {
                 let v: f64 = StandardNormal.sample(&mut rng);
-                [v, v, v, f64::NAN]
+                [v, v, v, f64::NAN, v]
             })
             .collect();
-        let t = fit(&z, ["a", "b", "c", "d"], [3.0, 3.0, 3.0, 3.0], 16.7);
+        let t = fit(&z, &["a", "b", "c", "d"], [3.0; 5], 16.7);
         assert_eq!(t.len(), 4);
         let a = &t[0];
         assert_eq!(a.blocks, 1000);

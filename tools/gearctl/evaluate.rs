@@ -6,6 +6,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use gearwatch::config::Config;
+use gearwatch::detect::Method;
 use gearwatch::evaluate::matrix::{self, Condition, Matrix};
 use gearwatch::evaluate::{Settings, evaluate};
 use std::path::PathBuf;
@@ -63,6 +64,11 @@ pub struct EvaluateArgs {
     /// then act as defaults under the file's.
     #[arg(long)]
     matrix: Option<PathBuf>,
+    /// The detector's judgement: model (residual against the healthy model), classic
+    /// (model-free TSA indicators), or both (with --matrix: every cell with each, side
+    /// by side) [default: detector.method]
+    #[arg(long, value_parser = ["model", "classic", "both"])]
+    method: Option<String>,
     /// Threads for --matrix [default: the machine's cores]
     #[arg(long)]
     threads: Option<usize>,
@@ -89,6 +95,11 @@ impl EvaluateArgs {
             position_deg: self.position_deg,
             crack_width_mm: self.crack_width_mm,
             end_depth_mm: self.end_depth_mm,
+            method: match self.method.as_deref() {
+                Some("classic") => Some(Method::Classic),
+                Some("model") => Some(Method::Model),
+                _ => None,
+            },
         }
     }
 }
@@ -113,7 +124,13 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             }
             other => other.into(),
         })?;
+    let both = a.method.as_deref() == Some("both");
     let Some(path) = &a.matrix else {
+        if both {
+            anyhow::bail!(
+                "--method both: compares the methods over a matrix; give --matrix FILE (or run model and classic one after the other)"
+            );
+        }
         let quiet = a.json;
         let e = evaluate(&fcfg, &settings, &mut |line| {
             if !quiet {
@@ -131,13 +148,40 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     // Progress on stderr in both modes (stdout carries only the table or the JSON).
     eprintln!("{} cells on {threads} threads", m.cells.len());
-    let results = matrix::run(&m, &fcfg, &settings, threads, &|line| eprintln!("{line}"));
-    let summary = matrix::summarize(&results);
+    let methods: Vec<Option<Method>> = if both {
+        vec![Some(Method::Model), Some(Method::Classic)]
+    } else {
+        Vec::new()
+    };
+    let results = matrix::run(&m, &fcfg, &settings, &methods, threads, &|line| {
+        eprintln!("{line}")
+    });
+    // One summary per method that ran, the first (the model when both ran) also under
+    // "summary", the key other tools read.
+    let mut ran: Vec<Method> = Vec::new();
+    for r in &results {
+        if !ran.contains(&r.method) {
+            ran.push(r.method);
+        }
+    }
+    let summaries: Vec<(Method, matrix::Summary)> = ran
+        .iter()
+        .map(|m| (*m, matrix::summarize(&results, *m)))
+        .collect();
     if a.json {
-        let j = serde_json::json!({ "settings": {"matrix": path, "threads": threads}, "cells": results, "summary": summary });
+        let by_method: serde_json::Map<String, serde_json::Value> = summaries
+            .iter()
+            .map(|(m, s)| Ok((m.to_string(), serde_json::to_value(s)?)))
+            .collect::<Result<_, serde_json::Error>>()?;
+        let j = serde_json::json!({
+            "settings": {"matrix": path, "threads": threads, "methods": ran},
+            "cells": results,
+            "summary": summaries.first().map(|s| &s.1),
+            "summaries": by_method,
+        });
         println!("{j}");
         return Ok(());
     }
-    crate::evaluate_table::print(&results, &summary);
+    crate::evaluate_table::print(&results, &summaries);
     Ok(())
 }

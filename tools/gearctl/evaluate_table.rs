@@ -1,18 +1,87 @@
 //! The human table of `gearctl evaluate --matrix`: one row per cell and depth, then the
-//! grid's summary.
+//! grid's summary; with `--method both`, the two methods' delays and false alarms side
+//! by side first.
 
+use gearwatch::detect::Method;
 use gearwatch::evaluate::matrix::{CellResult, Summary};
 
 fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
     v.filter(|x| x.is_finite()).map_or("-".into(), f)
 }
 
-pub fn print(results: &[CellResult], s: &Summary) {
+/// The table of every method that ran, then (with two) the comparison.
+pub fn print(results: &[CellResult], summaries: &[(Method, Summary)]) {
+    for (m, s) in summaries {
+        let mine: Vec<&CellResult> = results.iter().filter(|r| r.method == *m).collect();
+        println!("method: {m}");
+        print_one(&mine, s);
+        println!();
+    }
+    if summaries.len() == 2 {
+        compare(results, summaries[0].0, summaries[1].0);
+    }
+}
+
+/// Delay per depth and false alarms per hour of two methods, cell by cell.
+fn compare(results: &[CellResult], a: Method, b: Method) {
+    println!(
+        "{:<22} {:>7} {:>10} {:>10} {:>10} {:>10}",
+        "cell",
+        "depth",
+        format!("{a} rev"),
+        format!("{b} rev"),
+        format!("{a} f.a."),
+        format!("{b} f.a.")
+    );
+    let (mut wins_a, mut wins_b) = (0, 0);
+    for ra in results.iter().filter(|r| r.method == a) {
+        let Some(rb) = results.iter().find(|r| r.method == b && r.name == ra.name) else {
+            continue;
+        };
+        let (Some(ea), Some(eb)) = (&ra.evaluation, &rb.evaluation) else {
+            println!("{:<22} a run failed", ra.name);
+            continue;
+        };
+        for (i, (ca, cb)) in ea.cases.iter().zip(&eb.cases).enumerate() {
+            let first = i == 0;
+            match (ca.delay_revolutions, cb.delay_revolutions) {
+                (Some(x), Some(y)) if x < y => wins_a += 1,
+                (Some(x), Some(y)) if y < x => wins_b += 1,
+                (Some(_), None) => wins_a += 1,
+                (None, Some(_)) => wins_b += 1,
+                _ => {}
+            }
+            let fa = |e: &gearwatch::evaluate::Evaluation| {
+                format!(
+                    "{}",
+                    e.false_alarms
+                        + e.false_alarms_in_cases_before_onset
+                        + e.speed_load_change_false_alarms
+                )
+            };
+            println!(
+                "{:<22} {:>7.2} {:>10} {:>10} {:>10} {:>10}",
+                if first { ra.name.as_str() } else { "" },
+                ca.depth_mm,
+                opt(ca.delay_revolutions, |v| format!("{v:.1}")),
+                opt(cb.delay_revolutions, |v| format!("{v:.1}")),
+                if first { fa(ea) } else { String::new() },
+                if first { fa(eb) } else { String::new() },
+            );
+        }
+    }
+    println!();
+    println!(
+        "earlier detection: {a} in {wins_a} cases, {b} in {wins_b} (f.a.: false alarms in the healthy hours, before onsets and across the steps)"
+    );
+}
+
+fn print_one(results: &[&CellResult], s: &Summary) {
     println!(
         "{:<22} {:>7} {:>9} {:>8} {:>13} {:>6} {:>8} {:>7} {:>6}",
         "cell", "depth", "delay rev", "est mm", "range mm", "holds", "DANGER", "f.a./h", "h"
     );
-    for r in results {
+    for &r in results {
         let Some(e) = &r.evaluation else {
             println!(
                 "{:<22} failed: {}",

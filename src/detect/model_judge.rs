@@ -1,77 +1,35 @@
-//! The processing of one operating point, revolution by revolution: the residual minus
-//! its learnt repeatable part, the fast and slow synchronous averages, the indicators,
-//! the baseline's learning, and each judged revolution's setpoints and verdict (above the
-//! ALERT setpoint, below the clear level) with the depth estimate.
+//! The model-based judgement ([`super::judge::Method::Model`]), revolution by
+//! revolution: the model residual minus its learnt repeatable part, the fast and slow
+//! synchronous averages, the indicators, the baseline's learning, and each judged
+//! revolution's setpoints and verdict (above the ALERT setpoint, below the clear level,
+//! DANGER on the lower end of the depth range) with the depth estimate.
 //!
 //! What happens across revolutions (persistence, latching, acknowledgement, NOT_OK) is
 //! the monitor's (`monitor.rs`); what happens within a frame (angles, model residual,
-//! resampling into revolutions) is the monitor's too, on this struct's buffers.
+//! resampling into revolutions) is the monitor's too, on [`super::judge::Processing`]'s
+//! buffers.
 
 use super::baseline::{Baseline, Learner, MeanSd};
 use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
-use super::reference::{PhasorWork, Reference, order_filter};
-use super::resample::{AngleResampler, Revolution};
+use super::judge::{Average, Judge, Judgement, Outcome, Progress, Statistics};
+use super::reference::{Reference, order_filter};
+use super::resample::Revolution;
 use super::settings::DetectorConfig;
 use super::state::{Indicators, Thresholds};
 use crate::signal::stats;
-use std::collections::VecDeque;
 use std::sync::Arc;
 
-/// Synchronous average of the last K revolutions (running sum).
-pub(super) struct Average {
-    k: usize,
-    ring: VecDeque<Vec<f64>>,
-    sum: Vec<f64>,
-}
+/// The decision statistics of the model judge, as its ALERT reason names them.
+const MODEL_STATISTICS: [&str; 4] = [
+    "peak power fast",
+    "peak power slow",
+    "matched filter fast",
+    "matched filter slow",
+];
 
-impl Average {
-    fn new(k: usize, bins: usize) -> Self {
-        Self {
-            k,
-            ring: VecDeque::with_capacity(k + 1),
-            sum: vec![0.0; bins],
-        }
-    }
-    fn push(&mut self, d: &[f64]) {
-        for (s, v) in self.sum.iter_mut().zip(d) {
-            *s += v;
-        }
-        // The revolution leaving the window lends its buffer to the one entering.
-        let leaving = if self.ring.len() >= self.k {
-            self.ring.pop_front()
-        } else {
-            None
-        };
-        let mut slot = if let Some(old) = leaving {
-            for (s, v) in self.sum.iter_mut().zip(&old) {
-                *s -= v;
-            }
-            old
-        } else {
-            Vec::with_capacity(d.len())
-        };
-        slot.clear();
-        slot.extend_from_slice(d);
-        self.ring.push_back(slot);
-    }
-    fn full(&self) -> bool {
-        self.ring.len() == self.k
-    }
-    fn mean(&self, out: &mut Vec<f64>) {
-        out.clear();
-        let n = self.ring.len().max(1) as f64;
-        out.extend(self.sum.iter().map(|s| s / n));
-    }
-    fn clear(&mut self) {
-        self.ring.clear();
-        self.sum.iter_mut().for_each(|s| *s = 0.0);
-    }
-}
-
-/// Processing stages of one operating point.
-pub(super) struct Processing {
-    pub(super) reference: Arc<Reference>,
-    pub(super) resampler: AngleResampler,
+/// The model-based judge of one operating point.
+pub(super) struct ModelJudge {
+    reference: Arc<Reference>,
     filter: OrderFilter,
     classic: OrderFilter,
     difference: OrderFilter,
@@ -85,19 +43,16 @@ pub(super) struct Processing {
     /// The whitened matched filter of the baseline (None while learning, or for a
     /// baseline without weights).
     whitened: Option<MatchedFilter>,
-    /// Work buffers reused frame after frame and revolution after revolution.
-    pub(super) scratch: Scratch,
+    /// Work buffers reused revolution after revolution.
+    scratch: Scratch,
     /// Run [`Processing::revolution`] compiled for AVX2/FMA.
     vector: bool,
 }
 
-/// Buffers of the monitor's frame processing and of [`Processing::revolution`], kept
-/// between calls so that judging allocates nothing but the resampler's revolutions.
+/// Buffers of [`ModelJudge::revolution_body`], kept between calls so that judging
+/// allocates nothing.
 #[derive(Default)]
-pub(super) struct Scratch {
-    pub(super) angles: [Vec<f64>; 2],
-    pub(super) residual: Vec<f64>,
-    pub(super) phasors: PhasorWork,
+struct Scratch {
     pred: Vec<f64>,
     d: Vec<f64>,
     avg: Vec<f64>,
@@ -130,30 +85,7 @@ fn matched_pair(
     }
 }
 
-/// What one revolution gave. Held by value, not boxed: a revolution allocates nothing
-/// in steady state (the variants' size difference costs a copy of a few hundred bytes).
-#[allow(clippy::large_enum_variant)]
-pub(super) enum Outcome {
-    /// The template is still being learnt: nothing to report.
-    Template,
-    /// Not judged (statistics being learnt, or the fast average refilling): the
-    /// indicators so far.
-    Learning(Indicators),
-    /// Judged against the baseline.
-    Judged(Judgement),
-}
-
-/// A judged revolution.
-pub(super) struct Judgement {
-    pub(super) ind: Indicators,
-    pub(super) thresholds: Thresholds,
-    /// Some statistic above its ALERT setpoint.
-    pub(super) exceed: bool,
-    /// Every statistic below its clear level.
-    pub(super) below: bool,
-}
-
-impl Processing {
+impl ModelJudge {
     /// The stages for reference `r`; `baseline` (a saved one, already matched to the
     /// operating point) skips learning.
     pub(super) fn new(r: Arc<Reference>, baseline: Option<Baseline>, c: &DetectorConfig) -> Self {
@@ -162,7 +94,6 @@ impl Processing {
         let matched = MatchedFilter::new(&r.signature);
         let whitened = baseline.as_ref().and_then(|b| whitened_for(&matched, b));
         Self {
-            resampler: AngleResampler::new(bins, 2),
             filter: order_filter(bins, r.teeth[1], r.max_order()),
             classic: OrderFilter::new(bins, teeth, 2, 0).with_max_order(r.max_order()),
             difference: OrderFilter::new(bins, teeth, 2, 1).with_max_order(r.max_order()),
@@ -184,31 +115,14 @@ impl Processing {
             reference: r,
         }
     }
+}
 
-    /// The learnt (or loaded) baseline.
-    pub(super) fn baseline(&self) -> Option<&Baseline> {
-        self.baseline.as_ref()
-    }
-
-    /// Forgets the partial revolution and the averages (after a gap or restart).
-    pub(super) fn restart(&mut self) {
-        self.resampler.reset();
-        self.fast.clear();
-        self.slow.clear();
-        self.raw.clear();
-    }
-
-    /// Learning progress: (template revolutions, statistics revolutions) so far.
-    pub(super) fn learning(&self) -> Option<&Learner> {
-        self.baseline.is_none().then_some(&self.learner)
-    }
-
-    /// One revolution of the driven gear (signals: original, model residual), at
-    /// output sample rate `fs`. On a CPU with AVX2 and FMA (and `GEARWATCH_KERNEL` not
-    /// forbidding it) the same code is compiled for them: its two dozen passes over a
-    /// revolution's 1024 points run four-wide instead of the baseline's two. The
-    /// arithmetic is the same (no contraction into FMA), so both give the same bits.
-    pub(super) fn revolution(
+impl Judge for ModelJudge {
+    /// On a CPU with AVX2 and FMA (and `GEARWATCH_KERNEL` not forbidding it) the same
+    /// code is compiled for them: its two dozen passes over a revolution's 1024 points
+    /// run four-wide instead of the baseline's two. The arithmetic is the same (no
+    /// contraction into FMA), so both give the same bits.
+    fn revolution(
         &mut self,
         rev: &Revolution,
         fs: f64,
@@ -223,6 +137,28 @@ impl Processing {
         self.revolution_body(rev, fs, c, machine)
     }
 
+    fn restart(&mut self) {
+        self.fast.clear();
+        self.slow.clear();
+        self.raw.clear();
+    }
+
+    fn learning(&self) -> Option<Progress> {
+        let l = &self.learner;
+        self.baseline.is_none().then(|| Progress {
+            template_seen: l.template_seen().min(l.template_target),
+            template_target: l.template_target,
+            stats_seen: l.stored.len(),
+            stats_target: l.stats_target,
+        })
+    }
+
+    fn baseline(&self) -> Option<&Baseline> {
+        self.baseline.as_ref()
+    }
+}
+
+impl ModelJudge {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn revolution_avx2(
@@ -282,6 +218,9 @@ impl Processing {
             kurtosis: stats::kurtosis(x),
             residual_rms: stats::rms(d),
             residual_kurtosis: stats::kurtosis(d),
+            z_fm4: f64::NAN,
+            z_na4: f64::NAN,
+            z_ser: f64::NAN,
             ..Default::default()
         };
         // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
@@ -404,38 +343,34 @@ impl Processing {
         ind.estimated_depth_mm = Some(q * 1e3);
         let [lo, hi] = reference.depth_range(a_sig, sd);
         ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
+        // DANGER on evidence: the lower end of the depth range, not the point estimate,
+        // has to pass the setpoint, so an uncertain estimate does not trip it.
+        let danger = exceed && lo * 1e3 >= c.danger_depth_mm;
+        let statistics = Statistics {
+            signal: "residual",
+            names: &MODEL_STATISTICS,
+            z: [
+                ind.z_fast,
+                ind.z_slow,
+                ind.z_matched_fast,
+                ind.z_matched_slow,
+                f64::NAN,
+            ],
+            sigma: [
+                c.alert_sigma,
+                c.alert_sigma_slow,
+                c.alert_sigma,
+                c.alert_sigma_slow,
+                f64::NAN,
+            ],
+        };
         Outcome::Judged(Judgement {
             ind,
             thresholds: th,
             exceed,
+            danger,
             below,
+            statistics,
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The running sum is the mean of the last K revolutions, also after the window
-    /// slides, and a cleared average starts again from nothing.
-    #[test]
-    fn the_average_is_the_mean_of_the_last_k_revolutions() {
-        let mut a = Average::new(3, 2);
-        let mut m = Vec::new();
-        for (i, r) in [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]]
-            .iter()
-            .enumerate()
-        {
-            a.push(r);
-            assert_eq!(a.full(), i >= 2);
-        }
-        a.mean(&mut m);
-        assert_eq!(m, vec![5.0, 6.0]);
-        a.clear();
-        assert!(!a.full());
-        a.push(&[2.0, 2.0]);
-        a.mean(&mut m);
-        assert_eq!(m, vec![2.0, 2.0]);
     }
 }

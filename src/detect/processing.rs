@@ -1,0 +1,77 @@
+//! The processing of one operating point: the reference (the detector's model at that
+//! point), the angle resampler that cuts frames into driven-gear revolutions, the
+//! monitor's per-frame work buffers, and the [`Judge`] of each revolution, chosen by
+//! `[detector] method` (`judge.rs` says what a judge is; `model_judge.rs` and
+//! `classic_judge.rs` are the two).
+
+use super::baseline::Baseline;
+use super::classic_judge::ClassicJudge;
+use super::judge::{Judge, Method, Outcome, Progress};
+use super::model_judge::ModelJudge;
+use super::reference::{PhasorWork, Reference};
+use super::resample::{AngleResampler, Revolution};
+use super::settings::DetectorConfig;
+use std::sync::Arc;
+
+/// Buffers of the monitor's per-frame work (angles, model residual, the healthy
+/// model's phasors), kept between frames.
+#[derive(Default)]
+pub(super) struct FrameScratch {
+    pub(super) angles: [Vec<f64>; 2],
+    pub(super) residual: Vec<f64>,
+    pub(super) phasors: PhasorWork,
+}
+
+/// Processing of one operating point: the reference, the resampler into revolutions,
+/// the frame buffers, and the judge of each revolution.
+pub(super) struct Processing {
+    pub(super) reference: Arc<Reference>,
+    pub(super) resampler: AngleResampler,
+    pub(super) scratch: FrameScratch,
+    judge: Box<dyn Judge>,
+}
+
+impl Processing {
+    /// The stages for reference `r` with the configured method; `baseline` (a saved
+    /// model baseline, already matched to the operating point) skips the model judge's
+    /// learning. The classic judge always learns.
+    pub(super) fn new(r: Arc<Reference>, baseline: Option<Baseline>, c: &DetectorConfig) -> Self {
+        let judge: Box<dyn Judge> = match c.method {
+            Method::Model => Box::new(ModelJudge::new(Arc::clone(&r), baseline, c)),
+            Method::Classic => Box::new(ClassicJudge::new(&r, c)),
+        };
+        Self {
+            resampler: AngleResampler::new(r.bins, 2),
+            scratch: FrameScratch::default(),
+            reference: r,
+            judge,
+        }
+    }
+
+    /// The learnt (or loaded) model baseline.
+    pub(super) fn baseline(&self) -> Option<&Baseline> {
+        self.judge.baseline()
+    }
+
+    /// Forgets the partial revolution and the averages (after a gap or restart).
+    pub(super) fn restart(&mut self) {
+        self.resampler.reset();
+        self.judge.restart();
+    }
+
+    /// Learning progress, while learning.
+    pub(super) fn learning(&self) -> Option<Progress> {
+        self.judge.learning()
+    }
+
+    /// Judges one revolution.
+    pub(super) fn revolution(
+        &mut self,
+        rev: &Revolution,
+        fs: f64,
+        c: &DetectorConfig,
+        machine: &str,
+    ) -> Outcome {
+        self.judge.revolution(rev, fs, c, machine)
+    }
+}
