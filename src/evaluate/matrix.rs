@@ -214,6 +214,12 @@ pub struct Summary {
     /// setpoint at for one per year.
     pub predicted_exceedances_per_year_max: Option<f64>,
     pub z_for_one_per_year_max: Option<f64>,
+    /// The same under the persistence rule, per statistic (name, largest z for one per
+    /// year over the cells), and for the alarm rule as a whole: the largest predicted
+    /// false alarms per year and the largest factor on the setpoints for one per year.
+    pub persistent_z_for_one_per_year_max: Vec<(&'static str, f64)>,
+    pub predicted_alarms_per_year_max: Option<f64>,
+    pub setpoint_factor_for_one_per_year_max: Option<f64>,
 }
 
 /// Runs every cell on `threads` threads, once with each of `methods` (empty: the
@@ -293,6 +299,10 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
         .collect();
     let cases: Vec<_> = evs.iter().flat_map(|e| e.cases.iter()).collect();
     let tails: Vec<_> = evs.iter().flat_map(|e| e.healthy_tail.iter()).collect();
+    let rules: Vec<_> = evs
+        .iter()
+        .filter_map(|e| e.healthy_alarm_tail.as_ref())
+        .collect();
     let mut widths: Vec<f64> = cases
         .iter()
         .filter_map(|c| c.depth_range_mm.map(|r| r[1] - r[0]))
@@ -330,6 +340,27 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
         z_for_one_per_year_max: tails
             .iter()
             .filter_map(|t| t.z_for_one_per_year)
+            .reduce(f64::max),
+        persistent_z_for_one_per_year_max: {
+            let mut v: Vec<(&'static str, f64)> = Vec::new();
+            for t in &tails {
+                let Some(z) = t.persistent_z_for_one_per_year else {
+                    continue;
+                };
+                match v.iter_mut().find(|e| e.0 == t.statistic) {
+                    Some(e) => e.1 = e.1.max(z),
+                    None => v.push((t.statistic, z)),
+                }
+            }
+            v
+        },
+        predicted_alarms_per_year_max: rules
+            .iter()
+            .filter_map(|r| r.predicted_alarms_per_year)
+            .reduce(f64::max),
+        setpoint_factor_for_one_per_year_max: rules
+            .iter()
+            .filter_map(|r| r.setpoint_factor_for_one_per_year)
             .reduce(f64::max),
     }
 }

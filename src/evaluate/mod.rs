@@ -109,6 +109,8 @@ pub struct Evaluation {
     pub cases: Vec<Case>,
     /// The healthy run's null tail per statistic (empty without healthy hours).
     pub healthy_tail: Vec<tail::TailFit>,
+    /// The alarm rule's tail over the healthy run (None without healthy hours).
+    pub healthy_alarm_tail: Option<tail::RuleTail>,
 }
 
 /// Runs the evaluation; `log` receives one progress line per step.
@@ -213,6 +215,7 @@ pub fn evaluate(
     let (mut healthy_alarms, mut healthy_hours) = (0, 0.0);
     let mut healthy_peak_z = vec![0.0; names.len()];
     let mut healthy_tail = Vec::new();
+    let mut healthy_rule_tail = None;
     if s.hours > 0.0 {
         let t1 = Instant::now();
         let (o, _) = offline::run(
@@ -230,7 +233,9 @@ pub fn evaluate(
         healthy_hours = (o.simulated_s - lead) / 3600.0;
         healthy_peak_z = take(o.peak_z_before);
         let sigma = method.setpoints_sigma(cfg.detector.alert_sigma, cfg.detector.alert_sigma_slow);
-        healthy_tail = tail::fit(&o.healthy_z, names, sigma, f2);
+        let rule = cfg.detector.persistence;
+        healthy_tail = tail::fit(&o.healthy_z, names, sigma, rule, f2);
+        healthy_rule_tail = tail::fit_rule(&o.healthy_z, names.len(), sigma, rule, f2);
         for t in &healthy_tail {
             log(format!(
                 "{}: setpoint {} sigma, {} blocks of {} revolutions, {} above it; Gumbel fit predicts {} per year (z {} for one per year)",
@@ -242,6 +247,29 @@ pub fn evaluate(
                 t.predicted_exceedances_per_year
                     .map_or("-".into(), |v| format!("{v:.3e}")),
                 t.z_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+            ));
+            log(format!(
+                "{}: under {} of {}: {} blocks above the setpoint; fit predicts {} per year (z {} for one per year)",
+                t.statistic,
+                rule[0],
+                rule[1],
+                t.persistent_measured_block_exceedances,
+                t.persistent_predicted_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                t.persistent_z_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+            ));
+        }
+        if let Some(r) = &healthy_rule_tail {
+            log(format!(
+                "alarm rule (any statistic over its setpoint in {} of {}): {} blocks would have alarmed; fit predicts {} false alarms per year; one per year with every setpoint times {}",
+                rule[0],
+                rule[1],
+                r.measured_block_alarms,
+                r.predicted_alarms_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                r.setpoint_factor_for_one_per_year
                     .map_or("-".into(), |v| format!("{v:.2}")),
             ));
         }
@@ -299,5 +327,6 @@ pub fn evaluate(
         speed_load_change_states: relearn,
         cases,
         healthy_tail,
+        healthy_alarm_tail: healthy_rule_tail,
     })
 }

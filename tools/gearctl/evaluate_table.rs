@@ -139,4 +139,21 @@ fn print_one(results: &[&CellResult], s: &Summary) {
         opt(s.predicted_exceedances_per_year_max, |v| format!("{v:.3e}")),
         opt(s.z_for_one_per_year_max, |v| format!("{v:.2}"))
     );
+    let per: Vec<String> = s
+        .persistent_z_for_one_per_year_max
+        .iter()
+        .map(|(n, z)| format!("{n} {z:.2}"))
+        .collect();
+    println!(
+        "under the persistence rule: one per year at z {}; the alarm rule predicts at most {} false alarms per year (one per year with the setpoints times {})",
+        if per.is_empty() {
+            "-".into()
+        } else {
+            per.join(", ")
+        },
+        opt(s.predicted_alarms_per_year_max, |v| format!("{v:.3e}")),
+        opt(s.setpoint_factor_for_one_per_year_max, |v| format!(
+            "{v:.2}"
+        ))
+    );
 }
