@@ -60,6 +60,14 @@ impl Method {
         }
     }
 
+    /// Which of them are of the slow average (set by `alert_sigma_slow`), same order.
+    pub fn slow(self) -> &'static [bool] {
+        match self {
+            Method::Model => &[false, true, false, true],
+            Method::Classic => &[false, true, true, true, true],
+        }
+    }
+
     /// Their ALERT setpoints (σ), same order, from `alert_sigma` (`f`) and
     /// `alert_sigma_slow` (`s`).
     pub fn setpoints_sigma(self, f: f64, s: f64) -> [f64; 5] {

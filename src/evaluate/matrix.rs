@@ -220,6 +220,13 @@ pub struct Summary {
     pub persistent_z_for_one_per_year_max: Vec<(&'static str, f64)>,
     pub predicted_alarms_per_year_max: Option<f64>,
     pub setpoint_factor_for_one_per_year_max: Option<f64>,
+    /// The setpoints for one alarm per year per statistic over every cell (the largest
+    /// of the cells' [`super::tail::DerivedSetpoints`]).
+    pub derived_alert_sigma: Option<f64>,
+    pub derived_alert_sigma_slow: Option<f64>,
+    /// The same two by the GEV fits.
+    pub gev_predicted_alarms_per_year_max: Option<f64>,
+    pub gev_setpoint_factor_for_one_per_year_max: Option<f64>,
 }
 
 /// Runs every cell on `threads` threads, once with each of `methods` (empty: the
@@ -361,6 +368,22 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
         setpoint_factor_for_one_per_year_max: rules
             .iter()
             .filter_map(|r| r.setpoint_factor_for_one_per_year)
+            .reduce(f64::max),
+        derived_alert_sigma: evs
+            .iter()
+            .filter_map(|e| e.derived_setpoints.and_then(|d| d.alert_sigma))
+            .reduce(f64::max),
+        derived_alert_sigma_slow: evs
+            .iter()
+            .filter_map(|e| e.derived_setpoints.and_then(|d| d.alert_sigma_slow))
+            .reduce(f64::max),
+        gev_predicted_alarms_per_year_max: rules
+            .iter()
+            .filter_map(|r| r.gev_predicted_alarms_per_year)
+            .reduce(f64::max),
+        gev_setpoint_factor_for_one_per_year_max: rules
+            .iter()
+            .filter_map(|r| r.gev_setpoint_factor_for_one_per_year)
             .reduce(f64::max),
     }
 }

@@ -111,6 +111,9 @@ pub struct Evaluation {
     pub healthy_tail: Vec<tail::TailFit>,
     /// The alarm rule's tail over the healthy run (None without healthy hours).
     pub healthy_alarm_tail: Option<tail::RuleTail>,
+    /// The setpoints the healthy run's tails call for, for one alarm per year per
+    /// statistic (None without healthy hours).
+    pub derived_setpoints: Option<tail::DerivedSetpoints>,
 }
 
 /// Runs the evaluation; `log` receives one progress line per step.
@@ -263,13 +266,18 @@ pub fn evaluate(
         }
         if let Some(r) = &healthy_rule_tail {
             log(format!(
-                "alarm rule (any statistic over its setpoint in {} of {}): {} blocks would have alarmed; fit predicts {} false alarms per year; one per year with every setpoint times {}",
+                "alarm rule (any statistic over its setpoint in {} of {}): {} blocks would have alarmed; Gumbel fit predicts {} false alarms per year, one per year with every setpoint times {}; GEV fit (k {}) {} per year, factor {}",
                 rule[0],
                 rule[1],
                 r.measured_block_alarms,
                 r.predicted_alarms_per_year
                     .map_or("-".into(), |v| format!("{v:.3e}")),
                 r.setpoint_factor_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+                r.gev.map_or("-".into(), |g| format!("{:.3}", g.k)),
+                r.gev_predicted_alarms_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                r.gev_setpoint_factor_for_one_per_year
                     .map_or("-".into(), |v| format!("{v:.2}")),
             ));
         }
@@ -315,6 +323,7 @@ pub fn evaluate(
         sc.false_alarms,
         relearn.join(", ")
     ));
+    let derived = (!healthy_tail.is_empty()).then(|| tail::derive(&healthy_tail, method.slow()));
     Ok(Evaluation {
         method,
         snr_db: s.snr_db,
@@ -327,6 +336,7 @@ pub fn evaluate(
         speed_load_change_states: relearn,
         cases,
         healthy_tail,
+        derived_setpoints: derived,
         healthy_alarm_tail: healthy_rule_tail,
     })
 }

@@ -14,7 +14,7 @@
 //! so its fit predicts false alarms per year and the factor on every setpoint that would
 //! give one per year.
 
-use crate::signal::extreme::{Gumbel, block_maxima};
+use crate::signal::extreme::{Gev, Gumbel, block_maxima};
 use serde::Serialize;
 
 /// Judged revolutions per block. At 1000 rpm (16.7 driven revolutions per second) a
@@ -47,6 +47,11 @@ pub struct TailFit {
     pub persistent_measured_block_exceedances: usize,
     pub persistent_predicted_per_year: Option<f64>,
     pub persistent_z_for_one_per_year: Option<f64>,
+    /// The persistent statistic's block maxima fitted by the GEV law instead (its shape
+    /// k says whether the Gumbel tail overstates, k > 0, or understates, k < 0), and
+    /// the z for one per year by it.
+    pub persistent_gev: Option<Gev>,
+    pub persistent_gev_z_for_one_per_year: Option<f64>,
 }
 
 /// The alarm rule's tail: per revolution max over the statistics of z / setpoint,
@@ -64,6 +69,38 @@ pub struct RuleTail {
     /// The factor on every setpoint at which the fit predicts one alarm per year (below
     /// 1: the setpoints are higher than that rate needs).
     pub setpoint_factor_for_one_per_year: Option<f64>,
+    /// The same maxima fitted by the GEV law: its shape, false alarms per year and the
+    /// setpoint factor for one per year.
+    pub gev: Option<Gev>,
+    pub gev_predicted_alarms_per_year: Option<f64>,
+    pub gev_setpoint_factor_for_one_per_year: Option<f64>,
+}
+
+/// Setpoints from the tails: for the fast and for the slow statistics, the largest z at
+/// which a statistic's fit under the persistence rule predicts one alarm per year
+/// (Gumbel), i.e. what `alert_sigma` and `alert_sigma_slow` would be for at most one
+/// false alarm per year per statistic.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DerivedSetpoints {
+    pub alarms_per_year_per_statistic: f64,
+    pub alert_sigma: Option<f64>,
+    pub alert_sigma_slow: Option<f64>,
+}
+
+/// [`DerivedSetpoints`] from fits whose statistics are slow where `slow` says so.
+pub fn derive(fits: &[TailFit], slow: &[bool]) -> DerivedSetpoints {
+    let pick = |want: bool| {
+        fits.iter()
+            .zip(slow)
+            .filter(|(_, s)| **s == want)
+            .filter_map(|(t, _)| t.persistent_z_for_one_per_year)
+            .reduce(f64::max)
+    };
+    DerivedSetpoints {
+        alarms_per_year_per_statistic: 1.0,
+        alert_sigma: pick(false),
+        alert_sigma_slow: pick(true),
+    }
 }
 
 /// The statistic as an M-of-N rule sees it: at each revolution from the N-th on, the
@@ -120,6 +157,7 @@ pub fn fit_rule(
     let block_s = BLOCK_REVOLUTIONS as f64 / f2;
     let blocks_per_year = YEAR_S / block_s;
     let p = g.map(|g| g.exceedance(1.0));
+    let gev = Gev::fit(&maxima);
     Some(RuleTail {
         persistence: rule,
         block_revolutions: BLOCK_REVOLUTIONS,
@@ -129,6 +167,9 @@ pub fn fit_rule(
         predicted_alarms_per_hour: p.map(|p| p * 3600.0 / block_s),
         predicted_alarms_per_year: p.map(|p| p * blocks_per_year),
         setpoint_factor_for_one_per_year: g.map(|g| g.level(1.0 / blocks_per_year)),
+        gev,
+        gev_predicted_alarms_per_year: gev.map(|g| g.exceedance(1.0) * blocks_per_year),
+        gev_setpoint_factor_for_one_per_year: gev.map(|g| g.level(1.0 / blocks_per_year)),
     })
 }
 
@@ -158,6 +199,7 @@ pub fn fit(
             let p = g.map(|g| g.exceedance(sigma[k]));
             let pm = finite_maxima(&persistent(&column, rule));
             let pg = Gumbel::fit(&pm);
+            let pv = Gev::fit(&pm);
             TailFit {
                 statistic: names[k],
                 setpoint_sigma: sigma[k],
@@ -172,6 +214,8 @@ pub fn fit(
                 persistent_measured_block_exceedances: pm.iter().filter(|m| **m > sigma[k]).count(),
                 persistent_predicted_per_year: pg.map(|g| g.exceedance(sigma[k]) * blocks_per_year),
                 persistent_z_for_one_per_year: pg.map(|g| g.level(1.0 / blocks_per_year)),
+                persistent_gev: pv,
+                persistent_gev_z_for_one_per_year: pv.map(|g| g.level(1.0 / blocks_per_year)),
             }
         })
         .collect()
