@@ -115,13 +115,30 @@ pub(super) struct ClassicJudge {
 
 impl ClassicJudge {
     pub(super) fn new(r: &Reference, c: &DetectorConfig) -> Self {
-        let bins = r.bins;
         let teeth = r.teeth[1] as usize;
+        Self::with_filters(
+            r.bins,
+            teeth,
+            OrderFilter::new(r.bins, teeth, 2, 0).with_max_order(r.max_order()),
+            OrderFilter::new(r.bins, teeth, 2, 1).with_max_order(r.max_order()),
+            c,
+        )
+    }
+
+    /// The judge for `bins` points per revolution of a gear of `teeth`, with its residual
+    /// (`classic`) and difference filters.
+    fn with_filters(
+        bins: usize,
+        teeth: usize,
+        classic: OrderFilter,
+        difference: OrderFilter,
+        c: &DetectorConfig,
+    ) -> Self {
         Self {
             bins,
             views: Views {
-                classic: OrderFilter::new(bins, teeth, 2, 0).with_max_order(r.max_order()),
-                difference: OrderFilter::new(bins, teeth, 2, 1).with_max_order(r.max_order()),
+                classic,
+                difference,
                 window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
                 teeth,
                 res_f: Vec::with_capacity(bins),
@@ -347,28 +364,14 @@ mod tests {
     }
 
     fn judge(c: &DetectorConfig) -> ClassicJudge {
-        let bins = 256;
-        let teeth = 20;
-        ClassicJudge {
+        let (bins, teeth) = (256, 20);
+        ClassicJudge::with_filters(
             bins,
-            views: Views {
-                classic: OrderFilter::new(bins, teeth, 2, 0),
-                difference: OrderFilter::new(bins, teeth, 2, 1),
-                window: 26,
-                teeth,
-                res_f: Vec::with_capacity(bins),
-                res_s: Vec::with_capacity(bins),
-                diff_s: Vec::with_capacity(bins),
-            },
-            fast: Average::new(c.fast_average_revolutions, bins),
-            slow: Average::new(c.slow_average_revolutions, bins),
-            learn_target: c.template_revolutions + c.stats_revolutions,
-            stored: Vec::new(),
-            per_rev: Default::default(),
-            baseline: None,
-            avg_f: Vec::with_capacity(bins),
-            avg_s: Vec::with_capacity(bins),
-        }
+            teeth,
+            OrderFilter::new(bins, teeth, 2, 0),
+            OrderFilter::new(bins, teeth, 2, 1),
+            c,
+        )
     }
 
     /// The judge learns for the model judge's two stages, then judges: healthy
