@@ -332,6 +332,10 @@ impl Judge for ClassicJudge {
     fn baseline(&self) -> Option<&super::baseline::Baseline> {
         None
     }
+
+    fn uses_model_residual(&self) -> bool {
+        false
+    }
 }
 
 #[cfg(test)]

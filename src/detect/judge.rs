@@ -83,6 +83,12 @@ pub(super) trait Judge: Send {
     /// The model baseline (what `--baseline` saves and loads); None for a judge whose
     /// baseline is of another kind or not yet learnt.
     fn baseline(&self) -> Option<&Baseline>;
+    /// Whether it reads the model residual (the revolution's second signal). A judge
+    /// that does not spares the monitor the healthy model's evaluation per sample; the
+    /// second signal is then zero.
+    fn uses_model_residual(&self) -> bool {
+        true
+    }
 }
 
 /// Synchronous average of the last K revolutions (running sum).

@@ -393,6 +393,7 @@ impl Monitor {
         let n = h.x.len();
         let t_frame = n as f64 / h.fs;
         let ratio = p.reference.teeth[0] as f64 / p.reference.teeth[1] as f64;
+        let uses_residual = p.uses_model_residual();
         let sc = &mut p.scratch;
         let ang = &mut sc.angles;
         let mut driving = (0.0, 0.0, 0.0);
@@ -419,10 +420,15 @@ impl Monitor {
             }));
         }
         let r = &mut sc.residual;
-        let (a0, b, c) = driving;
-        p.reference
-            .healthy_quadratic(a0, b, c, h.fs, n, r, &mut sc.phasors);
-        r.iter_mut().zip(&h.x).for_each(|(v, x)| *v = x - *v);
+        if uses_residual {
+            let (a0, b, c) = driving;
+            p.reference
+                .healthy_quadratic(a0, b, c, h.fs, n, r, &mut sc.phasors);
+            r.iter_mut().zip(&h.x).for_each(|(v, x)| *v = x - *v);
+        } else {
+            r.clear();
+            r.resize(n, 0.0);
+        }
         // Completed revolutions are copied into kept buffers (the resampler lends them):
         // no allocation per revolution once the pool has one per revolution a frame holds.
         let mut revs = std::mem::take(&mut self.revs);

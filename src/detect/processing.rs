@@ -59,6 +59,11 @@ impl Processing {
         self.judge.restart();
     }
 
+    /// Whether the judge reads the model residual (else the monitor leaves it zero).
+    pub(super) fn uses_model_residual(&self) -> bool {
+        self.judge.uses_model_residual()
+    }
+
     /// Learning progress, while learning.
     pub(super) fn learning(&self) -> Option<Progress> {
         self.judge.learning()

@@ -297,6 +297,11 @@ pub fn run(
         .collect()
 }
 
+/// The largest of `f` over `items` (None when no item has a value).
+fn largest<T>(items: &[T], f: impl Fn(&T) -> Option<f64>) -> Option<f64> {
+    items.iter().filter_map(f).reduce(f64::max)
+}
+
 /// The grid's summary over the results of `method`.
 pub fn summarize(results: &[CellResult], method: Method) -> Summary {
     let results: Vec<&CellResult> = results.iter().filter(|r| r.method == method).collect();
@@ -340,14 +345,8 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
             .sum(),
         speed_load_change_false_alarms: evs.iter().map(|e| e.speed_load_change_false_alarms).sum(),
         healthy_hours: evs.iter().map(|e| e.healthy_hours).sum(),
-        predicted_exceedances_per_year_max: tails
-            .iter()
-            .filter_map(|t| t.predicted_exceedances_per_year)
-            .reduce(f64::max),
-        z_for_one_per_year_max: tails
-            .iter()
-            .filter_map(|t| t.z_for_one_per_year)
-            .reduce(f64::max),
+        predicted_exceedances_per_year_max: largest(&tails, |t| t.predicted_exceedances_per_year),
+        z_for_one_per_year_max: largest(&tails, |t| t.z_for_one_per_year),
         persistent_z_for_one_per_year_max: {
             let mut v: Vec<(&'static str, f64)> = Vec::new();
             for t in &tails {
@@ -361,30 +360,18 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
             }
             v
         },
-        predicted_alarms_per_year_max: rules
-            .iter()
-            .filter_map(|r| r.predicted_alarms_per_year)
-            .reduce(f64::max),
-        setpoint_factor_for_one_per_year_max: rules
-            .iter()
-            .filter_map(|r| r.setpoint_factor_for_one_per_year)
-            .reduce(f64::max),
-        derived_alert_sigma: evs
-            .iter()
-            .filter_map(|e| e.derived_setpoints.and_then(|d| d.alert_sigma))
-            .reduce(f64::max),
-        derived_alert_sigma_slow: evs
-            .iter()
-            .filter_map(|e| e.derived_setpoints.and_then(|d| d.alert_sigma_slow))
-            .reduce(f64::max),
-        gev_predicted_alarms_per_year_max: rules
-            .iter()
-            .filter_map(|r| r.gev_predicted_alarms_per_year)
-            .reduce(f64::max),
-        gev_setpoint_factor_for_one_per_year_max: rules
-            .iter()
-            .filter_map(|r| r.gev_setpoint_factor_for_one_per_year)
-            .reduce(f64::max),
+        predicted_alarms_per_year_max: largest(&rules, |r| r.predicted_alarms_per_year),
+        setpoint_factor_for_one_per_year_max: largest(&rules, |r| {
+            r.setpoint_factor_for_one_per_year
+        }),
+        derived_alert_sigma: largest(&evs, |e| e.derived_setpoints.and_then(|d| d.alert_sigma)),
+        derived_alert_sigma_slow: largest(&evs, |e| {
+            e.derived_setpoints.and_then(|d| d.alert_sigma_slow)
+        }),
+        gev_predicted_alarms_per_year_max: largest(&rules, |r| r.gev_predicted_alarms_per_year),
+        gev_setpoint_factor_for_one_per_year_max: largest(&rules, |r| {
+            r.gev_setpoint_factor_for_one_per_year
+        }),
     }
 }
 
