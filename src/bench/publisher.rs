@@ -124,7 +124,9 @@ pub fn run(
             });
             return Ok(());
         }
-        wait_until(next, s.busy);
+        // Warm-up frames are paced by sleeping even in busy mode: spinning then would
+        // only take a core from the detector's reference build.
+        wait_until(next, s.busy && first.is_some());
         let h = replay.header(seq);
         match &mut port {
             Port::Shm { publisher, .. } => {

@@ -5,22 +5,46 @@
 //! mesh periods, 9000 samples at the defaults): every gear and tooth pair is back where
 //! it started and the replayed signal is what the gearbox would produce. The ideal
 //! gearbox with measurement noise: the detector does its full production work on it.
+//!
+//! The noise is not looped with the signal: a noise realisation repeated every hunting
+//! period (11 revolutions) does not average out of the synchronous averages, and the
+//! detector raised ALERT on the healthy replay. It comes from its own table of
+//! [`NOISE_LEN`] samples (longer than the detector's learning), read at the frame's
+//! global sample index.
 
 use crate::config::Config;
 use crate::ipc::{FORMAT_VERSION, FrameHeader};
 use crate::rotor::SimError;
 use crate::rotor::sim::{Block, SimOptions, Simulator, noise_sigma_for_snr};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 
 /// Seconds simulated and discarded before the loop starts (start-up transient).
 const SETTLE_S: f64 = 1.0;
+
+/// Length of the noise table (samples): 105 s at 10 kHz, beyond the ~720 revolutions
+/// (59 s at the defaults) the detector learns on, so learning never sees noise twice.
+pub const NOISE_LEN: usize = 1 << 20;
+
+/// Offset between channels' reads of the noise table (odd, so channels never share a
+/// sample at the same instant).
+const CHANNEL_STRIDE: usize = 262_147;
+
+/// Seed of the noise table (fixed: every bench run replays the same frames).
+const NOISE_SEED: u64 = 0x6765_6172;
 
 /// One hunting period of the simulator's output, f32, in frame order.
 #[derive(Debug, Clone)]
 pub struct Replay {
     /// Loop length (samples).
     pub period: usize,
-    /// `channels[c][i]`: the loop's sample i of source channel c.
+    /// `channels[c][i]`: the loop's noiseless sample i of source channel c.
     channels: Vec<Vec<f32>>,
+    /// Noise standard deviation of each source channel (the config's SNR).
+    sigma: Vec<f32>,
+    /// Standard normal samples, [`NOISE_LEN`] of them.
+    noise: Vec<f32>,
     /// Which source channel each frame channel carries: the model's channels in order,
     /// repeated when more are asked for.
     map: Vec<usize>,
@@ -70,12 +94,12 @@ impl Replay {
                 opts.speed_rpm
             )));
         }
-        opts.noise_sigma = Some(noise_sigma_for_snr(
-            &gb,
-            &opts,
-            cfg.simulation.noise_snr_db,
-            1.0,
-        )?);
+        let sigma = noise_sigma_for_snr(&gb, &opts, cfg.simulation.noise_snr_db, 1.0)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(NOISE_SEED);
+        let noise = (0..NOISE_LEN)
+            .map(|_| StandardNormal.sample(&mut rng))
+            .map(|v: f64| v as f32)
+            .collect();
         let mut sim = Simulator::new(&gb, &opts)?;
         let mut b = Block::default();
         let skip = (SETTLE_S * fs) as usize;
@@ -103,6 +127,8 @@ impl Replay {
                 .map(|c| c[skip..].iter().map(|v| *v as f32).collect())
                 .collect(),
             map,
+            sigma: sigma.iter().map(|&v| v as f32).collect(),
+            noise,
             measurement: m,
             frame_samples,
             fs,
@@ -154,7 +180,48 @@ impl Replay {
     #[inline]
     pub fn value(&self, seq: u64, i: usize) -> f32 {
         let (c, j) = (i / self.frame_samples, i % self.frame_samples);
-        let s = (seq as usize * self.frame_samples + j) % self.period;
-        self.channels[self.map[c]][s]
+        let g = seq as usize * self.frame_samples + j;
+        let src = self.map[c];
+        let n = self.noise[(g + c * CHANNEL_STRIDE) % NOISE_LEN];
+        self.channels[src][g % self.period] + self.sigma[src] * n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The signal repeats every hunting period, the noise does not: a sample and the one
+    /// a period later differ by two independent noise draws (RMS √2·σ, within 10 % over
+    /// 4000 pairs), and within one frame the noise has the configured σ.
+    #[test]
+    fn noise_does_not_loop_with_the_signal() {
+        let cfg = Config::embedded();
+        let nch = cfg.gearbox().channel_names().len();
+        let r = Replay::new(&cfg, 1000, nch).expect("replay");
+        let m = r.measurement;
+        let sigma = r.sigma[r.map[m]] as f64;
+        assert!(sigma > 0.0);
+        // Frame seq covers samples seq·1000.., so frame seq + period (in samples, over
+        // 1000) starts exactly one period later when period is a multiple of 1000.
+        assert_eq!(
+            r.period % 1000,
+            0,
+            "the default hunting period is whole frames"
+        );
+        let shift = (r.period / 1000) as u64;
+        let mut sq = 0.0;
+        let n = 4000;
+        for k in 0..n {
+            let (seq, i) = ((k / 1000) as u64, m * 1000 + k % 1000);
+            let d = r.value(seq, i) as f64 - r.value(seq + shift, i) as f64;
+            sq += d * d;
+        }
+        let rms = (sq / n as f64).sqrt();
+        let expected = std::f64::consts::SQRT_2 * sigma;
+        assert!(
+            (rms / expected - 1.0).abs() < 0.1,
+            "difference one period apart: RMS {rms:.4e}, expected {expected:.4e}"
+        );
     }
 }

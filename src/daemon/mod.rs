@@ -119,9 +119,15 @@ pub fn use_prefix(flag: Option<&str>, cfg: &crate::config::Config) -> Result<(),
     Ok(())
 }
 
-/// Pins the calling thread (and the threads it starts afterwards) to CPU `cpu`
-/// (`sched_setaffinity`): latency benchmarks put the publisher and the detector on
-/// different cores. A CPU this process may not use is an error naming it.
+/// The CPUs the process could use before [`pin_to_cpu`] narrowed them, so that
+/// background jobs ([`worker::Worker`]) run beside a pinned, spinning thread instead of
+/// queueing behind it on its core.
+static UNPINNED: std::sync::OnceLock<libc::cpu_set_t> = std::sync::OnceLock::new();
+
+/// Pins the calling thread (and the threads it starts afterwards, except background
+/// workers) to CPU `cpu` (`sched_setaffinity`): latency benchmarks put the publisher and
+/// the detector on different cores. A CPU this process may not use is an error naming
+/// it.
 pub fn pin_to_cpu(cpu: usize) -> Result<(), DaemonError> {
     let max = 8 * std::mem::size_of::<libc::cpu_set_t>();
     if cpu >= max {
@@ -130,12 +136,20 @@ pub fn pin_to_cpu(cpu: usize) -> Result<(), DaemonError> {
             max - 1
         )));
     }
+    let size = std::mem::size_of::<libc::cpu_set_t>();
+    // SAFETY: sched_getaffinity writes at most `size` bytes into the set we own.
+    unsafe {
+        let mut before: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, size, &mut before) == 0 {
+            let _ = UNPINNED.set(before);
+        }
+    }
     // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes inside it (cpu < its
     // bit count, checked above); sched_setaffinity reads the set we own.
     let rc = unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         libc::CPU_SET(cpu, &mut set);
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+        libc::sched_setaffinity(0, size, &set)
     };
     if rc != 0 {
         return Err(DaemonError::io(
@@ -144,6 +158,17 @@ pub fn pin_to_cpu(cpu: usize) -> Result<(), DaemonError> {
         ));
     }
     Ok(())
+}
+
+/// Gives the calling thread back the CPUs the process had before [`pin_to_cpu`] (no-op
+/// when nothing was pinned). Best effort: a refusal leaves the thread where it was.
+pub(crate) fn unpin_current_thread() {
+    if let Some(set) = UNPINNED.get() {
+        // SAFETY: sched_setaffinity reads the set, which lives in a static.
+        unsafe {
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set);
+        }
+    }
 }
 
 /// A machine name from the command line (checked like `machine.name`) or the config's.

@@ -31,7 +31,12 @@ impl<T: Send + 'static, E: Send + 'static> Worker<T, E> {
         let what = what.into();
         let handle = std::thread::Builder::new()
             .name(what.chars().take(15).collect())
-            .spawn(job)?;
+            .spawn(move || {
+                // A daemon pinned for a latency bench spins on its core; the job runs
+                // on the others.
+                super::unpin_current_thread();
+                job()
+            })?;
         Ok(Self { what, handle })
     }
 
