@@ -189,6 +189,9 @@ impl AngleResampler {
         let bin_angle = TAU / self.bins as f64;
         while let Some((m, j)) = self.next {
             let target = TAU * m as f64 + bin_angle * j as f64;
+            // A branch, on purpose: taken branch-free (cursor += (angle <= target)) the
+            // cursor becomes a data dependence from bin to bin and the loop ran 20 %
+            // slower (0.039 against 0.032 µs per sample, `cargo bench --bench detector`).
             while self.cursor + 1 < n && self.angle[self.cursor + 1] <= target {
                 self.cursor += 1;
             }
