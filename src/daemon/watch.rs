@@ -315,6 +315,7 @@ impl Watch {
                 let point = (r.speed_rpm, r.load_nm);
                 if self.path.monitor.set_reference(r, given.map(|g| g.0)) {
                     self.note_baseline_origin(origin, point);
+                    self.check_cross_load();
                 }
             }
             Some(Err(e)) => {
@@ -362,6 +363,29 @@ impl Watch {
         }
     }
 
+    /// Compares the stored baselines of different loads at this speed for a crack
+    /// learnt as healthy (`detect::cross_load`), with the crack signature of the
+    /// reference in use. Evidence found stays for the process's life (it concerns the
+    /// gear, not the operating point); a restart with the same `--baseline` file finds
+    /// it again once it runs at that speed.
+    fn check_cross_load(&mut self) {
+        if self.baselines.len() < 2 {
+            return;
+        }
+        let Some(r) = self.path.monitor.reference().cloned() else {
+            return;
+        };
+        let Some(e) = self.baselines.cross_load(&r) else {
+            return;
+        };
+        tracing::info!(machine = %self.machine, loads_nm = ?e.loads_nm, z = e.z, "baselines of two loads compared");
+        if e.suspect() {
+            self.path
+                .monitor
+                .set_suspect_baseline(Some(e), &mut self.path.events);
+        }
+    }
+
     /// Keeps a newly learnt baseline beside the others, and writes them all to
     /// `--baseline` if given.
     fn save_baseline(&mut self) {
@@ -374,6 +398,7 @@ impl Watch {
         self.unsaved = false;
         self.baselines.insert(b.clone(), &self.cfg.detector);
         self.baseline_origin = Some("learnt this run".into());
+        self.check_cross_load();
         let Some(p) = &self.baseline_path else {
             return;
         };

@@ -18,6 +18,8 @@
 //! new one, never half of one.
 
 use super::baseline::Baseline;
+use super::cross_load::{self, CrossLoad};
+use super::reference::Reference;
 use super::settings::DetectorConfig;
 use std::path::Path;
 
@@ -129,6 +131,33 @@ impl Baselines {
         if self.list.len() > MAX_BASELINES {
             self.list.remove(0);
         }
+    }
+
+    /// The strongest evidence of a crack learnt as healthy among the pairs of stored
+    /// baselines at `r`'s speed that differ in load ([`cross_load::compare`] with `r`'s
+    /// crack signature, which is the signature at that speed); None when no pair can be
+    /// compared.
+    pub fn cross_load(&self, r: &Reference) -> Option<CrossLoad> {
+        let mut best: Option<CrossLoad> = None;
+        let near = |b: &Baseline| {
+            (b.speed_rpm - r.speed_rpm).abs() <= cross_load::MAX_SPEED_MISMATCH * r.speed_rpm.abs()
+        };
+        let at_speed: Vec<&Baseline> = self
+            .list
+            .iter()
+            .map(|(b, _)| b)
+            .filter(|b| near(b))
+            .collect();
+        for (i, a) in at_speed.iter().enumerate() {
+            for b in &at_speed[i + 1..] {
+                if let Some(e) = cross_load::compare(a, b, r)
+                    && best.is_none_or(|x| e.z > x.z)
+                {
+                    best = Some(e);
+                }
+            }
+        }
+        best
     }
 
     /// The operating points stored, (rpm, N·m), oldest first.

@@ -95,6 +95,14 @@ pub enum Reason {
     },
     /// The averages restart after an interruption (which one).
     Resynchronising(Interruption),
+    /// Judging, nothing found, but the baselines of two loads differ by a crack's
+    /// signature (`detect::cross_load`): a crack was probably present while they were
+    /// learnt, so "nothing found" cannot be trusted.
+    SuspectBaseline {
+        loads_nm: [f64; 2],
+        z: f64,
+        setpoint: f64,
+    },
     /// Judging, nothing found.
     NoCrackIndication,
     /// A latched alarm; `cleared`: its condition is gone, it awaits acknowledgement.
@@ -175,6 +183,14 @@ impl fmt::Display for Reason {
                 "learning the baseline: {template_seen} of {template_target} template revolutions, {stats_seen} of {stats_target} statistics revolutions"
             ),
             Reason::Resynchronising(why) => write!(f, "resynchronising after {why}"),
+            Reason::SuspectBaseline {
+                loads_nm: [a, b],
+                z,
+                setpoint,
+            } => write!(
+                f,
+                "baseline suspect: the templates learnt at {a:.1} and {b:.1} N·m differ by a crack's signature (z {z:.1}, setpoint {setpoint}); a crack was probably present while learning: inspect the gear, then relearn (remove the --baseline file)"
+            ),
             Reason::NoCrackIndication => f.write_str("no crack indication"),
             Reason::Alarm {
                 cause,

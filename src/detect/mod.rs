@@ -25,6 +25,7 @@
 pub mod baseline;
 pub mod baselines;
 mod classic_judge;
+pub mod cross_load;
 pub mod frame_fault;
 pub mod indicators;
 pub mod judge;

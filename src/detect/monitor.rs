@@ -23,6 +23,7 @@
 
 use super::baseline::Baseline;
 use super::baselines::serves;
+use super::cross_load::{CrossLoad, SUSPECT_Z};
 use super::frame_fault::FrameFault;
 use super::judge::{Judgement, Outcome};
 use super::latch::{AlarmCause, AlarmLatch, Interruption, Reason, Verdict};
@@ -108,6 +109,8 @@ pub struct Monitor {
     last_frame_at: Option<f64>,
     /// The daemon's services were removed underneath it (see `set_services_lost`).
     services_lost: bool,
+    /// The baselines of two loads hold a crack's signature (see `set_suspect_baseline`).
+    suspect: Option<CrossLoad>,
     reported: State,
     /// When the reported state was entered (the time of its state-change record; the
     /// monitor's creation for the NOT_OK it starts in).
@@ -141,6 +144,7 @@ impl Monitor {
             off_point: 0,
             last_frame_at: None,
             services_lost: false,
+            suspect: None,
             reported: State::NotOk,
             since: Some(now_rfc3339()),
             summaries: None,
@@ -314,6 +318,26 @@ impl Monitor {
             self.resynchronise(Interruption::ServicesLost);
         }
         self.emit_if_changed(out);
+    }
+
+    /// The owner of the baselines compared two loads' (`Baselines::cross_load`): with
+    /// evidence of a crack learnt as healthy, a judgement of "nothing found" reads NOT_OK
+    /// with the evidence instead of OK. Alarms the judge raises still show as alarms.
+    pub fn set_suspect_baseline(&mut self, evidence: Option<CrossLoad>, out: &mut Vec<Event>) {
+        let evidence = evidence.filter(CrossLoad::suspect);
+        if self.suspect == evidence {
+            return;
+        }
+        if let Some(e) = &evidence {
+            tracing::warn!(machine = %self.machine, loads_nm = ?e.loads_nm, z = e.z, "baselines of two loads differ by a crack's signature");
+        }
+        self.suspect = evidence;
+        self.emit_if_changed(out);
+    }
+
+    /// The healthy reference in use (None before the first is set).
+    pub fn reference(&self) -> Option<&Arc<Reference>> {
+        Some(&self.processing()?.reference)
     }
 
     /// Operator acknowledgement: latched alarms clear once their condition has cleared.
@@ -564,9 +588,20 @@ impl Monitor {
         if let Some(why) = resync {
             return (State::NotOk, Reason::Resynchronising(why));
         }
-        self.latch
-            .latched(c.clear_revolutions)
-            .unwrap_or((State::Ok, Reason::NoCrackIndication))
+        if let Some(latched) = self.latch.latched(c.clear_revolutions) {
+            return latched;
+        }
+        match &self.suspect {
+            Some(e) => (
+                State::NotOk,
+                Reason::SuspectBaseline {
+                    loads_nm: e.loads_nm,
+                    z: e.z,
+                    setpoint: SUSPECT_Z,
+                },
+            ),
+            None => (State::Ok, Reason::NoCrackIndication),
+        }
     }
 
     fn record(&self, event: EventKind, state: State, prev: State, reason: Reason) -> StateChange {

@@ -1,0 +1,126 @@
+//! A crack that was already there when a baseline was learnt, found by comparing the
+//! baselines of two loads (issue 17).
+//!
+//! Why loads: at one operating point a crack present while learning goes into the
+//! template, and by its shape it cannot be told from the healthy gear's own pitch,
+//! profile and runout errors, whose model residual is several times larger (a matched
+//! amplitude of 150–680 against 57 for a 2.57 mm crack at the default tolerances). The
+//! two differ in how they scale with the load. The errors are displacement excitations:
+//! the plant's response to them, and so their part of the model residual, does not
+//! depend on the load (the model is linear in the load; its stiffness does not depend on
+//! it). A crack is a loss of stiffness: its part is the static deflection it adds,
+//! proportional to the load. The difference of the templates learnt at two loads is
+//! therefore the crack's signature times the load step, with the errors cancelled.
+//!
+//! The statistic: the two templates evaluated at one speed (midway between the
+//! baselines' points), differenced slot by slot and averaged over the slots, order
+//! filtered like the residual, then correlated with the model's crack signature at every
+//! lag. Its z is the largest correlation against the median and the MAD-based spread of
+//! the correlation over all lags: with no crack the difference holds only the two
+//! templates' learning noise, and the peak is the largest of about a thousand noise
+//! values (z ≈ 3–4).
+
+use super::baseline::Baseline;
+use super::indicators::MatchedFilter;
+use super::reference::{Reference, order_filter};
+
+/// Loads must differ by at least this fraction of the larger one: the crack's part of
+/// the difference is proportional to the step.
+pub const MIN_LOAD_STEP: f64 = 0.2;
+
+/// Speeds must agree within this fraction: the plant's response to its errors changes
+/// with the speed (resonances), which the difference would then keep.
+pub const MAX_SPEED_MISMATCH: f64 = 0.01;
+
+/// z at and above which the pair of baselines is taken to hold a crack. The healthy
+/// default plant gave z 3.5 at 20 dB; see `tests/cross_load.rs` for the measured values.
+pub const SUSPECT_Z: f64 = 8.0;
+
+/// The evidence from one pair of baselines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CrossLoad {
+    /// The two baselines' loads (N·m), the lower first.
+    pub loads_nm: [f64; 2],
+    /// Largest correlation of the templates' difference with the crack signature (m/s²).
+    pub peak: f64,
+    /// That peak against the spread over lags.
+    pub z: f64,
+}
+
+impl CrossLoad {
+    /// True when the evidence says a crack was present while both were learnt.
+    pub fn suspect(&self) -> bool {
+        self.z >= SUSPECT_Z
+    }
+}
+
+/// Compares two baselines of one speed and different loads with the crack signature of
+/// `r` (a reference at either point). None when they cannot be compared: other
+/// resolutions or slot counts, speeds apart, or loads too close.
+pub fn compare(a: &Baseline, b: &Baseline, r: &Reference) -> Option<CrossLoad> {
+    let (lo, hi) = if a.load_nm <= b.load_nm {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    let slots = lo.template.coef.len();
+    if lo.bins != hi.bins
+        || lo.bins != r.bins
+        || slots == 0
+        || hi.template.coef.len() != slots
+        || r.signature.len() != r.bins
+    {
+        return None;
+    }
+    let speed = lo.speed_rpm.abs().max(hi.speed_rpm.abs());
+    if speed <= 0.0 || (lo.speed_rpm - hi.speed_rpm).abs() > MAX_SPEED_MISMATCH * speed {
+        return None;
+    }
+    if hi.load_nm <= 0.0 || (hi.load_nm - lo.load_nm) < MIN_LOAD_STEP * hi.load_nm {
+        return None;
+    }
+    // Both templates at one speed, midway: their points are tachometer readings that
+    // the plant's speed fluctuation puts some 0.3 % apart, and the error response moves
+    // with the speed by more than a small crack's signature.
+    let mid = 0.5 * (lo.speed_rpm + hi.speed_rpm);
+    let (d_lo, d_hi) = (mid / lo.speed_rpm - 1.0, mid / hi.speed_rpm - 1.0);
+    let mut diff = vec![0.0; lo.bins];
+    let (mut tl, mut th) = (Vec::with_capacity(lo.bins), Vec::with_capacity(lo.bins));
+    for slot in 0..slots {
+        lo.template.predict(slot, d_lo, &mut tl);
+        hi.template.predict(slot, d_hi, &mut th);
+        if tl.len() != lo.bins || th.len() != lo.bins {
+            return None;
+        }
+        for ((d, l), h) in diff.iter_mut().zip(&tl).zip(&th) {
+            *d += (h - l) / slots as f64;
+        }
+    }
+    let mut filtered = Vec::with_capacity(lo.bins);
+    order_filter(r.bins, r.teeth[1], r.max_order()).apply(&diff, &mut filtered);
+    let mut m = MatchedFilter::new(&r.signature);
+    let peak = m.peak(&filtered);
+    let mut lags: Vec<f64> = (0..lo.bins).map(|k| m.at_lag(k)).collect();
+    let median = median_of(&mut lags);
+    let mut dev: Vec<f64> = lags.iter().map(|v| (v - median).abs()).collect();
+    let spread = 1.4826 * median_of(&mut dev);
+    let z = if spread > 0.0 {
+        (peak - median) / spread
+    } else {
+        0.0
+    };
+    Some(CrossLoad {
+        loads_nm: [lo.load_nm, hi.load_nm],
+        peak,
+        z,
+    })
+}
+
+/// Median (sorts `v`); 0 for an empty slice.
+fn median_of(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}

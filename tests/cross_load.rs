@@ -1,0 +1,118 @@
+//! A crack already present while the baselines are learnt, revealed by the baselines of
+//! two loads (`detect::cross_load`): the default plant (its pitch, profile and runout
+//! errors included) at 1000 rpm, learnt at 50 and at 80 N·m with independent noise at
+//! 20 dB, healthy and with cracks present from the first revolution. Seeds are fixed.
+
+use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use gearwatch::config::Config;
+use gearwatch::detect::cross_load::{self, CrossLoad, SUSPECT_Z};
+use gearwatch::detect::offline::{self, Run};
+use gearwatch::detect::reference::reference_for;
+use gearwatch::gear::CrackSpec;
+
+/// Learns at 50 and 80 N·m with the crack of `depth_mm` (0: healthy) present from the
+/// start, and compares the two baselines.
+fn learnt_at_two_loads(depth_mm: f64, noise_seed: u64) -> CrossLoad {
+    let base = Config::embedded().offline_setup();
+    let crack = (depth_mm > 0.0).then(|| {
+        CrackSpec::uniform(
+            depth_mm * 1e-3,
+            DEFAULT_DIRECTION_DEG.to_radians(),
+            DEFAULT_POSITION_DEG.to_radians(),
+        )
+    });
+    let mut baselines = Vec::new();
+    let mut reference = None;
+    for (k, load) in [50.0, 80.0].into_iter().enumerate() {
+        let mut s = base.clone();
+        s.gearbox.load_nm = load;
+        let run = Run {
+            seconds: offline::learning_seconds(&s),
+            onset_s: crack.as_ref().map(|_| 0.0),
+            crack,
+            snr_db: Some(20.0),
+            seed: noise_seed + k as u64,
+            ..Run::default()
+        };
+        let (_, mon) = offline::run(&s, &run, None, |_, _| {}).expect("offline run");
+        baselines.push(mon.baseline().cloned().expect("a baseline after learning"));
+        if reference.is_none() {
+            let ch = s
+                .gearbox
+                .measurement_channel()
+                .expect("measurement channel");
+            let point = (s.gearbox.speed_rpm, load);
+            reference = Some(reference_for(&s.gearbox, &s.detector, point, ch).expect("reference"));
+        }
+    }
+    let r = reference.expect("reference");
+    cross_load::compare(&baselines[0], &baselines[1], &r).expect("comparable baselines")
+}
+
+#[test]
+fn a_crack_present_while_learning_shows_between_two_loads() {
+    let healthy = learnt_at_two_loads(0.0, 21);
+    let smaller = learnt_at_two_loads(1.28, 21);
+    let cracked = learnt_at_two_loads(2.57, 21);
+    println!("healthy: {healthy:?}\n1.28 mm: {smaller:?}\n2.57 mm: {cracked:?}");
+    // The loads are the frames' readings (the plant's load fluctuates about its set point).
+    for (got, want) in healthy.loads_nm.iter().zip([50.0, 80.0]) {
+        assert!((got - want).abs() < 1.0, "loads {:?}", healthy.loads_nm);
+    }
+    // The evidence grows with the depth.
+    assert!(healthy.z < smaller.z && smaller.z < cracked.z);
+    assert!(
+        !healthy.suspect(),
+        "healthy gear taken for a crack: z {:.1} (setpoint {SUSPECT_Z})",
+        healthy.z
+    );
+    assert!(
+        cracked.suspect(),
+        "2.57 mm crack present while learning not seen: z {:.1} (setpoint {SUSPECT_Z})",
+        cracked.z
+    );
+}
+
+/// The monitor past learning reads NOT_OK with the evidence once it is told its
+/// baselines hold a crack's signature; evidence under the setpoint changes nothing.
+#[test]
+fn suspect_baselines_turn_no_crack_indication_into_not_ok() {
+    use gearwatch::bench::steady::SteadyMonitor;
+    use gearwatch::detect::{Event, State};
+    let cfg = Config::embedded();
+    let mut s = SteadyMonitor::new(&cfg, 1024).expect("steady state");
+    for _ in 0..20 {
+        s.frame();
+    }
+    assert_eq!(s.monitor.status().state, State::Ok);
+    let mut out = Vec::new();
+    let weak = CrossLoad {
+        loads_nm: [50.0, 80.0],
+        peak: 2.0,
+        z: SUSPECT_Z - 4.0,
+    };
+    s.monitor.set_suspect_baseline(Some(weak), &mut out);
+    assert_eq!(s.monitor.status().state, State::Ok);
+    assert!(out.is_empty(), "{out:?}");
+    let strong = CrossLoad { z: 47.7, ..weak };
+    s.monitor.set_suspect_baseline(Some(strong), &mut out);
+    let st = s.monitor.status();
+    assert_eq!(st.state, State::NotOk);
+    assert!(
+        st.reason.starts_with(
+            "baseline suspect: the templates learnt at 50.0 and 80.0 N·m differ by a crack's signature (z 47.7, setpoint 8)"
+        ),
+        "{}",
+        st.reason
+    );
+    assert!(
+        out.iter()
+            .any(|e| matches!(e, Event::Change(c) if c.state == State::NotOk)),
+        "a state change is emitted: {out:?}"
+    );
+    // Frames keep being judged; the evidence keeps the state NOT_OK.
+    for _ in 0..20 {
+        s.frame();
+    }
+    assert_eq!(s.monitor.status().state, State::NotOk);
+}

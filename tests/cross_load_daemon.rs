@@ -1,0 +1,121 @@
+//! The daemons with a crack present before the detector starts: the detector learns it
+//! as healthy at 50 N·m (nothing at one load can tell it from the gear's own errors),
+//! then learns 80 N·m, compares the two baselines (`detect::cross_load`) and reads
+//! NOT_OK "baseline suspect" instead of OK. Real binaries, isolated iceoryx2 prefix,
+//! every process stopped.
+
+mod common;
+
+use common::procs::{detector, gearctl_px, prefix, sim};
+use std::time::{Duration, Instant};
+
+fn ctl(px: &str, args: &[&str]) {
+    let out = gearctl_px(px, args);
+    assert!(
+        out.status.success(),
+        "gearctl {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Waits until `needle` is in the detector's log `want` times.
+fn wait_log(det: &common::procs::Proc, needle: &str, want: usize, within: Duration) {
+    let t0 = Instant::now();
+    while det.log().matches(needle).count() < want {
+        assert!(
+            t0.elapsed() < within,
+            "{needle:?} not {want} times within {within:?}: {}",
+            det.log()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Starts a simulator (with the crack of `depth_mm` injected before the detector
+/// starts, if any) and a detector, lets the detector learn at 50 N·m and then at 80,
+/// and waits until it has compared the two baselines. Returns the detector's log, the
+/// status JSON and the alarm log.
+fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String) {
+    let px = prefix();
+    let dir = std::env::temp_dir().join(format!("gearwatch-crossload-{px}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (log, base) = (dir.join("alarms.jsonl"), dir.join("baseline.json"));
+    let long = Duration::from_secs(300);
+    let _s = sim(&px, &["--machine", "m1", "--pace", "max"]);
+    if let Some(q) = depth_mm {
+        ctl(&px, &["inject", "--machine", "m1", "--depth-mm", q]);
+    }
+    let det = detector(
+        &px,
+        &[
+            "--machine",
+            "m1",
+            "--alarm-log",
+            log.to_str().unwrap(),
+            "--baseline",
+            base.to_str().unwrap(),
+        ],
+    );
+    wait_log(&det, "baseline saved to", 1, long);
+    ctl(&px, &["inject", "--machine", "m1", "--load-nm", "80"]);
+    wait_log(&det, "baseline saved to", 2, long);
+    wait_log(&det, "baselines of two loads compared", 1, long);
+    // The state follows within a few frames.
+    let t0 = Instant::now();
+    let status = loop {
+        let out = gearctl_px(&px, &["status", "--machine", "m1", "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+        let reason = v["detector"]["reason"].as_str().unwrap_or("").to_string();
+        let settled = !reason.starts_with("learning") && !reason.starts_with("reference");
+        if (settled && t0.elapsed() > Duration::from_secs(2))
+            || t0.elapsed() > Duration::from_secs(60)
+        {
+            break v;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let alarms = std::fs::read_to_string(&log).unwrap_or_default();
+    let text = det.log();
+    let _ = std::fs::remove_dir_all(&dir);
+    (text, status, alarms)
+}
+
+/// The z the detector logged for its comparison.
+fn logged_z(log: &str) -> f64 {
+    let line = log
+        .lines()
+        .find(|l| l.contains("baselines of two loads compared"))
+        .expect("comparison logged");
+    line.split("z=")
+        .nth(1)
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no z in {line:?}"))
+}
+
+#[test]
+fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
+    let (log, status, alarms) = learn_two_loads(Some("2.57"));
+    let d = &status["detector"];
+    let reason = d["reason"].as_str().unwrap_or("");
+    println!(
+        "2.57 mm present while learning: z {:.1}: {reason}",
+        logged_z(&log)
+    );
+    assert_eq!(d["state"], "NOT_OK", "{status}\n{log}");
+    assert!(reason.starts_with("baseline suspect"), "{status}\n{log}");
+    assert!(
+        alarms.lines().any(|l| l.contains("baseline suspect")),
+        "the state change is in the alarm log: {alarms}"
+    );
+}
+
+#[test]
+fn a_healthy_gear_learnt_at_two_loads_stays_ok() {
+    let (log, status, alarms) = learn_two_loads(None);
+    let z = logged_z(&log);
+    println!("healthy: z {z:.1}");
+    assert!(z < gearwatch::detect::cross_load::SUSPECT_Z, "{log}");
+    assert_eq!(status["detector"]["state"], "OK", "{status}\n{log}");
+    assert!(!alarms.contains("baseline suspect"), "{alarms}");
+}
