@@ -6,11 +6,8 @@
 //!   to OK;
 //! - sequence gaps and rewinds and one-frame speed glitches, likewise, each named in the
 //!   reason (its size, the sequence numbers, the speed). Both checks stop at the return
-//!   to OK: this replayed stream repeats one hunting period, noise included, so the
-//!   baseline it learns has a null spread of only the template's fit error, and the
-//!   first judged revolutions after the averages restart can alarm on healthy data.
-//!   Restarts with the real simulator's stream, fresh noise, are in tests/faults.rs
-//!   and in the soak (tools/soak.sh).
+//!   to OK; what the judged revolutions after a restart do is checked on the real
+//!   simulator's stream in tests/faults.rs and in the soak (tools/soak.sh).
 //! - simulator control requests with any field NaN, infinite, negative or huge and any
 //!   kind: a refused one names its field and leaves the machine exactly as it was, and
 //!   whatever is accepted is finite;
