@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::procs::{detector, gearctl_px, prefix, sim};
+use common::procs::{ctl, detector, gearctl_px, prefix, sim};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -41,15 +41,6 @@ fn wait_state(p: &Path, after: usize, states: &[&str], within: Duration) -> usiz
     }
 }
 
-fn ctl(px: &str, args: &[&str]) {
-    let out = gearctl_px(px, args);
-    assert!(
-        out.status.success(),
-        "gearctl {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 fn points(base: &Path) -> Vec<f64> {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(base).unwrap()).unwrap();
@@ -64,21 +55,6 @@ fn points(base: &Path) -> Vec<f64> {
 /// How often `needle` is in the detector's log.
 fn count(det: &common::procs::Proc, needle: &str) -> usize {
     det.log().matches(needle).count()
-}
-
-/// Waits until `needle` is in the detector's log `want` times (panics after `within`,
-/// showing the log). The test steps on the detector's own words, not on counts of
-/// state-change lines: a sequence gap adds a NOT_OK/OK pair at any time.
-fn wait_log(det: &common::procs::Proc, needle: &str, want: usize, within: Duration) {
-    let t0 = Instant::now();
-    while count(det, needle) < want {
-        assert!(
-            t0.elapsed() < within,
-            "{needle:?} not {want} times within {within:?}: {}",
-            det.log()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
 }
 
 const SAVED: &str = "baseline saved to";
@@ -100,23 +76,18 @@ fn known_operating_points_are_restored_not_relearnt() {
     let long = Duration::from_secs(300);
     let mut det = detector(&px, &args);
     let _s = sim(&px, &["--machine", "m1", "--pace", "max"]);
-    wait_log(&det, SAVED, 1, long);
+    det.wait_log(SAVED, 1, long);
     assert_eq!(points(&base).len(), 1, "the first point is learnt");
 
     // A new point: learnt, and added to the file.
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1100"]);
-    wait_log(&det, SAVED, 2, long);
+    det.wait_log(SAVED, 2, long);
     let p = points(&base);
     assert!(p.len() == 2 && (p[1] / 1100.0 - 1.0).abs() < 0.01, "{p:?}");
 
     // Back to the first: restored at once, not relearnt; and it still judges.
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1000"]);
-    wait_log(
-        &det,
-        "baseline learnt earlier in this run restored",
-        1,
-        long,
-    );
+    det.wait_log("baseline learnt earlier in this run restored", 1, long);
     let n = lines(&log).len();
     ctl(&px, &["inject", "--machine", "m1", "--depth-mm", "3.2"]);
     let n = wait_state(&log, n, &["ALERT", "DANGER"], Duration::from_secs(60));
@@ -137,7 +108,7 @@ fn known_operating_points_are_restored_not_relearnt() {
     ctl(&px, &["inject", "--machine", "m1", "--speed-rpm", "1100"]);
     let n = lines(&log).len();
     let det2 = detector(&px, &args);
-    wait_log(&det2, "baseline restored from", 1, long);
+    det2.wait_log("baseline restored from", 1, long);
     wait_state(&log, n, &["OK"], long);
     assert_eq!(
         count(&det2, SAVED),

@@ -6,30 +6,8 @@
 
 mod common;
 
-use common::procs::{detector, gearctl_px, prefix, sim};
+use common::procs::{ctl, detector, gearctl_px, prefix, sim};
 use std::time::{Duration, Instant};
-
-fn ctl(px: &str, args: &[&str]) {
-    let out = gearctl_px(px, args);
-    assert!(
-        out.status.success(),
-        "gearctl {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// Waits until `needle` is in the detector's log `want` times.
-fn wait_log(det: &common::procs::Proc, needle: &str, want: usize, within: Duration) {
-    let t0 = Instant::now();
-    while det.log().matches(needle).count() < want {
-        assert!(
-            t0.elapsed() < within,
-            "{needle:?} not {want} times within {within:?}: {}",
-            det.log()
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
 
 /// Starts a simulator (with the crack of `depth_mm` injected before the detector
 /// starts, if any) and a detector, lets the detector learn at 50 N·m and then at 80,
@@ -56,10 +34,10 @@ fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String
             base.to_str().unwrap(),
         ],
     );
-    wait_log(&det, "baseline saved to", 1, long);
+    det.wait_log("baseline saved to", 1, long);
     ctl(&px, &["inject", "--machine", "m1", "--load-nm", "80"]);
-    wait_log(&det, "baseline saved to", 2, long);
-    wait_log(&det, "baselines of two loads compared", 1, long);
+    det.wait_log("baseline saved to", 2, long);
+    det.wait_log("baselines of two loads compared", 1, long);
     // The state follows within a few frames.
     let t0 = Instant::now();
     let status = loop {

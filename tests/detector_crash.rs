@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::procs::{detector, gearctl_child_to, gearctl_px, prefix, sim};
+use common::procs::{ctl, detector, gearctl_child_to, gearctl_px, prefix, sim};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -48,15 +48,6 @@ fn wait_line(
 
 fn state_is(states: &'static [&'static str]) -> impl Fn(&serde_json::Value) -> bool {
     move |v| v["event"] == "state_change" && states.iter().any(|s| v["state"] == *s)
-}
-
-fn ctl(px: &str, args: &[&str]) {
-    let out = gearctl_px(px, args);
-    assert!(
-        out.status.success(),
-        "gearctl {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 #[test]

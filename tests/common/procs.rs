@@ -82,6 +82,33 @@ pub fn sim(prefix: &str, args: &[&str]) -> Proc {
     spawn(env!("CARGO_BIN_EXE_gearwatch-sim"), "sim", prefix, args)
 }
 
+/// Runs `gearctl` under `prefix` and asserts it succeeded (its stderr in the message).
+pub fn ctl(prefix: &str, args: &[&str]) {
+    let out = gearctl_px(prefix, args);
+    assert!(
+        out.status.success(),
+        "gearctl {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+impl Proc {
+    /// Waits until `needle` is in the process's log `want` times (panics after `within`,
+    /// showing the log). Tests step on a daemon's own words rather than on counts of
+    /// state-change lines: a sequence gap adds a NOT_OK/OK pair at any time.
+    pub fn wait_log(&self, needle: &str, want: usize, within: Duration) {
+        let t0 = Instant::now();
+        while self.log().matches(needle).count() < want {
+            assert!(
+                t0.elapsed() < within,
+                "{needle:?} not {want} times within {within:?}: {}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
 pub fn gearctl_px(prefix: &str, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_gearctl"))
         .args(args)
