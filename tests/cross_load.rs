@@ -71,6 +71,14 @@ fn a_crack_present_while_learning_shows_between_two_loads() {
         "2.57 mm crack present while learning not seen: z {:.1} (setpoint {SUSPECT_Z})",
         cracked.z
     );
+    // The depth from the difference, scaled to the reference's load: the range holds
+    // the truth, and nothing is estimated for the healthy gear.
+    assert!(healthy.depth_range_mm.is_none());
+    let [lo, hi] = cracked.depth_range_mm.expect("a range for the crack");
+    assert!(
+        lo <= 2.57 && 2.57 <= hi,
+        "range {lo:.2}-{hi:.2} mm for 2.57 mm"
+    );
 }
 
 /// The monitor past learning reads NOT_OK with the evidence once it is told its
@@ -90,11 +98,18 @@ fn suspect_baselines_turn_no_crack_indication_into_not_ok() {
         loads_nm: [50.0, 80.0],
         peak: 2.0,
         z: SUSPECT_Z - 4.0,
+        depth_mm: None,
+        depth_range_mm: None,
     };
     s.monitor.set_suspect_baseline(Some(weak), &mut out);
     assert_eq!(s.monitor.status().state, State::Ok);
     assert!(out.is_empty(), "{out:?}");
-    let strong = CrossLoad { z: 47.7, ..weak };
+    let strong = CrossLoad {
+        z: 47.7,
+        depth_mm: Some(2.6),
+        depth_range_mm: Some([1.9, 4.1]),
+        ..weak
+    };
     s.monitor.set_suspect_baseline(Some(strong), &mut out);
     let st = s.monitor.status();
     assert_eq!(st.state, State::NotOk);

@@ -45,6 +45,12 @@ pub struct CrossLoad {
     pub peak: f64,
     /// That peak against the spread over lags.
     pub z: f64,
+    /// The depth (mm) whose model signature at the reference's load has the crack's
+    /// amplitude there (the peak times load / load step) at the assumed geometry, and
+    /// the range over the reference's geometries within ±2 spreads; None when no crack
+    /// is indicated.
+    pub depth_mm: Option<f64>,
+    pub depth_range_mm: Option<[f64; 2]>,
 }
 
 impl CrossLoad {
@@ -109,10 +115,25 @@ pub fn compare(a: &Baseline, b: &Baseline, r: &Reference) -> Option<CrossLoad> {
     } else {
         0.0
     };
+    // The crack's part of a template is proportional to the load: at the reference's
+    // load it is the difference scaled by load / step, comparable with the reference's
+    // matched severity sweep.
+    let gain = r.load_nm / (hi.load_nm - lo.load_nm);
+    let suspect = z >= SUSPECT_Z;
+    let depth_mm = suspect
+        .then(|| r.depth_for_matched(peak * gain))
+        .flatten()
+        .map(|q| q * 1e3);
+    let depth_range_mm = suspect.then(|| {
+        let [a, b] = r.depth_range(peak * gain, spread * gain);
+        [a * 1e3, b * 1e3]
+    });
     Some(CrossLoad {
         loads_nm: [lo.load_nm, hi.load_nm],
         peak,
         z,
+        depth_mm,
+        depth_range_mm,
     })
 }
 

@@ -102,6 +102,7 @@ pub enum Reason {
         loads_nm: [f64; 2],
         z: f64,
         setpoint: f64,
+        depth_range_mm: Option<[f64; 2]>,
     },
     /// Judging, nothing found.
     NoCrackIndication,
@@ -187,10 +188,17 @@ impl fmt::Display for Reason {
                 loads_nm: [a, b],
                 z,
                 setpoint,
-            } => write!(
-                f,
-                "baseline suspect: the templates learnt at {a:.1} and {b:.1} N·m differ by a crack's signature (z {z:.1}, setpoint {setpoint}); a crack was probably present while learning: inspect the gear, then relearn (remove the --baseline file)"
-            ),
+                depth_range_mm,
+            } => {
+                write!(
+                    f,
+                    "baseline suspect: the templates learnt at {a:.1} and {b:.1} N·m differ by a crack's signature (z {z:.1}, setpoint {setpoint}); a crack was probably present while learning"
+                )?;
+                if let Some([lo, hi]) = depth_range_mm {
+                    write!(f, " ({lo:.2}-{hi:.2} mm deep)")?;
+                }
+                f.write_str(": inspect the gear, then relearn (remove the --baseline file)")
+            }
             Reason::NoCrackIndication => f.write_str("no crack indication"),
             Reason::Alarm {
                 cause,

@@ -598,6 +598,7 @@ impl Monitor {
                     loads_nm: e.loads_nm,
                     z: e.z,
                     setpoint: SUSPECT_Z,
+                    depth_range_mm: e.depth_range_mm,
                 },
             ),
             None => (State::Ok, Reason::NoCrackIndication),
