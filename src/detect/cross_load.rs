@@ -32,8 +32,9 @@ pub const MIN_LOAD_STEP: f64 = 0.2;
 /// with the speed (resonances), which the difference would then keep.
 pub const MAX_SPEED_MISMATCH: f64 = 0.01;
 
-/// z at and above which the pair of baselines is taken to hold a crack. The healthy
-/// default plant gave z 3.5 at 20 dB; see `tests/cross_load.rs` for the measured values.
+/// z at and above which the pair of baselines is taken to hold a crack. Healthy gears
+/// gave z 2.5–4.0 (three plants, 1000 and 1800 rpm, 10 and 20 dB, offline and live),
+/// 1.28 mm z 16, 2.57 mm z 18–48: docs/detector.md, `tests/cross_load.rs`.
 pub const SUSPECT_Z: f64 = 8.0;
 
 /// The evidence from one pair of baselines.
