@@ -82,12 +82,16 @@ fn a_crack_present_while_learning_shows_between_two_loads() {
 }
 
 /// The monitor past learning reads NOT_OK with the evidence once it is told its
-/// baselines hold a crack's signature; evidence under the setpoint changes nothing.
+/// baselines hold a crack's signature, ALERT when the evidence is strong and DANGER when
+/// the lower end of its depth range passes the setpoint; evidence under the suspect
+/// setpoint changes nothing. The records carry the evidence's depth.
 #[test]
-fn suspect_baselines_turn_no_crack_indication_into_not_ok() {
+fn suspect_baselines_turn_no_crack_indication_into_not_ok_or_an_alarm() {
     use gearwatch::bench::steady::SteadyMonitor;
+    use gearwatch::detect::cross_load::ALERT_Z;
     use gearwatch::detect::{Event, State};
     let cfg = Config::embedded();
+    let danger_mm = cfg.detector.danger_depth_mm;
     let mut s = SteadyMonitor::new(&cfg, 1024).expect("steady state");
     for _ in 0..20 {
         s.frame();
@@ -104,6 +108,48 @@ fn suspect_baselines_turn_no_crack_indication_into_not_ok() {
     s.monitor.set_suspect_baseline(Some(weak), &mut out);
     assert_eq!(s.monitor.status().state, State::Ok);
     assert!(out.is_empty(), "{out:?}");
+    let changes = |out: &mut Vec<Event>| -> Vec<_> {
+        out.drain(..)
+            .filter_map(|e| match e {
+                Event::Change(c) => Some(c),
+                _ => None,
+            })
+            .collect()
+    };
+    // Between the two setpoints: NOT_OK with the reason and the depth range.
+    let moderate = CrossLoad {
+        z: (SUSPECT_Z + ALERT_Z) / 2.0,
+        depth_mm: Some(1.2),
+        depth_range_mm: Some([0.8, 2.7]),
+        ..weak
+    };
+    s.monitor.set_suspect_baseline(Some(moderate), &mut out);
+    let st = s.monitor.status();
+    assert_eq!(st.state, State::NotOk);
+    assert!(
+        st.reason.starts_with(&format!(
+            "baseline suspect: the templates learnt at 50.0 and 80.0 N·m differ by a crack's signature (z {:.1}; suspect from {SUSPECT_Z}, ALERT from {ALERT_Z})",
+            moderate.z
+        )),
+        "{}",
+        st.reason
+    );
+    assert!(st.reason.contains("(0.80-2.70 mm deep)"), "{}", st.reason);
+    let c = changes(&mut out);
+    assert!(
+        c.iter().any(|c| c.state == State::NotOk
+            && c.estimated_depth_mm == Some(1.2)
+            && c.depth_range_mm == Some([0.8, 2.7])),
+        "a state change with the evidence's depth: {c:?}"
+    );
+    // Frames keep being judged; the evidence keeps the state, and its depth is reported.
+    for _ in 0..20 {
+        s.frame();
+    }
+    let st = s.monitor.status();
+    assert_eq!(st.state, State::NotOk);
+    assert_eq!(st.indicators.estimated_depth_mm, Some(1.2));
+    // Strong evidence: ALERT; its record carries the depth.
     let strong = CrossLoad {
         z: 47.7,
         depth_mm: Some(2.6),
@@ -111,23 +157,27 @@ fn suspect_baselines_turn_no_crack_indication_into_not_ok() {
         ..weak
     };
     s.monitor.set_suspect_baseline(Some(strong), &mut out);
-    let st = s.monitor.status();
-    assert_eq!(st.state, State::NotOk);
+    assert_eq!(s.monitor.status().state, State::Alert);
+    let c = changes(&mut out);
     assert!(
-        st.reason.starts_with(
-            "baseline suspect: the templates learnt at 50.0 and 80.0 N·m differ by a crack's signature (z 47.7, setpoint 8)"
-        ),
-        "{}",
-        st.reason
+        c.iter().any(|c| c.state == State::Alert
+            && c.estimated_depth_mm == Some(2.6)
+            && c.depth_range_mm == Some([1.9, 4.1])),
+        "{c:?}"
     );
-    assert!(
-        out.iter()
-            .any(|e| matches!(e, Event::Change(c) if c.state == State::NotOk)),
-        "a state change is emitted: {out:?}"
-    );
-    // Frames keep being judged; the evidence keeps the state NOT_OK.
-    for _ in 0..20 {
+    // An acknowledgement does not clear it: the baselines still hold the crack.
+    s.monitor.acknowledge(&mut out);
+    for _ in 0..40 {
         s.frame();
     }
-    assert_eq!(s.monitor.status().state, State::NotOk);
+    assert_eq!(s.monitor.status().state, State::Alert);
+    // A range whose lower end passes the DANGER setpoint: DANGER.
+    let deep = CrossLoad {
+        z: 80.0,
+        depth_mm: Some(3.8),
+        depth_range_mm: Some([danger_mm + 0.1, 5.5]),
+        ..weak
+    };
+    s.monitor.set_suspect_baseline(Some(deep), &mut out);
+    assert_eq!(s.monitor.status().state, State::Danger);
 }

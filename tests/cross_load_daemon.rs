@@ -1,7 +1,7 @@
 //! The daemons with a crack present before the detector starts: the detector learns it
 //! as healthy at 50 N·m (nothing at one load can tell it from the gear's own errors),
 //! then learns 80 N·m, compares the two baselines (`detect::cross_load`) and reads
-//! NOT_OK "baseline suspect" instead of OK. Real binaries, isolated iceoryx2 prefix,
+//! ALERT "baseline suspect" (strong evidence) instead of OK. Real binaries, isolated iceoryx2 prefix,
 //! every process stopped.
 
 mod common;
@@ -80,12 +80,21 @@ fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
         "2.57 mm present while learning: z {:.1}: {reason}",
         logged_z(&log)
     );
-    assert_eq!(d["state"], "NOT_OK", "{status}\n{log}");
+    // The evidence is strong (z about 45 against the ALERT setpoint of 16): ALERT, with
+    // the evidence's depth in the alarm record.
+    assert_eq!(d["state"], "ALERT", "{status}\n{log}");
     assert!(reason.starts_with("baseline suspect"), "{status}\n{log}");
-    assert!(
-        alarms.lines().any(|l| l.contains("baseline suspect")),
-        "the state change is in the alarm log: {alarms}"
-    );
+    let rec: serde_json::Value = alarms
+        .lines()
+        .filter(|l| l.contains("baseline suspect"))
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| panic!("the state change is in the alarm log: {alarms}"));
+    assert_eq!(rec["state"], "ALERT", "{rec}");
+    let q = rec["estimated_depth_mm"].as_f64().expect("an estimate");
+    let r = &rec["depth_range_mm"];
+    let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+    println!("alarm record: {q:.2} mm ({lo:.2}-{hi:.2})");
+    assert!(lo <= 2.57 && 2.57 <= hi, "{rec}");
 }
 
 #[test]

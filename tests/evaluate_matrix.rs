@@ -67,7 +67,7 @@ fn both_methods_run_side_by_side() {
 fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
     let p = temp(
         "short",
-        "[defaults]\nhours = 0.0\nrevolutions = 20\ndepths_mm = [2.57]\n[[cell]]\nname = \"default\"\n[[cell]]\nname = \"fast\"\nspeed_rpm = 1800.0\nload_nm = 70.0\n[[cell]]\nname = \"geometry\"\ndirection_deg = 30.0\nposition_deg = 60.0\n",
+        "[defaults]\nhours = 0.0\nrevolutions = 20\ndepths_mm = [2.57]\n[[cell]]\nname = \"default\"\ncross_load_factor = 1.6\n[[cell]]\nname = \"fast\"\nspeed_rpm = 1800.0\nload_nm = 70.0\n[[cell]]\nname = \"geometry\"\ndirection_deg = 30.0\nposition_deg = 60.0\n",
     );
     let j = json(&["evaluate", "--matrix", p.to_str().unwrap(), "--json"]);
     let cells = j["cells"].as_array().unwrap();
@@ -88,6 +88,30 @@ fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
     }
     assert_eq!(j["summary"]["cells"], 3);
     assert_eq!(j["summary"]["cracked_cases"], cases);
+    // The cell with a second load compared its baselines, healthy and with the crack
+    // present from the start; the others did not.
+    let x = &cells[0]["evaluation"]["cross_load"];
+    let loads = x["loads_nm"].as_array().expect("the two loads");
+    assert!(loads[0].as_f64().unwrap() < loads[1].as_f64().unwrap(), "{x}");
+    assert!(x["healthy"]["z"].as_f64().is_some_and(f64::is_finite), "{x}");
+    assert!(x["healthy"]["depth_mm"].is_null());
+    let k = &x["cases"].as_array().unwrap()[0];
+    assert_eq!(k["depth_mm"], 2.57);
+    assert!(
+        ["OK", "NOT_OK", "ALERT", "DANGER"].contains(&k["state"].as_str().unwrap_or("")),
+        "{k}"
+    );
+    if let Some(r) = k["depth_range_mm"].as_array() {
+        let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+        assert!(lo <= hi, "cross-load range {lo}..{hi}");
+        assert_eq!(k["range_holds_truth"], lo <= 2.57 && 2.57 <= hi);
+    }
+    assert!(cells[1]["evaluation"]["cross_load"].is_null());
+    let sx = &j["summary"]["cross_load"];
+    assert_eq!(sx["cells"], 1);
+    assert_eq!(sx["cracked"], 1);
+    // One healthy comparison is too few for a fitted null.
+    assert!(sx["null"].is_null(), "{sx}");
     let _ = std::fs::remove_file(p);
 }
 
@@ -96,6 +120,12 @@ fn the_shipped_matrix_loads_and_every_cell_resolves() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/evaluate/matrix.toml");
     let m = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
     assert!(m.cells.len() >= 16, "{} cells", m.cells.len());
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/evaluate/cross-load-null.toml"
+    );
+    let m = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
+    assert!(m.cells.len() >= 20, "{} cells", m.cells.len());
 }
 
 #[test]

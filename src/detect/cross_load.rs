@@ -23,6 +23,7 @@
 use super::baseline::Baseline;
 use super::indicators::MatchedFilter;
 use super::reference::{Reference, order_filter};
+use super::state::State;
 
 /// Loads must differ by at least this fraction of the larger one: the crack's part of
 /// the difference is proportional to the step.
@@ -32,10 +33,19 @@ pub const MIN_LOAD_STEP: f64 = 0.2;
 /// with the speed (resonances), which the difference would then keep.
 pub const MAX_SPEED_MISMATCH: f64 = 0.01;
 
-/// z at and above which the pair of baselines is taken to hold a crack. Healthy gears
-/// gave z 2.5–4.0 (three plants, 1000 and 1800 rpm, 10 and 20 dB, offline and live),
-/// 1.28 mm z 16, 2.57 mm z 18–48: docs/detector.md, `tests/cross_load.rs`.
+/// z at and above which the pair of baselines is taken to hold a crack (NOT_OK "baseline
+/// suspect"). Its rate: a Gumbel law fitted to the healthy z of 20 comparisons over
+/// plants, speeds, loads and noise (`gearctl evaluate --matrix
+/// config/evaluate/cross-load-null.toml`: largest 4.05, location 2.93, scale 0.36) puts
+/// 8 at 8e-7 per healthy comparison, and a comparison runs once per baseline learnt.
+/// Cracks: 1.28 mm z 12–16, 2.57 mm z 18–48 at 20 dB (docs/detector.md).
 pub const SUSPECT_Z: f64 = 8.0;
+
+/// z at and above which the evidence is strong enough for an ALERT. The fitted null
+/// puts 16 at 2e-16 per comparison; the margin over [`SUSPECT_Z`] is for what 20
+/// healthy values cannot show, a tail heavier than the fit's (with twice the fitted
+/// scale 16 would still be 1e-8). See [`CrossLoad::state`].
+pub const ALERT_Z: f64 = 16.0;
 
 /// The evidence from one pair of baselines.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +68,23 @@ impl CrossLoad {
     /// True when the evidence says a crack was present while both were learnt.
     pub fn suspect(&self) -> bool {
         self.z >= SUSPECT_Z
+    }
+
+    /// The state this evidence calls for where the judge finds nothing: None below
+    /// [`SUSPECT_Z`]; NOT_OK ("baseline suspect") from it; ALERT from [`ALERT_Z`];
+    /// DANGER when, at ALERT strength, the lower end of the depth range is at or past
+    /// `danger_depth_mm` (as the judge's DANGER: on the range, not the estimate).
+    pub fn state(&self, danger_depth_mm: f64) -> Option<State> {
+        if !self.suspect() {
+            return None;
+        }
+        if self.z < ALERT_Z {
+            return Some(State::NotOk);
+        }
+        Some(match self.depth_range_mm {
+            Some([lo, _]) if lo >= danger_depth_mm => State::Danger,
+            _ => State::Alert,
+        })
     }
 }
 

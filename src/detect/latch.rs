@@ -101,7 +101,8 @@ pub enum Reason {
     SuspectBaseline {
         loads_nm: [f64; 2],
         z: f64,
-        setpoint: f64,
+        /// z from which the evidence makes the state NOT_OK, and ALERT.
+        setpoints: [f64; 2],
         depth_range_mm: Option<[f64; 2]>,
     },
     /// Judging, nothing found.
@@ -187,12 +188,12 @@ impl fmt::Display for Reason {
             Reason::SuspectBaseline {
                 loads_nm: [a, b],
                 z,
-                setpoint,
+                setpoints: [suspect, alert],
                 depth_range_mm,
             } => {
                 write!(
                     f,
-                    "baseline suspect: the templates learnt at {a:.1} and {b:.1} N·m differ by a crack's signature (z {z:.1}, setpoint {setpoint}); a crack was probably present while learning"
+                    "baseline suspect: the templates learnt at {a:.1} and {b:.1} N·m differ by a crack's signature (z {z:.1}; suspect from {suspect}, ALERT from {alert}); a crack was probably present while learning"
                 )?;
                 if let Some([lo, hi]) = depth_range_mm {
                     write!(f, " ({lo:.2}-{hi:.2} mm deep)")?;

@@ -23,7 +23,7 @@
 
 use super::baseline::Baseline;
 use super::baselines::serves;
-use super::cross_load::{CrossLoad, SUSPECT_Z};
+use super::cross_load::{ALERT_Z, CrossLoad, SUSPECT_Z};
 use super::frame_fault::FrameFault;
 use super::judge::{Judgement, Outcome};
 use super::latch::{AlarmCause, AlarmLatch, Interruption, Reason, Verdict};
@@ -322,7 +322,9 @@ impl Monitor {
 
     /// The owner of the baselines compared two loads' (`Baselines::cross_load`): with
     /// evidence of a crack learnt as healthy, a judgement of "nothing found" reads NOT_OK
-    /// with the evidence instead of OK. Alarms the judge raises still show as alarms.
+    /// with the evidence instead of OK, or ALERT / DANGER when the evidence is strong
+    /// ([`CrossLoad::state`]). An alarm the judge raises shows unless the evidence
+    /// calls for a higher level.
     pub fn set_suspect_baseline(&mut self, evidence: Option<CrossLoad>, out: &mut Vec<Event>) {
         let evidence = evidence.filter(CrossLoad::suspect);
         if self.suspect == evidence {
@@ -332,6 +334,7 @@ impl Monitor {
             tracing::warn!(machine = %self.machine, loads_nm = ?e.loads_nm, z = e.z, "baselines of two loads differ by a crack's signature");
         }
         self.suspect = evidence;
+        self.show_evidence_depth();
         self.emit_if_changed(out);
     }
 
@@ -532,7 +535,22 @@ impl Monitor {
         );
         self.thresholds = thresholds;
         self.last = ind;
+        self.show_evidence_depth();
         self.emit_if_changed(out);
+    }
+
+    /// While the state stands on the baselines' evidence (the judge finds nothing in
+    /// templates that hold the crack), the reports carry that evidence's depth and
+    /// range: a crack indicated always comes with an estimate.
+    fn show_evidence_depth(&mut self) {
+        if let (Reason::SuspectBaseline { .. }, Some(e)) = (self.effective().1, &self.suspect) {
+            if let Some(q) = e.depth_mm {
+                self.last.estimated_depth_mm = Some(q);
+            }
+            if let Some(r) = e.depth_range_mm {
+                self.last.depth_range_mm = Some(r);
+            }
+        }
     }
 
     /// The state now and why: the input's condition first, then the judgement's stage,
@@ -588,20 +606,26 @@ impl Monitor {
         if let Some(why) = resync {
             return (State::NotOk, Reason::Resynchronising(why));
         }
-        if let Some(latched) = self.latch.latched(c.clear_revolutions) {
-            return latched;
-        }
-        match &self.suspect {
-            Some(e) => (
-                State::NotOk,
+        let latched = self.latch.latched(c.clear_revolutions);
+        let suspect = self.suspect.as_ref().and_then(|e| {
+            let state = e.state(c.danger_depth_mm)?;
+            Some((
+                state,
                 Reason::SuspectBaseline {
                     loads_nm: e.loads_nm,
                     z: e.z,
-                    setpoint: SUSPECT_Z,
+                    setpoints: [SUSPECT_Z, ALERT_Z],
                     depth_range_mm: e.depth_range_mm,
                 },
-            ),
-            None => (State::Ok, Reason::NoCrackIndication),
+            ))
+        });
+        // The judge's latched alarm shows unless the baselines' evidence calls for a
+        // higher level.
+        match (latched, suspect) {
+            (Some(l), Some(s)) if severity(s.0) > severity(l.0) => s,
+            (Some(l), _) => l,
+            (None, Some(s)) => s,
+            (None, None) => (State::Ok, Reason::NoCrackIndication),
         }
     }
 
@@ -700,6 +724,17 @@ impl Monitor {
             indicators: self.last.clone(),
             acknowledged: self.latch.acknowledged(),
         }
+    }
+}
+
+/// Rank for choosing between the judge's alarm and the baselines' evidence: NOT_OK
+/// (no judgement to trust) above OK, below the alarms.
+fn severity(s: State) -> u8 {
+    match s {
+        State::Ok => 0,
+        State::NotOk => 1,
+        State::Alert => 2,
+        State::Danger => 3,
     }
 }
 

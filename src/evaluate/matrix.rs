@@ -4,9 +4,11 @@
 //! on all cores. Cell results and a summary over the grid: delays, estimates, whether the
 //! ranges hold the truth, their median width, false alarms and healthy hours.
 
+use super::cross_load::{self, NullTail};
 use super::{Evaluation, Settings, evaluate};
 use crate::config::Config;
-use crate::detect::Method;
+use crate::detect::cross_load::MIN_LOAD_STEP;
+use crate::detect::{Method, State};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -32,6 +34,9 @@ pub struct Condition {
     pub position_deg: Option<f64>,
     pub crack_width_mm: Option<f64>,
     pub end_depth_mm: Option<f64>,
+    /// Also learn at this multiple of the load, healthy and with each depth present
+    /// from the start, and compare the baselines (a crack present while learning).
+    pub cross_load_factor: Option<f64>,
     /// The detector's judgement (`[detector] method`); `gearctl evaluate --method both`
     /// runs every cell with each.
     pub method: Option<Method>,
@@ -116,6 +121,19 @@ impl Matrix {
         s.position_deg = pick(c.position_deg, d.position_deg).unwrap_or(s.position_deg);
         s.crack_width_mm = pick(c.crack_width_mm, d.crack_width_mm).or(s.crack_width_mm);
         s.end_depth_mm = pick(c.end_depth_mm, d.end_depth_mm).or(s.end_depth_mm);
+        s.cross_load_factor =
+            pick(c.cross_load_factor, d.cross_load_factor).or(s.cross_load_factor);
+        if let Some(k) = s.cross_load_factor
+            && !(k.is_finite() && k > 0.0 && (k - 1.0).abs() >= MIN_LOAD_STEP)
+        {
+            return Err(bad(
+                "cross_load_factor",
+                format!(
+                    "{k}: the second load must be > 0 and differ from the first by at least {:.0} %",
+                    MIN_LOAD_STEP * 100.0
+                ),
+            ));
+        }
         if let Some(v) = pick(c.speed_rpm, d.speed_rpm) {
             let [lo, hi] = cfg.detector.speed_range_rpm;
             if !(v.is_finite() && lo <= v && v <= hi) {
@@ -227,6 +245,71 @@ pub struct Summary {
     /// The same two by the GEV fits.
     pub gev_predicted_alarms_per_year_max: Option<f64>,
     pub gev_setpoint_factor_for_one_per_year_max: Option<f64>,
+    /// A crack present while learning, over the cells that checked it: the fitted null
+    /// of the healthy comparisons, and the cracked comparisons' outcomes.
+    pub cross_load: Option<CrossLoadSummary>,
+}
+
+/// The grid's cross-load checks (cells with `cross_load_factor`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CrossLoadSummary {
+    pub cells: usize,
+    pub healthy_suspect: usize,
+    pub null: Option<NullTail>,
+    pub cracked: usize,
+    /// Cracked comparisons whose evidence called for NOT_OK or more, and ALERT or more.
+    pub caught: usize,
+    pub alerted: usize,
+    /// Cracked comparisons of 2.57 mm or deeper left OK (learnt as healthy).
+    pub missed_from_2_57_mm: usize,
+    /// The smallest depth caught in every cell that ran it (None: none such).
+    pub smallest_depth_caught_everywhere_mm: Option<f64>,
+    pub range_holds_truth: usize,
+    pub ranges_reported: usize,
+}
+
+/// Summarises the cross-load checks of `evs` (None when none ran).
+fn summarize_cross_load(evs: &[&Evaluation]) -> Option<CrossLoadSummary> {
+    let checks: Vec<_> = evs.iter().filter_map(|e| e.cross_load.as_ref()).collect();
+    if checks.is_empty() {
+        return None;
+    }
+    let healthy: Vec<f64> = checks.iter().map(|c| c.healthy.z).collect();
+    let cases: Vec<_> = checks.iter().flat_map(|c| c.cases.iter()).collect();
+    let caught = |c: &cross_load::Comparison| c.state != State::Ok;
+    let mut depths: Vec<f64> = cases.iter().filter_map(|c| c.depth_mm).collect();
+    depths.sort_by(f64::total_cmp);
+    depths.dedup();
+    let smallest = depths.into_iter().find(|q| {
+        cases
+            .iter()
+            .filter(|c| c.depth_mm == Some(*q))
+            .all(|c| caught(c))
+    });
+    Some(CrossLoadSummary {
+        cells: checks.len(),
+        healthy_suspect: checks.iter().filter(|c| c.healthy.state != State::Ok).count(),
+        null: cross_load::null_tail(&healthy),
+        cracked: cases.len(),
+        caught: cases.iter().filter(|c| caught(c)).count(),
+        alerted: cases
+            .iter()
+            .filter(|c| matches!(c.state, State::Alert | State::Danger))
+            .count(),
+        missed_from_2_57_mm: cases
+            .iter()
+            .filter(|c| c.depth_mm.is_some_and(|q| q >= 2.57) && c.state == State::Ok)
+            .count(),
+        smallest_depth_caught_everywhere_mm: smallest,
+        range_holds_truth: cases
+            .iter()
+            .filter(|c| c.range_holds_truth == Some(true))
+            .count(),
+        ranges_reported: cases
+            .iter()
+            .filter(|c| c.range_holds_truth.is_some())
+            .count(),
+    })
 }
 
 /// Runs every cell on `threads` threads, once with each of `methods` (empty: the
@@ -372,6 +455,7 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
         gev_setpoint_factor_for_one_per_year_max: largest(&rules, |r| {
             r.gev_setpoint_factor_for_one_per_year
         }),
+        cross_load: summarize_cross_load(&evs),
     }
 }
 
@@ -417,6 +501,10 @@ mod tests {
                 "plant_scale",
             ),
             ("[[cell]]\nname = \"x\"\ndepths_mm = [0.0]\n", "depths_mm"),
+            (
+                "[[cell]]\nname = \"x\"\ncross_load_factor = 1.1\n",
+                "cross_load_factor",
+            ),
             (
                 "[[cell]]\nname = \"x\"\ndepths_mm = [9.0]\ndirection_deg = 80.0\n",
                 "depths_mm",

@@ -5,6 +5,7 @@
 //! [`matrix`]: a grid of conditions (plants, operating points, noise, crack geometry)
 //! evaluated in one run.
 
+pub mod cross_load;
 pub mod matrix;
 pub mod tail;
 
@@ -36,6 +37,10 @@ pub struct Settings {
     pub position_deg: f64,
     pub crack_width_mm: Option<f64>,
     pub end_depth_mm: Option<f64>,
+    /// With a value: also learn baselines at this multiple of the load, healthy and
+    /// with each depth present from the start, and compare them as the daemon does
+    /// (a crack present while learning; model judge only). None: skipped.
+    pub cross_load_factor: Option<f64>,
 }
 
 impl Settings {
@@ -65,6 +70,7 @@ impl Default for Settings {
             position_deg: DEFAULT_POSITION_DEG,
             crack_width_mm: None,
             end_depth_mm: None,
+            cross_load_factor: None,
         }
     }
 }
@@ -114,6 +120,9 @@ pub struct Evaluation {
     /// The setpoints the healthy run's tails call for, for one alarm per year per
     /// statistic (None without healthy hours).
     pub derived_setpoints: Option<tail::DerivedSetpoints>,
+    /// The check of a crack present while learning, with a second load (None unless
+    /// asked for, and for the classic judge).
+    pub cross_load: Option<cross_load::CrossLoadEval>,
 }
 
 /// Runs the evaluation; `log` receives one progress line per step.
@@ -324,6 +333,17 @@ pub fn evaluate(
         relearn.join(", ")
     ));
     let derived = (!healthy_tail.is_empty()).then(|| tail::derive(&healthy_tail, method.slow()));
+    let cross_load = match (s.cross_load_factor, baseline) {
+        (Some(k), Some(b)) => Some(cross_load::evaluate(
+            &setup,
+            s,
+            b,
+            k,
+            cfg.detector.danger_depth_mm,
+            log,
+        )?),
+        _ => None,
+    };
     Ok(Evaluation {
         method,
         snr_db: s.snr_db,
@@ -338,5 +358,6 @@ pub fn evaluate(
         healthy_tail,
         derived_setpoints: derived,
         healthy_alarm_tail: healthy_rule_tail,
+        cross_load,
     })
 }

@@ -59,6 +59,11 @@ pub struct EvaluateArgs {
     /// Depth at the crack's end (mm; with a width, 0 = parabolic to nothing)
     #[arg(long = "end-depth-mm", allow_negative_numbers = true)]
     end_depth_mm: Option<f64>,
+    /// Also learn baselines at this multiple of the load, healthy and with each depth
+    /// present from the start, and compare them as the detector does (a crack present
+    /// while learning; model judge) [default: skipped]
+    #[arg(long = "cross-load-factor", allow_negative_numbers = true)]
+    cross_load_factor: Option<f64>,
     /// A TOML grid of conditions (`[defaults]` and `[[cell]]` tables with the keys of
     /// these flags in snake case, e.g. config/evaluate/matrix.toml); the flags above
     /// then act as defaults under the file's.
@@ -95,6 +100,7 @@ impl EvaluateArgs {
             position_deg: self.position_deg,
             crack_width_mm: self.crack_width_mm,
             end_depth_mm: self.end_depth_mm,
+            cross_load_factor: self.cross_load_factor,
             method: match self.method.as_deref() {
                 Some("classic") => Some(Method::Classic),
                 Some("model") => Some(Method::Model),

@@ -3,7 +3,7 @@
 //! by side first.
 
 use gearwatch::detect::Method;
-use gearwatch::evaluate::matrix::{CellResult, Summary};
+use gearwatch::evaluate::matrix::{CellResult, CrossLoadSummary, Summary};
 
 fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
     v.filter(|x| x.is_finite()).map_or("-".into(), f)
@@ -156,4 +156,70 @@ fn print_one(results: &[&CellResult], s: &Summary) {
             "{v:.2}"
         ))
     );
+    if let Some(x) = &s.cross_load {
+        println!();
+        print_cross_load(results, x);
+    }
+}
+
+/// A crack present while learning: per cell the healthy comparison's z, then per depth
+/// the z, the state the evidence calls for and the depth range; then the grid's null.
+fn print_cross_load(results: &[&CellResult], x: &CrossLoadSummary) {
+    println!("a crack present while learning (baselines at two loads compared):");
+    println!(
+        "{:<22} {:>13} {:>9} {:>7} {:>7} {:>13} {:>6}",
+        "cell", "loads N·m", "healthy z", "depth", "z", "range mm", "state"
+    );
+    for &r in results {
+        let Some(c) = r.evaluation.as_ref().and_then(|e| e.cross_load.as_ref()) else {
+            continue;
+        };
+        for (i, k) in c.cases.iter().enumerate() {
+            let first = i == 0;
+            println!(
+                "{:<22} {:>13} {:>9} {:>7} {:>7.1} {:>13} {:>6}",
+                if first { r.name.as_str() } else { "" },
+                if first {
+                    format!("{:.1}/{:.1}", c.loads_nm[0], c.loads_nm[1])
+                } else {
+                    String::new()
+                },
+                if first {
+                    format!("{:.1}", c.healthy.z)
+                } else {
+                    String::new()
+                },
+                opt(k.depth_mm, |v| format!("{v:.2}")),
+                k.z,
+                k.depth_range_mm
+                    .map_or("-".into(), |r| format!("{:.2}..{:.2}", r[0], r[1])),
+                k.state.as_str(),
+            );
+        }
+    }
+    println!(
+        "{} cells: {} healthy comparisons suspect; {} of {} cracked caught ({} at ALERT or more); {} of 2.57 mm or more left OK; smallest depth caught in every cell {}; range holds the truth in {} of {}",
+        x.cells,
+        x.healthy_suspect,
+        x.caught,
+        x.cracked,
+        x.alerted,
+        x.missed_from_2_57_mm,
+        opt(x.smallest_depth_caught_everywhere_mm, |v| format!("{v:.2} mm")),
+        x.range_holds_truth,
+        x.ranges_reported
+    );
+    if let Some(n) = &x.null {
+        println!(
+            "healthy null: {} comparisons, largest z {:.1}; Gumbel fit (location {:.2}, scale {:.2}) puts the suspect setpoint at {:.1e} and the ALERT setpoint at {:.1e} per comparison; z {:.1} for 1e-4, {:.1} for 1e-6",
+            n.comparisons,
+            n.largest_z,
+            n.location,
+            n.scale,
+            n.predicted_per_comparison[0],
+            n.predicted_per_comparison[1],
+            n.z_for_1e4,
+            n.z_for_1e6
+        );
+    }
 }
