@@ -101,6 +101,8 @@ fn suspect_baselines_turn_no_crack_indication_into_not_ok_or_an_alarm() {
     let weak = CrossLoad {
         loads_nm: [50.0, 80.0],
         peak: 2.0,
+        median: 0.1,
+        spread: 0.4,
         z: SUSPECT_Z - 4.0,
         depth_mm: None,
         depth_range_mm: None,
@@ -170,6 +172,9 @@ fn suspect_baselines_turn_no_crack_indication_into_not_ok_or_an_alarm() {
     for _ in 0..40 {
         s.frame();
     }
+    assert_eq!(s.monitor.status().state, State::Alert);
+    // Weaker evidence later (another pair of loads) does not replace it.
+    s.monitor.set_suspect_baseline(Some(moderate), &mut out);
     assert_eq!(s.monitor.status().state, State::Alert);
     // A range whose lower end passes the DANGER setpoint: DANGER.
     let deep = CrossLoad {

@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 /// Starts a simulator (with the crack of `depth_mm` injected before the detector
 /// starts, if any) and a detector, lets the detector learn at 50 N·m and then at 80,
 /// and waits until it has compared the two baselines. Returns the detector's log, the
-/// status JSON and the alarm log.
-fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String) {
+/// status JSON, the alarm log, and the status's baseline check after the first load.
+fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String, String) {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-crossload-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
@@ -35,6 +35,12 @@ fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String
         ],
     );
     det.wait_log("baseline saved to", 1, long);
+    let out = gearctl_px(&px, &["status", "--machine", "m1", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+    let first_check = v["detector"]["baseline_check"]
+        .as_str()
+        .unwrap_or("")
+        .to_string();
     ctl(&px, &["inject", "--machine", "m1", "--load-nm", "80"]);
     det.wait_log("baseline saved to", 2, long);
     det.wait_log("baselines of two loads compared", 1, long);
@@ -55,7 +61,7 @@ fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String
     let alarms = std::fs::read_to_string(&log).unwrap_or_default();
     let text = det.log();
     let _ = std::fs::remove_dir_all(&dir);
-    (text, status, alarms)
+    (text, status, alarms, first_check)
 }
 
 /// The z the detector logged for its comparison.
@@ -73,8 +79,10 @@ fn logged_z(log: &str) -> f64 {
 
 #[test]
 fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
-    let (log, status, alarms) = learn_two_loads(Some("2.57"));
+    let (log, status, alarms, _) = learn_two_loads(Some("2.57"));
     let d = &status["detector"];
+    let check = d["baseline_check"].as_str().unwrap_or("");
+    assert!(check.starts_with("crack signature between"), "{check}");
     let reason = d["reason"].as_str().unwrap_or("");
     println!(
         "2.57 mm present while learning: z {:.1}: {reason}",
@@ -99,7 +107,11 @@ fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
 
 #[test]
 fn a_healthy_gear_learnt_at_two_loads_stays_ok() {
-    let (log, status, alarms) = learn_two_loads(None);
+    let (log, status, alarms, first_check) = learn_two_loads(None);
+    // With one load learnt the status says the check could not be made yet.
+    assert!(first_check.starts_with("not checked"), "{first_check}");
+    let check = status["detector"]["baseline_check"].as_str().unwrap_or("");
+    assert!(check.starts_with("the baselines at"), "{check}");
     let z = logged_z(&log);
     println!("healthy: z {z:.1}");
     assert!(z < gearwatch::detect::cross_load::SUSPECT_Z, "{log}");

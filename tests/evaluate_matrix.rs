@@ -92,8 +92,14 @@ fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
     // present from the start; the others did not.
     let x = &cells[0]["evaluation"]["cross_load"];
     let loads = x["loads_nm"].as_array().expect("the two loads");
-    assert!(loads[0].as_f64().unwrap() < loads[1].as_f64().unwrap(), "{x}");
-    assert!(x["healthy"]["z"].as_f64().is_some_and(f64::is_finite), "{x}");
+    assert!(
+        loads[0].as_f64().unwrap() < loads[1].as_f64().unwrap(),
+        "{x}"
+    );
+    assert!(
+        x["healthy"]["z"].as_f64().is_some_and(f64::is_finite),
+        "{x}"
+    );
     assert!(x["healthy"]["depth_mm"].is_null());
     let k = &x["cases"].as_array().unwrap()[0];
     assert_eq!(k["depth_mm"], 2.57);

@@ -15,6 +15,7 @@ use super::worker::{Worker, take_finished};
 use super::{DaemonError, error_chain};
 use crate::config::Config;
 use crate::detect::baselines::{Baselines, Origin};
+use crate::detect::cross_load;
 use crate::detect::reference::{Reference, reference_for};
 use crate::detect::{Event, Monitor};
 use crate::fleet::frames::ZenohFrameSource;
@@ -84,6 +85,10 @@ pub struct Watch {
     unsaved: bool,
     /// Where the baseline in use came from (the status's `baseline_origin`).
     baseline_origin: Option<String>,
+    /// What the two-load check of the baselines found (the status's `baseline_check`).
+    baseline_check: Option<String>,
+    /// That check found a crack's signature (kept for the process's life).
+    baseline_suspect: bool,
 }
 
 /// The frame source `input` names; shared memory through `node`.
@@ -154,6 +159,8 @@ impl Watch {
             baselines,
             unsaved: false,
             baseline_origin: None,
+            baseline_check: None,
+            baseline_suspect: false,
         })
     }
 
@@ -369,20 +376,40 @@ impl Watch {
     /// gear, not the operating point); a restart with the same `--baseline` file finds
     /// it again once it runs at that speed.
     fn check_cross_load(&mut self) {
-        if self.baselines.len() < 2 {
-            return;
-        }
         let Some(r) = self.path.monitor.reference().cloned() else {
             return;
         };
-        let Some(e) = self.baselines.cross_load(&r) else {
+        let found = (self.baselines.len() >= 2)
+            .then(|| self.baselines.cross_load(&r))
+            .flatten();
+        let Some(e) = found else {
+            if !self.baseline_suspect {
+                self.baseline_check = Some(format!(
+                    "not checked at {:.0} rpm: no two baselines of this speed with loads at least {:.0} % apart, so a crack present while learning cannot be excluded yet",
+                    r.speed_rpm,
+                    cross_load::MIN_LOAD_STEP * 100.0
+                ));
+            }
             return;
         };
         tracing::info!(machine = %self.machine, loads_nm = ?e.loads_nm, z = e.z, "baselines of two loads compared");
+        let [a, b] = e.loads_nm;
         if e.suspect() {
+            self.baseline_suspect = true;
+            self.baseline_check = Some(format!(
+                "crack signature between the baselines at {a:.1} and {b:.1} N·m (z {:.1}, suspect from {})",
+                e.z,
+                cross_load::SUSPECT_Z
+            ));
             self.path
                 .monitor
                 .set_suspect_baseline(Some(e), &mut self.path.events);
+        } else if !self.baseline_suspect {
+            self.baseline_check = Some(format!(
+                "the baselines at {a:.1} and {b:.1} N·m agree (z {:.1}, suspect from {})",
+                e.z,
+                cross_load::SUSPECT_Z
+            ));
         }
     }
 
@@ -422,6 +449,7 @@ impl Watch {
             frames_rejected: self.path.rejected,
             frame_to_decision_us: self.path.frame_to_decision_us,
             baseline_origin: self.baseline_origin.clone(),
+            baseline_check: self.baseline_check.clone(),
             alarm_log_error: self.logs.alarm_trouble().0.map(str::to_string),
             alarm_lines_unwritten: self.logs.alarm_trouble().1 as u64,
         }

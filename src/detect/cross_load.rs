@@ -15,10 +15,10 @@
 //! The statistic: the two templates evaluated at one speed (midway between the
 //! baselines' points), differenced slot by slot and averaged over the slots, order
 //! filtered like the residual, then correlated with the model's crack signature at every
-//! lag. Its z is the largest correlation against the median and the MAD-based spread of
-//! the correlation over all lags: with no crack the difference holds only the two
-//! templates' learning noise, and the peak is the largest of about a thousand noise
-//! values (z ≈ 3–4).
+//! lag. Its z is the largest correlation against the median over the lags, in units of
+//! the MAD-based spread over the lags once the best-fitting signature is taken out:
+//! with no crack the difference holds only the two templates' learning noise, and the
+//! peak is the largest of about a thousand noise values (z ≈ 3–4).
 
 use super::baseline::Baseline;
 use super::indicators::MatchedFilter;
@@ -36,15 +36,16 @@ pub const MAX_SPEED_MISMATCH: f64 = 0.01;
 /// z at and above which the pair of baselines is taken to hold a crack (NOT_OK "baseline
 /// suspect"). Its rate: a Gumbel law fitted to the healthy z of 20 comparisons over
 /// plants, speeds, loads and noise (`gearctl evaluate --matrix
-/// config/evaluate/cross-load-null.toml`: largest 4.05, location 2.93, scale 0.36) puts
-/// 8 at 8e-7 per healthy comparison, and a comparison runs once per baseline learnt.
-/// Cracks: 1.28 mm z 12–16, 2.57 mm z 18–48 at 20 dB (docs/detector.md).
+/// config/evaluate/cross-load-null.toml`: largest 4.19, location 3.01, scale 0.39) puts
+/// 8 at 3e-6 per healthy comparison, and a comparison runs once per baseline learnt or
+/// restored. Cracks present while learning, at 20 dB: 1.28 mm z 8–16 in most cells,
+/// 2.57 mm z 30 and more (docs/detector.md).
 pub const SUSPECT_Z: f64 = 8.0;
 
 /// z at and above which the evidence is strong enough for an ALERT. The fitted null
-/// puts 16 at 2e-16 per comparison; the margin over [`SUSPECT_Z`] is for what 20
+/// puts 16 at 3e-15 per comparison; the margin over [`SUSPECT_Z`] is for what 20
 /// healthy values cannot show, a tail heavier than the fit's (with twice the fitted
-/// scale 16 would still be 1e-8). See [`CrossLoad::state`].
+/// scale 16 would still be 6e-8). See [`CrossLoad::state`].
 pub const ALERT_Z: f64 = 16.0;
 
 /// The evidence from one pair of baselines.
@@ -54,12 +55,15 @@ pub struct CrossLoad {
     pub loads_nm: [f64; 2],
     /// Largest correlation of the templates' difference with the crack signature (m/s²).
     pub peak: f64,
-    /// That peak against the spread over lags.
+    /// The correlation's median and MAD-based spread over all lags (m/s²).
+    pub median: f64,
+    pub spread: f64,
+    /// The peak against the spread over lags: (peak − median) / spread.
     pub z: f64,
     /// The depth (mm) whose model signature at the reference's load has the crack's
-    /// amplitude there (the peak times load / load step) at the assumed geometry, and
-    /// the range over the reference's geometries within ±2 spreads; None when no crack
-    /// is indicated.
+    /// amplitude there (the peak times load / load step) at the assumed geometry (past
+    /// the model's sweep, its end: a lower bound), and the range over the reference's
+    /// geometries within ±2 spreads; None when no crack is indicated.
     pub depth_mm: Option<f64>,
     pub depth_range_mm: Option<[f64; 2]>,
 }
@@ -136,7 +140,23 @@ pub fn compare(a: &Baseline, b: &Baseline, r: &Reference) -> Option<CrossLoad> {
     let peak = m.peak(&filtered);
     let mut lags: Vec<f64> = (0..lo.bins).map(|k| m.at_lag(k)).collect();
     let median = median_of(&mut lags);
-    let mut dev: Vec<f64> = lags.iter().map(|v| (v - median).abs()).collect();
+    // The noise's spread over the lags, with the best-fitting signature at the peak's
+    // lag taken out first: a strong crack's correlation away from its own lag (the
+    // signature's autocorrelation) would otherwise count as noise. At 2400 rpm it grew
+    // the plain spread fivefold with a 3.85 mm crack, and z stopped growing with the
+    // depth. (The slots' deviations from their mean were tried as the noise instead:
+    // they miss the slowly varying part that neighbouring slots share, and the healthy
+    // z rose to 5.3.)
+    let at = lags_peak_index(&m, lo.bins);
+    let mut auto = MatchedFilter::new(&r.signature);
+    auto.peak(&r.signature);
+    let r0 = auto.at_lag(0);
+    let gain_fit = if r0 > 0.0 { peak / r0 } else { 0.0 };
+    let mut cleaned: Vec<f64> = (0..lo.bins)
+        .map(|k| m.at_lag(k) - gain_fit * auto.at_lag((k + lo.bins - at) % lo.bins))
+        .collect();
+    let centre = median_of(&mut cleaned);
+    let mut dev: Vec<f64> = cleaned.iter().map(|v| (v - centre).abs()).collect();
     let spread = 1.4826 * median_of(&mut dev);
     let z = if spread > 0.0 {
         (peak - median) / spread
@@ -148,8 +168,11 @@ pub fn compare(a: &Baseline, b: &Baseline, r: &Reference) -> Option<CrossLoad> {
     // matched severity sweep.
     let gain = r.load_nm / (hi.load_nm - lo.load_nm);
     let suspect = z >= SUSPECT_Z;
+    // Past the sweep's end the amplitude no longer tells depths apart: the estimate is
+    // the end, a lower bound (as the judge's own estimate).
+    let top = r.severity_matched.last().map(|s| s.0);
     let depth_mm = suspect
-        .then(|| r.depth_for_matched(peak * gain))
+        .then(|| r.depth_for_matched(peak * gain).or(top))
         .flatten()
         .map(|q| q * 1e3);
     let depth_range_mm = suspect.then(|| {
@@ -159,10 +182,19 @@ pub fn compare(a: &Baseline, b: &Baseline, r: &Reference) -> Option<CrossLoad> {
     Some(CrossLoad {
         loads_nm: [lo.load_nm, hi.load_nm],
         peak,
+        median,
+        spread,
         z,
         depth_mm,
         depth_range_mm,
     })
+}
+
+/// The lag of the largest correlation the filter last computed.
+fn lags_peak_index(m: &MatchedFilter, bins: usize) -> usize {
+    (0..bins)
+        .max_by(|a, b| m.at_lag(*a).total_cmp(&m.at_lag(*b)))
+        .unwrap_or(0)
 }
 
 /// Median (sorts `v`); 0 for an empty slice.

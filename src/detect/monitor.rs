@@ -325,8 +325,14 @@ impl Monitor {
     /// with the evidence instead of OK, or ALERT / DANGER when the evidence is strong
     /// ([`CrossLoad::state`]). An alarm the judge raises shows unless the evidence
     /// calls for a higher level.
+    ///
+    /// Weaker evidence does not replace stronger (the gear does not heal between two
+    /// comparisons); `None` forgets it.
     pub fn set_suspect_baseline(&mut self, evidence: Option<CrossLoad>, out: &mut Vec<Event>) {
-        let evidence = evidence.filter(CrossLoad::suspect);
+        let evidence = match (self.suspect, evidence) {
+            (Some(old), Some(new)) if old.z >= new.z => Some(old),
+            (_, new) => new.filter(CrossLoad::suspect),
+        };
         if self.suspect == evidence {
             return;
         }

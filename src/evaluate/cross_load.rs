@@ -24,6 +24,10 @@ const SEED_OFFSET: u64 = 3000;
 pub struct Comparison {
     pub depth_mm: Option<f64>,
     pub z: f64,
+    /// The correlation's peak, median and spread over lags (m/s²; z is their ratio).
+    pub peak: f64,
+    pub median: f64,
+    pub spread: f64,
     /// The state the evidence calls for where the judge finds nothing ("OK" when it
     /// calls for none).
     pub state: State,
@@ -107,6 +111,9 @@ pub fn evaluate(
             Comparison {
                 depth_mm,
                 z: e.z,
+                peak: e.peak,
+                median: e.median,
+                spread: e.spread,
                 state: e.state(danger_depth_mm).unwrap_or(State::Ok),
                 estimated_depth_mm: e.depth_mm,
                 depth_range_mm: e.depth_range_mm,

@@ -288,7 +288,10 @@ fn summarize_cross_load(evs: &[&Evaluation]) -> Option<CrossLoadSummary> {
     });
     Some(CrossLoadSummary {
         cells: checks.len(),
-        healthy_suspect: checks.iter().filter(|c| c.healthy.state != State::Ok).count(),
+        healthy_suspect: checks
+            .iter()
+            .filter(|c| c.healthy.state != State::Ok)
+            .count(),
         null: cross_load::null_tail(&healthy),
         cracked: cases.len(),
         caught: cases.iter().filter(|c| caught(c)).count(),

@@ -244,6 +244,11 @@ pub struct DetectorStatus {
     /// (", saved to PATH"), or why a saved one was not used. `None` before any.
     #[serde(default)]
     pub baseline_origin: Option<String>,
+    /// What comparing the baselines of two loads at this speed found: "not checked"
+    /// (one load so far: a crack present while learning cannot be excluded yet), "the
+    /// baselines ... agree", or "crack signature between ..." (`detect::cross_load`).
+    #[serde(default)]
+    pub baseline_check: Option<String>,
     /// Why the alarm log cannot be written, while it cannot (the lines wait in memory
     /// and are published meanwhile).
     #[serde(default)]
@@ -265,6 +270,7 @@ impl DetectorStatus {
             frames_rejected: 0,
             frame_to_decision_us: 0.0,
             baseline_origin: None,
+            baseline_check: None,
             alarm_log_error: None,
             alarm_lines_unwritten: 0,
         }

@@ -238,6 +238,9 @@ pub fn status(a: StatusArgs) -> Result<()> {
         ),
         None => println!("detector: none answering for machine {machine}"),
     }
+    if let Some(c) = det.as_ref().and_then(|d| d.baseline_check.as_ref()) {
+        println!("detector: baseline check: {c}");
+    }
     if let Some(d) = &det
         && let Some(e) = &d.alarm_log_error
     {

@@ -205,7 +205,9 @@ fn print_cross_load(results: &[&CellResult], x: &CrossLoadSummary) {
         x.cracked,
         x.alerted,
         x.missed_from_2_57_mm,
-        opt(x.smallest_depth_caught_everywhere_mm, |v| format!("{v:.2} mm")),
+        opt(x.smallest_depth_caught_everywhere_mm, |v| format!(
+            "{v:.2} mm"
+        )),
         x.range_holds_truth,
         x.ranges_reported
     );
