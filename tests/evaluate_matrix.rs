@@ -132,6 +132,15 @@ fn the_shipped_matrix_loads_and_every_cell_resolves() {
     );
     let m = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
     assert!(m.cells.len() >= 20, "{} cells", m.cells.len());
+    // The two-load check's copy of the matrix has the same cells.
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/evaluate/cross-load-matrix.toml"
+    );
+    let x = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
+    let main = concat!(env!("CARGO_MANIFEST_DIR"), "/config/evaluate/matrix.toml");
+    let main = Matrix::load(std::path::Path::new(main), &Config::embedded()).unwrap();
+    assert_eq!(x.cells, main.cells);
 }
 
 #[test]
