@@ -263,10 +263,24 @@ pub fn learning_seconds(setup: &Setup) -> f64 {
 /// Learns a model baseline on the healthy plant (the first run of an evaluation with
 /// `method = "model"`; the classic judge keeps no baseline to load).
 pub fn learn_baseline(setup: &Setup, snr_db: Option<f64>, seed: u64) -> Result<Baseline, SimError> {
+    learn_baseline_with(setup, snr_db, seed, None)
+}
+
+/// Learns a model baseline with `crack` (if any) present from the first revolution, as
+/// a gear already cracked when the detector starts learning (the two-load check's
+/// evaluation, `evaluate::cross_load`).
+pub fn learn_baseline_with(
+    setup: &Setup,
+    snr_db: Option<f64>,
+    seed: u64,
+    crack: Option<CrackSpec>,
+) -> Result<Baseline, SimError> {
     let (_, mon) = run(
         setup,
         &Run {
             seconds: learning_seconds(setup),
+            onset_s: crack.as_ref().map(|_| 0.0),
+            crack,
             snr_db,
             seed,
             ..Run::default()

@@ -9,7 +9,7 @@ use super::Settings;
 use crate::detect::State;
 use crate::detect::baseline::Baseline;
 use crate::detect::cross_load::{self, ALERT_Z, SUSPECT_Z};
-use crate::detect::offline::{self, Run, Setup};
+use crate::detect::offline::{self, Setup};
 use crate::detect::reference::reference_for;
 use crate::rotor::SimError;
 use crate::signal::extreme::Gumbel;
@@ -48,7 +48,8 @@ pub struct CrossLoadEval {
     pub cases: Vec<Comparison>,
 }
 
-/// Learns a baseline at `load_nm` with `crack` (if any) present from the start.
+/// Learns a baseline at `load_nm` with a crack of `depth_mm` (if any) present from the
+/// start.
 fn learn(
     setup: &Setup,
     load_nm: f64,
@@ -58,23 +59,7 @@ fn learn(
 ) -> Result<Baseline, SimError> {
     let mut setup = setup.clone();
     setup.gearbox.load_nm = load_nm;
-    let crack = depth_mm.map(|q| s.crack(q));
-    let (_, mon) = offline::run(
-        &setup,
-        &Run {
-            seconds: offline::learning_seconds(&setup),
-            onset_s: crack.as_ref().map(|_| 0.0),
-            crack,
-            snr_db: Some(s.snr_db),
-            seed,
-            ..Run::default()
-        },
-        None,
-        |_, _| {},
-    )?;
-    mon.baseline()
-        .cloned()
-        .ok_or_else(|| SimError::Invalid("cross-load baseline not complete".into()))
+    offline::learn_baseline_with(&setup, Some(s.snr_db), seed, depth_mm.map(|q| s.crack(q)))
 }
 
 /// Runs the check: `healthy` is the evaluation's baseline at the cell's load (learnt
