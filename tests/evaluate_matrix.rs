@@ -123,24 +123,18 @@ fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
 
 #[test]
 fn the_shipped_matrix_loads_and_every_cell_resolves() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/evaluate/matrix.toml");
-    let m = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
-    assert!(m.cells.len() >= 16, "{} cells", m.cells.len());
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/config/evaluate/cross-load-null.toml"
-    );
-    let m = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
-    assert!(m.cells.len() >= 20, "{} cells", m.cells.len());
+    let load = |name: &str| {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("config/evaluate")
+            .join(name);
+        Matrix::load(&path, &Config::embedded()).unwrap()
+    };
+    let main = load("matrix.toml");
+    assert!(main.cells.len() >= 16, "{} cells", main.cells.len());
+    let null = load("cross-load-null.toml");
+    assert!(null.cells.len() >= 20, "{} cells", null.cells.len());
     // The two-load check's copy of the matrix has the same cells.
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/config/evaluate/cross-load-matrix.toml"
-    );
-    let x = Matrix::load(std::path::Path::new(path), &Config::embedded()).unwrap();
-    let main = concat!(env!("CARGO_MANIFEST_DIR"), "/config/evaluate/matrix.toml");
-    let main = Matrix::load(std::path::Path::new(main), &Config::embedded()).unwrap();
-    assert_eq!(x.cells, main.cells);
+    assert_eq!(load("cross-load-matrix.toml").cells, main.cells);
 }
 
 #[test]
