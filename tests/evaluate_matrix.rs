@@ -1,8 +1,9 @@
 //! `gearctl evaluate --matrix`: a short grid runs every cell, prints one JSON document
 //! whose ranges are ordered and whose summary counts the cells' cases; the shipped
 //! matrix (config/evaluate/matrix.toml) loads and every one of its cells resolves;
-//! a bad cell is refused before anything runs, naming the cell and the field.
-//! Structure only: no timing and no detection-quality assertion.
+//! a bad cell is refused before anything runs, naming the cell and the field; a single
+//! condition's JSON keeps its keys. Structure only: no timing assertion, and no
+//! detection-quality one beyond a 3.85 mm crack being found (needed for its keys).
 
 mod common;
 use common::*;
@@ -151,4 +152,39 @@ fn a_bad_cell_is_refused_before_anything_runs() {
         "{err}"
     );
     let _ = std::fs::remove_file(p);
+}
+
+/// Without `--matrix`, `gearctl evaluate --json` keeps the keys other tools read:
+/// `false_alarms`, `false_alarms_in_cases_before_onset`, `healthy_hours`, and per case
+/// `depth_mm`, `detected`, `delay_revolutions`, `estimated_depth_mm` and
+/// `depth_range_mm` as [low, high].
+#[test]
+fn a_single_condition_keeps_its_json_keys() {
+    let j = json(&[
+        "evaluate",
+        "--hours",
+        "0.01",
+        "--depth-mm",
+        "3.85",
+        "--revolutions",
+        "12",
+        "--json",
+    ]);
+    assert!(j["false_alarms"].is_u64(), "{j}");
+    assert!(j["false_alarms_in_cases_before_onset"].is_u64(), "{j}");
+    let hours = j["healthy_hours"].as_f64().expect("healthy_hours");
+    assert!(hours > 0.0 && hours <= 0.011, "healthy_hours {hours}");
+    let cases = j["cases"].as_array().expect("cases");
+    assert_eq!(cases.len(), 1);
+    let k = &cases[0];
+    assert_eq!(k["depth_mm"].as_f64(), Some(3.85));
+    assert!(k["detected"].is_boolean(), "{k}");
+    // The keys that carry a value only once the crack is found: 3.85 mm is found within
+    // 7 revolutions at the defaults (6.2 in the matrix), so 12 leave room.
+    assert_eq!(k["detected"].as_bool(), Some(true), "{k}");
+    assert!(k["delay_revolutions"].as_f64().is_some(), "{k}");
+    assert!(k["estimated_depth_mm"].as_f64().is_some(), "{k}");
+    let r = k["depth_range_mm"].as_array().expect("depth_range_mm");
+    assert_eq!(r.len(), 2);
+    assert!(r[0].as_f64().unwrap() <= r[1].as_f64().unwrap(), "{r:?}");
 }
