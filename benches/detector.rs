@@ -1,4 +1,4 @@
-//! Detector compute (issue 12): the monitor's work per 1024-sample frame in steady state
+//! Detector compute: the monitor's work per 1024-sample frame in steady state
 //! (model residual, angle resampling, and per completed revolution the averages, order
 //! and matched filters, indicators, alarm state), on replayed healthy frames of the
 //! default gearbox (`gearwatch::bench::steady`). Then, with 256-sample frames so that

@@ -1,8 +1,8 @@
-//! Integrator cost (issue 3): one Newmark step of the reduced (default) and the full
+//! Integrator cost: one Newmark step of the reduced (default) and the full
 //! model, and the simulator's real-time factor (simulated seconds per wall second of
 //! stepping, setup excluded) at the default settings, ideal and with plant deviations,
 //! reduced and full, and with plant deviations at speeds from 300 to 3000 rpm (the step
-//! rule takes 16-42 steps per output sample there). Targets (issue 16, on an AVX2 core):
+//! rule takes 16-42 steps per output sample there). Targets (on an AVX2 core):
 //! ≥ 30 at the defaults with plant deviations, ≥ 20 where the step is finer, ≥ 1.5 for
 //! the full model.
 //!

@@ -1,4 +1,4 @@
-//! Bad input never crashes and never changes state (issue 13), as property tests
+//! Bad input never crashes and never changes state, as property tests
 //! (proptest, fixed seed, so a run is repeatable):
 //! - frames with inconsistent headers or values, fed through the detector daemon's own
 //!   frame path to a monitor past learning: every one makes it NOT_OK with a reason that

@@ -1,4 +1,4 @@
-//! `gearctl bench` end to end (issue 12): a short run of both modes through both
+//! `gearctl bench` end to end: a short run of both modes through both
 //! transports, under its own iceoryx2 prefix (gearctl bench derives one per process from
 //! GEARWATCH_IOX_PREFIX and its pid). Checks the JSON document's structure and that
 //! every measured frame is accounted for (received or lost, at most 2 % lost), in order, over shared memory and the socket. No timing

@@ -1,4 +1,4 @@
-//! Zero heap allocation per frame in the detector's steady state (issue 12): a counting
+//! Zero heap allocation per frame in the detector's steady state: a counting
 //! global allocator around a monitor past learning (`gearwatch::bench::steady`) fed
 //! 3000 replayed healthy frames of 1024 samples (about 3750 driven-gear revolutions,
 //! each judged: averages, order and matched filters, indicators, alarm state), with

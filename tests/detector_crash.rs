@@ -1,4 +1,4 @@
-//! SIGKILL of the detector during heavy alarm traffic (issue 13), with the real
+//! SIGKILL of the detector during heavy alarm traffic, with the real
 //! binaries: a large crack is toggled on and off (and acknowledged) while a
 //! `gearctl alarms --follow --json` listens, and the detector is killed right after an
 //! injection. Every line of the alarm log is complete JSON, every alarm the follower

@@ -1,11 +1,11 @@
 //! The detector against the simulated plant (deviations on, 26 dB noise), offline through
-//! the same monitor the daemon runs (issue 5). Shorter versions of `gearctl evaluate`'s
+//! the same monitor the daemon runs. Shorter versions of `gearctl evaluate`'s
 //! figures: the full-length numbers are in docs/detector.md. Seeds are fixed.
 //!
 //! 26 dB is the noise level (σ = 1.96 m/s² at 1000 rpm) these targets were met with
 //! while the decimation filter halved the RMS: against the flat-filtered RMS (39 m/s²)
 //! that σ is 26 dB, not 20. At 20 dB of the true RMS the detector falls short of them
-//! (docs/detector.md, "Known limits"); issue 17 owns that.
+//! (docs/detector.md, "Known limits").
 
 use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
@@ -92,8 +92,8 @@ fn crack_case(q_mm: f64, seed: u64, max_delay: f64, tolerance: f64) {
 
 /// Table 3 case B (q = 1.28 mm, 20 %): ALERT within 20 driven-gear revolutions of the
 /// onset (the delay counts from the onset to the end of the frame that decided, one frame
-/// of look-ahead included), none before it; estimated depth within 30 % (issue 5's
-/// target was 15 %: since the decimation is flat to 0.45·fs the estimates run 20–28 % low,
+/// of look-ahead included), none before it; estimated depth within 30 % (the
+/// design target is 15 %: since the decimation is flat to 0.45·fs the estimates run 20–28 % low,
 /// docs/detector.md "Known limits").
 #[test]
 fn case_b_alert_within_20_revolutions() {

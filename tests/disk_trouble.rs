@@ -1,4 +1,4 @@
-//! The alarm log on a device that cannot take it (issue 13): the detector's
+//! The alarm log on a device that cannot take it: the detector's
 //! `--alarm-log` is a symlink to /dev/full (writes fail with ENOSPC, as on a full disk;
 //! chmod would not stop root). The detector keeps monitoring, says so in its log and its
 //! status at once, publishes the alarms anyway, and when the path leads to a writable

@@ -1,4 +1,4 @@
-//! The detector daemon with the real binaries (issue 5): it waits for a simulator started
+//! The detector daemon with the real binaries: it waits for a simulator started
 //! after it, learns the baseline, raises an alarm for an injected crack (logged as a
 //! complete JSON line before it is published), goes NOT_OK when the simulator is killed,
 //! resumes when it is restarted, and clears after `gearctl ack`. Isolated iceoryx2

@@ -1,4 +1,4 @@
-//! Multi-process tests of gearwatch-sim with the real binaries (issue 4, first slice):
+//! Multi-process tests of gearwatch-sim with the real binaries:
 //! frames arrive contiguous at the configured rate, `gearctl record` writes them, a second
 //! simulator for the same machine is refused, SIGTERM stops the simulator with exit 0.
 //! Each test has its own iceoryx2 prefix (GEARWATCH_IOX_PREFIX), and every process it

@@ -1,4 +1,4 @@
-//! Long-running daemons under faults (issue 13), with the real binaries:
+//! Long-running daemons under faults, with the real binaries:
 //! - 20 SIGKILL/restart cycles of the simulator under one detector: the detector never
 //!   exits, goes NOT_OK within 2 s of each kill (its frame deadline is 1 s), returns to
 //!   OK after each restart without manual cleanup of shared memory, never raises a crack

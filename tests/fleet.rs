@@ -1,4 +1,4 @@
-//! The fleet over Zenoh with the real binaries (issue 15), two "hosts" on this machine
+//! The fleet over Zenoh with the real binaries, two "hosts" on this machine
 //! (two iceoryx2 prefixes, each with a simulator, a detector and a bridge on its own
 //! loopback port; scouting off):
 //! - `gearctl fleet --json` lists both hosts' machines with their states; a crack

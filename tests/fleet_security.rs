@@ -1,4 +1,4 @@
-//! Security of the fleet (issue 15), with the real binaries and certificates generated
+//! Security of the fleet, with the real binaries and certificates generated
 //! here (rcgen): a certificate authority, the bridge's certificate for 127.0.0.1, a
 //! client's, and a rogue authority with its own client.
 //! - Over TLS with client certificates and `--allow-control`: the client with a valid

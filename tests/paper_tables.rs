@@ -1,5 +1,5 @@
 //! Reference tests against the paper's Tables 3–10 (config/reference/paper-tables.toml, a copy
-//! of the project's reference file) with the tolerances of issue 2:
+//! of the project's reference file) with these tolerances:
 //! contact ratio ± 0.002, healthy mean within 1 %, q1_max ± 0.03 mm, every cracked
 //! case's reduction within ± 1.0 percentage point of the paper's IM value.
 

@@ -1,4 +1,4 @@
-//! Two installations on one host (issue 13): the iceoryx2 prefix is a CLI flag
+//! Two installations on one host: the iceoryx2 prefix is a CLI flag
 //! (`--iox-prefix`) and a config key (`[ipc] prefix`) as well as
 //! `GEARWATCH_IOX_PREFIX`; the flag overrides the key, which overrides the variable.
 //! Two simulator + detector pairs serving the same machine name run side by side under

@@ -1,5 +1,5 @@
 //! Rotor FE model and Newmark integrator against closed forms and against each other
-//! (issue 3): static mesh deflection, rigid rolling, the mesh force's direction, the
+//! static mesh deflection, rigid rolling, the mesh force's direction, the
 //! single-DOF Newmark response, the modal integrator against textbook physical-coordinate
 //! Newmark, and the modal reduction against the full model.
 

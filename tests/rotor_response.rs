@@ -1,5 +1,5 @@
 //! The simulated vibration response against the paper's section 4 and against itself
-//! (issue 3): time-step convergence, the reduction against the full model, the healthy
+//! time-step convergence, the reduction against the full model, the healthy
 //! and cracked spectra, the once-per-revolution impulses, and the indicator trends.
 //!
 //! Records are 0.9 s long where spectra are read: exactly one hunting period (11 driven

@@ -1,5 +1,5 @@
-//! The shaft element's conventions against continuum closed forms (issue 3: "make sure
-//! your element conventions are right" before the independent rotordynamics check).
+//! The shaft element's conventions against continuum closed forms: the element's
+//! conventions checked before the independent rotordynamics comparison.
 //!
 //! A uniform steel shaft, short enough (L/d = 10) that shear and rotary inertia move its
 //! bending frequencies by 1–10 %, so that a wrong mass, rotary-inertia or shear term

@@ -1,4 +1,4 @@
-//! Shared memory removed underneath running daemons (issue 13): with a simulator and a
+//! Shared memory removed underneath running daemons: with a simulator and a
 //! detector running, the prefix's files in /dev/shm are deleted (what systemd's
 //! `RemoveIPC=yes` or a cleanup script does). Both daemons notice within their 2 s
 //! check, recreate their services in place and carry on: within 10 s `gearctl status`

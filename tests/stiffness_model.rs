@@ -1,4 +1,4 @@
-//! Identities and properties of the mesh stiffness model (issue 2): zero-depth crack is
+//! Identities and properties of the mesh stiffness model: zero-depth crack is
 //! the healthy tooth, one slice is the uniform model, positivity over the whole cycle,
 //! slice-count convergence, the revolution table's periodicity, and the improved vs
 //! traditional comparison of Figure 3 on the Table 1 pairs.

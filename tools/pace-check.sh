@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Pace check (issue 4): runs gearwatch-sim at --pace realtime for about SECONDS (default
+# Pace check: runs gearwatch-sim at --pace realtime for about SECONDS (default
 # 60) while `gearctl scenario` injects changes (a crack growing every 5 s, a speed step
 # and a load step), then prints the achieved sample rate over the run from the
 # simulator's own frame count: frames × samples / wall time, against the nominal 10 kHz.

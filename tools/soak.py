@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Soak run of the daemons (issue 13); started by tools/soak.sh, which builds them.
+"""Soak run of the daemons; started by tools/soak.sh, which builds them.
 
 A simulator at a pace factor and a detector (with --baseline and --alarm-log) under an
 iceoryx2 prefix of their own, a `gearctl record` and a `gearctl alarms --follow`

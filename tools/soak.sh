@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Soak run of the daemons (issue 13): builds them, then runs tools/soak.py, which drives a
+# Soak run of the daemons: builds them, then runs tools/soak.py, which drives a
 # simulator and a detector with a recorder and an alarm follower attached, a scenario of
 # crack injections and speed steps, and periodic SIGKILLs and restarts of both daemons,
 # and prints what survived. Run from the repository root:

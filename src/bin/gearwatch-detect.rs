@@ -2,11 +2,13 @@
 //! from iceoryx2 shared memory (or, with `--source zenoh`, another host's over Zenoh), subtracts its own healthy-model response, and raises
 //! alarms (alarm log, alarm service); serves status and acknowledgements. SIGHUP reloads
 //! the settings and reopens the logs, SIGINT/SIGTERM stop. This binary parses arguments
-//! and installs logging and signals; the daemon is `gearwatch::daemon::detect`.
+//! and installs logging and signals; the daemon is `gearwatch::daemon::detect`. Without the `fleet` feature
+//! (`--no-default-features`) it links no Zenoh and `--source zenoh` is refused.
 
 use clap::Parser;
 use gearwatch::daemon::Signals;
 use gearwatch::daemon::detect::{self, DetectSettings, FrameInput};
+#[cfg(feature = "fleet")]
 use gearwatch::fleet::MachineKey;
 use std::path::PathBuf;
 
@@ -75,6 +77,13 @@ fn main() -> std::process::ExitCode {
             (Source::Zenoh, Some(_)) => {
                 anyhow::bail!("--frames-from-socket and --source zenoh exclude each other")
             }
+            #[cfg(not(feature = "fleet"))]
+            (Source::Zenoh, None) => {
+                anyhow::bail!(
+                    "--source zenoh: this gearwatch-detect was built without the fleet feature"
+                )
+            }
+            #[cfg(feature = "fleet")]
             (Source::Zenoh, None) => match a.machine.as_slice() {
                 [m] => FrameInput::Zenoh(MachineKey::parse(m).map_err(anyhow::Error::msg)?),
                 _ => anyhow::bail!("--source zenoh needs one --machine SITE/HOST/MACHINE"),

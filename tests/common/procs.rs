@@ -10,13 +10,37 @@ use std::time::{Duration, Instant};
 
 pub static COUNTER: AtomicUsize = AtomicUsize::new(0);
 
-/// A unique iceoryx2 prefix for one test.
-pub fn prefix() -> String {
-    format!(
+/// A unique iceoryx2 prefix for one test. Declare it before the processes that use it:
+/// dropped after them, it removes what iceoryx2 leaves of the prefix in /dev/shm.
+pub fn prefix() -> Prefix {
+    Prefix(format!(
         "gwt{}x{}_",
         std::process::id(),
         COUNTER.fetch_add(1, Ordering::Relaxed)
-    )
+    ))
+}
+
+/// A test's iceoryx2 prefix; its node counter in /dev/shm goes when it is dropped (only
+/// if nothing else of the prefix is left there).
+pub struct Prefix(pub String);
+
+impl std::ops::Deref for Prefix {
+    type Target = String;
+    fn deref(&self) -> &String {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for Prefix {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl Drop for Prefix {
+    fn drop(&mut self) {
+        let _ = gearwatch::ipc::remove_leftovers(&self.0);
+    }
 }
 
 /// Stops the child when dropped: SIGTERM (so it releases its shared memory), then

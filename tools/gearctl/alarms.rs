@@ -4,7 +4,7 @@
 
 use crate::control::machine_of;
 use anyhow::{Context, Result, bail};
-use gearwatch::detect::{EventKind, StateChange};
+use gearwatch::detect::StateChange;
 use gearwatch::ipc::detector::{DetectorStatus, ErrorReply};
 use gearwatch::ipc::{self, detector};
 use std::path::PathBuf;
@@ -53,31 +53,6 @@ pub struct AckArgs {
     timeout_s: f64,
 }
 
-/// One alarm line for people.
-pub fn summary(c: &StateChange) -> String {
-    let depth = c
-        .estimated_depth_mm
-        .map(|q| {
-            let [lo, hi] = c.depth_range_mm.unwrap_or([f64::NAN; 2]);
-            format!(", estimated depth {q:.2} mm ({lo:.2}..{hi:.2})")
-        })
-        .unwrap_or_default();
-    let event = match c.event {
-        EventKind::StateChange => "state_change",
-        EventKind::Acknowledge => "acknowledge",
-    };
-    format!(
-        "{} {} {event} {} -> {}: {}{depth} (frame {}, sample {})",
-        c.time,
-        c.machine,
-        c.previous_state.as_str(),
-        c.state.as_str(),
-        c.reason,
-        c.sequence,
-        c.sample_index
-    )
-}
-
 pub fn alarms(a: AlarmsArgs) -> Result<()> {
     if a.fleet {
         if !a.follow {
@@ -107,7 +82,7 @@ pub fn alarms(a: AlarmsArgs) -> Result<()> {
                 println!("{text}");
             } else {
                 match serde_json::from_str::<StateChange>(&text) {
-                    Ok(c) => println!("{}", summary(&c)),
+                    Ok(c) => println!("{}", c.summary()),
                     Err(e) => {
                         eprintln!("gearctl: an alarm message is not an alarm line ({e}): {text}")
                     }

@@ -456,7 +456,17 @@ fn drain(
     Ok(())
 }
 
-pub fn run(a: BenchArgs) -> Result<()> {
+/// What a bench run measures in: the environment, the frames per run, and the run's
+/// directory with whether it is a temporary one (removed after a successful run).
+pub struct Prepared {
+    pub env: Env,
+    pub frames: u64,
+    pub dir: PathBuf,
+    pub temp: bool,
+}
+
+/// Checks the arguments and sets up the run's prefix, directory and node; starts nothing.
+pub fn prepare(a: &BenchArgs) -> Result<Prepared> {
     anyhow::ensure!(a.frames > 0, "--frames must be > 0");
     anyhow::ensure!(a.interval_us > 0, "--interval-us must be > 0");
     anyhow::ensure!(
@@ -505,16 +515,17 @@ pub fn run(a: BenchArgs) -> Result<()> {
             "gearwatch-detect not found next to gearctl: build all binaries (cargo build --release)"
         );
     }
-    let mut env = Env {
+    let env = Env {
         bin,
         baseline: dir.join("baseline.json"),
         node: ipc::node(&format!("gearctl-bench-{}", std::process::id()))?,
         dir: dir.clone(),
         runs: 0,
     };
-    let result = super::bench_report::measure(&mut env, &a, frames);
-    if temp && result.is_ok() {
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    result
+    Ok(Prepared {
+        env,
+        frames,
+        dir,
+        temp,
+    })
 }

@@ -42,7 +42,23 @@ fn ratio(shm: &TransportResult, uds: &TransportResult) -> f64 {
 }
 
 /// Runs everything asked for and prints the result.
-pub(crate) fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
+/// `gearctl bench`: prepares the run, measures every mode and transport, reports.
+pub fn run(a: BenchArgs) -> Result<()> {
+    let mut p = super::bench::prepare(&a)?;
+    let result = measure(&mut p.env, &a, p.frames);
+    if p.temp && result.is_ok() {
+        let _ = std::fs::remove_dir_all(&p.dir);
+    }
+    // The bench's own prefix: nothing of it runs once its children and node are gone.
+    let prefix = gearwatch::ipc::prefix();
+    drop(p);
+    if let Some(prefix) = prefix {
+        let _ = gearwatch::ipc::remove_leftovers(&prefix);
+    }
+    result
+}
+
+fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
     let modes: Vec<bool> = match a.mode {
         super::bench::ModeArg::Busy => vec![true],
         super::bench::ModeArg::Event => vec![false],

@@ -86,6 +86,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
     // SAFETY: set before any thread of this process exists.
     unsafe { std::env::set_var(ipc::PREFIX_ENV, &prefix) };
     ipc::set_prefix(Some(&prefix), "the demo's prefix")?;
+    let result = demo(a);
+    // Every process and node of the demo's own prefix has stopped by now.
+    let _ = ipc::remove_leftovers(&prefix);
+    result
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
     let cfg = Config::embedded();
     let machine = cfg.machine.name.clone();
     let fs = cfg.simulation.output_rate_hz;
@@ -223,7 +230,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
                     _ => false_alarms += 1,
                 }
             }
-            println!("  ALARM {}", crate::alarms::summary(&c));
+            println!("  ALARM {}", c.summary());
         }
         let ready = d.as_ref().is_some_and(|d| d.monitor.baseline_ready);
         if t0.is_none() && ready {

@@ -3,7 +3,6 @@
 //! appearing or disappearing as they happen. `gearctl alarms --fleet --follow` (in
 //! alarms.rs) follows the alarms alone through [`follow_alarms`].
 
-use crate::alarms::summary;
 use anyhow::Result;
 use gearwatch::config::Config;
 use gearwatch::config::fleet::FleetConfig;
@@ -144,7 +143,7 @@ pub fn follow_alarms(reach: &Reach, json: bool) -> Result<()> {
         if json {
             println!("{v}");
         } else if let Ok(c) = serde_json::from_value::<StateChange>(v) {
-            println!("{}/{} {}", e.site, e.host, summary(&c));
+            println!("{}/{} {}", e.site, e.host, c.summary());
         }
     }
     Ok(())

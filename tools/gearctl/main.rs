@@ -97,7 +97,7 @@ fn main() -> std::process::ExitCode {
         Command::Alarms(a) => alarms::alarms(a),
         Command::Ack(a) => alarms::ack(a),
         Command::Demo(a) => demo::run(a),
-        Command::Bench(a) => bench::run(a),
+        Command::Bench(a) => bench_report::run(a),
         Command::BenchPublisher(a) => bench::publisher(a),
     };
     match result {

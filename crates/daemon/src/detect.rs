@@ -1,0 +1,290 @@
+//! The detector daemon: one [`Watch`] per machine, each on its own thread, woken by the
+//! frame event. Publishes state changes on `gearwatch/<m>/alarms` after appending them to
+//! the alarm log (synced to disk first); serves status and acknowledgements on
+//! `gearwatch/<m>/detector`.
+//!
+//! The supervising thread owns the signals: SIGHUP reloads the config (a file that does
+//! not load changes nothing) and hands the new settings to every machine's loop;
+//! SIGINT/SIGTERM stop every loop after its current turn (so every alarm raised is
+//! written and published). A machine's loop that fails, or panics, after it started is
+//! reported and restarted after a pause; only a failure to start ends the daemon.
+
+use super::logs::Logs;
+pub use super::watch::{FrameInput, LoopOptions};
+use super::watch::{Watch, baseline_path, channel_index};
+use super::worker::panic_message;
+use super::{DaemonError, Signals, error_chain};
+use gearwatch_config::Config;
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// What the detector daemon is started with (the command line).
+#[derive(Debug, Clone, Default)]
+pub struct DetectSettings {
+    /// Configuration with the `[detector]` section; the embedded one when `None`.
+    pub config: Option<PathBuf>,
+    /// Machines to watch (default: the config's `machine.name`).
+    pub machines: Vec<String>,
+    /// Append state changes and acknowledgements here (JSON lines).
+    pub alarm_log: Option<PathBuf>,
+    /// Append a periodic trend record here (JSON lines).
+    pub trend_log: Option<PathBuf>,
+    /// Load the baseline from here if it exists (and matches), else save it once learnt.
+    pub baseline: Option<PathBuf>,
+    /// Spin on the subscriber instead of sleeping on the event.
+    pub busy_poll: bool,
+    /// Where frames come from (shared memory in production).
+    pub input: FrameInput,
+    /// Publish per-frame timestamps on `gearwatch/<m>/stamps` (latency benchmarks).
+    pub stamps: bool,
+    /// Receive and stamp frames without running the monitor (transport benchmarks).
+    pub transport_only: bool,
+    /// Pin the daemon to this CPU.
+    pub cpu: Option<usize>,
+    /// Zenoh endpoints for a Zenoh input (override `fleet.connect`).
+    pub connect: Vec<String>,
+    /// `--iox-prefix` (see [`super::use_prefix`]).
+    pub iox_prefix: Option<String>,
+    /// `--method`: overrides `[detector] method` (also across SIGHUP reloads).
+    pub method: Option<gearwatch_detect::Method>,
+}
+
+/// Pause before a failed machine loop is started again.
+const RESTART_PAUSE: Duration = Duration::from_secs(1);
+
+/// One machine's thread and the channel its new settings go through.
+struct Running {
+    machine: String,
+    thread: JoinHandle<Result<(), DaemonError>>,
+    reload: mpsc::Sender<Config>,
+}
+
+/// The detector daemon: the machines' loops under one supervisor.
+pub struct DetectDaemon {
+    settings: DetectSettings,
+    cfg: Config,
+    machines: Vec<String>,
+    running: Vec<Option<Running>>,
+}
+
+impl DetectDaemon {
+    /// Loads and checks the config and the machine names; starts nothing yet.
+    pub fn new(settings: DetectSettings) -> Result<Self, DaemonError> {
+        let mut cfg = Config::load(settings.config.as_deref())?;
+        if let Some(m) = settings.method {
+            cfg.detector.method = m;
+        }
+        channel_index(&cfg)?;
+        super::use_prefix(settings.iox_prefix.as_deref(), &cfg)?;
+        if !settings.connect.is_empty() {
+            cfg.fleet.connect = settings.connect.clone();
+            cfg.fleet
+                .validate()
+                .map_err(|(k, r)| DaemonError::Invalid(format!("--connect: {k}: {r}")))?;
+        }
+        if let Some(cpu) = settings.cpu {
+            super::pin_to_cpu(cpu)?;
+        }
+        #[cfg(feature = "zenoh")]
+        let remote = match &settings.input {
+            FrameInput::Zenoh(k) => Some(k.machine.clone()),
+            _ => None,
+        };
+        #[cfg(not(feature = "zenoh"))]
+        let remote: Option<String> = None;
+        let machines = if let Some(m) = remote {
+            vec![m]
+        } else if settings.machines.is_empty() {
+            vec![cfg.machine.name.clone()]
+        } else {
+            settings
+                .machines
+                .iter()
+                .map(|m| super::machine_name(&cfg, Some(m)))
+                .collect::<Result<_, _>>()?
+        };
+        if machines.len() > 1 && settings.input != FrameInput::SharedMemory {
+            return Err(DaemonError::Invalid(format!(
+                "a Unix socket or Zenoh input serves one machine; {} were given",
+                machines.len()
+            )));
+        }
+        Ok(Self {
+            running: (0..machines.len()).map(|_| None).collect(),
+            settings,
+            cfg,
+            machines,
+        })
+    }
+
+    /// Starts machine `i`'s loop; returns once its services are open (or failed to).
+    fn start(&self, i: usize, signals: &Signals) -> Result<Running, DaemonError> {
+        let m = self.machines[i].clone();
+        let s = &self.settings;
+        let several = self.machines.len() > 1;
+        let bpath = s.baseline.as_ref().map(|b| baseline_path(b, &m, several));
+        let logs = Logs::open(s.alarm_log.clone(), s.trend_log.clone())?;
+        let (cfg, stop) = (self.cfg.clone(), signals.clone());
+        let opts = LoopOptions {
+            busy_poll: s.busy_poll,
+            input: s.input.clone(),
+            stamps: s.stamps,
+            transport_only: s.transport_only,
+        };
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), DaemonError>>();
+        let (reload_tx, reload_rx) = mpsc::channel::<Config>();
+        let machine = m.clone();
+        let thread = std::thread::Builder::new()
+            .name(format!("watch-{m}"))
+            .spawn(move || {
+                let mut w = match Watch::new(&machine, cfg, logs, bpath, opts) {
+                    Ok(w) => {
+                        let _ = ready_tx.send(Ok(()));
+                        w
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return Ok(());
+                    }
+                };
+                while !stop.stopping() {
+                    w.turn()?;
+                    if let Ok(new) = reload_rx.try_recv() {
+                        w.reload(new);
+                    }
+                }
+                Ok(())
+            })
+            .map_err(|e| DaemonError::io(format!("starting the loop of machine {m}"), e))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(Running {
+                machine: m,
+                thread,
+                reload: reload_tx,
+            }),
+            Ok(Err(e)) => {
+                let _ = thread.join();
+                Err(e)
+            }
+            Err(_) => {
+                let why = match thread.join() {
+                    Err(p) => panic_message(p.as_ref()),
+                    Ok(_) => "it ended before opening its services".into(),
+                };
+                Err(DaemonError::Invalid(format!(
+                    "the loop of machine {m} did not start: {why}"
+                )))
+            }
+        }
+    }
+
+    /// Runs until a stop is requested: starts every machine (a failure to start is
+    /// fatal), then supervises.
+    pub fn run(&mut self, signals: &Signals) -> Result<(), DaemonError> {
+        for i in 0..self.machines.len() {
+            match self.start(i, signals) {
+                Ok(r) => self.running[i] = Some(r),
+                Err(e) => {
+                    signals.request_stop();
+                    self.join_all();
+                    return Err(e);
+                }
+            }
+        }
+        tracing::info!(machines = ?self.machines, "watching");
+        while !signals.stopping() {
+            std::thread::sleep(Duration::from_millis(20));
+            if signals.take_reload() {
+                self.reload();
+            }
+            self.supervise(signals);
+        }
+        self.join_all();
+        tracing::info!("stopped");
+        Ok(())
+    }
+
+    /// SIGHUP: a config that loads and names a known channel goes to every loop.
+    fn reload(&mut self) {
+        let new = match Config::load(self.settings.config.as_deref()) {
+            Ok(mut c) => {
+                if let Some(m) = self.settings.method {
+                    c.detector.method = m;
+                }
+                c
+            }
+            Err(e) => {
+                tracing::error!("SIGHUP: config not reloaded, keeping the old one: {e}");
+                return;
+            }
+        };
+        if let Err(e) = channel_index(&new) {
+            tracing::error!("SIGHUP: config not reloaded, keeping the old one: {e}");
+            return;
+        }
+        if new.detector != self.cfg.detector {
+            tracing::info!("SIGHUP: detector settings changed: {:?}", new.detector);
+        } else {
+            tracing::info!("SIGHUP: detector settings unchanged");
+        }
+        for r in self.running.iter().flatten() {
+            let _ = r.reload.send(new.clone());
+        }
+        self.cfg = new;
+    }
+
+    /// Reports a loop that ended (an error or a panic) and starts it again; retries a
+    /// restart that failed, once per pause.
+    fn supervise(&mut self, signals: &Signals) {
+        for i in 0..self.running.len() {
+            if let Some(r) = self.running[i].take_if(|r| r.thread.is_finished()) {
+                let m = r.machine;
+                match r.thread.join() {
+                    Ok(Ok(())) => tracing::warn!(machine = %m, "loop ended; starting it again"),
+                    Ok(Err(e)) => tracing::error!(
+                        machine = %m,
+                        "loop failed: {}; starting it again",
+                        error_chain(&e)
+                    ),
+                    Err(p) => tracing::error!(
+                        machine = %m,
+                        "loop panicked: {}; starting it again",
+                        panic_message(p.as_ref())
+                    ),
+                }
+            }
+            if self.running[i].is_none() && !signals.stopping() {
+                std::thread::sleep(RESTART_PAUSE);
+                match self.start(i, signals) {
+                    Ok(r) => self.running[i] = Some(r),
+                    Err(e) => tracing::error!(
+                        machine = %self.machines[i],
+                        "restart failed: {}",
+                        error_chain(&e)
+                    ),
+                }
+            }
+        }
+    }
+
+    fn join_all(&mut self) {
+        for r in self.running.iter_mut().filter_map(Option::take) {
+            match r.thread.join() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => {
+                    tracing::error!(machine = %r.machine, "loop failed: {}", error_chain(&e))
+                }
+                Err(p) => {
+                    tracing::error!(machine = %r.machine, "loop panicked: {}", panic_message(p.as_ref()))
+                }
+            }
+        }
+    }
+}
+
+/// gearwatch-detect's whole run: the daemon until SIGINT/SIGTERM.
+pub fn run(settings: DetectSettings, signals: &Signals) -> Result<(), DaemonError> {
+    DetectDaemon::new(settings)?.run(signals)
+}

@@ -1,0 +1,117 @@
+//! A detector's frame path, apart from the frame source (so that the source's callback
+//! can borrow it): each frame checked, handed to the [`Monitor`], timed and stamped;
+//! and which channel is monitored.
+
+use super::DaemonError;
+use gearwatch_config::Config;
+use gearwatch_detect::{Event, Feed, Monitor};
+use gearwatch_ipc::detector::Latency;
+use gearwatch_ipc::stamps::FrameStamp;
+use gearwatch_ipc::{FrameHeader, monotonic_ns};
+use std::time::Instant;
+
+/// The monitored channel: the one `[detector] channel` names, or the header's
+/// measurement channel when it is empty. An unknown name is an error naming it.
+pub fn channel_index(cfg: &Config) -> Result<Option<usize>, DaemonError> {
+    let want = &cfg.detector.channel;
+    if want.is_empty() {
+        return Ok(None);
+    }
+    let names = cfg.channel_names();
+    names
+        .iter()
+        .position(|n| n == want)
+        .map(Some)
+        .ok_or_else(|| {
+            DaemonError::Invalid(format!(
+                "detector.channel = {want:?}: not a channel; the channels are {}",
+                names.join(", ")
+            ))
+        })
+}
+
+/// The frame path: what each frame goes through, apart from the subscriber (so that
+/// the subscriber's callback can borrow it).
+pub struct FramePath {
+    pub monitor: Monitor,
+    /// Configured channel (`None`: the header's measurement channel).
+    pub channel: Option<usize>,
+    /// The channel the latest frame was read from.
+    pub last_channel: usize,
+    pub events: Vec<Event>,
+    pub rejected: u64,
+    pub latency: Latency,
+    pub frame_to_decision_us: f64,
+    /// Receive and stamp only; the monitor sees no frame (transport benchmarks).
+    pub transport_only: bool,
+    t0: Instant,
+}
+
+impl FramePath {
+    pub fn new(monitor: Monitor, channel: Option<usize>) -> Self {
+        Self {
+            monitor,
+            channel,
+            last_channel: 0,
+            events: Vec::new(),
+            rejected: 0,
+            latency: Latency::default(),
+            frame_to_decision_us: 0.0,
+            transport_only: false,
+            t0: Instant::now(),
+        }
+    }
+
+    /// Seconds since the path was built (the monitor's clock).
+    pub fn now(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64()
+    }
+
+    /// One frame, received at `receive_ns` (CLOCK_MONOTONIC): checked, handed to the
+    /// monitor, timed. Returns its stamps. The monitor judges a frame when the next one
+    /// arrives (it needs that frame's first angles to place its last samples), so the
+    /// revolutions a frame completes are judged, and counted here, one frame later.
+    pub fn on_frame(&mut self, h: &FrameHeader, payload: &[f32], receive_ns: u64) -> FrameStamp {
+        let recv = Instant::now();
+        let mut stamp = FrameStamp {
+            sequence: h.sequence,
+            send_ns: h.send_time_ns,
+            receive_ns,
+            ..Default::default()
+        };
+        let channel = self.channel.unwrap_or(h.measurement_channel as usize);
+        // The wire checks here; the value checks are the monitor's own (one pass over the
+        // samples per frame), its rejection seen in its feed afterwards.
+        let f = match h.frame_in(payload, channel) {
+            Ok(f) => f,
+            Err(fault) => {
+                // NOT_OK with the fault as the reason (the monitor logs it once).
+                self.rejected += 1;
+                self.monitor
+                    .reject_frame(fault, self.now(), &mut self.events);
+                stamp.rejected = 1;
+                stamp.done_ns = monotonic_ns();
+                return stamp;
+            }
+        };
+        self.last_channel = channel;
+        if !self.transport_only {
+            let now = self.now();
+            let before = self.monitor.revolutions();
+            self.monitor.push_frame(&f, now, &mut self.events);
+            stamp.revolutions = (self.monitor.revolutions() - before) as u32;
+            if matches!(self.monitor.feed(), Feed::Malformed(_)) {
+                self.rejected += 1;
+                stamp.rejected = 1;
+            }
+        }
+        let us = recv.elapsed().as_secs_f64() * 1e6;
+        self.latency = Latency {
+            last: us,
+            max: self.latency.max.max(us),
+        };
+        stamp.done_ns = monotonic_ns();
+        self.frame_to_decision_us = stamp.done_ns.saturating_sub(h.send_time_ns) as f64 / 1e3;
+        stamp
+    }
+}

@@ -1,0 +1,385 @@
+//! The healthy baseline of one operating point, learnt in two stages:
+//! 1. the repeatable part of the model residual per revolution of the hunting cycle
+//!    (plant deviations the model does not know: transmission errors, runout, bearing
+//!    scatter), as a quadratic in the revolution's speed deviation ([`Template`]);
+//! 2. the null distribution of the decision statistics: block-bootstrap draws of fast
+//!    and slow averages from the stored baseline revolutions (contiguous blocks keep the
+//!    slow fluctuations' correlation), seeded, so thresholds are reproducible.
+//!
+//! Stage 1 and 2 revolutions together make the final template (see `finish`).
+
+use super::indicators::{MatchedFilter, OrderFilter, peak_window_power, power};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Mean and standard deviation.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
+pub struct MeanSd {
+    pub mean: f64,
+    pub sd: f64,
+}
+
+impl MeanSd {
+    /// The alert setpoint `k` σ above the mean, and at least `floor_pct` % above it (a
+    /// nearly constant statistic must not alarm on a hair's change).
+    pub fn setpoint(&self, k: f64, floor_pct: f64) -> f64 {
+        (self.mean + k * self.sd).max(self.mean * (1.0 + floor_pct / 100.0))
+    }
+
+    pub fn of(v: &[f64]) -> Self {
+        let n = v.len().max(1) as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+        Self {
+            mean,
+            sd: var.sqrt(),
+        }
+    }
+
+    /// Distance of `x` from the mean in σ (0 when σ is 0).
+    pub fn z(&self, x: f64) -> f64 {
+        if self.sd > 0.0 {
+            (x - self.mean) / self.sd
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The repeatable part of the model residual: per hunting-cycle slot, a quadratic in
+/// the revolution's relative speed deviation δ (the plant's transmission-error response
+/// moves with speed near resonances: a ±0.3 % speed fluctuation changes it by several
+/// m/s², far more than a small crack's signature).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Template {
+    /// `[slot][term][bin]`, terms 1, u, u² with u = δ / scale.
+    pub coef: Vec<[Vec<f64>; 3]>,
+    pub scale: f64,
+}
+
+impl Template {
+    /// Least squares per slot and bin from (slot, δ, revolution) samples; a small ridge
+    /// keeps it defined when the speed never varied.
+    fn fit(h: usize, bins: usize, data: &[(usize, f64, Vec<f64>)]) -> Self {
+        let n = data.len().max(1) as f64;
+        let mean_d = data.iter().map(|d| d.1).sum::<f64>() / n;
+        let var = data.iter().map(|d| (d.1 - mean_d).powi(2)).sum::<f64>() / n;
+        let scale = var.sqrt().max(1e-6);
+        let mut coef = Vec::with_capacity(h);
+        for slot in 0..h {
+            let rows: Vec<(&Vec<f64>, [f64; 3])> = data
+                .iter()
+                .filter(|d| d.0 == slot)
+                .map(|d| {
+                    let u = d.1 / scale;
+                    (&d.2, [1.0, u, u * u])
+                })
+                .collect();
+            let mut a = nalgebra::Matrix3::<f64>::zeros();
+            for (_, x) in &rows {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        a[(i, j)] += x[i] * x[j];
+                    }
+                }
+            }
+            let ridge = 1e-3 * rows.len().max(1) as f64;
+            a[(1, 1)] += ridge;
+            a[(2, 2)] += ridge;
+            a[(0, 0)] += 1e-12;
+            let inv = a.try_inverse().unwrap_or_else(nalgebra::Matrix3::zeros);
+            let mut c: [Vec<f64>; 3] = [vec![0.0; bins], vec![0.0; bins], vec![0.0; bins]];
+            for (r, x) in &rows {
+                // weights w_t = inv · x: coefficient t gets w_t · r.
+                let w = inv * nalgebra::Vector3::new(x[0], x[1], x[2]);
+                for t in 0..3 {
+                    for (cj, rj) in c[t].iter_mut().zip(r.iter()) {
+                        *cj += w[t] * rj;
+                    }
+                }
+            }
+            coef.push(c);
+        }
+        Self { coef, scale }
+    }
+
+    /// The repeatable residual of `slot` at speed deviation `delta`, into `out`.
+    pub fn predict(&self, slot: usize, delta: f64, out: &mut Vec<f64>) {
+        let u = delta / self.scale;
+        let [c0, c1, c2] = &self.coef[slot];
+        out.clear();
+        out.extend((0..c0.len()).map(|j| c0[j] + u * (c1[j] + u * c2[j])));
+    }
+}
+
+/// Everything learnt from the healthy baseline.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Baseline {
+    /// Operating point (rpm, N·m) and angle-domain resolution it belongs to.
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+    pub bins: usize,
+    pub template: Template,
+    /// Null statistics of the fast and slow averages: peak window power and power.
+    pub peak_fast: MeanSd,
+    pub peak_slow: MeanSd,
+    pub power_fast: MeanSd,
+    pub power_slow: MeanSd,
+    /// Null statistics of the matched-filter peak of the fast and slow averages.
+    pub matched_fast: MeanSd,
+    pub matched_slow: MeanSd,
+    /// Null spread of the cross-correlation at one fixed lag, fast and slow: the noise
+    /// on the matched amplitude at the crack's own lag (the depth estimate's range). The
+    /// maximum over lags has a smaller spread and a positive mean.
+    #[serde(default)]
+    pub matched_lag_fast: MeanSd,
+    #[serde(default)]
+    pub matched_lag_slow: MeanSd,
+    /// Weights per FFT bin of the whitened matched filter (the inverse of the slow
+    /// average's null power); `matched_fast`/`matched_slow` are its statistics. Empty in
+    /// baselines saved without them (older files): the plain matched filter is used then.
+    #[serde(default)]
+    pub matched_weights: Vec<f64>,
+    /// Per-revolution statistics for the relative changes (eq. 32).
+    pub rms: MeanSd,
+    pub kurtosis: MeanSd,
+    pub residual_rms: MeanSd,
+    pub residual_kurtosis: MeanSd,
+    /// Variance of the classic residual (NA4* denominator).
+    pub classic_variance: f64,
+}
+
+/// Collects the template revolutions, then the statistics revolutions.
+pub struct Learner {
+    pub hunting: usize,
+    pub template_target: usize,
+    pub stats_target: usize,
+    bins: usize,
+    first: Vec<(usize, f64, Vec<f64>)>,
+    template: Option<Template>,
+    /// Stage-2 revolutions: slot, speed deviation, model residual r.
+    pub stored: Vec<(usize, f64, Vec<f64>)>,
+    /// Per-revolution values for the relative-change baselines.
+    pub per_rev: [Vec<f64>; 4],
+    pub classic_var: Vec<f64>,
+}
+
+impl Learner {
+    pub fn new(hunting: usize, bins: usize, template_revs: usize, stats_revs: usize) -> Self {
+        let h = hunting.max(1);
+        Self {
+            hunting: h,
+            template_target: template_revs.div_ceil(h) * h,
+            stats_target: stats_revs,
+            bins,
+            first: Vec::new(),
+            template: None,
+            stored: Vec::new(),
+            per_rev: Default::default(),
+            classic_var: Vec::new(),
+        }
+    }
+
+    /// Hunting-cycle slot of driven revolution `index`.
+    pub fn slot(&self, index: i64) -> usize {
+        index.rem_euclid(self.hunting as i64) as usize
+    }
+
+    /// Stage-1 input. Returns true once the (first) template is complete.
+    pub fn add_template(&mut self, index: i64, delta: f64, r: &[f64]) -> bool {
+        if self.template.is_some() {
+            return true;
+        }
+        self.first.push((self.slot(index), delta, r.to_vec()));
+        let mut counts = vec![0usize; self.hunting];
+        self.first.iter().for_each(|f| counts[f.0] += 1);
+        if self.first.len() >= self.template_target && counts.iter().all(|&c| c >= 3) {
+            self.template = Some(Template::fit(self.hunting, self.bins, &self.first));
+        }
+        self.template.is_some()
+    }
+
+    pub fn template(&self) -> Option<&Template> {
+        self.template.as_ref()
+    }
+
+    /// Revolutions seen in stage 1 (for progress reports).
+    pub fn template_seen(&self) -> usize {
+        self.first.len()
+    }
+
+    /// Stage-2 complete?
+    pub fn stats_done(&self) -> bool {
+        self.stored.len() >= self.stats_target
+    }
+
+    /// Finishes stage 2. The template is refitted on both stages' revolutions; the null
+    /// statistics of the fast (`kf`) and slow (`ks`) averages come from block-bootstrap
+    /// draws of the stage-2 residuals of that fit (inflated by n/(n−3) for the fit's
+    /// degrees of freedom), plus the expected power of the template's own estimation
+    /// error, a fixed pattern every later average carries: σ²·3H/N · Σ_s c_s² / K² for
+    /// c_s revolutions of slot s in an average of K.
+    pub fn finish(
+        &self,
+        (speed_rpm, load_nm): (f64, f64),
+        [kf, ks]: [usize; 2],
+        window: usize,
+        filter: &mut OrderFilter,
+        matched: &mut MatchedFilter,
+    ) -> Baseline {
+        let h = self.hunting;
+        let bins = self.bins;
+        let all: Vec<(usize, f64, Vec<f64>)> =
+            self.first.iter().chain(&self.stored).cloned().collect();
+        let template = Template::fit(h, bins, &all);
+        let n_total = all.len() as f64;
+        let inflate = (n_total / (n_total - 3.0 * h as f64).max(1.0)).sqrt();
+        let mut pred = Vec::new();
+        let centred: Vec<Vec<f64>> = self
+            .stored
+            .iter()
+            .map(|(s, dl, r)| {
+                template.predict(*s, *dl, &mut pred);
+                r.iter()
+                    .zip(&pred)
+                    .map(|(v, m)| (v - m) * inflate)
+                    .collect()
+            })
+            .collect();
+        let mut out = Vec::new();
+        let noise = centred
+            .iter()
+            .map(|d| {
+                filter.apply(d, &mut out);
+                power(&out)
+            })
+            .sum::<f64>()
+            / centred.len().max(1) as f64;
+        let bias = |k: usize| {
+            let (q, r) = (k / h, k % h);
+            let sum_c2 = ((h - r) * q * q + r * (q + 1) * (q + 1)) as f64;
+            noise * 3.0 * h as f64 / n_total * sum_c2 / (k * k) as f64
+        };
+        let block = kf.min(centred.len());
+        // The slow average's null power per FFT bin (its own seeded draws), whose inverse
+        // weights the whitened matched filter.
+        let mut rng = ChaCha8Rng::seed_from_u64(0x7768_6974);
+        let mut avg = vec![0.0; bins];
+        let mut spectrum = vec![0.0; bins];
+        const SPECTRUM_DRAWS: usize = 200;
+        for _ in 0..SPECTRUM_DRAWS {
+            bootstrap_average(&centred, block, ks, &mut rng, &mut avg);
+            filter.apply(&avg, &mut out);
+            matched.accumulate_power(&out, &mut spectrum);
+        }
+        let top = spectrum.iter().copied().fold(0.0, f64::max);
+        let weights: Vec<f64> = spectrum
+            .iter()
+            .map(|&p| {
+                if p > 1e-9 * top {
+                    SPECTRUM_DRAWS as f64 / p
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut whitened = matched.whitened(&weights);
+        let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
+        let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 4] {
+            bootstrap_average(&centred, block, k, rng, &mut avg);
+            filter.apply(&avg, &mut out);
+            matched.peak(&out);
+            [
+                peak_window_power(&out, window) + bias(k),
+                power(&out) + bias(k),
+                whitened.peak(&out),
+                matched.at_lag(0),
+            ]
+        };
+        const DRAWS: usize = 400;
+        let col = |v: &[[f64; 4]], i: usize| -> MeanSd {
+            MeanSd::of(&v.iter().map(|d| d[i]).collect::<Vec<_>>())
+        };
+        let f: Vec<[f64; 4]> = (0..DRAWS).map(|_| draw(kf, &mut rng)).collect();
+        let sl: Vec<[f64; 4]> = (0..DRAWS).map(|_| draw(ks, &mut rng)).collect();
+        Baseline {
+            speed_rpm,
+            load_nm,
+            bins,
+            template,
+            peak_fast: col(&f, 0),
+            peak_slow: col(&sl, 0),
+            power_fast: col(&f, 1),
+            power_slow: col(&sl, 1),
+            matched_fast: col(&f, 2),
+            matched_slow: col(&sl, 2),
+            matched_lag_fast: col(&f, 3),
+            matched_lag_slow: col(&sl, 3),
+            matched_weights: weights,
+            rms: MeanSd::of(&self.per_rev[0]),
+            kurtosis: MeanSd::of(&self.per_rev[1]),
+            residual_rms: MeanSd::of(&self.per_rev[2]),
+            residual_kurtosis: MeanSd::of(&self.per_rev[3]),
+            classic_variance: MeanSd::of(&self.classic_var).mean,
+        }
+    }
+}
+
+/// Mean of `k` revolutions drawn from `centred` in contiguous blocks of `block` (the
+/// block bootstrap: blocks keep the slow fluctuations' correlation between revolutions).
+pub(super) fn bootstrap_average(
+    centred: &[Vec<f64>],
+    block: usize,
+    k: usize,
+    rng: &mut ChaCha8Rng,
+    avg: &mut [f64],
+) {
+    avg.iter_mut().for_each(|v| *v = 0.0);
+    let mut taken = 0;
+    while taken < k {
+        let start = rng.random_range(0..=centred.len() - block);
+        for r in &centred[start..start + block.min(k - taken)] {
+            for (a, v) in avg.iter_mut().zip(r) {
+                *a += v;
+            }
+            taken += 1;
+        }
+    }
+    avg.iter_mut().for_each(|v| *v /= k as f64);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bootstrap σ of the mean of K white-noise revolutions is σ/√K-consistent: the
+    /// power of an average of K revolutions of unit noise is 1/K (less removed orders).
+    #[test]
+    fn bootstrap_power_scales_with_k() {
+        use rand_distr::{Distribution, Normal};
+        let bins = 256;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n = Normal::new(0.0, 1.0).unwrap();
+        let mut l = Learner::new(1, bins, 3, 400);
+        for i in 0..3 {
+            l.add_template(i, 0.0, &vec![0.0; bins]);
+        }
+        for i in 0..400 {
+            let delta = 1e-3 * (i as f64 * 0.1).sin();
+            l.stored
+                .push((0, delta, (0..bins).map(|_| n.sample(&mut rng)).collect()));
+        }
+        let mut f = OrderFilter::new(bins, 1000, 0, 0);
+        let mut sig = vec![0.0; bins];
+        (sig[0], sig[1]) = (1.0, 0.5);
+        let mut mf = MatchedFilter::new(&sig);
+        let b = l.finish((1000.0, 50.0), [8, 64], 8, &mut f, &mut mf);
+        // Expected: noise power kept/K of the average plus 3·kept/N of the template
+        // error (three fitted terms from N = 403 revolutions).
+        let kept = (bins - 1) as f64 / bins as f64;
+        for (k, p) in [(8.0, b.power_fast.mean), (64.0, b.power_slow.mean)] {
+            let want = kept * (1.0 / k + 3.0 / 403.0);
+            assert!((p / want - 1.0).abs() < 0.05, "K = {k}: {p} vs {want}");
+        }
+    }
+}

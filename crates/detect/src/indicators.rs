@@ -1,0 +1,594 @@
+//! Indicator arithmetic on angle-domain revolutions (`bins` points per driven-gear
+//! revolution): order filtering by FFT (plans made once), the sliding-window peak power,
+//! and the classic gear metrics (crest factor, FM4, NA4*, sideband energy ratio).
+//! Definitions: ../shared/reference/condition-indicators.md.
+
+use gearwatch_model::signal::stats;
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+/// Removes chosen orders (integer multiples of the revolution) from a revolution record.
+pub struct OrderFilter {
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    keep: Vec<bool>,
+    buf: Vec<Complex<f64>>,
+    scratch: Vec<Complex<f64>>,
+    /// Amplitude per order 0..=bins/2 of the last record given to `apply`.
+    pub amplitude: Vec<f64>,
+    /// The spectrum of the last output (the kept orders of the input's): a matched
+    /// filter applied to the output starts from it instead of transforming it again.
+    spectrum: Vec<Complex<f64>>,
+    /// The second output's spectrum after [`OrderFilter::apply2`].
+    spectrum2: Vec<Complex<f64>>,
+}
+
+impl OrderFilter {
+    /// Removes orders 0..=`shaft_orders` and every multiple of `teeth` (the mesh
+    /// harmonics), each with `±sidebands` neighbours.
+    pub fn new(bins: usize, teeth: usize, shaft_orders: usize, sidebands: usize) -> Self {
+        let mut p = FftPlanner::new();
+        let fwd = p.plan_fft_forward(bins);
+        let inv = p.plan_fft_inverse(bins);
+        let half = bins / 2;
+        let mut keep = vec![true; bins];
+        let mut drop = |o: usize| {
+            if o <= half {
+                keep[o] = false;
+                keep[(bins - o) % bins] = false;
+            }
+        };
+        (0..=shaft_orders).for_each(&mut drop);
+        let mut h = teeth;
+        while h <= half + sidebands {
+            for o in h.saturating_sub(sidebands)..=h + sidebands {
+                drop(o);
+            }
+            h += teeth;
+        }
+        let n = fwd
+            .get_inplace_scratch_len()
+            .max(inv.get_inplace_scratch_len());
+        Self {
+            fwd,
+            inv,
+            keep,
+            buf: vec![Complex::default(); bins],
+            scratch: vec![Complex::default(); n],
+            amplitude: vec![0.0; half + 1],
+            spectrum: vec![Complex::default(); bins],
+            spectrum2: vec![Complex::default(); bins],
+        }
+    }
+
+    /// The spectrum (unnormalised DFT) of the last output of [`OrderFilter::apply`].
+    pub fn spectrum(&self) -> &[Complex<f64>] {
+        &self.spectrum
+    }
+
+    /// Also removes every order above `max` (the aliased band).
+    pub fn with_max_order(mut self, max: usize) -> Self {
+        let n = self.keep.len();
+        for o in (max + 1)..=n / 2 {
+            self.keep[o] = false;
+            self.keep[(n - o) % n] = false;
+        }
+        self
+    }
+
+    /// The DFT of the real record `x` into the work buffer, and its order amplitudes.
+    fn forward(&mut self, x: &[f64]) {
+        let n = self.buf.len();
+        for (b, v) in self.buf.iter_mut().zip(x) {
+            *b = Complex::new(*v, 0.0);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (k, a) in self.amplitude.iter_mut().enumerate() {
+            let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
+            // |X_k| without hypot (a libm call; no overflow at these magnitudes).
+            *a = s * self.buf[k].norm_sqr().sqrt() / n as f64;
+        }
+    }
+
+    /// Filters `x` into `out` (same length) and records the order amplitudes of `x`.
+    pub fn apply(&mut self, x: &[f64], out: &mut Vec<f64>) {
+        let n = self.buf.len();
+        self.forward(x);
+        for ((b, k), sp) in self.buf.iter_mut().zip(&self.keep).zip(&mut self.spectrum) {
+            if !k {
+                *b = Complex::default();
+            }
+            *sp = *b;
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out.clear();
+        out.extend(self.buf.iter().map(|c| c.re / n as f64));
+    }
+}
+
+impl OrderFilter {
+    /// Two records through this filter with one forward and one inverse transform (two
+    /// real records ride as the real and imaginary parts of one complex one; the mask is
+    /// symmetric, so it keeps them apart). Outputs into `out_x`, `out_y`; the spectra of
+    /// both outputs are kept ([`OrderFilter::spectrum`] is x's, [`OrderFilter::spectrum2`]
+    /// y's). [`OrderFilter::amplitude`] is left as it was.
+    pub fn apply2(&mut self, x: &[f64], y: &[f64], out_x: &mut Vec<f64>, out_y: &mut Vec<f64>) {
+        let n = self.buf.len();
+        for ((b, a), c) in self.buf.iter_mut().zip(x).zip(y) {
+            *b = Complex::new(*a, *c);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (b, k) in self.buf.iter_mut().zip(&self.keep) {
+            if !k {
+                *b = Complex::default();
+            }
+        }
+        // X_k = (Z_k + conj Z_{n−k}) / 2, Y_k = (Z_k − conj Z_{n−k}) / 2i.
+        self.spectrum2.resize(n, Complex::default());
+        for k in 0..n {
+            let (z, zc) = (self.buf[k], self.buf[if k == 0 { 0 } else { n - k }].conj());
+            self.spectrum[k] = (z + zc) * 0.5;
+            let d = (z - zc) * 0.5;
+            self.spectrum2[k] = Complex::new(d.im, -d.re);
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out_x.clear();
+        out_x.extend(self.buf.iter().map(|c| c.re / n as f64));
+        out_y.clear();
+        out_y.extend(self.buf.iter().map(|c| c.im / n as f64));
+    }
+
+    /// The spectrum of the second output of the last [`OrderFilter::apply2`].
+    pub fn spectrum2(&self) -> &[Complex<f64>] {
+        &self.spectrum2
+    }
+
+    /// One record through this filter and `other` with one forward and one inverse
+    /// transform: the input's spectrum is masked twice and the two (real) outputs ride
+    /// in the real and imaginary parts of one inverse. This filter's amplitudes are
+    /// recorded as by [`OrderFilter::apply`]; `other`'s spectrum is not kept.
+    pub fn apply_with(
+        &mut self,
+        other: &OrderFilter,
+        x: &[f64],
+        out: &mut Vec<f64>,
+        out_other: &mut Vec<f64>,
+    ) {
+        let n = self.buf.len();
+        self.forward(x);
+        for (((b, k), ko), sp) in self
+            .buf
+            .iter_mut()
+            .zip(&self.keep)
+            .zip(&other.keep)
+            .zip(&mut self.spectrum)
+        {
+            let x = *b;
+            let mine = if *k { x } else { Complex::default() };
+            let theirs = if *ko { x } else { Complex::default() };
+            *sp = mine;
+            *b = mine + Complex::new(-theirs.im, theirs.re);
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out.clear();
+        out.extend(self.buf.iter().map(|c| c.re / n as f64));
+        out_other.clear();
+        out_other.extend(self.buf.iter().map(|c| c.im / n as f64));
+    }
+}
+
+/// The matched filter for an event of known shape at an unknown position (which tooth is
+/// cracked is not known): the largest circular cross-correlation of a record with the
+/// signature over all lags, divided by the signature's norm. For white noise of variance
+/// σ² per bin it is a maximum of N(0, σ²) values; a signature of energy E adds √E.
+///
+/// [`MatchedFilter::whitened`] weights the correlation by the inverse of the null's
+/// power per order (the optimal detector for a known shape in coloured noise): the
+/// residual's null is not white, the plant's speed-fluctuation response piles up in some
+/// orders, and the orders where the crack is clearest against the null then count most.
+#[derive(Clone)]
+pub struct MatchedFilter {
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    /// The signature's spectrum, unweighted and unscaled.
+    spec: Vec<Complex<f64>>,
+    sig: Vec<Complex<f64>>,
+    buf: Vec<Complex<f64>>,
+    scratch: Vec<Complex<f64>>,
+}
+
+impl MatchedFilter {
+    /// Plans the transforms for records of the signature's length.
+    pub fn new(signature: &[f64]) -> Self {
+        let n = signature.len().max(1);
+        let mut p = FftPlanner::new();
+        let fwd = p.plan_fft_forward(n);
+        let inv = p.plan_fft_inverse(n);
+        let mut spec: Vec<Complex<f64>> = signature.iter().map(|v| Complex::new(*v, 0.0)).collect();
+        spec.resize(n, Complex::default());
+        let len = fwd
+            .get_inplace_scratch_len()
+            .max(inv.get_inplace_scratch_len());
+        let mut scratch = vec![Complex::default(); len];
+        fwd.process_with_scratch(&mut spec, &mut scratch);
+        let mut m = Self {
+            fwd,
+            inv,
+            sig: spec.clone(),
+            spec,
+            buf: vec![Complex::default(); n],
+            scratch,
+        };
+        m.weigh(&[]);
+        m
+    }
+
+    /// The same signature with the correlation weighted by `weights` per FFT bin (the
+    /// inverse null power; empty = unweighted). The output is normalised so that the
+    /// signature itself scores √(Σ_k |S_k|²·w_k / n), which for unit weights is its norm.
+    pub fn whitened(&self, weights: &[f64]) -> Self {
+        let mut m = self.clone();
+        m.weigh(weights);
+        m
+    }
+
+    fn weigh(&mut self, weights: &[f64]) {
+        let n = self.spec.len();
+        let w = |k: usize| {
+            if weights.is_empty() {
+                1.0
+            } else {
+                weights.get(k).copied().unwrap_or(0.0)
+            }
+        };
+        let energy = (0..n).map(|k| self.spec[k].norm_sqr() * w(k)).sum::<f64>() / n as f64;
+        let scale = if energy > 0.0 {
+            1.0 / (energy.sqrt() * n as f64)
+        } else {
+            0.0
+        };
+        for k in 0..n {
+            self.sig[k] = self.spec[k].conj() * (w(k) * scale);
+        }
+    }
+
+    /// Adds |X_k|² of `x` to `acc` (the null power spectrum for [`MatchedFilter::whitened`]).
+    pub fn accumulate_power(&mut self, x: &[f64], acc: &mut [f64]) {
+        for (b, v) in self.buf.iter_mut().zip(x) {
+            *b = Complex::new(*v, 0.0);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (a, b) in acc.iter_mut().zip(&self.buf) {
+            *a += b.norm_sqr();
+        }
+    }
+
+    /// max over lags m of `Σ_j x[j]·s[j − m]` / ‖s‖.
+    pub fn peak(&mut self, x: &[f64]) -> f64 {
+        for (b, v) in self.buf.iter_mut().zip(x) {
+            *b = Complex::new(*v, 0.0);
+        }
+        self.fwd
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        for (b, s) in self.buf.iter_mut().zip(&self.sig) {
+            *b *= s;
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
+    }
+
+    /// [`MatchedFilter::peak`] of a record given by its spectrum (its unnormalised DFT,
+    /// e.g. [`OrderFilter::spectrum`]): one inverse transform, no forward one.
+    pub fn peak_of_spectrum(&mut self, spectrum: &[Complex<f64>]) -> f64 {
+        for ((b, x), s) in self.buf.iter_mut().zip(spectrum).zip(&self.sig) {
+            *b = x * s;
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
+    }
+
+    /// [`MatchedFilter::peak_of_spectrum`] of this filter and `other` at once, with one
+    /// inverse transform: both correlations of a real record are real, so one rides in
+    /// the real part and the other in the imaginary part. Returns (this, other).
+    pub fn peak_pair_of_spectrum(
+        &mut self,
+        other: &MatchedFilter,
+        spectrum: &[Complex<f64>],
+    ) -> (f64, f64) {
+        for (((b, x), s1), s2) in self
+            .buf
+            .iter_mut()
+            .zip(spectrum)
+            .zip(&self.sig)
+            .zip(&other.sig)
+        {
+            *b = x * (s1 + Complex::new(-s2.im, s2.re));
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        self.buf
+            .iter()
+            .fold((f64::MIN, f64::MIN), |(a, b), c| (a.max(c.re), b.max(c.im)))
+    }
+
+    /// The cross-correlation of the last [`MatchedFilter::peak`] record at lag `m` (the
+    /// baseline's per-lag spread comes from it).
+    pub fn at_lag(&self, m: usize) -> f64 {
+        self.buf.get(m).map_or(f64::NAN, |c| c.re)
+    }
+}
+
+/// Mean square of `x`.
+#[inline]
+pub fn power(x: &[f64]) -> f64 {
+    stats::sum_by(x, |v| v * v) / x.len().max(1) as f64
+}
+
+/// Largest mean square over circular windows of `w` points: the energy of a localized
+/// event (one tooth) stands out of it where the whole-record power dilutes it.
+#[inline]
+pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
+    let n = x.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let w = w.clamp(1, n);
+    let mut s: f64 = x[..w].iter().map(|v| v * v).sum();
+    let mut best = s;
+    // The window [i + 1, i + w] slides once round; its end wraps at n − w (no modulo).
+    for i in 0..n {
+        let j = if i + w < n { i + w } else { i + w - n };
+        s += x[j] * x[j] - x[i] * x[i];
+        best = best.max(s);
+    }
+    best / w as f64
+}
+
+/// Crest factor: peak |x| over RMS.
+#[inline]
+pub fn crest_factor(x: &[f64]) -> f64 {
+    let r = stats::rms(x);
+    let p = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if r > 0.0 { p / r } else { 0.0 }
+}
+
+/// NA4* of a residual record: its fourth moment over the square of the healthy
+/// baseline's variance (the baseline held fixed, as NA4* prescribes).
+#[inline]
+pub fn na4_star(x: &[f64], baseline_variance: f64) -> f64 {
+    let m = stats::mean(x);
+    let m4 = stats::sum_by(x, |v| (v - m).powi(4)) / x.len().max(1) as f64;
+    if baseline_variance > 0.0 {
+        m4 / (baseline_variance * baseline_variance)
+    } else {
+        0.0
+    }
+}
+
+/// Sideband energy ratio around the first mesh harmonic (order `teeth`): the six
+/// sidebands each side spaced by the revolution, over the mesh amplitude.
+pub fn sideband_energy_ratio(amplitude: &[f64], teeth: usize) -> f64 {
+    let a = amplitude.get(teeth).copied().unwrap_or(0.0);
+    let sb: f64 = (1..=6)
+        .map(|i| {
+            amplitude.get(teeth - i).copied().unwrap_or(0.0)
+                + amplitude.get(teeth + i).copied().unwrap_or(0.0)
+        })
+        .sum();
+    if a > 0.0 { sb / a } else { 0.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    /// A pseudo-random record (fixed LCG seed) of n values in [−1, 1).
+    fn noise(n: usize, seed: u64) -> Vec<f64> {
+        let mut x = seed;
+        (0..n)
+            .map(|_| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (x >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+            })
+            .collect()
+    }
+
+    /// The matched filter from the order filter's spectrum equals the matched filter of
+    /// the order filter's output (what it replaces: a second forward transform).
+    #[test]
+    fn matched_filter_from_the_spectrum_equals_from_the_record() {
+        let n = 1024;
+        let mut f = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        let x = noise(n, 7);
+        let mut out = Vec::new();
+        f.apply(&x, &mut out);
+        let sig = noise(n, 11);
+        let mut m = MatchedFilter::new(&sig);
+        let from_record = m.peak(&out);
+        let from_spectrum = m.peak_of_spectrum(f.spectrum());
+        assert!(
+            (from_record - from_spectrum).abs() < 1e-12 * from_record.abs().max(1.0),
+            "{from_record} vs {from_spectrum}"
+        );
+    }
+
+    /// Paired transforms give what single ones give: two records through one filter,
+    /// and one record through two filters (outputs and the spectra kept).
+    #[test]
+    fn paired_order_filters_equal_single_ones() {
+        let n = 1024;
+        let (x, y) = (noise(n, 21), noise(n, 22));
+        let mut f = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        let mut g = OrderFilter::new(n, 75, 2, 1);
+        let (mut ox, mut oy, mut sx, mut sy) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        f.apply(&x, &mut sx);
+        let spec_x = f.spectrum().to_vec();
+        f.apply(&y, &mut sy);
+        let spec_y = f.spectrum().to_vec();
+        f.apply2(&x, &y, &mut ox, &mut oy);
+        let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(u, v)| (u - v).abs() < 1e-12);
+        assert!(close(&ox, &sx) && close(&oy, &sy));
+        let cclose = |a: &[Complex<f64>], b: &[Complex<f64>]| {
+            a.iter().zip(b).all(|(u, v)| (u - v).norm() < 1e-9)
+        };
+        assert!(cclose(f.spectrum(), &spec_x) && cclose(f.spectrum2(), &spec_y));
+        let (mut a1, mut b1, mut a2, mut b2) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        g.apply(&x, &mut b1);
+        f.apply(&x, &mut a1);
+        let amp = f.amplitude.clone();
+        f.apply_with(&g, &x, &mut a2, &mut b2);
+        assert!(close(&a1, &a2) && close(&b1, &b2));
+        assert!(close(&amp, &f.amplitude));
+        assert!(cclose(f.spectrum(), &spec_x));
+    }
+
+    /// Two matched filters through one inverse transform give what each gives alone.
+    #[test]
+    fn a_pair_of_matched_filters_equals_each_alone() {
+        let n = 1024;
+        let mut f = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        let mut out = Vec::new();
+        f.apply(&noise(n, 5), &mut out);
+        let mut plain = MatchedFilter::new(&noise(n, 9));
+        let weights: Vec<f64> = (0..n)
+            .map(|k| 1.0 / (1.0 + (k.min(n - k) as f64 / 50.0).powi(2)))
+            .collect();
+        let mut white = plain.whitened(&weights);
+        let (a, b) = plain.peak_pair_of_spectrum(&white, f.spectrum());
+        let (a1, b1) = (
+            plain.peak_of_spectrum(f.spectrum()),
+            white.peak_of_spectrum(f.spectrum()),
+        );
+        assert!((a - a1).abs() < 1e-12 * a1.abs().max(1.0), "{a} vs {a1}");
+        assert!((b - b1).abs() < 1e-12 * b1.abs().max(1.0), "{b} vs {b1}");
+    }
+
+    /// The sliding window against a direct sum over every circular window.
+    #[test]
+    fn peak_window_power_matches_a_direct_sum() {
+        let x = noise(200, 3);
+        for w in [1, 7, 50, 200] {
+            let direct = (0..x.len())
+                .map(|i| (0..w).map(|k| x[(i + k) % x.len()].powi(2)).sum::<f64>())
+                .fold(f64::MIN, f64::max)
+                / w as f64;
+            let got = peak_window_power(&x, w);
+            assert!((got - direct).abs() < 1e-12, "w {w}: {got} vs {direct}");
+        }
+    }
+
+    /// A naive DFT's amplitudes and the filter's removal of mesh orders.
+    #[test]
+    fn order_filter_against_naive_dft() {
+        let n = 256;
+        let x: Vec<f64> = (0..n)
+            .map(|j| {
+                let t = TAU * j as f64 / n as f64;
+                1.5 + 2.0 * (25.0 * t).cos() + 0.5 * (7.0 * t + 0.3).sin() + 0.25 * (50.0 * t).sin()
+            })
+            .collect();
+        let mut f = OrderFilter::new(n, 25, 1, 0);
+        let mut out = Vec::new();
+        f.apply(&x, &mut out);
+        for k in [0usize, 7, 25, 50, 3] {
+            let (mut re, mut im) = (0.0, 0.0);
+            for (j, v) in x.iter().enumerate() {
+                let p = TAU * (k * j) as f64 / n as f64;
+                re += v * p.cos();
+                im -= v * p.sin();
+            }
+            let s = if k == 0 { 1.0 } else { 2.0 };
+            let naive = s * (re * re + im * im).sqrt() / n as f64;
+            assert!((naive - f.amplitude[k]).abs() < 1e-9, "order {k}");
+        }
+        // Orders 0, 1, 25, 50 removed: the order-7 sine is what remains.
+        for (j, v) in out.iter().enumerate() {
+            let t = TAU * j as f64 / n as f64;
+            assert!((v - 0.5 * (7.0 * t + 0.3).sin()).abs() < 1e-9);
+        }
+    }
+
+    /// A six-point burst at the start of an n-point record (the tests' crack signature).
+    fn short_signature(n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|j| if j < 6 { (j as f64 * 0.9).sin() } else { 0.0 })
+            .collect()
+    }
+
+    /// The matched filter finds a shifted copy of its signature with its full norm, and
+    /// agrees with a naive correlation.
+    #[test]
+    fn matched_filter_against_naive_correlation() {
+        let n = 128;
+        let sig = short_signature(n);
+        let norm = sig.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let x: Vec<f64> = (0..n)
+            .map(|j| 2.0 * sig[(j + n - 40) % n] + 0.01 * (j as f64).cos())
+            .collect();
+        let mut mf = MatchedFilter::new(&sig);
+        let naive = (0..n)
+            .map(|m| (0..n).map(|j| x[j] * sig[(j + n - m) % n]).sum::<f64>() / norm)
+            .fold(f64::MIN, f64::max);
+        let got = mf.peak(&x);
+        assert!((got - naive).abs() < 1e-9, "{got} vs {naive}");
+        assert!((got - 2.0 * norm).abs() < 0.05 * norm);
+    }
+
+    /// Whitening: unit weights change nothing; with weights w_k the signature scores
+    /// √(Σ|S_k|²·w_k / n) at its lag (the normalisation the baseline's z rests on), and
+    /// a tone the weights suppress no longer moves the statistic while the plain filter
+    /// follows it.
+    #[test]
+    fn whitened_matched_filter() {
+        let n = 128;
+        let sig = short_signature(n);
+        let mut plain = MatchedFilter::new(&sig);
+        let mut unit = plain.whitened(&vec![1.0; n]);
+        let x: Vec<f64> = (0..n).map(|j| sig[(j + n - 40) % n]).collect();
+        assert!((plain.peak(&x) - unit.peak(&x)).abs() < 1e-12);
+        // Weight 0 on bin ±5 (a strong null tone), 1 elsewhere.
+        let mut w = vec![1.0; n];
+        (w[5], w[n - 5]) = (0.0, 0.0);
+        let mut white = plain.whitened(&w);
+        let spec: Vec<f64> = (0..n)
+            .map(|k| {
+                let (re, im) = (0..n).fold((0.0, 0.0), |(a, b), j| {
+                    let ph = -std::f64::consts::TAU * (k * j) as f64 / n as f64;
+                    (a + sig[j] * ph.cos(), b + sig[j] * ph.sin())
+                });
+                re * re + im * im
+            })
+            .collect();
+        let expect = ((0..n).map(|k| spec[k] * w[k]).sum::<f64>() / n as f64).sqrt();
+        assert!((white.peak(&sig) - expect).abs() < 1e-9);
+        let tone: Vec<f64> = (0..n)
+            .map(|j| 3.0 * (std::f64::consts::TAU * 5.0 * j as f64 / n as f64).cos())
+            .collect();
+        let with: Vec<f64> = x.iter().zip(&tone).map(|(a, b)| a + b).collect();
+        let (w0, w1) = (white.peak(&x), white.peak(&with));
+        assert!((w0 - w1).abs() < 1e-9, "{w0} vs {w1}");
+        assert!((plain.peak(&with) - plain.peak(&x)).abs() > 0.1);
+    }
+
+    #[test]
+    fn peak_window_finds_a_burst() {
+        let mut x = vec![0.1; 100];
+        x[98] = 3.0;
+        x[1] = 3.0; // wraps around the record's end
+        let p = peak_window_power(&x, 5);
+        assert!((p - (2.0 * 9.0 + 3.0 * 0.01) / 5.0).abs() < 1e-12);
+        assert!((crest_factor(&[1.0, -1.0, 1.0, -1.0]) - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,48 @@
+//! The crack detector: a healthy model of the gearbox, the residual of the measured
+//! signal against it, indicators per driven-gear revolution, and alarm states.
+//!
+//! Built on [`gearwatch_model::rotor`] (its reference model is the same physics, ideal and healthy)
+//! and [`gearwatch_model::signal`]; knows nothing of files, processes or shared memory.
+//!
+//! - [`settings`]: [`DetectorConfig`], the `[detector]` settings.
+//! - [`reference`](mod@reference): the detector's own model at an operating point
+//!   ([`reference::Reference`]: healthy response as a function of shaft angle, crack-depth
+//!   sweep for severity), built by [`reference::reference_for`].
+//! - [`resample`]: angle-domain revolutions from samples and angles.
+//! - [`indicators`]: order filtering, matched filter and indicator arithmetic.
+//! - [`baseline`]: what is learnt from the healthy start of each operating point
+//!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and the
+//!   `--baseline` file that keeps them.
+//! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; a judge does its
+//!   per-revolution work ([`judge`]: the [`Method`] trait object, `model_judge`: the
+//!   model-based one, `classic_judge`: the model-free TSA one; `processing` holds the
+//!   one in use with the reference and the resampler).
+//! - [`latch`]: [`AlarmLatch`] (persistence, latching, acknowledgement) and [`Reason`].
+//! - [`state`]: states, the frame view [`FrameIn`], and the records emitted
+//!   ([`StateChange`], [`Trend`], [`Status`]), serialised as JSON lines.
+//! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
+
+pub mod baseline;
+pub mod baselines;
+mod classic_judge;
+pub mod cross_load;
+pub mod frame_fault;
+pub mod indicators;
+pub mod judge;
+pub mod latch;
+pub mod method;
+mod model_judge;
+pub mod monitor;
+pub mod offline;
+mod processing;
+pub mod reference;
+pub mod resample;
+pub mod settings;
+pub mod state;
+
+pub use frame_fault::FrameFault;
+pub use latch::{AlarmLatch, Interruption, Reason};
+pub use method::Method;
+pub use monitor::{Feed, Monitor, Summary};
+pub use settings::DetectorConfig;
+pub use state::{Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Trend};

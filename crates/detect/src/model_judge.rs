@@ -1,0 +1,377 @@
+//! The model-based judgement ([`super::judge::Method::Model`]), revolution by
+//! revolution: the model residual minus its learnt repeatable part, the fast and slow
+//! synchronous averages, the indicators, the baseline's learning, and each judged
+//! revolution's setpoints and verdict (above the ALERT setpoint, below the clear level,
+//! DANGER on the lower end of the depth range) with the depth estimate.
+//!
+//! What happens across revolutions (persistence, latching, acknowledgement, NOT_OK) is
+//! the monitor's (`monitor.rs`); what happens within a frame (angles, model residual,
+//! resampling into revolutions) is the monitor's too, on [`super::judge::Processing`]'s
+//! buffers.
+
+use super::baseline::{Baseline, Learner, MeanSd};
+use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
+use super::judge::{Average, Judge, Judgement, Outcome, Progress, Statistics};
+use super::reference::{Reference, order_filter};
+use super::resample::Revolution;
+use super::settings::DetectorConfig;
+use super::state::{Indicators, Thresholds};
+use gearwatch_model::signal::stats;
+use std::sync::Arc;
+
+/// The decision statistics of the model judge, as its ALERT reason names them.
+const MODEL_STATISTICS: [&str; 4] = [
+    "peak power fast",
+    "peak power slow",
+    "matched filter fast",
+    "matched filter slow",
+];
+
+/// The model-based judge of one operating point.
+pub(super) struct ModelJudge {
+    reference: Arc<Reference>,
+    filter: OrderFilter,
+    classic: OrderFilter,
+    difference: OrderFilter,
+    learner: Learner,
+    baseline: Option<Baseline>,
+    fast: Average,
+    slow: Average,
+    raw: Average,
+    window: usize,
+    matched: MatchedFilter,
+    /// The whitened matched filter of the baseline (None while learning, or for a
+    /// baseline without weights).
+    whitened: Option<MatchedFilter>,
+    /// Work buffers reused revolution after revolution.
+    scratch: Scratch,
+    /// Run [`Processing::revolution`] compiled for AVX2/FMA.
+    vector: bool,
+}
+
+/// Buffers of [`ModelJudge::revolution_body`], kept between calls so that judging
+/// allocates nothing.
+#[derive(Default)]
+struct Scratch {
+    pred: Vec<f64>,
+    d: Vec<f64>,
+    avg: Vec<f64>,
+    avg2: Vec<f64>,
+    filt: Vec<f64>,
+    filt2: Vec<f64>,
+    diff: Vec<f64>,
+}
+
+/// The whitened matched filter for a baseline's weights (None when it has none).
+fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
+    (!b.matched_weights.is_empty()).then(|| plain.whitened(&b.matched_weights))
+}
+
+/// (plain peak, decision peak) of one filtered average: the decision peak is the
+/// whitened filter's when there is one.
+/// The plain and the whitened matched filter of a record given by its spectrum (the
+/// order filter that produced it has it), through one inverse transform.
+fn matched_pair(
+    plain: &mut MatchedFilter,
+    whitened: Option<&mut MatchedFilter>,
+    spectrum: &[rustfft::num_complex::Complex<f64>],
+) -> (f64, f64) {
+    match whitened {
+        Some(w) => plain.peak_pair_of_spectrum(w, spectrum),
+        None => {
+            let a = plain.peak_of_spectrum(spectrum);
+            (a, a)
+        }
+    }
+}
+
+impl ModelJudge {
+    /// The stages for reference `r`; `baseline` (a saved one, already matched to the
+    /// operating point) skips learning.
+    pub(super) fn new(r: Arc<Reference>, baseline: Option<Baseline>, c: &DetectorConfig) -> Self {
+        let bins = r.bins;
+        let teeth = r.teeth[1] as usize;
+        let matched = MatchedFilter::new(&r.signature);
+        let whitened = baseline.as_ref().and_then(|b| whitened_for(&matched, b));
+        Self {
+            filter: order_filter(bins, r.teeth[1], r.max_order()),
+            classic: OrderFilter::new(bins, teeth, 2, 0).with_max_order(r.max_order()),
+            difference: OrderFilter::new(bins, teeth, 2, 1).with_max_order(r.max_order()),
+            learner: Learner::new(
+                r.hunting_revolutions(),
+                bins,
+                c.template_revolutions,
+                c.stats_revolutions,
+            ),
+            baseline,
+            fast: Average::new(c.fast_average_revolutions, bins),
+            slow: Average::new(c.slow_average_revolutions, bins),
+            raw: Average::new(c.fast_average_revolutions, bins),
+            window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
+            whitened,
+            scratch: Scratch::default(),
+            vector: gearwatch_model::simd::Kernel::detect()
+                != gearwatch_model::simd::Kernel::Portable,
+            matched,
+            reference: r,
+        }
+    }
+}
+
+impl Judge for ModelJudge {
+    /// On a CPU with AVX2 and FMA (and `GEARWATCH_KERNEL` not forbidding it) the same
+    /// code is compiled for them: its two dozen passes over a revolution's 1024 points
+    /// run four-wide instead of the baseline's two. The arithmetic is the same (no
+    /// contraction into FMA), so both give the same bits.
+    fn revolution(
+        &mut self,
+        rev: &Revolution,
+        fs: f64,
+        c: &DetectorConfig,
+        machine: &str,
+    ) -> Outcome {
+        #[cfg(target_arch = "x86_64")]
+        if self.vector {
+            // SAFETY: `vector` is set only when the CPU has AVX2 and FMA.
+            return unsafe { self.revolution_avx2(rev, fs, c, machine) };
+        }
+        self.revolution_body(rev, fs, c, machine)
+    }
+
+    fn restart(&mut self) {
+        self.fast.clear();
+        self.slow.clear();
+        self.raw.clear();
+    }
+
+    fn learning(&self) -> Option<Progress> {
+        let l = &self.learner;
+        self.baseline.is_none().then(|| Progress {
+            template_seen: l.template_seen().min(l.template_target),
+            template_target: l.template_target,
+            stats_seen: l.stored.len(),
+            stats_target: l.stats_target,
+        })
+    }
+
+    fn baseline(&self) -> Option<&Baseline> {
+        self.baseline.as_ref()
+    }
+}
+
+impl ModelJudge {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn revolution_avx2(
+        &mut self,
+        rev: &Revolution,
+        fs: f64,
+        c: &DetectorConfig,
+        machine: &str,
+    ) -> Outcome {
+        self.revolution_body(rev, fs, c, machine)
+    }
+
+    #[inline(always)]
+    fn revolution_body(
+        &mut self,
+        rev: &Revolution,
+        fs: f64,
+        c: &DetectorConfig,
+        machine: &str,
+    ) -> Outcome {
+        let p = self;
+        let (x, r) = (&rev.signals[0], &rev.signals[1]);
+        // The revolution's mean driving speed from its length in samples.
+        let ratio = p.reference.teeth[1] as f64 / p.reference.teeth[0] as f64;
+        let rpm = 60.0 * fs / rev.samples.max(1.0) * ratio;
+        let delta = rpm / p.reference.speed_rpm - 1.0;
+        if p.baseline.is_none() && !p.learner.add_template(rev.index, delta, r) {
+            return Outcome::Template;
+        }
+        let slot = p.learner.slot(rev.index);
+        let Scratch {
+            pred,
+            d,
+            avg,
+            avg2,
+            filt,
+            filt2,
+            diff,
+            ..
+        } = &mut p.scratch;
+        match &p.baseline {
+            Some(b) => b.template.predict(slot, delta, pred),
+            None => match p.learner.template() {
+                Some(t) => t.predict(slot, delta, pred),
+                None => return Outcome::Template,
+            },
+        }
+        d.clear();
+        d.extend(r.iter().zip(pred.iter()).map(|(a, b)| a - b));
+        let d = &*d;
+        p.fast.push(d);
+        p.slow.push(d);
+        p.raw.push(x);
+        let mut ind = Indicators {
+            revolution: rev.index,
+            rms: stats::rms(x),
+            kurtosis: stats::kurtosis(x),
+            residual_rms: stats::rms(d),
+            residual_kurtosis: stats::kurtosis(d),
+            z_fm4: f64::NAN,
+            z_na4: f64::NAN,
+            z_ser: f64::NAN,
+            ..Default::default()
+        };
+        // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
+        // (The classic and difference views share their transforms, as do the fast and
+        // slow residual averages: two real records per complex FFT.)
+        p.raw.mean(avg);
+        p.classic.apply_with(&p.difference, avg, filt, diff);
+        ind.crest_factor = indicators::crest_factor(filt);
+        ind.sideband_energy_ratio =
+            indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
+        let classic_var = power(filt);
+        ind.fm4 = stats::kurtosis(diff);
+        // Residual averages.
+        p.fast.mean(avg);
+        let slow_full = p.slow.full();
+        if slow_full {
+            p.slow.mean(avg2);
+            p.filter.apply2(avg, avg2, filt, filt2);
+        } else {
+            p.filter.apply(avg, filt);
+        }
+        let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
+        // The plain matched filter gives the crack's amplitude (severity); the whitened
+        // one, once a baseline has its weights, is the decision statistic.
+        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), p.filter.spectrum());
+        ind.matched_fast = mf;
+        ind.tsa_residual_rms = ef.sqrt();
+        ind.tsa_residual_kurtosis = stats::kurtosis(filt);
+        ind.peak_power_fast = pf;
+        let (ps, ms_amp, ms) = if slow_full {
+            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), p.filter.spectrum2());
+            (peak_window_power(filt2, p.window), a, m)
+        } else {
+            (f64::NAN, f64::NAN, f64::NAN)
+        };
+        ind.matched_slow = ms;
+        ind.peak_power_slow = ps;
+        if p.baseline.is_none() {
+            p.learner.stored.push((slot, delta, r.clone()));
+            p.learner.per_rev[0].push(ind.rms);
+            p.learner.per_rev[1].push(ind.kurtosis);
+            p.learner.per_rev[2].push(ind.residual_rms);
+            p.learner.per_rev[3].push(ind.residual_kurtosis);
+            p.learner.classic_var.push(classic_var);
+            if p.learner.stats_done() {
+                let b = p.learner.finish(
+                    (p.reference.speed_rpm, p.reference.load_nm),
+                    [c.fast_average_revolutions, c.slow_average_revolutions],
+                    p.window,
+                    &mut p.filter,
+                    &mut p.matched,
+                );
+                tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "baseline learnt");
+                p.whitened = whitened_for(&p.matched, &b);
+                p.baseline = Some(b);
+                // The averages restart on the final template.
+                p.fast.clear();
+                p.slow.clear();
+                p.raw.clear();
+            }
+            return Outcome::Learning(ind);
+        }
+        if !p.fast.full() {
+            return Outcome::Learning(ind);
+        }
+        let Some(b) = p.baseline.as_ref() else {
+            return Outcome::Learning(ind);
+        };
+        ind.na4 = indicators::na4_star(filt, b.classic_variance);
+        ind.rms_change_pct = stats::relative_change_pct(ind.rms, b.rms.mean);
+        ind.kurtosis_change_pct = stats::relative_change_pct(ind.kurtosis, b.kurtosis.mean);
+        ind.residual_rms_change_pct =
+            stats::relative_change_pct(ind.residual_rms, b.residual_rms.mean);
+        ind.residual_kurtosis_change_pct =
+            stats::relative_change_pct(ind.residual_kurtosis, b.residual_kurtosis.mean);
+        let z_or_nan = |m: &MeanSd, v: f64| if v.is_nan() { f64::NAN } else { m.z(v) };
+        ind.z_fast = b.peak_fast.z(pf);
+        ind.z_slow = z_or_nan(&b.peak_slow, ps);
+        ind.z_matched_fast = b.matched_fast.z(mf);
+        ind.z_matched_slow = z_or_nan(&b.matched_slow, ms);
+        let setpoint = |m: &MeanSd, k: f64| m.setpoint(k, c.floor_pct);
+        let th = Thresholds {
+            alert_fast: setpoint(&b.peak_fast, c.alert_sigma),
+            alert_slow: setpoint(&b.peak_slow, c.alert_sigma_slow),
+            clear_fast: b.peak_fast.mean + c.clear_sigma * b.peak_fast.sd,
+            clear_slow: b.peak_slow.mean + c.clear_sigma * b.peak_slow.sd,
+            alert_matched_fast: setpoint(&b.matched_fast, c.alert_sigma),
+            alert_matched_slow: setpoint(&b.matched_slow, c.alert_sigma_slow),
+            clear_matched_fast: b.matched_fast.mean + c.clear_sigma * b.matched_fast.sd,
+            clear_matched_slow: b.matched_slow.mean + c.clear_sigma * b.matched_slow.sd,
+            danger_depth_mm: c.danger_depth_mm,
+        };
+        let exceed = pf > th.alert_fast
+            || ps > th.alert_slow
+            || mf > th.alert_matched_fast
+            || ms > th.alert_matched_slow;
+        // A slow average not yet full (NaN) does not hold the condition up.
+        let below = pf < th.clear_fast
+            && (ps.is_nan() || ps < th.clear_slow)
+            && mf < th.clear_matched_fast
+            && (ms.is_nan() || ms < th.clear_matched_slow);
+        // Severity: the matched amplitude of the fast average when it is clearly out of
+        // the null, else of the slow one, through the model's sweep of the same amplitude.
+        // Within the null (z < 3) nothing is measurable and the estimate is 0; above it
+        // the maximum sits on the crack's lag, where the noise is the per-lag spread.
+        let (a_sig, z, sd) = if ind.z_matched_fast > 10.0 || ms.is_nan() {
+            (mf_amp, ind.z_matched_fast, b.matched_lag_fast.sd)
+        } else {
+            (ms_amp, ind.z_matched_slow, b.matched_lag_slow.sd)
+        };
+        let a_sig = if z < 3.0 { 0.0 } else { a_sig };
+        let reference = &p.reference;
+        // Past the sweep's end the amplitude no longer tells depths apart (it saturates):
+        // the estimate is the end, a lower bound. The range spans every crack geometry of
+        // the reference's family whose amplitude at some depth lies within the measured
+        // amplitude ± 2σ, up to the depth at which the model takes the tooth as broken.
+        // Always a value and a range.
+        let top = reference.severity_matched.last().map_or(0.0, |s| s.0);
+        let q = reference.depth_for_matched(a_sig).unwrap_or(top);
+        ind.estimated_depth_mm = Some(q * 1e3);
+        let [lo, hi] = reference.depth_range(a_sig, sd);
+        ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
+        // DANGER on evidence: the lower end of the depth range, not the point estimate,
+        // has to pass the setpoint, so an uncertain estimate does not trip it.
+        let danger = exceed && lo * 1e3 >= c.danger_depth_mm;
+        let statistics = Statistics {
+            signal: "residual",
+            names: &MODEL_STATISTICS,
+            z: [
+                ind.z_fast,
+                ind.z_slow,
+                ind.z_matched_fast,
+                ind.z_matched_slow,
+                f64::NAN,
+            ],
+            sigma: [
+                c.alert_sigma,
+                c.alert_sigma_slow,
+                c.alert_sigma,
+                c.alert_sigma_slow,
+                f64::NAN,
+            ],
+        };
+        Outcome::Judged(Judgement {
+            ind,
+            thresholds: th,
+            exceed,
+            danger,
+            below,
+            statistics,
+        })
+    }
+}

@@ -1,0 +1,682 @@
+//! The detector's own model of the gearbox at one operating point: the ideal, healthy
+//! geared rotor (same physics library, no plant deviations, no crack) and a crack-depth
+//! sweep of the same model for severity estimates: at the assumed crack geometry for the
+//! point estimate, and over a family of other geometries ([`RANGE_GEOMETRIES`]) for the
+//! range, since the depth a given vibration means depends on where and how the crack
+//! runs, which the vibration alone does not tell.
+//!
+//! The ideal healthy response is periodic in the mesh: its steady state is a Fourier
+//! series in the mesh phase φ = z1·θ1 with harmonics below the output Nyquist frequency,
+//! fitted by least squares to a simulated stretch. It is then exact at any shaft angle,
+//! which is what aligning by the header's angles needs.
+
+use super::indicators::{MatchedFilter, OrderFilter, power};
+use super::resample::AngleResampler;
+use super::settings::DetectorConfig;
+use gearwatch_model::gear::CrackSpec;
+use gearwatch_model::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use gearwatch_model::rotor::Gearbox;
+use gearwatch_model::rotor::sim::{Block, SimError, SimOptions, Simulator};
+use nalgebra::{DMatrix, DVector};
+use std::sync::Arc;
+
+/// Work buffers of [`Reference::healthy_quadratic`], kept by its caller so that a
+/// frame allocates nothing: the mesh phasor per sample and its current power.
+#[derive(Debug, Clone, Default)]
+pub struct PhasorWork {
+    zr: Vec<f64>,
+    zi: Vec<f64>,
+    kr: Vec<f64>,
+    ki: Vec<f64>,
+}
+
+/// True when the CPU has AVX2 and FMA and `GEARWATCH_KERNEL` does not forbid them
+/// (asked once per process).
+#[cfg(target_arch = "x86_64")]
+fn vector() -> bool {
+    static V: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *V.get_or_init(|| {
+        gearwatch_model::simd::Kernel::detect() != gearwatch_model::simd::Kernel::Portable
+    })
+}
+
+/// Samples between exact phasors in [`Reference::healthy_quadratic`].
+const ANCHOR: usize = 64;
+
+/// Healthy reference and severity curve at one operating point.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    /// Operating point it was built for (rpm, N·m).
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+    /// Teeth of the driving and driven gear.
+    pub teeth: [u32; 2],
+    /// Monitored channel index.
+    pub channel: usize,
+    /// Output sample rate the reference was built for (Hz).
+    pub sample_rate_hz: f64,
+    /// Points per driven-gear revolution in the angle domain.
+    pub bins: usize,
+    /// Fourier coefficients (a_k, b_k), k = 0..=H, of the healthy response in mesh phase.
+    coeffs: Vec<(f64, f64)>,
+    /// RMS error of the Fourier fit on the simulated stretch (m/s²).
+    pub fit_rms: f64,
+    /// RMS of the healthy response (m/s²).
+    pub healthy_rms: f64,
+    /// Model crack sweep: (depth m, order-filtered residual power per revolution (m/s²)²).
+    pub severity: Vec<(f64, f64)>,
+    /// The crack's order-filtered residual over one revolution at the sweep depth nearest
+    /// 1 mm: the matched filter's shape (its cracked tooth at bin 0).
+    pub signature: Vec<f64>,
+    /// Model crack sweep in matched-filter terms: (depth m, ⟨residual, signature⟩/‖signature‖
+    /// (m/s²)) at the crack's own lag. A projection on one shape: unlike the power, it
+    /// does not rest on subtracting the null's mean power, which is ten times a small
+    /// crack's and moves with every detail of the template.
+    pub severity_matched: Vec<(f64, f64)>,
+    /// The model's depth limit (m) at the sweep's direction and position: the tooth is
+    /// broken beyond it. A signature past the sweep's end lies between the end and this.
+    pub depth_limit: f64,
+    /// The same matched sweep (projected on the same signature) for each geometry of
+    /// [`RANGE_GEOMETRIES`]: the depth range spans them all.
+    pub family: Vec<GeometrySweep>,
+}
+
+/// A crack geometry the depth range allows for: direction ν and initial position ψ
+/// (degrees), and how the crack runs across the face.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RangeGeometry {
+    pub direction_deg: f64,
+    pub position_deg: f64,
+    /// Crack width as a fraction of the face width (1: through the whole width).
+    pub width_fraction: f64,
+    /// Depth on the far face as a fraction of the depth on the near face, for a crack
+    /// through the whole width (1: uniform; eq. 23). A narrower crack ends at 0 (eq. 22).
+    pub end_fraction: f64,
+}
+
+impl RangeGeometry {
+    const fn uniform(direction_deg: f64, position_deg: f64) -> Self {
+        Self {
+            direction_deg,
+            position_deg,
+            width_fraction: 1.0,
+            end_fraction: 1.0,
+        }
+    }
+
+    /// The crack of depth `q` (m) of this geometry on a face of width `face` (m).
+    pub fn crack(&self, q: f64, face: f64) -> CrackSpec {
+        let through = self.width_fraction >= 1.0;
+        CrackSpec {
+            depth: q,
+            direction: self.direction_deg.to_radians(),
+            position: self.position_deg.to_radians(),
+            width: (!through).then_some(self.width_fraction * face),
+            end_depth: through.then_some(self.end_fraction * q),
+        }
+    }
+}
+
+/// The geometries, besides the assumed ν 45°, ψ 35° uniform crack, over which the depth
+/// range is taken: the corners of the directions 30–80° and positions 25–65° the detector
+/// claims to cover, and at the assumed direction and position a crack across half the
+/// face and one through the whole face whose depth falls to 0 at the far face (Tables
+/// 5–6). Narrower cracks, and width cracks at other directions, are outside the range's
+/// promise.
+pub const RANGE_GEOMETRIES: [RangeGeometry; 6] = [
+    RangeGeometry::uniform(30.0, 25.0),
+    RangeGeometry::uniform(30.0, 65.0),
+    RangeGeometry::uniform(80.0, 25.0),
+    RangeGeometry::uniform(80.0, 65.0),
+    RangeGeometry {
+        direction_deg: DEFAULT_DIRECTION_DEG,
+        position_deg: DEFAULT_POSITION_DEG,
+        width_fraction: 0.5,
+        end_fraction: 0.0,
+    },
+    RangeGeometry {
+        direction_deg: DEFAULT_DIRECTION_DEG,
+        position_deg: DEFAULT_POSITION_DEG,
+        width_fraction: 1.0,
+        end_fraction: 0.0,
+    },
+];
+
+/// One geometry's matched severity sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeometrySweep {
+    pub geometry: RangeGeometry,
+    /// (depth m, matched amplitude m/s²), rising; ends where the amplitude stops rising.
+    pub curve: Vec<(f64, f64)>,
+    /// The model's depth limit (m) at this direction and position.
+    pub depth_limit: f64,
+}
+
+/// The depths (m) consistent with amplitudes `lo..=hi` on a sweep `curve` whose geometry
+/// breaks the tooth at `limit`: past the curve's end a depth between the end and the
+/// limit.
+fn depths_on(curve: &[(f64, f64)], limit: f64, lo: f64, hi: f64) -> [f64; 2] {
+    let top = curve.last().map_or(0.0, |s| s.0);
+    [
+        invert(curve, lo.max(0.0)).unwrap_or(top),
+        invert(curve, hi.max(0.0)).unwrap_or(limit.max(top)),
+    ]
+}
+
+/// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
+/// of `dc`, on the ideal healthy model of `gb`. About three seconds of work (seven
+/// geometries' sweeps, on the AMD EPYC of docs/detector.md): the daemons run it on a
+/// worker thread.
+pub fn reference_for(
+    gb: &Gearbox,
+    dc: &DetectorConfig,
+    point: (f64, f64),
+    channel: usize,
+) -> Result<Arc<Reference>, SimError> {
+    let depths: Vec<f64> = dc.severity_depths_mm.iter().map(|d| d * 1e-3).collect();
+    let r = Reference::build(gb, point.0, point.1, channel, &depths)?;
+    tracing::debug!(?point, fit_rms = r.fit_rms, severity = ?r.severity, "reference built");
+    Ok(Arc::new(r))
+}
+
+/// Upper edge of the band the indicators use, as a fraction of the sample rate: the
+/// simulator's decimation (as a data-acquisition anti-alias filter) is flat and alias-free
+/// to 0.45·fs ([`gearwatch_model::signal::decimate::PASS_FRACTION`]); above it, what comes back
+/// aliased does not follow the shaft angle.
+pub const BAND_FRACTION: f64 = gearwatch_model::signal::decimate::PASS_FRACTION;
+
+/// Orders removed from residual revolutions before the power indicators: 0 and 1 (shaft),
+/// the mesh harmonics, and everything above `max_order`.
+pub fn order_filter(bins: usize, teeth_driven: u32, max_order: usize) -> OrderFilter {
+    OrderFilter::new(bins, teeth_driven as usize, 1, 0).with_max_order(max_order)
+}
+
+/// Angle-domain points per driven revolution: a power of two with at least 20 % more
+/// points than samples, so the resampling never decimates.
+pub fn bins_for(speed_rpm: f64, teeth: [u32; 2], fs: f64) -> usize {
+    let f2 = speed_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64;
+    ((1.2 * fs / f2).ceil() as usize)
+        .next_power_of_two()
+        .max(64)
+}
+
+impl Reference {
+    /// Builds the reference: a healthy fit, the depth sweep at the assumed geometry (ν, ψ
+    /// at the `gearctl tvms` defaults) and at each of [`RANGE_GEOMETRIES`]. Takes about
+    /// three seconds; run it off any latency-critical thread.
+    pub fn build(
+        gb: &Gearbox,
+        speed_rpm: f64,
+        load_nm: f64,
+        channel: usize,
+        depths_m: &[f64],
+    ) -> Result<Self, SimError> {
+        let teeth = gb.teeth();
+        let mut opts = SimOptions::nominal(gb);
+        opts.speed_rpm = speed_rpm;
+        opts.load_nm = load_nm;
+        let mut sim = Simulator::new(gb, &opts)?;
+        let fs = sim.sample_rate();
+        let channel = channel.min(sim.channels() - 1);
+        let f2 = speed_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64;
+        // Three driven revolutions: the fit, and two whole revolutions for each sweep.
+        let n = (3.2 * fs / f2).ceil() as usize;
+        let mut block = Block::default();
+        sim.run(n, &mut block);
+        let f_mesh = speed_rpm / 60.0 * teeth[0] as f64;
+        // Harmonics below Nyquist. What the anti-alias filter lets through from above
+        // comes back aliased, not synchronous with the shafts: the order filter of the
+        // indicators removes that band (above BAND_FRACTION·fs).
+        let h = ((0.5 * fs / f_mesh).floor() as usize).max(1);
+        let z1 = teeth[0] as f64;
+        let x = &block.channels[channel];
+        // Least squares on [1, cos kφ, sin kφ].
+        let cols = 2 * h + 1;
+        let mut a = DMatrix::<f64>::zeros(n, cols);
+        for (i, th) in block.angle[0].iter().enumerate() {
+            let phi = z1 * th;
+            a[(i, 0)] = 1.0;
+            for k in 1..=h {
+                a[(i, 2 * k - 1)] = (k as f64 * phi).cos();
+                a[(i, 2 * k)] = (k as f64 * phi).sin();
+            }
+        }
+        let b = DVector::from_column_slice(x);
+        let at = a.transpose();
+        let sol = (&at * &a)
+            .cholesky()
+            .ok_or_else(|| SimError::Invalid("healthy fit is singular".into()))?
+            .solve(&(&at * &b));
+        let mut coeffs = vec![(sol[0], 0.0)];
+        coeffs.extend((1..=h).map(|k| (sol[2 * k - 1], sol[2 * k])));
+        let mut reference = Self {
+            speed_rpm,
+            load_nm,
+            teeth,
+            channel,
+            sample_rate_hz: fs,
+            bins: bins_for(speed_rpm, teeth, fs),
+            coeffs,
+            fit_rms: 0.0,
+            healthy_rms: gearwatch_model::signal::stats::rms(x),
+            severity: Vec::new(),
+            signature: Vec::new(),
+            severity_matched: Vec::new(),
+            family: Vec::new(),
+            depth_limit: gearwatch_model::gear::crack::depth_limit(
+                &sim.pair().gear,
+                DEFAULT_DIRECTION_DEG.to_radians(),
+                DEFAULT_POSITION_DEG.to_radians(),
+            ),
+        };
+        let fit_err: Vec<f64> = x
+            .iter()
+            .zip(&block.angle[0])
+            .map(|(v, th)| v - reference.healthy(*th))
+            .collect();
+        reference.fit_rms = (power(&fit_err)).sqrt();
+        let mut revs = Vec::with_capacity(depths_m.len());
+        for &q in depths_m {
+            opts.crack = Some(CrackSpec::uniform(
+                q,
+                DEFAULT_DIRECTION_DEG.to_radians(),
+                DEFAULT_POSITION_DEG.to_radians(),
+            ));
+            let (p, rev) = reference.cracked_residual(gb, &opts, n, &block)?;
+            reference.severity.push((q, p));
+            let near = |d: f64| (d - 1e-3).abs();
+            if reference.signature.is_empty() || depths_m.iter().all(|&d| near(q) <= near(d)) {
+                reference.signature = rev.clone();
+            }
+            revs.push((q, rev));
+        }
+        // Amplitudes as the monitor measures them: the largest correlation with the
+        // signature over all lags, divided by the signature's norm.
+        let mut matched = MatchedFilter::new(&reference.signature);
+        reference.severity_matched = rising(revs.iter().map(|(q, r)| (*q, matched.peak(r))));
+        let tooth = sim.pair().gear.clone();
+        let face = tooth.geom.face_width;
+        for g in RANGE_GEOMETRIES {
+            let (nu, psi) = (g.direction_deg.to_radians(), g.position_deg.to_radians());
+            let limit = gearwatch_model::gear::crack::depth_limit(&tooth, nu, psi);
+            // The sweep's depths up to this geometry's limit, and a last point just short
+            // of the limit when the sweep stops well before it, so that the range's ends
+            // come from the model rather than from the gap up to the limit.
+            let mut depths: Vec<f64> = depths_m.iter().copied().filter(|&q| q < limit).collect();
+            let last = 0.97 * limit;
+            if depths.last().is_some_and(|&q| q < 0.95 * last) {
+                depths.push(last);
+            }
+            let mut curve = Vec::with_capacity(depths.len());
+            for q in depths {
+                let crack = g.crack(q, face);
+                if crack.validate(&tooth).is_err() {
+                    break; // beyond this geometry's depth limit
+                }
+                opts.crack = Some(crack);
+                let (_, rev) = reference.cracked_residual(gb, &opts, n, &block)?;
+                curve.push((q, matched.peak(&rev)));
+            }
+            reference.family.push(GeometrySweep {
+                geometry: g,
+                curve: rising(curve.into_iter()),
+                depth_limit: limit,
+            });
+        }
+        Ok(reference)
+    }
+
+    /// Healthy response at driving-gear angle `theta1` (rad).
+    pub fn healthy(&self, theta1: f64) -> f64 {
+        let phi = self.teeth[0] as f64 * theta1;
+        let mut v = self.coeffs[0].0;
+        for (k, (a, b)) in self.coeffs.iter().enumerate().skip(1) {
+            let p = k as f64 * phi;
+            v += a * p.cos() + b * p.sin();
+        }
+        v
+    }
+
+    /// The healthy response at the `n` driving-gear angles θ(t) = a0 + b·t + c·t²,
+    /// t = i/fs, into `out` (cleared first): [`Reference::healthy`] sample by sample,
+    /// with the mesh phasor advanced by rotation (the phase increment itself rotates by
+    /// a constant for a quadratic angle) and the harmonics by powers of it, so that a
+    /// frame costs two sine/cosine pairs per [`ANCHOR`] samples instead of two per
+    /// harmonic per sample. Re-anchoring bounds the rounding drift to ~1e-14.
+    #[allow(clippy::too_many_arguments)]
+    pub fn healthy_quadratic(
+        &self,
+        a0: f64,
+        b: f64,
+        c: f64,
+        fs: f64,
+        n: usize,
+        out: &mut Vec<f64>,
+        work: &mut PhasorWork,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if vector() {
+            // SAFETY: `vector()` is true only when the CPU has AVX2 and FMA.
+            unsafe { self.healthy_quadratic_avx2(a0, b, c, fs, n, out, work) };
+            return;
+        }
+        self.healthy_quadratic_body(a0, b, c, fs, n, out, work);
+    }
+
+    /// The same code compiled for AVX2 (four samples per instruction in the harmonic
+    /// passes; no contraction into FMA, so the same bits as the baseline build).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn healthy_quadratic_avx2(
+        &self,
+        a0: f64,
+        b: f64,
+        c: f64,
+        fs: f64,
+        n: usize,
+        out: &mut Vec<f64>,
+        work: &mut PhasorWork,
+    ) {
+        self.healthy_quadratic_body(a0, b, c, fs, n, out, work);
+    }
+
+    /// The mesh phasor per sample first (a serial rotation, re-anchored every
+    /// [`ANCHOR`] samples), then one pass over the frame per harmonic: its power of the
+    /// phasor and its term, independent across samples, so they vectorise (the
+    /// harmonic-inside-sample order made each sample a chain of dependent products).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn healthy_quadratic_body(
+        &self,
+        a0: f64,
+        b: f64,
+        c: f64,
+        fs: f64,
+        n: usize,
+        out: &mut Vec<f64>,
+        w: &mut PhasorWork,
+    ) {
+        let z1 = self.teeth[0] as f64;
+        let dt = 1.0 / fs;
+        let q = {
+            let (s, co) = (2.0 * z1 * c * dt * dt).sin_cos();
+            (co, s)
+        };
+        let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+        let (mut z, mut r) = ((1.0, 0.0), (1.0, 0.0));
+        w.zr.clear();
+        w.zi.clear();
+        for i in 0..n {
+            if i % ANCHOR == 0 {
+                let t = i as f64 * dt;
+                let (s, co) = (z1 * (a0 + b * t + c * t * t)).sin_cos();
+                z = (co, s);
+                // φ(i+1) − φ(i)
+                let (s, co) = (z1 * (b * dt + c * dt * dt * (2 * i + 1) as f64)).sin_cos();
+                r = (co, s);
+            }
+            w.zr.push(z.0);
+            w.zi.push(z.1);
+            z = mul(z, r);
+            r = mul(r, q);
+        }
+        out.clear();
+        out.resize(n, self.coeffs[0].0);
+        w.kr.clear();
+        w.kr.extend_from_slice(&w.zr);
+        w.ki.clear();
+        w.ki.extend_from_slice(&w.zi);
+        for (k, &(a, bk)) in self.coeffs.iter().enumerate().skip(1) {
+            if k > 1 {
+                // z^k = z^(k-1) · z, sample by sample.
+                for (((x, y), u), v) in w.kr.iter_mut().zip(w.ki.iter_mut()).zip(&w.zr).zip(&w.zi) {
+                    let (p, q) = (*x, *y);
+                    *x = p * u - q * v;
+                    *y = p * v + q * u;
+                }
+            }
+            for ((o, x), y) in out.iter_mut().zip(&w.kr).zip(&w.ki) {
+                *o += a * x + bk * y;
+            }
+        }
+    }
+
+    /// The model run of `n` samples with `opts.crack`, against the healthy run `healthy`
+    /// of the same options: [`Reference::residual_power`] of the two.
+    fn cracked_residual(
+        &self,
+        gb: &Gearbox,
+        opts: &SimOptions,
+        n: usize,
+        healthy: &Block,
+    ) -> Result<(f64, Vec<f64>), SimError> {
+        let mut s = Simulator::new(gb, opts)?;
+        let mut cracked = Block::default();
+        s.run(n, &mut cracked);
+        Ok(self.residual_power(&cracked, healthy))
+    }
+
+    /// The depth range (m) consistent with a measured matched amplitude `a` whose noise
+    /// has standard deviation `sd`: every depth that some geometry of the family (the
+    /// assumed one and [`RANGE_GEOMETRIES`]) maps into `a ± 2·sd`. Past a geometry's
+    /// sweep its depths run from the sweep's end to its depth limit.
+    pub fn depth_range(&self, a: f64, sd: f64) -> [f64; 2] {
+        // Per judged revolution: no allocation (the assumed sweep is read in place).
+        let (lo, hi) = (a - 2.0 * sd, a + 2.0 * sd);
+        let assumed = depths_on(&self.severity_matched, self.depth_limit, lo, hi);
+        self.family
+            .iter()
+            .map(|g| depths_on(&g.curve, g.depth_limit, lo, hi))
+            .fold(assumed, |r, d| [r[0].min(d[0]), r[1].max(d[1])])
+    }
+
+    /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
+    /// lined up sample by sample, as the monitor computes it from a synchronous average;
+    /// and the mean filtered revolution itself.
+    fn residual_power(&self, cracked: &Block, healthy: &Block) -> (f64, Vec<f64>) {
+        let r: Vec<f64> = cracked.channels[self.channel]
+            .iter()
+            .zip(&healthy.channels[self.channel])
+            .map(|(c, h)| c - h)
+            .collect();
+        let block = cracked;
+        let mut rs = AngleResampler::new(self.bins, 1);
+        let mut filter = order_filter(self.bins, self.teeth[1], self.max_order());
+        let mut out = Vec::new();
+        let mut acc = Vec::new();
+        let mut mean = vec![0.0; self.bins];
+        rs.push(&block.angle[1], &[&r], |rev| {
+            filter.apply(&rev.signals[0], &mut out);
+            acc.push(power(&out));
+            mean.iter_mut().zip(&out).for_each(|(m, v)| *m += v);
+        });
+        let n = acc.len().max(1) as f64;
+        mean.iter_mut().for_each(|m| *m /= n);
+        (acc.iter().sum::<f64>() / n, mean)
+    }
+
+    /// Depth (m) whose model residual power is `p`, interpolating the sweep in
+    /// (depth, √power); below the first point √power is taken proportional to depth².
+    /// None when `p` is beyond the sweep's last point.
+    pub fn depth_for(&self, p: f64) -> Option<f64> {
+        let pts: Vec<(f64, f64)> = self.severity.iter().map(|(q, e)| (*q, e.sqrt())).collect();
+        invert(&pts, p.max(0.0).sqrt())
+    }
+
+    /// Depth (m) whose model matched-filter amplitude is `a` (same interpolation as
+    /// [`Reference::depth_for`]; the amplitude, like √power, grows about as depth²
+    /// for small cracks). None beyond the sweep's last point.
+    pub fn depth_for_matched(&self, a: f64) -> Option<f64> {
+        invert(&self.severity_matched, a.max(0.0))
+    }
+
+    /// Driven-gear revolutions per hunting cycle: z1 / gcd(z1, z2).
+    pub fn hunting_revolutions(&self) -> usize {
+        let (mut a, mut b) = (self.teeth[0], self.teeth[1]);
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        (self.teeth[0] / a) as usize
+    }
+
+    /// Highest order the indicators use: BAND_FRACTION·fs over the driven-gear rate.
+    pub fn max_order(&self) -> usize {
+        (BAND_FRACTION * self.sample_rate_hz / self.driven_hz()).floor() as usize
+    }
+
+    /// Driven-gear rotation frequency (Hz).
+    pub fn driven_hz(&self) -> f64 {
+        self.speed_rpm / 60.0 * self.teeth[0] as f64 / self.teeth[1] as f64
+    }
+}
+
+/// The sweep's points up to the first that does not rise. The matched amplitude
+/// saturates for deep cracks (their shape moves away from the 1 mm signature: flat to
+/// 0.45·fs it peaks near 3.5 mm at the defaults); past that depths cannot be told apart,
+/// so the sweep ends there and the estimate reads "beyond" (None) above it.
+fn rising(pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for p in pts {
+        if out.last().is_some_and(|l| p.1 <= l.1) {
+            break;
+        }
+        out.push(p);
+    }
+    out
+}
+
+/// Inverts a monotone sweep (depth, amplitude) at amplitude `s`: linear between points,
+/// amplitude ∝ depth² below the first. None beyond the last point.
+fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
+    let (q0, s0) = *pts.first()?;
+    if s <= s0 {
+        return Some(q0 * (s / s0.max(1e-300)).sqrt());
+    }
+    for w in pts.windows(2) {
+        let ((qa, sa), (qb, sb)) = (w[0], w[1]);
+        if s <= sb {
+            return Some(qa + (qb - qa) * (s - sa) / (sb - sa).max(1e-300));
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reference at 1000 rpm, 50 N·m with healthy coefficients `coeffs` and no sweeps.
+    fn fixture(coeffs: Vec<(f64, f64)>) -> Reference {
+        Reference {
+            speed_rpm: 1000.0,
+            load_nm: 50.0,
+            teeth: [55, 75],
+            channel: 0,
+            sample_rate_hz: 10_000.0,
+            bins: 1024,
+            coeffs,
+            fit_rms: 0.0,
+            healthy_rms: 1.0,
+            severity: Vec::new(),
+            signature: Vec::new(),
+            severity_matched: Vec::new(),
+            depth_limit: f64::INFINITY,
+            family: Vec::new(),
+        }
+    }
+
+    /// The rotated phasors of `healthy_quadratic` against `healthy` evaluated sample by
+    /// sample with libm, over a frame with a speed change inside it. Both take the 5th
+    /// harmonic's phase, about 3.4e4 rad here, which f64 holds to ~4e-12 rad: they agree
+    /// within 5e-11 of the coefficients' scale (~3); a wrong recurrence is off by O(1).
+    #[test]
+    fn healthy_along_a_quadratic_angle_matches_pointwise() {
+        let r = fixture(vec![
+            (0.3, 0.0),
+            (2.0, -1.0),
+            (0.5, 0.25),
+            (-0.1, 0.7),
+            (0.05, 0.02),
+            (0.3, -0.2),
+        ]);
+        let (a0, b, c, fs) = (123.456, 104.72, 3.5, 10_000.0);
+        let mut out = Vec::new();
+        r.healthy_quadratic(a0, b, c, fs, 1500, &mut out, &mut PhasorWork::default());
+        assert_eq!(out.len(), 1500);
+        // The AVX2 build gives the same bits as the baseline one.
+        let mut base = Vec::new();
+        r.healthy_quadratic_body(a0, b, c, fs, 1500, &mut base, &mut PhasorWork::default());
+        assert!(
+            out.iter()
+                .zip(&base)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
+        let worst = out
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let t = i as f64 / fs;
+                (v - r.healthy(a0 + b * t + c * t * t)).abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 5e-11, "worst {worst:e}");
+    }
+
+    /// The depth range spans every geometry of the family: the most responsive one
+    /// gives its lower end, the least responsive its upper end; past a geometry's sweep
+    /// its depths run from the sweep's end to its depth limit; the noise widens both ends.
+    #[test]
+    fn depth_range_spans_the_geometries() {
+        let sweep = |curve: Vec<(f64, f64)>, depth_limit: f64| GeometrySweep {
+            geometry: RangeGeometry::uniform(45.0, 35.0),
+            curve,
+            depth_limit,
+        };
+        let r = Reference {
+            severity_matched: vec![(1e-3, 10.0), (2e-3, 40.0)],
+            depth_limit: 4e-3,
+            family: vec![
+                // weak: a quarter of the amplitude at 1 mm
+                sweep(vec![(1e-3, 2.5), (2e-3, 10.0), (3e-3, 20.0)], 5e-3),
+                // strong, and ending early
+                sweep(vec![(1e-3, 40.0)], 1.5e-3),
+            ],
+            ..fixture(vec![(0.0, 0.0)])
+        };
+        let check = |a: f64, sd: f64, want: [f64; 2]| {
+            let got = r.depth_range(a, sd);
+            assert!(
+                (got[0] - want[0]).abs() < 1e-12 && (got[1] - want[1]).abs() < 1e-12,
+                "a {a}, sd {sd}: {got:?}, want {want:?}"
+            );
+        };
+        // 10: 1 mm assumed, 2 mm weak, 0.5 mm strong (∝ depth² below its first point).
+        check(10.0, 0.0, [0.5e-3, 2e-3]);
+        // 30: within the strong sweep's first point, 1 mm · √(30/40).
+        check(30.0, 0.0, [1e-3 * (30.0f64 / 40.0).sqrt(), 5e-3]);
+        // 50: beyond every sweep: at least the strong one's end (1 mm), up to the weak
+        // one's limit (5 mm).
+        check(50.0, 0.0, [1e-3, 5e-3]);
+        // Noise: 10 ± 2·2.5 spans 5..15.
+        check(10.0, 2.5, [1e-3 * (5.0f64 / 40.0).sqrt(), 2.5e-3]);
+        // Nothing measured: from 0 up to what the noise could hide at the weakest.
+        check(0.0, 1.25, [0.0, 1e-3]);
+    }
+
+    /// The sweep inversion: exact at the points, linear between, ∝ depth² below the
+    /// first point, None beyond the last.
+    #[test]
+    fn invert_interpolates_the_sweep() {
+        let pts = [(1.0, 2.0), (2.0, 6.0), (3.0, 7.0)];
+        assert_eq!(invert(&pts, 2.0), Some(1.0));
+        assert_eq!(invert(&pts, 4.0), Some(1.5));
+        assert_eq!(invert(&pts, 7.0), Some(3.0));
+        assert_eq!(invert(&pts, 0.5), Some(0.5));
+        assert_eq!(invert(&pts, 7.5), None);
+        assert_eq!(invert(&[], 1.0), None);
+    }
+}

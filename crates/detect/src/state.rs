@@ -1,0 +1,368 @@
+//! Monitor states and the records the monitor emits (state changes, trend records,
+//! acknowledgements), serialised as the JSON lines of the alarm and trend logs. The same
+//! types deserialise those lines: `gearctl`, the tests and other programs read them
+//! through these structs, so a key renamed here is renamed everywhere.
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// serde_json writes a non-finite f64 as `null`; this reads `null` back as NaN, so a
+/// record with a not-yet-defined indicator (NaN) survives the round trip.
+pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// As [`f64_or_nan`] for an optional pair (a depth range with a NaN bound).
+pub fn pair_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    Ok(Option::<[Option<f64>; 2]>::deserialize(d)?
+        .map(|[a, b]| [a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN)]))
+}
+
+/// Monitor state of one machine, ordered by severity for OK/ALERT/DANGER.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum State {
+    #[serde(rename = "OK")]
+    Ok,
+    #[serde(rename = "ALERT")]
+    Alert,
+    #[serde(rename = "DANGER")]
+    Danger,
+    /// Bad or missing input, or no reference/baseline yet: no judgement possible.
+    #[serde(rename = "NOT_OK")]
+    NotOk,
+}
+
+impl State {
+    /// The log's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            State::Ok => "OK",
+            State::Alert => "ALERT",
+            State::Danger => "DANGER",
+            State::NotOk => "NOT_OK",
+        }
+    }
+
+    /// Wire code (alarm service): 0 OK, 1 ALERT, 2 DANGER, 3 NOT_OK.
+    pub fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// From the wire code.
+    pub fn from_code(c: u32) -> Option<Self> {
+        [State::Ok, State::Alert, State::Danger, State::NotOk]
+            .get(c as usize)
+            .copied()
+    }
+}
+
+/// Indicator values of the latest judged revolution. Power values are in (m/s²)².
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Indicators {
+    /// Driven-gear revolution number.
+    pub revolution: i64,
+    /// Original signal, one revolution (eqs. 30–31) and change vs baseline (eq. 32, %).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub rms: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub kurtosis: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub rms_change_pct: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub kurtosis_change_pct: f64,
+    /// Model residual minus its learnt repeatable part, one revolution.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub residual_rms: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub residual_kurtosis: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub residual_rms_change_pct: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub residual_kurtosis_change_pct: f64,
+    /// Synchronous averages of that residual (fast, slow) with shaft and mesh orders
+    /// removed: RMS, kurtosis, and peak power over a window of a few teeth.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub tsa_residual_rms: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub tsa_residual_kurtosis: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub peak_power_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub peak_power_slow: f64,
+    /// Their distance from the baseline in baseline σ (decision statistics).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub z_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub z_slow: f64,
+    /// Whitened matched filter (the model's crack signature, best lag, orders weighted by
+    /// the inverse null power: dimensionless) on both averages, and its distance from the
+    /// baseline in σ (decision statistics). The plain filter's m/s² amplitude is what the
+    /// depth estimate inverts.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub matched_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub z_matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub z_matched_slow: f64,
+    /// Classic, model-free view on the TSA of the raw signal: crest factor, FM4 of the
+    /// difference signal, NA4* and sideband energy ratio of the residual.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub crest_factor: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub fm4: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub na4: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub sideband_energy_ratio: f64,
+    /// The classic judge's decision statistics on the slow TSA (`[detector] method =
+    /// "classic"`): FM4, NA4* and SER in baseline σ; NaN (null) for the model judge.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_fm4: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_na4: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_ser: f64,
+    /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range; past the
+    /// model sweep's end, the end (a lower bound) and a range up to the depth limit.
+    pub estimated_depth_mm: Option<f64>,
+    #[serde(deserialize_with = "pair_or_nan")]
+    pub depth_range_mm: Option<[f64; 2]>,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+impl Indicators {
+    /// Every value NaN and no severity: what a judge has not computed stays visibly
+    /// missing (null in JSON) instead of reading as 0.
+    pub fn not_available() -> Self {
+        let n = f64::NAN;
+        Indicators {
+            revolution: 0,
+            rms: n,
+            kurtosis: n,
+            rms_change_pct: n,
+            kurtosis_change_pct: n,
+            residual_rms: n,
+            residual_kurtosis: n,
+            residual_rms_change_pct: n,
+            residual_kurtosis_change_pct: n,
+            tsa_residual_rms: n,
+            tsa_residual_kurtosis: n,
+            peak_power_fast: n,
+            peak_power_slow: n,
+            z_fast: n,
+            z_slow: n,
+            matched_fast: n,
+            matched_slow: n,
+            z_matched_fast: n,
+            z_matched_slow: n,
+            crest_factor: n,
+            fm4: n,
+            na4: n,
+            sideband_energy_ratio: n,
+            z_fm4: n,
+            z_na4: n,
+            z_ser: n,
+            estimated_depth_mm: None,
+            depth_range_mm: None,
+        }
+    }
+}
+
+/// Setpoints that decide the state (peak power in (m/s²)², whitened matched filter
+/// dimensionless).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Thresholds {
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub alert_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub alert_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub clear_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub clear_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub alert_matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub alert_matched_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub clear_matched_fast: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub clear_matched_slow: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub danger_depth_mm: f64,
+}
+
+/// What an alarm-log line records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The state changed (`previous_state` → `state`).
+    StateChange,
+    /// An operator acknowledged the latched alarms (the state may stay).
+    Acknowledge,
+}
+
+/// One line of the alarm log: a state change (or an acknowledgement).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StateChange {
+    pub time: String,
+    pub machine: String,
+    /// `state_change` or `acknowledge`.
+    pub event: EventKind,
+    pub state: State,
+    pub previous_state: State,
+    pub reason: String,
+    pub sequence: u64,
+    pub sample_index: u64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub speed_rpm: f64,
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub load_nm: f64,
+    pub estimated_depth_mm: Option<f64>,
+    #[serde(deserialize_with = "pair_or_nan")]
+    pub depth_range_mm: Option<[f64; 2]>,
+    pub indicators: Indicators,
+    pub thresholds: Thresholds,
+}
+
+impl StateChange {
+    /// One alarm line for people.
+    pub fn summary(&self) -> String {
+        let c = self;
+        let depth = c
+            .estimated_depth_mm
+            .map(|q| {
+                let [lo, hi] = c.depth_range_mm.unwrap_or([f64::NAN; 2]);
+                format!(", estimated depth {q:.2} mm ({lo:.2}..{hi:.2})")
+            })
+            .unwrap_or_default();
+        let event = match c.event {
+            EventKind::StateChange => "state_change",
+            EventKind::Acknowledge => "acknowledge",
+        };
+        format!(
+            "{} {} {event} {} -> {}: {}{depth} (frame {}, sample {})",
+            c.time,
+            c.machine,
+            c.previous_state.as_str(),
+            c.state.as_str(),
+            c.reason,
+            c.sequence,
+            c.sample_index
+        )
+    }
+}
+
+/// What the monitor takes from a frame: the measurement channel and the header fields a
+/// real acquisition system has (no ground truth).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameIn<'a> {
+    pub sequence: u64,
+    pub first_sample: u64,
+    pub sample_rate_hz: f64,
+    pub speed_rpm: f64,
+    pub load_nm: f64,
+    pub angle_driving_rad: f64,
+    pub angle_driven_rad: f64,
+    pub samples: &'a [f32],
+}
+
+/// Per-machine status for status queries.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Status {
+    pub machine: String,
+    pub state: State,
+    /// When the detector entered `state` (RFC 3339; absent in replies of older versions).
+    #[serde(default)]
+    pub since: Option<String>,
+    pub reason: String,
+    pub baseline_ready: bool,
+    pub frames_processed: u64,
+    pub gaps_seen: u64,
+    pub revolutions: u64,
+    pub reference_speed_rpm: Option<f64>,
+    pub indicators: Indicators,
+    pub acknowledged: bool,
+}
+
+/// One line of the trend log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trend {
+    pub time: String,
+    pub machine: String,
+    pub state: State,
+    pub sequence: u64,
+    pub indicators: Indicators,
+}
+
+/// What the monitor reports to its owner.
+#[derive(Debug, Clone)]
+pub enum Event {
+    Change(Box<StateChange>),
+    Trend(Box<Trend>),
+}
+
+/// UTC now, RFC 3339 with milliseconds.
+pub fn now_rfc3339() -> String {
+    humantime::format_rfc3339_millis(std::time::SystemTime::now()).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The alarm line keeps the keys other programs read, spells states and events as
+    /// the log does, and reads back into the same record.
+    #[test]
+    fn an_alarm_line_keeps_its_keys_and_round_trips() {
+        let c = StateChange {
+            time: "2026-12-16T00:00:00.000Z".into(),
+            machine: "m".into(),
+            event: EventKind::StateChange,
+            state: State::Alert,
+            previous_state: State::Ok,
+            reason: "r".into(),
+            sequence: 3,
+            sample_index: 4096,
+            speed_rpm: 1000.0,
+            load_nm: 50.0,
+            estimated_depth_mm: Some(1.3),
+            depth_range_mm: Some([1.1, 1.5]),
+            indicators: Indicators {
+                kurtosis: f64::NAN,
+                ..Indicators::default()
+            },
+            thresholds: Thresholds::default(),
+        };
+        let line = serde_json::to_string(&c).unwrap();
+        // NaN goes out as null and comes back as NaN (PartialEq would fail on NaN, so
+        // compare the JSON).
+        let back: StateChange = serde_json::from_str(&line).unwrap();
+        assert!(back.indicators.kurtosis.is_nan());
+        assert_eq!(serde_json::to_string(&back).unwrap(), line);
+        let j: serde_json::Value = serde_json::from_str(&line).unwrap();
+        assert_eq!(j["event"], "state_change");
+        assert_eq!(
+            (j["state"].as_str(), j["previous_state"].as_str()),
+            (Some("ALERT"), Some("OK"))
+        );
+        assert_eq!(j["depth_range_mm"], serde_json::json!([1.1, 1.5]));
+        for k in [
+            "time",
+            "machine",
+            "reason",
+            "sequence",
+            "sample_index",
+            "indicators",
+            "thresholds",
+        ] {
+            assert!(j.get(k).is_some(), "{k}");
+        }
+        assert_eq!(State::from_code(State::NotOk.code()), Some(State::NotOk));
+        assert_eq!(State::from_code(4), None);
+    }
+}

@@ -1,0 +1,177 @@
+//! The acceleration frame's header: a wire format other programs depend on.
+//!
+//! `#[repr(C)]`, fixed-size fields only, version first. Angles are the unwrapped shaft
+//! angles at the frame's first sample, defined after the decimation filter's delay (the
+//! sample and the angle belong to the same instant); angle 0 of the driving gear is the
+//! instant its tooth 0 and the driven gear's tooth 0 (the one that may be cracked) enter
+//! contact, and both angles grow in each gear's own direction of rotation. f64 keeps the
+//! mesh phase exact over days (f32 would lose it within an hour). `crack_state_id` and
+//! `crack_since_sample` are ground truth for scoring only: a detector must not read them.
+
+use gearwatch_detect::{FrameFault, FrameIn};
+use iceoryx2::prelude::*;
+
+/// Version of [`FrameHeader`]; bump on any layout change.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Header of one frame of `channels × samples` f32 accelerations (m/s²).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("gearwatch::FrameHeader/1")]
+pub struct FrameHeader {
+    /// [`FORMAT_VERSION`].
+    pub version: u32,
+    /// Number of channels.
+    pub channels: u32,
+    /// Samples per channel in this frame.
+    pub samples: u32,
+    /// Index of the configured measurement channel.
+    pub measurement_channel: u32,
+    /// Frame sequence number, from 0, +1 per frame.
+    pub sequence: u64,
+    /// Index of the frame's first sample since the simulator started (sample 0 at t = 0).
+    pub first_sample: u64,
+    /// Sample rate (Hz).
+    pub sample_rate_hz: f64,
+    /// CLOCK_MONOTONIC at send (ns).
+    pub send_time_ns: u64,
+    /// Driving shaft speed over the frame, as a tachometer reports it (rpm).
+    pub speed_rpm: f64,
+    /// Load torque on the driving shaft, as a torque meter reports it (N·m).
+    pub load_nm: f64,
+    /// Driving gear angle at the first sample (rad, unwrapped).
+    pub angle_driving_rad: f64,
+    /// Driven gear angle at the first sample (rad, unwrapped).
+    pub angle_driven_rad: f64,
+    /// Ground truth, scoring only: id of the crack state in force (0 = healthy at start).
+    pub crack_state_id: u64,
+    /// Ground truth, scoring only: sample index from which that state applies.
+    pub crack_since_sample: u64,
+}
+
+impl FrameHeader {
+    /// The monitor's view of a wire frame: channel `channel` of the payload and the
+    /// header fields an acquisition system has. The header's crack-state id and its
+    /// sample are dropped here (a [`FrameIn`] has no field for them), so no decision can
+    /// depend on them. The wire checks: the format version, samples > 0, a payload of
+    /// exactly channels × samples values, the channel among them (the value checks are
+    /// [`FrameIn::check`]'s).
+    pub fn frame_in<'a>(
+        &self,
+        payload: &'a [f32],
+        channel: usize,
+    ) -> Result<FrameIn<'a>, FrameFault> {
+        if self.version != FORMAT_VERSION {
+            return Err(FrameFault::Version {
+                found: self.version,
+                expected: FORMAT_VERSION,
+            });
+        }
+        let s = self.samples as usize;
+        if s == 0 {
+            return Err(FrameFault::NoSamples);
+        }
+        if payload.len() as u64 != self.channels as u64 * self.samples as u64 {
+            return Err(FrameFault::PayloadLength {
+                payload: payload.len(),
+                channels: self.channels,
+                samples: self.samples,
+            });
+        }
+        if channel >= self.channels as usize {
+            return Err(FrameFault::Channel {
+                channel,
+                channels: self.channels,
+            });
+        }
+        Ok(FrameIn {
+            sequence: self.sequence,
+            first_sample: self.first_sample,
+            sample_rate_hz: self.sample_rate_hz,
+            speed_rpm: self.speed_rpm,
+            load_nm: self.load_nm,
+            angle_driving_rad: self.angle_driving_rad,
+            angle_driven_rad: self.angle_driven_rad,
+            samples: &payload[channel * s..(channel + 1) * s],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> FrameHeader {
+        FrameHeader {
+            version: FORMAT_VERSION,
+            channels: 3,
+            samples: 4,
+            measurement_channel: 1,
+            sequence: 17,
+            first_sample: 17 * 4,
+            sample_rate_hz: 10_000.0,
+            send_time_ns: 123,
+            speed_rpm: 1000.5,
+            load_nm: 49.5,
+            angle_driving_rad: 1.25,
+            angle_driven_rad: 0.75,
+            crack_state_id: 9,
+            crack_since_sample: 40,
+        }
+    }
+
+    /// Every acquisition field reaches the monitor's view unchanged, the samples are
+    /// the requested channel's, and the ground truth has nowhere to go: two headers
+    /// that differ only in it give the same view.
+    #[test]
+    fn frame_in_copies_the_acquisition_fields_and_drops_the_ground_truth() {
+        let payload: Vec<f32> = (0..12).map(|i| i as f32).collect();
+        let h = header();
+        let f = h.frame_in(&payload, 2).unwrap();
+        assert_eq!(f.sequence, 17);
+        assert_eq!(f.first_sample, 68);
+        assert_eq!(f.sample_rate_hz, 10_000.0);
+        assert_eq!((f.speed_rpm, f.load_nm), (1000.5, 49.5));
+        assert_eq!((f.angle_driving_rad, f.angle_driven_rad), (1.25, 0.75));
+        assert_eq!(f.samples, &[8.0, 9.0, 10.0, 11.0]);
+        let mut other = h;
+        other.crack_state_id = 0;
+        other.crack_since_sample = 0;
+        let g = other.frame_in(&payload, 2).unwrap();
+        assert_eq!(format!("{f:?}"), format!("{g:?}"));
+    }
+
+    /// A payload other than the header's channels × samples, a channel not among them,
+    /// a frame without samples or of another version gives no view, and the fault
+    /// names the field (the daemon counts such frames as rejected).
+    #[test]
+    fn frame_in_refuses_inconsistent_frames_naming_the_field() {
+        let payload = vec![0.0f32; 12];
+        assert!(header().frame_in(&payload, 2).is_ok());
+        let e = header().frame_in(&payload[..11], 1).unwrap_err();
+        assert!(
+            matches!(e, FrameFault::PayloadLength { payload: 11, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("channels × samples = 3 × 4"), "{e}");
+        let e = header().frame_in(&payload, 3).unwrap_err();
+        assert_eq!(
+            e,
+            FrameFault::Channel {
+                channel: 3,
+                channels: 3
+            }
+        );
+        let mut h = header();
+        h.samples = 0;
+        assert_eq!(h.frame_in(&payload, 0).unwrap_err(), FrameFault::NoSamples);
+        let mut h = header();
+        h.version += 1;
+        assert!(
+            h.frame_in(&payload, 0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("version = ")
+        );
+    }
+}

@@ -1,0 +1,307 @@
+//! Detection quality offline (what `gearctl evaluate` and the report print): the library
+//! simulator with its plant deviations and noise feeding the daemon's monitor at full
+//! speed. Per crack depth: detection delay and depth estimate; per hour of healthy
+//! running: false alarms; and a healthy gear through a speed and a load step.
+//! [`matrix`]: a grid of conditions (plants, operating points, noise, crack geometry)
+//! evaluated in one run.
+
+pub mod cross_load;
+pub mod matrix;
+mod settings;
+pub mod tail;
+
+pub use settings::Settings;
+
+use gearwatch_config::Config;
+use gearwatch_detect::offline::{self, Run};
+use gearwatch_detect::{EventKind, Method};
+use gearwatch_model::rotor::SimError;
+use serde::Serialize;
+use std::time::Instant;
+
+/// One crack case.
+#[derive(Debug, Clone, Serialize)]
+pub struct Case {
+    pub depth_mm: f64,
+    pub detected: bool,
+    pub delay_revolutions: Option<f64>,
+    pub danger_delay_revolutions: Option<f64>,
+    pub estimated_depth_mm: Option<f64>,
+    pub depth_range_mm: Option<[f64; 2]>,
+    /// Whether the reported range holds the true depth (None: no range reported).
+    pub range_holds_truth: Option<bool>,
+    pub false_alarms_before_onset: usize,
+    pub peak_z: PeakZ,
+}
+
+/// Largest decision statistics (σ) before and after the onset (the method's
+/// statistics, [`Method::statistics`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct PeakZ {
+    pub names: &'static [&'static str],
+    pub before_onset: Vec<f64>,
+    pub after_onset: Vec<f64>,
+}
+
+/// The evaluation (its JSON keys are read by other tools: keep them).
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    /// The detector's judgement (`[detector] method`).
+    pub method: Method,
+    pub snr_db: f64,
+    pub healthy_hours: f64,
+    pub false_alarms: usize,
+    pub healthy_peak_z: Vec<f64>,
+    pub false_alarms_per_hour: Option<f64>,
+    pub false_alarms_in_cases_before_onset: usize,
+    pub speed_load_change_false_alarms: usize,
+    pub speed_load_change_states: Vec<String>,
+    pub cases: Vec<Case>,
+    /// The healthy run's null tail per statistic (empty without healthy hours).
+    pub healthy_tail: Vec<tail::TailFit>,
+    /// The alarm rule's tail over the healthy run (None without healthy hours).
+    pub healthy_alarm_tail: Option<tail::RuleTail>,
+    /// The setpoints the healthy run's tails call for, for one alarm per year per
+    /// statistic (None without healthy hours).
+    pub derived_setpoints: Option<tail::DerivedSetpoints>,
+    /// The check of a crack present while learning, with a second load (None unless
+    /// asked for, and for the classic judge).
+    pub cross_load: Option<cross_load::CrossLoadEval>,
+}
+
+/// Runs the evaluation; `log` receives one progress line per step.
+pub fn evaluate(
+    cfg: &Config,
+    s: &Settings,
+    log: &mut dyn FnMut(String),
+) -> Result<Evaluation, SimError> {
+    if !(s.hours.is_finite() && s.hours >= 0.0) {
+        return Err(SimError::Invalid(format!(
+            "hours {}: must be >= 0",
+            s.hours
+        )));
+    }
+    if let Some(d) = s.depths_mm.iter().find(|d| !(d.is_finite() && **d > 0.0)) {
+        return Err(SimError::Invalid(format!("depth {d} mm: must be > 0")));
+    }
+    let setup = cfg.offline_setup();
+    let snr = Some(s.snr_db);
+    let t0 = Instant::now();
+    let method = cfg.detector.method;
+    let names = method.statistics();
+    let take = |z: [f64; 5]| z[..names.len()].to_vec();
+    // The model judge learns once and every run loads its baseline; the classic judge
+    // keeps none, so each of its runs starts with the same learning time in front
+    // (`lead`) and its onsets and steps move back by as much.
+    let (baseline, lead) = match method {
+        Method::Model => {
+            let b = offline::learn_baseline(&setup, snr, s.seed)?;
+            log(format!(
+                "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; whitened matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4})",
+                t0.elapsed().as_secs_f64(),
+                b.peak_fast.mean,
+                b.peak_fast.sd,
+                b.peak_slow.mean,
+                b.peak_slow.sd,
+                b.matched_fast.mean,
+                b.matched_fast.sd,
+                b.matched_slow.mean,
+                b.matched_slow.sd
+            ));
+            (Some(b), 0.0)
+        }
+        Method::Classic => {
+            let lead = offline::learning_seconds(&setup);
+            log(format!(
+                "classic judge: each run learns its baseline first ({lead:.1} simulated s)"
+            ));
+            (None, lead)
+        }
+    };
+    let baseline = baseline.as_ref();
+    let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
+        / cfg.gears.driven.teeth as f64;
+    let onset = lead + 4.0;
+    let mut cases = Vec::new();
+    let mut false_alarms = 0usize;
+    for (i, &d) in s.depths_mm.iter().enumerate() {
+        let crack = s.crack(d);
+        let (o, _) = offline::run(
+            &setup,
+            &Run {
+                seconds: onset + s.revolutions as f64 / f2,
+                onset_s: Some(onset),
+                crack: Some(crack),
+                snr_db: snr,
+                seed: s.seed + 1 + i as u64,
+                ..Run::default()
+            },
+            baseline,
+            |_, _| {},
+        )?;
+        false_alarms += o.false_alarms;
+        log(format!(
+            "depth {d:.2} mm: detected {} after {} revolutions, estimated {} mm (range {}), DANGER after {}",
+            o.alert_delay_revolutions.is_some(),
+            o.alert_delay_revolutions
+                .map_or("-".into(), |r| format!("{r:.1}")),
+            o.estimated_depth_mm
+                .map_or("-".into(), |q| format!("{q:.2}")),
+            o.depth_range_mm
+                .map_or("-".into(), |r| format!("{:.2}..{:.2}", r[0], r[1])),
+            o.danger_delay_revolutions
+                .map_or("-".into(), |r| format!("{r:.1} revolutions")),
+        ));
+        cases.push(Case {
+            depth_mm: d,
+            detected: o.alert_delay_revolutions.is_some(),
+            delay_revolutions: o.alert_delay_revolutions,
+            danger_delay_revolutions: o.danger_delay_revolutions,
+            estimated_depth_mm: o.estimated_depth_mm,
+            depth_range_mm: o.depth_range_mm,
+            range_holds_truth: o.depth_range_mm.map(|r| r[0] <= d && d <= r[1]),
+            false_alarms_before_onset: o.false_alarms,
+            peak_z: PeakZ {
+                names,
+                before_onset: take(o.peak_z_before),
+                after_onset: take(o.peak_z_after),
+            },
+        });
+    }
+    let (mut healthy_alarms, mut healthy_hours) = (0, 0.0);
+    let mut healthy_peak_z = vec![0.0; names.len()];
+    let mut healthy_tail = Vec::new();
+    let mut healthy_rule_tail = None;
+    if s.hours > 0.0 {
+        let t1 = Instant::now();
+        let (o, _) = offline::run(
+            &setup,
+            &Run {
+                seconds: lead + s.hours * 3600.0,
+                snr_db: snr,
+                seed: s.seed + 1000,
+                ..Run::default()
+            },
+            baseline,
+            |_, _| {},
+        )?;
+        healthy_alarms = o.false_alarms;
+        healthy_hours = (o.simulated_s - lead) / 3600.0;
+        healthy_peak_z = take(o.peak_z_before);
+        let sigma = method.setpoints_sigma(cfg.detector.alert_sigma, cfg.detector.alert_sigma_slow);
+        let rule = cfg.detector.persistence;
+        healthy_tail = tail::fit(&o.healthy_z, names, sigma, rule, f2);
+        healthy_rule_tail = tail::fit_rule(&o.healthy_z, names.len(), sigma, rule, f2);
+        for t in &healthy_tail {
+            log(format!(
+                "{}: setpoint {} sigma, {} blocks of {} revolutions, {} above it; Gumbel fit predicts {} per year (z {} for one per year)",
+                t.statistic,
+                t.setpoint_sigma,
+                t.blocks,
+                t.block_revolutions,
+                t.measured_block_exceedances,
+                t.predicted_exceedances_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                t.z_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+            ));
+            log(format!(
+                "{}: under {} of {}: {} blocks above the setpoint; fit predicts {} per year (z {} for one per year)",
+                t.statistic,
+                rule[0],
+                rule[1],
+                t.persistent_measured_block_exceedances,
+                t.persistent_predicted_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                t.persistent_z_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+            ));
+        }
+        if let Some(r) = &healthy_rule_tail {
+            log(format!(
+                "alarm rule (any statistic over its setpoint in {} of {}): {} blocks would have alarmed; Gumbel fit predicts {} false alarms per year, one per year with every setpoint times {}; GEV fit (k {}) {} per year, factor {}",
+                rule[0],
+                rule[1],
+                r.measured_block_alarms,
+                r.predicted_alarms_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                r.setpoint_factor_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+                r.gev.map_or("-".into(), |g| format!("{:.3}", g.k)),
+                r.gev_predicted_alarms_per_year
+                    .map_or("-".into(), |v| format!("{v:.3e}")),
+                r.gev_setpoint_factor_for_one_per_year
+                    .map_or("-".into(), |v| format!("{v:.2}")),
+            ));
+        }
+        log(format!(
+            "healthy: {healthy_alarms} false alarms in {healthy_hours:.3} h ({} revolutions, {:.0} s wall)",
+            o.revolutions,
+            t1.elapsed().as_secs_f64()
+        ));
+    }
+    // A healthy gear through a speed step and a load step: re-learning, no alarm.
+    let (speed, load) = (cfg.operating.speed_rpm, cfg.operating.load_torque_nm);
+    let (sc, _) = offline::run(
+        &setup,
+        &Run {
+            seconds: lead + 140.0,
+            snr_db: snr,
+            seed: s.seed + 2000,
+            changes: vec![
+                (lead + 20.0, speed * 1.2, load),
+                (lead + 80.0, speed * 1.2, load * 1.6),
+            ],
+            ..Run::default()
+        },
+        baseline,
+        |_, _| {},
+    )?;
+    let relearn: Vec<String> = sc
+        .changes
+        .iter()
+        .filter(|c| c.event == EventKind::StateChange)
+        .map(|c| {
+            format!(
+                "{} at {:.1} s",
+                c.state.as_str(),
+                c.sample_index as f64 / cfg.simulation.output_rate_hz
+            )
+        })
+        .collect();
+    log(format!(
+        "healthy speed step (+20 % at {:.0} s) and load step (+60 % at {:.0} s): {} false alarms; states {}",
+        lead + 20.0,
+        lead + 80.0,
+        sc.false_alarms,
+        relearn.join(", ")
+    ));
+    let derived = (!healthy_tail.is_empty()).then(|| tail::derive(&healthy_tail, method.slow()));
+    let cross_load = match (s.cross_load_factor, baseline) {
+        (Some(k), Some(b)) => Some(cross_load::evaluate(
+            &setup,
+            s,
+            b,
+            k,
+            cfg.detector.danger_depth_mm,
+            log,
+        )?),
+        _ => None,
+    };
+    Ok(Evaluation {
+        method,
+        snr_db: s.snr_db,
+        healthy_hours,
+        false_alarms: healthy_alarms,
+        healthy_peak_z,
+        false_alarms_per_hour: (healthy_hours > 0.0).then(|| healthy_alarms as f64 / healthy_hours),
+        false_alarms_in_cases_before_onset: false_alarms,
+        speed_load_change_false_alarms: sc.false_alarms,
+        speed_load_change_states: relearn,
+        cases,
+        healthy_tail,
+        derived_setpoints: derived,
+        healthy_alarm_tail: healthy_rule_tail,
+        cross_load,
+    })
+}

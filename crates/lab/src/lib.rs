@@ -1,0 +1,13 @@
+//! gearwatch-lab: what runs offline or drives the daemons from outside, and so may link
+//! plotting and statistics crates the daemons never need.
+//!
+//! - [`evaluate`]: detection quality offline (`gearctl evaluate`): one condition or a
+//!   matrix of plants, operating points, noise and crack shapes; null tails.
+//! - [`bench`]: the latency benchmark's frames, publisher loop and percentiles
+//!   (`gearctl bench`).
+//! - [`report`]: the paper reproduced in figures (plotters, SVG) and tables
+//!   (`gearctl report`).
+
+pub mod bench;
+pub mod evaluate;
+pub mod report;

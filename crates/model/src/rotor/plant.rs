@@ -1,0 +1,207 @@
+//! What the simulated gearbox has and the detector's model does not: the
+//! static transmission error e12 of eq. (27) from per-tooth errors of both gears, bearing
+//! stiffness scatter, and slow speed and load fluctuation. All seeded.
+//!
+//! Tooth errors: each tooth's position error is a once-per-revolution runout term
+//! (eccentricity: amplitude `runout`, random phase) plus a random single-pitch deviation;
+//! each tooth also has a profile form deviation, a bump sin(π·s) over its contact
+//! (s = 0 at entry, 1 at exit) of random amplitude. A pair's geometric error is the sum
+//! for its two teeth; the loaded transmission error is the stiffness-weighted mean over
+//! the pairs in contact. Runout of the driving gear gives the sidebands at f1 that the
+//! paper's measured healthy spectrum shows (Figure 26).
+
+use super::spec::PlantSpec;
+use crate::gear::MeshStiffness;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal, Uniform};
+
+/// The deviations of one simulated gearbox, drawn once from a seed.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    /// Per pair over the hunting cycle (pair n mod lcm(N1, N2) meshes tooth n mod N1 with
+    /// tooth n mod N2): the two teeth's position errors (m) summed, and their profile
+    /// bump amplitudes (m) summed. The stepping loop reads two numbers per pair instead of four.
+    pair_pitch: Vec<f64>,
+    pair_profile: Vec<f64>,
+    /// 1 / (number of pairs in the hunting cycle).
+    inv_hunt: f64,
+    /// Bearing stiffness multipliers [x, y] per bearing, driving shaft first.
+    pub bearing_scale: Vec<[f64; 2]>,
+    speed_amp: f64,
+    speed_hz: f64,
+    load_amp: f64,
+    load_hz: f64,
+}
+
+impl Plant {
+    /// Draws the deviations for gears of `teeth` and `bearings` bearings.
+    pub fn new(cfg: &PlantSpec, teeth: [u32; 2], bearings: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let normal = |rng: &mut ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
+        // cannot fail: 0 < 2π is a valid, finite range.
+        let phase = Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
+        let mut pitch = [vec![], vec![]];
+        let mut profile = [vec![], vec![]];
+        for g in 0..2 {
+            let n = teeth[g] as usize;
+            let ph = phase.sample(&mut rng);
+            for j in 0..n {
+                let run = cfg.runout[g] * (std::f64::consts::TAU * j as f64 / n as f64 + ph).sin();
+                pitch[g].push(run + cfg.pitch_error[g] * normal(&mut rng));
+                profile[g].push(cfg.profile_error[g] * normal(&mut rng));
+            }
+        }
+        let bearing_scale = (0..bearings)
+            .map(|_| {
+                let s = cfg.bearing_scatter;
+                [
+                    (1.0 + s * normal(&mut rng)).max(0.5),
+                    (1.0 + s * normal(&mut rng)).max(0.5),
+                ]
+            })
+            .collect();
+        let (n1, n2) = (pitch[0].len(), pitch[1].len());
+        let hunt = lcm(n1.max(1), n2.max(1));
+        let pair_pitch = (0..hunt)
+            .map(|h| pitch[0][h % n1] + pitch[1][h % n2])
+            .collect();
+        let pair_profile = (0..hunt)
+            .map(|h| profile[0][h % n1] + profile[1][h % n2])
+            .collect();
+        Self {
+            inv_hunt: 1.0 / hunt as f64,
+            pair_pitch,
+            pair_profile,
+            bearing_scale,
+            speed_amp: cfg.speed_fluctuation,
+            speed_hz: cfg.speed_fluctuation_hz,
+            load_amp: cfg.load_fluctuation,
+            load_hz: cfg.load_fluctuation_hz,
+        }
+    }
+
+    /// Loaded static transmission error (m) at pinion angle `theta`, and the mesh
+    /// stiffness (N/m) there, from one pass over the pairs in contact.
+    /// `half_window` as in [`MeshStiffness::for_each_pair`].
+    #[inline]
+    pub fn transmission_error(
+        &self,
+        table: &MeshStiffness,
+        theta: f64,
+        half_window: f64,
+    ) -> (f64, f64) {
+        let hunt = self.pair_pitch.len() as i64;
+        let inv_hunt = self.inv_hunt;
+        let span = table.contact_span();
+        let inv_span = 1.0 / span;
+        let (mut ke, mut k) = (0.0, 0.0);
+        // Pairs come as n, n − 1, n − 2: the hunting index is reduced once and then
+        // stepped down with wrap-around (integer division was the plant's largest cost).
+        let mut idx: Option<usize> = None;
+        table.for_each_pair(theta, half_window, |n, local, kp| {
+            let h = match idx {
+                None => {
+                    // n mod hunt by a float reciprocal (exact after one correction for
+                    // |n| < 2⁵²): an i64 division costs tens of cycles on this path.
+                    let mut r = n - (n as f64 * inv_hunt) as i64 * hunt;
+                    if r < 0 {
+                        r += hunt;
+                    } else if r >= hunt {
+                        r -= hunt;
+                    }
+                    r as usize
+                }
+                Some(0) => hunt as usize - 1,
+                Some(h) => h - 1,
+            };
+            idx = Some(h);
+            let e = self.pair_pitch[h] + self.pair_profile[h] * bump(local * inv_span);
+            ke += kp * e;
+            k += kp;
+        });
+        (if k > 0.0 { ke / k } else { 0.0 }, k)
+    }
+
+    /// Pinion angle at time t for nominal speed `omega` (rad/s) with the slow speed
+    /// fluctuation Ω(t) = Ω·(1 + a·sin 2πft), integrated in closed form.
+    #[inline]
+    pub fn angle(&self, omega: f64, t: f64) -> f64 {
+        self.angle_with(omega, t, (self.speed_hz * std::f64::consts::TAU * t).cos())
+    }
+
+    /// [`Plant::angle`] given cos(2πf_speed·t) (the stepping loop keeps it by rotation).
+    #[inline]
+    pub fn angle_with(&self, omega: f64, t: f64, cos_wt: f64) -> f64 {
+        if self.speed_amp == 0.0 || self.speed_hz == 0.0 {
+            return omega * t;
+        }
+        let w = std::f64::consts::TAU * self.speed_hz;
+        omega * (t + self.speed_amp / w * (1.0 - cos_wt))
+    }
+
+    /// Angular frequencies (rad/s) of the speed and the load fluctuation.
+    pub fn fluctuation_w(&self) -> [f64; 2] {
+        [
+            std::f64::consts::TAU * self.speed_hz,
+            std::f64::consts::TAU * self.load_hz,
+        ]
+    }
+
+    /// [`Plant::load`] given sin(2πf_load·t).
+    #[inline]
+    pub fn load_with(&self, sin_wt: f64) -> f64 {
+        self.load_amp * sin_wt
+    }
+
+    /// Instantaneous speed factor Ω(t)/Ω.
+    pub fn speed_factor(&self, t: f64) -> f64 {
+        1.0 + self.speed_amp * (std::f64::consts::TAU * self.speed_hz * t).sin()
+    }
+
+    /// Relative load change δ(t).
+    #[inline]
+    pub fn load(&self, t: f64) -> f64 {
+        self.load_amp * (std::f64::consts::TAU * self.load_hz * t).sin()
+    }
+}
+
+/// Least common multiple.
+fn lcm(a: usize, b: usize) -> usize {
+    let (mut x, mut y) = (a, b);
+    while y != 0 {
+        (x, y) = (y, x % y);
+    }
+    a / x * b
+}
+
+/// The profile form deviation's shape over a contact, s = 0 at entry to 1 at exit:
+/// sin(πs) = cos(πx/2) with x = 2s − 1, as its Taylor series in u = x² to degree 4, less
+/// u times the series' value at u = 1 so that it is exactly 0 at both ends (within 3e-5
+/// of the sine; no libm call or division in the stepping loop).
+#[inline]
+pub fn bump(s: f64) -> f64 {
+    let x = 2.0 * s - 1.0;
+    let u = x * x;
+    // cos(πx/2) = Σ (−1)^j (π/2)^{2j} u^j / (2j)!
+    const C1: f64 = -1.233_700_550_136_169_8; // −(π/2)²/2
+    const C2: f64 = 0.253_669_507_901_048; // (π/2)⁴/24
+    const C3: f64 = -0.020_863_480_763_352_96; // −(π/2)⁶/720
+    const C4: f64 = 0.000_919_260_274_839_426_4; // (π/2)⁸/40320
+    const END: f64 = 1.0 + C1 + C2 + C3 + C4;
+    1.0 + u * (C1 - END + u * (C2 + u * (C3 + u * C4)))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn bump_is_a_sine_bump() {
+        for i in 0..=100 {
+            let s = i as f64 / 100.0;
+            assert!((super::bump(s) - (std::f64::consts::PI * s).sin()).abs() < 3e-5);
+        }
+        assert_eq!(super::bump(0.0), 0.0);
+        assert_eq!(super::bump(1.0), 0.0);
+        assert_eq!(super::bump(0.5), 1.0);
+    }
+}
