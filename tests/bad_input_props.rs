@@ -517,4 +517,5 @@ fn unknown_empty_and_over_long_machine_names_are_refused() {
         assert!(err.contains(want), "{name:?}: {err}");
         assert!(!err.contains("panicked"), "{name:?}: {err}");
     }
+    let _ = gearwatch::ipc::remove_leftovers(&px);
 }

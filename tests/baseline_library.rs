@@ -60,6 +60,7 @@ fn count(det: &common::procs::Proc, needle: &str) -> usize {
 const SAVED: &str = "baseline saved to";
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn known_operating_points_are_restored_not_relearnt() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-baselines-{px}"));

@@ -23,6 +23,7 @@ fn percentiles(p: &Value, what: &str) {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn bench_reports_both_modes_and_transports_with_every_frame_in_order() {
     let frames = 1500u64;
     let prefix = common::procs::prefix();

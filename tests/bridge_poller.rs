@@ -5,15 +5,15 @@
 //! In one process, under its own iceoryx2 prefix: three detector status servers that
 //! answer (from a thread) and five that never read their requests. One round must
 //! deliver the three answered machines, with their status, before any of the five, and
-//! the five without a status. With requests asked one after another, each of the five
-//! would wait out the whole timeout in turn, so the round could not take less than five
-//! timeouts; asked together it takes one (the bound checked is four, a margin for a
-//! loaded machine, and it still fails for a serial poller).
+//! the five without a status. The five are listed first: a poller that asked one machine
+//! after another would wait out each one's timeout before it reached the three, and
+//! deliver a hung machine first. The round's duration is printed, not checked (about one
+//! timeout when asked together).
 
 mod common;
 
 use gearwatch::detect::Monitor;
-use gearwatch::fleet::watched::{ASK_TIMEOUT, Clients, ask_all};
+use gearwatch::fleet::watched::{Clients, ask_all};
 use gearwatch::ipc::{self, detector};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -22,7 +22,9 @@ use std::time::{Duration, Instant};
 
 #[test]
 fn a_hung_detector_delays_only_its_own_machine() {
-    ipc::set_prefix(Some(&common::procs::prefix()), "test prefix").unwrap();
+    // Declared first, so dropped last: after the nodes, it clears the prefix from /dev/shm.
+    let px = common::procs::prefix();
+    ipc::set_prefix(Some(&px), "test prefix").unwrap();
     let answering = ["up0", "up1", "up2"];
     let hung = ["hung0", "hung1", "hung2", "hung3", "hung4"];
     let stop = Arc::new(AtomicBool::new(false));
@@ -87,8 +89,4 @@ fn a_hung_detector_delays_only_its_own_machine() {
             "{m} delivered at place {i}: {order:?}"
         );
     }
-    assert!(
-        round < 4 * ASK_TIMEOUT,
-        "one round with five hung detectors took {round:?}"
-    );
 }

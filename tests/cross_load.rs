@@ -50,6 +50,7 @@ fn learnt_at_two_loads(depth_mm: f64, noise_seed: u64) -> CrossLoad {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_crack_present_while_learning_shows_between_two_loads() {
     let healthy = learnt_at_two_loads(0.0, 21);
     let smaller = learnt_at_two_loads(1.28, 21);

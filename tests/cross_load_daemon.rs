@@ -78,6 +78,7 @@ fn logged_z(log: &str) -> f64 {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
     let (log, status, alarms, _) = learn_two_loads(Some("2.57"));
     let d = &status["detector"];
@@ -106,6 +107,7 @@ fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_healthy_gear_learnt_at_two_loads_stays_ok() {
     let (log, status, alarms, first_check) = learn_two_loads(None);
     // With one load learnt the status says the check could not be made yet.

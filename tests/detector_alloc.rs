@@ -49,6 +49,7 @@ static GLOBAL: Counting = Counting;
 /// One test for both methods: the counter is global, so two tests in parallel threads
 /// would count each other's allocations.
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn steady_state_frames_allocate_nothing() {
     for method in [Method::Model, Method::Classic] {
         steady_state_of(method);

@@ -51,6 +51,7 @@ fn state_is(states: &'static [&'static str]) -> impl Fn(&serde_json::Value) -> b
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_killed_detector_loses_no_alarm_and_restarts_from_its_baseline() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-crash-{px}"));

@@ -25,9 +25,97 @@ fn crack(q_mm: f64) -> CrackSpec {
     )
 }
 
+/// The healthy baseline at the embedded defaults (26 dB, seed 11) as learning produces it,
+/// committed so that the fast tier judges without relearning it.
+/// `the_committed_baseline_is_what_learning_produces` (slow tier) checks that it still is;
+/// `GEARWATCH_BLESS=1` on that test rewrites it after an intended change.
+const FIXTURE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/fixtures/baseline-default-26db-seed11.json"
+);
+
+fn learnt() -> Baseline {
+    offline::learn_baseline(&Config::embedded().offline_setup(), SNR, 11).unwrap()
+}
+
 fn baseline() -> &'static Baseline {
     static B: OnceLock<Baseline> = OnceLock::new();
-    B.get_or_init(|| offline::learn_baseline(&Config::embedded().offline_setup(), SNR, 11).unwrap())
+    B.get_or_init(|| {
+        let text = std::fs::read_to_string(FIXTURE)
+            .unwrap_or_else(|e| panic!("{FIXTURE}: {e} (GEARWATCH_BLESS=1 writes it)"));
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{FIXTURE}: {e}"))
+    })
+}
+
+/// Where two JSON trees differ by more than a relative 1e-6 (plus 1e-9 absolute) in a
+/// number, or at all elsewhere: the vector kernels of different CPUs round differently.
+fn differences(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+    use serde_json::Value as V;
+    match (a, b) {
+        (V::Number(x), V::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            if (x - y).abs() > 1e-6 * x.abs().max(y.abs()) + 1e-9 {
+                out.push(format!("{path}: {x} against {y}"));
+            }
+        }
+        (V::Array(x), V::Array(y)) if x.len() == y.len() => {
+            for (i, (x, y)) in x.iter().zip(y).enumerate() {
+                differences(&format!("{path}[{i}]"), x, y, out);
+            }
+        }
+        (V::Object(x), V::Object(y)) if x.len() == y.len() => {
+            for (k, xv) in x {
+                match y.get(k) {
+                    Some(yv) => differences(&format!("{path}.{k}"), xv, yv, out),
+                    None => out.push(format!("{path}.{k}: missing")),
+                }
+            }
+        }
+        _ if a == b => {}
+        _ => out.push(format!("{path}: {a} against {b}")),
+    }
+}
+
+/// The committed baseline is what learning at the defaults produces today.
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
+fn the_committed_baseline_is_what_learning_produces() {
+    let b = serde_json::to_value(learnt()).unwrap();
+    if std::env::var_os("GEARWATCH_BLESS").is_some() {
+        std::fs::create_dir_all(std::path::Path::new(FIXTURE).parent().unwrap()).unwrap();
+        std::fs::write(FIXTURE, serde_json::to_string(&b).unwrap()).unwrap();
+    }
+    let text = std::fs::read_to_string(FIXTURE).expect("the fixture");
+    let committed: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut diff = Vec::new();
+    differences("baseline", &b, &committed, &mut diff);
+    assert!(
+        diff.is_empty(),
+        "{} values differ from {FIXTURE} (GEARWATCH_BLESS=1 rewrites it after an intended change), first: {:?}",
+        diff.len(),
+        &diff[..diff.len().min(10)]
+    );
+}
+
+/// The comparison catches a changed number (a check that cannot pass by construction).
+#[test]
+fn the_fixture_comparison_sees_a_change() {
+    let a = serde_json::json!({"m": [1.0, 2.0], "n": 3});
+    let mut diff = Vec::new();
+    differences(
+        "x",
+        &a,
+        &serde_json::json!({"m": [1.0, 2.0 + 1e-9], "n": 3}),
+        &mut diff,
+    );
+    assert!(diff.is_empty(), "{diff:?}");
+    differences(
+        "x",
+        &a,
+        &serde_json::json!({"m": [1.0, 2.001], "n": 3}),
+        &mut diff,
+    );
+    assert_eq!(diff, ["x.m[1]: 2 against 2.001"]);
 }
 
 /// One offline run of the plant (20 dB noise) through a monitor.
@@ -104,6 +192,7 @@ fn case_b_alert_within_20_revolutions() {
 /// estimated depth within 35 % (a seed other than `gearctl evaluate`'s; the target was
 /// 25 %, see case B).
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn ten_percent_crack_alert_within_100_revolutions() {
     crack_case(0.64, 24, 100.0, 0.35);
 }
@@ -146,6 +235,7 @@ fn case_c_danger_and_depth_estimate() {
 /// A healthy gear through a speed step (+20 %): NOT_OK while the detector prepares a
 /// new reference and re-learns, then OK; no alarm.
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn healthy_speed_change_relearns_without_alarm() {
     let cfg = Config::embedded();
     // Re-learning takes template + statistics revolutions (710 at 1200 rpm: ~48 s).
@@ -182,6 +272,7 @@ fn healthy_speed_change_relearns_without_alarm() {
 /// back (the plant's ±0.3 % fluctuation), and raises no alarm. Several return instants,
 /// so the reading on return falls at different phases of the fluctuation.
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn return_to_the_learnt_point_judges_at_once_without_alarm() {
     let cfg = Config::embedded();
     let b = baseline();
@@ -219,6 +310,7 @@ fn return_to_the_learnt_point_judges_at_once_without_alarm() {
 
 /// A saved baseline (the `--baseline` file) loads back and decides the same.
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn saved_baseline_decides_the_same() {
     let cfg = Config::embedded();
     let text = serde_json::to_string(baseline()).unwrap();
@@ -261,6 +353,7 @@ fn healthy_running_raises_no_alarm() {
 /// Learning from scratch, then a growing crack: NOT_OK → OK → ALERT → DANGER, each
 /// once (no flapping), and every state-change record serialises with the log's fields.
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn growth_goes_ok_alert_danger_without_flapping() {
     let cfg = Config::embedded();
     let dc = &cfg.detector;
@@ -323,6 +416,7 @@ fn growth_goes_ok_alert_danger_without_flapping() {
 /// healthy plant before the onset, raises ALERT on a 3.85 mm crack within 150
 /// revolutions, and never reports a depth or DANGER (it has no severity).
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn classic_judge_alerts_on_a_deep_crack_without_severity() {
     let mut cfg = Config::embedded();
     cfg.detector.method = gearwatch::detect::Method::Classic;

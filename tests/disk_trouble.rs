@@ -42,6 +42,7 @@ fn json_lines(p: &std::path::Path) -> Vec<String> {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn alarms_wait_in_memory_while_the_log_cannot_be_written() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-disk-{px}"));

@@ -38,6 +38,7 @@ fn wait_for(
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn detector_alarms_goes_not_ok_on_kill_and_resumes() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-e2e-{px}"));

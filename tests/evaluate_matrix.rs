@@ -20,6 +20,7 @@ fn temp(name: &str, text: &str) -> std::path::PathBuf {
 /// per method (the model's also under "summary"), and the classic judge's cases carry no
 /// depth; without a matrix the flag is refused with the reason.
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn both_methods_run_side_by_side() {
     let p = temp(
         "both",
@@ -65,6 +66,7 @@ fn both_methods_run_side_by_side() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
     let p = temp(
         "short",
@@ -159,6 +161,7 @@ fn a_bad_cell_is_refused_before_anything_runs() {
 /// `depth_mm`, `detected`, `delay_revolutions`, `estimated_depth_mm` and
 /// `depth_range_mm` as [low, high].
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_single_condition_keeps_its_json_keys() {
     let j = json(&[
         "evaluate",

@@ -78,6 +78,7 @@ fn alive(p: &mut Proc, who: &str) {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn detector_survives_kills_of_the_simulator_and_its_own_stall() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-faults-{px}"));

@@ -176,6 +176,7 @@ fn wait_event(
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn two_hosts_in_one_fleet_view_with_alarms_loss_and_reconnection() {
     let (pa, pb) = (prefix(), prefix());
     let ea = format!("tcp/127.0.0.1:{}", free_port());
@@ -263,6 +264,7 @@ fn two_hosts_in_one_fleet_view_with_alarms_loss_and_reconnection() {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_remote_detector_alarms_like_the_local_one() {
     let (pa, pb) = (prefix(), prefix());
     let ea = format!("tcp/127.0.0.1:{}", free_port());

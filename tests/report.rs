@@ -7,6 +7,7 @@ mod common;
 use common::*;
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn quick_report_writes_report_md_and_every_figure_it_lists() {
     let dir = std::env::temp_dir().join(format!("gearwatch-report-test-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

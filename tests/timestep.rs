@@ -51,6 +51,7 @@ fn check(rpm: f64, plant: bool, crack: bool) -> (f64, f64) {
 }
 
 #[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
 fn chosen_step_is_converged_from_300_to_3000_rpm() {
     let mut worst: (f64, f64) = (0.0, 0.0);
     for rpm in (3..=30).map(|i| i as f64 * 100.0) {

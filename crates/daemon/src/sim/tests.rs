@@ -7,6 +7,7 @@ use gearwatch_config::DEFAULT_TOML;
 use gearwatch_ipc::control::kind;
 use gearwatch_model::gear::CrackSpec;
 use gearwatch_model::rotor::SimError;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 fn settings() -> SimSettings {
