@@ -19,7 +19,7 @@ use gearwatch::bench::steady::SteadyMonitor;
 use gearwatch::config::{Config, DEFAULT_TOML};
 use gearwatch::daemon::frame_path::FramePath;
 use gearwatch::daemon::sim::{Requested, SimCore, SimSettings};
-use gearwatch::detect::State;
+use gearwatch::detect::{ReasonCode, State};
 use gearwatch::ipc::FrameHeader;
 use gearwatch::ipc::control::{ControlRequest, kind};
 use proptest::prelude::*;
@@ -147,12 +147,13 @@ fn malformed_frames_make_the_detector_not_ok_naming_the_field_never_alarm() {
         seq += 1;
         let st = path.monitor.status();
         assert_eq!(st.state, State::NotOk, "{f:?}: {}", st.reason);
-        assert!(
-            st.reason.starts_with("malformed frame") && st.reason.contains(word),
-            "{:?}: {}",
-            f,
+        assert_eq!(
+            st.reason_code,
+            ReasonCode::MalformedFrame,
+            "{f:?}: {}",
             st.reason
         );
+        assert!(st.reason.contains(word), "{:?}: {}", f, st.reason);
         path.events.clear();
         // Healthy frames bring it back.
         let mut n = 0;

@@ -129,6 +129,10 @@ fn suspect_baselines_turn_no_crack_indication_into_not_ok_or_an_alarm() {
     s.monitor.set_suspect_baseline(Some(moderate), &mut out);
     let st = s.monitor.status();
     assert_eq!(st.state, State::NotOk);
+    assert_eq!(
+        st.reason_code,
+        gearwatch::detect::ReasonCode::SuspectBaseline
+    );
     assert!(
         st.reason.starts_with(&format!(
             "baseline suspect: the templates learnt at 50.0 and 80.0 N·m differ by a crack's signature (z {:.1}; suspect from {SUSPECT_Z}, ALERT from {ALERT_Z})",

@@ -37,7 +37,7 @@ fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String
     det.wait_log("baseline saved to", 1, long);
     let out = gearctl_px(&px, &["status", "--machine", "m1", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
-    let first_check = v["detector"]["baseline_check"]
+    let first_check = v["detector"]["baseline_check_code"]
         .as_str()
         .unwrap_or("")
         .to_string();
@@ -49,8 +49,11 @@ fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String
     let status = loop {
         let out = gearctl_px(&px, &["status", "--machine", "m1", "--json"]);
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
-        let reason = v["detector"]["reason"].as_str().unwrap_or("").to_string();
-        let settled = !reason.starts_with("learning") && !reason.starts_with("reference");
+        let code = v["detector"]["reason_code"]
+            .as_str()
+            .unwrap_or("")
+            .to_string();
+        let settled = !["learning", "preparing_reference", ""].contains(&code.as_str());
         if (settled && t0.elapsed() > Duration::from_secs(2))
             || t0.elapsed() > Duration::from_secs(60)
         {
@@ -82,8 +85,7 @@ fn logged_z(log: &str) -> f64 {
 fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
     let (log, status, alarms, _) = learn_two_loads(Some("2.57"));
     let d = &status["detector"];
-    let check = d["baseline_check"].as_str().unwrap_or("");
-    assert!(check.starts_with("crack signature between"), "{check}");
+    assert_eq!(d["baseline_check_code"], "crack_signature", "{status}");
     let reason = d["reason"].as_str().unwrap_or("");
     println!(
         "2.57 mm present while learning: z {:.1}: {reason}",
@@ -92,11 +94,11 @@ fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
     // The evidence is strong (z about 45 against the ALERT setpoint of 16): ALERT, with
     // the evidence's depth in the alarm record.
     assert_eq!(d["state"], "ALERT", "{status}\n{log}");
-    assert!(reason.starts_with("baseline suspect"), "{status}\n{log}");
+    assert_eq!(d["reason_code"], "suspect_baseline", "{status}\n{log}");
     let rec: serde_json::Value = alarms
         .lines()
-        .filter(|l| l.contains("baseline suspect"))
-        .find_map(|l| serde_json::from_str(l).ok())
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|l| l["reason_code"] == "suspect_baseline")
         .unwrap_or_else(|| panic!("the state change is in the alarm log: {alarms}"));
     assert_eq!(rec["state"], "ALERT", "{rec}");
     let q = rec["estimated_depth_mm"].as_f64().expect("an estimate");
@@ -111,12 +113,14 @@ fn a_crack_learnt_as_healthy_is_found_when_a_second_load_is_learnt() {
 fn a_healthy_gear_learnt_at_two_loads_stays_ok() {
     let (log, status, alarms, first_check) = learn_two_loads(None);
     // With one load learnt the status says the check could not be made yet.
-    assert!(first_check.starts_with("not checked"), "{first_check}");
-    let check = status["detector"]["baseline_check"].as_str().unwrap_or("");
-    assert!(check.starts_with("the baselines at"), "{check}");
+    assert_eq!(first_check, "not_checked");
+    assert_eq!(
+        status["detector"]["baseline_check_code"], "agree",
+        "{status}"
+    );
     let z = logged_z(&log);
     println!("healthy: z {z:.1}");
     assert!(z < gearwatch::detect::cross_load::SUSPECT_Z, "{log}");
     assert_eq!(status["detector"]["state"], "OK", "{status}\n{log}");
-    assert!(!alarms.contains("baseline suspect"), "{alarms}");
+    assert!(!alarms.contains("suspect_baseline"), "{alarms}");
 }

@@ -126,7 +126,7 @@ fn a_killed_detector_loses_no_alarm_and_restarts_from_its_baseline() {
     assert!(
         !after[before.len()..m]
             .iter()
-            .any(|(_, v)| v["reason"].as_str().unwrap_or("").starts_with("learning")),
+            .any(|(_, v)| v["reason_code"] == "learning"),
         "relearnt after the restart: {:?}",
         &after[before.len()..m]
     );

@@ -92,7 +92,7 @@ fn detector_alarms_goes_not_ok_on_kill_and_resumes() {
         &log,
         Duration::from_secs(10),
         "NOT_OK after the kill",
-        |l| l["state"] == "NOT_OK" && l["reason"].as_str().unwrap_or("").contains("no frame"),
+        |l| l["state"] == "NOT_OK" && l["reason_code"] == "no_frames",
     );
     println!(
         "NOT_OK logged {:.2} s after the kill",

@@ -52,23 +52,53 @@ fn quick_report_writes_report_md_and_every_figure_it_lists() {
         );
         assert!(paths >= 5, "{name}: {paths} drawn elements");
     }
-    // The paper's values it compares against, with three decimals as the paper prints them.
+    // Every case of Tables 3-10 has its row: the paper's IM mean and reduction as the
+    // paper prints them, and our own reduction within the reference tests' 1.0 pp of the
+    // paper's (computed by the report's run, so a wrong figure there fails here).
     let t = tables();
+    let rows: Vec<Vec<&str>> = md
+        .lines()
+        .filter(|l| l.starts_with("| "))
+        .map(|l| l.trim_matches('|').split('|').map(str::trim).collect())
+        .filter(|c: &Vec<&str>| c.len() == 9)
+        .collect();
+    let mut checked = 0;
     for key in [
         "depth_cases",
         "width_cases",
         "position_cases",
         "direction_cases",
     ] {
-        for c in cases(&t, key) {
-            let v = f(&c, "im_mean_1e8_n_per_m");
-            let s = format!("{v:.3}");
+        for c in cases(&t, key)
+            .into_iter()
+            .filter(|c| c.contains_key("im_reduction_pct"))
+        {
+            let mean = format!("{:.3}", f(&c, "im_mean_1e8_n_per_m"));
+            let paper = f(&c, "im_reduction_pct");
+            let row = rows
+                .iter()
+                .find(|r| {
+                    r[3] == mean
+                        && r[5]
+                            .parse::<f64>()
+                            .is_ok_and(|p| (p.abs() - paper.abs()).abs() < 0.006)
+                })
+                .unwrap_or_else(|| {
+                    panic!("report.md has no row with the paper's {key} values {mean}, {paper}")
+                });
+            let ours: f64 = row[4].parse().unwrap();
+            let printed: f64 = row[5].parse().unwrap();
             assert!(
-                md.contains(&format!("| {s} |")),
-                "report.md lacks the paper's {key} value {s}"
+                (ours - printed).abs() <= 1.0,
+                "{key} {}: ours {ours} % against the paper's {printed} %",
+                row[0]
             );
+            let diff: f64 = row[6].parse().unwrap();
+            assert!((diff - (ours - printed)).abs() < 0.011, "{row:?}");
+            checked += 1;
         }
     }
+    assert!(checked >= 16, "only {checked} cases checked");
     for v in ["3.582", "2.959", "3.231", "2.820"] {
         assert!(md.contains(v), "report.md lacks {v}");
     }

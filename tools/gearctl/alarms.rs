@@ -8,8 +8,7 @@ use gearwatch::detect::StateChange;
 use gearwatch::ipc::detector::{DetectorStatus, ErrorReply};
 use gearwatch::ipc::{self, detector};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 #[derive(clap::Args)]
@@ -67,10 +66,7 @@ pub fn alarms(a: AlarmsArgs) -> Result<()> {
     let machine = machine_of(&a.config, &a.machine)?;
     let node = ipc::node(&format!("gearctl-{}", std::process::id()))?;
     let sub = detector::alarm_subscriber(&node, &machine)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = gearwatch::daemon::Signals::install_stop()?;
     // The history arrives on the first receives; without --follow stop when it is drained.
     std::thread::sleep(Duration::from_millis(50));
     loop {

@@ -13,13 +13,14 @@ use gearwatch::bench::publisher::{self, Progress, PublisherSettings, Transport};
 use gearwatch::bench::replay::Replay;
 use gearwatch::bench::stats::{TransportResult, summarise};
 use gearwatch::config::Config;
+use gearwatch::daemon::process::{self, ChildGuard};
 use gearwatch::detect::State;
 use gearwatch::ipc::detector::{self, DetectorRequest, DetectorStatus, kind};
 use gearwatch::ipc::stamps::{FrameStamp, stamp_subscriber};
 use gearwatch::ipc::{self};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
@@ -108,10 +109,7 @@ pub fn publisher(a: PublisherArgs) -> Result<()> {
     let cfg = Config::load(a.config.as_deref())?;
     let replay = Replay::new(&cfg, a.frame_samples, a.channels)?;
     let go = Arc::new(AtomicBool::new(false));
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = gearwatch::daemon::Signals::install_stop()?;
     {
         let (go, stop) = (Arc::clone(&go), Arc::clone(&stop));
         std::thread::spawn(move || {
@@ -152,40 +150,6 @@ fn check_interrupted() -> Result<()> {
         bail!("interrupted: the publisher and the detector were stopped");
     }
     Ok(())
-}
-
-/// A child stopped with SIGTERM (then SIGKILL) when dropped.
-struct Proc {
-    child: Child,
-    name: &'static str,
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(5) {
-            if let Ok(Some(_)) = self.child.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        eprintln!("{} did not stop on SIGTERM: killing it", self.name);
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// Resident memory of a process (KiB), from /proc.
-fn rss_kib(pid: u32) -> Option<u64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    s.lines()
-        .find(|l| l.starts_with("VmRSS:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()
 }
 
 /// How frames travel from the publisher to the detector in a run.
@@ -286,24 +250,20 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
                 .stderr(log(format!("bridge-{tag}.log"))?)
                 .spawn()
                 .context("starting gearwatch-bridge")?;
-            _bridge = Some(Proc {
-                child: b,
-                name: "gearwatch-bridge",
-            });
+            _bridge = Some(ChildGuard::new(b, "gearwatch-bridge"));
             det.args(["--source", "zenoh", "--machine", &remote, "--connect", &ep]);
         }
     }
     if r.transport_only {
         det.arg("--transport-only");
     }
-    let mut det = Proc {
-        child: det
-            .stdout(Stdio::null())
+    let mut det = ChildGuard::new(
+        det.stdout(Stdio::null())
             .stderr(log(format!("detector-{tag}.log"))?)
             .spawn()
             .context("starting gearwatch-detect")?,
-        name: "gearwatch-detect",
-    };
+        "gearwatch-detect",
+    );
     let mut publ = Command::new(env.bin.join("gearctl"));
     publ.args(["bench-publisher", "--machine", &machine]);
     publ.args(["--frame-samples", &r.frame_samples.to_string()]);
@@ -319,15 +279,14 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     if r.via == Via::Uds {
         publ.arg("--socket").arg(&socket);
     }
-    let mut publ = Proc {
-        child: publ
-            .stdin(Stdio::piped())
+    let mut publ = ChildGuard::new(
+        publ.stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(log(format!("publisher-{tag}.log"))?)
             .spawn()
             .context("starting gearctl bench-publisher")?,
-        name: "gearctl bench-publisher",
-    };
+        "gearctl bench-publisher",
+    );
     let lines = lines_of(&mut publ)?;
     let mut stdin = publ.child.stdin.take().context("publisher stdin")?;
     expect_line(&lines, "ready", Duration::from_secs(120), &env.dir, &tag)?;
@@ -337,7 +296,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     let mut all: Vec<FrameStamp> = Vec::with_capacity(r.frames as usize + 64);
     drain(&stamps, &mut Vec::new())?;
     writeln!(stdin, "go").context("telling the publisher to measure")?;
-    let rss0 = rss_kib(det.child.id());
+    let rss0 = process::rss_kib(det.id());
     let first = expect_line(&lines, "measuring", Duration::from_secs(10), &env.dir, &tag)?
         .split_whitespace()
         .nth(1)
@@ -370,7 +329,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     };
     std::thread::sleep(Duration::from_millis(300));
     drain(&stamps, &mut all)?;
-    let rss1 = rss_kib(det.child.id());
+    let rss1 = process::rss_kib(det.id());
     drop(stdin);
     drop(publ);
     drop(det);
@@ -381,7 +340,7 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
 }
 
 /// The publisher's stdout as a channel of lines.
-fn lines_of(p: &mut Proc) -> Result<mpsc::Receiver<String>> {
+fn lines_of(p: &mut ChildGuard) -> Result<mpsc::Receiver<String>> {
     let out = p.child.stdout.take().context("publisher stdout")?;
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
@@ -419,7 +378,7 @@ fn expect_line(
 fn wait_steady(
     node: &iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
     machine: &str,
-    det: &mut Proc,
+    det: &mut ChildGuard,
     within: Duration,
 ) -> Result<()> {
     let t = Instant::now();
@@ -503,9 +462,7 @@ pub fn prepare(a: &BenchArgs) -> Result<Prepared> {
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     // SIGINT/SIGTERM end the runs cleanly: the children are stopped, not orphaned.
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&INTERRUPTED))?;
-    }
+    gearwatch::daemon::Signals::stop_on_signals(&INTERRUPTED)?;
     let bin = std::env::current_exe()?
         .parent()
         .map(PathBuf::from)

@@ -6,7 +6,7 @@
 use anyhow::{Context, Result, bail};
 use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
-use gearwatch::detect::baselines::Baselines;
+use gearwatch::daemon::process::ChildGuard;
 use gearwatch::detect::{EventKind, State, StateChange};
 use gearwatch::gear::CrackSpec;
 use gearwatch::ipc::control::{ControlRequest, kind};
@@ -15,9 +15,8 @@ use gearwatch::ipc::{self, control_port, detector};
 use gearwatch::report::timeline;
 use std::io::Write;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::process::{Command, Stdio};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 #[derive(clap::Args)]
@@ -46,25 +45,6 @@ const PLAN: [(f64, f64); 6] = [
 ];
 const END_S: f64 = 58.0;
 const FRAME: u64 = 1024;
-
-/// A child process stopped with SIGTERM (then SIGKILL) when dropped.
-struct Proc(Child, &'static str);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
-        let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(5) {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        eprintln!("{} did not stop on SIGTERM: killing it", self.1);
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn bar(frac: f64) -> String {
     let n = (frac.clamp(0.0, 1.0) * 20.0).round() as usize;
@@ -123,17 +103,14 @@ fn demo(a: DemoArgs) -> Result<()> {
             );
         }
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = gearwatch::daemon::Signals::install_stop()?;
     let log = |name: &str| -> Result<Stdio> { Ok(std::fs::File::create(dir.join(name))?.into()) };
     println!(
         "gearwatch demo: simulator + detector on machine {machine:?}, pace {}x real time",
         a.pace
     );
     println!("logs and alarm log in {}", dir.display());
-    let det = Proc(
+    let det = ChildGuard::new(
         Command::new(&det_bin)
             .arg("--alarm-log")
             .arg(&alarm_log)
@@ -147,7 +124,7 @@ fn demo(a: DemoArgs) -> Result<()> {
             .context("starting gearwatch-detect")?,
         "gearwatch-detect",
     );
-    let sim = Proc(
+    let sim = ChildGuard::new(
         Command::new(&sim_bin)
             .args([
                 "--pace",
@@ -373,7 +350,7 @@ fn write_timeline(
     // The file holds one baseline per operating point the detector learnt: the one
     // for the demo's point carries the setpoints drawn.
     let (rpm, nm) = (cfg.operating.speed_rpm, cfg.operating.load_torque_nm);
-    let setpoints = match Baselines::load(baseline_file).and_then(|all| {
+    let setpoints = match gearwatch::daemon::baseline_store::load(baseline_file).and_then(|all| {
         all.for_point(rpm, nm, None, &cfg.detector)
             .map(|(b, _)| timeline::setpoints_sigma(b, &cfg.detector))
             .ok_or_else(|| {

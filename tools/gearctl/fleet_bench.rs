@@ -7,13 +7,12 @@
 
 use anyhow::{Context, Result, bail};
 use gearwatch::config::fleet::FleetConfig;
+use gearwatch::daemon::process::{self, ChildGuard};
 use gearwatch::fleet::load::{self, LoadSpec};
 use gearwatch::ipc;
 use std::io::Read;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(clap::Args, Debug, Clone)]
@@ -108,66 +107,10 @@ pub struct LoadArgs {
 /// `gearctl fleet-load`: generates until SIGINT/SIGTERM, then prints what it sent.
 pub fn load(a: LoadArgs) -> Result<()> {
     let spec = a.spec.spec()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = gearwatch::daemon::Signals::install_stop()?;
     let sent = load::generate(&spec, &stop)?;
     println!("{}", serde_json::to_string(&sent)?);
     Ok(())
-}
-
-/// A child stopped (SIGTERM, then SIGKILL after 3 s) when dropped.
-struct Kid(Child);
-
-impl Kid {
-    fn stop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            // SAFETY: signalling our own child.
-            unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
-            let t = Instant::now();
-            while t.elapsed() < Duration::from_secs(3) {
-                if let Ok(Some(_)) = self.0.try_wait() {
-                    return;
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            let _ = self.0.kill();
-        }
-        let _ = self.0.wait();
-    }
-}
-
-impl Drop for Kid {
-    fn drop(&mut self) {
-        self.stop();
-    }
-}
-
-/// CPU seconds (user + system) of process `pid`.
-fn cpu_s(pid: u32) -> f64 {
-    let text = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
-    // The fields after the command name (which may hold spaces) start after ')'.
-    let rest = text.rsplit_once(')').map_or("", |(_, r)| r);
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    // SAFETY: sysconf only reads a constant.
-    let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
-    let t = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
-    // utime and stime are fields 14 and 15 of stat, 12 and 13 after the name.
-    (t(11) + t(12)) / tick
-}
-
-/// VmRSS and VmHWM of `pid` in KiB.
-fn memory_kib(pid: u32) -> (u64, u64) {
-    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    let field = |k: &str| {
-        text.lines()
-            .find(|l| l.starts_with(k))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0)
-    };
-    (field("VmRSS:"), field("VmHWM:"))
 }
 
 pub fn run(a: FleetBenchArgs) -> Result<()> {
@@ -195,25 +138,33 @@ pub fn run(a: FleetBenchArgs) -> Result<()> {
         .local_addr()?
         .port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let mut generator = Kid(Command::new(std::env::current_exe()?)
-        .arg("fleet-load")
-        .args(a.spec.flags())
-        .env(ipc::PREFIX_ENV, &prefix)
-        .stdout(Stdio::piped())
-        .spawn()
-        .context("starting the load generator")?);
+    let mut generator = ChildGuard::with_grace(
+        Command::new(std::env::current_exe()?)
+            .arg("fleet-load")
+            .args(a.spec.flags())
+            .env(ipc::PREFIX_ENV, &prefix)
+            .stdout(Stdio::piped())
+            .spawn()
+            .context("starting the load generator")?,
+        "gearctl fleet-load",
+        Duration::from_secs(3),
+    );
     let log = match &a.bridge_log {
         Some(p) => Stdio::from(
             std::fs::File::create(p).with_context(|| format!("--bridge-log {}", p.display()))?,
         ),
         None => Stdio::null(),
     };
-    let bridge = Kid(Command::new(bin.join("gearwatch-bridge"))
-        .args(["--site", "bench", "--host", "loadhost", "--listen", &ep])
-        .env(ipc::PREFIX_ENV, &prefix)
-        .stderr(log)
-        .spawn()
-        .context("starting gearwatch-bridge")?);
+    let bridge = ChildGuard::with_grace(
+        Command::new(bin.join("gearwatch-bridge"))
+            .args(["--site", "bench", "--host", "loadhost", "--listen", &ep])
+            .env(ipc::PREFIX_ENV, &prefix)
+            .stderr(log)
+            .spawn()
+            .context("starting gearwatch-bridge")?,
+        "gearwatch-bridge",
+        Duration::from_secs(3),
+    );
     let f = FleetConfig {
         connect: vec![ep.clone()],
         ..FleetConfig::default()
@@ -233,21 +184,27 @@ pub fn run(a: FleetBenchArgs) -> Result<()> {
     let warmup = t0.elapsed().as_secs_f64();
     // A few seconds more, so the bridge's first pass over new machines is behind us.
     std::thread::sleep(Duration::from_secs(3));
-    let pid = bridge.0.id();
+    let pid = bridge.id();
+    let cpu_s = |pid| process::cpu_seconds(pid).unwrap_or(0.0);
     let (c0, w0) = (cpu_s(pid), Instant::now());
     sub.start_counting();
     std::thread::sleep(Duration::from_secs_f64(a.seconds));
     let seen = sub.seen();
     let wall = w0.elapsed().as_secs_f64();
     let cpu_pct = 100.0 * (cpu_s(pid) - c0) / wall;
-    let (rss, hwm) = memory_kib(pid);
+    let (rss, hwm) = (
+        process::rss_kib(pid).unwrap_or(0),
+        process::status_kib(pid, "VmHWM").unwrap_or(0),
+    );
     generator.stop();
     let mut out = String::new();
-    if let Some(mut so) = generator.0.stdout.take() {
+    if let Some(mut so) = generator.child.stdout.take() {
         let _ = so.read_to_string(&mut out);
     }
     let sent: serde_json::Value = serde_json::from_str(out.trim()).unwrap_or_default();
     drop(bridge);
+    // The load's own prefix: nothing of it runs once the generator and bridge are gone.
+    let _ = ipc::remove_leftovers(&prefix);
     let loss = seen.revolution_gaps.max(seen.sequence_gaps);
     let v = serde_json::json!({
         "machine": crate::bench_report::machine(),

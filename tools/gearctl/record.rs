@@ -11,8 +11,7 @@ use gearwatch::ipc::{
 };
 use std::io::Write;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 #[derive(clap::Args)]
@@ -66,10 +65,7 @@ pub fn run(a: RecordArgs) -> Result<()> {
         (None, None) => bail!("give --csv PATH or --npy PATH"),
     };
     // SIGINT/SIGTERM end the recording early, keeping what was recorded.
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))?;
-    }
+    let stop = gearwatch::daemon::Signals::install_stop()?;
     let node = ipc::node(&format!("gearctl-record-{}", std::process::id()))?;
     let mut sub = FrameSubscriber::new(&node, &machine)?;
     let mut rows = 0usize;

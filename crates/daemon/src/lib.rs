@@ -4,21 +4,26 @@
 //! arguments, set up logging and signals, and call [`sim::run`] or [`detect::run`].
 //!
 //! - [`worker`]: [`worker::Worker`], a background job polled for its end; a failure or
-//!   panic is reported and the daemon stays up.
-//! - [`sim`]: the simulator daemon ([`sim::SimCore`] holds the machine and its control
-//!   logic without ports, so it is tested in-process).
-//! - [`detect`], [`watch`], `frame_path.rs`, `detect_ports.rs`, [`logs`]: the detector
-//!   daemon, its per-machine loop, the path each frame takes through the monitor, the
-//!   loop's iceoryx2 ports (recreated when removed underneath), and its alarm and trend
-//!   logs.
-//! - [`bridge`]: the fleet bridge (gearwatch-bridge), this host's machines onto Zenoh.
+//!   panic is reported and the daemon stays up. [`process`]: the guard that stops a
+//!   started daemon, and /proc readings (memory, CPU), for the programs that start them.
+//! - [`sim`]: the simulator daemon ([`sim::SimCore`] in `core.rs` holds the machine and
+//!   its control logic without ports, so it is tested in-process; `settings.rs` its
+//!   command line as a type, [`sim::SimSettings`]).
+//! - [`detect`], [`watch`], `frame_path.rs`, `detect_ports.rs`, [`logs`],
+//!   [`baseline_store`]: the detector daemon, its per-machine loop, the path each frame
+//!   takes through the monitor, the loop's iceoryx2 ports (recreated when removed
+//!   underneath), its alarm and trend logs, and the `--baseline` file (written durably).
+//! - `bridge` (with the `zenoh` feature): the fleet bridge (gearwatch-bridge), this
+//!   host's machines onto Zenoh; the same feature adds the detector's Zenoh input.
 
+pub mod baseline_store;
 #[cfg(feature = "zenoh")]
 pub mod bridge;
 pub mod detect;
 mod detect_ports;
 pub mod frame_path;
 pub mod logs;
+pub mod process;
 pub mod sim;
 pub mod watch;
 pub mod worker;
@@ -74,13 +79,27 @@ impl Signals {
     /// Flags set by SIGINT/SIGTERM (stop) and SIGHUP (reload), via signal-hook.
     pub fn install() -> Result<Self, DaemonError> {
         let s = Self::manual();
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&s.stop))
-                .map_err(|e| DaemonError::io("installing the SIGINT/SIGTERM handlers", e))?;
-        }
+        Self::stop_on_signals(&s.stop)?;
         signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&s.hup))
             .map_err(|e| DaemonError::io("installing the SIGHUP handler", e))?;
         Ok(s)
+    }
+
+    /// The stop flag alone, set by SIGINT/SIGTERM: for the operator's tools, which stop
+    /// cleanly on those and leave SIGHUP its default (a closed terminal ends them).
+    pub fn install_stop() -> Result<Arc<AtomicBool>, DaemonError> {
+        let stop = Arc::new(AtomicBool::new(false));
+        Self::stop_on_signals(&stop)?;
+        Ok(stop)
+    }
+
+    /// Makes SIGINT/SIGTERM set `flag`.
+    pub fn stop_on_signals(flag: &Arc<AtomicBool>) -> Result<(), DaemonError> {
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(flag))
+                .map_err(|e| DaemonError::io("installing the SIGINT/SIGTERM handlers", e))?;
+        }
+        Ok(())
     }
 
     /// Flags no signal touches.

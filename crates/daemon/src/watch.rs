@@ -21,7 +21,9 @@ use gearwatch_detect::{Event, Monitor};
 #[cfg(feature = "zenoh")]
 use gearwatch_fleet::frames::ZenohFrameSource;
 use gearwatch_ipc::FrameHeader;
-use gearwatch_ipc::detector::{DetectorStatus, ErrorReply, JsonMessage, kind};
+use gearwatch_ipc::detector::{
+    BaselineCheck, BaselineOrigin, DetectorStatus, ErrorReply, JsonMessage, kind,
+};
 use gearwatch_ipc::health::ServiceWatch;
 use gearwatch_ipc::source::FrameSource;
 use gearwatch_ipc::subscribe::{FrameSubscriber, Wake};
@@ -87,9 +89,9 @@ pub struct Watch {
     /// The monitor is learning a baseline the library does not have yet.
     unsaved: bool,
     /// Where the baseline in use came from (the status's `baseline_origin`).
-    baseline_origin: Option<String>,
+    baseline_origin: Option<(BaselineOrigin, String)>,
     /// What the two-load check of the baselines found (the status's `baseline_check`).
-    baseline_check: Option<String>,
+    baseline_check: Option<(BaselineCheck, String)>,
     /// That check found a crack's signature (kept for the process's life).
     baseline_suspect: bool,
 }
@@ -124,7 +126,7 @@ impl Watch {
         let source = open_source(&opts.input, &ports.node, machine, &cfg)?;
         let baselines = match baseline_path.as_deref().filter(|p| p.exists()) {
             None => Baselines::default(),
-            Some(p) => match Baselines::load(p) {
+            Some(p) => match crate::baseline_store::load(p) {
                 Ok(b) => {
                     tracing::info!(
                         machine,
@@ -140,7 +142,10 @@ impl Watch {
                 }
             },
         };
-        let mut path = FramePath::new(Monitor::new(machine, cfg.detector.clone()), channel);
+        let mut path = FramePath::new(
+            Monitor::new(machine, cfg.detector.clone()).with_clock(gearwatch_ipc::wall_clock),
+            channel,
+        );
         path.transport_only = opts.transport_only;
         path.monitor.keep_summaries();
         let shm = opts.input == FrameInput::SharedMemory;
@@ -344,21 +349,25 @@ impl Watch {
         self.unsaved = origin.is_none();
         if self.cfg.detector.method != gearwatch_detect::Method::Model {
             tracing::info!(machine = %self.machine, "classic method: learning its own baseline at {rpm} rpm, {nm} N·m (stored baselines are the model method's)");
-            self.baseline_origin =
-                Some("learning (classic method: learns at every operating point)".into());
+            self.baseline_origin = Some((
+                BaselineOrigin::LearningClassic,
+                "learning (classic method: learns at every operating point)".into(),
+            ));
             return;
         }
         match (origin, &file) {
             (Some(Origin::File), Some(p)) => {
                 tracing::info!(machine = %self.machine, "baseline restored from {p} ({rpm} rpm, {nm} N·m): judging at once, not relearning");
-                self.baseline_origin = Some(format!("loaded from {p}"));
+                self.baseline_origin =
+                    Some((BaselineOrigin::LoadedFromFile, format!("loaded from {p}")));
             }
             (Some(_), _) => {
                 tracing::info!(machine = %self.machine, "baseline learnt earlier in this run restored ({rpm} rpm, {nm} N·m): judging at once, not relearning");
-                self.baseline_origin = Some(match &file {
+                let text = match &file {
                     Some(p) => format!("learnt this run, saved to {p}"),
                     None => "learnt this run".into(),
-                });
+                };
+                self.baseline_origin = Some((BaselineOrigin::LearntThisRun, text));
             }
             (None, _) if self.baselines.is_empty() => self.baseline_origin = None,
             (None, _) => {
@@ -367,8 +376,11 @@ impl Watch {
                     .as_ref()
                     .map_or(String::new(), |p| format!(" (in {p})"));
                 tracing::warn!(machine = %self.machine, "none of the {n} stored baselines{whose} is for {rpm} rpm, {nm} N·m; learning one");
-                self.baseline_origin = Some(format!(
-                    "learning: none of the {n} stored baselines{whose} is for this operating point"
+                self.baseline_origin = Some((
+                    BaselineOrigin::Learning,
+                    format!(
+                        "learning: none of the {n} stored baselines{whose} is for this operating point"
+                    ),
                 ));
             }
         }
@@ -388,10 +400,13 @@ impl Watch {
             .flatten();
         let Some(e) = found else {
             if !self.baseline_suspect {
-                self.baseline_check = Some(format!(
-                    "not checked at {:.0} rpm: no two baselines of this speed with loads at least {:.0} % apart, so a crack present while learning cannot be excluded yet",
-                    r.speed_rpm,
-                    cross_load::MIN_LOAD_STEP * 100.0
+                self.baseline_check = Some((
+                    BaselineCheck::NotChecked,
+                    format!(
+                        "not checked at {:.0} rpm: no two baselines of this speed with loads at least {:.0} % apart, so a crack present while learning cannot be excluded yet",
+                        r.speed_rpm,
+                        cross_load::MIN_LOAD_STEP * 100.0
+                    ),
                 ));
             }
             return;
@@ -400,19 +415,25 @@ impl Watch {
         let [a, b] = e.loads_nm;
         if e.suspect() {
             self.baseline_suspect = true;
-            self.baseline_check = Some(format!(
-                "crack signature between the baselines at {a:.1} and {b:.1} N·m (z {:.1}, suspect from {})",
-                e.z,
-                cross_load::SUSPECT_Z
+            self.baseline_check = Some((
+                BaselineCheck::CrackSignature,
+                format!(
+                    "crack signature between the baselines at {a:.1} and {b:.1} N·m (z {:.1}, suspect from {})",
+                    e.z,
+                    cross_load::SUSPECT_Z
+                ),
             ));
             self.path
                 .monitor
                 .set_suspect_baseline(Some(e), &mut self.path.events);
         } else if !self.baseline_suspect {
-            self.baseline_check = Some(format!(
-                "the baselines at {a:.1} and {b:.1} N·m agree (z {:.1}, suspect from {})",
-                e.z,
-                cross_load::SUSPECT_Z
+            self.baseline_check = Some((
+                BaselineCheck::Agree,
+                format!(
+                    "the baselines at {a:.1} and {b:.1} N·m agree (z {:.1}, suspect from {})",
+                    e.z,
+                    cross_load::SUSPECT_Z
+                ),
             ));
         }
     }
@@ -428,15 +449,18 @@ impl Watch {
         };
         self.unsaved = false;
         self.baselines.insert(b.clone(), &self.cfg.detector);
-        self.baseline_origin = Some("learnt this run".into());
+        self.baseline_origin = Some((BaselineOrigin::LearntThisRun, "learnt this run".into()));
         self.check_cross_load();
         let Some(p) = &self.baseline_path else {
             return;
         };
-        match self.baselines.save(p) {
+        match crate::baseline_store::save(&self.baselines, p) {
             Ok(()) => {
                 tracing::info!(machine = %self.machine, "baseline saved to {} (operating points {:?})", p.display(), self.baselines.points());
-                self.baseline_origin = Some(format!("learnt this run, saved to {}", p.display()));
+                self.baseline_origin = Some((
+                    BaselineOrigin::LearntThisRun,
+                    format!("learnt this run, saved to {}", p.display()),
+                ));
             }
             Err(e) => {
                 tracing::error!(machine = %self.machine, "saving the baseline to {}: {e}", p.display())
@@ -452,8 +476,10 @@ impl Watch {
             frames_lost: self.lost_before + self.source.as_ref().map_or(0, |s| s.lost()),
             frames_rejected: self.path.rejected,
             frame_to_decision_us: self.path.frame_to_decision_us,
-            baseline_origin: self.baseline_origin.clone(),
-            baseline_check: self.baseline_check.clone(),
+            baseline_origin: self.baseline_origin.as_ref().map(|o| o.1.clone()),
+            baseline_origin_code: self.baseline_origin.as_ref().map(|o| o.0),
+            baseline_check: self.baseline_check.as_ref().map(|c| c.1.clone()),
+            baseline_check_code: self.baseline_check.as_ref().map(|c| c.0),
             alarm_log_error: self.logs.alarm_trouble().0.map(str::to_string),
             alarm_lines_unwritten: self.logs.alarm_trouble().1 as u64,
         }

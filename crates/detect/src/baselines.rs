@@ -12,16 +12,16 @@
 //! speed fluctuation is wider than a baseline's span, so the point the speed happens to
 //! be at on return would shift it by several of the template's scale).
 //!
-//! The file is JSON, `{"baselines": [Baseline, ...]}`; a file holding one bare
-//! [`Baseline`] (the earlier format) loads as a library of one. It is written to a
-//! temporary file beside it and renamed over it, so a crash leaves the old file or the
-//! new one, never half of one.
+//! Their text form is JSON, `{"format_version": 1, "baselines": [Baseline, ...]}`
+//! ([`Baselines::to_json`], [`Baselines::from_json`]); a text without the version (the
+//! earlier format) reads as version 1, and one holding one bare [`Baseline`] (the format
+//! before that) as a library of one. Reading and writing the file is the daemon's
+//! (`gearwatch_daemon::baseline_store`): this layer touches no file.
 
 use super::baseline::Baseline;
 use super::cross_load::{self, CrossLoad};
 use super::reference::Reference;
 use super::settings::DetectorConfig;
-use std::path::Path;
 
 /// At most this many baselines are kept; beyond it the one learnt longest ago goes
 /// (each is some hundreds of KiB).
@@ -42,14 +42,25 @@ pub struct Baselines {
     list: Vec<(Baseline, Origin)>,
 }
 
+/// The version of the text form written by [`Baselines::to_json`]; a newer one is refused
+/// rather than half understood.
+pub const FORMAT_VERSION: u32 = 1;
+
 #[derive(serde::Serialize)]
 struct FileOut<'a> {
+    format_version: u32,
     baselines: Vec<&'a Baseline>,
 }
 
 #[derive(serde::Deserialize)]
 struct FileIn {
+    #[serde(default = "first_version")]
+    format_version: u32,
     baselines: Vec<Baseline>,
+}
+
+fn first_version() -> u32 {
+    1
 }
 
 /// True when `b` may serve the operating point (rpm, N·m) at `bins` resolution: within
@@ -65,12 +76,17 @@ pub fn serves(b: &Baseline, speed_rpm: f64, load_nm: f64, bins: usize, c: &Detec
 }
 
 impl Baselines {
-    /// Reads the file (either format). The error names what was wrong with it.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-        let list = match serde_json::from_str::<FileIn>(&text) {
+    /// Reads the text form (any earlier format too). The error names what was wrong.
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        let list = match serde_json::from_str::<FileIn>(text) {
+            Ok(f) if f.format_version > FORMAT_VERSION => {
+                return Err(format!(
+                    "format_version {} is newer than this detector's {FORMAT_VERSION}",
+                    f.format_version
+                ));
+            }
             Ok(f) => f.baselines,
-            Err(lib) => match serde_json::from_str::<Baseline>(&text) {
+            Err(lib) => match serde_json::from_str::<Baseline>(text) {
                 Ok(b) => vec![b],
                 Err(_) => return Err(format!("not a baseline file: {lib}")),
             },
@@ -80,17 +96,13 @@ impl Baselines {
         })
     }
 
-    /// Writes every baseline to `path` (temporary file, then rename).
-    pub fn save(&self, path: &Path) -> Result<(), String> {
+    /// The text form of every baseline, with [`FORMAT_VERSION`].
+    pub fn to_json(&self) -> Result<String, String> {
         let out = FileOut {
+            format_version: FORMAT_VERSION,
             baselines: self.list.iter().map(|(b, _)| b).collect(),
         };
-        let text = serde_json::to_string(&out).map_err(|e| e.to_string())?;
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = std::path::PathBuf::from(tmp);
-        std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| e.to_string())
+        serde_json::to_string(&out).map_err(|e| e.to_string())
     }
 
     pub fn len(&self) -> usize {
@@ -243,27 +255,38 @@ mod tests {
         assert_eq!(l.points()[0].0, 560.0);
     }
 
-    /// Saved and loaded back whole; a bare baseline (the earlier format) loads as one;
-    /// anything else is refused with serde's reason.
+    /// Written and read back whole; a text without a version and a bare baseline (the
+    /// earlier formats) read; a newer version and anything else are refused, named.
     #[test]
-    fn file_round_trip_and_old_format() {
+    fn text_round_trip_and_old_formats() {
         let c = cfg();
-        let dir = std::env::temp_dir().join(format!("gw-baselines-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join("b.json");
         let mut l = Baselines::default();
         l.insert(at(1000.0, 50.0, 1.0), &c);
         l.insert(at(1200.0, 70.0, 2.0), &c);
-        l.save(&p).unwrap();
-        let back = Baselines::load(&p).unwrap();
+        let text = l.to_json().unwrap();
+        assert!(
+            text.starts_with("{\"format_version\":1,"),
+            "{}",
+            &text[..40]
+        );
+        let back = Baselines::from_json(&text).unwrap();
         assert_eq!(back.points(), l.points());
         let (b, o) = back.for_point(1200.0, 70.0, None, &c).unwrap();
         assert_eq!((b.classic_variance, o), (2.0, Origin::File));
-        std::fs::write(&p, serde_json::to_string(&at(900.0, 40.0, 5.0)).unwrap()).unwrap();
-        assert_eq!(Baselines::load(&p).unwrap().points(), vec![(900.0, 40.0)]);
-        std::fs::write(&p, "{\"baselines\": 3}").unwrap();
-        let e = Baselines::load(&p).unwrap_err();
+        let unversioned = text.replacen("\"format_version\":1,", "", 1);
+        assert_eq!(
+            Baselines::from_json(&unversioned).unwrap().points(),
+            l.points()
+        );
+        let bare = serde_json::to_string(&at(900.0, 40.0, 5.0)).unwrap();
+        assert_eq!(
+            Baselines::from_json(&bare).unwrap().points(),
+            vec![(900.0, 40.0)]
+        );
+        let newer = text.replacen("\"format_version\":1,", "\"format_version\":2,", 1);
+        let e = Baselines::from_json(&newer).unwrap_err();
+        assert!(e.contains("format_version 2"), "{e}");
+        let e = Baselines::from_json("{\"baselines\": 3}").unwrap_err();
         assert!(e.starts_with("not a baseline file"), "{e}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

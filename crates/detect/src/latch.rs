@@ -3,6 +3,7 @@
 //! acknowledged, and the reasons a state is in force. Reasons are small values, formatted
 //! only when a state change or a status reply needs the text.
 
+use super::reason_code::ReasonCode;
 use super::state::State;
 use std::collections::VecDeque;
 use std::fmt;
@@ -111,6 +112,34 @@ pub enum Reason {
     Alarm { cause: AlarmCause, cleared: bool },
     /// An operator acknowledged (the alarm-log line of the acknowledgement).
     Acknowledged,
+}
+
+impl Reason {
+    /// This reason's code.
+    pub fn code(&self) -> ReasonCode {
+        match self {
+            Reason::WaitingForFrames => ReasonCode::WaitingForFrames,
+            Reason::NoFrames { .. } => ReasonCode::NoFrames,
+            Reason::ServicesLost => ReasonCode::ServicesLost,
+            Reason::MalformedFrame(_) => ReasonCode::MalformedFrame,
+            Reason::SpeedOutOfRange { .. } => ReasonCode::SpeedOutOfRange,
+            Reason::PreparingReference { .. } => ReasonCode::PreparingReference,
+            Reason::Learning { .. } => ReasonCode::Learning,
+            Reason::Resynchronising(_) => ReasonCode::Resynchronising,
+            Reason::SuspectBaseline { .. } => ReasonCode::SuspectBaseline,
+            Reason::NoCrackIndication => ReasonCode::NoCrackIndication,
+            Reason::Alarm { cleared: true, .. } => ReasonCode::AlarmCleared,
+            Reason::Alarm {
+                cause: AlarmCause::Danger { .. },
+                ..
+            } => ReasonCode::Danger,
+            Reason::Alarm {
+                cause: AlarmCause::Alert { .. },
+                ..
+            } => ReasonCode::Alert,
+            Reason::Acknowledged => ReasonCode::Acknowledged,
+        }
+    }
 }
 
 /// What interrupted the stream of judged revolutions (the averages restart after it).

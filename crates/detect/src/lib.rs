@@ -11,16 +11,23 @@
 //! - [`resample`]: angle-domain revolutions from samples and angles.
 //! - [`indicators`]: order filtering, matched filter and indicator arithmetic.
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
-//!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and the
-//!   `--baseline` file that keeps them.
+//!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and their
+//!   versioned text form (the daemon keeps it in the `--baseline` file);
+//!   [`cross_load`]: the baselines of two loads compared for a crack learnt as healthy.
+//! - [`frame_fault`]: what can be wrong with a frame ([`FrameFault`]); [`method`]: which
+//!   judge, model-based or classic ([`Method`]).
 //! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; a judge does its
 //!   per-revolution work ([`judge`]: the [`Method`] trait object, `model_judge`: the
 //!   model-based one, `classic_judge`: the model-free TSA one; `processing` holds the
 //!   one in use with the reference and the resampler).
-//! - [`latch`]: [`AlarmLatch`] (persistence, latching, acknowledgement) and [`Reason`].
+//! - [`latch`]: [`AlarmLatch`] (persistence, latching, acknowledgement) and [`Reason`];
+//!   [`reason_code`]: each reason's [`ReasonCode`], what programs match.
 //! - [`state`]: states, the frame view [`FrameIn`], and the records emitted
 //!   ([`StateChange`], [`Trend`], [`Status`]), serialised as JSON lines.
 //! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
+//!
+//! Nothing here reads a file or the clock: time stamps of the records come from the
+//! caller's frames and [`Monitor`]'s clock argument where it takes one.
 
 pub mod baseline;
 pub mod baselines;
@@ -35,6 +42,7 @@ mod model_judge;
 pub mod monitor;
 pub mod offline;
 mod processing;
+pub mod reason_code;
 pub mod reference;
 pub mod resample;
 pub mod settings;
@@ -44,5 +52,6 @@ pub use frame_fault::FrameFault;
 pub use latch::{AlarmLatch, Interruption, Reason};
 pub use method::Method;
 pub use monitor::{Feed, Monitor, Summary};
+pub use reason_code::ReasonCode;
 pub use settings::DetectorConfig;
 pub use state::{Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Trend};

@@ -32,8 +32,8 @@ use super::reference::Reference;
 use super::resample::Revolution;
 use super::settings::DetectorConfig;
 use super::state::{
-    Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Thresholds, Trend,
-    now_rfc3339,
+    Clock, Event, EventKind, FrameIn, Indicators, State, StateChange, Status, Thresholds, Trend,
+    stream_clock,
 };
 use std::sync::Arc;
 
@@ -127,9 +127,25 @@ pub struct Monitor {
     last_sample: u64,
     last_op: (f64, f64),
     fs: f64,
+    /// Where record times come from (see [`Clock`]).
+    clock: Clock,
 }
 
 impl Monitor {
+    /// Takes its record times from `clock` from now on (the creation's NOT_OK included).
+    pub fn with_clock(mut self, clock: Clock) -> Self {
+        self.clock = clock;
+        self.since = Some(self.now());
+        self
+    }
+
+    /// The record time of the latest frame by the monitor's [`Clock`].
+    fn now(&self) -> String {
+        (self.clock)(self.last_sample, self.fs)
+    }
+
+    /// A monitor for `machine`, its record times by [`stream_clock`] until
+    /// [`Monitor::with_clock`] gives another.
     pub fn new(machine: &str, cfg: DetectorConfig) -> Self {
         Self {
             machine: machine.into(),
@@ -146,7 +162,7 @@ impl Monitor {
             services_lost: false,
             suspect: None,
             reported: State::NotOk,
-            since: Some(now_rfc3339()),
+            since: Some(stream_clock(0, 1.0)),
             summaries: None,
             last: Indicators::default(),
             thresholds: Thresholds::default(),
@@ -157,6 +173,7 @@ impl Monitor {
             last_sample: 0,
             last_op: (0.0, 0.0),
             fs: 1.0,
+            clock: stream_clock,
         }
     }
 
@@ -489,7 +506,7 @@ impl Monitor {
         // (learning included).
         if (self.revolutions as usize).is_multiple_of(c.trend_interval_revolutions) {
             out.push(Event::Trend(Box::new(Trend {
-                time: now_rfc3339(),
+                time: self.now(),
                 machine: self.machine.clone(),
                 state: self.effective().0,
                 sequence: self.last_seq,
@@ -637,12 +654,13 @@ impl Monitor {
 
     fn record(&self, event: EventKind, state: State, prev: State, reason: Reason) -> StateChange {
         StateChange {
-            time: now_rfc3339(),
+            time: self.now(),
             machine: self.machine.clone(),
             event,
             state,
             previous_state: prev,
             reason: reason.to_string(),
+            reason_code: reason.code(),
             sequence: self.last_seq,
             sample_index: self.last_sample,
             speed_rpm: self.last_op.0,
@@ -722,6 +740,7 @@ impl Monitor {
             state,
             since: self.since.clone(),
             reason: reason.to_string(),
+            reason_code: reason.code(),
             baseline_ready: self.processing().is_some_and(|p| p.learning().is_none()),
             frames_processed: self.frames,
             gaps_seen: self.gaps,

@@ -126,3 +126,20 @@ fn the_status_record_round_trips_through_json() {
     let j: serde_json::Value = serde_json::to_value(&s).unwrap();
     assert_eq!(j["state"], "NOT_OK");
 }
+
+/// Record times come from the clock the owner gives, never from the monitor's own
+/// reading of the time: by default the stream's position, so offline records repeat.
+#[test]
+fn record_times_come_from_the_given_clock() {
+    assert_eq!(
+        crate::state::stream_clock(12_345, 1000.0),
+        "1970-01-01T00:00:12.345Z"
+    );
+    let m = Monitor::new("t", embedded_settings());
+    assert_eq!(
+        m.status().since.as_deref(),
+        Some("1970-01-01T00:00:00.000Z")
+    );
+    let m = m.with_clock(|s, fs| format!("sample {s} at {fs} Hz"));
+    assert_eq!(m.status().since.as_deref(), Some("sample 0 at 1 Hz"));
+}

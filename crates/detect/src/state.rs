@@ -3,6 +3,7 @@
 //! types deserialise those lines: `gearctl`, the tests and other programs read them
 //! through these structs, so a key renamed here is renamed everywhere.
 
+pub use super::reason_code::ReasonCode;
 use serde::{Deserialize, Deserializer, Serialize};
 
 /// serde_json writes a non-finite f64 as `null`; this reads `null` back as NaN, so a
@@ -215,7 +216,11 @@ pub struct StateChange {
     pub event: EventKind,
     pub state: State,
     pub previous_state: State,
+    /// Why, for people.
     pub reason: String,
+    /// Why, for programs (absent in lines of older versions).
+    #[serde(default)]
+    pub reason_code: ReasonCode,
     pub sequence: u64,
     pub sample_index: u64,
     #[serde(deserialize_with = "f64_or_nan")]
@@ -279,7 +284,11 @@ pub struct Status {
     /// When the detector entered `state` (RFC 3339; absent in replies of older versions).
     #[serde(default)]
     pub since: Option<String>,
+    /// Why the detector is in `state`, for people.
     pub reason: String,
+    /// Why, for programs (absent in replies of older versions).
+    #[serde(default)]
+    pub reason_code: ReasonCode,
     pub baseline_ready: bool,
     pub frames_processed: u64,
     pub gaps_seen: u64,
@@ -306,9 +315,22 @@ pub enum Event {
     Trend(Box<Trend>),
 }
 
-/// UTC now, RFC 3339 with milliseconds.
-pub fn now_rfc3339() -> String {
-    humantime::format_rfc3339_millis(std::time::SystemTime::now()).to_string()
+/// Where the monitor's record times come from: given the sample index of the latest
+/// frame and the sample rate, an RFC 3339 time. The monitor reads no clock itself; its
+/// owner passes one (the daemon, the wall clock: `gearwatch_ipc::wall_clock`).
+pub type Clock = fn(sample_index: u64, sample_rate_hz: f64) -> String;
+
+/// The default [`Clock`]: the stream's own time, as if it had started at the UNIX epoch
+/// (`1970-01-01T00:00:12.345Z` is 12.345 s of signal). Offline runs reproduce bit for
+/// bit with it.
+pub fn stream_clock(sample_index: u64, sample_rate_hz: f64) -> String {
+    let s = if sample_rate_hz > 0.0 {
+        sample_index as f64 / sample_rate_hz
+    } else {
+        0.0
+    };
+    let t = std::time::UNIX_EPOCH + std::time::Duration::from_secs_f64(s.max(0.0));
+    humantime::format_rfc3339_millis(t).to_string()
 }
 
 #[cfg(test)]
@@ -326,6 +348,7 @@ mod tests {
             state: State::Alert,
             previous_state: State::Ok,
             reason: "r".into(),
+            reason_code: ReasonCode::Alert,
             sequence: 3,
             sample_index: 4096,
             speed_rpm: 1000.0,
@@ -351,10 +374,17 @@ mod tests {
             (Some("ALERT"), Some("OK"))
         );
         assert_eq!(j["depth_range_mm"], serde_json::json!([1.1, 1.5]));
+        assert_eq!(j["reason_code"], "alert");
+        // A line of an older version, without the code, still reads.
+        let mut old = j.clone();
+        old.as_object_mut().unwrap().remove("reason_code");
+        let old: StateChange = serde_json::from_value(old).unwrap();
+        assert_eq!(old.reason_code, ReasonCode::WaitingForFrames);
         for k in [
             "time",
             "machine",
             "reason",
+            "reason_code",
             "sequence",
             "sample_index",
             "indicators",
@@ -364,5 +394,46 @@ mod tests {
         }
         assert_eq!(State::from_code(State::NotOk.code()), Some(State::NotOk));
         assert_eq!(State::from_code(4), None);
+    }
+
+    /// Each code is spelt on the wire as `as_str` says, and the reasons map onto them.
+    #[test]
+    fn reason_codes_are_spelt_as_documented() {
+        use crate::latch::{AlarmCause, Reason};
+        let all = [
+            ReasonCode::WaitingForFrames,
+            ReasonCode::NoFrames,
+            ReasonCode::ServicesLost,
+            ReasonCode::MalformedFrame,
+            ReasonCode::SpeedOutOfRange,
+            ReasonCode::PreparingReference,
+            ReasonCode::Learning,
+            ReasonCode::Resynchronising,
+            ReasonCode::SuspectBaseline,
+            ReasonCode::NoCrackIndication,
+            ReasonCode::Danger,
+            ReasonCode::Alert,
+            ReasonCode::AlarmCleared,
+            ReasonCode::Acknowledged,
+        ];
+        for c in all {
+            assert_eq!(serde_json::to_value(c).unwrap(), c.as_str());
+        }
+        let danger = AlarmCause::Danger {
+            depth_mm: 2.6,
+            setpoint_mm: 2.5,
+            count: 3,
+            of: 5,
+        };
+        let alarm = |cleared| Reason::Alarm {
+            cause: danger,
+            cleared,
+        };
+        assert_eq!(alarm(false).code(), ReasonCode::Danger);
+        assert_eq!(alarm(true).code(), ReasonCode::AlarmCleared);
+        assert_eq!(
+            Reason::NoFrames { deadline_s: 1.0 }.code().as_str(),
+            "no_frames"
+        );
     }
 }

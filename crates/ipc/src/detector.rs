@@ -224,6 +224,32 @@ pub struct Latency {
     pub max: f64,
 }
 
+/// Where the baseline in use came from, as a code (`baseline_origin_code`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaselineOrigin {
+    /// Read from the `--baseline` file: judged at once, not relearnt.
+    LoadedFromFile,
+    /// Learnt by this process (and saved, if a file is given).
+    LearntThisRun,
+    /// Being learnt: no stored baseline serves this operating point.
+    Learning,
+    /// Being learnt by the classic judge, which learns at every operating point.
+    LearningClassic,
+}
+
+/// What comparing the baselines of two loads found, as a code (`baseline_check_code`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaselineCheck {
+    /// No two baselines of this speed with loads far enough apart yet.
+    NotChecked,
+    /// The two loads' baselines agree: no crack was learnt as healthy.
+    Agree,
+    /// They differ by a crack's signature: a crack was probably present while learning.
+    CrackSignature,
+}
+
 /// The detector's reply to a status request (and to an acknowledgement): the monitor's
 /// status and the frame path's counters. `gearctl` reads it through this struct.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -244,11 +270,17 @@ pub struct DetectorStatus {
     /// (", saved to PATH"), or why a saved one was not used. `None` before any.
     #[serde(default)]
     pub baseline_origin: Option<String>,
+    /// `baseline_origin` for programs (absent in replies of older versions).
+    #[serde(default)]
+    pub baseline_origin_code: Option<BaselineOrigin>,
     /// What comparing the baselines of two loads at this speed found: "not checked"
     /// (one load so far: a crack present while learning cannot be excluded yet), "the
     /// baselines ... agree", or "crack signature between ..." (`detect::cross_load`).
     #[serde(default)]
     pub baseline_check: Option<String>,
+    /// `baseline_check` for programs (absent in replies of older versions).
+    #[serde(default)]
+    pub baseline_check_code: Option<BaselineCheck>,
     /// Why the alarm log cannot be written, while it cannot (the lines wait in memory
     /// and are published meanwhile).
     #[serde(default)]
@@ -270,7 +302,9 @@ impl DetectorStatus {
             frames_rejected: 0,
             frame_to_decision_us: 0.0,
             baseline_origin: None,
+            baseline_origin_code: None,
             baseline_check: None,
+            baseline_check_code: None,
             alarm_log_error: None,
             alarm_lines_unwritten: 0,
         }

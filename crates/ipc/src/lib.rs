@@ -179,6 +179,12 @@ pub fn config() -> Result<Config, IpcError> {
     Ok(cfg)
 }
 
+/// The wall clock as a monitor [`gearwatch_detect::state::Clock`]: UTC now, RFC 3339
+/// with milliseconds (the arguments, the stream's position, are not needed).
+pub fn wall_clock(_sample_index: u64, _sample_rate_hz: f64) -> String {
+    humantime::format_rfc3339_millis(std::time::SystemTime::now()).to_string()
+}
+
 /// A node with iceoryx2's signal handling disabled.
 pub fn node(name: &str) -> Result<Node<ipc::Service>, IpcError> {
     let cfg = config()?;
