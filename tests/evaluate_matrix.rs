@@ -75,22 +75,32 @@ fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
     let j = json(&["evaluate", "--matrix", p.to_str().unwrap(), "--json"]);
     let cells = j["cells"].as_array().unwrap();
     assert_eq!(cells.len(), 3);
-    let mut cases = 0;
+    let (mut cases, mut holding) = (0, 0);
     for (c, name) in cells.iter().zip(["default", "fast", "geometry"]) {
         assert_eq!(c["name"], name);
         assert!(c["error"].is_null(), "{name}: {}", c["error"]);
         for k in c["evaluation"]["cases"].as_array().unwrap() {
             cases += 1;
             assert_eq!(k["depth_mm"], 2.57);
-            if let Some(r) = k["depth_range_mm"].as_array() {
-                let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
-                assert!(lo <= hi, "{name}: range {lo}..{hi}");
-                assert_eq!(k["range_holds_truth"], lo <= 2.57 && 2.57 <= hi);
+            // 2.57 mm is found within the 20 revolutions in every cell, with a range.
+            assert_eq!(k["detected"], true, "{name}: {k}");
+            let r = k["depth_range_mm"]
+                .as_array()
+                .unwrap_or_else(|| panic!("{name}: a detected crack has a range: {k}"));
+            let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+            assert!(0.0 < lo && lo <= hi, "{name}: range {lo}..{hi}");
+            let holds = lo <= 2.57 && 2.57 <= hi;
+            holding += holds as usize;
+            // At the assumed geometry and operating points the range holds the truth
+            // (the off-default geometry's may not after 20 revolutions: docs/detector.md).
+            if name != "geometry" {
+                assert!(holds, "{name}: 2.57 mm outside {lo}..{hi}");
             }
         }
     }
     assert_eq!(j["summary"]["cells"], 3);
     assert_eq!(j["summary"]["cracked_cases"], cases);
+    assert_eq!(j["summary"]["range_holds_truth"], holding);
     // The cell with a second load compared its baselines, healthy and with the crack
     // present from the start; the others did not.
     let x = &cells[0]["evaluation"]["cross_load"];
@@ -106,15 +116,17 @@ fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
     assert!(x["healthy"]["depth_mm"].is_null());
     let k = &x["cases"].as_array().unwrap()[0];
     assert_eq!(k["depth_mm"], 2.57);
+    // A 2.57 mm crack learnt as healthy is strong evidence (z about 40 against the ALERT
+    // setpoint of 16): an alarm, with a range that holds the truth.
     assert!(
-        ["OK", "NOT_OK", "ALERT", "DANGER"].contains(&k["state"].as_str().unwrap_or("")),
+        ["ALERT", "DANGER"].contains(&k["state"].as_str().unwrap_or("")),
         "{k}"
     );
-    if let Some(r) = k["depth_range_mm"].as_array() {
-        let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
-        assert!(lo <= hi, "cross-load range {lo}..{hi}");
-        assert_eq!(k["range_holds_truth"], lo <= 2.57 && 2.57 <= hi);
-    }
+    let r = k["depth_range_mm"]
+        .as_array()
+        .expect("the evidence's depth range");
+    let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+    assert!(lo <= 2.57 && 2.57 <= hi, "cross-load range {lo}..{hi}");
     assert!(cells[1]["evaluation"]["cross_load"].is_null());
     let sx = &j["summary"]["cross_load"];
     assert_eq!(sx["cells"], 1);
