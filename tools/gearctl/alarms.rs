@@ -98,7 +98,7 @@ pub fn ack(a: AckArgs) -> Result<()> {
             config: a.config.clone(),
             connect: a.connect.clone(),
         };
-        let body = serde_json::json!({"action": "ack"});
+        let body = gearwatch::fleet::control::RemoteAction::Ack;
         let v = crate::fleet::remote(&reach, r, &body, a.timeout_s)?;
         println!(
             "{r}: acknowledged; state now {} ({})",

@@ -5,6 +5,7 @@
 use anyhow::{Result, bail};
 use gearwatch::cli::CrackArgs;
 use gearwatch::config::Config;
+use gearwatch::fleet::control::RemoteAction;
 use gearwatch::ipc::{
     self,
     control::{ControlReply, ControlRequest, kind},
@@ -112,9 +113,9 @@ fn print(machine: &str, r: &ControlReply, json: bool) {
 pub fn inject(a: InjectArgs) -> Result<()> {
     if let Some(r) = &a.remote {
         let body = if a.clear {
-            serde_json::json!({"action": "clear"})
+            RemoteAction::Clear
         } else if let Some(c) = a.crack.to_spec()? {
-            gearwatch::fleet::control::inject_request(&c)
+            RemoteAction::inject(&c)
         } else {
             bail!(
                 "nothing to inject remotely: give --depth-mm (with the other crack flags) or --clear"

@@ -4,15 +4,15 @@
 //! live view and alarm lines, stops everything, and prints a summary table.
 
 use anyhow::{Context, Result, bail};
-use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
 use gearwatch::daemon::process::ChildGuard;
-use gearwatch::detect::{EventKind, State, StateChange};
-use gearwatch::gear::CrackSpec;
+use gearwatch::detect::score::Score;
+use gearwatch::detect::{State, StateChange};
 use gearwatch::ipc::control::{ControlRequest, kind};
 use gearwatch::ipc::detector::DetectorStatus;
 use gearwatch::ipc::{self, control_port, detector};
 use gearwatch::report::timeline;
+use gearwatch::scenario::Scenario;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -33,17 +33,12 @@ pub struct DemoArgs {
     report: Option<PathBuf>,
 }
 
-/// Crack depths (mm) and when they are set (simulated seconds after the baseline is
-/// ready): 8 s healthy, then growth from 10 % of the tooth-root limit to 60 %.
-const PLAN: [(f64, f64); 6] = [
-    (8.0, 0.64),
-    (16.0, 1.28),
-    (24.0, 1.92),
-    (32.0, 2.57),
-    (40.0, 3.21),
-    (48.0, 3.85),
-];
-const END_S: f64 = 58.0;
+/// The crack growth the demo runs (times from the moment the baseline is ready), a
+/// scenario file like any other, embedded so that the demo needs no file.
+const PLAN_TOML: &str = include_str!("../../config/scenarios/demo.toml");
+const PLAN_FILE: &str = "config/scenarios/demo.toml";
+/// How long the demo runs on after its last step (simulated seconds).
+const AFTER_LAST_STEP_S: f64 = 10.0;
 const FRAME: u64 = 1024;
 
 fn bar(frac: f64) -> String {
@@ -73,6 +68,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
 }
 
 fn demo(a: DemoArgs) -> Result<()> {
+    let plan = Scenario::parse(PLAN_TOML, PLAN_FILE)?;
+    let end_s = plan.duration_s() + AFTER_LAST_STEP_S;
     let cfg = Config::embedded();
     let machine = cfg.machine.name.clone();
     let fs = cfg.simulation.output_rate_hz;
@@ -146,8 +143,7 @@ fn demo(a: DemoArgs) -> Result<()> {
     let mut onset: Option<u64> = None;
     let mut true_depth = 0.0;
     let mut steps: Vec<(u64, f64)> = Vec::new();
-    let mut first: [Option<u64>; 2] = [None, None];
-    let mut false_alarms = 0;
+    let mut score = Score::new(fs);
     let mut last_line = Instant::now() - Duration::from_secs(10);
     let mut last_est: Option<f64> = None;
     let mut final_state = String::new();
@@ -194,19 +190,7 @@ fn demo(a: DemoArgs) -> Result<()> {
                     continue;
                 }
             };
-            if c.event == EventKind::StateChange && matches!(c.state, State::Alert | State::Danger)
-            {
-                match onset {
-                    Some(o) if c.sample_index >= o => {
-                        let i = (c.state == State::Danger) as usize;
-                        first[i].get_or_insert(c.sample_index);
-                        if i == 1 {
-                            first[0].get_or_insert(c.sample_index);
-                        }
-                    }
-                    _ => false_alarms += 1,
-                }
-            }
+            score.observe(&c, f2);
             println!("  ALARM {}", c.summary());
         }
         let ready = d.as_ref().is_some_and(|d| d.monitor.baseline_ready);
@@ -215,29 +199,32 @@ fn demo(a: DemoArgs) -> Result<()> {
             println!("{sim_t:8.1}  baseline learnt: running the crack-growth scenario");
         }
         if let Some(t0) = t0 {
-            while next < PLAN.len() && sim_t >= t0 + PLAN[next].0 {
-                let q = PLAN[next].1;
-                let c = CrackSpec::uniform(
-                    q * 1e-3,
-                    DEFAULT_DIRECTION_DEG.to_radians(),
-                    DEFAULT_POSITION_DEG.to_radians(),
-                );
-                let r = control_port::request(
-                    &node,
-                    &machine,
-                    ControlRequest::set_crack(&c),
-                    Duration::from_secs(10),
-                )?;
-                if r.ok == 0 {
-                    bail!("the simulator rejected depth {q} mm: {}", r.error_text());
+            while next < plan.actions.len() && sim_t >= t0 + plan.actions[next].at_s {
+                let action = &plan.actions[next];
+                for req in &action.requests {
+                    let r = control_port::request(&node, &machine, *req, Duration::from_secs(10))?;
+                    if r.ok == 0 {
+                        bail!(
+                            "the simulator rejected {} ({PLAN_FILE}): {}",
+                            action.text,
+                            r.error_text()
+                        );
+                    }
+                    if req.kind != kind::SET_CRACK {
+                        continue;
+                    }
+                    let q = req.depth_mm;
+                    if onset.is_none() {
+                        onset = Some(r.applies_from_sample);
+                        score.set_onset_sample(r.applies_from_sample);
+                    }
+                    steps.push((r.applies_from_sample, q));
+                    true_depth = q;
+                    println!(
+                        "{sim_t:8.1}  inject: crack depth {q:.2} mm (applies from sample {})",
+                        r.applies_from_sample
+                    );
                 }
-                onset.get_or_insert(r.applies_from_sample);
-                steps.push((r.applies_from_sample, q));
-                true_depth = q;
-                println!(
-                    "{sim_t:8.1}  inject: crack depth {q:.2} mm (applies from sample {})",
-                    r.applies_from_sample
-                );
                 next += 1;
             }
         }
@@ -262,7 +249,7 @@ fn demo(a: DemoArgs) -> Result<()> {
             .as_ref()
             .map_or("?", |d| d.monitor.state.as_str())
             .to_string();
-        let total = t0.unwrap_or(baseline_estimate_s) + END_S;
+        let total = t0.unwrap_or(baseline_estimate_s) + end_s;
         if last_line.elapsed() >= Duration::from_millis(700) {
             last_line = Instant::now();
             let est = last_est.map_or("-".into(), |q| format!("{q:.2}"));
@@ -281,7 +268,7 @@ fn demo(a: DemoArgs) -> Result<()> {
             );
             let _ = std::io::stdout().flush();
         }
-        if t0.is_some_and(|t0| sim_t >= t0 + END_S) {
+        if t0.is_some_and(|t0| sim_t >= t0 + end_s) {
             break;
         }
         if t_wall.elapsed() > Duration::from_secs(900) {
@@ -307,6 +294,8 @@ fn demo(a: DemoArgs) -> Result<()> {
             o as f64 / fs
         ))
     );
+    let first = [score.first_alarm, score.first_danger].map(|f| f.map(|(s, _)| s));
+    let false_alarms = score.false_alarms;
     for (i, name) in ["first ALERT", "first DANGER"].iter().enumerate() {
         let v = first[i].map_or("not raised".into(), |s| {
             let dt = rev(s).unwrap_or(0.0);

@@ -150,7 +150,7 @@ pub fn follow_alarms(reach: &Reach, json: bool) -> Result<()> {
 pub fn remote(
     reach: &Reach,
     machine: &str,
-    body: &serde_json::Value,
+    body: &gearwatch::fleet::control::RemoteAction,
     timeout_s: f64,
 ) -> Result<serde_json::Value> {
     let f = reach.fleet()?;

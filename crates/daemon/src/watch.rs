@@ -103,6 +103,9 @@ fn open_source(
     machine: &str,
     cfg: &Config,
 ) -> Result<Box<dyn FrameSource>, DaemonError> {
+    // Only the Zenoh input reads the config (its `[fleet]` section).
+    #[cfg(not(feature = "zenoh"))]
+    let _ = cfg;
     Ok(match input {
         FrameInput::SharedMemory => Box::new(FrameSubscriber::new(node, machine)?),
         FrameInput::UnixSocket(p) => Box::new(UdsFrameSource::bind(p)?),

@@ -24,7 +24,9 @@
 //!   [`reason_code`]: each reason's [`ReasonCode`], what programs match.
 //! - [`state`]: states, the frame view [`FrameIn`], and the records emitted
 //!   ([`StateChange`], [`Trend`], [`Status`]), serialised as JSON lines.
-//! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`).
+//! - [`offline`]: the same monitor over the in-process simulator (`gearctl evaluate`);
+//!   [`score`]: delays and false alarms of alarm lines against a known onset (offline
+//!   and in the demo alike).
 //!
 //! Nothing here reads a file or the clock: time stamps of the records come from the
 //! caller's frames and [`Monitor`]'s clock argument where it takes one.
@@ -45,6 +47,7 @@ mod processing;
 pub mod reason_code;
 pub mod reference;
 pub mod resample;
+pub mod score;
 pub mod settings;
 pub mod state;
 

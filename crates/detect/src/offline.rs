@@ -11,9 +11,10 @@ use super::baselines::serves;
 use super::monitor::Monitor;
 use super::reference::Reference;
 use super::reference::reference_for;
+use super::score::Score;
 use super::settings::DetectorConfig;
 use super::state::FrameIn;
-use super::state::{Event, EventKind, State, StateChange};
+use super::state::{Event, State, StateChange};
 use gearwatch_model::gear::{CrackSpec, MeshStiffness};
 use gearwatch_model::rotor::Gearbox;
 use gearwatch_model::rotor::sim::{Block, SimError, SimOptions, Simulator, noise_sigma_for_snr};
@@ -114,6 +115,8 @@ pub fn run(
     mon.keep_summaries();
     let mut reference: Option<Arc<Reference>> = None;
     let mut out = Outcome::default();
+    let mut score = Score::new(fs);
+    score.set_onset_s(run.onset_s.filter(|_| run.crack.is_some()));
     let mut block = Block::default();
     let frames = (run.seconds * fs / FRAME as f64).ceil() as u64;
     let mut events = Vec::new();
@@ -205,24 +208,7 @@ pub fn run(
         }
         for e in &events {
             if let Event::Change(c) = e {
-                if c.event == EventKind::StateChange
-                    && matches!(c.state, State::Alert | State::Danger)
-                {
-                    let t_alarm = c.sample_index as f64 / fs;
-                    match run.onset_s.filter(|_| run.crack.is_some()) {
-                        Some(on) if t_alarm >= on => {
-                            let f2 = speed / 60.0 * teeth[0] as f64 / teeth[1] as f64;
-                            let revs = (t_alarm - on) * f2;
-                            if out.alert_delay_revolutions.is_none() {
-                                out.alert_delay_revolutions = Some(revs);
-                            }
-                            if c.state == State::Danger && out.danger_delay_revolutions.is_none() {
-                                out.danger_delay_revolutions = Some(revs);
-                            }
-                        }
-                        _ => out.false_alarms += 1,
-                    }
-                }
+                score.observe(c, speed / 60.0 * teeth[0] as f64 / teeth[1] as f64);
                 out.changes.push((**c).clone());
             }
         }
@@ -236,6 +222,9 @@ pub fn run(
         out.estimated_depth_mm = Some(m.0);
         out.depth_range_mm = Some(m.1);
     }
+    out.alert_delay_revolutions = score.alert_delay_revolutions();
+    out.danger_delay_revolutions = score.danger_delay_revolutions();
+    out.false_alarms = score.false_alarms;
     out.simulated_s = frames as f64 * FRAME as f64 / fs;
     out.revolutions = mon.status().revolutions;
     Ok((out, mon))

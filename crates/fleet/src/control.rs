@@ -1,6 +1,6 @@
 //! Remote control through a bridge (`gearctl inject --remote`, `gearctl ack --remote`): one
-//! Zenoh query on `gearwatch/<site>/<host>/<machine>/control` carrying a JSON request
-//! ([`request`], the client's side), applied to the local daemons by [`apply`] (the
+//! Zenoh query on `gearwatch/<site>/<host>/<machine>/control` carrying a
+//! [`RemoteAction`] as JSON ([`request`], the client's side), applied to the local daemons by [`apply`] (the
 //! bridge's side). A bridge applies it only when it runs with `allow_control` over
 //! mutually authenticated TLS; otherwise it refuses, and the refusal comes back to the
 //! client as an error.
@@ -18,16 +18,38 @@ use std::time::Duration;
 use zenoh::Wait;
 use zenoh::query::QueryTarget;
 
-/// The request that sets a whole crack state (mm and degrees on the wire, as the CLI).
-pub fn inject_request(c: &CrackSpec) -> serde_json::Value {
-    serde_json::json!({
-        "action": "inject",
-        "depth_mm": c.depth * 1e3,
-        "direction_deg": c.direction.to_degrees(),
-        "position_deg": c.position.to_degrees(),
-        "crack_width_mm": c.width.map(|w| w * 1e3),
-        "end_depth_mm": c.end_depth.map(|d| d * 1e3),
-    })
+/// One remote control request, as it crosses Zenoh (JSON, `{"action": "inject" | "clear" |
+/// "ack", ...}`; mm and degrees, as the CLI): the type both ends use.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, tag = "action", rename_all = "lowercase")]
+pub enum RemoteAction {
+    /// Sets a whole crack state.
+    Inject {
+        depth_mm: f64,
+        direction_deg: f64,
+        position_deg: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        crack_width_mm: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        end_depth_mm: Option<f64>,
+    },
+    /// Clears the crack.
+    Clear,
+    /// Acknowledges the detector's latched alarms.
+    Ack,
+}
+
+impl RemoteAction {
+    /// The request that sets crack `c` (SI) remotely.
+    pub fn inject(c: &CrackSpec) -> Self {
+        RemoteAction::Inject {
+            depth_mm: c.depth * 1e3,
+            direction_deg: c.direction.to_degrees(),
+            position_deg: c.position.to_degrees(),
+            crack_width_mm: c.width.map(|w| w * 1e3),
+            end_depth_mm: c.end_depth.map(|d| d * 1e3),
+        }
+    }
 }
 
 /// Sends `request` to the bridge watching `key` and returns its reply's JSON. A refusal
@@ -37,13 +59,17 @@ pub fn inject_request(c: &CrackSpec) -> serde_json::Value {
 pub fn request(
     f: &FleetConfig,
     key: &MachineKey,
-    request: &serde_json::Value,
+    request: &RemoteAction,
     timeout: Duration,
 ) -> Result<serde_json::Value, FleetError> {
+    let request = serde_json::to_string(request).map_err(|e| FleetError::Zenoh {
+        what: format!("the request for {key}"),
+        reason: e.to_string(),
+    })?;
     let s = session::open(f, Role::Viewer { retry: false })?;
     let replies = s
         .get(key.key("control"))
-        .payload(request.to_string())
+        .payload(request)
         .target(QueryTarget::All)
         .timeout(timeout)
         .wait()
@@ -80,19 +106,7 @@ pub fn apply(
     machine: &str,
     body: &str,
 ) -> Result<serde_json::Value, String> {
-    #[derive(serde::Deserialize)]
-    #[serde(deny_unknown_fields, tag = "action", rename_all = "lowercase")]
-    enum Action {
-        Inject {
-            depth_mm: f64,
-            direction_deg: f64,
-            position_deg: f64,
-            crack_width_mm: Option<f64>,
-            end_depth_mm: Option<f64>,
-        },
-        Clear,
-        Ack,
-    }
+    use RemoteAction as Action;
     let a: Action = serde_json::from_str(body).map_err(|e| format!("request {body:?}: {e}"))?;
     let timeout = Duration::from_secs(5);
     let req = match a {
@@ -127,4 +141,31 @@ pub fn apply(
         return Err(format!("rejected by the simulator: {}", r.error_text()));
     }
     Ok(r.to_json(machine))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The request as the bridge reads it: absent optional fields omitted, an unknown
+    /// action or field refused.
+    #[test]
+    fn remote_actions_cross_as_the_bridge_reads_them() {
+        let c = CrackSpec::uniform(1.28e-3, 45f64.to_radians(), 35f64.to_radians());
+        let text = serde_json::to_string(&RemoteAction::inject(&c)).unwrap();
+        assert!(
+            text.starts_with("{\"action\":\"inject\",\"depth_mm\":1.28"),
+            "{text}"
+        );
+        assert!(!text.contains("crack_width_mm"), "{text}");
+        let back: RemoteAction = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, RemoteAction::inject(&c));
+        assert_eq!(
+            serde_json::to_string(&RemoteAction::Ack).unwrap(),
+            "{\"action\":\"ack\"}"
+        );
+        assert!(serde_json::from_str::<RemoteAction>("{\"action\":\"explode\"}").is_err());
+        let stray = "{\"action\":\"inject\",\"depth_mm\":1,\"direction_deg\":45,\"position_deg\":35,\"x\":1}";
+        assert!(serde_json::from_str::<RemoteAction>(stray).is_err());
+    }
 }
