@@ -1,6 +1,6 @@
 //! Mesh stiffness cost: one-time pair setup, one healthy TVMS curve over a mesh period
 //! at 360 samples, and a whole driven-gear revolution with a 20-slice width crack
-//! (issue 2 targets: < 100 µs and < 5 ms on one core after setup).
+//! (targets: < 100 µs and < 5 ms on one core after setup).
 //!
 //! Run: `cargo bench --bench stiffness`.
 

@@ -98,19 +98,8 @@ fn spawn_to(exe: &str, what: &str, prefix: &str, args: &[&str], out: Stdio) -> P
 impl Drop for Proc {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.1);
-        if let Ok(None) = self.0.try_wait() {
-            // SAFETY: signalling our own child process.
-            unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
-            let t0 = Instant::now();
-            while t0.elapsed() < Duration::from_secs(3) {
-                if let Ok(Some(_)) = self.0.try_wait() {
-                    return;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        let name = self.1.display().to_string();
+        gearwatch::daemon::process::stop_child(&mut self.0, Duration::from_secs(3), &name);
     }
 }
 
@@ -232,11 +221,7 @@ pub fn signal(p: &Proc, sig: i32) {
 /// Resident memory of the child (VmRSS, KiB).
 #[allow(dead_code)]
 pub fn rss_kib(p: &Proc) -> u64 {
-    let s = std::fs::read_to_string(format!("/proc/{}/status", p.0.id())).unwrap_or_default();
-    s.lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-        .unwrap_or(0)
+    gearwatch::daemon::process::rss_kib(p.0.id()).unwrap_or(0)
 }
 
 /// Starts `gearctl` under `prefix` with its stdout going to the file `out`.

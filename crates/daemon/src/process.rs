@@ -43,23 +43,31 @@ impl ChildGuard {
     /// Stops the child now (SIGTERM, the grace, SIGKILL) and reaps it. True when it
     /// exited on SIGTERM (or had already exited).
     pub fn stop(&mut self) -> bool {
-        if let Ok(None) = self.child.try_wait() {
-            self.signal(libc::SIGTERM);
-            let t = Instant::now();
-            while t.elapsed() < self.grace {
-                if let Ok(Some(_)) = self.child.try_wait() {
-                    return true;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            eprintln!("{} did not stop on SIGTERM: killing it", self.name);
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-            return false;
-        }
-        let _ = self.child.wait();
-        true
+        stop_child(&mut self.child, self.grace, &self.name)
     }
+}
+
+/// Stops `child` (SIGTERM, up to `grace` for it to exit, then SIGKILL) and reaps it; the
+/// one way every guard here stops a child. True when it exited on SIGTERM (or had
+/// already exited); `name` goes in the one line printed when it has to be killed.
+pub fn stop_child(child: &mut Child, grace: Duration, name: &str) -> bool {
+    if let Ok(None) = child.try_wait() {
+        // SAFETY: kill(2) on our own child's pid, which has not been reaped yet.
+        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        let t = Instant::now();
+        while t.elapsed() < grace {
+            if let Ok(Some(_)) = child.try_wait() {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        eprintln!("{name} did not stop on SIGTERM: killing it");
+        let _ = child.kill();
+        let _ = child.wait();
+        return false;
+    }
+    let _ = child.wait();
+    true
 }
 
 impl Drop for ChildGuard {
