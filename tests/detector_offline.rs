@@ -350,6 +350,37 @@ fn healthy_running_raises_no_alarm() {
     assert!(o.revolutions > 1400, "{} revolutions judged", o.revolutions);
 }
 
+/// With the committed baseline (it carries a null model) the sequential decision judges:
+/// the status reports the configured rate and what the thresholds imply (their
+/// expectation is the configured rate, within its own 90 % interval), the evidence
+/// stays below its threshold on a healthy gear, and a rate 1000 times lower gives
+/// higher thresholds: at least ln 1000 ≈ 6.9 nats more (exactly that for an exact null;
+/// more, since the template's error and the variance it adds make the null's tail fall
+/// slower than e^-h), and less than twice that.
+#[test]
+fn healthy_judged_by_the_sequential_decision_at_the_configured_rate() {
+    let mut cfg = Config::embedded();
+    let (_, mon) = plant_run(&cfg, 30.0, None, None, 29, Vec::new(), Some(baseline()));
+    let st = mon.status();
+    assert_eq!(st.state, State::Ok);
+    let r = st.false_alarm_rate.expect("a sequential decision");
+    assert_eq!(r.false_alarms_per_year, 1.0);
+    let i = r.implied_false_alarms_per_year;
+    assert!((i.estimate - 1.0).abs() < 1e-6 && i.low < 1.0 && 1.0 < i.high, "{i:?}");
+    assert!(st.indicators.sequential.is_finite() && st.indicators.sequential < 1.0);
+    let used: Vec<f64> = r.thresholds_nats.iter().flatten().copied().collect();
+    assert!(used.len() >= 2, "{r:?}");
+    cfg.detector.false_alarms_per_year = 1e-3;
+    let (_, mon) = plant_run(&cfg, 30.0, None, None, 29, Vec::new(), Some(baseline()));
+    let lower = mon.status().false_alarm_rate.unwrap();
+    for (a, b) in r.thresholds_nats.iter().zip(&lower.thresholds_nats) {
+        if let (Some(a), Some(b)) = (a, b) {
+            let rise = b - a;
+            assert!(1000f64.ln() <= rise && rise < 2.0 * 1000f64.ln(), "{a} -> {b}");
+        }
+    }
+}
+
 /// Learning from scratch, then a growing crack: NOT_OK → OK → ALERT → DANGER, each
 /// once (no flapping), and every state-change record serialises with the log's fields.
 #[test]

@@ -9,6 +9,7 @@
 //! Stage 1 and 2 revolutions together make the final template (see `finish`).
 
 use super::indicators::{MatchedFilter, OrderFilter, peak_window_power, power};
+use super::sequential::{NullModel, effective_count};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -147,6 +148,11 @@ pub struct Baseline {
     pub residual_kurtosis: MeanSd,
     /// Variance of the classic residual (NA4* denominator).
     pub classic_variance: f64,
+    /// The per-revolution whitened matched output's null, from which the sequential
+    /// decision's thresholds follow (None in baselines saved without it: those are
+    /// judged by the fixed averages' σ setpoints instead).
+    #[serde(default)]
+    pub null: Option<NullModel>,
 }
 
 /// Collects the template revolutions, then the statistics revolutions.
@@ -284,6 +290,7 @@ impl Learner {
             })
             .collect();
         let mut whitened = matched.whitened(&weights);
+        let null = estimate_null(&centred, filter, &mut whitened, n_total, h);
         let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
         let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 4] {
             bootstrap_average(&centred, block, k, rng, &mut avg);
@@ -321,8 +328,75 @@ impl Learner {
             residual_rms: MeanSd::of(&self.per_rev[2]),
             residual_kurtosis: MeanSd::of(&self.per_rev[3]),
             classic_variance: MeanSd::of(&self.classic_var).mean,
+            null,
         }
     }
+}
+
+/// The null of the per-revolution whitened matched output (what the sequential decision
+/// is built on) from the baseline's centred revolutions, in the order they ran: its σ
+/// per lag, its revolution-to-revolution long-run variance factor (Bartlett weights over
+/// 16 revolutions, at least 1), the effective number of independent lags (from the mean of the
+/// per-revolution maxima over lags), and the template error's variance at one lag, per
+/// slot 3H/N of the per-revolution variance for a quadratic fitted per slot of H from N
+/// revolutions in all, and averaged over the hunting cycle 3/N. None with fewer than 32 revolutions.
+fn estimate_null(
+    centred: &[Vec<f64>],
+    filter: &mut OrderFilter,
+    whitened: &mut MatchedFilter,
+    n_total: f64,
+    hunting: usize,
+) -> Option<NullModel> {
+    const MAX_LAG: usize = 16;
+    if centred.len() < 2 * MAX_LAG {
+        return None;
+    }
+    let mut c = Vec::new();
+    let corr: Vec<Vec<f64>> = centred
+        .iter()
+        .map(|d| {
+            filter.spectrum_only(d);
+            whitened.correlate_spectrum(filter.spectrum(), &mut c);
+            c.clone()
+        })
+        .collect();
+    let lags = corr[0].len();
+    let t = corr.len();
+    let var = corr.iter().flatten().map(|v| v * v).sum::<f64>() / (t * lags) as f64;
+    if var.is_nan() || var <= 0.0 {
+        return None;
+    }
+    let sigma = var.sqrt();
+    let mut long_run = 1.0;
+    for k in 1..=MAX_LAG {
+        let cov = (0..t - k)
+            .map(|i| {
+                corr[i]
+                    .iter()
+                    .zip(&corr[i + k])
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            / ((t - k) * lags) as f64;
+        long_run += 2.0 * (1.0 - k as f64 / (MAX_LAG + 1) as f64) * cov / var;
+    }
+    let mean_max = corr
+        .iter()
+        .map(|r| r.iter().copied().fold(f64::MIN, f64::max) / sigma)
+        .sum::<f64>()
+        / t as f64;
+    Some(NullModel {
+        sigma,
+        // Residuals of a template fitted on the same revolutions are slightly
+        // anti-correlated (within a slot, and through the fit's noise); a live stream's
+        // are not, so a factor below 1 would understate its variance: floored at 1.
+        long_run: long_run.max(1.0),
+        bias_var: 3.0 / n_total.max(1.0),
+        slot_var: 3.0 * hunting as f64 / n_total.max(1.0),
+        lags: effective_count(mean_max).min(lags as f64),
+        revolutions: t,
+    })
 }
 
 /// Mean of `k` revolutions drawn from `centred` in contiguous blocks of `block` (the

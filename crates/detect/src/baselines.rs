@@ -213,6 +213,7 @@ mod tests {
             residual_rms: m,
             residual_kurtosis: m,
             classic_variance: mark,
+            null: None,
         }
     }
 

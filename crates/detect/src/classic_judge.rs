@@ -299,6 +299,7 @@ impl Judge for ClassicJudge {
             clear_matched_fast: f64::NAN,
             clear_matched_slow: f64::NAN,
             danger_depth_mm: f64::NAN,
+            sequential_nats: None,
         };
         Outcome::Judged(Judgement {
             ind,
@@ -312,6 +313,7 @@ impl Judge for ClassicJudge {
                 z,
                 sigma,
             },
+            persistence: c.persistence,
         })
     }
 

@@ -92,6 +92,16 @@ impl OrderFilter {
         }
     }
 
+    /// The kept orders of `x` into [`OrderFilter::spectrum`], without the inverse
+    /// transform (for a matched filter that starts from the spectrum), and the order
+    /// amplitudes of `x`.
+    pub fn spectrum_only(&mut self, x: &[f64]) {
+        self.forward(x);
+        for ((b, k), sp) in self.buf.iter().zip(&self.keep).zip(&mut self.spectrum) {
+            *sp = if *k { *b } else { Complex::default() };
+        }
+    }
+
     /// Filters `x` into `out` (same length) and records the order amplitudes of `x`.
     pub fn apply(&mut self, x: &[f64], out: &mut Vec<f64>) {
         let n = self.buf.len();
@@ -294,6 +304,18 @@ impl MatchedFilter {
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
         self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
+    }
+
+    /// The correlation at every lag of a record given by its spectrum, into `out`
+    /// (what [`MatchedFilter::peak_of_spectrum`] takes the maximum of).
+    pub fn correlate_spectrum(&mut self, spectrum: &[Complex<f64>], out: &mut Vec<f64>) {
+        for ((b, x), s) in self.buf.iter_mut().zip(spectrum).zip(&self.sig) {
+            *b = x * s;
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out.clear();
+        out.extend(self.buf.iter().map(|c| c.re));
     }
 
     /// [`MatchedFilter::peak_of_spectrum`] of this filter and `other` at once, with one

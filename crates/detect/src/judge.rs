@@ -19,6 +19,7 @@
 //! the angle resampler, the frame's work buffers) and the judge in use.
 
 use super::baseline::Baseline;
+use super::cusum::Sequential;
 pub use super::latch::Statistics;
 pub use super::method::Method;
 use super::resample::Revolution;
@@ -62,6 +63,9 @@ pub(super) struct Judgement {
     pub(super) below: bool,
     /// The statistics behind `exceed`, for the ALERT reason.
     pub(super) statistics: Statistics,
+    /// ALERT persistence [M, N]: the configured one for fixed averages, [1, 1] for a
+    /// sequential statistic (it accumulates its own evidence).
+    pub(super) persistence: [usize; 2],
 }
 
 /// One way of judging revolutions. Implementations allocate nothing per revolution once
@@ -88,6 +92,21 @@ pub(super) trait Judge: Send {
     /// second signal is then zero.
     fn uses_model_residual(&self) -> bool {
         true
+    }
+    /// The sequential decision's state, when it decides.
+    fn sequential(&self) -> Option<&Sequential> {
+        None
+    }
+    /// Starts the sequential decision's shift tracker from the next revolution (offline
+    /// evaluations, at a crack's onset).
+    fn mark(&mut self) {}
+    /// Probe banks at these run lengths to a false alarm (offline null runs), from now
+    /// on and in every baseline learnt later.
+    fn set_probes(&mut self, _arls: &[f64]) {}
+    /// The sequential decision's configured and implied false-alarm rates; None when no
+    /// sequential decision is in use.
+    fn rate_report(&self) -> Option<super::sequential::RateReport> {
+        None
     }
 }
 

@@ -266,36 +266,38 @@ pub struct AlarmLatch {
 }
 
 impl AlarmLatch {
-    /// Takes one judged revolution. `persistence` = [M, N]: a level is reached when M of
-    /// the last N revolutions reach it. `cause` describes the level for the log; it is
-    /// asked for only when the latch rises. Returns true when the latch rose.
+    /// Takes one judged revolution. `alert` and `danger` = [M, N]: a level is reached
+    /// when M of the last N revolutions reach it (a sequential statistic is its own
+    /// persistence: [1, 1]). `cause` describes the level for the log; it is asked for
+    /// only when the latch rises. Returns true when the latch rose.
     pub fn judge(
         &mut self,
         v: Verdict,
-        persistence: [usize; 2],
+        [alert, danger]: [[usize; 2]; 2],
         clear_revolutions: usize,
         cause: impl FnOnce(State, usize, usize) -> AlarmCause,
     ) -> bool {
-        let [m, n] = persistence;
+        let n = alert[1].max(danger[1]);
         self.history.push_back((v.exceed, v.danger));
         while self.history.len() > n {
             self.history.pop_front();
         }
-        let n_exceed = self.history.iter().filter(|h| h.0).count();
-        let n_danger = self.history.iter().filter(|h| h.1).count();
-        let level = if n_danger >= m {
-            Some((State::Danger, n_danger))
-        } else if n_exceed >= m {
-            Some((State::Alert, n_exceed))
+        let last = |k: usize| self.history.iter().rev().take(k);
+        let n_exceed = last(alert[1]).filter(|h| h.0).count();
+        let n_danger = last(danger[1]).filter(|h| h.1).count();
+        let level = if n_danger >= danger[0] {
+            Some((State::Danger, n_danger, danger[1]))
+        } else if n_exceed >= alert[0] {
+            Some((State::Alert, n_exceed, alert[1]))
         } else {
             None
         };
         self.below_clear = if v.below { self.below_clear + 1 } else { 0 };
         let mut rose = false;
-        if let Some((l, count)) = level
+        if let Some((l, count, of)) = level
             && self.latched.is_none_or(|(x, _)| l > x)
         {
-            self.latched = Some((l, cause(l, count, n)));
+            self.latched = Some((l, cause(l, count, of)));
             self.acked = false;
             rose = true;
         }
@@ -382,10 +384,10 @@ mod tests {
     #[test]
     fn persistence_needs_m_of_n() {
         let mut l = AlarmLatch::default();
-        assert!(!l.judge(EXCEED, [2, 3], 3, alert_cause));
+        assert!(!l.judge(EXCEED, [[2, 3]; 2], 3, alert_cause));
         assert_eq!(state(&l), None);
-        assert!(!l.judge(QUIET, [2, 3], 3, alert_cause));
-        assert!(l.judge(EXCEED, [2, 3], 3, alert_cause));
+        assert!(!l.judge(QUIET, [[2, 3]; 2], 3, alert_cause));
+        assert!(l.judge(EXCEED, [[2, 3]; 2], 3, alert_cause));
         assert_eq!(state(&l), Some(State::Alert));
     }
 
@@ -394,9 +396,9 @@ mod tests {
     #[test]
     fn latch_holds_until_cleared_and_acknowledged() {
         let mut l = AlarmLatch::default();
-        l.judge(EXCEED, [1, 1], 3, alert_cause);
+        l.judge(EXCEED, [[1, 1]; 2], 3, alert_cause);
         for _ in 0..5 {
-            l.judge(QUIET, [1, 1], 3, alert_cause);
+            l.judge(QUIET, [[1, 1]; 2], 3, alert_cause);
         }
         let (s, r) = l.latched(3).unwrap();
         assert_eq!(s, State::Alert);
@@ -404,19 +406,19 @@ mod tests {
         l.acknowledge(3);
         assert_eq!(state(&l), None);
 
-        l.judge(EXCEED, [1, 1], 3, alert_cause);
+        l.judge(EXCEED, [[1, 1]; 2], 3, alert_cause);
         l.acknowledge(3);
         assert_eq!(state(&l), Some(State::Alert), "not cleared yet");
         assert!(l.acknowledged());
         for _ in 0..2 {
-            l.judge(QUIET, [1, 1], 3, alert_cause);
+            l.judge(QUIET, [[1, 1]; 2], 3, alert_cause);
         }
         assert_eq!(
             state(&l),
             Some(State::Alert),
             "two of three clear revolutions"
         );
-        l.judge(QUIET, [1, 1], 3, alert_cause);
+        l.judge(QUIET, [[1, 1]; 2], 3, alert_cause);
         assert_eq!(state(&l), None, "released once cleared");
     }
 
@@ -425,7 +427,7 @@ mod tests {
     #[test]
     fn higher_level_replaces_lower_and_needs_a_new_acknowledgement() {
         let mut l = AlarmLatch::default();
-        l.judge(EXCEED, [1, 1], 3, alert_cause);
+        l.judge(EXCEED, [[1, 1]; 2], 3, alert_cause);
         l.acknowledge(3);
         let danger = |s: State, count, of| {
             assert_eq!(s, State::Danger);
@@ -436,9 +438,9 @@ mod tests {
                 of,
             }
         };
-        assert!(l.judge(DANGER, [1, 1], 3, danger));
+        assert!(l.judge(DANGER, [[1, 1]; 2], 3, danger));
         assert!(!l.acknowledged());
-        assert!(!l.judge(EXCEED, [1, 1], 3, alert_cause));
+        assert!(!l.judge(EXCEED, [[1, 1]; 2], 3, alert_cause));
         let (s, r) = l.latched(3).unwrap();
         assert_eq!(s, State::Danger);
         assert_eq!(
@@ -451,10 +453,10 @@ mod tests {
     #[test]
     fn forgetting_history_restarts_persistence_only() {
         let mut l = AlarmLatch::default();
-        l.judge(EXCEED, [2, 3], 3, alert_cause);
+        l.judge(EXCEED, [[2, 3]; 2], 3, alert_cause);
         l.forget_history();
-        assert!(!l.judge(EXCEED, [2, 3], 3, alert_cause));
-        assert!(l.judge(EXCEED, [2, 3], 3, alert_cause));
+        assert!(!l.judge(EXCEED, [[2, 3]; 2], 3, alert_cause));
+        assert!(l.judge(EXCEED, [[2, 3]; 2], 3, alert_cause));
         l.forget_history();
         assert_eq!(state(&l), Some(State::Alert));
     }

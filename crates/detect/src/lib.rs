@@ -20,6 +20,9 @@
 //!   per-revolution work ([`judge`]: the [`Method`] trait object, `model_judge`: the
 //!   model-based one, `classic_judge`: the model-free TSA one; `processing` holds the
 //!   one in use with the reference and the resampler).
+//! - [`sequential`]: the model judge's decision, a CUSUM bank on the per-revolution
+//!   matched output with thresholds from the false alarms per year, and its null model;
+//!   [`cusum`]: the running bank, its probes and the shift tracker.
 //! - [`latch`]: [`AlarmLatch`] (persistence, latching, acknowledgement) and [`Reason`];
 //!   [`reason_code`]: each reason's [`ReasonCode`], what programs match.
 //! - [`state`]: states, the frame view [`FrameIn`], and the records emitted
@@ -35,6 +38,7 @@ pub mod baseline;
 pub mod baselines;
 mod classic_judge;
 pub mod cross_load;
+pub mod cusum;
 pub mod frame_fault;
 pub mod indicators;
 pub mod judge;
@@ -48,6 +52,7 @@ pub mod reason_code;
 pub mod reference;
 pub mod resample;
 pub mod score;
+pub mod sequential;
 pub mod settings;
 pub mod state;
 

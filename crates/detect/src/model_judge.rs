@@ -10,10 +10,12 @@
 //! buffers.
 
 use super::baseline::{Baseline, Learner, MeanSd};
+use super::cusum::Sequential;
 use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
 use super::judge::{Average, Judge, Judgement, Outcome, Progress, Statistics};
 use super::reference::{Reference, order_filter};
 use super::resample::Revolution;
+use super::sequential::{Design, Interval, RateReport, SHIFTS, implied_rate, revolutions_per_year};
 use super::settings::DetectorConfig;
 use super::state::{Indicators, Thresholds};
 use gearwatch_model::signal::stats;
@@ -26,6 +28,60 @@ const MODEL_STATISTICS: [&str; 4] = [
     "matched filter fast",
     "matched filter slow",
 ];
+
+/// The sequential decision's statistic, as the ALERT reason names it.
+const SEQUENTIAL_STATISTICS: [&str; 1] = ["sequential evidence / threshold"];
+
+/// The sequential decision of a baseline with a null model, and what its thresholds
+/// imply.
+struct Decision {
+    seq: Sequential,
+    /// Per-revolution null σ of the matched output (z = correlation / σ).
+    sigma: f64,
+    /// The configured rate the thresholds were solved for (per year).
+    per_year: f64,
+    /// The rate they imply (per year) with its 90 % interval, and the share of that
+    /// interval the template's estimation error gives.
+    implied: (Interval, f64),
+}
+
+/// The decision for baseline `b` at the reference's speed and `c`'s rate; `probes` adds
+/// probe banks at those run lengths. None for a baseline without a null model or
+/// whitening weights.
+fn decision_for(
+    b: &Baseline,
+    r: &Reference,
+    c: &DetectorConfig,
+    probes: &[f64],
+) -> Option<Decision> {
+    let null = b.null?;
+    if b.matched_weights.is_empty() || null.sigma.is_nan() || null.sigma <= 0.0 {
+        return None;
+    }
+    let per_year_revs = revolutions_per_year(r.speed_rpm, r.teeth);
+    let design = Design::for_rate(&null, c.false_alarms_per_year / per_year_revs);
+    let mut seq = Sequential::new(b.bins, design);
+    let probe_designs: Vec<(f64, Design)> = probes
+        .iter()
+        .map(|&a| (a, Design::for_arl(&null, a)))
+        .collect();
+    seq.set_probes(&probe_designs);
+    let (i, share) = implied_rate(&null, &design);
+    let year = |v: f64| v * per_year_revs;
+    Some(Decision {
+        seq,
+        sigma: null.sigma,
+        per_year: c.false_alarms_per_year,
+        implied: (
+            Interval {
+                estimate: year(i.estimate),
+                low: year(i.low),
+                high: year(i.high),
+            },
+            share,
+        ),
+    })
+}
 
 /// The model-based judge of one operating point.
 pub(super) struct ModelJudge {
@@ -43,6 +99,13 @@ pub(super) struct ModelJudge {
     /// The whitened matched filter of the baseline (None while learning, or for a
     /// baseline without weights).
     whitened: Option<MatchedFilter>,
+    /// The sequential decision, once a baseline with a null model is in use.
+    decision: Option<Decision>,
+    /// Probe run lengths for every decision made (offline null runs).
+    probe_arls: Vec<f64>,
+    /// The per-revolution order filter (the same orders as `filter`) in front of the
+    /// sequential statistic.
+    rev_filter: OrderFilter,
     /// Work buffers reused revolution after revolution.
     scratch: Scratch,
     /// Run [`Processing::revolution`] compiled for AVX2/FMA.
@@ -60,6 +123,7 @@ struct Scratch {
     filt: Vec<f64>,
     filt2: Vec<f64>,
     diff: Vec<f64>,
+    corr: Vec<f64>,
 }
 
 /// The whitened matched filter for a baseline's weights (None when it has none).
@@ -93,7 +157,11 @@ impl ModelJudge {
         let teeth = r.teeth[1] as usize;
         let matched = MatchedFilter::new(&r.signature);
         let whitened = baseline.as_ref().and_then(|b| whitened_for(&matched, b));
+        let decision = baseline.as_ref().and_then(|b| decision_for(b, &r, c, &[]));
         Self {
+            decision,
+            probe_arls: Vec::new(),
+            rev_filter: order_filter(bins, r.teeth[1], r.max_order()),
             filter: order_filter(bins, r.teeth[1], r.max_order()),
             classic: OrderFilter::new(bins, teeth, 2, 0).with_max_order(r.max_order()),
             difference: OrderFilter::new(bins, teeth, 2, 1).with_max_order(r.max_order()),
@@ -142,6 +210,46 @@ impl Judge for ModelJudge {
         self.fast.clear();
         self.slow.clear();
         self.raw.clear();
+        if let Some(d) = &mut self.decision {
+            d.seq.reset();
+        }
+    }
+
+    fn sequential(&self) -> Option<&Sequential> {
+        self.decision.as_ref().map(|d| &d.seq)
+    }
+
+    fn mark(&mut self) {
+        if let Some(d) = &mut self.decision {
+            d.seq.mark();
+        }
+    }
+
+    fn set_probes(&mut self, arls: &[f64]) {
+        self.probe_arls = arls.to_vec();
+        if let (Some(d), Some(b)) = (&mut self.decision, &self.baseline)
+            && let Some(null) = b.null
+        {
+            let designs: Vec<(f64, Design)> = arls
+                .iter()
+                .map(|&a| (a, Design::for_arl(&null, a)))
+                .collect();
+            d.seq.set_probes(&designs);
+        }
+    }
+
+    fn rate_report(&self) -> Option<RateReport> {
+        self.decision.as_ref().map(|d| RateReport {
+            false_alarms_per_year: d.per_year,
+            implied_false_alarms_per_year: d.implied.0,
+            template_error_share: d.implied.1,
+            thresholds_nats: d
+                .seq
+                .design()
+                .thresholds
+                .map(|h| h.is_finite().then_some(h)),
+            shifts: SHIFTS,
+        })
     }
 
     fn learning(&self) -> Option<Progress> {
@@ -198,7 +306,7 @@ impl ModelJudge {
             filt,
             filt2,
             diff,
-            ..
+            corr,
         } = &mut p.scratch;
         match &p.baseline {
             Some(b) => b.template.predict(slot, delta, pred),
@@ -210,6 +318,26 @@ impl ModelJudge {
         d.clear();
         d.extend(r.iter().zip(pred.iter()).map(|(a, b)| a - b));
         let d = &*d;
+        // The sequential statistic: this revolution's whitened matched output at every
+        // lag, in null σ, into the CUSUM bank (every revolution once a decision exists,
+        // also while the averages refill after a gap). The configured rate is re-read:
+        // a changed one (SIGHUP) gives new thresholds.
+        if let Some(dec) = p.decision.as_ref()
+            && dec.per_year != c.false_alarms_per_year
+            && let Some(b) = p.baseline.as_ref()
+        {
+            p.decision = decision_for(b, &p.reference, c, &p.probe_arls);
+        }
+        let evidence = match (p.decision.as_mut(), p.whitened.as_mut()) {
+            (Some(dec), Some(w)) => {
+                p.rev_filter.spectrum_only(d);
+                w.correlate_spectrum(p.rev_filter.spectrum(), corr);
+                let inv = 1.0 / dec.sigma;
+                corr.iter_mut().for_each(|v| *v *= inv);
+                Some(dec.seq.update(corr))
+            }
+            _ => None,
+        };
         p.fast.push(d);
         p.slow.push(d);
         p.raw.push(x);
@@ -222,6 +350,7 @@ impl ModelJudge {
             z_fm4: f64::NAN,
             z_na4: f64::NAN,
             z_ser: f64::NAN,
+            sequential: evidence.map_or(f64::NAN, |e| e.ratio),
             ..Default::default()
         };
         // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
@@ -276,6 +405,7 @@ impl ModelJudge {
                 );
                 tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "baseline learnt");
                 p.whitened = whitened_for(&p.matched, &b);
+                p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
                 p.baseline = Some(b);
                 // The averages restart on the final template.
                 p.fast.clear();
@@ -313,16 +443,29 @@ impl ModelJudge {
             clear_matched_fast: b.matched_fast.mean + c.clear_sigma * b.matched_fast.sd,
             clear_matched_slow: b.matched_slow.mean + c.clear_sigma * b.matched_slow.sd,
             danger_depth_mm: c.danger_depth_mm,
+            sequential_nats: p.decision.as_ref().map(|d| {
+                d.seq
+                    .design()
+                    .thresholds
+                    .map(|h| h.is_finite().then_some(h))
+            }),
         };
-        let exceed = pf > th.alert_fast
-            || ps > th.alert_slow
-            || mf > th.alert_matched_fast
-            || ms > th.alert_matched_slow;
-        // A slow average not yet full (NaN) does not hold the condition up.
-        let below = pf < th.clear_fast
-            && (ps.is_nan() || ps < th.clear_slow)
-            && mf < th.clear_matched_fast
-            && (ms.is_nan() || ms < th.clear_matched_slow);
+        // With a null model the sequential statistic alone decides (its thresholds are
+        // the configured rate's); without one, the fixed averages' σ setpoints do.
+        let (exceed, below) = match (&p.decision, evidence) {
+            (Some(dec), Some(e)) => (e.ratio >= 1.0, dec.seq.below_clear()),
+            _ => (
+                pf > th.alert_fast
+                    || ps > th.alert_slow
+                    || mf > th.alert_matched_fast
+                    || ms > th.alert_matched_slow,
+                // A slow average not yet full (NaN) does not hold the condition up.
+                pf < th.clear_fast
+                    && (ps.is_nan() || ps < th.clear_slow)
+                    && mf < th.clear_matched_fast
+                    && (ms.is_nan() || ms < th.clear_matched_slow),
+            ),
+        };
         // Severity: the matched amplitude of the fast average when it is clearly out of
         // the null, else of the slow one, through the model's sweep of the same amplitude.
         // Within the null (z < 3) nothing is measurable and the estimate is 0; above it
@@ -347,23 +490,33 @@ impl ModelJudge {
         // DANGER on evidence: the lower end of the depth range, not the point estimate,
         // has to pass the setpoint, so an uncertain estimate does not trip it.
         let danger = exceed && lo * 1e3 >= c.danger_depth_mm;
-        let statistics = Statistics {
-            signal: "residual",
-            names: &MODEL_STATISTICS,
-            z: [
-                ind.z_fast,
-                ind.z_slow,
-                ind.z_matched_fast,
-                ind.z_matched_slow,
-                f64::NAN,
-            ],
-            sigma: [
-                c.alert_sigma,
-                c.alert_sigma_slow,
-                c.alert_sigma,
-                c.alert_sigma_slow,
-                f64::NAN,
-            ],
+        let sequential = p.decision.is_some() && evidence.is_some();
+        let statistics = if sequential {
+            Statistics {
+                signal: "residual",
+                names: &SEQUENTIAL_STATISTICS,
+                z: [ind.sequential, f64::NAN, f64::NAN, f64::NAN, f64::NAN],
+                sigma: [1.0, f64::NAN, f64::NAN, f64::NAN, f64::NAN],
+            }
+        } else {
+            Statistics {
+                signal: "residual",
+                names: &MODEL_STATISTICS,
+                z: [
+                    ind.z_fast,
+                    ind.z_slow,
+                    ind.z_matched_fast,
+                    ind.z_matched_slow,
+                    f64::NAN,
+                ],
+                sigma: [
+                    c.alert_sigma,
+                    c.alert_sigma_slow,
+                    c.alert_sigma,
+                    c.alert_sigma_slow,
+                    f64::NAN,
+                ],
+            }
         };
         Outcome::Judged(Judgement {
             ind,
@@ -372,6 +525,7 @@ impl ModelJudge {
             danger,
             below,
             statistics,
+            persistence: if sequential { [1, 1] } else { c.persistence },
         })
     }
 }

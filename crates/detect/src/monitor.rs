@@ -129,6 +129,8 @@ pub struct Monitor {
     fs: f64,
     /// Where record times come from (see [`Clock`]).
     clock: Clock,
+    /// Run lengths of the probe banks every judge gets (offline null runs; empty live).
+    probe_arls: Vec<f64>,
 }
 
 impl Monitor {
@@ -174,6 +176,7 @@ impl Monitor {
             last_op: (0.0, 0.0),
             fs: 1.0,
             clock: stream_clock,
+            probe_arls: Vec::new(),
         }
     }
 
@@ -204,6 +207,44 @@ impl Monitor {
         }
     }
 
+    fn processing_mut(&mut self) -> Option<&mut Processing> {
+        match &mut self.stage {
+            Stage::Running { proc, .. } => Some(proc),
+            _ => None,
+        }
+    }
+
+    /// The sequential decision's state (thresholds, evidence, probes, shift tracker)
+    /// while one decides.
+    pub fn sequential(&self) -> Option<&super::cusum::Sequential> {
+        self.processing()?.sequential()
+    }
+
+    /// The sequential decision's configured and implied false-alarm rates.
+    pub fn rate_report(&self) -> Option<super::sequential::RateReport> {
+        self.processing()?.rate_report()
+    }
+
+    /// Starts the sequential decision's shift tracker from the next revolution (an
+    /// offline evaluation does it at a crack's onset, to measure the crack's
+    /// signal-to-noise ratio per revolution for Lorden's bound).
+    pub fn mark_onset(&mut self) {
+        if let Some(p) = self.processing_mut() {
+            p.mark();
+        }
+    }
+
+    /// Probe banks at these run lengths to a false alarm (revolutions), counting their
+    /// own crossings beside the deciding bank: how an offline null run checks the null
+    /// model at thresholds low enough to alarm. Applies to every operating point.
+    pub fn set_probes(&mut self, arls: &[f64]) {
+        self.probe_arls = arls.to_vec();
+        let arls = self.probe_arls.clone();
+        if let Some(p) = self.processing_mut() {
+            p.set_probes(&arls);
+        }
+    }
+
     /// Supplies the reference for the wanted operating point (ignored if no longer
     /// wanted, e.g. the speed moved on meanwhile). A baseline saved for the same point
     /// may be given to skip learning; the reference may then be built at the
@@ -224,10 +265,11 @@ impl Monitor {
         // A saved baseline serves if it belongs to (nearly) this operating point
         // (`baselines::serves`).
         let baseline = baseline.filter(|b| serves(b, r.speed_rpm, r.load_nm, bins, c));
-        self.stage = Stage::Running {
-            proc: Box::new(Processing::new(r, baseline, c)),
-            resync: None,
-        };
+        let mut proc = Box::new(Processing::new(r, baseline, c));
+        if !self.probe_arls.is_empty() {
+            proc.set_probes(&self.probe_arls);
+        }
+        self.stage = Stage::Running { proc, resync: None };
         self.latch.forget_history();
         true
     }
@@ -532,6 +574,7 @@ impl Monitor {
             danger,
             below,
             statistics,
+            persistence,
         } = j;
         let verdict = Verdict {
             exceed,
@@ -540,7 +583,7 @@ impl Monitor {
         };
         self.latch.judge(
             verdict,
-            c.persistence,
+            [persistence, c.persistence],
             c.clear_revolutions,
             |l, count, of| match l {
                 State::Danger => AlarmCause::Danger {
@@ -748,6 +791,7 @@ impl Monitor {
             reference_speed_rpm: self.processing().map(|p| p.reference.speed_rpm),
             indicators: self.last.clone(),
             acknowledged: self.latch.acknowledged(),
+            false_alarm_rate: self.rate_report(),
         }
     }
 }

@@ -12,6 +12,7 @@ use super::monitor::Monitor;
 use super::reference::Reference;
 use super::reference::reference_for;
 use super::score::Score;
+use super::sequential::{RateReport, revolutions_per_year};
 use super::settings::DetectorConfig;
 use super::state::FrameIn;
 use super::state::{Event, State, StateChange};
@@ -38,6 +39,18 @@ pub struct Run {
     /// Crack growth after the onset: (time s, crack), in time order; each replaces the
     /// stiffness table from its time on (the report's crack-growth timeline).
     pub growth: Vec<(f64, CrackSpec)>,
+    /// Probe banks at these run lengths to a false alarm (revolutions): their crossings
+    /// before the onset are counted ([`Outcome::probes`]).
+    pub probe_arls: Vec<f64>,
+}
+
+/// A probe bank's count over a run: crossings in judged revolutions before the onset.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ProbeCount {
+    /// The run length to a false alarm its thresholds were solved for.
+    pub arl: f64,
+    pub alarms: u64,
+    pub revolutions: u64,
 }
 
 /// What happened.
@@ -64,6 +77,16 @@ pub struct Outcome {
     /// The same z of every revolution judged before the onset (or in a healthy run), in
     /// order: the null's sample for an extreme-value fit.
     pub healthy_z: Vec<[f64; 5]>,
+    /// The sequential decision's rates (configured, implied), when one decided.
+    pub rate: Option<RateReport>,
+    /// The crack's mean per-revolution shift of the matched output at its lag (null
+    /// σ) from the onset to the end, split-half estimated (`cusum::Sequential`).
+    pub shift_sigma: Option<f64>,
+    /// Lorden's lower bound on the mean delay at the configured rate for that shift:
+    /// ln(ARL) / KL, KL = shift² / (2 · long-run variance factor) per revolution.
+    pub bound_revolutions: Option<f64>,
+    /// The probes' counts ([`Run::probe_arls`]).
+    pub probes: Vec<ProbeCount>,
 }
 
 /// What an offline run is made of: the simulated gearbox (its plant deviations
@@ -113,6 +136,10 @@ pub fn run(
     let method = dc.method;
     let mut mon = Monitor::new(&setup.machine, dc.clone());
     mon.keep_summaries();
+    mon.set_probes(&run.probe_arls);
+    // Probe counts of judges replaced by a new operating point, and the last seen.
+    let mut probes_done = vec![ProbeCount::default(); run.probe_arls.len()];
+    let mut probes_seen = probes_done.clone();
     let mut reference: Option<Arc<Reference>> = None;
     let mut out = Outcome::default();
     let mut score = Score::new(fs);
@@ -144,6 +171,7 @@ pub fn run(
         {
             sim.set_table(Arc::clone(c));
             switched = true;
+            mon.mark_onset();
         }
         while switched && growth.peek().is_some_and(|g| t >= g.0) {
             if let Some((_, table)) = growth.next() {
@@ -212,7 +240,46 @@ pub fn run(
                 out.changes.push((**c).clone());
             }
         }
+        if !switched && let Some(seq) = mon.sequential() {
+            for ((done, seen), p) in probes_done
+                .iter_mut()
+                .zip(&mut probes_seen)
+                .zip(seq.probes())
+            {
+                if p.revolutions < seen.revolutions {
+                    // A new judge (operating point): bank the old one's counts.
+                    done.alarms += seen.alarms;
+                    done.revolutions += seen.revolutions;
+                }
+                *seen = ProbeCount {
+                    arl: p.arl,
+                    alarms: p.alarms,
+                    revolutions: p.revolutions,
+                };
+            }
+        }
         on_frame(&mon, &events);
+    }
+    out.probes = probes_done
+        .iter()
+        .zip(&probes_seen)
+        .zip(&run.probe_arls)
+        .map(|((d, s), &arl)| ProbeCount {
+            arl,
+            alarms: d.alarms + s.alarms,
+            revolutions: d.revolutions + s.revolutions,
+        })
+        .collect();
+    out.rate = mon.rate_report();
+    if switched && let Some(seq) = mon.sequential() {
+        out.shift_sigma = seq.mean_shift();
+        let null = mon.baseline().and_then(|b| b.null);
+        if let (Some(m), Some(null), Some(rate)) = (out.shift_sigma, null, out.rate) {
+            let speed = mon.status().reference_speed_rpm.unwrap_or(gb.speed_rpm);
+            let arl = revolutions_per_year(speed, teeth) / rate.false_alarms_per_year;
+            let kl = m * m / (2.0 * null.long_run);
+            out.bound_revolutions = (m > 0.0).then(|| arl.ln() / kl);
+        }
     }
     let from = estimates.len().saturating_sub(20);
     let tail = &mut estimates[from..];

@@ -69,6 +69,26 @@ impl Processing {
         self.judge.learning()
     }
 
+    /// The judge's sequential decision, when one decides.
+    pub(super) fn sequential(&self) -> Option<&super::cusum::Sequential> {
+        self.judge.sequential()
+    }
+
+    /// See [`Judge::rate_report`].
+    pub(super) fn rate_report(&self) -> Option<super::sequential::RateReport> {
+        self.judge.rate_report()
+    }
+
+    /// See [`Judge::mark`].
+    pub(super) fn mark(&mut self) {
+        self.judge.mark();
+    }
+
+    /// See [`Judge::set_probes`].
+    pub(super) fn set_probes(&mut self, arls: &[f64]) {
+        self.judge.set_probes(arls);
+    }
+
     /// Judges one revolution.
     pub(super) fn revolution(
         &mut self,

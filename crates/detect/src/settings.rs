@@ -30,8 +30,13 @@ pub struct DetectorConfig {
     pub slow_average_revolutions: usize,
     /// Length of the sliding window of the peak-power indicator (tooth pitches).
     pub window_teeth: f64,
+    /// The design point: false alarms per machine-year (at the operating point's speed)
+    /// the model judge's sequential decision is set for; its thresholds, and the rate
+    /// they imply, follow from it and the baseline's null model.
+    #[serde(default = "one_per_year")]
+    pub false_alarms_per_year: f64,
     /// ALERT setpoint of the fast average's statistics: baseline mean + this many
-    /// baseline σ.
+    /// baseline σ (the classic judge, and model baselines saved without a null model).
     pub alert_sigma: f64,
     /// ALERT setpoint of the slow average's statistics (its null is narrower in the tail
     /// than the fast one's: see config/gearbox.toml).
@@ -54,6 +59,10 @@ pub struct DetectorConfig {
     pub trend_interval_revolutions: usize,
 }
 
+fn one_per_year() -> f64 {
+    1.0
+}
+
 impl DetectorConfig {
     /// Value checks; returns the key (below `detector.`) and the reason.
     pub fn check(&self) -> Result<(), (String, String)> {
@@ -73,6 +82,7 @@ impl DetectorConfig {
             ("alert_sigma_slow", self.alert_sigma_slow),
             ("frame_deadline_s", self.frame_deadline_s),
             ("danger_depth_mm", self.danger_depth_mm),
+            ("false_alarms_per_year", self.false_alarms_per_year),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(k, format!("{v}: must be a finite number > 0"));

@@ -124,6 +124,11 @@ pub struct Indicators {
     pub z_na4: f64,
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub z_ser: f64,
+    /// The model judge's sequential decision: the largest CUSUM of the per-revolution
+    /// matched output relative to its threshold (ALERT at 1); NaN (null) for the classic
+    /// judge and for baselines without a null model.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub sequential: f64,
     /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range; past the
     /// model sweep's end, the end (a lower bound) and a range up to the depth limit.
     pub estimated_depth_mm: Option<f64>,
@@ -167,6 +172,7 @@ impl Indicators {
             z_fm4: n,
             z_na4: n,
             z_ser: n,
+            sequential: n,
             estimated_depth_mm: None,
             depth_range_mm: None,
         }
@@ -195,6 +201,11 @@ pub struct Thresholds {
     pub clear_matched_slow: f64,
     #[serde(deserialize_with = "f64_or_nan")]
     pub danger_depth_mm: f64,
+    /// The sequential decision's thresholds (nats of log-likelihood ratio, one per
+    /// design shift of `detect::sequential::SHIFTS`; null for a shift left out); None
+    /// when the fixed averages' setpoints decide.
+    #[serde(default)]
+    pub sequential_nats: Option<[Option<f64>; 4]>,
 }
 
 /// What an alarm-log line records.
@@ -296,6 +307,11 @@ pub struct Status {
     pub reference_speed_rpm: Option<f64>,
     pub indicators: Indicators,
     pub acknowledged: bool,
+    /// The false alarms per machine-year the decision is set for and what its
+    /// thresholds imply for the baseline in use (absent while learning, for the classic
+    /// judge, and in replies of older versions).
+    #[serde(default)]
+    pub false_alarm_rate: Option<super::sequential::RateReport>,
 }
 
 /// One line of the trend log.

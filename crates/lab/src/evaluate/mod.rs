@@ -7,6 +7,7 @@
 
 pub mod cross_load;
 pub mod matrix;
+pub mod sequential;
 mod settings;
 pub mod tail;
 
@@ -32,6 +33,13 @@ pub struct Case {
     pub range_holds_truth: Option<bool>,
     pub false_alarms_before_onset: usize,
     pub peak_z: PeakZ,
+    /// The crack's mean per-revolution shift of the matched output at its lag (null σ),
+    /// measured from the onset on (the sequential decision only).
+    pub shift_sigma: Option<f64>,
+    /// Lorden's lower bound on the mean delay at the configured false-alarm rate for
+    /// that shift (revolutions), and the measured delay over it.
+    pub bound_revolutions: Option<f64>,
+    pub delay_over_bound: Option<f64>,
 }
 
 /// Largest decision statistics (σ) before and after the onset (the method's
@@ -67,6 +75,18 @@ pub struct Evaluation {
     /// The check of a crack present while learning, with a second load (None unless
     /// asked for, and for the classic judge).
     pub cross_load: Option<cross_load::CrossLoadEval>,
+    /// False alarms per machine-year as configured.
+    pub false_alarms_per_year: f64,
+    /// What the sequential decision's thresholds imply for the baseline judged with:
+    /// estimate and 90 % interval (None without a sequential decision).
+    pub implied_false_alarms_per_year: Option<gearwatch_detect::sequential::Interval>,
+    /// The sequential decision's rates and thresholds in full.
+    pub sequential: Option<gearwatch_detect::sequential::RateReport>,
+    /// The baseline's null model the thresholds were solved with.
+    pub null_model: Option<gearwatch_detect::sequential::NullModel>,
+    /// The null model checked at lower thresholds over the healthy run (empty without
+    /// healthy hours).
+    pub probe_checks: Vec<sequential::ProbeCheck>,
 }
 
 /// Runs the evaluation; `log` receives one progress line per step.
@@ -124,6 +144,7 @@ pub fn evaluate(
     let onset = lead + 4.0;
     let mut cases = Vec::new();
     let mut false_alarms = 0usize;
+    let mut rate = None;
     for (i, &d) in s.depths_mm.iter().enumerate() {
         let crack = s.crack(d);
         let (o, _) = offline::run(
@@ -140,6 +161,18 @@ pub fn evaluate(
             |_, _| {},
         )?;
         false_alarms += o.false_alarms;
+        rate = rate.or(o.rate);
+        let over = o
+            .alert_delay_revolutions
+            .zip(o.bound_revolutions)
+            .map(|(d, b)| d / b);
+        log(format!(
+            "depth {d:.2} mm: shift {} sigma per revolution, Lorden bound {} revolutions, delay/bound {}",
+            o.shift_sigma.map_or("-".into(), |v| format!("{v:.2}")),
+            o.bound_revolutions
+                .map_or("-".into(), |v| format!("{v:.1}")),
+            over.map_or("-".into(), |v| format!("{v:.2}")),
+        ));
         log(format!(
             "depth {d:.2} mm: detected {} after {} revolutions, estimated {} mm (range {}), DANGER after {}",
             o.alert_delay_revolutions.is_some(),
@@ -166,8 +199,26 @@ pub fn evaluate(
                 before_onset: take(o.peak_z_before),
                 after_onset: take(o.peak_z_after),
             },
+            shift_sigma: o.shift_sigma,
+            bound_revolutions: o.bound_revolutions,
+            delay_over_bound: over,
         });
     }
+    if let Some(r) = &rate {
+        let i = r.implied_false_alarms_per_year;
+        log(format!(
+            "sequential decision: set for {} false alarms per year; thresholds {:?} nats for shifts {:?} sigma imply {:.3} per year (90 %: {:.3}..{:.3}; template error's share of the interval {:.0} %)",
+            r.false_alarms_per_year,
+            r.thresholds_nats
+                .map(|h| h.map(|h| (h * 10.0).round() / 10.0)),
+            r.shifts,
+            i.estimate,
+            i.low,
+            i.high,
+            100.0 * r.template_error_share
+        ));
+    }
+    let mut probe_checks = Vec::new();
     let (mut healthy_alarms, mut healthy_hours) = (0, 0.0);
     let mut healthy_peak_z = vec![0.0; names.len()];
     let mut healthy_tail = Vec::new();
@@ -180,6 +231,10 @@ pub fn evaluate(
                 seconds: lead + s.hours * 3600.0,
                 snr_db: snr,
                 seed: s.seed + 1000,
+                probe_arls: match method {
+                    Method::Model => sequential::PROBE_ARLS.to_vec(),
+                    Method::Classic => Vec::new(),
+                },
                 ..Run::default()
             },
             baseline,
@@ -187,6 +242,20 @@ pub fn evaluate(
         )?;
         healthy_alarms = o.false_alarms;
         healthy_hours = (o.simulated_s - lead) / 3600.0;
+        if let Some(b) = baseline {
+            probe_checks = sequential::check_probes(b, &o.probes);
+            for p in &probe_checks {
+                log(format!(
+                    "null check at ARL {:.0e} revolutions: {} crossings in {} revolutions, predicted {:.1} (90 %: {}..{})",
+                    p.arl_revolutions,
+                    p.measured_alarms,
+                    p.revolutions,
+                    p.predicted_alarms,
+                    p.predicted_low,
+                    p.predicted_high
+                ));
+            }
+        }
         healthy_peak_z = take(o.peak_z_before);
         let sigma = method.setpoints_sigma(cfg.detector.alert_sigma, cfg.detector.alert_sigma_slow);
         let rule = cfg.detector.persistence;
@@ -303,5 +372,10 @@ pub fn evaluate(
         derived_setpoints: derived,
         healthy_alarm_tail: healthy_rule_tail,
         cross_load,
+        false_alarms_per_year: cfg.detector.false_alarms_per_year,
+        implied_false_alarms_per_year: rate.map(|r| r.implied_false_alarms_per_year),
+        sequential: rate,
+        null_model: baseline.and_then(|b| b.null),
+        probe_checks,
     })
 }

@@ -1,0 +1,323 @@
+//! The sequential decision of the model judge: Page's CUSUM on the per-revolution
+//! whitened matched-filter output, at every lag (which tooth is cracked is not known)
+//! and for a small bank of design shifts (how deep it is is not known), with thresholds
+//! derived from one setting, the false alarms per machine-year, through a null model
+//! that can be checked.
+//!
+//! Why sequential: a fixed average with an M-of-N rule stops accumulating evidence at
+//! its length; the CUSUM of the log-likelihood ratio keeps accumulating for as long as a
+//! small crack needs and trips at once on a large one, and it is optimal in Lorden's
+//! sense (its delay approaches ln(ARL) / KL per revolution).
+//!
+//! - Statistic: per revolution t and lag τ, `z_t(τ)` is the whitened matched filter's
+//!   correlation of that revolution's residual (minus the learnt template) divided by
+//!   its null σ per revolution ([`NullModel::sigma`]). For design shift δ (in those σ),
+//!   `S ← clamp(S + δ·z − δ²/2, 0, CAP·h_δ)`; evidence ratio `max S/h_δ`; ALERT at 1.
+//! - Null model ([`NullModel`]): the per-revolution z is Gaussian with unit variance,
+//!   revolution-to-revolution correlation (its long-run variance factor), the template's
+//!   estimation error from finitely many learning revolutions (per slot of the hunting
+//!   cycle an added variance; averaged over the cycle a bias common to every revolution
+//!   of a baseline at each lag), and an effective number of independent lags.
+//!   Siegmund's corrected-diffusion approximation gives each lag's run length to a false
+//!   alarm; the union over lags and shifts gives the rate ([`implied_rate`]).
+//! - Thresholds ([`Design::for_rate`]): each shift gets an equal share of the configured
+//!   rate, and `h_δ` is solved from the null model's expected rate.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// Design shifts of the CUSUM bank, in per-revolution null σ of the matched output: a
+/// 0.64 mm crack at 10 dB is near the lowest, a 2.57 mm one at 20 dB past the highest.
+pub const SHIFTS: [f64; 4] = [0.7, 1.4, 2.8, 5.6];
+/// A CUSUM is held below this many times its threshold, so that it falls back below the
+/// clear level within a bounded time once the condition is gone.
+pub const CAP: f64 = 2.0;
+/// A design shift is used only while its threshold is at most this many times the
+/// lowest of the bank's (see [`Design::for_rate`]).
+pub const USEFUL: f64 = 4.0;
+/// Clear level (hysteresis) as a fraction of every threshold.
+pub const CLEAR_FRACTION: f64 = 0.25;
+/// Seconds in a (Julian) year.
+pub const SECONDS_PER_YEAR: f64 = 365.25 * 86_400.0;
+
+/// What the baseline tells about the per-revolution matched output's null.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NullModel {
+    /// Per-revolution σ of the whitened matched output at one lag (its units).
+    pub sigma: f64,
+    /// Long-run variance factor 1 + 2 Σ ρ_k of that output from revolution to revolution
+    /// (Bartlett-weighted over 16 lags): slow speed fluctuations correlate neighbours.
+    pub long_run: f64,
+    /// Variance (per-revolution units) of the template's error at one lag averaged over
+    /// the hunting cycle: a bias every revolution of this baseline carries.
+    pub bias_var: f64,
+    /// Variance (per-revolution units) of the template's error at one lag in one slot of
+    /// the hunting cycle: a pattern that repeats every cycle, adding to each revolution's
+    /// variance over short windows (it averages to `bias_var` over whole cycles).
+    #[serde(default)]
+    pub slot_var: f64,
+    /// Effective number of independent lags: the per-revolution maximum over all lags
+    /// behaves like the maximum of this many independent standard normals.
+    pub lags: f64,
+    /// Revolutions the null was estimated from.
+    pub revolutions: usize,
+}
+
+/// Thresholds of the bank (nats of log-likelihood ratio), one per shift in [`SHIFTS`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Design {
+    pub thresholds: [f64; 4],
+    /// The false-alarm rate per revolution the thresholds were solved for.
+    pub rate_per_revolution: f64,
+}
+
+/// An estimate with its 90 % interval.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Interval {
+    pub estimate: f64,
+    pub low: f64,
+    pub high: f64,
+}
+
+/// What a running sequential decision is set for and what its thresholds imply, as the
+/// detector's status and the evaluations report it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RateReport {
+    /// As configured (`[detector] false_alarms_per_year`).
+    pub false_alarms_per_year: f64,
+    /// What the thresholds imply under the baseline's null model: expectation and 90 %
+    /// interval.
+    pub implied_false_alarms_per_year: Interval,
+    /// Share of that interval's width (log scale) that the template's estimation error
+    /// alone gives (the rest: the null σ estimated from finitely many revolutions).
+    pub template_error_share: f64,
+    /// The thresholds, nats of log-likelihood ratio per design shift (null: a shift
+    /// left out, see [`Design::for_rate`]).
+    pub thresholds_nats: [Option<f64>; 4],
+    /// The design shifts, per-revolution null σ.
+    pub shifts: [f64; 4],
+}
+
+/// Complementary error function (Numerical Recipes' Chebyshev fit, relative error below
+/// 1.2e-7 everywhere).
+pub fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let p = -z * z - 1.265_512_23
+        + t * (1.000_023_68
+            + t * (0.374_091_96
+                + t * (0.096_784_18
+                    + t * (-0.186_288_06
+                        + t * (0.278_868_07
+                            + t * (-1.135_203_98
+                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+    let r = t * p.exp();
+    if x >= 0.0 { r } else { 2.0 - r }
+}
+
+/// Standard normal distribution function.
+pub fn normal_cdf(x: f64) -> f64 {
+    0.5 * erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// Siegmund's approximation of the mean run length of `S_n = max(0, S_{n−1} + X_n)` to
+/// `S ≥ h`, for i.i.d. Gaussian increments of mean `mu` and σ `sd`: with m = μ/σ and
+/// b = h/σ + 1.166, ARL = (e^{−2mb} + 2mb − 1) / (2m²) (b² at m = 0). Accurate to a few
+/// per cent for h of a few σ and more (the unit tests check it against simulation).
+pub fn siegmund_arl(mu: f64, sd: f64, h: f64) -> f64 {
+    let m = mu / sd;
+    let b = h / sd + 1.166;
+    if m.abs() < 1e-8 {
+        return b * b;
+    }
+    let x = -2.0 * m * b;
+    if x > 700.0 {
+        return f64::INFINITY;
+    }
+    (x.exp_m1() - x) / (2.0 * m * m)
+}
+
+impl NullModel {
+    /// The false-alarm rate per revolution of one lag's CUSUM with shift `delta` and
+    /// threshold `h`, given that lag's template bias `b` (per-revolution σ).
+    fn lag_rate(&self, delta: f64, h: f64, b: f64, scale: f64) -> f64 {
+        let mu = delta * b - 0.5 * delta * delta;
+        let sd = delta * scale * (self.long_run.max(0.1) + self.slot_var.max(0.0)).sqrt();
+        1.0 / siegmund_arl(mu, sd, h)
+    }
+
+    /// Expected rate per revolution of the CUSUM with shift `delta` and threshold `h`
+    /// over all lags: the effective lags times the lag rate averaged over the template
+    /// bias's distribution (a normal of variance `bias_var`, by quadrature).
+    pub fn rate(&self, delta: f64, h: f64) -> f64 {
+        let sb = self.bias_var.max(0.0).sqrt();
+        if sb == 0.0 {
+            return self.lags * self.lag_rate(delta, h, 0.0, 1.0);
+        }
+        // Midpoint rule over ±8 σ of the bias: the rate is convex in b, so the upper
+        // tail matters; 320 points resolve it far better than the estimate's own error.
+        const N: usize = 320;
+        let step = 16.0 / N as f64;
+        let mut sum = 0.0;
+        for i in 0..N {
+            let u = -8.0 + (i as f64 + 0.5) * step;
+            let w = (-0.5 * u * u).exp() * step / (2.0 * std::f64::consts::PI).sqrt();
+            sum += w * self.lag_rate(delta, h, u * sb, 1.0);
+        }
+        self.lags * sum
+    }
+}
+
+impl Design {
+    /// Thresholds for `per_revolution` false alarms per judged revolution in all: each of
+    /// the bank's shifts gets an equal share, and its threshold is where the null
+    /// model's expected rate meets that share (bisection on h; the rate falls with h).
+    pub fn for_rate(null: &NullModel, per_revolution: f64) -> Self {
+        let solve = |delta: f64, share: f64| {
+            let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+            while null.rate(delta, hi) > share && hi < 1e4 {
+                hi *= 2.0;
+            }
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if null.rate(delta, mid) > share {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            hi
+        };
+        let equal = per_revolution / SHIFTS.len() as f64;
+        let first = SHIFTS.map(|d| solve(d, equal));
+        // A shift whose threshold the template bias drives past USEFUL times the lowest
+        // one would take its share of the rate and detect nothing in time: it is left
+        // out (infinite threshold) and the others share the rate.
+        let lowest = first.iter().copied().fold(f64::INFINITY, f64::min);
+        let useful = first.map(|h| h <= USEFUL * lowest);
+        let n = useful.iter().filter(|u| **u).count().max(1);
+        let share = per_revolution / n as f64;
+        let mut thresholds = [f64::INFINITY; 4];
+        for k in 0..SHIFTS.len() {
+            if useful[k] {
+                thresholds[k] = solve(SHIFTS[k], share);
+            }
+        }
+        Self {
+            thresholds,
+            rate_per_revolution: per_revolution,
+        }
+    }
+
+    /// The same thresholds, each lowered by the same factor of its run length: a probe
+    /// design whose alarms are frequent enough to count (`arl` revolutions expected).
+    pub fn for_arl(null: &NullModel, arl: f64) -> Self {
+        Self::for_rate(null, 1.0 / arl)
+    }
+}
+
+/// Driven-gear revolutions per year at `driving_rpm` with `teeth` = [driving, driven].
+pub fn revolutions_per_year(driving_rpm: f64, teeth: [u32; 2]) -> f64 {
+    driving_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64 * SECONDS_PER_YEAR
+}
+
+/// The false-alarm rate per revolution that `design` implies under `null`: the
+/// expectation, and a 90 % interval over what one baseline's finite learning leaves
+/// uncertain: the template bias at each of the effective lags (one draw per lag), and
+/// the per-revolution σ estimated from `null.revolutions` revolutions (relative error
+/// √(long_run / 2n)). Seeded: the same inputs give the same interval. Also returns the
+/// share of the interval's width (in log rate) that the template bias alone gives.
+pub fn implied_rate(null: &NullModel, design: &Design) -> (Interval, f64) {
+    let estimate = SHIFTS
+        .iter()
+        .zip(design.thresholds)
+        .filter(|(_, h)| h.is_finite())
+        .map(|(&d, h)| null.rate(d, h))
+        .sum::<f64>();
+    let lags = null.lags.round().max(1.0) as usize;
+    let sb = null.bias_var.max(0.0).sqrt();
+    let rel_sigma = (null.long_run.max(0.1) / (2.0 * null.revolutions.max(2) as f64)).sqrt();
+    let unit = Normal::new(0.0, 1.0).expect("unit normal");
+    let draw_set = |with_scale: bool, seed: u64| -> Vec<f64> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut out: Vec<f64> = (0..400)
+            .map(|_| {
+                let scale = if with_scale {
+                    1.0 + rel_sigma * unit.sample(&mut rng)
+                } else {
+                    1.0
+                };
+                let mut r = 0.0;
+                for _ in 0..lags {
+                    let b = sb * unit.sample(&mut rng);
+                    for (&d, h) in SHIFTS.iter().zip(design.thresholds) {
+                        if h.is_finite() {
+                            r += null.lag_rate(d, h, b, scale);
+                        }
+                    }
+                }
+                r
+            })
+            .collect();
+        out.sort_by(f64::total_cmp);
+        out
+    };
+    let q = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    let all = draw_set(true, 0x6e75_6c6c);
+    let bias_only = draw_set(false, 0x6269_6173);
+    let (low, high) = (q(&all, 0.05), q(&all, 0.95));
+    let width = |lo: f64, hi: f64| (hi.max(1e-300) / lo.max(1e-300)).ln();
+    let w_all = width(low, high);
+    let share = if w_all > 0.0 {
+        (width(q(&bias_only, 0.05), q(&bias_only, 0.95)) / w_all).min(1.0)
+    } else {
+        0.0
+    };
+    (
+        Interval {
+            estimate,
+            low: low.min(estimate),
+            high: high.max(estimate),
+        },
+        share,
+    )
+}
+
+/// The expected value of the largest of `m` independent standard normals (numerical
+/// integration of 1 − Φ(x)^m, which is exact to 1e-6 here).
+pub fn expected_max_of_normals(m: f64) -> f64 {
+    // E[max] = ∫_0^∞ (1 − F(x)) dx − ∫_{−∞}^0 F(x) dx with F = Φ^m.
+    let step = 0.002;
+    let mut e = 0.0;
+    let mut x = -10.0;
+    while x < 12.0 {
+        let mid = x + 0.5 * step;
+        let f = normal_cdf(mid).powf(m);
+        e += if mid >= 0.0 { 1.0 - f } else { -f } * step;
+        x += step;
+    }
+    e
+}
+
+/// The effective number of independent standard normals whose maximum has mean `mean_max`
+/// (bisection on a log scale over 1..10⁶).
+pub fn effective_count(mean_max: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0_f64, 6.0 * std::f64::consts::LN_10);
+    if mean_max <= expected_max_of_normals(1.0) {
+        return 1.0;
+    }
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if expected_max_of_normals(mid.exp()) < mean_max {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (0.5 * (lo + hi)).exp()
+}
+
+#[cfg(test)]
+#[path = "sequential_tests.rs"]
+mod tests;
