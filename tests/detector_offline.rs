@@ -366,7 +366,10 @@ fn healthy_judged_by_the_sequential_decision_at_the_configured_rate() {
     let r = st.false_alarm_rate.expect("a sequential decision");
     assert_eq!(r.false_alarms_per_year, 1.0);
     let i = r.implied_false_alarms_per_year;
-    assert!((i.estimate - 1.0).abs() < 1e-6 && i.low < 1.0 && 1.0 < i.high, "{i:?}");
+    assert!(
+        (i.estimate - 1.0).abs() < 1e-6 && i.low < 1.0 && 1.0 < i.high,
+        "{i:?}"
+    );
     assert!(st.indicators.sequential.is_finite() && st.indicators.sequential < 1.0);
     let used: Vec<f64> = r.thresholds_nats.iter().flatten().copied().collect();
     assert!(used.len() >= 2, "{r:?}");
@@ -376,7 +379,10 @@ fn healthy_judged_by_the_sequential_decision_at_the_configured_rate() {
     for (a, b) in r.thresholds_nats.iter().zip(&lower.thresholds_nats) {
         if let (Some(a), Some(b)) = (a, b) {
             let rise = b - a;
-            assert!(1000f64.ln() <= rise && rise < 2.0 * 1000f64.ln(), "{a} -> {b}");
+            assert!(
+                1000f64.ln() <= rise && rise < 2.0 * 1000f64.ln(),
+                "{a} -> {b}"
+            );
         }
     }
 }

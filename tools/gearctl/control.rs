@@ -242,6 +242,13 @@ pub fn status(a: StatusArgs) -> Result<()> {
     if let Some(c) = det.as_ref().and_then(|d| d.baseline_check.as_ref()) {
         println!("detector: baseline check: {c}");
     }
+    if let Some(r) = det.as_ref().and_then(|d| d.monitor.false_alarm_rate) {
+        let i = r.implied_false_alarms_per_year;
+        println!(
+            "detector: set for {} false alarms per year; its thresholds imply {:.2} (90 %: {:.2}..{:.1}); evidence {:.2} of its threshold",
+            r.false_alarms_per_year, i.estimate, i.low, i.high, d_evidence(&det)
+        );
+    }
     if let Some(d) = &det
         && let Some(e) = &d.alarm_log_error
     {
@@ -251,4 +258,9 @@ pub fn status(a: StatusArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The detector's current evidence ratio (NaN when it reports none).
+fn d_evidence(det: &Option<gearwatch::ipc::detector::DetectorStatus>) -> f64 {
+    det.as_ref().map_or(f64::NAN, |d| d.monitor.indicators.sequential)
 }

@@ -239,6 +239,7 @@ fn demo(a: DemoArgs) -> Result<()> {
                 t: (d.monitor.frames_processed * FRAME) as f64 / fs,
                 state: d.monitor.state,
                 z: [i.z_fast, i.z_slow, i.z_matched_fast, i.z_matched_slow],
+                evidence: i.sequential,
                 estimated_mm: i.estimated_depth_mm,
                 range_mm: i.depth_range_mm,
             });

@@ -78,8 +78,19 @@ fn compare(results: &[CellResult], a: Method, b: Method) {
 
 fn print_one(results: &[&CellResult], s: &Summary) {
     println!(
-        "{:<22} {:>7} {:>9} {:>8} {:>13} {:>6} {:>8} {:>7} {:>6}",
-        "cell", "depth", "delay rev", "est mm", "range mm", "holds", "DANGER", "f.a./h", "h"
+        "{:<22} {:>7} {:>9} {:>7} {:>7} {:>8} {:>13} {:>6} {:>8} {:>7} {:>6} {:>13}",
+        "cell",
+        "depth",
+        "delay rev",
+        "bound",
+        "d/bound",
+        "est mm",
+        "range mm",
+        "holds",
+        "DANGER",
+        "f.a./h",
+        "h",
+        "implied f.a./y"
     );
     for &r in results {
         let Some(e) = &r.evaluation else {
@@ -93,10 +104,12 @@ fn print_one(results: &[&CellResult], s: &Summary) {
         for (i, c) in e.cases.iter().enumerate() {
             let first = i == 0;
             println!(
-                "{:<22} {:>7.2} {:>9} {:>8} {:>13} {:>6} {:>8} {:>7} {:>6}",
+                "{:<22} {:>7.2} {:>9} {:>7} {:>7} {:>8} {:>13} {:>6} {:>8} {:>7} {:>6} {:>13}",
                 if first { r.name.as_str() } else { "" },
                 c.depth_mm,
                 opt(c.delay_revolutions, |v| format!("{v:.1}")),
+                opt(c.bound_revolutions, |v| format!("{v:.1}")),
+                opt(c.delay_over_bound, |v| format!("{v:.2}")),
                 opt(c.estimated_depth_mm, |v| format!("{v:.2}")),
                 c.depth_range_mm
                     .map_or("-".into(), |r| format!("{:.2}..{:.2}", r[0], r[1])),
@@ -112,6 +125,10 @@ fn print_one(results: &[&CellResult], s: &Summary) {
                     format!("{:.2}", e.healthy_hours)
                 } else {
                     String::new()
+                },
+                match (first, e.implied_false_alarms_per_year) {
+                    (true, Some(i)) => format!("{:.2} ({:.2}-{:.1})", i.estimate, i.low, i.high),
+                    _ => String::new(),
                 },
             );
         }
@@ -155,6 +172,35 @@ fn print_one(results: &[&CellResult], s: &Summary) {
         opt(s.setpoint_factor_for_one_per_year_max, |v| format!(
             "{v:.2}"
         ))
+    );
+    if let Some(f) = s.false_alarms_per_year {
+        println!(
+            "sequential decision set for {f} false alarms per year: the cells' thresholds imply at most {} per year (90 % upper end at most {})",
+            opt(s.implied_false_alarms_per_year_max, |v| format!("{v:.2}")),
+            opt(s.implied_false_alarms_per_year_high_max, |v| format!(
+                "{v:.2}"
+            ))
+        );
+    }
+    for p in &s.probe_checks {
+        println!(
+            "null check at ARL {:.0e} revolutions: {} crossings in {} healthy revolutions, predicted {:.1} (90 %: {}..{}){}",
+            p.arl_revolutions,
+            p.measured_alarms,
+            p.revolutions,
+            p.predicted_alarms,
+            p.predicted_low,
+            p.predicted_high,
+            if p.within { "" } else { " OUTSIDE" }
+        );
+    }
+    let b = &s.delay_over_bound;
+    println!(
+        "delay over Lorden's bound: {} cases, median {}, largest {}, {} within 1.5",
+        b.cases,
+        opt(b.median_delay_over_bound, |v| format!("{v:.2}")),
+        opt(b.max_delay_over_bound, |v| format!("{v:.2}")),
+        b.within_1_5
     );
     if let Some(x) = &s.cross_load {
         println!();

@@ -391,6 +391,19 @@ mod tests {
         assert_eq!(state(&l), Some(State::Alert));
     }
 
+    /// ALERT and DANGER keep their own persistence: a sequential statistic raises ALERT
+    /// on one revolution ([1, 1]) while DANGER still needs 3 of the last 5.
+    #[test]
+    fn alert_and_danger_have_their_own_persistence() {
+        let mut l = AlarmLatch::default();
+        let rules = [[1, 1], [3, 5]];
+        assert!(l.judge(DANGER, rules, 3, alert_cause));
+        assert_eq!(state(&l), Some(State::Alert));
+        assert!(!l.judge(DANGER, rules, 3, alert_cause));
+        assert!(l.judge(DANGER, rules, 3, alert_cause));
+        assert_eq!(state(&l), Some(State::Danger));
+    }
+
     /// A latched alarm stays through quiet revolutions until acknowledged, and an
     /// acknowledgement before the condition clears releases it only once it has.
     #[test]

@@ -248,6 +248,15 @@ pub struct Summary {
     /// A crack present while learning, over the cells that checked it: the fitted null
     /// of the healthy comparisons, and the cracked comparisons' outcomes.
     pub cross_load: Option<CrossLoadSummary>,
+    /// False alarms per machine-year as configured, and the largest rate (estimate, and
+    /// the upper end of its 90 % interval) the cells' sequential thresholds imply.
+    pub false_alarms_per_year: Option<f64>,
+    pub implied_false_alarms_per_year_max: Option<f64>,
+    pub implied_false_alarms_per_year_high_max: Option<f64>,
+    /// The null model checked at lower thresholds, pooled over the cells' healthy runs.
+    pub probe_checks: Vec<super::sequential::ProbeCheck>,
+    /// Measured delay over Lorden's bound, over the detected cases.
+    pub delay_over_bound: super::sequential::BoundSummary,
 }
 
 /// The grid's cross-load checks (cells with `cross_load_factor`).
@@ -459,6 +468,19 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
             r.gev_setpoint_factor_for_one_per_year
         }),
         cross_load: summarize_cross_load(&evs),
+        false_alarms_per_year: evs.first().map(|e| e.false_alarms_per_year),
+        implied_false_alarms_per_year_max: largest(&evs, |e| {
+            e.implied_false_alarms_per_year.map(|i| i.estimate)
+        }),
+        implied_false_alarms_per_year_high_max: largest(&evs, |e| {
+            e.implied_false_alarms_per_year.map(|i| i.high)
+        }),
+        probe_checks: super::sequential::pool_probes(
+            &evs.iter().map(|e| &e.probe_checks[..]).collect::<Vec<_>>(),
+        ),
+        delay_over_bound: super::sequential::bound_summary(
+            cases.iter().filter_map(|c| c.delay_over_bound).collect(),
+        ),
     }
 }
 

@@ -29,6 +29,9 @@ pub struct ProbeCheck {
     pub predicted_alarms: f64,
     pub predicted_low: u64,
     pub predicted_high: u64,
+    /// The model's own 90 % interval of the expected count, before the Poisson scatter.
+    pub expected_low: f64,
+    pub expected_high: f64,
     pub measured_alarms: u64,
     /// measured within [low, high].
     pub within: bool,
@@ -55,11 +58,64 @@ pub fn check_probes(b: &Baseline, counts: &[ProbeCount]) -> Vec<ProbeCheck> {
                 predicted_alarms: n * i.estimate,
                 predicted_low: low,
                 predicted_high: high,
+                expected_low: n * i.low,
+                expected_high: n * i.high,
                 measured_alarms: c.alarms,
                 within: low <= c.alarms && c.alarms <= high,
             }
         })
         .collect()
+}
+
+/// The probes of several healthy runs (a matrix's cells) pooled per run length: counts
+/// and expectations add; the interval is the Poisson one around the pooled model ends.
+pub fn pool_probes(per_run: &[&[ProbeCheck]]) -> Vec<ProbeCheck> {
+    let mut out: Vec<ProbeCheck> = Vec::new();
+    for checks in per_run {
+        for c in *checks {
+            match out
+                .iter_mut()
+                .find(|p| p.arl_revolutions == c.arl_revolutions)
+            {
+                Some(p) => {
+                    p.revolutions += c.revolutions;
+                    p.predicted_alarms += c.predicted_alarms;
+                    p.expected_low += c.expected_low;
+                    p.expected_high += c.expected_high;
+                    p.measured_alarms += c.measured_alarms;
+                }
+                None => out.push(*c),
+            }
+        }
+    }
+    for p in &mut out {
+        p.predicted_low = poisson_quantile(p.expected_low, 0.05);
+        p.predicted_high = poisson_quantile(p.expected_high, 0.95);
+        p.within = p.predicted_low <= p.measured_alarms && p.measured_alarms <= p.predicted_high;
+    }
+    out
+}
+
+/// Measured delay over Lorden's bound across cases: how many had both, the median and
+/// the largest ratio, and how many were within 1.5.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct BoundSummary {
+    pub cases: usize,
+    pub median_delay_over_bound: Option<f64>,
+    pub max_delay_over_bound: Option<f64>,
+    pub within_1_5: usize,
+}
+
+/// The bound summary of `ratios` (delay / bound per detected case).
+pub fn bound_summary(mut ratios: Vec<f64>) -> BoundSummary {
+    ratios.retain(|r| r.is_finite());
+    ratios.sort_by(f64::total_cmp);
+    BoundSummary {
+        cases: ratios.len(),
+        median_delay_over_bound: ratios.get(ratios.len() / 2).copied(),
+        max_delay_over_bound: ratios.last().copied(),
+        within_1_5: ratios.iter().filter(|r| **r <= 1.5).count(),
+    }
 }
 
 /// The smallest k with P(N ≤ k) ≥ p for N ~ Poisson(λ): by summation up to λ = 200,

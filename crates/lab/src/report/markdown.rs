@@ -290,15 +290,17 @@ fn detection_section(s: &mut String, c: &Contents) {
     );
     let _ = writeln!(
         s,
-        "| depth (mm) | detected | delay (revolutions) | estimated depth (mm) | range (mm) | range holds the truth | DANGER after (revolutions) |\n|---:|---|---:|---:|---|---|---:|"
+        "| depth (mm) | detected | delay (revolutions) | Lorden's bound (revolutions) | delay / bound | estimated depth (mm) | range (mm) | range holds the truth | DANGER after (revolutions) |\n|---:|---|---:|---:|---:|---:|---|---|---:|"
     );
     for k in &ev.cases {
         let _ = writeln!(
             s,
-            "| {:.2} | {} | {} | {} | {} | {} | {} |",
+            "| {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
             k.depth_mm,
             if k.detected { "yes" } else { "no" },
             opt(k.delay_revolutions, |v| format!("{v:.1}")),
+            opt(k.bound_revolutions, |v| format!("{v:.1}")),
+            opt(k.delay_over_bound, |v| format!("{v:.2}")),
             opt(k.estimated_depth_mm, |v| format!("{v:.2}")),
             k.depth_range_mm
                 .map_or("-".into(), |r| format!("{:.2} .. {:.2}", r[0], r[1])),
@@ -320,6 +322,26 @@ fn detection_section(s: &mut String, c: &Contents) {
         ev.false_alarms_in_cases_before_onset,
         ev.speed_load_change_false_alarms
     );
+    if let Some(r) = &ev.sequential {
+        let i = r.implied_false_alarms_per_year;
+        let _ = writeln!(
+            s,
+            "The decision is set for {} false alarm(s) per machine-year; its thresholds imply {:.2} per year (90 % interval {:.2} to {:.1}) for this baseline. The bound is Lorden's, ln(ARL)/KL for the crack's measured shift per revolution, on the mean delay.\n",
+            r.false_alarms_per_year, i.estimate, i.low, i.high
+        );
+    }
+    for p in &ev.probe_checks {
+        let _ = writeln!(
+            s,
+            "- Null model checked at a threshold for a run length of {:.0e} revolutions: {} crossings in {} healthy revolutions, predicted {:.1} (90 %: {} to {}).",
+            p.arl_revolutions,
+            p.measured_alarms,
+            p.revolutions,
+            p.predicted_alarms,
+            p.predicted_low,
+            p.predicted_high
+        );
+    }
 }
 
 fn differences(s: &mut String, c: &Contents) {

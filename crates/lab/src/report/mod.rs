@@ -112,7 +112,7 @@ pub fn generate(
         &tl,
         "detector_timeline",
         "Detector timeline: healthy running, then crack growth 0.64 to 3.85 mm",
-        "The detector's decision statistics per revolution against their setpoints (a), its state (b), and its depth estimate with the range against the true depth (c), offline on the default plant with 20 dB noise; the crack grows on the driven gear at ν = 45°, ψ = 35°.",
+        "The detector's sequential evidence per revolution against its threshold (a; set for one false alarm per machine-year), its state (b), and its depth estimate with the range against the true depth (c), offline on the default plant with 20 dB noise; the crack grows on the driven gear at ν = 45°, ψ = 35°.",
     )?);
     next("detection quality (gearctl evaluate)");
     let evaluation = evaluate(cfg, &effort.evaluate, &mut |_| {})?;

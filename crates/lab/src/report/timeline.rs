@@ -1,6 +1,7 @@
-//! The detector's timeline: per revolution, the four decision statistics in σ against
-//! their setpoints, the state as a band (OK, ALERT, DANGER, NOT_OK), and the estimated
-//! depth with its range against the true depth. Built from an offline run (the report)
+//! The detector's timeline: per revolution, the sequential decision's evidence against
+//! its threshold (or, for a judge without one, the four fixed-average statistics in σ
+//! against their setpoints), the state as a band (OK, ALERT, DANGER, NOT_OK), and the
+//! estimated depth with its range against the true depth. Built from an offline run (the report)
 //! or from a live run's trend log and baseline file (`gearctl demo`).
 
 use super::error::ReportError;
@@ -8,6 +9,7 @@ use super::plot::{Figure, Line, PALETTE, Panel, Span};
 use gearwatch_config::Config;
 use gearwatch_detect::baseline::Baseline;
 use gearwatch_detect::offline::{self, FRAME, Run};
+use gearwatch_detect::sequential::CLEAR_FRACTION;
 use gearwatch_detect::{DetectorConfig, Event, State, Trend};
 use gearwatch_model::gear::CrackSpec;
 
@@ -19,6 +21,8 @@ pub struct Point {
     pub state: State,
     /// z of peak power fast, slow, matched filter fast, slow (σ).
     pub z: [f64; 4],
+    /// The sequential decision's evidence ratio (ALERT at 1; NaN without one).
+    pub evidence: f64,
     pub estimated_mm: Option<f64>,
     pub range_mm: Option<[f64; 2]>,
 }
@@ -63,6 +67,7 @@ pub fn point(t: &Trend, fs: f64, frame: u64) -> Point {
         t: ((t.sequence + 1) * frame) as f64 / fs,
         state: t.state,
         z: [i.z_fast, i.z_slow, i.z_matched_fast, i.z_matched_slow],
+        evidence: i.sequential,
         estimated_mm: i.estimated_depth_mm,
         range_mm: i.depth_range_mm,
     }
@@ -141,7 +146,28 @@ pub fn figure(
     }
     let colours = [PALETTE[1], PALETTE[5], PALETTE[2], PALETTE[6]];
     let mut z_lines = Vec::new();
-    for k in 0..4 {
+    let sequential = tl.points.iter().any(|p| p.evidence.is_finite());
+    if sequential {
+        let xy = tl
+            .points
+            .iter()
+            .filter(|p| p.state != State::NotOk && p.evidence.is_finite())
+            .map(|p| (p.t, p.evidence))
+            .collect();
+        z_lines.push(Line::new(
+            "evidence / threshold (CUSUM of the matched output, largest over lags and shifts)",
+            colours[2],
+            xy,
+        ));
+        for (at, label) in [(1.0, "ALERT threshold"), (CLEAR_FRACTION, "clear level")] {
+            z_lines.push(
+                Line::new(label, PALETTE[4], vec![(0.0, at), (tl.end_s, at)])
+                    .dashed()
+                    .thin(),
+            );
+        }
+    }
+    for k in (0..4).filter(|_| !sequential) {
         let xy = tl
             .points
             .iter()
@@ -240,11 +266,18 @@ pub fn figure(
         height: 900,
         panels: vec![
             Panel {
-                title: Some(
-                    "(a) decision statistics per revolution against their setpoints".into(),
-                ),
+                title: Some(if sequential {
+                    "(a) the sequential decision's evidence per revolution against its threshold"
+                        .into()
+                } else {
+                    "(a) decision statistics per revolution against their setpoints".into()
+                }),
                 x_label: "simulated time (s)".into(),
-                y_label: "distance from the baseline (σ, log scale)".into(),
+                y_label: if sequential {
+                    "evidence / threshold (log scale)".into()
+                } else {
+                    "distance from the baseline (σ, log scale)".into()
+                },
                 x_range: x,
                 lines: z_lines,
                 y_symlog: true,
