@@ -246,7 +246,11 @@ pub fn status(a: StatusArgs) -> Result<()> {
         let i = r.implied_false_alarms_per_year;
         println!(
             "detector: set for {} false alarms per year; its thresholds imply {:.2} (90 %: {:.2}..{:.1}); evidence {:.2} of its threshold",
-            r.false_alarms_per_year, i.estimate, i.low, i.high, d_evidence(&det)
+            r.false_alarms_per_year,
+            i.estimate,
+            i.low,
+            i.high,
+            d_evidence(&det)
         );
     }
     if let Some(d) = &det
@@ -262,5 +266,6 @@ pub fn status(a: StatusArgs) -> Result<()> {
 
 /// The detector's current evidence ratio (NaN when it reports none).
 fn d_evidence(det: &Option<gearwatch::ipc::detector::DetectorStatus>) -> f64 {
-    det.as_ref().map_or(f64::NAN, |d| d.monitor.indicators.sequential)
+    det.as_ref()
+        .map_or(f64::NAN, |d| d.monitor.indicators.sequential)
 }

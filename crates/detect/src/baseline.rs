@@ -153,6 +153,12 @@ pub struct Baseline {
     /// judged by the fixed averages' σ setpoints instead).
     #[serde(default)]
     pub null: Option<NullModel>,
+    /// Per lag, the σ the sequential statistic divides that lag's matched output by
+    /// (empty: the null model's pooled σ at every lag). The null is not the same at
+    /// every lag where the plant's own residual, phase-locked to the teeth, outweighs
+    /// the noise (low noise, large plant deviations).
+    #[serde(default)]
+    pub null_lag_sigma: Vec<f64>,
 }
 
 /// Collects the template revolutions, then the statistics revolutions.
@@ -290,7 +296,11 @@ impl Learner {
             })
             .collect();
         let mut whitened = matched.whitened(&weights);
-        let null = estimate_null(&centred, filter, &mut whitened, n_total, h);
+        let (null, null_lag_sigma) =
+            match estimate_null(&centred, filter, &mut whitened, n_total, h) {
+                Some((n, l)) => (Some(n), l),
+                None => (None, Vec::new()),
+            };
         let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
         let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 4] {
             bootstrap_average(&centred, block, k, rng, &mut avg);
@@ -329,6 +339,7 @@ impl Learner {
             residual_kurtosis: MeanSd::of(&self.per_rev[3]),
             classic_variance: MeanSd::of(&self.classic_var).mean,
             null,
+            null_lag_sigma,
         }
     }
 }
@@ -346,7 +357,7 @@ fn estimate_null(
     whitened: &mut MatchedFilter,
     n_total: f64,
     hunting: usize,
-) -> Option<NullModel> {
+) -> Option<(NullModel, Vec<f64>)> {
     const MAX_LAG: usize = 16;
     if centred.len() < 2 * MAX_LAG {
         return None;
@@ -366,7 +377,29 @@ fn estimate_null(
     if var.is_nan() || var <= 0.0 {
         return None;
     }
-    let sigma = var.sqrt();
+    // Each lag's variance, shrunk towards the pooled one by how much more the lags
+    // differ than estimation from t revolutions alone would make them (variance 2/t of
+    // the ratio): homogeneous lags keep the pooled σ and its smaller error.
+    let per: Vec<f64> = (0..lags)
+        .map(|j| corr.iter().map(|r| r[j] * r[j]).sum::<f64>() / t as f64)
+        .collect();
+    let spread = per.iter().map(|v| (v / var - 1.0).powi(2)).sum::<f64>() / lags as f64;
+    let noise = 2.0 / t as f64;
+    let w = if spread > noise {
+        1.0 - noise / spread
+    } else {
+        0.0
+    };
+    let lag_sigma: Vec<f64> = per
+        .iter()
+        .map(|v| (w * v + (1.0 - w) * var).sqrt())
+        .collect();
+    let mut corr = corr;
+    for r in &mut corr {
+        for (v, s) in r.iter_mut().zip(&lag_sigma) {
+            *v /= s;
+        }
+    }
     let mut long_run = 1.0;
     for k in 1..=MAX_LAG {
         let cov = (0..t - k)
@@ -379,15 +412,16 @@ fn estimate_null(
             })
             .sum::<f64>()
             / ((t - k) * lags) as f64;
-        long_run += 2.0 * (1.0 - k as f64 / (MAX_LAG + 1) as f64) * cov / var;
+        long_run += 2.0 * (1.0 - k as f64 / (MAX_LAG + 1) as f64) * cov;
     }
+    let long_run = long_run.max(1.0);
     let mean_max = corr
         .iter()
-        .map(|r| r.iter().copied().fold(f64::MIN, f64::max) / sigma)
+        .map(|r| r.iter().copied().fold(f64::MIN, f64::max))
         .sum::<f64>()
         / t as f64;
-    Some(NullModel {
-        sigma,
+    let null = NullModel {
+        sigma: var.sqrt(),
         // Residuals of a template fitted on the same revolutions are slightly
         // anti-correlated (within a slot, and through the fit's noise); a live stream's
         // are not, so a factor below 1 would understate its variance: floored at 1.
@@ -396,7 +430,9 @@ fn estimate_null(
         slot_var: 3.0 * hunting as f64 / n_total.max(1.0),
         lags: effective_count(mean_max).min(lags as f64),
         revolutions: t,
-    })
+        scale_sd: w * (long_run / (2.0 * t as f64)).sqrt(),
+    };
+    Some((null, lag_sigma))
 }
 
 /// Mean of `k` revolutions drawn from `centred` in contiguous blocks of `block` (the

@@ -214,6 +214,7 @@ mod tests {
             residual_kurtosis: m,
             classic_variance: mark,
             null: None,
+            null_lag_sigma: Vec::new(),
         }
     }
 

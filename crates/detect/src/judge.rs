@@ -150,6 +150,10 @@ impl Average {
     pub(super) fn full(&self) -> bool {
         self.ring.len() == self.k
     }
+    /// Revolutions in the average now.
+    pub(super) fn len(&self) -> usize {
+        self.ring.len()
+    }
     pub(super) fn mean(&self, out: &mut Vec<f64>) {
         out.clear();
         let n = self.ring.len().max(1) as f64;

@@ -36,8 +36,8 @@ const SEQUENTIAL_STATISTICS: [&str; 1] = ["sequential evidence / threshold"];
 /// imply.
 struct Decision {
     seq: Sequential,
-    /// Per-revolution null σ of the matched output (z = correlation / σ).
-    sigma: f64,
+    /// Per lag, 1 / the null σ of the matched output (z = correlation / σ).
+    inv_sigma: Vec<f64>,
     /// The configured rate the thresholds were solved for (per year).
     per_year: f64,
     /// The rate they imply (per year) with its 90 % interval, and the share of that
@@ -70,7 +70,11 @@ fn decision_for(
     let year = |v: f64| v * per_year_revs;
     Some(Decision {
         seq,
-        sigma: null.sigma,
+        inv_sigma: if b.null_lag_sigma.len() == b.bins {
+            b.null_lag_sigma.iter().map(|s| 1.0 / s).collect()
+        } else {
+            vec![1.0 / null.sigma; b.bins]
+        },
         per_year: c.false_alarms_per_year,
         implied: (
             Interval {
@@ -319,21 +323,25 @@ impl ModelJudge {
         d.extend(r.iter().zip(pred.iter()).map(|(a, b)| a - b));
         let d = &*d;
         // The sequential statistic: this revolution's whitened matched output at every
-        // lag, in null σ, into the CUSUM bank (every revolution once a decision exists,
-        // also while the averages refill after a gap). The configured rate is re-read:
-        // a changed one (SIGHUP) gives new thresholds.
+        // lag, in null σ, into the CUSUM bank, once a decision exists and from the
+        // revolution the judgement resumes at (the fast average full again after a gap
+        // or a restart: a restarted plant's start-up transient stays out of the
+        // evidence, as it stays out of the averages' verdicts). The configured rate is
+        // re-read: a changed one (SIGHUP) gives new thresholds.
         if let Some(dec) = p.decision.as_ref()
             && dec.per_year != c.false_alarms_per_year
             && let Some(b) = p.baseline.as_ref()
         {
             p.decision = decision_for(b, &p.reference, c, &p.probe_arls);
         }
+        let resumed = p.fast.full() || p.fast.len() + 1 >= c.fast_average_revolutions;
         let evidence = match (p.decision.as_mut(), p.whitened.as_mut()) {
-            (Some(dec), Some(w)) => {
+            (Some(dec), Some(w)) if resumed => {
                 p.rev_filter.spectrum_only(d);
                 w.correlate_spectrum(p.rev_filter.spectrum(), corr);
-                let inv = 1.0 / dec.sigma;
-                corr.iter_mut().for_each(|v| *v *= inv);
+                for (v, k) in corr.iter_mut().zip(&dec.inv_sigma) {
+                    *v *= k;
+                }
                 Some(dec.seq.update(corr))
             }
             _ => None,

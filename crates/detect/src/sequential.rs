@@ -62,6 +62,11 @@ pub struct NullModel {
     pub lags: f64,
     /// Revolutions the null was estimated from.
     pub revolutions: usize,
+    /// Relative error of each lag's own σ (the baseline's `null_lag_sigma`, shrunk
+    /// towards the pooled σ as far as the lags' spread allows): a lag whose σ came out
+    /// low alarms more often, so the rate is averaged over it too. 0: one pooled σ.
+    #[serde(default)]
+    pub scale_sd: f64,
 }
 
 /// Thresholds of the bank (nats of log-likelihood ratio), one per shift in [`SHIFTS`].
@@ -152,18 +157,36 @@ impl NullModel {
     /// bias's distribution (a normal of variance `bias_var`, by quadrature).
     pub fn rate(&self, delta: f64, h: f64) -> f64 {
         let sb = self.bias_var.max(0.0).sqrt();
-        if sb == 0.0 {
-            return self.lags * self.lag_rate(delta, h, 0.0, 1.0);
-        }
-        // Midpoint rule over ±8 σ of the bias: the rate is convex in b, so the upper
-        // tail matters; 320 points resolve it far better than the estimate's own error.
-        const N: usize = 320;
-        let step = 16.0 / N as f64;
+        // Midpoint rules over ±8 σ of the bias and ±4 σ of a lag's scale error: the
+        // rate is convex in both, so the upper tails matter; the grids resolve them far
+        // better than the estimates' own errors.
+        let grid = |n: usize, half: f64| {
+            let step = 2.0 * half / n as f64;
+            (0..n).map(move |i| {
+                let u = -half + (i as f64 + 0.5) * step;
+                (
+                    u,
+                    (-0.5 * u * u).exp() * step / (2.0 * std::f64::consts::PI).sqrt(),
+                )
+            })
+        };
+        let biases: Vec<(f64, f64)> = if sb > 0.0 {
+            grid(160, 8.0).map(|(u, w)| (u * sb, w)).collect()
+        } else {
+            vec![(0.0, 1.0)]
+        };
+        let scales: Vec<(f64, f64)> = if self.scale_sd > 0.0 {
+            grid(16, 4.0)
+                .map(|(u, w)| ((1.0 + u * self.scale_sd).max(0.5), w))
+                .collect()
+        } else {
+            vec![(1.0, 1.0)]
+        };
         let mut sum = 0.0;
-        for i in 0..N {
-            let u = -8.0 + (i as f64 + 0.5) * step;
-            let w = (-0.5 * u * u).exp() * step / (2.0 * std::f64::consts::PI).sqrt();
-            sum += w * self.lag_rate(delta, h, u * sb, 1.0);
+        for &(b, wb) in &biases {
+            for &(k, wk) in &scales {
+                sum += wb * wk * self.lag_rate(delta, h, b, k);
+            }
         }
         self.lags * sum
     }
@@ -224,9 +247,9 @@ pub fn revolutions_per_year(driving_rpm: f64, teeth: [u32; 2]) -> f64 {
 
 /// The false-alarm rate per revolution that `design` implies under `null`: the
 /// expectation, and a 90 % interval over what one baseline's finite learning leaves
-/// uncertain: the template bias at each of the effective lags (one draw per lag), and
-/// the per-revolution σ estimated from `null.revolutions` revolutions (relative error
-/// √(long_run / 2n)). Seeded: the same inputs give the same interval. Also returns the
+/// uncertain: the template bias at each of the effective lags (one draw per lag), each
+/// lag's own σ (relative error `scale_sd`, one draw per lag), and the pooled σ estimated
+/// from `null.revolutions` revolutions (relative error √(long_run / 2n)). Seeded: the same inputs give the same interval. Also returns the
 /// share of the interval's width (in log rate) that the template bias alone gives.
 pub fn implied_rate(null: &NullModel, design: &Design) -> (Interval, f64) {
     let estimate = SHIFTS
@@ -251,9 +274,14 @@ pub fn implied_rate(null: &NullModel, design: &Design) -> (Interval, f64) {
                 let mut r = 0.0;
                 for _ in 0..lags {
                     let b = sb * unit.sample(&mut rng);
+                    let k = if with_scale {
+                        (scale * (1.0 + null.scale_sd * unit.sample(&mut rng))).max(0.5)
+                    } else {
+                        1.0
+                    };
                     for (&d, h) in SHIFTS.iter().zip(design.thresholds) {
                         if h.is_finite() {
-                            r += null.lag_rate(d, h, b, scale);
+                            r += null.lag_rate(d, h, b, k);
                         }
                     }
                 }

@@ -82,6 +82,7 @@ fn thresholds_solve_back_to_their_rate() {
         slot_var: 0.044,
         lags: 150.0,
         revolutions: 600,
+        scale_sd: 0.01,
     };
     let d = Design::for_rate(&null, 1e-9);
     let used = d.thresholds.iter().filter(|h| h.is_finite()).count();
@@ -127,6 +128,7 @@ fn independent_lags_divide_the_run_length() {
         slot_var: 0.0,
         lags: 10.0,
         revolutions: 1_000_000,
+        scale_sd: 0.0,
     };
     let design = Design::for_arl(&null, 15_000.0);
     let mut bank = Bank::new(10, design);
@@ -169,6 +171,7 @@ fn split_half_shift_is_unbiased() {
         slot_var: 0.0,
         lags: 64.0,
         revolutions: 1000,
+        scale_sd: 0.0,
     };
     let mut s = Sequential::new(64, Design::for_rate(&null, 1e-6));
     let mut rng = ChaCha8Rng::seed_from_u64(6);
