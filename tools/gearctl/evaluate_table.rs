@@ -183,16 +183,7 @@ fn print_one(results: &[&CellResult], s: &Summary) {
         );
     }
     for p in &s.probe_checks {
-        println!(
-            "null check at ARL {:.0e} revolutions: {} crossings in {} healthy revolutions, predicted {:.1} (90 %: {}..{}){}",
-            p.arl_revolutions,
-            p.measured_alarms,
-            p.revolutions,
-            p.predicted_alarms,
-            p.predicted_low,
-            p.predicted_high,
-            if p.within { "" } else { " OUTSIDE" }
-        );
+        println!("{}", p.summary());
     }
     let b = &s.delay_over_bound;
     println!(

@@ -233,8 +233,8 @@ impl Design {
         }
     }
 
-    /// The same thresholds, each lowered by the same factor of its run length: a probe
-    /// design whose alarms are frequent enough to count (`arl` revolutions expected).
+    /// Thresholds for a run length of `arl` revolutions to a false alarm: a probe
+    /// design whose alarms are frequent enough to count.
     pub fn for_arl(null: &NullModel, arl: f64) -> Self {
         Self::for_rate(null, 1.0 / arl)
     }

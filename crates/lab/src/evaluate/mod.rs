@@ -245,15 +245,7 @@ pub fn evaluate(
         if let Some(b) = baseline {
             probe_checks = sequential::check_probes(b, &o.probes);
             for p in &probe_checks {
-                log(format!(
-                    "null check at ARL {:.0e} revolutions: {} crossings in {} revolutions, predicted {:.1} (90 %: {}..{})",
-                    p.arl_revolutions,
-                    p.measured_alarms,
-                    p.revolutions,
-                    p.predicted_alarms,
-                    p.predicted_low,
-                    p.predicted_high
-                ));
+                log(p.summary());
             }
         }
         healthy_peak_z = take(o.peak_z_before);

@@ -37,6 +37,22 @@ pub struct ProbeCheck {
     pub within: bool,
 }
 
+impl ProbeCheck {
+    /// One line for people: the threshold's run length, the count, the prediction.
+    pub fn summary(&self) -> String {
+        format!(
+            "null check at a run length of {:.0e} revolutions: {} crossings in {} healthy revolutions, predicted {:.1} (90 %: {} to {}){}",
+            self.arl_revolutions,
+            self.measured_alarms,
+            self.revolutions,
+            self.predicted_alarms,
+            self.predicted_low,
+            self.predicted_high,
+            if self.within { "" } else { ", outside" }
+        )
+    }
+}
+
 /// The probes' checks for the baseline `b` the healthy run judged with.
 pub fn check_probes(b: &Baseline, counts: &[ProbeCount]) -> Vec<ProbeCheck> {
     let Some(null) = b.null else {

@@ -331,16 +331,7 @@ fn detection_section(s: &mut String, c: &Contents) {
         );
     }
     for p in &ev.probe_checks {
-        let _ = writeln!(
-            s,
-            "- Null model checked at a threshold for a run length of {:.0e} revolutions: {} crossings in {} healthy revolutions, predicted {:.1} (90 %: {} to {}).",
-            p.arl_revolutions,
-            p.measured_alarms,
-            p.revolutions,
-            p.predicted_alarms,
-            p.predicted_low,
-            p.predicted_high
-        );
+        let _ = writeln!(s, "- {}.", p.summary());
     }
 }
 
