@@ -391,6 +391,13 @@ fn numeric_keys() -> Vec<(Vec<String>, String)> {
     out
 }
 
+/// Numeric keys a config file may leave out (files written before they existed), with
+/// the default they then take.
+const OPTIONAL_KEYS: [(&str, f64); 2] = [
+    ("detector.false_alarms_per_year", 1.0),
+    ("plant.tooth_stiffness_scatter_pct", 0.0),
+];
+
 #[derive(Debug, Clone)]
 enum Mutation {
     Value(f64),
@@ -436,6 +443,20 @@ fn config_files_with_a_wild_key_are_refused_naming_it() {
             }
         };
         let text = toml::to_string(&t).unwrap();
+        let dotted = format!("{}.{key}", path.join("."));
+        if let (Mutation::Remove, Some((_, default))) = (
+            &m,
+            OPTIONAL_KEYS.iter().find(|(k, _)| *k == dotted.as_str()),
+        ) {
+            // An optional key left out takes its documented default.
+            let c = Config::from_toml(&text, "mutated.toml").expect(&dotted);
+            let got = match dotted.as_str() {
+                "detector.false_alarms_per_year" => c.detector.false_alarms_per_year,
+                _ => c.plant.tooth_stiffness_scatter_pct,
+            };
+            assert_eq!(got, *default, "{dotted}");
+            continue;
+        }
         match Config::from_toml(&text, "mutated.toml") {
             Ok(_) => panic!("accepted {}.{key} {m:?}", path.join(".")),
             Err(e) => {

@@ -46,12 +46,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// One test for both methods: the counter is global, so two tests in parallel threads
+/// One test for every method: the counter is global, so two tests in parallel threads
 /// would count each other's allocations.
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn steady_state_frames_allocate_nothing() {
-    for method in [Method::Model, Method::Classic] {
+    for method in gearwatch::detect::ALL_METHODS {
         steady_state_of(method);
     }
     // The counter itself counts (so the zeros are not a dead counter).

@@ -448,32 +448,46 @@ fn growth_goes_ok_alert_danger_without_flapping() {
     }
 }
 
-/// The model-free judge (`[detector] method = "classic"`) through the same monitor: it
-/// learns its own baseline from a cold start (no saved baseline), raises no alarm on the
-/// healthy plant before the onset, raises ALERT on a 3.85 mm crack within 150
-/// revolutions, and never reports a depth or DANGER (it has no severity).
+/// The model-free judges through the same monitor, the fair one (`[detector] method =
+/// "classic"`: whole-cycle TSA minus the healthy TSA, setpoints at one false alarm per
+/// year) and the raw one: each learns its own baseline from a cold start (no saved
+/// baseline), raises no alarm on the healthy plant before the onset, raises ALERT on a
+/// 3.85 mm crack within 150 revolutions, and never reports a depth or DANGER (no
+/// severity).
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
-fn classic_judge_alerts_on_a_deep_crack_without_severity() {
-    let mut cfg = Config::embedded();
-    cfg.detector.method = gearwatch::detect::Method::Classic;
-    let lead = offline::learning_seconds(&cfg.offline_setup()) + 4.0;
-    let (o, m) = plant_run(
-        &cfg,
-        lead + 150.0 / f2(&cfg),
-        Some(lead),
-        Some(crack(3.85)),
-        31,
-        Vec::new(),
-        None,
-    );
-    println!(
-        "classic, 3.85 mm: ALERT after {:?} revolutions, peak z before {:?}, after {:?}",
-        o.alert_delay_revolutions, o.peak_z_before, o.peak_z_after
-    );
-    assert_eq!(o.false_alarms, 0, "{:?}", o.changes);
-    assert!(o.alert_delay_revolutions.is_some(), "{:?}", o.changes);
-    assert!(!states(&o).contains(&State::Danger), "{:?}", states(&o));
-    assert_eq!(o.estimated_depth_mm, None);
-    assert!(m.status().baseline_ready && m.baseline().is_none());
+fn classic_judges_alert_on_a_deep_crack_without_severity() {
+    for method in [
+        gearwatch::detect::Method::Classic,
+        gearwatch::detect::Method::ClassicRaw,
+    ] {
+        let mut cfg = Config::embedded();
+        cfg.detector.method = method;
+        // The fair judge decides once its slow whole-cycle average is full as well (and
+        // up to two hunting cycles of 11 more).
+        let fill = (cfg.detector.slow_average_revolutions as f64 + 2.0 * 11.0) / f2(&cfg);
+        let lead = offline::learning_seconds(&cfg.offline_setup()) + fill + 4.0;
+        let (o, m) = plant_run(
+            &cfg,
+            lead + 150.0 / f2(&cfg),
+            Some(lead),
+            Some(crack(3.85)),
+            31,
+            Vec::new(),
+            None,
+        );
+        println!(
+            "{method}, 3.85 mm: ALERT after {:?} revolutions, peak z before {:?}, after {:?}",
+            o.alert_delay_revolutions, o.peak_z_before, o.peak_z_after
+        );
+        assert_eq!(o.false_alarms, 0, "{method}: {:?}", o.changes);
+        assert!(
+            o.alert_delay_revolutions.is_some(),
+            "{method}: {:?}",
+            o.changes
+        );
+        assert!(!states(&o).contains(&State::Danger), "{:?}", states(&o));
+        assert_eq!(o.estimated_depth_mm, None);
+        assert!(m.status().baseline_ready && m.baseline().is_none());
+    }
 }

@@ -28,7 +28,7 @@ fn diagonal_step_reproduces_the_dense_step() {
     let damping: Damping = gb.damping;
     let h = 1.0 / 130_000.0;
     for plant in [false, true] {
-        let p = plant.then(|| Plant::new(&gb.plant, gb.teeth(), gb.bearings()));
+        let p = plant.then(|| Plant::new(&gb.plant, gb.teeth(), gb.bearings(), gb.load_nm));
         let model = RotorModel::new(&gb, gb.load_nm, p.as_ref().map(|p| &p.bearing_scale));
         let red =
             ReducedModel::new(&model, k_mean, Some(gb.simulation.mode_cutoff), damping).unwrap();

@@ -62,9 +62,14 @@ struct Args {
     #[arg(long)]
     cpu: Option<usize>,
     /// The per-revolution judgement, over `[detector] method`: model (residual against
-    /// the healthy model, depth estimate, DANGER) or classic (model-free TSA indicators,
-    /// ALERT only). A changed method takes effect at the next operating point.
-    #[arg(long, value_parser = ["model", "classic"])]
+    /// the healthy model, depth estimate, DANGER); the model-free classic (TSA minus the
+    /// healthy TSA), classic-raw, ar, classic-matched (ALERT only); or an ablation,
+    /// model-generic-shape or model-no-template. A changed method takes effect at the
+    /// next operating point.
+    #[arg(long, value_parser = [
+        "model", "classic", "classic-raw", "ar", "classic-matched",
+        "model-generic-shape", "model-no-template",
+    ])]
     method: Option<String>,
     #[command(flatten)]
     prefix: gearwatch::cli::PrefixArg,

@@ -6,7 +6,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use gearwatch::config::Config;
-use gearwatch::detect::Method;
+use gearwatch::detect::{ALL_METHODS, Method};
 use gearwatch::evaluate::matrix::{self, Condition, Matrix};
 use gearwatch::evaluate::{Settings, evaluate};
 use std::path::PathBuf;
@@ -47,6 +47,13 @@ pub struct EvaluateArgs {
     /// Multiplies every plant deviation [default: 1]
     #[arg(long = "plant-scale", allow_negative_numbers = true)]
     plant_scale: Option<f64>,
+    /// Each tooth's mesh-stiffness scatter, RMS % [default: plant.tooth_stiffness_scatter_pct]
+    #[arg(long = "tooth-stiffness-scatter-pct", allow_negative_numbers = true)]
+    tooth_stiffness_scatter_pct: Option<f64>,
+    /// Load-dependent profile deviation per tooth at the operating load, RMS µm, both
+    /// gears [default: plant.load_profile_error_um]
+    #[arg(long = "load-profile-error-um", allow_negative_numbers = true)]
+    load_profile_error_um: Option<f64>,
     /// Crack propagation direction ν (degrees) [default: 45]
     #[arg(long = "direction-deg", allow_negative_numbers = true)]
     direction_deg: Option<f64>,
@@ -70,9 +77,16 @@ pub struct EvaluateArgs {
     #[arg(long)]
     matrix: Option<PathBuf>,
     /// The detector's judgement: model (residual against the healthy model), classic
-    /// (model-free TSA indicators), or both (with --matrix: every cell with each, side
-    /// by side) [default: detector.method]
-    #[arg(long, value_parser = ["model", "classic", "both"])]
+    /// (model-free indicators on whole-hunting-cycle TSAs minus the healthy TSA, at the
+    /// configured false-alarm rate), classic-raw (TSA of the raw signal, σ setpoints),
+    /// ar (autoregressive prediction error of the TSA), classic-matched (classic plus
+    /// the model's crack signature as a matched filter), the ablations
+    /// model-generic-shape and model-no-template; both (model and classic) or all
+    /// (every one), side by side [default: detector.method]
+    #[arg(long, value_parser = [
+        "model", "classic", "classic-raw", "ar", "classic-matched",
+        "model-generic-shape", "model-no-template", "both", "all",
+    ])]
     method: Option<String>,
     /// Threads for --matrix [default: the machine's cores]
     #[arg(long)]
@@ -96,16 +110,14 @@ impl EvaluateArgs {
             load_nm: self.load_nm,
             plant_seed: self.plant_seed,
             plant_scale: self.plant_scale,
+            tooth_stiffness_scatter_pct: self.tooth_stiffness_scatter_pct,
+            load_profile_error_um: self.load_profile_error_um,
             direction_deg: self.direction_deg,
             position_deg: self.position_deg,
             crack_width_mm: self.crack_width_mm,
             end_depth_mm: self.end_depth_mm,
             cross_load_factor: self.cross_load_factor,
-            method: match self.method.as_deref() {
-                Some("classic") => Some(Method::Classic),
-                Some("model") => Some(Method::Model),
-                _ => None,
-            },
+            method: self.method.as_deref().and_then(|m| m.parse().ok()),
         }
     }
 }
@@ -130,21 +142,46 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             }
             other => other.into(),
         })?;
-    let both = a.method.as_deref() == Some("both");
+    // More than one method: each runs the same condition, and the JSON holds them all
+    // under "methods".
+    let several: Vec<Method> = match a.method.as_deref() {
+        Some("both") => vec![Method::Model, Method::Classic],
+        Some("all") => ALL_METHODS.to_vec(),
+        _ => Vec::new(),
+    };
     let Some(path) = &a.matrix else {
-        if both {
-            anyhow::bail!(
-                "--method both: compares the methods over a matrix; give --matrix FILE (or run model and classic one after the other)"
-            );
-        }
         let quiet = a.json;
-        let e = evaluate(&fcfg, &settings, &mut |line| {
-            if !quiet {
-                eprintln!("{line}");
+        if several.is_empty() {
+            let e = evaluate(&fcfg, &settings, &mut |line| {
+                if !quiet {
+                    eprintln!("{line}");
+                }
+            })?;
+            if a.json {
+                println!("{}", serde_json::to_string(&e)?);
             }
-        })?;
+            return Ok(());
+        }
+        let mut by_method = serde_json::Map::new();
+        let mut all = Vec::new();
+        for m in &several {
+            let mut c = fcfg.clone();
+            c.detector.method = *m;
+            if !quiet {
+                eprintln!("== {m}");
+            }
+            let e = evaluate(&c, &settings, &mut |line| {
+                if !quiet {
+                    eprintln!("{line}");
+                }
+            })?;
+            by_method.insert(m.to_string(), serde_json::to_value(&e)?);
+            all.push(e);
+        }
         if a.json {
-            println!("{}", serde_json::to_string(&e)?);
+            println!("{}", serde_json::json!({ "methods": by_method }));
+        } else {
+            crate::evaluate_table::print_methods(&all);
         }
         return Ok(());
     };
@@ -154,16 +191,12 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     // Progress on stderr in both modes (stdout carries only the table or the JSON).
     eprintln!("{} cells on {threads} threads", m.cells.len());
-    let methods: Vec<Option<Method>> = if both {
-        vec![Some(Method::Model), Some(Method::Classic)]
-    } else {
-        Vec::new()
-    };
+    let methods: Vec<Option<Method>> = several.iter().copied().map(Some).collect();
     let results = matrix::run(&m, &fcfg, &settings, &methods, threads, &|line| {
         eprintln!("{line}")
     });
-    // One summary per method that ran, the first (the model when both ran) also under
-    // "summary", the key other tools read.
+    // One summary per method that ran, the first (the model when several ran) also
+    // under "summary", the key other tools read.
     let mut ran: Vec<Method> = Vec::new();
     for r in &results {
         if !ran.contains(&r.method) {

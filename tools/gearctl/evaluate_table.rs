@@ -1,15 +1,16 @@
 //! The human table of `gearctl evaluate --matrix`: one row per cell and depth, then the
-//! grid's summary; with `--method both`, the two methods' delays and false alarms side
-//! by side first.
+//! grid's summary per method; with several methods (`--method both|all`), their delays
+//! and false alarms side by side.
 
 use gearwatch::detect::Method;
+use gearwatch::evaluate::Evaluation;
 use gearwatch::evaluate::matrix::{CellResult, CrossLoadSummary, Summary};
 
 fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
     v.filter(|x| x.is_finite()).map_or("-".into(), f)
 }
 
-/// The table of every method that ran, then (with two) the comparison.
+/// The table of every method that ran, then (with more than one) the comparison.
 pub fn print(results: &[CellResult], summaries: &[(Method, Summary)]) {
     for (m, s) in summaries {
         let mine: Vec<&CellResult> = results.iter().filter(|r| r.method == *m).collect();
@@ -17,62 +18,111 @@ pub fn print(results: &[CellResult], summaries: &[(Method, Summary)]) {
         print_one(&mine, s);
         println!();
     }
-    if summaries.len() == 2 {
-        compare(results, summaries[0].0, summaries[1].0);
+    if summaries.len() > 1 {
+        let methods: Vec<Method> = summaries.iter().map(|s| s.0).collect();
+        let cells: Vec<(&str, Vec<Option<&Evaluation>>)> = results
+            .iter()
+            .filter(|r| r.method == methods[0])
+            .map(|r0| {
+                let per = methods
+                    .iter()
+                    .map(|m| {
+                        results
+                            .iter()
+                            .find(|r| r.method == *m && r.name == r0.name)
+                            .and_then(|r| r.evaluation.as_ref())
+                    })
+                    .collect();
+                (r0.name.as_str(), per)
+            })
+            .collect();
+        compare(&methods, &cells);
     }
 }
 
-/// Delay per depth and false alarms per hour of two methods, cell by cell.
-fn compare(results: &[CellResult], a: Method, b: Method) {
-    println!(
-        "{:<22} {:>7} {:>10} {:>10} {:>10} {:>10}",
-        "cell",
-        "depth",
-        format!("{a} rev"),
-        format!("{b} rev"),
-        format!("{a} f.a."),
-        format!("{b} f.a.")
-    );
-    let (mut wins_a, mut wins_b) = (0, 0);
-    for ra in results.iter().filter(|r| r.method == a) {
-        let Some(rb) = results.iter().find(|r| r.method == b && r.name == ra.name) else {
+/// One condition run with several methods (`gearctl evaluate --method all|both`).
+pub fn print_methods(all: &[Evaluation]) {
+    let methods: Vec<Method> = all.iter().map(|e| e.method).collect();
+    compare(&methods, &[("condition", all.iter().map(Some).collect())]);
+}
+
+/// False alarms of a run: healthy hours, before onsets and across the steps.
+fn false_alarms(e: &Evaluation) -> usize {
+    e.false_alarms + e.false_alarms_in_cases_before_onset + e.speed_load_change_false_alarms
+}
+
+/// Delay per depth (revolutions, "-" not detected) of each method, cell by cell, and
+/// each method's false alarms; then per method the cases detected and the cases where
+/// it was the earliest.
+fn compare(methods: &[Method], cells: &[(&str, Vec<Option<&Evaluation>>)]) {
+    let w = methods
+        .iter()
+        .map(|m| m.as_str().len())
+        .max()
+        .unwrap_or(6)
+        .max(8);
+    print!("{:<22} {:>7}", "cell", "depth");
+    for m in methods {
+        print!(" {:>w$}", m.as_str());
+    }
+    println!();
+    let mut detected = vec![0usize; methods.len()];
+    let mut earliest = vec![0usize; methods.len()];
+    let mut fa = vec![0usize; methods.len()];
+    for (name, per) in cells {
+        let Some(first) = per.iter().flatten().next() else {
+            println!("{name:<22} every run failed");
             continue;
         };
-        let (Some(ea), Some(eb)) = (&ra.evaluation, &rb.evaluation) else {
-            println!("{:<22} a run failed", ra.name);
-            continue;
-        };
-        for (i, (ca, cb)) in ea.cases.iter().zip(&eb.cases).enumerate() {
-            let first = i == 0;
-            match (ca.delay_revolutions, cb.delay_revolutions) {
-                (Some(x), Some(y)) if x < y => wins_a += 1,
-                (Some(x), Some(y)) if y < x => wins_b += 1,
-                (Some(_), None) => wins_a += 1,
-                (None, Some(_)) => wins_b += 1,
-                _ => {}
-            }
-            let fa = |e: &gearwatch::evaluate::Evaluation| {
-                format!(
-                    "{}",
-                    e.false_alarms
-                        + e.false_alarms_in_cases_before_onset
-                        + e.speed_load_change_false_alarms
-                )
-            };
-            println!(
-                "{:<22} {:>7.2} {:>10} {:>10} {:>10} {:>10}",
-                if first { ra.name.as_str() } else { "" },
-                ca.depth_mm,
-                opt(ca.delay_revolutions, |v| format!("{v:.1}")),
-                opt(cb.delay_revolutions, |v| format!("{v:.1}")),
-                if first { fa(ea) } else { String::new() },
-                if first { fa(eb) } else { String::new() },
+        for (m, e) in per.iter().enumerate() {
+            fa[m] += e.map_or(0, false_alarms);
+        }
+        for (i, case) in first.cases.iter().enumerate() {
+            let delays: Vec<Option<f64>> = per
+                .iter()
+                .map(|e| {
+                    e.and_then(|e| e.cases.get(i))
+                        .and_then(|c| c.delay_revolutions)
+                })
+                .collect();
+            let best = delays
+                .iter()
+                .flatten()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
+            print!(
+                "{:<22} {:>7.2}",
+                if i == 0 { name } else { &"" },
+                case.depth_mm
             );
+            for (m, d) in delays.iter().enumerate() {
+                if let Some(v) = d {
+                    detected[m] += 1;
+                    if *v <= best {
+                        earliest[m] += 1;
+                    }
+                }
+                print!(" {:>w$}", opt(*d, |v| format!("{v:.1}")));
+            }
+            println!();
         }
     }
     println!();
     println!(
-        "earlier detection: {a} in {wins_a} cases, {b} in {wins_b} (f.a.: false alarms in the healthy hours, before onsets and across the steps)"
+        "{:<22} {:>9} {:>9} {:>6}",
+        "method", "detected", "earliest", "f.a."
+    );
+    for (m, name) in methods.iter().enumerate() {
+        println!(
+            "{:<22} {:>9} {:>9} {:>6}",
+            name.as_str(),
+            detected[m],
+            earliest[m],
+            fa[m]
+        );
+    }
+    println!(
+        "(f.a.: false alarms in the healthy hours, before onsets and across the steps; earliest counts ties for each)"
     );
 }
 

@@ -90,6 +90,8 @@ impl Config {
                 speed_fluctuation_hz: p.speed_fluctuation_hz,
                 load_fluctuation: p.load_fluctuation_pct / 100.0,
                 load_fluctuation_hz: p.load_fluctuation_hz,
+                tooth_stiffness_scatter: p.tooth_stiffness_scatter_pct / 100.0,
+                load_profile_error: p.load_profile_error_um.map(|v| v * 1e-6),
             },
         }
     }

@@ -148,6 +148,14 @@ pub struct PlantConfig {
     pub speed_fluctuation_hz: f64,
     pub load_fluctuation_pct: f64,
     pub load_fluctuation_hz: f64,
+    /// RMS scatter of each tooth's mesh stiffness (%); absent: 0 (files written before
+    /// the key existed keep their plant).
+    #[serde(default)]
+    pub tooth_stiffness_scatter_pct: f64,
+    /// RMS per tooth of the load-dependent profile deviation at the operating load
+    /// (µm), per gear; absent: none.
+    #[serde(default)]
+    pub load_profile_error_um: [f64; 2],
 }
 
 /// `[machine]`.

@@ -78,6 +78,16 @@ fn bad_values_are_named() {
             "poisson_ratio = 0.7",
             "gears.poisson_ratio",
         ),
+        (
+            "tooth_stiffness_scatter_pct = 2.0",
+            "tooth_stiffness_scatter_pct = -1.0",
+            "plant.tooth_stiffness_scatter_pct",
+        ),
+        (
+            "load_profile_error_um = [1.0, 1.0]",
+            "load_profile_error_um = [1.0, -1.0]",
+            "plant.load_profile_error_um",
+        ),
     ];
     for (a, b, k) in cases {
         let (key, _) = key_of(with(a, b).unwrap_err());

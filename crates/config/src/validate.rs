@@ -156,6 +156,7 @@ impl Config {
             ("runout_um", p.runout_um),
             ("pitch_error_um", p.pitch_error_um),
             ("profile_error_um", p.profile_error_um),
+            ("load_profile_error_um", p.load_profile_error_um),
         ] {
             for x in arr {
                 v.non_negative(&format!("plant.{k}"), x);
@@ -166,6 +167,12 @@ impl Config {
             p.bearing_scatter_pct,
             0.0,
             30.0,
+        );
+        v.range(
+            "plant.tooth_stiffness_scatter_pct",
+            p.tooth_stiffness_scatter_pct,
+            0.0,
+            20.0,
         );
         v.range(
             "plant.speed_fluctuation_pct",

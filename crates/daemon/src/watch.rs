@@ -351,10 +351,11 @@ impl Watch {
         let file = self.baseline_path.as_ref().map(|p| p.display().to_string());
         self.unsaved = origin.is_none();
         if self.cfg.detector.method != gearwatch_detect::Method::Model {
-            tracing::info!(machine = %self.machine, "classic method: learning its own baseline at {rpm} rpm, {nm} N·m (stored baselines are the model method's)");
+            let m = self.cfg.detector.method;
+            tracing::info!(machine = %self.machine, "{m} method: learning its own baseline at {rpm} rpm, {nm} N·m (stored baselines are the model method's)");
             self.baseline_origin = Some((
                 BaselineOrigin::LearningClassic,
-                "learning (classic method: learns at every operating point)".into(),
+                format!("learning ({m} method: learns at every operating point)"),
             ));
             return;
         }

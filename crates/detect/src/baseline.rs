@@ -104,6 +104,16 @@ impl Template {
         Self { coef, scale }
     }
 
+    /// A template predicting 0 everywhere (`h` slots of `bins`).
+    pub fn zero(h: usize, bins: usize) -> Self {
+        Self {
+            coef: (0..h)
+                .map(|_| [vec![0.0; bins], vec![0.0; bins], vec![0.0; bins]])
+                .collect(),
+            scale: 1.0,
+        }
+    }
+
     /// The repeatable residual of `slot` at speed deviation `delta`, into `out`.
     pub fn predict(&self, slot: usize, delta: f64, out: &mut Vec<f64>) {
         let u = delta / self.scale;
@@ -231,6 +241,9 @@ impl Learner {
     /// degrees of freedom), plus the expected power of the template's own estimation
     /// error, a fixed pattern every later average carries: σ²·3H/N · Σ_s c_s² / K² for
     /// c_s revolutions of slot s in an average of K.
+    ///
+    /// `use_template` false (the no-template ablation) keeps a zero template: the
+    /// residual's repeatable part then stays in the null, and no template error is added.
     pub fn finish(
         &self,
         (speed_rpm, load_nm): (f64, f64),
@@ -238,14 +251,20 @@ impl Learner {
         window: usize,
         filter: &mut OrderFilter,
         matched: &mut MatchedFilter,
+        use_template: bool,
     ) -> Baseline {
         let h = self.hunting;
         let bins = self.bins;
         let all: Vec<(usize, f64, Vec<f64>)> =
             self.first.iter().chain(&self.stored).cloned().collect();
-        let template = Template::fit(h, bins, &all);
-        let n_total = all.len() as f64;
-        let inflate = (n_total / (n_total - 3.0 * h as f64).max(1.0)).sqrt();
+        let (template, n_total, inflate) = if use_template {
+            let n = all.len() as f64;
+            let t = Template::fit(h, bins, &all);
+            (t, n, (n / (n - 3.0 * h as f64).max(1.0)).sqrt())
+        } else {
+            // An infinite count: the template's estimation error terms vanish.
+            (Template::zero(h, bins), f64::INFINITY, 1.0)
+        };
         let mut pred = Vec::new();
         let centred: Vec<Vec<f64>> = self
             .stored
@@ -483,7 +502,7 @@ mod tests {
         let mut sig = vec![0.0; bins];
         (sig[0], sig[1]) = (1.0, 0.5);
         let mut mf = MatchedFilter::new(&sig);
-        let b = l.finish((1000.0, 50.0), [8, 64], 8, &mut f, &mut mf);
+        let b = l.finish((1000.0, 50.0), [8, 64], 8, &mut f, &mut mf, true);
         // Expected: noise power kept/K of the average plus 3·kept/N of the template
         // error (three fitted terms from N = 403 revolutions).
         let kept = (bins - 1) as f64 / bins as f64;

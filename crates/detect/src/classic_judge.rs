@@ -21,6 +21,7 @@
 use super::baseline::{MeanSd, bootstrap_average};
 use super::indicators::{self, OrderFilter, peak_window_power, power};
 use super::judge::{Average, Judge, Judgement, Outcome, Progress, Statistics};
+use super::latch::slots;
 use super::reference::Reference;
 use super::resample::Revolution;
 use super::settings::DetectorConfig;
@@ -310,8 +311,8 @@ impl Judge for ClassicJudge {
             statistics: Statistics {
                 signal: "synchronous average",
                 names: &CLASSIC_STATISTICS,
-                z,
-                sigma,
+                z: slots(&z),
+                sigma: slots(&sigma),
             },
             persistence: c.persistence,
         })

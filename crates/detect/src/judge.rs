@@ -51,6 +51,7 @@ pub(super) enum Outcome {
 }
 
 /// A judged revolution.
+#[derive(Clone)]
 pub(super) struct Judgement {
     pub(super) ind: Indicators,
     pub(super) thresholds: Thresholds,

@@ -35,8 +35,17 @@ pub struct Statistics {
     /// What the statistics are of ("residual", "synchronous average").
     pub signal: &'static str,
     pub names: &'static [&'static str],
-    pub z: [f64; 5],
-    pub sigma: [f64; 5],
+    /// The first `names.len()` places are used; the rest NaN.
+    pub z: [f64; STATISTIC_SLOTS],
+    pub sigma: [f64; STATISTIC_SLOTS],
+}
+
+/// Places in [`Statistics`]: the most decision statistics a judge names.
+pub const STATISTIC_SLOTS: usize = 10;
+
+/// `v` in the first places of a [`Statistics`] array, NaN after.
+pub fn slots(v: &[f64]) -> [f64; STATISTIC_SLOTS] {
+    std::array::from_fn(|i| v.get(i).copied().unwrap_or(f64::NAN))
 }
 
 impl fmt::Display for AlarmCause {
@@ -370,8 +379,8 @@ mod tests {
             statistics: Statistics {
                 signal: "residual",
                 names: &["peak power fast", "peak power slow"],
-                z: [1.0; 5],
-                sigma: [10.0, 6.0, f64::NAN, f64::NAN, f64::NAN],
+                z: slots(&[1.0, 1.0]),
+                sigma: slots(&[10.0, 6.0]),
             },
         }
     }

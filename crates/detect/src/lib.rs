@@ -9,7 +9,8 @@
 //!   ([`reference::Reference`]: healthy response as a function of shaft angle, crack-depth
 //!   sweep for severity), built by [`reference::reference_for`].
 //! - [`resample`]: angle-domain revolutions from samples and angles.
-//! - [`indicators`]: order filtering, matched filter and indicator arithmetic.
+//! - [`indicators`]: order filtering, matched filter and indicator arithmetic;
+//!   [`gear_metrics`]: M6A, the energy operator, NB4* and the AR prediction-error filter.
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
 //!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and their
 //!   versioned text form (the daemon keeps it in the `--baseline` file);
@@ -18,8 +19,10 @@
 //!   judge, model-based or classic ([`Method`]).
 //! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; a judge does its
 //!   per-revolution work ([`judge`]: the [`Method`] trait object, `model_judge`: the
-//!   model-based one, `classic_judge`: the model-free TSA one; `processing` holds the
-//!   one in use with the reference and the resampler).
+//!   model-based one and its ablations, `tsa_judge`: the fair model-free competitors on
+//!   whole-hunting-cycle TSAs against a healthy baseline, `classic_judge`: the raw
+//!   classic one; `processing` holds the one in use with the reference and the
+//!   resampler).
 //! - [`sequential`]: the model judge's decision, a CUSUM bank on the per-revolution
 //!   matched output with thresholds from the false alarms per year, and its null model;
 //!   [`cusum`]: the running bank, its probes and the shift tracker.
@@ -40,6 +43,7 @@ mod classic_judge;
 pub mod cross_load;
 pub mod cusum;
 pub mod frame_fault;
+pub mod gear_metrics;
 pub mod indicators;
 pub mod judge;
 pub mod latch;
@@ -55,10 +59,11 @@ pub mod score;
 pub mod sequential;
 pub mod settings;
 pub mod state;
+mod tsa_judge;
 
 pub use frame_fault::FrameFault;
 pub use latch::{AlarmLatch, Interruption, Reason};
-pub use method::Method;
+pub use method::{ALL_METHODS, Method};
 pub use monitor::{Feed, Monitor, Summary};
 pub use reason_code::ReasonCode;
 pub use settings::DetectorConfig;

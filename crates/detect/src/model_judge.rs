@@ -4,6 +4,10 @@
 //! revolution's setpoints and verdict (above the ALERT setpoint, below the clear level,
 //! DANGER on the lower end of the depth range) with the depth estimate.
 //!
+//! Two ablations run the same code with one part taken out, to measure what it buys:
+//! `model-generic-shape` (a unit impulse for the model's crack signature: no severity)
+//! and `model-no-template` (no learnt template: the residual's repeatable part stays).
+//!
 //! What happens across revolutions (persistence, latching, acknowledgement, NOT_OK) is
 //! the monitor's (`monitor.rs`); what happens within a frame (angles, model residual,
 //! resampling into revolutions) is the monitor's too, on [`super::judge::Processing`]'s
@@ -12,7 +16,8 @@
 use super::baseline::{Baseline, Learner, MeanSd};
 use super::cusum::Sequential;
 use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
-use super::judge::{Average, Judge, Judgement, Outcome, Progress, Statistics};
+use super::judge::{Average, Judge, Judgement, Method, Outcome, Progress, Statistics};
+use super::latch::slots;
 use super::reference::{Reference, order_filter};
 use super::resample::Revolution;
 use super::sequential::{Design, Interval, RateReport, SHIFTS, implied_rate, revolutions_per_year};
@@ -114,6 +119,21 @@ pub(super) struct ModelJudge {
     scratch: Scratch,
     /// Run [`Processing::revolution`] compiled for AVX2/FMA.
     vector: bool,
+    /// Ablations (`[detector] method`): a unit impulse instead of the model's crack
+    /// signature (no severity then), and no learnt template (a zero one).
+    generic_shape: bool,
+    no_template: bool,
+}
+
+/// The generic shape of the `model-generic-shape` ablation: a unit impulse, so that the
+/// whitened matched filter becomes the whitened residual itself (no knowledge of what a
+/// crack looks like beyond "something local").
+fn unit_impulse(bins: usize) -> Vec<f64> {
+    let mut v = vec![0.0; bins];
+    if let Some(x) = v.first_mut() {
+        *x = 1.0;
+    }
+    v
 }
 
 /// Buffers of [`ModelJudge::revolution_body`], kept between calls so that judging
@@ -159,7 +179,15 @@ impl ModelJudge {
     pub(super) fn new(r: Arc<Reference>, baseline: Option<Baseline>, c: &DetectorConfig) -> Self {
         let bins = r.bins;
         let teeth = r.teeth[1] as usize;
-        let matched = MatchedFilter::new(&r.signature);
+        let generic_shape = c.method == Method::ModelGenericShape;
+        let no_template = c.method == Method::ModelNoTemplate;
+        // A given baseline must be of the same method (the daemon stores the model
+        // method's only; offline evaluations learn one per method).
+        let matched = if generic_shape {
+            MatchedFilter::new(&unit_impulse(bins))
+        } else {
+            MatchedFilter::new(&r.signature)
+        };
         let whitened = baseline.as_ref().and_then(|b| whitened_for(&matched, b));
         let decision = baseline.as_ref().and_then(|b| decision_for(b, &r, c, &[]));
         Self {
@@ -186,6 +214,8 @@ impl ModelJudge {
                 != gearwatch_model::simd::Kernel::Portable,
             matched,
             reference: r,
+            generic_shape,
+            no_template,
         }
     }
 }
@@ -319,6 +349,9 @@ impl ModelJudge {
                 None => return Outcome::Template,
             },
         }
+        if p.no_template {
+            pred.iter_mut().for_each(|v| *v = 0.0);
+        }
         d.clear();
         d.extend(r.iter().zip(pred.iter()).map(|(a, b)| a - b));
         let d = &*d;
@@ -358,6 +391,12 @@ impl ModelJudge {
             z_fm4: f64::NAN,
             z_na4: f64::NAN,
             z_ser: f64::NAN,
+            m6a: f64::NAN,
+            nb4: f64::NAN,
+            energy_operator: f64::NAN,
+            z_m6a: f64::NAN,
+            z_nb4: f64::NAN,
+            z_energy_operator: f64::NAN,
             sequential: evidence.map_or(f64::NAN, |e| e.ratio),
             ..Default::default()
         };
@@ -410,6 +449,7 @@ impl ModelJudge {
                     p.window,
                     &mut p.filter,
                     &mut p.matched,
+                    !p.no_template,
                 );
                 tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "baseline learnt");
                 p.whitened = whitened_for(&p.matched, &b);
@@ -490,40 +530,43 @@ impl ModelJudge {
         // the reference's family whose amplitude at some depth lies within the measured
         // amplitude ± 2σ, up to the depth at which the model takes the tooth as broken.
         // Always a value and a range.
-        let top = reference.severity_matched.last().map_or(0.0, |s| s.0);
-        let q = reference.depth_for_matched(a_sig).unwrap_or(top);
-        ind.estimated_depth_mm = Some(q * 1e3);
-        let [lo, hi] = reference.depth_range(a_sig, sd);
-        ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
-        // DANGER on evidence: the lower end of the depth range, not the point estimate,
-        // has to pass the setpoint, so an uncertain estimate does not trip it.
-        let danger = exceed && lo * 1e3 >= c.danger_depth_mm;
+        // (A generic shape's amplitude is not the sweep's: no severity, no DANGER.)
+        let danger = if p.generic_shape {
+            false
+        } else {
+            let top = reference.severity_matched.last().map_or(0.0, |s| s.0);
+            let q = reference.depth_for_matched(a_sig).unwrap_or(top);
+            ind.estimated_depth_mm = Some(q * 1e3);
+            let [lo, hi] = reference.depth_range(a_sig, sd);
+            ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
+            // DANGER on evidence: the lower end of the depth range, not the point
+            // estimate, has to pass the setpoint, so an uncertain estimate does not trip it.
+            exceed && lo * 1e3 >= c.danger_depth_mm
+        };
         let sequential = p.decision.is_some() && evidence.is_some();
         let statistics = if sequential {
             Statistics {
                 signal: "residual",
                 names: &SEQUENTIAL_STATISTICS,
-                z: [ind.sequential, f64::NAN, f64::NAN, f64::NAN, f64::NAN],
-                sigma: [1.0, f64::NAN, f64::NAN, f64::NAN, f64::NAN],
+                z: slots(&[ind.sequential]),
+                sigma: slots(&[1.0]),
             }
         } else {
             Statistics {
                 signal: "residual",
                 names: &MODEL_STATISTICS,
-                z: [
+                z: slots(&[
                     ind.z_fast,
                     ind.z_slow,
                     ind.z_matched_fast,
                     ind.z_matched_slow,
-                    f64::NAN,
-                ],
-                sigma: [
+                ]),
+                sigma: slots(&[
                     c.alert_sigma,
                     c.alert_sigma_slow,
                     c.alert_sigma,
                     c.alert_sigma_slow,
-                    f64::NAN,
-                ],
+                ]),
             }
         };
         Outcome::Judged(Judgement {

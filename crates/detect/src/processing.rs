@@ -11,6 +11,7 @@ use super::model_judge::ModelJudge;
 use super::reference::{PhasorWork, Reference};
 use super::resample::{AngleResampler, Revolution};
 use super::settings::DetectorConfig;
+use super::tsa_judge::TsaJudge;
 use std::sync::Arc;
 
 /// Buffers of the monitor's per-frame work (angles, model residual, the healthy
@@ -33,12 +34,13 @@ pub(super) struct Processing {
 
 impl Processing {
     /// The stages for reference `r` with the configured method; `baseline` (a saved
-    /// model baseline, already matched to the operating point) skips the model judge's
-    /// learning. The classic judge always learns.
+    /// baseline of the same method, already matched to the operating point) skips the
+    /// model judge's learning. The model-free judges always learn their own.
     pub(super) fn new(r: Arc<Reference>, baseline: Option<Baseline>, c: &DetectorConfig) -> Self {
         let judge: Box<dyn Judge> = match c.method {
-            Method::Model => Box::new(ModelJudge::new(Arc::clone(&r), baseline, c)),
-            Method::Classic => Box::new(ClassicJudge::new(&r, c)),
+            m if m.is_model() => Box::new(ModelJudge::new(Arc::clone(&r), baseline, c)),
+            Method::ClassicRaw => Box::new(ClassicJudge::new(&r, c)),
+            m => Box::new(TsaJudge::new(m, &r, c)),
         };
         Self {
             resampler: AngleResampler::new(r.bins, 2),

@@ -124,9 +124,27 @@ pub struct Indicators {
     pub z_na4: f64,
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub z_ser: f64,
-    /// The model judge's sequential decision: the largest CUSUM of the per-revolution
-    /// matched output relative to its threshold (ALERT at 1); NaN (null) for the classic
-    /// judge and for baselines without a null model.
+    /// The fair classic judge's further statistics on the slow TSA minus the healthy
+    /// one: M6A of the difference signal, NB4* of the mesh band's envelope, the energy
+    /// operator's kurtosis of the residual, and their z; NaN (null) for other judges.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub m6a: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub nb4: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub energy_operator: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_m6a: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_nb4: f64,
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub z_energy_operator: f64,
+    /// The decision relative to its threshold at the configured false-alarm rate (ALERT
+    /// at 1): the model judge's sequential evidence (the largest CUSUM of the
+    /// per-revolution matched output over its threshold), or a TSA judge's largest
+    /// statistic's distance from its null mean over its setpoint's (classic,
+    /// classic-matched, ar). NaN (null) for classic-raw and for model baselines without
+    /// a null model.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub sequential: f64,
     /// Severity: equivalent uniform crack depth (ν 45°, ψ 35°) and a ±2σ range; past the
@@ -172,6 +190,12 @@ impl Indicators {
             z_fm4: n,
             z_na4: n,
             z_ser: n,
+            m6a: n,
+            nb4: n,
+            energy_operator: n,
+            z_m6a: n,
+            z_nb4: n,
+            z_energy_operator: n,
             sequential: n,
             estimated_depth_mm: None,
             depth_range_mm: None,

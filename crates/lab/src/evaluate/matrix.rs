@@ -30,6 +30,10 @@ pub struct Condition {
     /// Multiplies every plant deviation (runout, pitch and profile errors, bearing
     /// scatter, speed and load fluctuation).
     pub plant_scale: Option<f64>,
+    /// Teeth that differ (`[plant] tooth_stiffness_scatter_pct`, and
+    /// `load_profile_error_um` for both gears), before `plant_scale`.
+    pub tooth_stiffness_scatter_pct: Option<f64>,
+    pub load_profile_error_um: Option<f64>,
     pub direction_deg: Option<f64>,
     pub position_deg: Option<f64>,
     pub crack_width_mm: Option<f64>,
@@ -156,6 +160,21 @@ impl Matrix {
         if let Some(v) = c.plant_seed.or(d.plant_seed) {
             cfg.plant.seed = v;
         }
+        if let Some(v) = pick(c.tooth_stiffness_scatter_pct, d.tooth_stiffness_scatter_pct) {
+            if !(v.is_finite() && (0.0..=20.0).contains(&v)) {
+                return Err(bad(
+                    "tooth_stiffness_scatter_pct",
+                    format!("{v}: must be within 0..20"),
+                ));
+            }
+            cfg.plant.tooth_stiffness_scatter_pct = v;
+        }
+        if let Some(v) = pick(c.load_profile_error_um, d.load_profile_error_um) {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad("load_profile_error_um", format!("{v}: must be >= 0")));
+            }
+            cfg.plant.load_profile_error_um = [v; 2];
+        }
         if let Some(k) = pick(c.plant_scale, d.plant_scale) {
             if !(k.is_finite() && k >= 0.0) {
                 return Err(bad("plant_scale", format!("{k}: must be >= 0")));
@@ -165,10 +184,12 @@ impl Matrix {
                 &mut p.runout_um,
                 &mut p.pitch_error_um,
                 &mut p.profile_error_um,
+                &mut p.load_profile_error_um,
             ] {
                 *v = v.map(|x| x * k);
             }
             p.bearing_scatter_pct *= k;
+            p.tooth_stiffness_scatter_pct *= k;
             p.speed_fluctuation_pct *= k;
             p.load_fluctuation_pct *= k;
         }

@@ -114,7 +114,7 @@ pub fn evaluate(
     // keeps none, so each of its runs starts with the same learning time in front
     // (`lead`) and its onsets and steps move back by as much.
     let (baseline, lead) = match method {
-        Method::Model => {
+        m if m.is_model() => {
             let b = offline::learn_baseline(&setup, snr, s.seed)?;
             log(format!(
                 "baseline learnt in {:.1} s wall (peak power fast {:.4} ± {:.4}, slow {:.5} ± {:.5} (m/s²)²; whitened matched filter fast {:.4} ± {:.4}, slow {:.4} ± {:.4})",
@@ -130,10 +130,23 @@ pub fn evaluate(
             ));
             (Some(b), 0.0)
         }
-        Method::Classic => {
-            let lead = offline::learning_seconds(&setup);
+        m => {
+            // A TSA judge decides once its slow whole-cycle average is full too.
+            let fill = if m.is_tsa() {
+                let (z1, z2) = (cfg.gears.driving.teeth, cfg.gears.driven.teeth);
+                let f2 = cfg.operating.speed_rpm / 60.0 * z1 as f64 / z2 as f64;
+                let (mut a, mut b) = (z1, z2);
+                while b != 0 {
+                    (a, b) = (b, a % b);
+                }
+                let hunting = (z1 / a.max(1)) as f64;
+                (cfg.detector.slow_average_revolutions as f64 + 2.0 * hunting) / f2
+            } else {
+                0.0
+            };
+            let lead = offline::learning_seconds(&setup) + fill;
             log(format!(
-                "classic judge: each run learns its baseline first ({lead:.1} simulated s)"
+                "{m} judge: each run learns its baseline first ({lead:.1} simulated s)"
             ));
             (None, lead)
         }
@@ -231,9 +244,10 @@ pub fn evaluate(
                 seconds: lead + s.hours * 3600.0,
                 snr_db: snr,
                 seed: s.seed + 1000,
-                probe_arls: match method {
-                    Method::Model => sequential::PROBE_ARLS.to_vec(),
-                    Method::Classic => Vec::new(),
+                probe_arls: if method.is_model() {
+                    sequential::PROBE_ARLS.to_vec()
+                } else {
+                    Vec::new()
                 },
                 ..Run::default()
             },

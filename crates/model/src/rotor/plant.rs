@@ -9,6 +9,13 @@
 //! for its two teeth; the loaded transmission error is the stiffness-weighted mean over
 //! the pairs in contact. Runout of the driving gear gives the sidebands at f1 that the
 //! paper's measured healthy spectrum shows (Figure 26).
+//!
+//! Teeth that differ: each tooth's mesh stiffness is a few % off (`tooth_stiffness_
+//! scatter`; a pair's stiffness moves by the mean of its two teeth's), and each tooth
+//! has a second profile bump whose amplitude grows in proportion to the load
+//! (`load_profile_error`, given at the operating load): so the healthy response changes
+//! with load, and every tooth looks a little like a cracked one. Both are drawn from a
+//! stream of their own, so that a plant without them is the same as before they existed.
 
 use super::spec::PlantSpec;
 use crate::gear::MeshStiffness;
@@ -24,6 +31,13 @@ pub struct Plant {
     /// bump amplitudes (m) summed. The stepping loop reads two numbers per pair instead of four.
     pair_pitch: Vec<f64>,
     pair_profile: Vec<f64>,
+    /// Per pair: its stiffness factor (1 + the mean of its teeth's relative scatter);
+    /// the geometric profile bumps alone and the load-dependent ones at the reference
+    /// load, from which `pair_profile` is made for the load in use.
+    pair_stiffness: Vec<f64>,
+    pair_profile_geometric: Vec<f64>,
+    pair_profile_load: Vec<f64>,
+    reference_load_nm: f64,
     /// 1 / (number of pairs in the hunting cycle).
     inv_hunt: f64,
     /// Bearing stiffness multipliers [x, y] per bearing, driving shaft first.
@@ -35,8 +49,10 @@ pub struct Plant {
 }
 
 impl Plant {
-    /// Draws the deviations for gears of `teeth` and `bearings` bearings.
-    pub fn new(cfg: &PlantSpec, teeth: [u32; 2], bearings: usize) -> Self {
+    /// Draws the deviations for gears of `teeth` and `bearings` bearings;
+    /// `reference_load_nm` is the load at which `load_profile_error` is given (the
+    /// gearbox's operating load). The plant starts at that load ([`Plant::set_load`]).
+    pub fn new(cfg: &PlantSpec, teeth: [u32; 2], bearings: usize, reference_load_nm: f64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let normal = |rng: &mut ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
         // cannot fail: 0 < 2π is a valid, finite range.
@@ -66,18 +82,55 @@ impl Plant {
         let pair_pitch = (0..hunt)
             .map(|h| pitch[0][h % n1] + pitch[1][h % n2])
             .collect();
-        let pair_profile = (0..hunt)
+        let pair_profile: Vec<f64> = (0..hunt)
             .map(|h| profile[0][h % n1] + profile[1][h % n2])
+            .collect();
+        // Teeth that differ, from their own stream.
+        let mut rng2 = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x7465_6574_6864_6966);
+        let mut stiff = [vec![], vec![]];
+        let mut loaded = [vec![], vec![]];
+        for g in 0..2 {
+            for _ in 0..teeth[g] {
+                stiff[g].push(cfg.tooth_stiffness_scatter * normal(&mut rng2));
+                loaded[g].push(cfg.load_profile_error[g] * normal(&mut rng2));
+            }
+        }
+        let pair_stiffness = (0..hunt)
+            .map(|h| (1.0 + 0.5 * (stiff[0][h % n1] + stiff[1][h % n2])).max(0.5))
+            .collect();
+        let pair_profile_load = (0..hunt)
+            .map(|h| loaded[0][h % n1] + loaded[1][h % n2])
             .collect();
         Self {
             inv_hunt: 1.0 / hunt as f64,
             pair_pitch,
+            pair_profile_geometric: pair_profile.clone(),
             pair_profile,
+            pair_stiffness,
+            pair_profile_load,
+            reference_load_nm: if reference_load_nm > 0.0 {
+                reference_load_nm
+            } else {
+                1.0
+            },
             bearing_scale,
             speed_amp: cfg.speed_fluctuation,
             speed_hz: cfg.speed_fluctuation_hz,
             load_amp: cfg.load_fluctuation,
             load_hz: cfg.load_fluctuation_hz,
+        }
+    }
+
+    /// The load in use (N·m): the load-dependent profile bumps scale with it.
+    pub fn set_load(&mut self, load_nm: f64) {
+        let f = load_nm / self.reference_load_nm;
+        for ((p, g), l) in self
+            .pair_profile
+            .iter_mut()
+            .zip(&self.pair_profile_geometric)
+            .zip(&self.pair_profile_load)
+        {
+            *p = g + f * l;
         }
     }
 
@@ -117,6 +170,7 @@ impl Plant {
             };
             idx = Some(h);
             let e = self.pair_pitch[h] + self.pair_profile[h] * bump(local * inv_span);
+            let kp = kp * self.pair_stiffness[h];
             ke += kp * e;
             k += kp;
         });
@@ -203,5 +257,59 @@ mod tests {
         assert_eq!(super::bump(0.0), 0.0);
         assert_eq!(super::bump(1.0), 0.0);
         assert_eq!(super::bump(0.5), 1.0);
+    }
+
+    fn spec(scatter: f64, load_profile: f64) -> super::PlantSpec {
+        super::PlantSpec {
+            seed: 7,
+            runout: [6e-6, 2e-6],
+            pitch_error: [1.5e-6; 2],
+            profile_error: [1e-6; 2],
+            bearing_scatter: 0.03,
+            speed_fluctuation: 0.003,
+            speed_fluctuation_hz: 0.5,
+            load_fluctuation: 0.02,
+            load_fluctuation_hz: 0.3,
+            tooth_stiffness_scatter: scatter,
+            load_profile_error: [load_profile; 2],
+        }
+    }
+
+    /// Teeth that differ come from a stream of their own: a plant with them has the
+    /// same pitch errors, geometric profiles and bearings as one without. Each pair's
+    /// stiffness factor has mean 1 and σ = scatter/√2 (the mean of two independent
+    /// teeth; 55 and 75 teeth, 825 pairs: within 25 %), and the load-dependent bumps
+    /// scale linearly with the load, zero at no load.
+    #[test]
+    fn teeth_that_differ_leave_the_rest_of_the_plant_alone() {
+        let a = super::Plant::new(&spec(0.0, 0.0), [55, 75], 4, 50.0);
+        let mut b = super::Plant::new(&spec(0.02, 1e-6), [55, 75], 4, 50.0);
+        assert_eq!(a.pair_pitch, b.pair_pitch);
+        assert_eq!(a.pair_profile_geometric, b.pair_profile_geometric);
+        assert_eq!(a.bearing_scale, b.bearing_scale);
+        assert!(a.pair_stiffness.iter().all(|k| *k == 1.0));
+        let n = b.pair_stiffness.len() as f64;
+        let mean = b.pair_stiffness.iter().sum::<f64>() / n;
+        let sd = (b
+            .pair_stiffness
+            .iter()
+            .map(|k| (k - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        assert!((mean - 1.0).abs() < 0.005, "{mean}");
+        assert!((sd / (0.02 / 2f64.sqrt()) - 1.0).abs() < 0.25, "{sd}");
+        b.set_load(100.0);
+        let twice: Vec<f64> = b.pair_profile.clone();
+        b.set_load(0.0);
+        assert_eq!(b.pair_profile, b.pair_profile_geometric);
+        for ((t, g), l) in twice
+            .iter()
+            .zip(&b.pair_profile_geometric)
+            .zip(&b.pair_profile_load)
+        {
+            assert!((t - (g + 2.0 * l)).abs() < 1e-18);
+        }
+        assert!(b.pair_profile_load.iter().any(|l| l.abs() > 1e-7));
     }
 }

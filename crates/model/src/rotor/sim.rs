@@ -187,9 +187,11 @@ impl Simulator {
         } else {
             1.0
         };
-        let plant = opts
-            .plant
-            .then(|| Plant::new(&gb.plant, gb.teeth(), gb.bearings()));
+        let plant = opts.plant.then(|| {
+            let mut p = Plant::new(&gb.plant, gb.teeth(), gb.bearings(), gb.load_nm);
+            p.set_load(opts.load_nm);
+            p
+        });
         let model = RotorModel::new(gb, base_load, plant.as_ref().map(|p| &p.bearing_scale));
         let damp: Damping = gb.damping;
         let cutoff = opts.mode_cutoff_hz.unwrap_or(gb.simulation.mode_cutoff);
@@ -497,6 +499,9 @@ impl Simulator {
         self.half_window = 0.5 * omega * self.dt;
         self.load_scale = load_nm / self.base_load;
         self.load_nm = load_nm;
+        if let Some(p) = &mut self.plant {
+            p.set_load(load_nm);
+        }
         self.refresh_inputs();
         if retime {
             // The previous step on the new grid (the stored one lies on the old).

@@ -115,6 +115,13 @@ pub struct PlantSpec {
     /// Relative amplitude (fraction) and frequency (Hz) of the load fluctuation.
     pub load_fluctuation: f64,
     pub load_fluctuation_hz: f64,
+    /// Relative σ of each tooth's mesh stiffness (fraction, 0.02 = 2 %): tooth thickness
+    /// and profile variation make no two teeth equally stiff.
+    pub tooth_stiffness_scatter: f64,
+    /// Per gear, σ of each tooth's load-dependent profile deviation (m) at the
+    /// gearbox's operating load, in proportion to the load (the loaded contact's
+    /// tooth-to-tooth variation): the healthy response then changes with load.
+    pub load_profile_error: [f64; 2],
 }
 
 /// A whole gearbox: gears, shafts, bearings, damping, the nominal operating point, the
