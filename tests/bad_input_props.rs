@@ -393,9 +393,10 @@ fn numeric_keys() -> Vec<(Vec<String>, String)> {
 
 /// Numeric keys a config file may leave out (files written before they existed), with
 /// the default they then take.
-const OPTIONAL_KEYS: [(&str, f64); 2] = [
+const OPTIONAL_KEYS: [(&str, f64); 3] = [
     ("detector.false_alarms_per_year", 1.0),
     ("plant.tooth_stiffness_scatter_pct", 0.0),
+    ("plant.load_profile_reference_nm", 50.0),
 ];
 
 #[derive(Debug, Clone)]
@@ -452,6 +453,7 @@ fn config_files_with_a_wild_key_are_refused_naming_it() {
             let c = Config::from_toml(&text, "mutated.toml").expect(&dotted);
             let got = match dotted.as_str() {
                 "detector.false_alarms_per_year" => c.detector.false_alarms_per_year,
+                "plant.load_profile_reference_nm" => c.plant.load_profile_reference_nm,
                 _ => c.plant.tooth_stiffness_scatter_pct,
             };
             assert_eq!(got, *default, "{dotted}");

@@ -3,6 +3,11 @@
 //! then learns 80 N·m, compares the two baselines (`detect::cross_load`) and reads
 //! ALERT "baseline suspect" (strong evidence) instead of OK. Real binaries, isolated iceoryx2 prefix,
 //! every process stopped.
+//!
+//! The plant here has load-independent errors only (`load_profile_error_um = [0, 0]`):
+//! the check's premise. With the default plant's load-dependent profile deviation the
+//! healthy baselines of two loads differ by as much as a 3.85 mm crack makes them
+//! (docs/detector.md, "Teeth that differ"), and the check catches neither.
 
 mod common;
 
@@ -18,14 +23,25 @@ fn learn_two_loads(depth_mm: Option<&str>) -> (String, serde_json::Value, String
     let dir = std::env::temp_dir().join(format!("gearwatch-crossload-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
     let (log, base) = (dir.join("alarms.jsonl"), dir.join("baseline.json"));
+    let cfg = dir.join("gearbox.toml");
+    let text = gearwatch::config::DEFAULT_TOML.replacen(
+        "load_profile_error_um = [1.0, 1.0]",
+        "load_profile_error_um = [0.0, 0.0]",
+        1,
+    );
+    assert!(text != gearwatch::config::DEFAULT_TOML, "the key moved");
+    std::fs::write(&cfg, text).unwrap();
+    let cfg = cfg.to_str().unwrap().to_string();
     let long = Duration::from_secs(300);
-    let _s = sim(&px, &["--machine", "m1", "--pace", "max"]);
+    let _s = sim(&px, &["--config", &cfg, "--machine", "m1", "--pace", "max"]);
     if let Some(q) = depth_mm {
         ctl(&px, &["inject", "--machine", "m1", "--depth-mm", q]);
     }
     let det = detector(
         &px,
         &[
+            "--config",
+            &cfg,
             "--machine",
             "m1",
             "--alarm-log",

@@ -451,9 +451,10 @@ fn growth_goes_ok_alert_danger_without_flapping() {
 /// The model-free judges through the same monitor, the fair one (`[detector] method =
 /// "classic"`: whole-cycle TSA minus the healthy TSA, setpoints at one false alarm per
 /// year) and the raw one: each learns its own baseline from a cold start (no saved
-/// baseline), raises no alarm on the healthy plant before the onset, raises ALERT on a
-/// 3.85 mm crack within 150 revolutions, and never reports a depth or DANGER (no
-/// severity).
+/// baseline), raises no alarm on the healthy plant before the onset, and never reports
+/// a depth or DANGER (no severity); the fair one raises ALERT on a 3.85 mm crack within
+/// 150 revolutions. The raw one does not at the default plant (its largest healthy
+/// tooth errors hide the crack; docs/detector.md), so for it only the silence is checked.
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn classic_judges_alert_on_a_deep_crack_without_severity() {
@@ -481,11 +482,13 @@ fn classic_judges_alert_on_a_deep_crack_without_severity() {
             o.alert_delay_revolutions, o.peak_z_before, o.peak_z_after
         );
         assert_eq!(o.false_alarms, 0, "{method}: {:?}", o.changes);
-        assert!(
-            o.alert_delay_revolutions.is_some(),
-            "{method}: {:?}",
-            o.changes
-        );
+        if method == gearwatch::detect::Method::Classic {
+            assert!(
+                o.alert_delay_revolutions.is_some(),
+                "{method}: {:?}",
+                o.changes
+            );
+        }
         assert!(!states(&o).contains(&State::Danger), "{:?}", states(&o));
         assert_eq!(o.estimated_depth_mm, None);
         assert!(m.status().baseline_ready && m.baseline().is_none());

@@ -18,7 +18,8 @@ fn temp(name: &str, text: &str) -> std::path::PathBuf {
 
 /// `--method both` runs each cell with each judge: the cells come in pairs, one summary
 /// per method (the model's also under "summary"), and the classic judge's cases carry no
-/// depth; without a matrix the flag is refused with the reason.
+/// depth and one decision statistic (its ratio to the setpoints); without a matrix the
+/// single condition runs with each, under "methods".
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn both_methods_run_side_by_side() {
@@ -53,15 +54,32 @@ fn both_methods_run_side_by_side() {
             .as_array()
             .unwrap()
             .len(),
-        5
+        1
     );
     assert!(classic["cases"][0]["estimated_depth_mm"].is_null());
     assert!(classic["cases"][0]["depth_range_mm"].is_null());
     assert_eq!(j["summary"], j["summaries"]["model"]);
     assert_eq!(j["summaries"]["classic"]["cells"], 1);
-    let out = gearctl(&["evaluate", "--method", "both", "--hours", "0"]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--matrix"));
+    let one = json(&[
+        "evaluate",
+        "--method",
+        "both",
+        "--hours",
+        "0",
+        "--revolutions",
+        "20",
+        "--depth-mm",
+        "3.85",
+        "--json",
+    ]);
+    let methods = one["methods"].as_object().unwrap();
+    let mut names: Vec<&String> = methods.keys().collect();
+    names.sort();
+    assert_eq!(names, ["classic", "model"]);
+    for (name, e) in methods {
+        assert_eq!(e["method"], name.as_str());
+        assert_eq!(e["cases"].as_array().unwrap().len(), 1);
+    }
     let _ = std::fs::remove_file(p);
 }
 
@@ -146,6 +164,16 @@ fn the_shipped_matrix_loads_and_every_cell_resolves() {
     };
     let main = load("matrix.toml");
     assert!(main.cells.len() >= 16, "{} cells", main.cells.len());
+    // The methods' grid is a subset of the matrix's cells, by name and keys.
+    for c in &load("methods.toml").cells {
+        let m = main.cells.iter().find(|m| m.name == c.name).unwrap();
+        assert_eq!(
+            (m.speed_rpm, m.load_nm, m.snr_db, m.plant_seed),
+            (c.speed_rpm, c.load_nm, c.snr_db, c.plant_seed),
+            "{:?}",
+            c.name
+        );
+    }
     let null = load("cross-load-null.toml");
     assert!(null.cells.len() >= 20, "{} cells", null.cells.len());
     // The two-load check's copy of the matrix has the same cells.

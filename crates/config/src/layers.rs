@@ -92,6 +92,7 @@ impl Config {
                 load_fluctuation_hz: p.load_fluctuation_hz,
                 tooth_stiffness_scatter: p.tooth_stiffness_scatter_pct / 100.0,
                 load_profile_error: p.load_profile_error_um.map(|v| v * 1e-6),
+                load_profile_reference_nm: p.load_profile_reference_nm,
             },
         }
     }

@@ -152,10 +152,18 @@ pub struct PlantConfig {
     /// the key existed keep their plant).
     #[serde(default)]
     pub tooth_stiffness_scatter_pct: f64,
-    /// RMS per tooth of the load-dependent profile deviation at the operating load
-    /// (µm), per gear; absent: none.
+    /// RMS per tooth of the load-dependent profile deviation at
+    /// `load_profile_reference_nm` (µm), per gear, in proportion to the load; absent:
+    /// none.
     #[serde(default)]
     pub load_profile_error_um: [f64; 2],
+    /// The load at which `load_profile_error_um` is given (N·m); absent: 50.
+    #[serde(default = "fifty")]
+    pub load_profile_reference_nm: f64,
+}
+
+fn fifty() -> f64 {
+    50.0
 }
 
 /// `[machine]`.

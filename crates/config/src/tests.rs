@@ -88,6 +88,11 @@ fn bad_values_are_named() {
             "load_profile_error_um = [1.0, -1.0]",
             "plant.load_profile_error_um",
         ),
+        (
+            "load_profile_reference_nm = 50.0",
+            "load_profile_reference_nm = 0.0",
+            "plant.load_profile_reference_nm",
+        ),
     ];
     for (a, b, k) in cases {
         let (key, _) = key_of(with(a, b).unwrap_err());

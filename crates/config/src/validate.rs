@@ -168,6 +168,10 @@ impl Config {
             0.0,
             30.0,
         );
+        v.positive(
+            "plant.load_profile_reference_nm",
+            p.load_profile_reference_nm,
+        );
         v.range(
             "plant.tooth_stiffness_scatter_pct",
             p.tooth_stiffness_scatter_pct,

@@ -248,6 +248,36 @@ mod tests {
         assert!((nb4_star(&e, v) / want - 1.0).abs() < 1e-9);
     }
 
+    /// NA4* of A·cos θ over a baseline variance v is (3A⁴/8) / v² (its fourth moment over
+    /// a whole period); SER of a mesh tone of amplitude 2 with six sidebands of 0.1 on
+    /// each side, through the order filter's amplitudes, is 12·0.1 / 2 = 0.6.
+    #[test]
+    fn na4_star_and_ser_against_closed_forms() {
+        let (bins, teeth) = (512usize, 40usize);
+        let th = |i: usize| TAU * i as f64 / bins as f64;
+        let a = 1.3;
+        let x: Vec<f64> = (0..bins).map(|i| a * (7.0 * th(i)).cos()).collect();
+        let v = 0.4;
+        let want = 3.0 * a.powi(4) / 8.0 / (v * v);
+        let got = crate::indicators::na4_star(&x, v);
+        assert!((got / want - 1.0).abs() < 1e-12, "{got} vs {want}");
+        let y: Vec<f64> = (0..bins)
+            .map(|i| {
+                let side: f64 = (1..=6)
+                    .map(|k| {
+                        0.1 * (((teeth - k) as f64) * th(i)).cos()
+                            + 0.1 * (((teeth + k) as f64) * th(i) + 0.3).cos()
+                    })
+                    .sum();
+                2.0 * (teeth as f64 * th(i)).cos() + side
+            })
+            .collect();
+        let mut f = crate::indicators::OrderFilter::new(bins, teeth, 0, 0);
+        f.spectrum_only(&y);
+        let ser = crate::indicators::sideband_energy_ratio(&f.amplitude, teeth);
+        assert!((ser - 0.6).abs() < 1e-9, "{ser}");
+    }
+
     /// Levinson-Durbin on an AR(2) process xₙ = 1.2xₙ₋₁ − 0.6xₙ₋₂ + eₙ (seeded, 20 000
     /// samples) recovers a = [−1.2, 0.6] within 0.03 (the estimate's standard error is
     /// about 0.006), picks order 2 or close by AIC, and its prediction error has the

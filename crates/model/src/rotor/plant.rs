@@ -49,10 +49,10 @@ pub struct Plant {
 }
 
 impl Plant {
-    /// Draws the deviations for gears of `teeth` and `bearings` bearings;
-    /// `reference_load_nm` is the load at which `load_profile_error` is given (the
-    /// gearbox's operating load). The plant starts at that load ([`Plant::set_load`]).
-    pub fn new(cfg: &PlantSpec, teeth: [u32; 2], bearings: usize, reference_load_nm: f64) -> Self {
+    /// Draws the deviations for gears of `teeth` and `bearings` bearings. The plant
+    /// starts at `load_nm` ([`Plant::set_load`]).
+    pub fn new(cfg: &PlantSpec, teeth: [u32; 2], bearings: usize, load_nm: f64) -> Self {
+        let reference_load_nm = cfg.load_profile_reference_nm;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let normal = |rng: &mut ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
         // cannot fail: 0 < 2π is a valid, finite range.
@@ -101,7 +101,7 @@ impl Plant {
         let pair_profile_load = (0..hunt)
             .map(|h| loaded[0][h % n1] + loaded[1][h % n2])
             .collect();
-        Self {
+        let mut plant = Self {
             inv_hunt: 1.0 / hunt as f64,
             pair_pitch,
             pair_profile_geometric: pair_profile.clone(),
@@ -118,7 +118,9 @@ impl Plant {
             speed_hz: cfg.speed_fluctuation_hz,
             load_amp: cfg.load_fluctuation,
             load_hz: cfg.load_fluctuation_hz,
-        }
+        };
+        plant.set_load(load_nm);
+        plant
     }
 
     /// The load in use (N·m): the load-dependent profile bumps scale with it.
@@ -272,6 +274,7 @@ mod tests {
             load_fluctuation_hz: 0.3,
             tooth_stiffness_scatter: scatter,
             load_profile_error: [load_profile; 2],
+            load_profile_reference_nm: 50.0,
         }
     }
 

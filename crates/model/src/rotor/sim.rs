@@ -187,11 +187,9 @@ impl Simulator {
         } else {
             1.0
         };
-        let plant = opts.plant.then(|| {
-            let mut p = Plant::new(&gb.plant, gb.teeth(), gb.bearings(), gb.load_nm);
-            p.set_load(opts.load_nm);
-            p
-        });
+        let plant = opts
+            .plant
+            .then(|| Plant::new(&gb.plant, gb.teeth(), gb.bearings(), opts.load_nm));
         let model = RotorModel::new(gb, base_load, plant.as_ref().map(|p| &p.bearing_scale));
         let damp: Damping = gb.damping;
         let cutoff = opts.mode_cutoff_hz.unwrap_or(gb.simulation.mode_cutoff);

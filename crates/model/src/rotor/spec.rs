@@ -118,10 +118,11 @@ pub struct PlantSpec {
     /// Relative σ of each tooth's mesh stiffness (fraction, 0.02 = 2 %): tooth thickness
     /// and profile variation make no two teeth equally stiff.
     pub tooth_stiffness_scatter: f64,
-    /// Per gear, σ of each tooth's load-dependent profile deviation (m) at the
-    /// gearbox's operating load, in proportion to the load (the loaded contact's
+    /// Per gear, σ of each tooth's load-dependent profile deviation (m) at
+    /// `load_profile_reference_nm`, in proportion to the load (the loaded contact's
     /// tooth-to-tooth variation): the healthy response then changes with load.
     pub load_profile_error: [f64; 2],
+    pub load_profile_reference_nm: f64,
 }
 
 /// A whole gearbox: gears, shafts, bearings, damping, the nominal operating point, the
