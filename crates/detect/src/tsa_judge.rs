@@ -48,17 +48,8 @@ use gearwatch_model::signal::stats;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const CLASSIC: [&str; 8] = [
-    "peak power fast",
-    "peak power slow",
-    "FM4 slow",
-    "M6A slow",
-    "NA4* slow",
-    "NB4* slow",
-    "SER slow",
-    "energy operator slow",
-];
-const CLASSIC_MATCHED: [&str; 10] = [
+/// The statistics of classic-matched; classic's are its first eight.
+static CLASSIC_MATCHED: [&str; 10] = [
     "peak power fast",
     "peak power slow",
     "FM4 slow",
@@ -70,7 +61,7 @@ const CLASSIC_MATCHED: [&str; 10] = [
     "matched filter fast",
     "matched filter slow",
 ];
-const AR: [&str; 4] = [
+static AR: [&str; 4] = [
     "AR error peak power fast",
     "AR error peak power slow",
     "AR error kurtosis fast",
@@ -90,7 +81,7 @@ fn names(kind: Method) -> &'static [&'static str] {
     match kind {
         Method::ClassicMatched => &CLASSIC_MATCHED,
         Method::Ar => &AR,
-        _ => &CLASSIC,
+        _ => &CLASSIC_MATCHED[..8],
     }
 }
 

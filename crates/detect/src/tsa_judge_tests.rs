@@ -129,7 +129,7 @@ fn setpoints_follow_the_configured_rate() {
     let (per_year, strict) = learn(&c);
     c.false_alarms_per_year = 1000.0;
     let (_, loose) = learn(&c);
-    let p = 1.0 / (per_year * CLASSIC.len() as f64);
+    let p = 1.0 / (per_year * names(Method::Classic).len() as f64);
     // 1 − Φ(z) = p by bisection.
     let (mut lo, mut hi) = (0.0f64, 12.0f64);
     for _ in 0..60 {
@@ -147,7 +147,7 @@ fn setpoints_follow_the_configured_rate() {
         assert!(
             strict.setpoint[k] > loose.setpoint[k] && z >= gaussian && z < 40.0,
             "{}: {} vs {} ({z} sigma)",
-            CLASSIC[k],
+            names(Method::Classic)[k],
             strict.setpoint[k],
             loose.setpoint[k]
         );
