@@ -2,6 +2,9 @@
 //! two loads (`detect::cross_load`): the default plant (its pitch, profile and runout
 //! errors included) at 1000 rpm, learnt at 50 and at 80 N·m with independent noise at
 //! 20 dB, healthy and with cracks present from the first revolution. Seeds are fixed.
+//! The plant's errors are load-independent here (`load_profile_error_um = [0, 0]`), the
+//! check's premise: with the default load-dependent profile deviation the healthy
+//! baselines differ as much as a cracked pair's (docs/detector.md, "Known limits").
 
 use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::config::Config;
@@ -13,7 +16,9 @@ use gearwatch::gear::CrackSpec;
 /// Learns at 50 and 80 N·m with the crack of `depth_mm` (0: healthy) present from the
 /// start, and compares the two baselines.
 fn learnt_at_two_loads(depth_mm: f64, noise_seed: u64) -> CrossLoad {
-    let base = Config::embedded().offline_setup();
+    let mut cfg = Config::embedded();
+    cfg.plant.load_profile_error_um = [0.0; 2];
+    let base = cfg.offline_setup();
     let crack = (depth_mm > 0.0).then(|| {
         CrackSpec::uniform(
             depth_mm * 1e-3,

@@ -86,9 +86,11 @@ fn both_methods_run_side_by_side() {
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn a_short_matrix_runs_every_cell_and_reports_ordered_ranges() {
+    // The default cell's plant has load-independent errors, the two-load check's
+    // premise (with the load-dependent profile deviation it catches no 2.57 mm crack).
     let p = temp(
         "short",
-        "[defaults]\nhours = 0.0\nrevolutions = 20\ndepths_mm = [2.57]\n[[cell]]\nname = \"default\"\ncross_load_factor = 1.6\n[[cell]]\nname = \"fast\"\nspeed_rpm = 1800.0\nload_nm = 70.0\n[[cell]]\nname = \"geometry\"\ndirection_deg = 30.0\nposition_deg = 60.0\n",
+        "[defaults]\nhours = 0.0\nrevolutions = 20\ndepths_mm = [2.57]\n[[cell]]\nname = \"default\"\ncross_load_factor = 1.6\nload_profile_error_um = 0.0\n[[cell]]\nname = \"fast\"\nspeed_rpm = 1800.0\nload_nm = 70.0\n[[cell]]\nname = \"geometry\"\ndirection_deg = 30.0\nposition_deg = 60.0\n",
     );
     let j = json(&["evaluate", "--matrix", p.to_str().unwrap(), "--json"]);
     let cells = j["cells"].as_array().unwrap();
