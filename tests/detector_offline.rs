@@ -464,10 +464,8 @@ fn classic_judges_alert_on_a_deep_crack_without_severity() {
     ] {
         let mut cfg = Config::embedded();
         cfg.detector.method = method;
-        // The fair judge decides once its slow whole-cycle average is full as well (and
-        // up to two hunting cycles of 11 more).
-        let fill = (cfg.detector.slow_average_revolutions as f64 + 2.0 * 11.0) / f2(&cfg);
-        let lead = offline::learning_seconds(&cfg.offline_setup()) + fill + 4.0;
+        // (For the fair judge this includes filling its slow whole-cycle average.)
+        let lead = offline::learning_seconds(&cfg.offline_setup()) + 4.0;
         let (o, m) = plant_run(
             &cfg,
             lead + 150.0 / f2(&cfg),

@@ -299,8 +299,8 @@ pub fn run(
 
 /// Simulated seconds a monitor needs from a cold start at the setup's operating point
 /// until it judges: both learning stages (the template rounded up to whole hunting
-/// cycles) and 10 revolutions to spare. The classic judge learns for as many
-/// revolutions.
+/// cycles) and 10 revolutions to spare. The model-free judges learn for as many
+/// revolutions; a TSA judge then fills its slow average as well.
 pub fn learning_seconds(setup: &Setup) -> f64 {
     let (gb, dc) = (&setup.gearbox, &setup.detector);
     let [z1, z2] = gb.teeth();
@@ -310,9 +310,17 @@ pub fn learning_seconds(setup: &Setup) -> f64 {
         (a, b) = (b, a % b);
     }
     let hunting = (z1 / a) as f64;
+    // A TSA judge decides once its slow whole-cycle average is full too (up to two
+    // hunting cycles past the slow length).
+    let fill = if dc.method.is_tsa() {
+        dc.slow_average_revolutions as f64 + 2.0 * hunting
+    } else {
+        0.0
+    };
     let revs = (dc.template_revolutions as f64 / hunting).ceil() * hunting
         + dc.stats_revolutions as f64
-        + 10.0;
+        + 10.0
+        + fill;
     revs / f2
 }
 

@@ -131,20 +131,7 @@ pub fn evaluate(
             (Some(b), 0.0)
         }
         m => {
-            // A TSA judge decides once its slow whole-cycle average is full too.
-            let fill = if m.is_tsa() {
-                let (z1, z2) = (cfg.gears.driving.teeth, cfg.gears.driven.teeth);
-                let f2 = cfg.operating.speed_rpm / 60.0 * z1 as f64 / z2 as f64;
-                let (mut a, mut b) = (z1, z2);
-                while b != 0 {
-                    (a, b) = (b, a % b);
-                }
-                let hunting = (z1 / a.max(1)) as f64;
-                (cfg.detector.slow_average_revolutions as f64 + 2.0 * hunting) / f2
-            } else {
-                0.0
-            };
-            let lead = offline::learning_seconds(&setup) + fill;
+            let lead = offline::learning_seconds(&setup);
             log(format!(
                 "{m} judge: each run learns its baseline first ({lead:.1} simulated s)"
             ));
