@@ -350,6 +350,41 @@ fn healthy_running_raises_no_alarm() {
     assert!(o.revolutions > 1400, "{} revolutions judged", o.revolutions);
 }
 
+/// A reader that stalls loses frames: two minutes of healthy running with 38 frames
+/// (about 4 s, what a 5 s stall of the detector daemon loses) lost every 20 s. Each gap
+/// reads NOT_OK and the judgement resumes after it, with no alarm: the frame before a
+/// gap has no successor to interpolate its angles from, and a judgement of it taken with
+/// extrapolated angles would be a crack's kind of evidence.
+#[test]
+fn lost_frames_in_healthy_running_raise_no_alarm() {
+    let cfg = Config::embedded();
+    let run = Run {
+        seconds: 120.0,
+        snr_db: SNR,
+        seed: 31,
+        lost_frames: (1..6).map(|k| (k * 195, 38)).collect(),
+        ..Run::default()
+    };
+    let (o, mon) = offline::run(&cfg.offline_setup(), &run, Some(baseline()), |_, _| {}).unwrap();
+    let st = states(&o);
+    eprintln!(
+        "lost frames: states {st:?}, peak decision z before {:?}",
+        o.peak_z_before
+    );
+    assert_eq!(
+        o.false_alarms,
+        0,
+        "{:?}",
+        o.changes.iter().map(|c| &c.reason).collect::<Vec<_>>()
+    );
+    let resumed = st
+        .windows(2)
+        .filter(|w| w == &[State::NotOk, State::Ok])
+        .count();
+    assert!(resumed >= 5, "judgement resumed {resumed} times: {st:?}");
+    assert_eq!(mon.status().state, State::Ok);
+}
+
 /// With the committed baseline (it carries a null model) the sequential decision judges:
 /// the status reports the configured rate and what the thresholds imply (their
 /// expectation is the configured rate, within its own 90 % interval), the evidence

@@ -6,7 +6,8 @@
 //!   10 % of after the first (both printed);
 //! - a detector stopped (SIGSTOP) for 5 s, with a `gearctl record` stopped beside it
 //!   that never reads: the simulator's pace across the stall is its pace before it
-//!   (both printed); the detector reports the frames it lost, goes NOT_OK and recovers.
+//!   (both printed); the detector reports the frames it lost, goes NOT_OK and recovers
+//!   with no crack alarm.
 //!
 //! Isolated iceoryx2 prefix; every process is stopped when the test ends. The deadlines
 //! asserted are the requirement's (2 s for NOT_OK) or generous ones that catch hangs.
@@ -29,6 +30,16 @@ fn states(log: &Path) -> Vec<String> {
         .collect()
 }
 
+/// The alarm log's lines from `after` on (reasons included), for a failure's message.
+fn lines_from(log: &Path, after: usize) -> String {
+    std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .lines()
+        .skip(after.saturating_sub(1))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// Waits until the alarm log has more than `after` lines and line `after..` contains
 /// `state`; the time it took and the new line count.
 fn wait_state(log: &Path, after: usize, state: &str, within: Duration) -> (Duration, usize) {
@@ -40,7 +51,8 @@ fn wait_state(log: &Path, after: usize, state: &str, within: Duration) -> (Durat
         }
         assert!(
             t0.elapsed() < within,
-            "no {state} within {within:?} after line {after}: {s:?}"
+            "no {state} within {within:?} after line {after}: {s:?}; the lines from {after}: {}",
+            lines_from(log, after)
         );
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -121,7 +133,8 @@ fn detector_survives_kills_of_the_simulator_and_its_own_stall() {
     let st = states(&log);
     assert!(
         !st.iter().any(|x| x == "ALERT" || x == "DANGER"),
-        "a crack alarm for the healthy gear: {st:?}"
+        "a crack alarm for the healthy gear: {st:?}: {}",
+        lines_from(&log, 0)
     );
 
     // The stall: real-time pace, a recorder that never reads, the detector stopped 5 s.
@@ -151,6 +164,12 @@ fn detector_survives_kills_of_the_simulator_and_its_own_stall() {
     signal(&det, libc::SIGCONT);
     let (_, n) = wait_state(&log, seen, "NOT_OK", Duration::from_secs(10));
     wait_state(&log, n, "OK", Duration::from_secs(120));
+    let st = states(&log);
+    assert!(
+        !st.iter().any(|x| x == "ALERT" || x == "DANGER"),
+        "a crack alarm for the healthy gear across the stall: {}",
+        lines_from(&log, seen)
+    );
     let lost = status_lost(&px) - lost_before;
     eprintln!(
         "detector stalled 5 s beside a stopped recorder: simulator {before:.3} frames/s before, {across:.3} across; the detector lost {lost} frames"

@@ -302,7 +302,7 @@ impl Monitor {
                     load_nm: h.load_nm,
                 });
             } else if f.sequence == h.sequence + 1 {
-                self.process(&h, Some(next_a), out);
+                self.process(&h, next_a, out);
             } else {
                 self.gaps += 1;
                 let why = if f.sequence <= h.sequence {
@@ -316,7 +316,10 @@ impl Monitor {
                     }
                 };
                 tracing::warn!(machine = %self.machine, "{why}");
-                self.process(&h, None, out);
+                // The held frame is dropped, not judged: its angles would have to be
+                // extrapolated at the header's nominal speed, and the plant's speed
+                // wanders (0.3 % here): over one frame that is a mesh-phase error of
+                // radians, which the matched filter takes for a crack.
                 self.resynchronise(why);
             }
             // Its sample buffer serves the next frame (no allocation per frame).
@@ -466,8 +469,9 @@ impl Monitor {
         off
     }
 
-    /// Per-sample angles of a held frame, then its residual and revolutions.
-    fn process(&mut self, h: &Held, next: Option<[f64; 2]>, out: &mut Vec<Event>) {
+    /// Per-sample angles of a held frame (interpolated between its neighbours' first
+    /// angles; `next` is the following frame's), then its residual and revolutions.
+    fn process(&mut self, h: &Held, next: [f64; 2], out: &mut Vec<Event>) {
         let prev = self
             .prev_start
             .filter(|(s, _)| *s + 1 == h.sequence)
@@ -484,7 +488,6 @@ impl Monitor {
         };
         let n = h.x.len();
         let t_frame = n as f64 / h.fs;
-        let ratio = p.reference.teeth[0] as f64 / p.reference.teeth[1] as f64;
         let uses_residual = p.uses_model_residual();
         let sc = &mut p.scratch;
         let ang = &mut sc.angles;
@@ -492,14 +495,13 @@ impl Monitor {
         for g in 0..2 {
             let a0 = h.a[g];
             // θ(t) = a0 + b t + c t² over the frame.
-            let w = h.speed_rpm * std::f64::consts::TAU / 60.0 * if g == 0 { 1.0 } else { ratio };
-            let (b, c) = match (prev, next) {
-                (Some(p0), Some(n1)) => (
-                    (n1[g] - p0[g]) / (2.0 * t_frame),
-                    (n1[g] - 2.0 * a0 + p0[g]) / (2.0 * t_frame * t_frame),
+            let n1 = next[g];
+            let (b, c) = match prev {
+                Some(p0) => (
+                    (n1 - p0[g]) / (2.0 * t_frame),
+                    (n1 - 2.0 * a0 + p0[g]) / (2.0 * t_frame * t_frame),
                 ),
-                (None, Some(n1)) => ((n1[g] - a0) / t_frame, 0.0),
-                _ => (w, 0.0),
+                None => ((n1 - a0) / t_frame, 0.0),
             };
             if g == 0 {
                 driving = (a0, b, c);

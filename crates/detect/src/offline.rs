@@ -42,6 +42,9 @@ pub struct Run {
     /// Probe banks at these run lengths to a false alarm (revolutions): their crossings
     /// before the onset are counted ([`Outcome::probes`]).
     pub probe_arls: Vec<f64>,
+    /// Frames lost on the way, as a stalled reader loses them: (first sequence, count).
+    /// The plant runs on; the monitor sees a sequence gap.
+    pub lost_frames: Vec<(u64, u64)>,
 }
 
 /// A probe bank's count over a run: crossings in judged revolutions before the onset.
@@ -192,6 +195,13 @@ pub fn run(
             samples: &x,
         };
         events.clear();
+        if run
+            .lost_frames
+            .iter()
+            .any(|&(first, n)| (first..first + n).contains(&seq))
+        {
+            continue;
+        }
         mon.push_frame(&f, t, &mut events);
         mon.drain_summaries(|s| {
             if !switched && s.state != State::NotOk {
