@@ -30,5 +30,5 @@ pub use gearwatch_fleet as fleet;
 pub use gearwatch_ipc as ipc;
 pub use gearwatch_ipc::scenario;
 #[cfg(feature = "lab")]
-pub use gearwatch_lab::{bench, evaluate, report};
+pub use gearwatch_lab::{analyze, bench, evaluate, recording, report};
 pub use gearwatch_model::{gear, num, quad, rotor, signal, simd};

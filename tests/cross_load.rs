@@ -39,7 +39,7 @@ fn learnt_at_two_loads(depth_mm: f64, noise_seed: u64) -> CrossLoad {
             seed: noise_seed + k as u64,
             ..Run::default()
         };
-        let (_, mon) = offline::run(&s, &run, None, |_, _| {}).expect("offline run");
+        let (_, mon) = offline::run(&s, &run, None, |_, _, _, _| {}).expect("offline run");
         baselines.push(mon.baseline().cloned().expect("a baseline after learning"));
         if reference.is_none() {
             let ch = s

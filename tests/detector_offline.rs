@@ -137,7 +137,7 @@ fn plant_run(
         changes,
         ..Run::default()
     };
-    offline::run(&cfg.offline_setup(), &run, baseline, |_, _| {}).unwrap()
+    offline::run(&cfg.offline_setup(), &run, baseline, |_, _, _, _| {}).unwrap()
 }
 
 /// The states an outcome's state-change lines went through, in order.
@@ -323,8 +323,14 @@ fn saved_baseline_decides_the_same() {
         seed: 28,
         ..Run::default()
     };
-    let (a, _) = offline::run(&cfg.offline_setup(), &case, Some(baseline()), |_, _| {}).unwrap();
-    let (b, _) = offline::run(&cfg.offline_setup(), &case, Some(&loaded), |_, _| {}).unwrap();
+    let (a, _) = offline::run(
+        &cfg.offline_setup(),
+        &case,
+        Some(baseline()),
+        |_, _, _, _| {},
+    )
+    .unwrap();
+    let (b, _) = offline::run(&cfg.offline_setup(), &case, Some(&loaded), |_, _, _, _| {}).unwrap();
     let key = |o: &offline::Outcome| {
         o.changes
             .iter()
@@ -365,7 +371,13 @@ fn lost_frames_in_healthy_running_raise_no_alarm() {
         lost_frames: (1..6).map(|k| (k * 195, 38)).collect(),
         ..Run::default()
     };
-    let (o, mon) = offline::run(&cfg.offline_setup(), &run, Some(baseline()), |_, _| {}).unwrap();
+    let (o, mon) = offline::run(
+        &cfg.offline_setup(),
+        &run,
+        Some(baseline()),
+        |_, _, _, _| {},
+    )
+    .unwrap();
     let st = states(&o);
     eprintln!(
         "lost frames: states {st:?}, peak decision z before {:?}",

@@ -3,6 +3,7 @@
 //! demo that runs them together.
 
 mod alarms;
+mod analyze;
 mod bench;
 mod bench_report;
 mod control;
@@ -63,6 +64,8 @@ enum Command {
     Ack(alarms::AckArgs),
     /// The main job: simulator + detector + crack growth, live view and summary.
     Demo(demo::DemoArgs),
+    /// Judge a recording (CSV or .npy) offline with the detector's monitor: alarm lines.
+    Analyze(analyze::AnalyzeArgs),
     /// Detection quality offline: delay and depth estimate per crack depth, false alarms.
     Evaluate(evaluate::EvaluateArgs),
     /// The paper reproduced: figures (SVG) and tables beside the paper's values (report.md).
@@ -92,6 +95,7 @@ fn main() -> std::process::ExitCode {
         Command::FleetBench(a) => fleet_bench::run(a),
         Command::FleetLoad(a) => fleet_bench::load(a),
         Command::Scenario(a) => scenario::run(a),
+        Command::Analyze(a) => analyze::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Report(a) => report::run(a),
         Command::Alarms(a) => alarms::alarms(a),

@@ -8,7 +8,8 @@
 //! - [`reference`](mod@reference): the detector's own model at an operating point
 //!   ([`reference::Reference`]: healthy response as a function of shaft angle, crack-depth
 //!   sweep for severity), built by [`reference::reference_for`].
-//! - [`resample`]: angle-domain revolutions from samples and angles.
+//! - [`resample`]: angle-domain revolutions from samples and angles; [`tach`]: shaft
+//!   angles rebuilt from a tachometer's pulse train.
 //! - [`indicators`]: order filtering, matched filter and indicator arithmetic;
 //!   [`gear_metrics`]: M6A, the energy operator, NB4* and the AR prediction-error filter.
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
@@ -59,6 +60,7 @@ pub mod score;
 pub mod sequential;
 pub mod settings;
 pub mod state;
+pub mod tach;
 mod tsa_judge;
 
 pub use frame_fault::FrameFault;

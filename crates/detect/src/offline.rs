@@ -102,12 +102,14 @@ pub struct Setup {
 }
 
 /// Runs the plant through a monitor. `baseline`: a learnt baseline to load (skips
-/// learning); `on_revolution` sees each frame's events and the monitor (live views).
+/// learning); `on_frame` sees the monitor, each frame it was given, the simulator's
+/// block behind it (every channel, the exact angle of every sample) and the frame's
+/// events (live views, recordings of the run).
 pub fn run(
     setup: &Setup,
     run: &Run,
     baseline: Option<&Baseline>,
-    mut on_frame: impl FnMut(&Monitor, &[Event]),
+    mut on_frame: impl FnMut(&Monitor, &FrameIn, &Block, &[Event]),
 ) -> Result<(Outcome, Monitor), SimError> {
     let (gb, dc) = (&setup.gearbox, setup.detector.clone());
     let mut opts = SimOptions::nominal(gb);
@@ -268,7 +270,7 @@ pub fn run(
                 };
             }
         }
-        on_frame(&mon, &events);
+        on_frame(&mon, &f, &block, &events);
     }
     out.probes = probes_done
         .iter()
@@ -360,7 +362,7 @@ pub fn learn_baseline_with(
             ..Run::default()
         },
         None,
-        |_, _| {},
+        |_, _, _, _| {},
     )?;
     mon.baseline()
         .cloned()

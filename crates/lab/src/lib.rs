@@ -7,7 +7,12 @@
 //!   (`gearctl bench`).
 //! - [`report`]: the paper reproduced in figures (plotters, SVG) and tables
 //!   (`gearctl report`).
+//! - [`recording`]: recorded acceleration files (CSV, `.npy`) and their shaft angles
+//!   (angle columns, a tachometer channel, or a nominal speed); [`analyze`]: a
+//!   recording judged by the daemon's monitor (`gearctl analyze`).
 
+pub mod analyze;
 pub mod bench;
 pub mod evaluate;
+pub mod recording;
 pub mod report;

@@ -158,7 +158,7 @@ pub fn evaluate(
                 ..Run::default()
             },
             baseline,
-            |_, _| {},
+            |_, _, _, _| {},
         )?;
         false_alarms += o.false_alarms;
         rate = rate.or(o.rate);
@@ -239,7 +239,7 @@ pub fn evaluate(
                 ..Run::default()
             },
             baseline,
-            |_, _| {},
+            |_, _, _, _| {},
         )?;
         healthy_alarms = o.false_alarms;
         healthy_hours = (o.simulated_s - lead) / 3600.0;
@@ -317,7 +317,7 @@ pub fn evaluate(
             ..Run::default()
         },
         baseline,
-        |_, _| {},
+        |_, _, _, _| {},
     )?;
     let relearn: Vec<String> = sc
         .changes

@@ -106,7 +106,7 @@ pub fn offline_growth(cfg: &Config, healthy_s: f64, step_s: f64) -> Result<Timel
             ..Run::default()
         },
         Some(&baseline),
-        |_, events| {
+        |_, _, _, events| {
             for e in events {
                 if let Event::Trend(t) = e {
                     points.push(point(t, fs, FRAME as u64));
