@@ -1,9 +1,7 @@
 //! Recorded data judged offline (`gearctl analyze`), against the detector that watched
-//! the original run. The run is the offline plant (deviations, 26 dB noise, seed 41)
-//! with the committed healthy baseline loaded, a 1.28 mm crack from 4 s on; it is
-//! written as `gearctl record` writes a recording (time, both exact shaft angles per
-//! sample, the measurement channel) plus a once-per-revolution tachometer channel on
-//! the driving shaft. Checked:
+//! the original run (`common::recorded`: the offline plant with the committed baseline,
+//! a 1.28 mm crack from 4 s on, written as `gearctl record` writes it, with a
+//! tachometer channel). Checked:
 //! - the recording with its angles gives the same alarm lines as the monitor that
 //!   watched the run (same states, first ALERT within 5 revolutions);
 //! - the angles rebuilt from the tachometer give no false alarm and an ALERT delay
@@ -11,76 +9,19 @@
 //! - bad recordings are refused with the file and the row or channel named, and
 //!   nothing on stdout.
 
-use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
-use gearwatch::config::Config;
-use gearwatch::detect::offline::{self, Run};
+mod common;
+
+use common::recorded::{FIXTURE, TACH_AT, alert_delay, recorded_run};
 use gearwatch::detect::{EventKind, State, StateChange};
-use gearwatch::gear::CrackSpec;
-use std::f64::consts::TAU;
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
-const FIXTURE: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/tests/fixtures/baseline-default-26db-seed11.json"
-);
 const ONSET_S: f64 = 4.0;
-/// The tachometer's pulse rises through 2.5 V at this driving-shaft angle (rad): the
-/// key at 0.3 rad, its edge a ramp of 0.05 rad (about 5 samples) to 5 V.
-const TACH_AT: f64 = 0.325;
-
-fn key_phasor(driving: f64) -> f64 {
-    let p = (driving - 0.3).rem_euclid(TAU);
-    if p < 1.0 {
-        5.0 * (p / 0.05).min(1.0)
-    } else {
-        0.0
-    }
-}
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("gearwatch-analyze-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// The run written as a recording; the monitor's own alarm lines beside it.
-fn recorded_run(path: &Path) -> Vec<StateChange> {
-    let cfg = Config::embedded();
-    let run = Run {
-        seconds: 12.0,
-        onset_s: Some(ONSET_S),
-        crack: Some(CrackSpec::uniform(
-            1.28e-3,
-            DEFAULT_DIRECTION_DEG.to_radians(),
-            DEFAULT_POSITION_DEG.to_radians(),
-        )),
-        snr_db: Some(26.0),
-        seed: 41,
-        ..Run::default()
-    };
-    let baseline = serde_json::from_str(&std::fs::read_to_string(FIXTURE).unwrap()).unwrap();
-    let mut text = format!(
-        "time_s,angle_driving_rad,angle_driven_rad,{}_m_s2,tach_v\n",
-        cfg.simulation.measurement_channel
-    );
-    let (o, _) = offline::run(&cfg.offline_setup(), &run, Some(&baseline), |_, f, b, _| {
-        for (k, x) in f.samples.iter().enumerate() {
-            let _ = writeln!(
-                text,
-                "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
-                b.time[k],
-                b.angle[0][k],
-                b.angle[1][k],
-                *x as f64,
-                key_phasor(b.angle[0][k])
-            );
-        }
-    })
-    .unwrap();
-    std::fs::write(path, text).unwrap();
-    o.changes
 }
 
 fn analyze(args: &[&str]) -> std::process::Output {
@@ -110,24 +51,11 @@ fn states(c: &[StateChange]) -> Vec<State> {
         .collect()
 }
 
-/// Driven-gear revolutions from the onset to the first alarm line.
-fn alert_delay(c: &[StateChange]) -> f64 {
-    let cfg = Config::embedded();
-    let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
-        / cfg.gears.driven.teeth as f64;
-    let fs = cfg.simulation.output_rate_hz;
-    let first = c
-        .iter()
-        .find(|c| matches!(c.state, State::Alert | State::Danger))
-        .unwrap_or_else(|| panic!("no alarm: {:?}", states(c)));
-    (first.sample_index as f64 / fs - ONSET_S) * f2
-}
-
 #[test]
 fn a_recording_is_judged_as_the_run_it_came_from_with_exact_or_tachometer_angles() {
     let d = dir("roundtrip");
     let file = d.join("run.csv");
-    let watched = recorded_run(&file);
+    let watched = recorded_run(&file, 12.0, ONSET_S);
     let f = file.to_str().unwrap();
     let exact = lines(&analyze(&[f, "--baseline", FIXTURE]));
     let tach_deg = format!("{}", TACH_AT.to_degrees());
@@ -141,9 +69,9 @@ fn a_recording_is_judged_as_the_run_it_came_from_with_exact_or_tachometer_angles
         &tach_deg,
     ]));
     let (w, e, t) = (
-        alert_delay(&watched),
-        alert_delay(&exact),
-        alert_delay(&tach),
+        alert_delay(&watched, ONSET_S),
+        alert_delay(&exact, ONSET_S),
+        alert_delay(&tach, ONSET_S),
     );
     eprintln!(
         "ALERT delay after 1.28 mm: watched {w:.1}, recorded angles {e:.1}, tachometer {t:.1} revolutions; states {:?} / {:?} / {:?}",

@@ -4,6 +4,7 @@
 #![allow(dead_code)]
 
 pub mod procs;
+pub mod recorded;
 
 use gearwatch::config::{Config, Which};
 use gearwatch::gear::{CrackSpec, GearPair, MeshStiffness, Method};

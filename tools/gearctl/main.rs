@@ -15,6 +15,8 @@ mod fleet_bench;
 mod machines;
 mod modes;
 mod record;
+mod recording_args;
+mod replay;
 mod report;
 mod scenario;
 mod simulate;
@@ -66,6 +68,8 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Judge a recording (CSV or .npy) offline with the detector's monitor: alarm lines.
     Analyze(analyze::AnalyzeArgs),
+    /// Publish a recording as a machine's frames (iceoryx2), paced, for a live detector.
+    Replay(replay::ReplayArgs),
     /// Detection quality offline: delay and depth estimate per crack depth, false alarms.
     Evaluate(evaluate::EvaluateArgs),
     /// The paper reproduced: figures (SVG) and tables beside the paper's values (report.md).
@@ -96,6 +100,7 @@ fn main() -> std::process::ExitCode {
         Command::FleetLoad(a) => fleet_bench::load(a),
         Command::Scenario(a) => scenario::run(a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Replay(a) => replay::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Report(a) => report::run(a),
         Command::Alarms(a) => alarms::alarms(a),

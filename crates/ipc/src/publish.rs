@@ -1,7 +1,7 @@
 //! The simulator's side of `gearwatch/<m>/accel`: one publisher (a second simulator for
 //! the same machine is refused), frames written in place into loaned shared memory.
 
-use super::{FrameHeader, IpcError, accel_event_service, accel_service};
+use super::{FrameFactory, FrameHeader, IpcError, accel_event_service, accel_service};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::prelude::*;
@@ -13,6 +13,7 @@ pub const MAX_SUBSCRIBERS: usize = 16;
 
 /// Publisher + notifier of one machine's frames.
 pub struct FramePublisher {
+    service: FrameFactory,
     publisher: Publisher<ipc::Service, [f32], FrameHeader>,
     notifier: Notifier<ipc::Service>,
     len: usize,
@@ -47,10 +48,17 @@ impl FramePublisher {
             .create()
             .map_err(|e| IpcError::failed(format!("notifier of {ev}"), e))?;
         Ok(Self {
+            service: svc,
             publisher,
             notifier,
             len,
         })
+    }
+
+    /// Subscribers connected to the machine's frames now (a replay waits for its
+    /// detector before its first frame).
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
     }
 
     /// Loans a frame from shared memory, lets `fill` write the payload in place

@@ -1,0 +1,90 @@
+//! A simulated run written as a recording, for the tests of recorded data in
+//! (`gearctl analyze`, `gearctl replay`): the offline plant (deviations, 26 dB noise,
+//! seed 41) with the committed healthy baseline loaded and a 1.28 mm crack from
+//! `onset_s` on, written as `gearctl record` writes a recording (time, both exact shaft
+//! angles per sample, the measurement channel) plus a once-per-revolution tachometer
+//! channel `tach_v` on the driving shaft.
+
+use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use gearwatch::config::Config;
+use gearwatch::detect::offline::{self, Run};
+use gearwatch::detect::{State, StateChange};
+use gearwatch::gear::CrackSpec;
+use std::f64::consts::TAU;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The healthy baseline at the embedded defaults (26 dB, seed 11).
+pub const FIXTURE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/fixtures/baseline-default-26db-seed11.json"
+);
+/// The tachometer's pulse rises through 2.5 V at this driving-shaft angle (rad): the
+/// key at 0.3 rad, its edge a ramp of 0.05 rad (about 5 samples) to 5 V.
+pub const TACH_AT: f64 = 0.325;
+
+fn key_phasor(driving: f64) -> f64 {
+    let p = (driving - 0.3).rem_euclid(TAU);
+    if p < 1.0 {
+        5.0 * (p / 0.05).min(1.0)
+    } else {
+        0.0
+    }
+}
+
+/// `seconds` of the run written to `path` (CSV); the alarm lines of the monitor that
+/// watched it.
+pub fn recorded_run(path: &Path, seconds: f64, onset_s: f64) -> Vec<StateChange> {
+    let cfg = Config::embedded();
+    let run = Run {
+        seconds,
+        onset_s: Some(onset_s),
+        crack: Some(CrackSpec::uniform(
+            1.28e-3,
+            DEFAULT_DIRECTION_DEG.to_radians(),
+            DEFAULT_POSITION_DEG.to_radians(),
+        )),
+        snr_db: Some(26.0),
+        seed: 41,
+        ..Run::default()
+    };
+    let baseline = serde_json::from_str(&std::fs::read_to_string(FIXTURE).unwrap()).unwrap();
+    let mut text = format!(
+        "time_s,angle_driving_rad,angle_driven_rad,{}_m_s2,tach_v\n",
+        cfg.simulation.measurement_channel
+    );
+    let (o, _) = offline::run(&cfg.offline_setup(), &run, Some(&baseline), |_, f, b, _| {
+        for (k, x) in f.samples.iter().enumerate() {
+            let _ = writeln!(
+                text,
+                "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+                b.time[k],
+                b.angle[0][k],
+                b.angle[1][k],
+                *x as f64,
+                key_phasor(b.angle[0][k])
+            );
+        }
+    })
+    .unwrap();
+    std::fs::write(path, text).unwrap();
+    o.changes
+}
+
+/// Driven-gear revolutions from `onset_s` to the first alarm line.
+pub fn alert_delay(c: &[StateChange], onset_s: f64) -> f64 {
+    let cfg = Config::embedded();
+    let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
+        / cfg.gears.driven.teeth as f64;
+    let fs = cfg.simulation.output_rate_hz;
+    let first = c
+        .iter()
+        .find(|c| matches!(c.state, State::Alert | State::Danger))
+        .unwrap_or_else(|| {
+            panic!(
+                "no alarm: {:?}",
+                c.iter().map(|c| c.state).collect::<Vec<_>>()
+            )
+        });
+    (first.sample_index as f64 / fs - onset_s) * f2
+}
