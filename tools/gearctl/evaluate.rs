@@ -22,7 +22,8 @@ pub struct EvaluateArgs {
     /// Simulated hours of healthy running for the false-alarm rate (0 = skip) [default: 1]
     #[arg(long, allow_negative_numbers = true)]
     hours: Option<f64>,
-    /// Crack depths (mm) to evaluate [default: 10 % and Table 3's 20, 40, 60 %].
+    /// Crack depths (mm) to evaluate [default: 10, 20, 40 and 60 % of the crack's path
+    /// across the tooth, 2·q1_max: 0.64, 1.28, 2.57, 3.85 mm on the paper's gear].
     #[arg(
         long = "depth-mm",
         value_delimiter = ',',

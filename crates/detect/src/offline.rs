@@ -351,20 +351,35 @@ pub fn learn_baseline_with(
     seed: u64,
     crack: Option<CrackSpec>,
 ) -> Result<Baseline, SimError> {
-    let (_, mon) = run(
-        setup,
-        &Run {
-            seconds: learning_seconds(setup),
-            onset_s: crack.as_ref().map(|_| 0.0),
-            crack,
-            snr_db,
-            seed,
-            ..Run::default()
-        },
-        None,
-        |_, _, _, _| {},
-    )?;
-    mon.baseline()
-        .cloned()
-        .ok_or_else(|| SimError::Invalid("baseline not complete; run longer".into()))
+    // `learning_seconds` is an estimate: the revolutions learning takes besides its two
+    // counts depend on the tooth counts (the template waits for every hunting-cycle
+    // slot). Short of it, the same run is simulated again, half as long again.
+    let mut seconds = learning_seconds(setup);
+    for attempt in 0..3 {
+        let (_, mon) = run(
+            setup,
+            &Run {
+                seconds,
+                onset_s: crack.as_ref().map(|_| 0.0),
+                crack: crack.clone(),
+                snr_db,
+                seed,
+                ..Run::default()
+            },
+            None,
+            |_, _, _, _| {},
+        )?;
+        if let Some(b) = mon.baseline() {
+            return Ok(b.clone());
+        }
+        if attempt == 2 {
+            let st = mon.status();
+            return Err(SimError::Invalid(format!(
+                "baseline not complete after {seconds:.1} s ({} revolutions): {}",
+                st.revolutions, st.reason
+            )));
+        }
+        seconds *= 1.5;
+    }
+    unreachable!("the last attempt returns")
 }

@@ -114,11 +114,7 @@ impl Matrix {
         let mut s = base.clone();
         s.snr_db = pick(c.snr_db, d.snr_db).unwrap_or(s.snr_db);
         s.hours = pick(c.hours, d.hours).unwrap_or(s.hours);
-        s.depths_mm = c
-            .depths_mm
-            .clone()
-            .or(d.depths_mm.clone())
-            .unwrap_or(s.depths_mm);
+        let given_depths = c.depths_mm.clone().or(d.depths_mm.clone());
         s.revolutions = c.revolutions.or(d.revolutions).unwrap_or(s.revolutions);
         s.seed = c.seed.or(d.seed).unwrap_or(s.seed);
         s.direction_deg = pick(c.direction_deg, d.direction_deg).unwrap_or(s.direction_deg);
@@ -199,11 +195,10 @@ impl Matrix {
         if !(s.hours.is_finite() && s.hours >= 0.0) {
             return Err(bad("hours", format!("{}: must be >= 0", s.hours)));
         }
-        if s.depths_mm.is_empty() || s.depths_mm.iter().any(|q| !(q.is_finite() && *q > 0.0)) {
-            return Err(bad(
-                "depths_mm",
-                format!("{:?}: each must be > 0", s.depths_mm),
-            ));
+        if let Some(q) = &given_depths
+            && (q.is_empty() || q.iter().any(|q| !(q.is_finite() && *q > 0.0)))
+        {
+            return Err(bad("depths_mm", format!("{q:?}: each must be > 0")));
         }
         let tooth = gearwatch_model::gear::GearPair::new(
             &cfg.gear_geometry(gearwatch_config::Which::Driving),
@@ -211,6 +206,33 @@ impl Matrix {
             cfg.stiffness.method,
         )
         .map_err(|e| bad("gears", e.to_string()))?;
+        // Without depths given, the grid scales with the tooth: 10, 20, 40 and 60 % of
+        // the crack's path across it (2·q1_max at the cases' direction and position),
+        // in mm rounded down to 0.01 (0.64, 1.28, 2.57, 3.85 mm on the paper's gear).
+        s.depths_mm = match given_depths {
+            Some(q) => q,
+            None => {
+                let q1 = gearwatch_model::gear::crack::q1_max(
+                    &tooth.gear,
+                    s.direction_deg.to_radians(),
+                    s.position_deg.to_radians(),
+                );
+                if q1.is_finite() {
+                    DEPTH_FRACTIONS
+                        .iter()
+                        .map(|f| (f * 2.0 * q1 * 1e5).floor() / 100.0)
+                        .collect()
+                } else {
+                    s.depths_mm
+                }
+            }
+        };
+        if s.depths_mm.is_empty() || s.depths_mm.iter().any(|q| !(q.is_finite() && *q > 0.0)) {
+            return Err(bad(
+                "depths_mm",
+                format!("{:?}: each must be > 0", s.depths_mm),
+            ));
+        }
         for q in &s.depths_mm {
             s.crack(*q)
                 .validate(&tooth.gear)
@@ -219,6 +241,9 @@ impl Matrix {
         Ok((cfg, s))
     }
 }
+
+/// The default crack depths as fractions of the crack's path across the tooth.
+pub const DEPTH_FRACTIONS: [f64; 4] = [0.1, 0.2, 0.4, 0.6];
 
 /// One cell's outcome.
 #[derive(Debug, Clone, Serialize)]
