@@ -21,6 +21,12 @@ use std::time::{Duration, Instant};
 
 #[derive(clap::Args)]
 pub struct DemoArgs {
+    /// Gearbox configuration for both daemons [default: the embedded paper gearbox].
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Crack-growth scenario file [default: config/scenarios/demo.toml, embedded].
+    #[arg(long)]
+    scenario: Option<PathBuf>,
     /// Simulation speed as a multiple of real time.
     #[arg(long, default_value_t = 2.0)]
     pace: f64,
@@ -68,9 +74,16 @@ pub fn run(a: DemoArgs) -> Result<()> {
 }
 
 fn demo(a: DemoArgs) -> Result<()> {
-    let plan = Scenario::parse(PLAN_TOML, PLAN_FILE)?;
+    let (plan_text, plan_file) = match &a.scenario {
+        Some(p) => (
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            p.display().to_string(),
+        ),
+        None => (PLAN_TOML.to_string(), PLAN_FILE.to_string()),
+    };
+    let plan = Scenario::parse(&plan_text, &plan_file)?;
     let end_s = plan.duration_s() + AFTER_LAST_STEP_S;
-    let cfg = Config::embedded();
+    let cfg = Config::load(a.config.as_deref())?;
     let machine = cfg.machine.name.clone();
     let fs = cfg.simulation.output_rate_hz;
     let f2 = cfg.operating.speed_rpm / 60.0 * cfg.gears.driving.teeth as f64
@@ -107,8 +120,13 @@ fn demo(a: DemoArgs) -> Result<()> {
         a.pace
     );
     println!("logs and alarm log in {}", dir.display());
+    let config_args: Vec<std::ffi::OsString> = match &a.config {
+        Some(p) => vec!["--config".into(), p.into()],
+        None => Vec::new(),
+    };
     let det = ChildGuard::new(
         Command::new(&det_bin)
+            .args(&config_args)
             .arg("--alarm-log")
             .arg(&alarm_log)
             .arg("--trend-log")
@@ -123,6 +141,7 @@ fn demo(a: DemoArgs) -> Result<()> {
     );
     let sim = ChildGuard::new(
         Command::new(&sim_bin)
+            .args(&config_args)
             .args([
                 "--pace",
                 &a.pace.to_string(),
@@ -205,7 +224,7 @@ fn demo(a: DemoArgs) -> Result<()> {
                     let r = control_port::request(&node, &machine, *req, Duration::from_secs(10))?;
                     if r.ok == 0 {
                         bail!(
-                            "the simulator rejected {} ({PLAN_FILE}): {}",
+                            "the simulator rejected {} ({plan_file}): {}",
                             action.text,
                             r.error_text()
                         );
@@ -291,8 +310,9 @@ fn demo(a: DemoArgs) -> Result<()> {
         "  {:<28} {}",
         "crack onset",
         onset.map_or("-".into(), |o| format!(
-            "sample {o} ({:.1} s simulated), 0.64 mm",
-            o as f64 / fs
+            "sample {o} ({:.1} s simulated), {:.2} mm",
+            o as f64 / fs,
+            steps.first().map_or(f64::NAN, |s| s.1)
         ))
     );
     let first = [score.first_alarm, score.first_danger].map(|f| f.map(|(s, _)| s));
