@@ -361,7 +361,7 @@ pub fn learn_baseline_with(
             &Run {
                 seconds,
                 onset_s: crack.as_ref().map(|_| 0.0),
-                crack: crack.clone(),
+                crack,
                 snr_db,
                 seed,
                 ..Run::default()
