@@ -12,8 +12,7 @@
 mod common;
 
 use common::procs::{detector, prefix, sim};
-use common::recorded::{FIXTURE, alert_delay, recorded_run};
-use gearwatch::detect::StateChange;
+use common::recorded::{alarm_lines, alert_delay, detector_with_fixture, recorded_run};
 use std::process::Command;
 use std::time::Duration;
 
@@ -109,20 +108,7 @@ fn the_python_publisher_feeds_the_detector_without_a_gap_and_raises_its_alarm() 
 
     // Pace 1 with the committed baseline: the watched run's alarm.
     let px = prefix();
-    let log = dir.join("alarms.jsonl");
-    let stored = dir.join("baseline.json");
-    std::fs::copy(FIXTURE, &stored).unwrap();
-    let det = detector(
-        &px,
-        &[
-            "--machine",
-            "m1",
-            "--alarm-log",
-            log.to_str().unwrap(),
-            "--baseline",
-            stored.to_str().unwrap(),
-        ],
-    );
+    let (det, log) = detector_with_fixture(&px, &dir);
     let out = run_py(
         &px,
         "publish_frames.py",
@@ -134,11 +120,7 @@ fn the_python_publisher_feeds_the_detector_without_a_gap_and_raises_its_alarm() 
         String::from_utf8_lossy(&out.stderr)
     );
     std::thread::sleep(Duration::from_secs(2));
-    let lines: Vec<StateChange> = std::fs::read_to_string(&log)
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{l}: {e}")))
-        .collect();
+    let lines = alarm_lines(&log);
     let (w, p) = (alert_delay(&watched, ONSET_S), alert_delay(&lines, ONSET_S));
     eprintln!(
         "ALERT after 1.28 mm: watched {w:.1} revolutions, fed by the python publisher {p:.1}"

@@ -10,9 +10,9 @@
 
 mod common;
 
-use common::procs::{detector, gearctl_child, gearctl_px, prefix, wait_exit};
-use common::recorded::{FIXTURE, alert_delay, recorded_run};
-use gearwatch::detect::{State, StateChange};
+use common::procs::{gearctl_child, gearctl_px, prefix, wait_exit};
+use common::recorded::{alarm_lines, alert_delay, detector_with_fixture, recorded_run};
+use gearwatch::detect::State;
 use std::time::Duration;
 
 const ONSET_S: f64 = 12.0;
@@ -25,21 +25,7 @@ fn a_replayed_recording_raises_the_alarm_of_the_original_run_in_a_live_detector(
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("run.csv");
     let watched = recorded_run(&file, 20.0, ONSET_S);
-    let log = dir.join("alarms.jsonl");
-    // The detector may save what it learns into its baseline file: a copy.
-    let stored = dir.join("baseline.json");
-    std::fs::copy(FIXTURE, &stored).unwrap();
-    let det = detector(
-        &px,
-        &[
-            "--machine",
-            "m1",
-            "--alarm-log",
-            log.to_str().unwrap(),
-            "--baseline",
-            stored.to_str().unwrap(),
-        ],
-    );
+    let (det, log) = detector_with_fixture(&px, &dir);
     let mut replay = gearctl_child(
         &px,
         &[
@@ -55,11 +41,7 @@ fn a_replayed_recording_raises_the_alarm_of_the_original_run_in_a_live_detector(
     assert!(status.success(), "replay: {}", replay.log());
     // The detector judges the last frame's revolutions when the stream goes stale.
     std::thread::sleep(Duration::from_secs(2));
-    let lines: Vec<StateChange> = std::fs::read_to_string(&log)
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{l}: {e}")))
-        .collect();
+    let lines = alarm_lines(&log);
     let states: Vec<State> = lines.iter().map(|c| c.state).collect();
     let (w, r) = (alert_delay(&watched, ONSET_S), alert_delay(&lines, ONSET_S));
     eprintln!(

@@ -12,7 +12,7 @@ use gearwatch::detect::{State, StateChange};
 use gearwatch::gear::CrackSpec;
 use std::f64::consts::TAU;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The healthy baseline at the embedded defaults (26 dB, seed 11).
 pub const FIXTURE: &str = concat!(
@@ -87,4 +87,34 @@ pub fn alert_delay(c: &[StateChange], onset_s: f64) -> f64 {
             )
         });
     (first.sample_index as f64 / fs - onset_s) * f2
+}
+
+/// A detector for machine `m1` under `px` that judges with the committed baseline (a
+/// copy in `dir`: the detector may save what it learns into its baseline file) and
+/// writes its alarm log into `dir`; the process and the log's path.
+pub fn detector_with_fixture(px: &str, dir: &Path) -> (super::procs::Proc, PathBuf) {
+    let log = dir.join("alarms.jsonl");
+    let stored = dir.join("baseline.json");
+    std::fs::copy(FIXTURE, &stored).unwrap();
+    let det = super::procs::detector(
+        px,
+        &[
+            "--machine",
+            "m1",
+            "--alarm-log",
+            log.to_str().unwrap(),
+            "--baseline",
+            stored.to_str().unwrap(),
+        ],
+    );
+    (det, log)
+}
+
+/// The alarm log's lines.
+pub fn alarm_lines(log: &Path) -> Vec<StateChange> {
+    std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{l}: {e}")))
+        .collect()
 }
