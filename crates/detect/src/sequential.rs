@@ -36,8 +36,12 @@ pub const CAP: f64 = 2.0;
 /// A design shift is used only while its threshold is at most this many times the
 /// lowest of the bank's (see [`Design::for_rate`]).
 pub const USEFUL: f64 = 4.0;
-/// Clear level (hysteresis) as a fraction of every threshold.
-pub const CLEAR_FRACTION: f64 = 0.25;
+/// Clear level (hysteresis) as a fraction of every threshold. Above the healthy bank's
+/// own level: the maximum over lags and shifts of CUSUMs that restart at zero sits at
+/// about 0.2 of the thresholds on a healthy gear and reaches 0.37 (the soak's healthy
+/// stretches, plant with teeth that differ), so a clear level of 0.25 could hold an
+/// alarm for minutes after the crack was gone.
+pub const CLEAR_FRACTION: f64 = 0.5;
 /// Seconds in a (Julian) year.
 pub const SECONDS_PER_YEAR: f64 = 365.25 * 86_400.0;
 
