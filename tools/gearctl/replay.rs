@@ -10,6 +10,7 @@
 
 use crate::recording_args::{Opened, RecordingArgs};
 use anyhow::{Result, bail};
+use gearwatch::analyze;
 use gearwatch::config::Config;
 use gearwatch::detect::offline::FRAME;
 use gearwatch::ipc::{self, FORMAT_VERSION, FrameHeader, publish::FramePublisher};
@@ -82,28 +83,24 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     let frames = track.driving.len() / FRAME;
     let start = Instant::now();
     let mut sent = 0u64;
-    for k in 0..frames {
+    for (k, c) in analyze::frames(&rec, &track).enumerate() {
         if stop.load(Ordering::Relaxed) {
             break;
         }
-        let i = k * FRAME;
-        let at = track.first + i;
-        let end = (i + FRAME).min(track.driving.len() - 1);
-        let rpm = (track.driving[end] - track.driving[i]) / ((end - i) as f64 / fs) * 60.0
-            / std::f64::consts::TAU;
+        let at = c.start;
         let header = FrameHeader {
             version: FORMAT_VERSION,
             channels: names.len() as u32,
             samples: FRAME as u32,
             measurement_channel: model_channel as u32,
             sequence: k as u64,
-            first_sample: rec.first_sample + at as u64,
+            first_sample: c.first_sample,
             sample_rate_hz: fs,
             send_time_ns: 0,
-            speed_rpm: rpm,
+            speed_rpm: c.speed_rpm,
             load_nm,
-            angle_driving_rad: track.driving[i],
-            angle_driven_rad: track.driven[i],
+            angle_driving_rad: c.angles[0],
+            angle_driven_rad: c.angles[1],
             crack_state_id: 0,
             crack_since_sample: 0,
         };

@@ -30,29 +30,35 @@ pub struct Analysis {
     pub from_stored_baseline: bool,
 }
 
-/// The frames of a channel over an angle track: (first sample in the recording,
-/// samples, driving and driven angle at the first sample, mean driving speed rpm).
-pub fn frames<'a>(
-    rec: &'a Recording,
-    ch: &'a Channel,
-    track: &'a Track,
-) -> impl Iterator<Item = (u64, &'a [f64], [f64; 2], f64)> + 'a {
+/// One frame cut from a recording, as the simulator would have sent it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cut {
+    /// Index of the frame's first sample in the recording's channels.
+    pub start: usize,
+    /// The header's `first_sample` (the recording's own count).
+    pub first_sample: u64,
+    /// Driving and driven angle at the first sample (rad).
+    pub angles: [f64; 2],
+    /// The speed a tachometer gives over the frame: the driving angle it advanced (rpm).
+    pub speed_rpm: f64,
+}
+
+/// The whole frames of [`FRAME`] samples over an angle track (`analyze` judges them,
+/// `gearctl replay` publishes them).
+pub fn frames<'a>(rec: &'a Recording, track: &'a Track) -> impl Iterator<Item = Cut> + 'a {
     let n = track.driving.len() / FRAME;
     let fs = rec.sample_rate_hz;
     (0..n).map(move |k| {
         let i = k * FRAME;
-        let a = [track.driving[i], track.driven[i]];
-        // The speed a tachometer gives over the frame: the angle advanced in it.
         let end = (i + FRAME).min(track.driving.len() - 1);
-        let rpm =
-            (track.driving[end] - a[0]) / ((end - i) as f64 / fs) * 60.0 / std::f64::consts::TAU;
         let start = track.first + i;
-        (
-            rec.first_sample + start as u64,
-            &ch.values[start..start + FRAME],
-            a,
-            rpm,
-        )
+        Cut {
+            start,
+            first_sample: rec.first_sample + start as u64,
+            angles: [track.driving[i], track.driven[i]],
+            speed_rpm: (track.driving[end] - track.driving[i]) / ((end - i) as f64 / fs) * 60.0
+                / std::f64::consts::TAU,
+        }
     })
 }
 
@@ -83,21 +89,25 @@ pub fn analyze(
         from_stored_baseline: false,
     };
     let mut x = Vec::with_capacity(FRAME);
-    for (seq, (first, samples, a, rpm)) in frames(rec, ch, track).enumerate() {
+    for (seq, c) in frames(rec, track).enumerate() {
         x.clear();
-        x.extend(samples.iter().map(|v| *v as f32));
+        x.extend(
+            ch.values[c.start..c.start + FRAME]
+                .iter()
+                .map(|v| *v as f32),
+        );
         let f = FrameIn {
             sequence: seq as u64,
-            first_sample: first,
+            first_sample: c.first_sample,
             sample_rate_hz: fs,
-            speed_rpm: rpm,
+            speed_rpm: c.speed_rpm,
             load_nm,
-            angle_driving_rad: a[0],
-            angle_driven_rad: a[1],
+            angle_driving_rad: c.angles[0],
+            angle_driven_rad: c.angles[1],
             samples: &x,
         };
         events.clear();
-        mon.push_frame(&f, first as f64 / fs, &mut events);
+        mon.push_frame(&f, c.first_sample as f64 / fs, &mut events);
         if let Some(wanted) = mon.wanted_reference() {
             let stored = baselines
                 .and_then(|b| b.for_point(wanted.0, wanted.1, None, dc))
