@@ -6,7 +6,7 @@
 use anyhow::{Result, bail};
 use gearwatch::config::Config;
 use gearwatch::detect::offline::FRAME;
-use gearwatch::detect::tach::TachSpec;
+use gearwatch::detect::tach::{self, TachSpec};
 use gearwatch::recording::{AngleSource, Recording, Track};
 use std::path::PathBuf;
 
@@ -79,12 +79,7 @@ impl RecordingArgs {
             (Some(t), _) => {
                 let ch = rec.channel(t)?;
                 let threshold = self.tach_threshold.unwrap_or_else(|| {
-                    let (lo, hi) = ch
-                        .values
-                        .iter()
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
-                            (l.min(v), h.max(v))
-                        });
+                    let (lo, hi) = tach::span(&ch.values);
                     0.5 * (lo + hi)
                 });
                 AngleSource::Tach {

@@ -50,6 +50,14 @@ pub struct TachAngles {
     pub pulses: Vec<f64>,
 }
 
+/// The lowest and highest value of a signal (the default threshold lies half-way).
+pub fn span(x: &[f64]) -> (f64, f64) {
+    x.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        })
+}
+
 /// Fractional sample indices of the rising threshold crossings. The detector re-arms
 /// only after the signal has fallen a tenth of its span below the threshold, so that
 /// noise riding on an edge does not count twice.
@@ -60,11 +68,7 @@ pub fn pulse_instants(x: &[f64], threshold: f64) -> Result<Vec<f64>, TachError> 
     if let Some(i) = x.iter().position(|v| !v.is_finite()) {
         return Err(TachError::NotFinite(i));
     }
-    let (min, max) = x
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
+    let (min, max) = span(x);
     let rearm = threshold - 0.1 * (max - min);
     let mut armed = x.first().is_some_and(|&v| v < threshold);
     let mut out = Vec::new();
@@ -87,11 +91,7 @@ pub fn angles(x: &[f64], spec: &TachSpec) -> Result<TachAngles, TachError> {
     }
     let pulses = pulse_instants(x, spec.threshold)?;
     if pulses.len() < 3 {
-        let (min, max) = x
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
+        let (min, max) = span(x);
         return Err(TachError::TooFewPulses {
             found: pulses.len(),
             threshold: spec.threshold,

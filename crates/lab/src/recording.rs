@@ -88,7 +88,7 @@ impl Recording {
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase);
-        let (names, rows) = match ext.as_deref() {
+        let (names, cols) = match ext.as_deref() {
             Some("csv") => read_csv(path)?,
             Some("npy") => read_npy(path, sample_rate_hz.is_none())?,
             _ => {
@@ -98,10 +98,10 @@ impl Recording {
                 ));
             }
         };
-        Self::from_columns(path, names, rows, sample_rate_hz)
+        Self::from_columns(path, names, cols, sample_rate_hz)
     }
 
-    /// A recording from named columns (`rows[c]` is column c); checks what `load` does.
+    /// A recording from named columns (`cols[c]` is column c); checks what `load` does.
     pub fn from_columns(
         path: &Path,
         names: Vec<String>,
