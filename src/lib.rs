@@ -16,6 +16,8 @@
 //!   `fleet` feature, the fleet bridge).
 //! - `gearwatch-lab` ([`evaluate`], [`bench`], [`report`], feature `lab`): offline
 //!   evaluation, the latency benchmark, the report (plotters).
+//! - `gearwatch-web` ([`web`], feature `web`): the live view in the browser and
+//!   Prometheus metrics (`gearwatch-web`).
 //!
 //! Conventions: SI units everywhere inside the library (m, rad, N, s); millimetres and
 //! degrees appear only at the edges (config keys, CLI flags, printed output), and then
@@ -32,3 +34,5 @@ pub use gearwatch_ipc::scenario;
 #[cfg(feature = "lab")]
 pub use gearwatch_lab::{analyze, bench, evaluate, recording, report};
 pub use gearwatch_model::{gear, num, quad, rotor, signal, simd};
+#[cfg(feature = "web")]
+pub use gearwatch_web as web;

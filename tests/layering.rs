@@ -2,7 +2,7 @@
 //!
 //! Between crates the compiler keeps the layers: a crate can name only the crates in its
 //! Cargo.toml, and Cargo refuses a cycle. This test checks that the manifests keep the
-//! intended order (bottom to top: model; detect; config; ipc; fleet; daemon and lab) and
+//! intended order (bottom to top: model; detect; config; ipc; fleet; daemon and lab; web) and
 //! that the crates below the fleet do not depend on Zenoh or plotters (the simulator and
 //! detector daemons link neither; Zenoh only behind the daemon crate's `zenoh` feature).
 //!
@@ -31,6 +31,7 @@ fn rank(name: &str) -> Option<u32> {
         "gearwatch-ipc" => 3,
         "gearwatch-fleet" => 4,
         "gearwatch-daemon" | "gearwatch-lab" => 5,
+        "gearwatch-web" => 6,
         _ => return None,
     })
 }
@@ -68,7 +69,7 @@ fn required_deps(m: &toml::Table) -> Vec<String> {
 #[test]
 fn crates_depend_only_on_layers_below_and_daemons_link_no_zenoh_or_plotters() {
     let members = members();
-    assert_eq!(members.len(), 7, "{:?}", members.keys().collect::<Vec<_>>());
+    assert_eq!(members.len(), 8, "{:?}", members.keys().collect::<Vec<_>>());
     let mut violations = Vec::new();
     for (name, m) in &members {
         let r = rank(name).unwrap_or_else(|| panic!("{name}: no layer assigned in this test"));

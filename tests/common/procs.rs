@@ -236,3 +236,9 @@ pub fn gearctl_child_to(prefix: &str, args: &[&str], out: &std::path::Path) -> P
         Stdio::from(f),
     )
 }
+
+/// Starts gearwatch-web under `prefix`.
+#[allow(dead_code)]
+pub fn web(prefix: &str, args: &[&str]) -> Proc {
+    spawn(env!("CARGO_BIN_EXE_gearwatch-web"), "web", prefix, args)
+}

@@ -37,6 +37,11 @@ pub struct DemoArgs {
     /// Also write the run's detector timeline figure (timeline.svg) into this directory.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Also serve the run's live view (gearwatch-web's pages) on this address and print
+    /// its URL [default address: 127.0.0.1:8080; port 0 picks a free one]. From a
+    /// terminal the view stays up after the summary until Ctrl-C.
+    #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8080", value_name = "ADDR")]
+    web: Option<String>,
 }
 
 /// The crack growth the demo runs (times from the moment the baseline is ready), a
@@ -156,6 +161,28 @@ fn demo(a: DemoArgs) -> Result<()> {
     );
     let node = ipc::node(&format!("gearctl-demo-{}", std::process::id()))?;
     let alarms = detector::alarm_subscriber(&node, &machine)?;
+    let mut web = WebGuard {
+        web: None,
+        stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    };
+    web.web = match &a.web {
+        Some(listen) => {
+            let place = gearwatch::web::local::Place {
+                site: cfg.fleet.site.clone(),
+                host: gearwatch::fleet::host_name(&cfg.fleet.host),
+            };
+            let w = gearwatch::web::Web::start(
+                listen,
+                gearwatch::web::Source::Local(place),
+                true,
+                std::sync::Arc::clone(&web.stop),
+            )
+            .context("starting the live view (--web)")?;
+            println!("live view: {}", w.url());
+            Some(w)
+        }
+        None => None,
+    };
     let t_wall = Instant::now();
     let mut t0: Option<f64> = None; // simulated time the baseline became ready
     let mut next = 0usize;
@@ -343,7 +370,32 @@ fn demo(a: DemoArgs) -> Result<()> {
         Ok(path) => println!("  {:<28} {}", "timeline figure", path.display()),
         Err(e) => eprintln!("gearctl: the timeline figure was not written: {e:#}"),
     }
+    if let Some(w) = &web.web {
+        use std::io::IsTerminal;
+        if std::io::stdin().is_terminal() && !stop.load(Ordering::Relaxed) {
+            println!("the live view stays up at {} until Ctrl-C", w.url());
+            while !stop.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    }
     Ok(())
+}
+
+/// The demo's live view, stopped (and its iceoryx2 nodes dropped) however the demo
+/// ends, before the demo's prefix is cleared.
+struct WebGuard {
+    web: Option<gearwatch::web::Web>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Drop for WebGuard {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(w) = self.web.take() {
+            w.join();
+        }
+    }
 }
 
 /// The run's detector timeline (states, statistics against the setpoints of the baseline

@@ -102,6 +102,14 @@ pub struct TrendJson {
     pub estimated_depth_mm: Option<f64>,
     #[serde(deserialize_with = "pair_or_nan")]
     pub depth_range_mm: Option<[f64; 2]>,
+    /// The decision relative to its ALERT threshold (ALERT at 1); null where the judge
+    /// has none (records of older versions too).
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub sequential: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 impl TrendJson {
@@ -130,6 +138,7 @@ impl TrendJson {
             estimated_depth_mm: finite(r.estimated_depth_mm),
             depth_range_mm: (r.depth_low_mm.is_finite() && r.depth_high_mm.is_finite())
                 .then_some([r.depth_low_mm, r.depth_high_mm]),
+            sequential: r.sequential,
         })
     }
 }

@@ -222,33 +222,9 @@ impl Watched {
         if let Err(e) = self.subscribe(node) {
             tracing::debug!(machine = %self.key, "not subscribed yet: {e}");
         }
+        let rec = state_record(&a, self.last_alarm.clone());
         self.simulator_status = a.simulator.unwrap_or(serde_json::Value::Null);
         self.detector_status = serde_json::to_value(&a.detector).unwrap_or_default();
-        let simulator = a.simulator_alive;
-        let rec = match &a.detector {
-            Some(d) => StateRecord {
-                machine: self.key.machine.clone(),
-                state: d.monitor.state,
-                since: d.monitor.since.clone(),
-                reason: d.monitor.reason.clone(),
-                estimated_depth_mm: d.monitor.indicators.estimated_depth_mm,
-                depth_range_mm: d.monitor.indicators.depth_range_mm,
-                last_alarm: self.last_alarm.clone(),
-                detector: true,
-                simulator,
-            },
-            None => StateRecord {
-                machine: self.key.machine.clone(),
-                state: State::NotOk,
-                since: None,
-                reason: "no detector answers for this machine".into(),
-                estimated_depth_mm: None,
-                depth_range_mm: None,
-                last_alarm: self.last_alarm.clone(),
-                detector: false,
-                simulator,
-            },
-        };
         let changed = self.state.as_ref().is_none_or(|s| !s.same_state(&rec));
         let due = self.state_put.is_none_or(|t| t.elapsed() >= STATE_EVERY);
         self.state = Some(rec.clone());
@@ -269,6 +245,36 @@ impl Watched {
             "simulator": self.simulator_status,
         });
         stamp(v, &self.key, &self.bridge_id, 0)
+    }
+}
+
+/// The state record of a machine from what its daemons answered: the detector's state,
+/// or NOT_OK when no detector answers.
+pub fn state_record(a: &Answers, last_alarm: Option<LastAlarm>) -> StateRecord {
+    let simulator = a.simulator_alive;
+    match &a.detector {
+        Some(d) => StateRecord {
+            machine: a.machine.clone(),
+            state: d.monitor.state,
+            since: d.monitor.since.clone(),
+            reason: d.monitor.reason.clone(),
+            estimated_depth_mm: d.monitor.indicators.estimated_depth_mm,
+            depth_range_mm: d.monitor.indicators.depth_range_mm,
+            last_alarm,
+            detector: true,
+            simulator,
+        },
+        None => StateRecord {
+            machine: a.machine.clone(),
+            state: State::NotOk,
+            since: None,
+            reason: "no detector answers for this machine".into(),
+            estimated_depth_mm: None,
+            depth_range_mm: None,
+            last_alarm,
+            detector: false,
+            simulator,
+        },
     }
 }
 

@@ -18,7 +18,7 @@ pub const TREND_BUFFER: usize = 1024;
 /// Missing values are NaN (never a separate flag: the JSON side writes them as null).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("gearwatch::TrendRecord/1")]
+#[type_name("gearwatch::TrendRecord/2")]
 pub struct TrendRecord {
     /// Revolutions the detector has judged on this machine (its counter).
     pub revolution: u64,
@@ -42,6 +42,8 @@ pub struct TrendRecord {
     pub estimated_depth_mm: f64,
     pub depth_low_mm: f64,
     pub depth_high_mm: f64,
+    /// The decision relative to its ALERT threshold (ALERT at 1; `Indicators::sequential`).
+    pub sequential: f64,
 }
 
 impl Default for TrendRecord {
@@ -88,6 +90,7 @@ impl TrendRecord {
             estimated_depth_mm: ind.estimated_depth_mm.unwrap_or(f64::NAN),
             depth_low_mm: lo,
             depth_high_mm: hi,
+            sequential: ind.sequential,
         }
     }
 
