@@ -281,3 +281,83 @@ fn the_page_shows_an_injected_crack_and_draws_the_trend() {
     println!("screenshots: {}", shots.display());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
+fn the_overview_of_a_thousand_machines_renders_and_keeps_up() {
+    let px = prefix();
+    let _load = common::procs::gearctl_child(
+        &px,
+        &[
+            "fleet-load",
+            "--machines",
+            "1000",
+            "--rate-hz",
+            "1",
+            "--alarm-machines",
+            "20",
+            "--burst-every-s",
+            "5",
+            "--burst-len",
+            "10",
+        ],
+    );
+    let port = free_port();
+    let listen = format!("127.0.0.1:{port}");
+    let w = web(&px, &["--listen", &listen]);
+    let page = format!("http://{listen}/");
+    let t0 = Instant::now();
+    loop {
+        let n = ureq::get(&format!("{page}api/machines"))
+            .call()
+            .ok()
+            .and_then(|r| r.into_json::<Value>().ok())
+            .and_then(|v| v.as_array().map(|a| a.len()))
+            .unwrap_or(0);
+        if n >= 1000 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "{n} of 1000 machines listed\n{}",
+            w.log()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let b = Browser::start();
+    b.go(&page);
+    let first = b.wait(
+        "the overview renders 1000 machines",
+        "const f = window.gw.firstRender; return f && f.machines >= 1000 && document.querySelectorAll('tr.machine').length >= 1000 && f.ms",
+        Duration::from_secs(30),
+    );
+    let e0 = b.js("return window.gw.events").as_u64().unwrap();
+    // The filter answers while events arrive.
+    let filter_ms = b.js(
+        "const t = performance.now(); const f = document.querySelector('#filter'); f.value = 'load0999'; \
+         f.dispatchEvent(new Event('input')); \
+         const shown = [...document.querySelectorAll('tr.machine')].filter(r => !r.hidden).length; \
+         return [performance.now() - t, shown]",
+    );
+    assert_eq!(
+        filter_ms[1], 1,
+        "the filter leaves one machine: {filter_ms}"
+    );
+    std::thread::sleep(Duration::from_secs(10));
+    let (events, drops) = (
+        b.js("return window.gw.events").as_u64().unwrap() - e0,
+        b.js("return window.gw.drops").as_u64().unwrap(),
+    );
+    assert!(events > 0, "alarm bursts reach the page");
+    assert_eq!(drops, 0, "the page's event stream never broke");
+    println!(
+        "1000 machines: first render {:.0} ms after navigation (target under 1000 ms); filter {:.1} ms; \
+         {events} machine events in 10 s (20 machines x 10 alarms every 5 s offered), stream never broken",
+        first.as_f64().unwrap(),
+        filter_ms[0].as_f64().unwrap()
+    );
+    let shots = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("web-screenshots");
+    std::fs::create_dir_all(&shots).unwrap();
+    b.js("const f = document.querySelector('#filter'); f.value = ''; f.dispatchEvent(new Event('input')); return 0");
+    b.screenshot(&shots.join("overview-1000.png"));
+}

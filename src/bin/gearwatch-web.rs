@@ -25,6 +25,10 @@ struct Args {
     /// detectors over iceoryx2.
     #[arg(long)]
     fleet: bool,
+    /// With --fleet: connect to this endpoint, e.g. tcp/127.0.0.1:7447 (repeat)
+    /// [default: fleet.connect]
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
     /// Configuration (TOML); embedded defaults when omitted.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -41,8 +45,15 @@ fn main() -> std::process::ExitCode {
     gearwatch::cli::daemon_main("gearwatch-web", || -> anyhow::Result<()> {
         let cfg = Config::load(a.config.as_deref())?;
         gearwatch::daemon::use_prefix(a.prefix.iox_prefix.as_deref(), &cfg)?;
+        anyhow::ensure!(
+            a.fleet || a.connect.is_empty(),
+            "--connect is for --fleet (this host's machines are read over iceoryx2)"
+        );
         let source = if a.fleet {
-            let f = cfg.fleet.clone();
+            let mut f = cfg.fleet.clone();
+            if !a.connect.is_empty() {
+                f.connect = a.connect.clone();
+            }
             f.validate()
                 .map_err(|(k, r)| anyhow::anyhow!("{k}: {r}"))
                 .context("the [fleet] settings")?;

@@ -35,7 +35,7 @@ pub struct SpecArgs {
 }
 
 impl SpecArgs {
-    fn spec(&self) -> Result<LoadSpec> {
+    pub(crate) fn spec(&self) -> Result<LoadSpec> {
         anyhow::ensure!(
             (1..=5000).contains(&self.machines),
             "--machines {}: 1 to 5000",
@@ -66,7 +66,7 @@ impl SpecArgs {
         })
     }
 
-    fn flags(&self) -> Vec<String> {
+    pub(crate) fn flags(&self) -> Vec<String> {
         [
             ("--machines", self.machines.to_string()),
             ("--rate-hz", self.rate_hz.to_string()),

@@ -22,6 +22,7 @@ mod scenario;
 mod simulate;
 mod tvms;
 mod tvms_report;
+mod web_bench;
 
 use clap::{Parser, Subcommand};
 
@@ -59,6 +60,8 @@ enum Command {
     Fleet(fleet::FleetArgs),
     /// The fleet's scale figure: a load generator for many machines through one bridge.
     FleetBench(fleet_bench::FleetBenchArgs),
+    /// The live view at scale: a load generator for many machines read by gearwatch-web.
+    WebBench(web_bench::WebBenchArgs),
     /// The load generator of `gearctl fleet-bench` (started by it).
     #[command(hide = true)]
     FleetLoad(fleet_bench::LoadArgs),
@@ -98,6 +101,7 @@ fn main() -> std::process::ExitCode {
         Command::Fleet(a) => fleet::run(a),
         Command::FleetBench(a) => fleet_bench::run(a),
         Command::FleetLoad(a) => fleet_bench::load(a),
+        Command::WebBench(a) => web_bench::run(a),
         Command::Scenario(a) => scenario::run(a),
         Command::Analyze(a) => analyze::run(a),
         Command::Replay(a) => replay::run(a),

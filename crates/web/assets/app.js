@@ -4,7 +4,7 @@
 // machine's state was last seen to change, the trend points drawn).
 "use strict";
 
-const gw = (window.gw = { machines: new Map(), seen: {}, trendPoints: 0, page: "", errors: [] });
+const gw = (window.gw = { machines: new Map(), seen: {}, trendPoints: 0, page: "", errors: [], events: 0, drops: 0 });
 window.addEventListener("error", (e) => gw.errors.push(String(e.message)));
 window.addEventListener("unhandledrejection", (e) => gw.errors.push(String(e.reason)));
 const $ = (sel) => document.querySelector(sel);
@@ -14,8 +14,10 @@ const STATES = ["DANGER", "ALERT", "NOT_OK", "OK"];
 const COLORS = { OK: "#1b7f3b", ALERT: "#c77700", DANGER: "#b3141b", NOT_OK: "#5b6270" };
 
 function ago(iso) {
-  if (!iso) return "";
-  const s = Math.max(0, (Date.now() - Date.parse(iso)) / 1000);
+  const t = iso ? Date.parse(iso) : NaN;
+  // Before 2001: a status with no real time (a detector that has not started judging).
+  if (!(t > 978307200000)) return "";
+  const s = Math.max(0, (Date.now() - t) / 1000);
   if (s < 90) return `${s.toFixed(0)} s ago`;
   if (s < 5400) return `${(s / 60).toFixed(0)} min ago`;
   if (s < 172800) return `${(s / 3600).toFixed(1)} h ago`;
@@ -35,7 +37,7 @@ function connect(machine, handlers) {
   const url = "/api/events" + (machine ? `?machine=${encodeURIComponent(machine)}` : "");
   source = new EventSource(url);
   source.onopen = () => { $("#conn").textContent = "live"; $("#conn").className = "conn live"; };
-  source.onerror = () => { $("#conn").textContent = "reconnecting…"; $("#conn").className = "conn"; };
+  source.onerror = () => { gw.drops++; $("#conn").textContent = "reconnecting…"; $("#conn").className = "conn"; };
   source.addEventListener("snapshot", (e) => {
     gw.machines.clear();
     for (const m of JSON.parse(e.data)) { gw.machines.set(m.id, m); note(m); }
@@ -43,6 +45,7 @@ function connect(machine, handlers) {
   });
   source.addEventListener("machine", (e) => {
     const m = JSON.parse(e.data);
+    gw.events++;
     gw.machines.set(m.id, m);
     note(m);
     handlers.machine && handlers.machine(m);
@@ -104,6 +107,8 @@ function overview() {
     tbody.replaceChildren(frag);
     shown();
     summary();
+    // When the first full list was in the page (ms since navigation: the browser test).
+    if (!gw.firstRender && gw.machines.size) gw.firstRender = { ms: performance.now(), machines: gw.machines.size };
   }
   function shown() {
     let n = 0;

@@ -1,8 +1,8 @@
 //! This host's machines over iceoryx2: a poller thread finds them by service discovery
 //! and asks their daemons for their status every second (as the fleet bridge does, with
 //! the same kept-open clients and timeouts), and a pump thread moves their alarm lines
-//! and trend records from shared memory into the [`Store`] every 20 ms, so an ALERT
-//! reaches the pages within a sweep of the detector raising it.
+//! and trend records from shared memory into the [`Store`] (alarms every 100 ms, trends
+//! every 300 ms), so an ALERT reaches the pages within a sweep of the detector raising it.
 
 use crate::WebError;
 use crate::store::Store;
@@ -14,7 +14,7 @@ use gearwatch_ipc::trend::{TrendRecord, trend_subscriber};
 use gearwatch_ipc::{self as ipc, discovery};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ipc as iox;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
@@ -23,8 +23,17 @@ use std::time::{Duration, Instant};
 
 /// How often daemons are asked for their status and machines looked for.
 const POLL_EVERY: Duration = Duration::from_secs(1);
-/// How often the alarm and trend services are swept.
-const PUMP_EVERY: Duration = Duration::from_millis(20);
+/// How often the alarm services are swept: an ALERT reaches the pages within this (well
+/// inside the view's 1 s target). A receive on an empty service is most of the view's
+/// cost on a large host, so the trend services, whose records only feed the charts'
+/// one-second buckets, are swept every [`TREND_EVERY`] sweeps.
+const PUMP_EVERY: Duration = Duration::from_millis(100);
+const TREND_EVERY: u32 = 3;
+/// The largest share of the poller's time that service discovery may take: it parses
+/// every service's description, which on a host with a thousand machines was most of
+/// the view's CPU when done every second (`gearctl web-bench`); a new machine there
+/// shows after a few discoveries' worth of seconds, on a small host within a second.
+const DISCOVERY_SHARE: f64 = 0.02;
 /// Discoveries in a row without a daemon before a machine shows as unreachable.
 const GONE_AFTER: u32 = 2;
 
@@ -51,7 +60,7 @@ pub fn spawn(
     place: Place,
     stop: Arc<AtomicBool>,
 ) -> Result<Vec<JoinHandle<()>>, WebError> {
-    let (tx, rx) = mpsc::channel::<Vec<String>>();
+    let (tx, rx) = mpsc::channel::<BTreeSet<String>>();
     let (s1, p1, st1) = (Arc::clone(&store), place.clone(), Arc::clone(&stop));
     let poller = std::thread::Builder::new()
         .name("web-poller".into())
@@ -76,36 +85,37 @@ fn poll_loop(
     store: &Store,
     place: &Place,
     stop: &AtomicBool,
-    tx: &mpsc::Sender<Vec<String>>,
+    tx: &mpsc::Sender<BTreeSet<String>>,
 ) -> Result<(), WebError> {
     let node = ipc::node("gearwatch-web-poll")?;
     let mut clients: BTreeMap<String, Clients> = BTreeMap::new();
     let mut missing: BTreeMap<String, u32> = BTreeMap::new();
+    let mut found: BTreeMap<String, discovery::Running> = BTreeMap::new();
+    let mut next_discovery = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         let t0 = Instant::now();
-        let found = match discovery::running_machines() {
-            Ok(f) => f,
-            Err(e) => {
-                tracing::warn!("service discovery failed: {e}");
-                Default::default()
+        if t0 >= next_discovery {
+            match discovery::running_machines() {
+                Ok(f) => found = f,
+                Err(e) => tracing::warn!("service discovery failed: {e}"),
             }
-        };
-        for m in found.keys() {
-            missing.remove(m);
-        }
-        for (m, n) in missing.iter_mut() {
-            if !found.contains_key(m) {
-                *n += 1;
-                if *n == GONE_AFTER {
-                    store.reachable(&place.key(m), false);
-                    clients.remove(m);
+            // Listing every service of a large host is the poller's dearest step: at
+            // most a share of its time, as in the bridge (which allows it more).
+            next_discovery = t0 + POLL_EVERY.max(t0.elapsed().div_f64(DISCOVERY_SHARE));
+            for (m, n) in missing.iter_mut() {
+                if !found.contains_key(m) {
+                    *n += 1;
+                    if *n == GONE_AFTER {
+                        store.reachable(&place.key(m), false);
+                        clients.remove(m);
+                    }
                 }
             }
+            for m in found.keys() {
+                missing.insert(m.clone(), 0);
+            }
+            let _ = tx.send(found.keys().cloned().collect());
         }
-        for m in found.keys() {
-            missing.insert(m.clone(), 0);
-        }
-        let _ = tx.send(found.keys().cloned().collect());
         let machines: Vec<(String, bool)> = found
             .values()
             .map(|r| (r.machine.clone(), !r.simulator_pids.is_empty()))
@@ -144,11 +154,13 @@ fn pump_loop(
     store: &Store,
     place: &Place,
     stop: &AtomicBool,
-    rx: &mpsc::Receiver<Vec<String>>,
+    rx: &mpsc::Receiver<BTreeSet<String>>,
 ) -> Result<(), WebError> {
     let node = ipc::node("gearwatch-web")?;
     let mut ports: BTreeMap<String, Ports> = BTreeMap::new();
+    let mut sweep = 0u32;
     while !stop.load(Ordering::Relaxed) {
+        sweep = sweep.wrapping_add(1);
         if let Some(list) = rx.try_iter().last() {
             ports.retain(|m, _| list.contains(m));
             for m in list {
@@ -171,7 +183,9 @@ fn pump_loop(
                     }
                 }
             }
-            if let Some(sub) = &p.trend {
+            if let Some(sub) = &p.trend
+                && sweep.is_multiple_of(TREND_EVERY)
+            {
                 while let Ok(Some(r)) = sub.receive() {
                     if let Some(j) = TrendJson::of(m, r.payload()) {
                         store.trend(&key, &j);
