@@ -51,6 +51,21 @@ def main():
     record = spawn(["gearctl", "record", "--machine", "soak", "--seconds", "1e9",
                     "--csv", "/dev/null", "--timeout-s", "30"], log="record.log")
 
+    def stop_all(*_):
+        """SIGTERM to the soak (CI ending early): its daemons go with it."""
+        for p in [follow, record, *procs.values()]:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        for f in shm():
+            try:
+                os.remove(os.path.join("/dev/shm", f))
+            except OSError:
+                pass
+        sys.exit(1)
+
+    signal.signal(signal.SIGTERM, stop_all)
+
     def status():
         r = subprocess.run([f"{BIN}/gearctl", "status", "--machine", "soak", "--json",
                             "--timeout-s", "2"], env=env, capture_output=True, text=True)
