@@ -308,7 +308,18 @@ fn metrics_parse_as_prometheus_text_with_a_series_per_machine() {
             true,
         );
         s.trend(&key(m), &trend(m, 1, 0.25));
-        s.metrics.detector(&key(m), 1000, 3, true, 150.0);
+        s.metrics.detector(
+            &key(m),
+            &gearwatch::web::metrics::DetectorFigures {
+                frames_processed: 1000,
+                frames_lost: 3,
+                baseline_ready: true,
+                baseline_learnt_unix_s: Some(
+                    gearwatch::fleet::records::unix_ns() as f64 * 1e-9 - 3600.0,
+                ),
+                frame_to_decision_us: 150.0,
+            },
+        );
     }
     let (code, text) = v.get("/metrics");
     assert_eq!(code, 200);
@@ -349,6 +360,8 @@ fn metrics_parse_as_prometheus_text_with_a_series_per_machine() {
     );
     assert_eq!(find("gearwatch_frames_lost", "gb1", None), 3.0);
     assert_eq!(find("gearwatch_machine_reachable", "gb2", None), 1.0);
+    let age = find("gearwatch_baseline_age_seconds", "gb1", None);
+    assert!((3599.0..3700.0).contains(&age), "learnt an hour ago: {age}");
     assert!(
         scrape
             .samples

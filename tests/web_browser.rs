@@ -123,6 +123,12 @@ impl Browser {
         }
     }
 
+    fn window(&self, width: u32, height: u32) {
+        ureq::post(&self.url("/window/rect"))
+            .send_json(json!({"width": width, "height": height}))
+            .expect("resize the window");
+    }
+
     fn screenshot(&self, path: &Path) {
         let v: Value = ureq::get(&self.url("/screenshot"))
             .call()
@@ -253,6 +259,19 @@ fn the_page_shows_an_injected_crack_and_draws_the_trend() {
         seen_ms - alarm_ms
     );
     b.screenshot(&shots.join("overview.png"));
+    // On a phone's width the overview needs no sideways scrolling.
+    b.window(390, 844);
+    let fits = b.wait(
+        "the overview fits a phone's width",
+        "return document.documentElement.clientWidth <= 400 && [document.documentElement.scrollWidth, document.documentElement.clientWidth]",
+        Duration::from_secs(5),
+    );
+    assert!(
+        fits[0].as_u64().unwrap() <= fits[1].as_u64().unwrap() + 1,
+        "page width against the window's: {fits}"
+    );
+    b.screenshot(&shots.join("overview-phone.png"));
+    b.window(1280, 900);
 
     b.go(&format!("{page}#/m/{id}"));
     let n = b.wait(

@@ -90,6 +90,8 @@ pub struct Watch {
     unsaved: bool,
     /// Where the baseline in use came from (the status's `baseline_origin`).
     baseline_origin: Option<(BaselineOrigin, String)>,
+    /// When the baseline in use was learnt (the status's `baseline_learnt_unix_s`).
+    baseline_learnt: Option<f64>,
     /// What the two-load check of the baselines found (the status's `baseline_check`).
     baseline_check: Option<(BaselineCheck, String)>,
     /// That check found a crack's signature (kept for the process's life).
@@ -171,6 +173,7 @@ impl Watch {
             baselines,
             unsaved: false,
             baseline_origin: None,
+            baseline_learnt: None,
             baseline_check: None,
             baseline_suspect: false,
         })
@@ -331,8 +334,10 @@ impl Watch {
                     .flatten()
                     .map(|(b, o)| (b.clone(), o));
                 let origin = given.as_ref().map(|g| g.1);
+                let learnt = given.as_ref().and_then(|g| g.0.learnt_unix_s);
                 let point = (r.speed_rpm, r.load_nm);
                 if self.path.monitor.set_reference(r, given.map(|g| g.0)) {
+                    self.baseline_learnt = learnt;
                     self.note_baseline_origin(origin, point);
                     self.check_cross_load();
                 }
@@ -452,7 +457,13 @@ impl Watch {
             return;
         };
         self.unsaved = false;
-        self.baselines.insert(b.clone(), &self.cfg.detector);
+        let mut b = b.clone();
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        b.learnt_unix_s = Some(now);
+        self.baseline_learnt = Some(now);
+        self.baselines.insert(b, &self.cfg.detector);
         self.baseline_origin = Some((BaselineOrigin::LearntThisRun, "learnt this run".into()));
         self.check_cross_load();
         let Some(p) = &self.baseline_path else {
@@ -486,6 +497,7 @@ impl Watch {
             baseline_check_code: self.baseline_check.as_ref().map(|c| c.0),
             alarm_log_error: self.logs.alarm_trouble().0.map(str::to_string),
             alarm_lines_unwritten: self.logs.alarm_trouble().1 as u64,
+            baseline_learnt_unix_s: self.baseline_learnt,
         }
     }
 

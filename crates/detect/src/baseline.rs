@@ -169,6 +169,11 @@ pub struct Baseline {
     /// the noise (low noise, large plant deviations).
     #[serde(default)]
     pub null_lag_sigma: Vec<f64>,
+    /// When it was learnt, seconds since the Unix epoch: set by whoever keeps it (the
+    /// detector daemon, when it adds it to its library; this crate reads no clock).
+    /// Absent in baselines learnt offline and in files of older versions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learnt_unix_s: Option<f64>,
 }
 
 /// Collects the template revolutions, then the statistics revolutions.
@@ -359,6 +364,7 @@ impl Learner {
             classic_variance: MeanSd::of(&self.classic_var).mean,
             null,
             null_lag_sigma,
+            learnt_unix_s: None,
         }
     }
 }

@@ -215,6 +215,7 @@ mod tests {
             classic_variance: mark,
             null: None,
             null_lag_sigma: Vec::new(),
+            learnt_unix_s: None,
         }
     }
 

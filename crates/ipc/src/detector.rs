@@ -288,6 +288,11 @@ pub struct DetectorStatus {
     /// Alarm lines waiting for the log.
     #[serde(default)]
     pub alarm_lines_unwritten: u64,
+    /// When the baseline in use was learnt (s since the Unix epoch); absent while
+    /// learning, for baselines of files written by older versions, and in replies of
+    /// older versions.
+    #[serde(default)]
+    pub baseline_learnt_unix_s: Option<f64>,
 }
 
 impl DetectorStatus {
@@ -307,6 +312,7 @@ impl DetectorStatus {
             baseline_check_code: None,
             alarm_log_error: None,
             alarm_lines_unwritten: 0,
+            baseline_learnt_unix_s: None,
         }
     }
 }

@@ -5,6 +5,7 @@
 //! every 300 ms), so an ALERT reaches the pages within a sweep of the detector raising it.
 
 use crate::WebError;
+use crate::metrics::DetectorFigures;
 use crate::store::Store;
 use gearwatch_fleet::MachineKey;
 use gearwatch_fleet::records::TrendJson;
@@ -125,10 +126,13 @@ fn poll_loop(
             if let Some(d) = &a.detector {
                 store.metrics.detector(
                     &key,
-                    d.monitor.frames_processed,
-                    d.frames_lost,
-                    d.monitor.baseline_ready,
-                    d.frame_to_decision_us,
+                    &DetectorFigures {
+                        frames_processed: d.monitor.frames_processed,
+                        frames_lost: d.frames_lost,
+                        baseline_ready: d.monitor.baseline_ready,
+                        baseline_learnt_unix_s: d.baseline_learnt_unix_s,
+                        frame_to_decision_us: d.frame_to_decision_us,
+                    },
                 );
             }
             store.state(&key, &state_record(&a, None), true);

@@ -45,6 +45,16 @@ pub struct StatisticLabels {
 
 type G = Gauge<f64, AtomicU64>;
 
+/// What a local detector's status answer gives the metrics.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DetectorFigures {
+    pub frames_processed: u64,
+    pub frames_lost: u64,
+    pub baseline_ready: bool,
+    pub baseline_learnt_unix_s: Option<f64>,
+    pub frame_to_decision_us: f64,
+}
+
 /// The server's metrics.
 pub struct Metrics {
     registry: Registry,
@@ -58,6 +68,7 @@ pub struct Metrics {
     frames_processed: Family<MachineLabels, G>,
     frames_lost: Family<MachineLabels, G>,
     baseline_ready: Family<MachineLabels, G>,
+    baseline_age: Family<MachineLabels, G>,
     latency: Family<MachineLabels, Histogram>,
     rss: G,
     cpu: G,
@@ -97,6 +108,7 @@ impl Default for Metrics {
             frames_processed: Family::default(),
             frames_lost: Family::default(),
             baseline_ready: Family::default(),
+            baseline_age: Family::default(),
             latency: Family::new_with_constructor(latency_histogram),
             rss: G::default(),
             cpu: G::default(),
@@ -150,6 +162,11 @@ impl Default for Metrics {
             "baseline_ready",
             "1 while the detector judges with a baseline (this host's machines)",
             m.baseline_ready.clone(),
+        );
+        r.register(
+            "baseline_age_seconds",
+            "Seconds since the baseline the detector judges with was learnt (NaN: unknown, or learning; this host's machines)",
+            m.baseline_age.clone(),
         );
         r.register(
             "frame_to_decision_seconds",
@@ -244,16 +261,21 @@ impl Metrics {
         }
     }
 
-    /// A local detector's status answer: its counters and latest frame-to-decision age.
-    pub fn detector(
-        &self,
-        k: &MachineKey,
-        frames_processed: u64,
-        frames_lost: u64,
-        baseline_ready: bool,
-        frame_to_decision_us: f64,
-    ) {
+    /// A local detector's status answer: its counters, when its baseline was learnt and
+    /// the latest frame-to-decision age.
+    pub fn detector(&self, k: &MachineKey, d: &DetectorFigures) {
+        let DetectorFigures {
+            frames_processed,
+            frames_lost,
+            baseline_ready,
+            baseline_learnt_unix_s,
+            frame_to_decision_us,
+        } = *d;
         let l = labels(k);
+        let now = gearwatch_fleet::records::unix_ns() as f64 * 1e-9;
+        self.baseline_age
+            .get_or_create(&l)
+            .set(baseline_learnt_unix_s.map_or(f64::NAN, |t| (now - t).max(0.0)));
         self.frames_processed
             .get_or_create(&l)
             .set(frames_processed as f64);

@@ -284,6 +284,13 @@ impl Store {
                 e.view.state = s;
                 e.view.since = since.clone();
                 e.view.reason = text("reason").unwrap_or_default();
+                // The line's severity, so an ALERT shows its depth at once.
+                if let Some(q) = line.get("estimated_depth_mm").and_then(|v| v.as_f64()) {
+                    e.view.estimated_depth_mm = Some(q);
+                    e.view.depth_range_mm = line
+                        .get("depth_range_mm")
+                        .and_then(|r| serde_json::from_value(r.clone()).ok());
+                }
                 new_state = Some(s);
             }
             if matches!(s, State::Alert | State::Danger) {
