@@ -80,6 +80,34 @@ impl SpecArgs {
     }
 }
 
+impl SpecArgs {
+    /// The load generator (`gearctl fleet-load` with these settings) as a child of
+    /// this process under the iceoryx2 prefix `prefix`.
+    pub(crate) fn start_generator(&self, prefix: &str) -> Result<ChildGuard> {
+        Ok(ChildGuard::with_grace(
+            Command::new(std::env::current_exe()?)
+                .arg("fleet-load")
+                .args(self.flags())
+                .env(ipc::PREFIX_ENV, prefix)
+                .stdout(Stdio::piped())
+                .spawn()
+                .context("starting the load generator")?,
+            "gearctl fleet-load",
+            Duration::from_secs(3),
+        ))
+    }
+}
+
+/// Stops the generator and returns what it says it sent (null if it said nothing).
+pub(crate) fn stop_generator(generator: &mut ChildGuard) -> serde_json::Value {
+    generator.stop();
+    let mut out = String::new();
+    if let Some(mut so) = generator.child.stdout.take() {
+        let _ = so.read_to_string(&mut out);
+    }
+    serde_json::from_str(out.trim()).unwrap_or_default()
+}
+
 /// The scale figure of the fleet: one bridge carrying many machines' records.
 #[derive(clap::Args, Debug)]
 pub struct FleetBenchArgs {
@@ -138,17 +166,7 @@ pub fn run(a: FleetBenchArgs) -> Result<()> {
         .local_addr()?
         .port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let mut generator = ChildGuard::with_grace(
-        Command::new(std::env::current_exe()?)
-            .arg("fleet-load")
-            .args(a.spec.flags())
-            .env(ipc::PREFIX_ENV, &prefix)
-            .stdout(Stdio::piped())
-            .spawn()
-            .context("starting the load generator")?,
-        "gearctl fleet-load",
-        Duration::from_secs(3),
-    );
+    let mut generator = a.spec.start_generator(&prefix)?;
     let log = match &a.bridge_log {
         Some(p) => Stdio::from(
             std::fs::File::create(p).with_context(|| format!("--bridge-log {}", p.display()))?,
@@ -196,12 +214,7 @@ pub fn run(a: FleetBenchArgs) -> Result<()> {
         process::rss_kib(pid).unwrap_or(0),
         process::status_kib(pid, "VmHWM").unwrap_or(0),
     );
-    generator.stop();
-    let mut out = String::new();
-    if let Some(mut so) = generator.child.stdout.take() {
-        let _ = so.read_to_string(&mut out);
-    }
-    let sent: serde_json::Value = serde_json::from_str(out.trim()).unwrap_or_default();
+    let sent = stop_generator(&mut generator);
     drop(bridge);
     // The load's own prefix: nothing of it runs once the generator and bridge are gone.
     let _ = ipc::remove_leftovers(&prefix);

@@ -6,6 +6,7 @@
 //! server's CPU share of one core, its memory, the time of a `/metrics` scrape and of
 //! `/api/machines`, and the events the stream received.
 
+use crate::fleet_bench::stop_generator;
 use anyhow::{Context, Result, bail};
 use gearwatch::daemon::process::{self, ChildGuard};
 use gearwatch::ipc;
@@ -125,17 +126,7 @@ pub fn run(a: WebBenchArgs) -> Result<()> {
     let port = free()?;
     let listen = format!("127.0.0.1:{port}");
     let addr: SocketAddr = listen.parse()?;
-    let mut generator = ChildGuard::with_grace(
-        Command::new(std::env::current_exe()?)
-            .arg("fleet-load")
-            .args(a.spec.flags())
-            .env(ipc::PREFIX_ENV, &prefix)
-            .stdout(Stdio::piped())
-            .spawn()
-            .context("starting the load generator")?,
-        "gearctl fleet-load",
-        Duration::from_secs(3),
-    );
+    let mut generator = a.spec.start_generator(&prefix)?;
     let mut web_args = vec!["--listen".to_string(), listen.clone()];
     let bridge = if a.via == Via::Fleet {
         let ep = format!("tcp/127.0.0.1:{}", free()?);
@@ -249,12 +240,7 @@ pub fn run(a: WebBenchArgs) -> Result<()> {
     );
     stop.store(true, Ordering::Relaxed);
     let _ = reader.join();
-    generator.stop();
-    let mut out = String::new();
-    if let Some(mut so) = generator.child.stdout.take() {
-        let _ = so.read_to_string(&mut out);
-    }
-    let sent: serde_json::Value = serde_json::from_str(out.trim()).unwrap_or_default();
+    let sent = stop_generator(&mut generator);
     drop(web);
     drop(bridge);
     let _ = ipc::remove_leftovers(&prefix);
