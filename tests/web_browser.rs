@@ -9,8 +9,8 @@
 mod common;
 
 use base64::Engine;
-use common::procs::{detector, free_port, gearctl_px, prefix, sim, web};
-use common::recorded::FIXTURE;
+use common::procs::{free_port, gearctl_px, prefix, sim, web};
+use common::recorded::detector_with_fixture;
 use gearwatch::daemon::process::ChildGuard;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -163,20 +163,7 @@ fn the_page_shows_an_injected_crack_and_draws_the_trend() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-web-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
-    let log = dir.join("alarms.jsonl");
-    let stored = dir.join("baseline.json");
-    std::fs::copy(FIXTURE, &stored).unwrap();
-    let _det = detector(
-        &px,
-        &[
-            "--machine",
-            "m1",
-            "--alarm-log",
-            log.to_str().unwrap(),
-            "--baseline",
-            stored.to_str().unwrap(),
-        ],
-    );
+    let (_det, log) = detector_with_fixture(&px, &dir);
     // The fixture was learnt at 26 dB (noise seed 11); the simulator's default is 20 dB,
     // which that baseline rightly judges as a changed machine.
     let _sim = sim(

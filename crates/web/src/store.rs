@@ -25,30 +25,39 @@ const DEPTH_STEP_MM: f64 = 0.05;
 /// its state changed.
 const VIEW_EVERY_MS: u64 = 2_000;
 
-/// One machine on the overview (`/api/machines`).
+/// One machine on the overview (`/api/machines`): its state record (the fleet's shape,
+/// flattened into the same JSON object) and what the view adds.
 #[derive(Debug, Clone, Serialize)]
 pub struct MachineView {
     /// `site/host/machine`: the machine's name in the API's paths.
     pub id: String,
     pub site: String,
     pub host: String,
-    pub machine: String,
-    pub state: State,
-    pub since: Option<String>,
-    pub reason: String,
-    pub estimated_depth_mm: Option<f64>,
-    pub depth_range_mm: Option<[f64; 2]>,
-    /// The latest ALERT or DANGER the machine raised.
-    pub last_alarm: Option<LastAlarm>,
+    /// State, since, reason, severity, which daemons answer; `last_alarm` is the latest
+    /// ALERT or DANGER the machine raised.
+    #[serde(flatten)]
+    pub record: StateRecord,
     /// A detector or bridge for it answers.
     pub reachable: bool,
-    pub detector: bool,
-    pub simulator: bool,
     /// The latest trend record's speed, and decision over its threshold (ALERT at 1).
     pub speed_rpm: Option<f64>,
     pub sequential: Option<f64>,
     /// When this server last heard of the machine (ms since the Unix epoch).
     pub updated_unix_ms: u64,
+}
+
+impl MachineView {
+    /// What the pages are sent a change of (besides the severity).
+    fn shown(&self) -> (State, Option<String>, bool, bool, bool) {
+        let r = &self.record;
+        (
+            r.state,
+            r.since.clone(),
+            self.reachable,
+            r.detector,
+            r.simulator,
+        )
+    }
 }
 
 /// A machine's place in the store.
@@ -102,16 +111,18 @@ impl Inner {
                 id: k.to_string(),
                 site: k.site.clone(),
                 host: k.host.clone(),
-                machine: k.machine.clone(),
-                state: State::NotOk,
-                since: None,
-                reason: "no state heard yet".into(),
-                estimated_depth_mm: None,
-                depth_range_mm: None,
-                last_alarm: None,
+                record: StateRecord {
+                    machine: k.machine.clone(),
+                    state: State::NotOk,
+                    since: None,
+                    reason: "no state heard yet".into(),
+                    estimated_depth_mm: None,
+                    depth_range_mm: None,
+                    last_alarm: None,
+                    detector: false,
+                    simulator: false,
+                },
                 reachable: true,
-                detector: false,
-                simulator: false,
                 speed_rpm: None,
                 sequential: None,
                 updated_unix_ms: now_ms(),
@@ -146,7 +157,7 @@ impl Inner {
             return;
         };
         e.sent_ms = now_ms();
-        e.sent_depth = e.view.estimated_depth_mm;
+        e.sent_depth = e.view.record.estimated_depth_mm;
         let msg = sse("machine", &e.view);
         self.broadcast(&msg, |_| true);
     }
@@ -170,38 +181,24 @@ impl Store {
         let mut g = self.lock();
         let e = g.entry(k);
         let v = &mut e.view;
-        let before = (
-            v.state,
-            v.since.clone(),
-            v.reachable,
-            v.detector,
-            v.simulator,
-        );
+        let before = v.shown();
         let stale = r.detector
-            && matches!((&r.since, &v.since), (Some(a), Some(b)) if a < b)
-            && r.state != v.state;
-        if !stale {
-            v.state = r.state;
-            v.since = r.since.clone();
-            v.reason = r.reason.clone();
+            && matches!((&r.since, &v.record.since), (Some(a), Some(b)) if a < b)
+            && r.state != v.record.state;
+        let mut rec = r.clone();
+        if stale {
+            rec.state = v.record.state;
+            rec.since = v.record.since.take();
+            rec.reason = std::mem::take(&mut v.record.reason);
         }
-        v.estimated_depth_mm = r.estimated_depth_mm;
-        v.depth_range_mm = r.depth_range_mm;
-        if r.last_alarm.is_some() {
-            v.last_alarm = r.last_alarm.clone();
+        if rec.last_alarm.is_none() {
+            rec.last_alarm = v.record.last_alarm.take();
         }
+        v.record = rec;
         v.reachable = reachable;
-        v.detector = r.detector;
-        v.simulator = r.simulator;
         v.updated_unix_ms = now_ms();
-        let after = (
-            v.state,
-            v.since.clone(),
-            v.reachable,
-            v.detector,
-            v.simulator,
-        );
-        let depth_moved = match (e.sent_depth, v.estimated_depth_mm) {
+        let after = v.shown();
+        let depth_moved = match (e.sent_depth, v.record.estimated_depth_mm) {
             (Some(a), Some(b)) => (a - b).abs() >= DEPTH_STEP_MM,
             (a, b) => a.is_some() != b.is_some(),
         };
@@ -249,6 +246,11 @@ impl Store {
         // The page gets the record's bucket as it stands (the API's shape), which it
         // replaces while the bucket fills.
         let bucket = e.trend.latest().copied().unwrap_or(p);
+        // Only a machine page wants trend points: no id built for a record when none is
+        // open.
+        if !g.clients.iter().any(|c| c.machine.is_some()) {
+            return;
+        }
         let id = k.to_string();
         if g.clients
             .iter()
@@ -279,15 +281,15 @@ impl Store {
             let since = text("time");
             // The history a subscriber is handed on start can be older than the state
             // already shown.
-            let older = matches!((&since, &e.view.since), (Some(a), Some(b)) if a < b);
+            let older = matches!((&since, &e.view.record.since), (Some(a), Some(b)) if a < b);
             if !older {
-                e.view.state = s;
-                e.view.since = since.clone();
-                e.view.reason = text("reason").unwrap_or_default();
+                e.view.record.state = s;
+                e.view.record.since = since.clone();
+                e.view.record.reason = text("reason").unwrap_or_default();
                 // The line's severity, so an ALERT shows its depth at once.
                 if let Some(q) = line.get("estimated_depth_mm").and_then(|v| v.as_f64()) {
-                    e.view.estimated_depth_mm = Some(q);
-                    e.view.depth_range_mm = line
+                    e.view.record.estimated_depth_mm = Some(q);
+                    e.view.record.depth_range_mm = line
                         .get("depth_range_mm")
                         .and_then(|r| serde_json::from_value(r.clone()).ok());
                 }
@@ -298,7 +300,7 @@ impl Store {
                     .get("previous_state")
                     .and_then(|p| serde_json::from_value(p.clone()).ok())
                     .unwrap_or(State::NotOk);
-                e.view.last_alarm = Some(LastAlarm {
+                e.view.record.last_alarm = Some(LastAlarm {
                     time: since.unwrap_or_default(),
                     state: s,
                     previous_state: prev,
@@ -403,8 +405,8 @@ mod tests {
         let page = s.subscribe(Some(k.to_string()));
         s.alarm(&k, change("2026-12-23T10:00:01.000Z", "ALERT"));
         let v = &s.machines()[0];
-        assert_eq!(v.state, State::Alert);
-        assert_eq!(v.last_alarm.as_ref().unwrap().state, State::Alert);
+        assert_eq!(v.record.state, State::Alert);
+        assert_eq!(v.record.last_alarm.as_ref().unwrap().state, State::Alert);
         let got: Vec<String> = overview.try_iter().map(|m| m.to_string()).collect();
         assert!(got[0].starts_with("event: snapshot"));
         assert!(
@@ -434,13 +436,13 @@ mod tests {
             simulator: true,
         };
         s.state(&k, &rec("2026-12-23T09:00:00.000Z", State::Ok), true);
-        assert_eq!(s.machines()[0].state, State::Alert);
-        assert_eq!(s.machines()[0].estimated_depth_mm, Some(1.3));
+        assert_eq!(s.machines()[0].record.state, State::Alert);
+        assert_eq!(s.machines()[0].record.estimated_depth_mm, Some(1.3));
         s.state(&k, &rec("2026-12-23T10:05:00.000Z", State::Ok), true);
-        assert_eq!(s.machines()[0].state, State::Ok);
+        assert_eq!(s.machines()[0].record.state, State::Ok);
         // An alarm from the history, older than what is shown, is listed, not applied.
         s.alarm(&k, change("2026-12-23T08:00:00.000Z", "DANGER"));
-        assert_eq!(s.machines()[0].state, State::Ok);
+        assert_eq!(s.machines()[0].record.state, State::Ok);
         assert_eq!(s.alarms(&k).len(), 2);
     }
 
