@@ -15,7 +15,9 @@
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
 //!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and their
 //!   versioned text form (the daemon keeps it in the `--baseline` file);
-//!   [`cross_load`]: the baselines of two loads compared for a crack learnt as healthy.
+//!   [`cross_load`]: the baselines of two loads compared for a crack learnt as healthy;
+//!   [`predict`]: the template at a point never learnt, from per-tooth deviations
+//!   identified on the model's response kernels (measured, not yet used to judge).
 //! - [`frame_fault`]: what can be wrong with a frame ([`FrameFault`]); [`method`]: which
 //!   judge, model-based or classic ([`Method`]).
 //! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; a judge does its
@@ -52,6 +54,7 @@ pub mod method;
 mod model_judge;
 pub mod monitor;
 pub mod offline;
+pub mod predict;
 mod processing;
 pub mod reason_code;
 pub mod reference;

@@ -47,7 +47,7 @@ pub use integrator::Integrator;
 pub use model::RotorModel;
 pub use newmark::ModalNewmark;
 pub use physical::PhysicalNewmark;
-pub use plant::Plant;
+pub use plant::{Plant, ToothDeviations};
 pub use reduce::{ReducedModel, coupled_frequencies};
 pub use sim::{Block, SimError, SimOptions, Simulator};
 pub use spec::{Damping, Gearbox};

@@ -23,6 +23,19 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal, Uniform};
 
+/// Per-tooth deviations given one by one instead of drawn: what the detector's model
+/// uses to compute how one tooth's error shows at the sensor (its response kernels,
+/// `gearwatch_detect::predict`). Per gear (driving first), one value per tooth: the
+/// position error (m), the profile bump amplitude (m) and the relative mesh-stiffness
+/// deviation (a pair's stiffness moves by the mean of its two teeth's, as in
+/// [`Plant::new`]). An empty vector means no deviation on that gear.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ToothDeviations {
+    pub position: [Vec<f64>; 2],
+    pub profile: [Vec<f64>; 2],
+    pub stiffness: [Vec<f64>; 2],
+}
+
 /// The deviations of one simulated gearbox, drawn once from a seed.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -121,6 +134,33 @@ impl Plant {
         };
         plant.set_load(load_nm);
         plant
+    }
+
+    /// A plant with exactly the tooth deviations `d` on gears of `teeth` teeth and
+    /// nothing else: nominal bearings, no speed or load fluctuation, no load-dependent
+    /// bumps. Values missing from a gear's vectors count as 0.
+    pub fn from_teeth(d: &ToothDeviations, teeth: [u32; 2], bearings: usize) -> Self {
+        let (n1, n2) = (teeth[0].max(1) as usize, teeth[1].max(1) as usize);
+        let hunt = lcm(n1, n2);
+        let at = |v: &[f64], j: usize| v.get(j).copied().unwrap_or(0.0);
+        let pair = |v: &[Vec<f64>; 2], h: usize| at(&v[0], h % n1) + at(&v[1], h % n2);
+        let pair_profile: Vec<f64> = (0..hunt).map(|h| pair(&d.profile, h)).collect();
+        Self {
+            pair_pitch: (0..hunt).map(|h| pair(&d.position, h)).collect(),
+            pair_profile_geometric: pair_profile.clone(),
+            pair_profile,
+            pair_stiffness: (0..hunt)
+                .map(|h| (1.0 + 0.5 * pair(&d.stiffness, h)).max(0.5))
+                .collect(),
+            pair_profile_load: vec![0.0; hunt],
+            reference_load_nm: 1.0,
+            inv_hunt: 1.0 / hunt as f64,
+            bearing_scale: vec![[1.0, 1.0]; bearings],
+            speed_amp: 0.0,
+            speed_hz: 0.0,
+            load_amp: 0.0,
+            load_hz: 0.0,
+        }
     }
 
     /// The load in use (N·m): the load-dependent profile bumps scale with it.

@@ -24,7 +24,7 @@ pub use super::limits::{SNR_RANGE_DB, SimError, check_snr};
 use super::limits::{check_operating, noise_source};
 use super::linalg::EigenError;
 use super::model::RotorModel;
-use super::plant::Plant;
+use super::plant::{Plant, ToothDeviations};
 use super::reduce::ReducedModel;
 use super::spec::Damping;
 use super::spec::Gearbox;
@@ -44,6 +44,9 @@ pub struct SimOptions {
     pub load_nm: f64,
     /// Apply the configured plant deviations.
     pub plant: bool,
+    /// Instead of the configured plant: exactly these tooth deviations and nothing else
+    /// (ignored when `plant` is set).
+    pub tooth_deviations: Option<Arc<ToothDeviations>>,
     /// Crack on the driven gear.
     pub crack: Option<CrackSpec>,
     /// Measurement noise σ per channel (m/s²), or none.
@@ -65,6 +68,7 @@ impl SimOptions {
             speed_rpm: gb.speed_rpm,
             load_nm: gb.load_nm,
             plant: false,
+            tooth_deviations: None,
             crack: None,
             noise_sigma: None,
             seed: 1,
@@ -187,9 +191,18 @@ impl Simulator {
         } else {
             1.0
         };
-        let plant = opts
-            .plant
-            .then(|| Plant::new(&gb.plant, gb.teeth(), gb.bearings(), opts.load_nm));
+        let plant = if opts.plant {
+            Some(Plant::new(
+                &gb.plant,
+                gb.teeth(),
+                gb.bearings(),
+                opts.load_nm,
+            ))
+        } else {
+            opts.tooth_deviations
+                .as_ref()
+                .map(|d| Plant::from_teeth(d, gb.teeth(), gb.bearings()))
+        };
         let model = RotorModel::new(gb, base_load, plant.as_ref().map(|p| &p.bearing_scale));
         let damp: Damping = gb.damping;
         let cutoff = opts.mode_cutoff_hz.unwrap_or(gb.simulation.mode_cutoff);
