@@ -220,6 +220,46 @@ fn case_c_danger_and_depth_estimate() {
     assert!((q - 2.57).abs() / 2.57 < 0.30, "estimate {q} mm");
     let r = o.depth_range_mm.unwrap();
     assert!(r[0] <= 2.57 && 2.57 <= r[1], "range {r:?}");
+    // The same estimate as the stiffness the cracked tooth lost, against the true
+    // crack's (the model's table at 2.57 mm): within 35 % (measured 10.5 % against
+    // 14.2 %: the plant's transfer path gives the crack's signature about three
+    // quarters of the model's amplitude, which no range here allows for; the depth
+    // estimate is as low). The geometries that give one amplitude take about the same
+    // stiffness: the loss range is less than a third as wide, relative to its
+    // estimate, as the depth range (measured 0.19 against 1.25).
+    let truth = {
+        let gb = cfg.gearbox();
+        let pair = gearwatch::gear::GearPair::with_grid(
+            &gb.gears[0],
+            &gb.gears[1],
+            gb.stiffness.method,
+            gb.stiffness.contact_grid_nodes,
+        )
+        .unwrap();
+        let c = crack(2.57);
+        100.0
+            * gearwatch::gear::MeshStiffness::build(&pair, Some(&c), gb.stiffness.width_slices)
+                .unwrap()
+                .pair_loss()
+    };
+    let (l, lr) = (
+        o.stiffness_loss_pct.unwrap(),
+        o.stiffness_loss_range_pct.unwrap(),
+    );
+    println!(
+        "2.57 mm: stiffness loss {l:.1} % ({:.1}..{:.1}), truth {truth:.1} %",
+        lr[0], lr[1]
+    );
+    assert!(
+        lr[0] <= l && l <= lr[1] && lr[0] >= 0.0 && lr[1] <= 100.0,
+        "{l} {lr:?}"
+    );
+    assert!(
+        (l - truth).abs() < 0.35 * truth,
+        "loss {l} %, truth {truth} %"
+    );
+    let width = |r: [f64; 2], v: f64| (r[1] - r[0]) / v;
+    assert!(width(lr, l) < width(r, q) / 3.0, "{lr:?} against {r:?}");
     let (o, _) = plant_run(
         &cfg,
         2.0 + 40.0 / f2(&cfg),

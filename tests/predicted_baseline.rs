@@ -43,6 +43,7 @@ fn teeth_errors(teeth: [u32; 2], seed: u64) -> ToothDeviations {
         position: [draw(teeth[0], 2e-6), draw(teeth[1], 2e-6)],
         profile: [draw(teeth[0], 1e-6), draw(teeth[1], 1e-6)],
         stiffness: [draw(teeth[0], 0.02), draw(teeth[1], 0.02)],
+        bearing_scale: Vec::new(),
     }
 }
 
@@ -124,7 +125,7 @@ fn the_model_predicts_its_own_teeth_at_a_new_speed_and_load() {
     let d = teeth_errors(gb.teeth(), 5);
     let from = (1000.0, 50.0);
     let learnt = steady_template(&gb, &d, from, ch);
-    let k0 = Kernels::build(&gb, from, ch, None).unwrap();
+    let k0 = Kernels::build(&gb, from, ch, None, &[]).unwrap();
     assert!(k0.settled < 0.02, "kernels not settled: {}", k0.settled);
     let bins0 = predict::bins_at(&gb, from.0);
     let spectra = predict::identify(&[Source {
@@ -139,7 +140,7 @@ fn the_model_predicts_its_own_teeth_at_a_new_speed_and_load() {
         spectra.equations, spectra.misfit
     );
     for to in [(1000.0, 50.0), (1250.0, 50.0), (1000.0, 80.0)] {
-        let ks = predict::kernels_at(&gb, to, ch, 0.002).unwrap();
+        let ks = predict::kernels_at(&gb, to, ch, 0.002, &[]).unwrap();
         let bins = predict::bins_at(&gb, to.0);
         let pred = spectra.template([&ks[0], &ks[1], &ks[2]], bins, 0.002);
         let truth = steady_template(&gb, &d, to, ch);
@@ -247,17 +248,29 @@ fn the_plant_at_a_new_speed_from_a_baseline_learnt_elsewhere() {
     };
     let from = learn(1000.0, 50.0, 31);
     let gb = &base.gearbox;
-    let k0 = Kernels::build(gb, (from.speed_rpm, from.load_nm), ch, None).unwrap();
-    let spectra = predict::identify(&[Source {
-        template: &from.template,
-        bins: from.bins,
-        weights: &from.matched_weights,
-        kernels: &k0,
-    }])
+    let k0 = Kernels::build(gb, (from.speed_rpm, from.load_nm), ch, None, &[]).unwrap();
+    let steps: usize = std::env::var("BEARING_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(8);
+    let id = predict::identify_with_bearings(
+        gb,
+        &[predict::Learnt {
+            template: &from.template,
+            bins: from.bins,
+            weights: &from.matched_weights,
+            kernels: &k0,
+        }],
+        ch,
+        steps,
+    )
     .unwrap();
+    let spectra = id.spectra;
+    let truth = gearwatch::rotor::Plant::new(&gb.plant, gb.teeth(), gb.bearings(), 50.0);
+    println!("the plant's bearings {:?}", truth.bearing_scale);
     println!(
-        "identified from 1000 rpm: {} equations, weighted misfit {:.3}",
-        spectra.equations, spectra.misfit
+        "identified from 1000 rpm: {} equations, weighted misfit {:?}, bearings {:?}",
+        spectra.equations, id.misfits, id.bearings
     );
     for (to, seed) in [
         ((1000.0, 50.0), 32),
@@ -271,6 +284,7 @@ fn the_plant_at_a_new_speed_from_a_baseline_learnt_elsewhere() {
             (there.speed_rpm, there.load_nm),
             ch,
             there.template.scale,
+            &id.bearings,
         )
         .unwrap();
         let pred = spectra.template([&ks[0], &ks[1], &ks[2]], there.bins, there.template.scale);

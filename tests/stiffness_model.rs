@@ -313,3 +313,35 @@ fn jumps_are_sampled_on_the_same_side_at_every_entry() {
         "{left_side} of {teeth} entries sampled on the left side"
     );
 }
+
+/// The cracked tooth's stiffness loss (`pair_loss`, the severity the detector reports)
+/// against the total mesh stiffness sampled over a driven revolution: one cracked pair
+/// per revolution, so 1 − mean_cracked / mean_healthy = loss / N2 (within 0.5 % of the
+/// loss, the sampling's and the trapezoid's error). 0 when healthy; rising with depth.
+#[test]
+fn stiffness_loss_of_the_cracked_tooth_matches_the_sampled_mesh() {
+    let pair = paper_pair(Method::Improved);
+    let h = MeshStiffness::build(&pair, None, 40).unwrap();
+    assert_eq!(h.pair_loss(), 0.0);
+    let n = 200_000;
+    let mean = |t: &MeshStiffness| {
+        (0..n)
+            .map(|i| t.at(t.revolution() * (i as f64 + 0.5) / n as f64))
+            .sum::<f64>()
+            / n as f64
+    };
+    let mh = mean(&h);
+    let teeth = (h.revolution() / h.mesh_period()).round();
+    let mut last = 0.0;
+    for q in [0.64, 1.28, 2.57, 3.85] {
+        let c = MeshStiffness::build(&pair, Some(&crack(q, 45.0, 35.0, None, None)), 40).unwrap();
+        let loss = c.pair_loss();
+        let sampled = teeth * (1.0 - mean(&c) / mh);
+        assert!(
+            (loss - sampled).abs() < 5e-3 * loss,
+            "{q} mm: {loss} vs sampled {sampled}"
+        );
+        assert!(loss > last && loss < 1.0, "{q} mm: {loss} after {last}");
+        last = loss;
+    }
+}

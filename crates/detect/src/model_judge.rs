@@ -539,6 +539,13 @@ impl ModelJudge {
             ind.estimated_depth_mm = Some(q * 1e3);
             let [lo, hi] = reference.depth_range(a_sig, sd);
             ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
+            // The same amplitude as the stiffness the cracked tooth has lost; past the
+            // assumed sweep's end, its end (a lower bound, as for the depth).
+            let top = reference.severity_loss.last().map_or(0.0, |s| s.0);
+            let loss = reference.loss_for_matched(a_sig).unwrap_or(top);
+            ind.stiffness_loss_pct = Some(100.0 * loss);
+            let [l0, l1] = reference.loss_range(a_sig, sd);
+            ind.stiffness_loss_range_pct = Some([100.0 * l0, 100.0 * l1]);
             // DANGER on evidence: the lower end of the depth range, not the point
             // estimate, has to pass the setpoint, so an uncertain estimate does not trip it.
             exceed && lo * 1e3 >= c.danger_depth_mm

@@ -618,6 +618,10 @@ impl Monitor {
             if let Some(r) = e.depth_range_mm {
                 self.last.depth_range_mm = Some(r);
             }
+            // The judge's stiffness loss is of its own (small) amplitude; the evidence
+            // between two loads gives none.
+            self.last.stiffness_loss_pct = None;
+            self.last.stiffness_loss_range_pct = None;
         }
     }
 
@@ -712,6 +716,8 @@ impl Monitor {
             load_nm: self.last_op.1,
             estimated_depth_mm: self.last.estimated_depth_mm,
             depth_range_mm: self.last.depth_range_mm,
+            stiffness_loss_pct: self.last.stiffness_loss_pct,
+            stiffness_loss_range_pct: self.last.stiffness_loss_range_pct,
             indicators: self.last.clone(),
             thresholds: self.thresholds,
         }

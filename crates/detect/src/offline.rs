@@ -68,6 +68,10 @@ pub struct Outcome {
     /// Median of the depth estimates over the last 20 judged revolutions (mm).
     pub estimated_depth_mm: Option<f64>,
     pub depth_range_mm: Option<[f64; 2]>,
+    /// The cracked tooth's loss of mesh stiffness (%) and its range, of the same
+    /// revolution as the depth's median.
+    pub stiffness_loss_pct: Option<f64>,
+    pub stiffness_loss_range_pct: Option<[f64; 2]>,
     pub simulated_s: f64,
     pub revolutions: u64,
     /// Largest z-scores of the decision statistics ([`Method::statistics`]: for the
@@ -152,7 +156,7 @@ pub fn run(
     let mut block = Block::default();
     let frames = (run.seconds * fs / FRAME as f64).ceil() as u64;
     let mut events = Vec::new();
-    let mut estimates: Vec<(f64, [f64; 2])> = Vec::new();
+    let mut estimates: Vec<Estimate> = Vec::new();
     let mut switched = false;
     let mut changes = run.changes.iter().peekable();
     for seq in 0..frames {
@@ -244,7 +248,12 @@ pub fn run(
                 st.indicators.depth_range_mm,
             )
         {
-            estimates.push((q, r));
+            estimates.push((
+                q,
+                r,
+                st.indicators.stiffness_loss_pct,
+                st.indicators.stiffness_loss_range_pct,
+            ));
         }
         for e in &events {
             if let Event::Change(c) = e {
@@ -300,6 +309,7 @@ pub fn run(
         let m = tail[tail.len() / 2];
         out.estimated_depth_mm = Some(m.0);
         out.depth_range_mm = Some(m.1);
+        (out.stiffness_loss_pct, out.stiffness_loss_range_pct) = (m.2, m.3);
     }
     out.alert_delay_revolutions = score.alert_delay_revolutions();
     out.danger_delay_revolutions = score.danger_delay_revolutions();
@@ -308,6 +318,9 @@ pub fn run(
     out.revolutions = mon.status().revolutions;
     Ok((out, mon))
 }
+
+/// One judged revolution's severity: depth (mm) and its range, stiffness loss (%) and its.
+type Estimate = (f64, [f64; 2], Option<f64>, Option<[f64; 2]>);
 
 /// Simulated seconds a monitor needs from a cold start at the setup's operating point
 /// until it judges: both learning stages (the template rounded up to whole hunting

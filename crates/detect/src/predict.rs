@@ -49,7 +49,8 @@ pub struct Kernels {
     /// Highest order in band, per gear (orders of that gear's revolution).
     max_order: [usize; 2],
     /// `[gear][kind][m]`: Fourier coefficient of order m of the response over one
-    /// revolution of that gear to a unit deviation of its tooth 0 (m/s² per unit).
+    /// revolution of that gear to a deviation of its tooth 0, per SI unit of it (m/s²
+    /// per m, or per unit relative stiffness; simulated at [`UNIT`] and scaled).
     k: [[Vec<Complex64>; KINDS]; 2],
     /// Largest relative change of a kernel between its last two simulated revolutions
     /// (how far from steady state the transient left it).
@@ -62,17 +63,25 @@ impl Kernels {
     /// Simulates the detector's (ideal) model at (rpm, N·m) with one tooth deviation at a
     /// time, against the model without: 7 runs of about three revolutions each.
     /// `time_step`: the integrator step to use (None: chosen from the speed).
+    /// `bearings`: the bearings' stiffness multipliers the model is run with (empty:
+    /// nominal).
     pub fn build(
         gb: &Gearbox,
         (speed_rpm, load_nm): (f64, f64),
         channel: usize,
         time_step: Option<f64>,
+        bearings: &[[f64; 2]],
     ) -> Result<Self, SimError> {
         let teeth = gb.teeth();
         let mut opts = SimOptions::nominal(gb);
         opts.speed_rpm = speed_rpm;
         opts.load_nm = load_nm;
         opts.time_step = time_step;
+        let with_bearings = |d: ToothDeviations| ToothDeviations {
+            bearing_scale: bearings.to_vec(),
+            ..d
+        };
+        opts.tooth_deviations = Some(Arc::new(with_bearings(ToothDeviations::default())));
         let mut healthy_sim = Simulator::new(gb, &opts)?;
         let fs = healthy_sim.sample_rate();
         let dt = healthy_sim.time_step();
@@ -102,7 +111,7 @@ impl Kernels {
                     1 => d.profile[g] = one,
                     _ => d.stiffness[g] = one,
                 }
-                opts.tooth_deviations = Some(Arc::new(d));
+                opts.tooth_deviations = Some(Arc::new(with_bearings(d)));
                 let mut sim = Simulator::new(gb, &opts)?;
                 let mut block = Block::default();
                 sim.run(n, &mut block);
@@ -170,8 +179,8 @@ fn gcd(mut a: usize, mut b: usize) -> usize {
 
 /// The teeth's deviations in the order domain: per gear, per residue r of the order
 /// modulo its number of teeth (0..=N/2; the rest are conjugates), per kind, the discrete
-/// Fourier transform of the teeth's values (in the units the kernels are per: 1 µm of
-/// position or profile, 1 % of stiffness).
+/// Fourier transform of the teeth's values (SI: m of position or profile, relative
+/// stiffness; the kernels are per SI unit).
 #[derive(Debug, Clone)]
 pub struct ToothSpectra {
     teeth: [u32; 2],
@@ -224,6 +233,12 @@ pub struct Source<'a> {
 /// weight, a small ridge keeping a residue's kinds defined when its kernels are nearly
 /// parallel).
 pub fn identify(sources: &[Source]) -> Option<ToothSpectra> {
+    identify_with_residual(sources).map(|(s, _)| s)
+}
+
+/// [`identify`], and the weighted residual of every equation (re, im, ...): what the
+/// bearings' identification minimises.
+fn identify_with_residual(sources: &[Source]) -> Option<(ToothSpectra, Vec<f64>)> {
     let teeth = sources.first()?.kernels.teeth;
     let (h, step) = cycle(teeth);
     let mut normal: [Vec<(nalgebra::SMatrix<f64, 6, 6>, nalgebra::SVector<f64, 6>)>; 2] =
@@ -332,10 +347,12 @@ pub fn identify(sources: &[Source]) -> Option<ToothSpectra> {
     let mut out: [Vec<[Complex64; KINDS]>; 2] = [Vec::new(), Vec::new()];
     for g in 0..2 {
         for (a, b) in &normal[g] {
+            // The ridge is relative to each unknown's own diagonal: the kinds' kernels
+            // are per SI unit and differ by ten orders of magnitude (per metre of
+            // position, per unit of relative stiffness).
             let mut a = *a;
-            let ridge = 1e-3 * a.trace() / 6.0 + 1e-300;
             for i in 0..6 {
-                a[(i, i)] += ridge;
+                a[(i, i)] += 1e-3 * a[(i, i)] + 1e-300;
             }
             let x = a.cholesky().map(|c| c.solve(b)).unwrap_or_default();
             out[g].push([0, 1, 2].map(|t| Complex64::new(x[2 * t], x[2 * t + 1])));
@@ -343,9 +360,8 @@ pub fn identify(sources: &[Source]) -> Option<ToothSpectra> {
     }
     for (class, (a, b)) in joint.iter().enumerate().skip(1) {
         let mut a = *a;
-        let ridge = 1e-3 * a.trace() / 12.0 + 1e-300;
         for i in 0..12 {
-            a[(i, i)] += ridge;
+            a[(i, i)] += 1e-3 * a[(i, i)] + 1e-300;
         }
         let x = a.cholesky().map(|c| c.solve(b)).unwrap_or_default();
         let r = [
@@ -365,13 +381,12 @@ pub fn identify(sources: &[Source]) -> Option<ToothSpectra> {
         equations,
         misfit: 0.0,
     };
-    let mut misfit: f64 = rows
-        .iter()
-        .map(|&(g, r, kr, y, w)| {
-            let fit: Complex64 = (0..KINDS).map(|t| kr[t] * spectra.a[g][r][t]).sum();
-            w * (y - fit).norm_sqr()
-        })
-        .sum();
+    let mut residual = Vec::with_capacity(2 * (rows.len() + shared_rows.len()));
+    for &(g, r, kr, y, w) in &rows {
+        let fit: Complex64 = (0..KINDS).map(|t| kr[t] * spectra.a[g][r][t]).sum();
+        let e = (y - fit) * w.sqrt();
+        residual.extend([e.re, e.im]);
+    }
     for &(class, kr, y, w) in &shared_rows {
         let r = [
             class * teeth[0] as usize / gg,
@@ -380,15 +395,49 @@ pub fn identify(sources: &[Source]) -> Option<ToothSpectra> {
         let fit: Complex64 = (0..2 * KINDS)
             .map(|i| kr[i] * spectra.a[i / KINDS][r[i / KINDS]][i % KINDS])
             .sum();
-        misfit += w * (y - fit).norm_sqr();
+        let e = (y - fit) * w.sqrt();
+        residual.extend([e.re, e.im]);
     }
-    Some(ToothSpectra {
-        misfit: misfit / data.max(1e-300),
-        ..spectra
-    })
+    let misfit = residual.iter().map(|v| v * v).sum::<f64>();
+    Some((
+        ToothSpectra {
+            misfit: misfit / data.max(1e-300),
+            ..spectra
+        },
+        residual,
+    ))
 }
 
 impl ToothSpectra {
+    /// The teeth's deviations themselves (SI: m, m, relative), by the inverse transform
+    /// of each gear's A; the teeth's mean (residue 0, which no order outside the mesh
+    /// harmonics sees) is 0.
+    pub fn deviations(&self) -> ToothDeviations {
+        let mut d = ToothDeviations::default();
+        for g in 0..2 {
+            let n = self.teeth[g] as usize;
+            for kind in 0..KINDS {
+                let v: Vec<f64> = (0..n)
+                    .map(|j| {
+                        let sum: f64 = (1..n)
+                            .map(|m| {
+                                let ph = std::f64::consts::TAU * ((m * j) % n) as f64 / n as f64;
+                                (self.at(g, m, kind) * Complex64::new(ph.cos(), ph.sin())).re
+                            })
+                            .sum();
+                        sum / n as f64
+                    })
+                    .collect();
+                match kind {
+                    0 => d.position[g] = v,
+                    1 => d.profile[g] = v,
+                    _ => d.stiffness[g] = v,
+                }
+            }
+        }
+        d
+    }
+
     /// A's value at order m of gear g (conjugate symmetric; 0 at the tooth harmonics).
     fn at(&self, g: usize, m: usize, kind: usize) -> Complex64 {
         let n = self.teeth[g] as usize;
@@ -461,15 +510,322 @@ pub fn kernels_at(
     point: (f64, f64),
     channel: usize,
     scale: f64,
+    bearings: &[[f64; 2]],
 ) -> Result<[Kernels; 3], SimError> {
-    let mid = Kernels::build(gb, point, channel, None)?;
+    let mid = Kernels::build(gb, point, channel, None, bearings)?;
     let dt = Some(mid.time_step);
-    let lo = Kernels::build(gb, (point.0 * (1.0 - scale), point.1), channel, dt)?;
-    let hi = Kernels::build(gb, (point.0 * (1.0 + scale), point.1), channel, dt)?;
+    let lo = Kernels::build(
+        gb,
+        (point.0 * (1.0 - scale), point.1),
+        channel,
+        dt,
+        bearings,
+    )?;
+    let hi = Kernels::build(
+        gb,
+        (point.0 * (1.0 + scale), point.1),
+        channel,
+        dt,
+        bearings,
+    )?;
     Ok([lo, mid, hi])
 }
 
 /// Angle-domain points per revolution at `speed_rpm` (as the reference has them).
 pub fn bins_at(gb: &Gearbox, speed_rpm: f64) -> usize {
     bins_for(speed_rpm, gb.teeth(), gb.simulation.output_rate)
+}
+
+/// The model's steady residual with tooth deviations `d` (the model with them minus the
+/// model without) per slot of the hunting cycle at `point`, `bins` per slot: a template
+/// of constant terms. Simulates a hunting cycle and two revolutions, twice.
+pub fn simulate_template(
+    gb: &Gearbox,
+    d: &ToothDeviations,
+    (speed_rpm, load_nm): (f64, f64),
+    channel: usize,
+    bins: usize,
+    time_step: Option<f64>,
+) -> Result<Template, SimError> {
+    let teeth = gb.teeth();
+    let (h, _) = cycle(teeth);
+    let mut o = SimOptions::nominal(gb);
+    (o.speed_rpm, o.load_nm, o.time_step) = (speed_rpm, load_nm, time_step);
+    o.tooth_deviations = Some(Arc::new(ToothDeviations {
+        bearing_scale: d.bearing_scale.clone(),
+        ..ToothDeviations::default()
+    }));
+    let mut ideal = Simulator::new(gb, &o)?;
+    o.time_step = Some(ideal.time_step());
+    o.tooth_deviations = Some(Arc::new(d.clone()));
+    let mut dev = Simulator::new(gb, &o)?;
+    let channel = channel.min(ideal.channels() - 1);
+    let f2 = gear_hz(speed_rpm, teeth)[1];
+    let n = (ideal.sample_rate() * (h as f64 + 2.5) / f2).ceil() as usize;
+    let (mut a, mut b) = (Block::default(), Block::default());
+    ideal.run(n, &mut a);
+    dev.run(n, &mut b);
+    let r: Vec<f64> = b.channels[channel]
+        .iter()
+        .zip(&a.channels[channel])
+        .map(|(x, y)| x - y)
+        .collect();
+    let mut slots: Vec<Option<Vec<f64>>> = vec![None; h];
+    let mut rs = AngleResampler::new(bins, 1);
+    rs.push(&b.angle[1], &[&r], |rev| {
+        // The first revolution still carries the start's transient.
+        if rev.index >= 1 {
+            slots[rev.index.rem_euclid(h as i64) as usize] = Some(rev.signals[0].clone());
+        }
+    });
+    let coef = slots
+        .into_iter()
+        .map(|s| {
+            s.map(|s| [s, vec![0.0; bins], vec![0.0; bins]])
+                .ok_or_else(|| SimError::Invalid("hunting cycle not simulated whole".into()))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Template { coef, scale: 1.0 })
+}
+
+/// Adds `b` to `a`, tooth by tooth.
+fn add(a: &mut ToothDeviations, b: &ToothDeviations) {
+    let pairs = [
+        (&mut a.position, &b.position),
+        (&mut a.profile, &b.profile),
+        (&mut a.stiffness, &b.stiffness),
+    ];
+    for (x, y) in pairs {
+        for g in 0..2 {
+            if x[g].len() < y[g].len() {
+                x[g].resize(y[g].len(), 0.0);
+            }
+            x[g].iter_mut().zip(&y[g]).for_each(|(p, q)| *p += q);
+        }
+    }
+}
+
+/// A learnt template and everything [`teeth_from`] needs of its point.
+pub struct Learnt<'a> {
+    pub template: &'a Template,
+    pub bins: usize,
+    pub weights: &'a [f64],
+    pub kernels: &'a Kernels,
+}
+
+/// The teeth's deviations from learnt templates: the linear identification on the
+/// kernels ([`identify`]), then `rounds` corrections, each simulating the model with the
+/// deviations found so far at every source point and identifying what it still misses
+/// the same way. The linear step alone misses what is not linear in the deviations: a
+/// stiffness deviation near a mesh resonance moves the response it multiplies, and the
+/// teeth's errors multiply each other. Returns the deviations and, per round, the
+/// weighted misfit over the weighted data.
+pub fn teeth_from(
+    gb: &Gearbox,
+    sources: &[Learnt],
+    channel: usize,
+    rounds: usize,
+) -> Result<(ToothDeviations, Vec<f64>), SimError> {
+    let as_source = |t: &'static str| SimError::Invalid(t.into());
+    let first: Vec<Source> = sources
+        .iter()
+        .map(|l| Source {
+            template: l.template,
+            bins: l.bins,
+            weights: l.weights,
+            kernels: l.kernels,
+        })
+        .collect();
+    let spectra = identify(&first).ok_or_else(|| as_source("no learnt template"))?;
+    let mut misfits = vec![spectra.misfit];
+    let mut d = spectra.deviations();
+    for _ in 0..rounds {
+        let mut residuals = Vec::with_capacity(sources.len());
+        for l in sources {
+            let k = l.kernels;
+            let sim = simulate_template(
+                gb,
+                &d,
+                (k.speed_rpm, k.load_nm),
+                channel,
+                l.bins,
+                Some(k.time_step),
+            )?;
+            residuals.push(Template {
+                coef: l
+                    .template
+                    .coef
+                    .iter()
+                    .zip(&sim.coef)
+                    .map(|(a, b)| {
+                        let c0 = a[0].iter().zip(&b[0]).map(|(x, y)| x - y).collect();
+                        [c0, vec![0.0; l.bins], vec![0.0; l.bins]]
+                    })
+                    .collect(),
+                scale: 1.0,
+            });
+        }
+        let step: Vec<Source> = sources
+            .iter()
+            .zip(&residuals)
+            .map(|(l, r)| Source {
+                template: r,
+                bins: l.bins,
+                weights: l.weights,
+                kernels: l.kernels,
+            })
+            .collect();
+        let delta = identify(&step).ok_or_else(|| as_source("no learnt template"))?;
+        misfits.push(delta.misfit);
+        add(&mut d, &delta.deviations());
+    }
+    Ok((d, misfits))
+}
+
+/// The template the model with tooth deviations `d` gives at `point`: simulated there
+/// and at the speed × (1 ± `scale`), the quadratic through the three in u = δ / scale.
+pub fn template_at(
+    gb: &Gearbox,
+    d: &ToothDeviations,
+    point: (f64, f64),
+    channel: usize,
+    bins: usize,
+    scale: f64,
+) -> Result<Template, SimError> {
+    let mid = simulate_template(gb, d, point, channel, bins, None)?;
+    // One time step for all three (the step rule could pick another one a hair away).
+    let mut o = SimOptions::nominal(gb);
+    (o.speed_rpm, o.load_nm) = point;
+    let dt = Some(Simulator::prepare(gb, &o)?.time_step());
+    let lo = simulate_template(gb, d, (point.0 * (1.0 - scale), point.1), channel, bins, dt)?;
+    let hi = simulate_template(gb, d, (point.0 * (1.0 + scale), point.1), channel, bins, dt)?;
+    let coef = (0..mid.coef.len())
+        .map(|s| {
+            let (l, m, h) = (&lo.coef[s][0], &mid.coef[s][0], &hi.coef[s][0]);
+            let c1 = h.iter().zip(l).map(|(a, b)| 0.5 * (a - b)).collect();
+            let c2 = h
+                .iter()
+                .zip(l)
+                .zip(m)
+                .map(|((a, b), m)| 0.5 * (a + b) - m)
+                .collect();
+            [m.clone(), c1, c2]
+        })
+        .collect();
+    Ok(Template { coef, scale })
+}
+
+/// What one learnt template says of the plant: its teeth and its bearings.
+#[derive(Debug, Clone)]
+pub struct Identified {
+    pub spectra: ToothSpectra,
+    /// The bearings' stiffness multipliers [x, y], driving shaft first.
+    pub bearings: Vec<[f64; 2]>,
+    /// The weighted misfit after each step: nominal bearings first.
+    pub misfits: Vec<f64>,
+}
+
+/// Identifies the bearings' radial stiffnesses with the teeth (variable projection:
+/// for given bearings the teeth are the linear least squares of [`identify`] on the
+/// kernels with those bearings; the bearings, as log-multipliers, by Gauss-Newton steps
+/// on the remaining misfit, the Jacobian by forward differences). The bearings are the
+/// transfer path between the mesh and the sensor: a kernel computed with the nominal
+/// ones is off near every resonance they move, and at a new speed that error lands on
+/// other orders. Each step builds 1 + 2·bearings sets of kernels (about half a second
+/// each at 1000 rpm, Intel Xeon @ 2.60 GHz).
+pub fn identify_with_bearings(
+    gb: &Gearbox,
+    learnt: &[Learnt],
+    channel: usize,
+    steps: usize,
+) -> Result<Identified, SimError> {
+    let nb = gb.bearings();
+    let np = 2 * nb;
+    let eval = |beta: &[f64]| -> Result<(ToothSpectra, Vec<f64>), SimError> {
+        let bearings: Vec<[f64; 2]> = (0..nb)
+            .map(|b| [beta[2 * b].exp(), beta[2 * b + 1].exp()])
+            .collect();
+        let kernels = learnt
+            .iter()
+            .map(|l| {
+                let k = l.kernels;
+                Kernels::build(
+                    gb,
+                    (k.speed_rpm, k.load_nm),
+                    channel,
+                    Some(k.time_step),
+                    &bearings,
+                )
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let sources: Vec<Source> = learnt
+            .iter()
+            .zip(&kernels)
+            .map(|(l, k)| Source {
+                template: l.template,
+                bins: l.bins,
+                weights: l.weights,
+                kernels: k,
+            })
+            .collect();
+        identify_with_residual(&sources)
+            .ok_or_else(|| SimError::Invalid("no learnt template".into()))
+    };
+    let mut beta = vec![0.0; np];
+    let (mut best, mut r) = eval(&beta)?;
+    let mut misfits = vec![best.misfit];
+    let mut mu = 1e-3;
+    const H: f64 = 0.01;
+    for _ in 0..steps {
+        let mut jac = nalgebra::DMatrix::<f64>::zeros(r.len(), np);
+        for i in 0..np {
+            let mut b = beta.clone();
+            b[i] += H;
+            let (_, ri) = eval(&b)?;
+            for (row, (a, c)) in ri.iter().zip(&r).enumerate() {
+                jac[(row, i)] = (a - c) / H;
+            }
+        }
+        let jt = jac.transpose();
+        let jtj = &jt * &jac;
+        let jtr = &jt * nalgebra::DVector::from_column_slice(&r);
+        let mut improved = false;
+        for _ in 0..4 {
+            let mut a = jtj.clone();
+            for i in 0..np {
+                a[(i, i)] += mu * jtj[(i, i)].max(1e-300);
+            }
+            let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
+                mu *= 10.0;
+                continue;
+            };
+            // At most 20 % per step, and multipliers within 0.5-2.
+            let cap = step.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let f = if cap > 0.2 { 0.2 / cap } else { 1.0 };
+            let trial: Vec<f64> = beta
+                .iter()
+                .zip(step.iter())
+                .map(|(b, s)| (b + f * s).clamp(-std::f64::consts::LN_2, std::f64::consts::LN_2))
+                .collect();
+            let (sp, rp) = eval(&trial)?;
+            if sp.misfit < best.misfit {
+                (beta, best, r) = (trial, sp, rp);
+                mu = (mu / 10.0).max(1e-6);
+                improved = true;
+                break;
+            }
+            mu *= 10.0;
+        }
+        misfits.push(best.misfit);
+        if !improved {
+            break;
+        }
+    }
+    Ok(Identified {
+        spectra: best,
+        bearings: (0..nb)
+            .map(|b| [beta[2 * b].exp(), beta[2 * b + 1].exp()])
+            .collect(),
+        misfits,
+    })
 }

@@ -73,6 +73,12 @@ pub struct Reference {
     /// does not rest on subtracting the null's mean power, which is ten times a small
     /// crack's and moves with every detail of the template.
     pub severity_matched: Vec<(f64, f64)>,
+    /// The assumed geometry's matched sweep as (loss of the cracked tooth's mesh
+    /// stiffness, 0-1; matched amplitude m/s²), the same points as `severity_matched`.
+    pub severity_loss: Vec<(f64, f64)>,
+    /// The largest loss the assumed sweep reached (past where its amplitude stops
+    /// rising too): a signature past the sweep's end takes between its end and this.
+    pub loss_limit: f64,
     /// The model's depth limit (m) at the sweep's direction and position: the tooth is
     /// broken beyond it. A signature past the sweep's end lies between the end and this.
     pub depth_limit: f64,
@@ -148,6 +154,10 @@ pub struct GeometrySweep {
     pub geometry: RangeGeometry,
     /// (depth m, matched amplitude m/s²), rising; ends where the amplitude stops rising.
     pub curve: Vec<(f64, f64)>,
+    /// The same points as (loss of the cracked tooth's mesh stiffness 0-1, amplitude).
+    pub loss: Vec<(f64, f64)>,
+    /// The largest loss of the sweep (its deepest point, just short of the depth limit).
+    pub loss_limit: f64,
     /// The model's depth limit (m) at this direction and position.
     pub depth_limit: f64,
 }
@@ -262,6 +272,8 @@ impl Reference {
             severity: Vec::new(),
             signature: Vec::new(),
             severity_matched: Vec::new(),
+            severity_loss: Vec::new(),
+            loss_limit: 1.0,
             family: Vec::new(),
             depth_limit: gearwatch_model::gear::crack::depth_limit(
                 &sim.pair().gear,
@@ -282,18 +294,27 @@ impl Reference {
                 DEFAULT_DIRECTION_DEG.to_radians(),
                 DEFAULT_POSITION_DEG.to_radians(),
             ));
-            let (p, rev) = reference.cracked_residual(gb, &opts, n, &block)?;
+            let (p, rev, loss) = reference.cracked_residual(gb, &opts, n, &block)?;
             reference.severity.push((q, p));
             let near = |d: f64| (d - 1e-3).abs();
             if reference.signature.is_empty() || depths_m.iter().all(|&d| near(q) <= near(d)) {
                 reference.signature = rev.clone();
             }
-            revs.push((q, rev));
+            revs.push((q, rev, loss));
         }
         // Amplitudes as the monitor measures them: the largest correlation with the
         // signature over all lags, divided by the signature's norm.
         let mut matched = MatchedFilter::new(&reference.signature);
-        reference.severity_matched = rising(revs.iter().map(|(q, r)| (*q, matched.peak(r))));
+        let sweep: Vec<(f64, f64, f64)> = revs
+            .iter()
+            .map(|(q, r, loss)| (*q, matched.peak(r), *loss))
+            .collect();
+        reference.severity_matched = rising(sweep.iter().map(|s| (s.0, s.1)));
+        reference.severity_loss = sweep[..reference.severity_matched.len()]
+            .iter()
+            .map(|s| (s.2, s.1))
+            .collect();
+        reference.loss_limit = sweep.iter().map(|s| s.2).fold(0.0, f64::max);
         let tooth = sim.pair().gear.clone();
         let face = tooth.geom.face_width;
         for g in RANGE_GEOMETRIES {
@@ -314,12 +335,16 @@ impl Reference {
                     break; // beyond this geometry's depth limit
                 }
                 opts.crack = Some(crack);
-                let (_, rev) = reference.cracked_residual(gb, &opts, n, &block)?;
-                curve.push((q, matched.peak(&rev)));
+                let (_, rev, loss) = reference.cracked_residual(gb, &opts, n, &block)?;
+                curve.push((q, matched.peak(&rev), loss));
             }
+            let rise = rising(curve.iter().map(|c| (c.0, c.1)));
+            let loss = curve[..rise.len()].iter().map(|c| (c.2, c.1)).collect();
             reference.family.push(GeometrySweep {
                 geometry: g,
-                curve: rising(curve.into_iter()),
+                curve: rise,
+                loss,
+                loss_limit: curve.iter().map(|c| c.2).fold(0.0, f64::max),
                 depth_limit: limit,
             });
         }
@@ -446,18 +471,51 @@ impl Reference {
     }
 
     /// The model run of `n` samples with `opts.crack`, against the healthy run `healthy`
-    /// of the same options: [`Reference::residual_power`] of the two.
+    /// of the same options: [`Reference::residual_power`] of the two, and the crack's
+    /// loss of mesh stiffness ([`MeshStiffness::pair_loss`]).
+    ///
+    /// [`MeshStiffness::pair_loss`]: gearwatch_model::gear::MeshStiffness::pair_loss
     fn cracked_residual(
         &self,
         gb: &Gearbox,
         opts: &SimOptions,
         n: usize,
         healthy: &Block,
-    ) -> Result<(f64, Vec<f64>), SimError> {
+    ) -> Result<(f64, Vec<f64>, f64), SimError> {
         let mut s = Simulator::new(gb, opts)?;
         let mut cracked = Block::default();
         s.run(n, &mut cracked);
-        Ok(self.residual_power(&cracked, healthy))
+        let (p, rev) = self.residual_power(&cracked, healthy);
+        Ok((p, rev, s.table().pair_loss()))
+    }
+
+    /// The loss of the cracked tooth's mesh stiffness (0-1) whose matched amplitude is
+    /// `a` at the assumed geometry (linear between the sweep's points and, below the
+    /// first, in proportion to the amplitude: a small crack's signature is linear in
+    /// the stiffness it takes); None beyond the sweep's end.
+    pub fn loss_for_matched(&self, a: f64) -> Option<f64> {
+        invert_linear(&self.severity_loss, a.max(0.0))
+    }
+
+    /// The stiffness losses (0-1) consistent with amplitude `a` ± 2·`sd` over the
+    /// assumed geometry and the family, as [`Reference::depth_range`] does for depths:
+    /// past a geometry's sweep, from the sweep's end up to the largest loss it reached
+    /// (the loss near its depth limit, for the family).
+    pub fn loss_range(&self, a: f64, sd: f64) -> [f64; 2] {
+        let (lo, hi) = ((a - 2.0 * sd).max(0.0), (a + 2.0 * sd).max(0.0));
+        let on = |pts: &[(f64, f64)], limit: f64| {
+            let top = pts.last().map_or(0.0, |s| s.0);
+            [
+                invert_linear(pts, lo).unwrap_or(top),
+                invert_linear(pts, hi).unwrap_or(limit.max(top)),
+            ]
+        };
+        self.family
+            .iter()
+            .map(|g| on(&g.loss, g.loss_limit))
+            .fold(on(&self.severity_loss, self.loss_limit), |r, d| {
+                [r[0].min(d[0]), r[1].max(d[1])]
+            })
     }
 
     /// The depth range (m) consistent with a measured matched amplitude `a` whose noise
@@ -549,6 +607,22 @@ fn rising(pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
     out
 }
 
+/// Inverts a monotone sweep (x, amplitude) at amplitude `s`: linear between points and
+/// from (0, 0) to the first. None beyond the last point.
+fn invert_linear(pts: &[(f64, f64)], s: f64) -> Option<f64> {
+    let (x0, s0) = *pts.first()?;
+    if s <= s0 {
+        return Some(x0 * s / s0.max(1e-300));
+    }
+    for w in pts.windows(2) {
+        let ((xa, sa), (xb, sb)) = (w[0], w[1]);
+        if s <= sb {
+            return Some(xa + (xb - xa) * (s - sa) / (sb - sa).max(1e-300));
+        }
+    }
+    None
+}
+
 /// Inverts a monotone sweep (depth, amplitude) at amplitude `s`: linear between points,
 /// amplitude ∝ depth² below the first. None beyond the last point.
 fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
@@ -584,6 +658,8 @@ mod tests {
             severity: Vec::new(),
             signature: Vec::new(),
             severity_matched: Vec::new(),
+            severity_loss: Vec::new(),
+            loss_limit: 1.0,
             depth_limit: f64::INFINITY,
             family: Vec::new(),
         }
@@ -634,6 +710,8 @@ mod tests {
         let sweep = |curve: Vec<(f64, f64)>, depth_limit: f64| GeometrySweep {
             geometry: RangeGeometry::uniform(45.0, 35.0),
             curve,
+            loss: Vec::new(),
+            loss_limit: 1.0,
             depth_limit,
         };
         let r = Reference {
@@ -665,6 +743,45 @@ mod tests {
         check(10.0, 2.5, [1e-3 * (5.0f64 / 40.0).sqrt(), 2.5e-3]);
         // Nothing measured: from 0 up to what the noise could hide at the weakest.
         check(0.0, 1.25, [0.0, 1e-3]);
+    }
+
+    /// The stiffness-loss range spans the family as the depth range does, and past a
+    /// sweep's end runs up to the largest loss that sweep reached; two geometries whose depths differ
+    /// twofold for one amplitude but take the same stiffness give one loss.
+    #[test]
+    fn loss_range_spans_the_geometries() {
+        let sweep = |loss: Vec<(f64, f64)>| GeometrySweep {
+            geometry: RangeGeometry::uniform(30.0, 25.0),
+            curve: Vec::new(),
+            loss,
+            loss_limit: 0.6,
+            depth_limit: 5e-3,
+        };
+        let r = Reference {
+            severity_loss: vec![(0.1, 10.0), (0.3, 40.0)],
+            family: vec![
+                sweep(vec![(0.1, 10.0), (0.3, 40.0)]),
+                sweep(vec![(0.2, 10.0)]),
+            ],
+            ..fixture(vec![(0.0, 0.0)])
+        };
+        assert_eq!(r.loss_for_matched(10.0), Some(0.1));
+        assert_eq!(r.loss_for_matched(5.0), Some(0.05));
+        assert_eq!(r.loss_for_matched(25.0), Some(0.2));
+        assert_eq!(r.loss_for_matched(50.0), None);
+        // 10 ± 0: 0.1 from the first two, the third's end 0.2.
+        assert_eq!(r.loss_range(10.0, 0.0), [0.1, 0.2]);
+        // 12 ± 0: 0.1 + 0.2·2/30 from the first two, the third beyond its end: from its
+        // end (0.2) up to the largest loss its sweep reached (0.6).
+        let [lo, hi] = r.loss_range(12.0, 0.0);
+        assert!(
+            (lo - (0.1 + 0.2 * 2.0 / 30.0)).abs() < 1e-12 && hi == 0.6,
+            "{lo} {hi}"
+        );
+        // 5 ± 0: 0.05 and the third's 0.1 (linear below its first point).
+        assert_eq!(r.loss_range(5.0, 0.0), [0.05, 0.1]);
+        // Noise widens it: 5 ± 2·2.5 = 0..10.
+        assert_eq!(r.loss_range(5.0, 2.5), [0.0, 0.2]);
     }
 
     /// The sweep inversion: exact at the points, linear between, ∝ depth² below the

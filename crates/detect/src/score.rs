@@ -90,6 +90,8 @@ mod tests {
             load_nm: 50.0,
             estimated_depth_mm: None,
             depth_range_mm: None,
+            stiffness_loss_pct: None,
+            stiffness_loss_range_pct: None,
             indicators: Indicators::default(),
             thresholds: Thresholds::default(),
         }

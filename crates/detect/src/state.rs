@@ -152,6 +152,15 @@ pub struct Indicators {
     pub estimated_depth_mm: Option<f64>,
     #[serde(deserialize_with = "pair_or_nan")]
     pub depth_range_mm: Option<[f64; 2]>,
+    /// Severity as what the vibration sees: the cracked tooth's loss of mesh stiffness
+    /// (% of a healthy pair's, integrated over its contact) at the assumed geometry,
+    /// and its ±2σ range over the crack geometries of the depth range (narrower than
+    /// the depth's: geometries that give the same signature take about the same
+    /// stiffness). Absent in lines of older versions.
+    #[serde(default)]
+    pub stiffness_loss_pct: Option<f64>,
+    #[serde(default, deserialize_with = "pair_or_nan")]
+    pub stiffness_loss_range_pct: Option<[f64; 2]>,
 }
 
 fn nan() -> f64 {
@@ -199,6 +208,8 @@ impl Indicators {
             sequential: n,
             estimated_depth_mm: None,
             depth_range_mm: None,
+            stiffness_loss_pct: None,
+            stiffness_loss_range_pct: None,
         }
     }
 }
@@ -265,6 +276,11 @@ pub struct StateChange {
     pub estimated_depth_mm: Option<f64>,
     #[serde(deserialize_with = "pair_or_nan")]
     pub depth_range_mm: Option<[f64; 2]>,
+    /// The cracked tooth's loss of mesh stiffness (%) and its range ([`Indicators`]).
+    #[serde(default)]
+    pub stiffness_loss_pct: Option<f64>,
+    #[serde(default, deserialize_with = "pair_or_nan")]
+    pub stiffness_loss_range_pct: Option<[f64; 2]>,
     pub indicators: Indicators,
     pub thresholds: Thresholds,
 }
@@ -280,12 +296,19 @@ impl StateChange {
                 format!(", estimated depth {q:.2} mm ({lo:.2}..{hi:.2})")
             })
             .unwrap_or_default();
+        let loss = c
+            .stiffness_loss_pct
+            .map(|l| {
+                let [lo, hi] = c.stiffness_loss_range_pct.unwrap_or([f64::NAN; 2]);
+                format!(", tooth stiffness loss {l:.1} % ({lo:.1}..{hi:.1})")
+            })
+            .unwrap_or_default();
         let event = match c.event {
             EventKind::StateChange => "state_change",
             EventKind::Acknowledge => "acknowledge",
         };
         format!(
-            "{} {} {event} {} -> {}: {}{depth} (frame {}, sample {})",
+            "{} {} {event} {} -> {}: {}{depth}{loss} (frame {}, sample {})",
             c.time,
             c.machine,
             c.previous_state.as_str(),
@@ -395,6 +418,8 @@ mod tests {
             load_nm: 50.0,
             estimated_depth_mm: Some(1.3),
             depth_range_mm: Some([1.1, 1.5]),
+            stiffness_loss_pct: None,
+            stiffness_loss_range_pct: None,
             indicators: Indicators {
                 kurtosis: f64::NAN,
                 ..Indicators::default()

@@ -153,6 +153,8 @@ fn alarm_line(machine: &str, k: usize) -> StateChange {
         load_nm: 50.0,
         estimated_depth_mm: None,
         depth_range_mm: None,
+        stiffness_loss_pct: None,
+        stiffness_loss_range_pct: None,
         indicators: Indicators::default(),
         thresholds: Default::default(),
     }

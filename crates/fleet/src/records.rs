@@ -106,6 +106,12 @@ pub struct TrendJson {
     /// has none (records of older versions too).
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub sequential: f64,
+    /// The cracked tooth's loss of mesh stiffness (%) and its range; absent in records
+    /// of older versions.
+    #[serde(default)]
+    pub stiffness_loss_pct: Option<f64>,
+    #[serde(default, deserialize_with = "pair_or_nan")]
+    pub stiffness_loss_range_pct: Option<[f64; 2]>,
 }
 
 fn nan() -> f64 {
@@ -139,6 +145,10 @@ impl TrendJson {
             depth_range_mm: (r.depth_low_mm.is_finite() && r.depth_high_mm.is_finite())
                 .then_some([r.depth_low_mm, r.depth_high_mm]),
             sequential: r.sequential,
+            stiffness_loss_pct: finite(r.stiffness_loss_pct),
+            stiffness_loss_range_pct: (r.stiffness_loss_low_pct.is_finite()
+                && r.stiffness_loss_high_pct.is_finite())
+            .then_some([r.stiffness_loss_low_pct, r.stiffness_loss_high_pct]),
         })
     }
 }

@@ -18,7 +18,7 @@ pub const TREND_BUFFER: usize = 1024;
 /// Missing values are NaN (never a separate flag: the JSON side writes them as null).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("gearwatch::TrendRecord/2")]
+#[type_name("gearwatch::TrendRecord/3")]
 pub struct TrendRecord {
     /// Revolutions the detector has judged on this machine (its counter).
     pub revolution: u64,
@@ -44,6 +44,11 @@ pub struct TrendRecord {
     pub depth_high_mm: f64,
     /// The decision relative to its ALERT threshold (ALERT at 1; `Indicators::sequential`).
     pub sequential: f64,
+    /// The cracked tooth's loss of mesh stiffness (%) and its range
+    /// (`Indicators::stiffness_loss_pct`, `stiffness_loss_range_pct`).
+    pub stiffness_loss_pct: f64,
+    pub stiffness_loss_low_pct: f64,
+    pub stiffness_loss_high_pct: f64,
 }
 
 impl Default for TrendRecord {
@@ -71,6 +76,7 @@ impl TrendRecord {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as u64);
         let [lo, hi] = ind.depth_range_mm.unwrap_or([f64::NAN; 2]);
+        let [l0, l1] = ind.stiffness_loss_range_pct.unwrap_or([f64::NAN; 2]);
         Self {
             revolution,
             frame_sequence,
@@ -91,6 +97,9 @@ impl TrendRecord {
             depth_low_mm: lo,
             depth_high_mm: hi,
             sequential: ind.sequential,
+            stiffness_loss_pct: ind.stiffness_loss_pct.unwrap_or(f64::NAN),
+            stiffness_loss_low_pct: l0,
+            stiffness_loss_high_pct: l1,
         }
     }
 

@@ -210,6 +210,20 @@ impl MeshStiffness {
         Self::pair_integral(&self.healthy, self.step) / self.period
     }
 
+    /// The cracked tooth's loss of mesh stiffness: 1 − its pair's stiffness integrated
+    /// over its contact / a healthy pair's (0 for a healthy table). What the vibration
+    /// sees of a crack, whatever its depth, direction and width: the detector reports
+    /// its severity in it.
+    pub fn pair_loss(&self) -> f64 {
+        match &self.cracked {
+            Some(c) => {
+                let h = Self::pair_integral(&self.healthy, self.step);
+                1.0 - Self::pair_integral(c, self.step) / h
+            }
+            None => 0.0,
+        }
+    }
+
     /// Mean over the tables' averaging window: two mesh periods from the cracked
     /// tooth's entry into mesh (reference sheet). Over that window exactly one cracked
     /// contact and the equivalent of one healthy contact are seen.

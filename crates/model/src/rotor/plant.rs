@@ -28,12 +28,15 @@ use rand_distr::{Distribution, StandardNormal, Uniform};
 /// `gearwatch_detect::predict`). Per gear (driving first), one value per tooth: the
 /// position error (m), the profile bump amplitude (m) and the relative mesh-stiffness
 /// deviation (a pair's stiffness moves by the mean of its two teeth's, as in
-/// [`Plant::new`]). An empty vector means no deviation on that gear.
+/// [`Plant::new`]). An empty vector means no deviation on that gear. Also the bearings'
+/// stiffness multipliers [x, y] (driving shaft first; empty: nominal), the transfer
+/// path's part the detector identifies with the teeth.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ToothDeviations {
     pub position: [Vec<f64>; 2],
     pub profile: [Vec<f64>; 2],
     pub stiffness: [Vec<f64>; 2],
+    pub bearing_scale: Vec<[f64; 2]>,
 }
 
 /// The deviations of one simulated gearbox, drawn once from a seed.
@@ -136,9 +139,9 @@ impl Plant {
         plant
     }
 
-    /// A plant with exactly the tooth deviations `d` on gears of `teeth` teeth and
-    /// nothing else: nominal bearings, no speed or load fluctuation, no load-dependent
-    /// bumps. Values missing from a gear's vectors count as 0.
+    /// A plant with exactly the deviations `d` on gears of `teeth` teeth and
+    /// nothing else: no speed or load fluctuation, no load-dependent bumps. Values
+    /// missing from a gear's vectors count as 0, missing bearings as nominal.
     pub fn from_teeth(d: &ToothDeviations, teeth: [u32; 2], bearings: usize) -> Self {
         let (n1, n2) = (teeth[0].max(1) as usize, teeth[1].max(1) as usize);
         let hunt = lcm(n1, n2);
@@ -155,7 +158,9 @@ impl Plant {
             pair_profile_load: vec![0.0; hunt],
             reference_load_nm: 1.0,
             inv_hunt: 1.0 / hunt as f64,
-            bearing_scale: vec![[1.0, 1.0]; bearings],
+            bearing_scale: (0..bearings)
+                .map(|b| d.bearing_scale.get(b).copied().unwrap_or([1.0, 1.0]))
+                .collect(),
             speed_amp: 0.0,
             speed_hz: 0.0,
             load_amp: 0.0,
