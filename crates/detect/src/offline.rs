@@ -319,7 +319,7 @@ pub fn run(
     Ok((out, mon))
 }
 
-/// One judged revolution's severity: depth (mm) and its range, stiffness loss (%) and its.
+/// One judged revolution's severity: the depth (mm), its range, the stiffness loss (%), its range.
 type Estimate = (f64, [f64; 2], Option<f64>, Option<[f64; 2]>);
 
 /// Simulated seconds a monitor needs from a cold start at the setup's operating point
