@@ -288,6 +288,21 @@ fn the_plant_at_a_new_speed_from_a_baseline_learnt_elsewhere() {
         )
         .unwrap();
         let pred = spectra.template([&ks[0], &ks[1], &ks[2]], there.bins, there.template.scale);
+        {
+            // The same with each kind held to its prior size (`identify_map`).
+            let k0b =
+                Kernels::build(gb, (from.speed_rpm, from.load_nm), ch, None, &id.bearings).unwrap();
+            let map = predict::identify_map(&[Source {
+                template: &from.template,
+                bins: from.bins,
+                weights: &from.matched_weights,
+                kernels: &k0b,
+            }])
+            .unwrap();
+            let p2 = map.template([&ks[0], &ks[1], &ks[2]], there.bins, there.template.scale);
+            let (e2, eb2) = judged(&minus(&p2, &there.template), &there, &r);
+            println!("{to:?}: with priors {e2:.2} σ rms (max bias {eb2:.2})");
+        }
         let null = there.null.unwrap();
         let (own, own_bias) = judged(&there.template, &there, &r);
         let (e, eb) = judged(&minus(&pred, &there.template), &there, &r);
@@ -305,4 +320,51 @@ fn the_plant_at_a_new_speed_from_a_baseline_learnt_elsewhere() {
             null.slot_var, null.bias_var
         );
     }
+}
+
+/// Two learnt speeds (1000 and 1500 rpm) identify the teeth together and predict the
+/// one between (1250 rpm, learnt too, to compare), in the judge's units (printed, and
+/// asserted only to beat reusing the nearer template).
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
+fn two_learnt_speeds_predict_one_between() {
+    use gearwatch::detect::offline;
+    use gearwatch::detect::reference::reference_for;
+    let base = Config::embedded().offline_setup();
+    let ch = base.gearbox.measurement_channel().unwrap();
+    let gb = &base.gearbox;
+    let learn = |rpm: f64, seed: u64| {
+        let mut s = base.clone();
+        s.gearbox.speed_rpm = rpm;
+        offline::learn_baseline(&s, Some(20.0), seed).expect("baseline")
+    };
+    let (a, b, mid) = (learn(1000.0, 41), learn(1500.0, 42), learn(1250.0, 43));
+    let ka = Kernels::build(gb, (a.speed_rpm, a.load_nm), ch, None, &[]).unwrap();
+    let kb = Kernels::build(gb, (b.speed_rpm, b.load_nm), ch, None, &[]).unwrap();
+    let sources = [(&a, &ka), (&b, &kb)].map(|(x, k)| predict::Learnt {
+        template: &x.template,
+        bins: x.bins,
+        weights: &x.matched_weights,
+        kernels: k,
+    });
+    let id = predict::identify_with_bearings(gb, &sources, ch, 8).unwrap();
+    println!("two speeds: misfits {:?}", id.misfits);
+    let r = reference_for(gb, &base.detector, (mid.speed_rpm, mid.load_nm), ch).unwrap();
+    let ks = predict::kernels_at(
+        gb,
+        (mid.speed_rpm, mid.load_nm),
+        ch,
+        mid.template.scale,
+        &id.bearings,
+    )
+    .unwrap();
+    let pred = id
+        .spectra
+        .template([&ks[0], &ks[1], &ks[2]], mid.bins, mid.template.scale);
+    let (e, eb) = judged(&minus(&pred, &mid.template), &mid, &r);
+    let (e0, eb0) = judged(&minus(&a.template, &mid.template), &mid, &r);
+    println!(
+        "1250 rpm from 1000 and 1500 rpm: {e:.2} σ rms (max bias {eb:.2}); the 1000 rpm template {e0:.2} ({eb0:.2})"
+    );
+    assert!(e < e0 / 4.0, "prediction {e} σ, the old template {e0} σ");
 }

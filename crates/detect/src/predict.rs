@@ -239,6 +239,36 @@ pub fn identify(sources: &[Source]) -> Option<ToothSpectra> {
 /// [`identify`], and the weighted residual of every equation (re, im, ...): what the
 /// bearings' identification minimises.
 fn identify_with_residual(sources: &[Source]) -> Option<(ToothSpectra, Vec<f64>)> {
+    identify_inner(sources, None)
+}
+
+/// What a tooth's deviation of each kind is expected to be, RMS over the teeth (m, m,
+/// relative): a gear of ISO 1328 grade 6-7 of this size (docs/model.md, "Plant").
+pub const PRIOR_RMS: [f64; KINDS] = [3e-6, 1.5e-6, 0.03];
+
+/// [`identify`] as a posterior mode: the kinds' kernels are nearly parallel at one
+/// speed, so how the fit splits a residue between them is decided by the ridge; here
+/// each unknown is held towards 0 by its prior size ([`PRIOR_RMS`]) against the noise
+/// the plain fit leaves (its residual per real equation).
+pub fn identify_map(sources: &[Source]) -> Option<ToothSpectra> {
+    let (first, r) = identify_inner(sources, None)?;
+    let unknowns = 2 * KINDS * first.a.iter().map(Vec::len).sum::<usize>();
+    let dof = r.len().saturating_sub(unknowns).max(1);
+    let noise = r.iter().map(|v| v * v).sum::<f64>() / dof as f64;
+    identify_inner(sources, Some(noise)).map(|(s, _)| s)
+}
+
+/// The ridge on an unknown of `kind` on a gear of `teeth` teeth: relative to its own
+/// diagonal `d`, or, given the noise per real equation, the noise over the prior
+/// variance of one real part of A (n·σ²/2 for a transform over n teeth).
+fn ridge(d: f64, noise: Option<f64>, kind: usize, teeth: u32) -> f64 {
+    match noise {
+        None => 1e-3 * d + 1e-300,
+        Some(v) => v / (teeth as f64 * PRIOR_RMS[kind].powi(2) / 2.0) + 1e-300,
+    }
+}
+
+fn identify_inner(sources: &[Source], noise: Option<f64>) -> Option<(ToothSpectra, Vec<f64>)> {
     let teeth = sources.first()?.kernels.teeth;
     let (h, step) = cycle(teeth);
     let mut normal: [Vec<(nalgebra::SMatrix<f64, 6, 6>, nalgebra::SVector<f64, 6>)>; 2] =
@@ -352,7 +382,7 @@ fn identify_with_residual(sources: &[Source]) -> Option<(ToothSpectra, Vec<f64>)
             // position, per unit of relative stiffness).
             let mut a = *a;
             for i in 0..6 {
-                a[(i, i)] += 1e-3 * a[(i, i)] + 1e-300;
+                a[(i, i)] += ridge(a[(i, i)], noise, i / 2, teeth[g]);
             }
             let x = a.cholesky().map(|c| c.solve(b)).unwrap_or_default();
             out[g].push([0, 1, 2].map(|t| Complex64::new(x[2 * t], x[2 * t + 1])));
@@ -361,7 +391,8 @@ fn identify_with_residual(sources: &[Source]) -> Option<(ToothSpectra, Vec<f64>)
     for (class, (a, b)) in joint.iter().enumerate().skip(1) {
         let mut a = *a;
         for i in 0..12 {
-            a[(i, i)] += 1e-3 * a[(i, i)] + 1e-300;
+            let (g, kind) = (i / (2 * KINDS), (i / 2) % KINDS);
+            a[(i, i)] += ridge(a[(i, i)], noise, kind, teeth[g]);
         }
         let x = a.cholesky().map(|c| c.solve(b)).unwrap_or_default();
         let r = [
