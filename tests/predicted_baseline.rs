@@ -15,10 +15,7 @@
 use gearwatch::config::Config;
 use gearwatch::detect::baseline::Template;
 use gearwatch::detect::predict::{self, Kernels, Source};
-use gearwatch::detect::resample::AngleResampler;
-use gearwatch::rotor::sim::{Block, SimOptions, Simulator};
 use gearwatch::rotor::{Gearbox, ToothDeviations};
-use std::sync::Arc;
 
 /// Per-tooth errors of about the default plant's size, seeded.
 fn teeth_errors(teeth: [u32; 2], seed: u64) -> ToothDeviations {
@@ -48,52 +45,12 @@ fn teeth_errors(teeth: [u32; 2], seed: u64) -> ToothDeviations {
 }
 
 /// The steady residual (deviated − ideal model) per slot of the hunting cycle at
-/// `point`, as a constant template.
+/// `point`: what a gearbox with exactly these deviations would have the detector learn.
 fn steady_template(gb: &Gearbox, d: &ToothDeviations, point: (f64, f64), ch: usize) -> Template {
-    let teeth = gb.teeth();
-    let h = (teeth[0] / gcd(teeth[0], teeth[1])) as usize;
     let bins = predict::bins_at(gb, point.0);
-    let mut o = SimOptions::nominal(gb);
-    (o.speed_rpm, o.load_nm) = point;
-    let mut ideal = Simulator::new(gb, &o).unwrap();
-    o.time_step = Some(ideal.time_step());
-    o.tooth_deviations = Some(Arc::new(d.clone()));
-    let mut dev = Simulator::new(gb, &o).unwrap();
-    let f2 = point.0 / 60.0 * teeth[0] as f64 / teeth[1] as f64;
-    let n = (ideal.sample_rate() * (h as f64 + 2.5) / f2).ceil() as usize;
-    let (mut a, mut b) = (Block::default(), Block::default());
-    ideal.run(n, &mut a);
-    dev.run(n, &mut b);
-    let r: Vec<f64> = b.channels[ch]
-        .iter()
-        .zip(&a.channels[ch])
-        .map(|(x, y)| x - y)
-        .collect();
-    let mut slots: Vec<Option<Vec<f64>>> = vec![None; h];
-    let mut rs = AngleResampler::new(bins, 1);
-    rs.push(&b.angle[1], &[&r], |rev| {
-        // The first revolution still carries the start's transient.
-        if rev.index >= 1 {
-            slots[rev.index.rem_euclid(h as i64) as usize] = Some(rev.signals[0].clone());
-        }
-    });
-    Template {
-        coef: slots
-            .into_iter()
-            .map(|s| {
-                let s = s.expect("every slot simulated");
-                [s, vec![0.0; bins], vec![0.0; bins]]
-            })
-            .collect(),
-        scale: 0.002,
-    }
-}
-
-fn gcd(mut a: u32, mut b: u32) -> u32 {
-    while b != 0 {
-        (a, b) = (b, a % b);
-    }
-    a
+    let mut t = predict::simulate_template(gb, d, point, ch, bins, None).unwrap();
+    t.scale = 0.002;
+    t
 }
 
 /// RMS over slots and bins of `a − b`'s in-band orders (no mesh harmonics, no shaft

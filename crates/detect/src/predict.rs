@@ -440,35 +440,6 @@ fn identify_inner(sources: &[Source], noise: Option<f64>) -> Option<(ToothSpectr
 }
 
 impl ToothSpectra {
-    /// The teeth's deviations themselves (SI: m, m, relative), by the inverse transform
-    /// of each gear's A; the teeth's mean (residue 0, which no order outside the mesh
-    /// harmonics sees) is 0.
-    pub fn deviations(&self) -> ToothDeviations {
-        let mut d = ToothDeviations::default();
-        for g in 0..2 {
-            let n = self.teeth[g] as usize;
-            for kind in 0..KINDS {
-                let v: Vec<f64> = (0..n)
-                    .map(|j| {
-                        let sum: f64 = (1..n)
-                            .map(|m| {
-                                let ph = std::f64::consts::TAU * ((m * j) % n) as f64 / n as f64;
-                                (self.at(g, m, kind) * Complex64::new(ph.cos(), ph.sin())).re
-                            })
-                            .sum();
-                        sum / n as f64
-                    })
-                    .collect();
-                match kind {
-                    0 => d.position[g] = v,
-                    1 => d.profile[g] = v,
-                    _ => d.stiffness[g] = v,
-                }
-            }
-        }
-        d
-    }
-
     /// A's value at order m of gear g (conjugate symmetric; 0 at the tooth harmonics).
     fn at(&self, g: usize, m: usize, kind: usize) -> Complex64 {
         let n = self.teeth[g] as usize;
@@ -568,8 +539,10 @@ pub fn bins_at(gb: &Gearbox, speed_rpm: f64) -> usize {
 }
 
 /// The model's steady residual with tooth deviations `d` (the model with them minus the
-/// model without) per slot of the hunting cycle at `point`, `bins` per slot: a template
-/// of constant terms. Simulates a hunting cycle and two revolutions, twice.
+/// model without, both with `d`'s bearings) per slot of the hunting cycle at `point`,
+/// `bins` per slot: a template of constant terms (its reference in the tests: what a
+/// gearbox with exactly these deviations would have the detector learn). Simulates a
+/// hunting cycle and two revolutions, twice.
 pub fn simulate_template(
     gb: &Gearbox,
     d: &ToothDeviations,
@@ -619,131 +592,12 @@ pub fn simulate_template(
     Ok(Template { coef, scale: 1.0 })
 }
 
-/// Adds `b` to `a`, tooth by tooth.
-fn add(a: &mut ToothDeviations, b: &ToothDeviations) {
-    let pairs = [
-        (&mut a.position, &b.position),
-        (&mut a.profile, &b.profile),
-        (&mut a.stiffness, &b.stiffness),
-    ];
-    for (x, y) in pairs {
-        for g in 0..2 {
-            if x[g].len() < y[g].len() {
-                x[g].resize(y[g].len(), 0.0);
-            }
-            x[g].iter_mut().zip(&y[g]).for_each(|(p, q)| *p += q);
-        }
-    }
-}
-
-/// A learnt template and everything [`teeth_from`] needs of its point.
+/// A learnt template and the kernels at its point ([`identify_with_bearings`]).
 pub struct Learnt<'a> {
     pub template: &'a Template,
     pub bins: usize,
     pub weights: &'a [f64],
     pub kernels: &'a Kernels,
-}
-
-/// The teeth's deviations from learnt templates: the linear identification on the
-/// kernels ([`identify`]), then `rounds` corrections, each simulating the model with the
-/// deviations found so far at every source point and identifying what it still misses
-/// the same way. The linear step alone misses what is not linear in the deviations: a
-/// stiffness deviation near a mesh resonance moves the response it multiplies, and the
-/// teeth's errors multiply each other. Returns the deviations and, per round, the
-/// weighted misfit over the weighted data.
-pub fn teeth_from(
-    gb: &Gearbox,
-    sources: &[Learnt],
-    channel: usize,
-    rounds: usize,
-) -> Result<(ToothDeviations, Vec<f64>), SimError> {
-    let as_source = |t: &'static str| SimError::Invalid(t.into());
-    let first: Vec<Source> = sources
-        .iter()
-        .map(|l| Source {
-            template: l.template,
-            bins: l.bins,
-            weights: l.weights,
-            kernels: l.kernels,
-        })
-        .collect();
-    let spectra = identify(&first).ok_or_else(|| as_source("no learnt template"))?;
-    let mut misfits = vec![spectra.misfit];
-    let mut d = spectra.deviations();
-    for _ in 0..rounds {
-        let mut residuals = Vec::with_capacity(sources.len());
-        for l in sources {
-            let k = l.kernels;
-            let sim = simulate_template(
-                gb,
-                &d,
-                (k.speed_rpm, k.load_nm),
-                channel,
-                l.bins,
-                Some(k.time_step),
-            )?;
-            residuals.push(Template {
-                coef: l
-                    .template
-                    .coef
-                    .iter()
-                    .zip(&sim.coef)
-                    .map(|(a, b)| {
-                        let c0 = a[0].iter().zip(&b[0]).map(|(x, y)| x - y).collect();
-                        [c0, vec![0.0; l.bins], vec![0.0; l.bins]]
-                    })
-                    .collect(),
-                scale: 1.0,
-            });
-        }
-        let step: Vec<Source> = sources
-            .iter()
-            .zip(&residuals)
-            .map(|(l, r)| Source {
-                template: r,
-                bins: l.bins,
-                weights: l.weights,
-                kernels: l.kernels,
-            })
-            .collect();
-        let delta = identify(&step).ok_or_else(|| as_source("no learnt template"))?;
-        misfits.push(delta.misfit);
-        add(&mut d, &delta.deviations());
-    }
-    Ok((d, misfits))
-}
-
-/// The template the model with tooth deviations `d` gives at `point`: simulated there
-/// and at the speed × (1 ± `scale`), the quadratic through the three in u = δ / scale.
-pub fn template_at(
-    gb: &Gearbox,
-    d: &ToothDeviations,
-    point: (f64, f64),
-    channel: usize,
-    bins: usize,
-    scale: f64,
-) -> Result<Template, SimError> {
-    let mid = simulate_template(gb, d, point, channel, bins, None)?;
-    // One time step for all three (the step rule could pick another one a hair away).
-    let mut o = SimOptions::nominal(gb);
-    (o.speed_rpm, o.load_nm) = point;
-    let dt = Some(Simulator::prepare(gb, &o)?.time_step());
-    let lo = simulate_template(gb, d, (point.0 * (1.0 - scale), point.1), channel, bins, dt)?;
-    let hi = simulate_template(gb, d, (point.0 * (1.0 + scale), point.1), channel, bins, dt)?;
-    let coef = (0..mid.coef.len())
-        .map(|s| {
-            let (l, m, h) = (&lo.coef[s][0], &mid.coef[s][0], &hi.coef[s][0]);
-            let c1 = h.iter().zip(l).map(|(a, b)| 0.5 * (a - b)).collect();
-            let c2 = h
-                .iter()
-                .zip(l)
-                .zip(m)
-                .map(|((a, b), m)| 0.5 * (a + b) - m)
-                .collect();
-            [m.clone(), c1, c2]
-        })
-        .collect();
-    Ok(Template { coef, scale })
 }
 
 /// What one learnt template says of the plant: its teeth and its bearings.
