@@ -5,10 +5,13 @@
 //! most frames complete no revolution, the cost of a frame without a decision and of the
 //! revolution's decision on its own, and what that means in 10 kHz channels per core.
 //!
-//! Run: `cargo bench --bench detector`. The CPU is printed first. Target: under 100 µs
-//! per 1024-sample frame (40 channels at 10 kHz per core), aim 20 µs.
+//! Last, the frame's cost in units of one 1024-point complex FFT timed beside it (the
+//! figure to compare across machines and days: target ≤ 20 FFT units, aim 10).
+//!
+//! Run: `cargo bench --bench detector`. The CPU is printed first.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use gearwatch::bench::roofline::FftUnit;
 use gearwatch::bench::steady::SteadyMonitor;
 use gearwatch::config::Config;
 use std::time::{Duration, Instant};
@@ -69,6 +72,45 @@ fn split() {
     );
 }
 
+/// The per-frame cost in units of one 1024-point complex FFT measured on the same core in
+/// the same run: 25 rounds, each 100 steady-state 1024-sample frames then 2000 FFTs, and
+/// the ratio taken per round (so a slow minute of the machine slows both sides of it).
+fn fft_units() {
+    let cfg = Config::embedded();
+    let mut m = SteadyMonitor::new(&cfg, 1024).expect("steady state");
+    let mut unit = FftUnit::default();
+    let (mut frame, mut fft, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..25 {
+        let mut total = Duration::ZERO;
+        for _ in 0..100 {
+            m.prepare();
+            let t = Instant::now();
+            m.push();
+            total += t.elapsed();
+        }
+        let f = total.as_secs_f64() / 100.0;
+        let u = unit.time(2000);
+        frame.push(f);
+        fft.push(u);
+        ratio.push(f / u);
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (f, u) = (med(&mut frame), med(&mut fft));
+    let (lo, hi) = (
+        ratio.iter().copied().fold(f64::INFINITY, f64::min),
+        ratio.iter().copied().fold(0.0, f64::max),
+    );
+    let r = med(&mut ratio);
+    println!(
+        "\nin FFT units (25 paired rounds, medians): one 1024-sample frame {:.1} µs; one 1024-point complex FFT (rustfft, f64, same core, same run) {:.2} µs;\n  frame = {r:.1} FFT units (rounds {lo:.1}-{hi:.1}; target ≤ 20, aim 10)",
+        f * 1e6,
+        u * 1e6
+    );
+}
+
 fn all(c: &mut Criterion) {
     println!(
         "\nCPU: {}; cores: {}; vector features: {}\n",
@@ -78,6 +120,7 @@ fn all(c: &mut Criterion) {
     );
     per_frame(c);
     split();
+    fft_units();
 }
 
 criterion_group!(benches, all);

@@ -107,3 +107,41 @@ fn kernels_agree_on_the_full_model() {
     compare(true, true);
     compare(true, false);
 }
+
+/// The builds a run uses, as `gearctl simulate --json` reports them, with
+/// `GEARWATCH_KERNEL` set to `value` (or unset).
+fn kernels_used(value: Option<&str>) -> serde_json::Value {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_gearctl"));
+    c.args(["simulate", "--seconds", "0.05", "--json"]);
+    match value {
+        Some(v) => c.env("GEARWATCH_KERNEL", v),
+        None => c.env_remove("GEARWATCH_KERNEL"),
+    };
+    let out = c.output().expect("gearctl simulate runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    v["kernels"].clone()
+}
+
+/// The calibration picks a build this CPU runs (for the step and the decimator), and
+/// `GEARWATCH_KERNEL` still overrides it: every supported build when named, the
+/// detector's vector paths off with `portable`.
+#[test]
+fn the_calibrated_kernel_is_supported_and_the_override_wins() {
+    let names: Vec<&str> = Kernel::supported().iter().map(|k| k.name()).collect();
+    let k = kernels_used(None);
+    for part in ["step", "decimator"] {
+        let got = k[part].as_str().expect("a kernel name");
+        assert!(names.contains(&got), "{part}: {got} not among {names:?}");
+    }
+    for want in &names {
+        let k = kernels_used(Some(want));
+        assert_eq!(k["step"], *want, "{k}");
+        assert_eq!(k["decimator"], *want, "{k}");
+        assert_eq!(k["detector_vector_paths"], *want != "portable", "{k}");
+    }
+}

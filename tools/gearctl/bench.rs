@@ -74,6 +74,15 @@ pub struct BenchArgs {
     /// Print one JSON object and nothing else on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Instead of the latency runs: channels per core. One detector pinned to the
+    /// detector's CPU watches this many machines (a rising list, e.g. 100,200,400),
+    /// every machine's frames at the real-time rate; stops at the first count that
+    /// loses a frame or judges 0.1 % of frames later than one frame period.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    pub machines: Option<Vec<usize>>,
+    /// Measured seconds per count of `--machines`.
+    #[arg(long, default_value_t = 15.0)]
+    pub step_seconds: f64,
 }
 
 /// `gearctl bench-publisher`: the publisher process (started by `gearctl bench`).
@@ -81,6 +90,9 @@ pub struct BenchArgs {
 pub struct PublisherArgs {
     #[arg(long)]
     machine: String,
+    /// Publish this many machines' frames in turn: `<machine>-0` … (see `machine_names`).
+    #[arg(long, default_value_t = 1)]
+    count: usize,
     /// Unix socket to send to (shared memory when omitted).
     #[arg(long)]
     socket: Option<PathBuf>,
@@ -125,7 +137,7 @@ pub fn publisher(a: PublisherArgs) -> Result<()> {
         });
     }
     let s = PublisherSettings {
-        machine: a.machine,
+        machines: machine_names(&a.machine, a.count),
         transport: a
             .socket
             .map_or(Transport::SharedMemory, Transport::UnixSocket),
@@ -141,11 +153,20 @@ pub fn publisher(a: PublisherArgs) -> Result<()> {
     Ok(())
 }
 
+/// The machines of a run: `base` alone, or `base-0` … `base-(n−1)`.
+pub(crate) fn machine_names(base: &str, n: usize) -> Vec<String> {
+    if n <= 1 {
+        vec![base.to_string()]
+    } else {
+        (0..n).map(|i| format!("{base}-{i}")).collect()
+    }
+}
+
 /// Set by SIGINT/SIGTERM while `gearctl bench` runs.
 static INTERRUPTED: std::sync::LazyLock<Arc<AtomicBool>> =
     std::sync::LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 
-fn check_interrupted() -> Result<()> {
+pub(crate) fn check_interrupted() -> Result<()> {
     if INTERRUPTED.load(Ordering::Relaxed) {
         bail!("interrupted: the publisher and the detector were stopped");
     }
@@ -195,11 +216,11 @@ pub(crate) struct Measured {
 
 /// The processes' surroundings, shared by the runs of one bench.
 pub(crate) struct Env {
-    bin: PathBuf,
-    dir: PathBuf,
-    baseline: PathBuf,
-    node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
-    runs: u32,
+    pub(crate) bin: PathBuf,
+    pub(crate) dir: PathBuf,
+    pub(crate) baseline: PathBuf,
+    pub(crate) node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
+    pub(crate) runs: u32,
 }
 
 /// Starts the detector and the publisher, waits for steady state, measures, stops both.

@@ -1,9 +1,11 @@
 //! `gearctl bench`'s sequence of runs and its output: per mode, shared memory then the
 //! Unix socket; the optional payload sweep; one JSON object (`machine`, `settings`,
-//! `modes.{busy,event}.{shm,uds,ratio_median}`, `payload_sweep`) or a short table with
+//! `modes.{busy,event}.{shm,uds,ratio_median,overhead_vs_raw}`, `anchors`, `overhead_vs_raw`,
+//! `payload_sweep`) or a short table with
 //! the machine and the settings, so that a pasted result stands on its own.
 
 use super::bench::{BenchArgs, Env, Run, Via, run_one};
+use super::bench_raw::{Anchor, measure as measure_anchor};
 use anyhow::Result;
 use gearwatch::bench::stats::TransportResult;
 use serde_json::{Value, json};
@@ -59,6 +61,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
 }
 
 fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
+    if let Some(counts) = &a.machines {
+        return machines(env, a, counts);
+    }
     let modes: Vec<bool> = match a.mode {
         super::bench::ModeArg::Busy => vec![true],
         super::bench::ModeArg::Event => vec![false],
@@ -66,6 +71,11 @@ fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
     };
     let mut out_modes = serde_json::Map::new();
     let mut rss = serde_json::Map::new();
+    let mut anchors = serde_json::Map::new();
+    // The frame's bytes on the wire: header and payload, as the detector's transports
+    // carry them.
+    let frame_bytes =
+        std::mem::size_of::<gearwatch::ipc::FrameHeader>() + a.frame_samples * a.channels * 4;
     for &busy in &modes {
         let name = if busy { "busy" } else { "event" };
         let mut t = Vec::new();
@@ -74,6 +84,23 @@ fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
             vias.push(Via::Zenoh);
         }
         for via in vias {
+            // Busy mode: each detector run follows its transport's anchor at once, so
+            // both see the machine as it is in that minute.
+            let anchor = match via {
+                Via::Shm if busy => Some((Anchor::Iceoryx2, "iceoryx2_raw")),
+                Via::Uds if busy => Some((Anchor::Uds, "uds_raw")),
+                _ => None,
+            };
+            if let Some((which, key)) = anchor {
+                if !a.json {
+                    eprintln!(
+                        "anchor {key}: {frames} messages of {frame_bytes} B every {} µs…",
+                        a.interval_us
+                    );
+                }
+                let r = measure_anchor(env, which, frame_bytes, frames, a.interval_us, &a.cpus)?;
+                anchors.insert(key.into(), serde_json::to_value(r)?);
+            }
             if !a.json {
                 eprintln!(
                     "{name} mode, {}: {frames} frames every {} µs…",
@@ -105,6 +132,24 @@ fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
         }
         let r = ratio(&t[0], &t[1]);
         let mut m = json!({"shm": t[0], "uds": t[1], "ratio_median": r});
+        if busy {
+            let raw = |k: &str| {
+                anchors
+                    .get(k)
+                    .and_then(|v| v["receive"]["median_us"].as_f64())
+            };
+            let over = |x: f64, y: Option<f64>| y.filter(|&y| y > 0.0).map(|y| x / y);
+            // gearwatch over the transport alone; the raw socket over gearwatch's shared memory.
+            m["overhead_vs_raw"] = json!({
+                "shm": over(t[0].receive.median_us, raw("iceoryx2_raw")),
+                "uds": over(t[1].receive.median_us, raw("uds_raw")),
+            });
+            m["raw_uds_over_shm"] = over(
+                raw("uds_raw").unwrap_or(f64::NAN),
+                Some(t[0].receive.median_us),
+            )
+            .into();
+        }
         if let Some(z) = t.get(2) {
             m["zenoh"] = serde_json::to_value(z)?;
             m["zenoh_ratio_median"] = ratio(&t[0], z).into();
@@ -171,6 +216,12 @@ fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
         "modes": Value::Object(out_modes),
         "detector_rss_kib": Value::Object(rss),
     });
+    if !anchors.is_empty() {
+        anchors.insert("mode".into(), "busy".into());
+        anchors.insert("bytes".into(), frame_bytes.into());
+        doc["anchors"] = Value::Object(anchors);
+        doc["overhead_vs_raw"] = doc["modes"]["busy"]["overhead_vs_raw"]["shm"].clone();
+    }
     if a.payload_sweep {
         doc["payload_sweep"] = Value::Array(sweep);
     }
@@ -178,6 +229,91 @@ fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
         println!("{doc}");
     } else {
         print_table(&doc);
+    }
+    Ok(())
+}
+
+/// `--machines`: the channels-per-core sweep and its summary.
+fn machines(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<()> {
+    anyhow::ensure!(
+        !counts.is_empty() && counts.iter().all(|&n| n > 0),
+        "--machines: counts above 0, e.g. 100,200,400"
+    );
+    anyhow::ensure!(
+        a.step_seconds.is_finite() && a.step_seconds > 0.0,
+        "--step-seconds {}: must be > 0",
+        a.step_seconds
+    );
+    let steps = super::bench_machines::sweep(env, a, counts)?;
+    let best = steps.iter().filter(|s| s.pass).max_by_key(|s| s.machines);
+    let doc = json!({
+        "machine": machine(),
+        "settings": {
+            "frame_samples": a.frame_samples,
+            "channels": a.channels,
+            "step_seconds": a.step_seconds,
+            "detector_cpu": a.cpus[1],
+            "publisher_cpu": a.cpus[0],
+            "transport": "shm",
+            "mode": "event",
+        },
+        "machines_sweep": steps,
+        "largest_passing": best.map(|s| json!({
+            "machines": s.machines,
+            "judged_channels": s.judged_channels,
+            "channels_in_frames": s.machines * s.channels_per_frame,
+            "detector_cpu_share": s.detector_cpu_share,
+        })),
+    });
+    if a.json {
+        println!("{doc}");
+        return Ok(());
+    }
+    let m = &doc["machine"];
+    println!(
+        "machine: {} ({} cores, {}), Linux {}",
+        m["cpu"].as_str().unwrap_or("?"),
+        m["cores"],
+        m["vector_features"].as_str().unwrap_or("?"),
+        m["kernel"].as_str().unwrap_or("?")
+    );
+    println!(
+        "{:>8} {:>9} {:>8} {:>6} {:>6} {:>10} {:>10} {:>10} {:>7} {:>5}",
+        "machines",
+        "sent",
+        "received",
+        "lost",
+        "late",
+        "median µs",
+        "p99.9 µs",
+        "max µs",
+        "core %",
+        ""
+    );
+    for s in &steps {
+        println!(
+            "{:>8} {:>9} {:>8} {:>6} {:>6} {:>10.0} {:>10.0} {:>10.0} {:>7.1} {:>5}",
+            s.machines,
+            s.sent,
+            s.received,
+            s.lost,
+            s.late,
+            s.decision.median_us,
+            s.decision.p999_us,
+            s.decision.max_us,
+            100.0 * s.detector_cpu_share,
+            if s.pass { "pass" } else { "FAIL" }
+        );
+    }
+    match best {
+        Some(s) => println!(
+            "one detector core judged {} channels ({} machines × 1 judged channel, {} channels at {:.0} Hz in the frames) with no frame lost",
+            s.judged_channels,
+            s.machines,
+            s.machines * s.channels_per_frame,
+            a.frame_samples as f64 / (s.frame_period_ms * 1e-3)
+        ),
+        None => println!("no count passed"),
     }
     Ok(())
 }
@@ -268,6 +404,30 @@ fn print_table(doc: &Value) {
                 }
             }
         }
+    }
+    let an = &doc["anchors"];
+    if an.is_object() {
+        let f2 = |v: &Value| v.as_f64().map_or("-".into(), |x| format!("{x:.2}"));
+        println!(
+            "anchors (busy, same pinning, {} B, no gearwatch code): send->receive median / p99.9 µs, lost",
+            an["bytes"]
+        );
+        for k in ["iceoryx2_raw", "uds_raw"] {
+            let r = &an[k];
+            println!(
+                "  {k:<13} {:>8} {:>8} {:>6}",
+                f2(&r["receive"]["median_us"]),
+                f(&r["receive"]["p999_us"]),
+                r["lost"]
+            );
+        }
+        let o = &doc["modes"]["busy"];
+        println!(
+            "  gearwatch over raw, receive medians: shm {}x (target <= 1.5), uds {}x; raw socket over gearwatch shm {}x (target >= 5)",
+            f2(&o["overhead_vs_raw"]["shm"]),
+            f2(&o["overhead_vs_raw"]["uds"]),
+            f2(&o["raw_uds_over_shm"])
+        );
     }
     if let Some(rss) = doc["detector_rss_kib"].as_object() {
         let list: Vec<String> = rss

@@ -5,6 +5,8 @@
 mod alarms;
 mod analyze;
 mod bench;
+mod bench_machines;
+mod bench_raw;
 mod bench_report;
 mod control;
 mod demo;
@@ -82,6 +84,9 @@ enum Command {
     /// The publisher process of `gearctl bench` (started by it).
     #[command(hide = true)]
     BenchPublisher(bench::PublisherArgs),
+    /// One side of `gearctl bench`'s anchors: plain iceoryx2 or a plain socket (started by it).
+    #[command(hide = true)]
+    BenchRaw(bench_raw::RawArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -112,6 +117,7 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => demo::run(a),
         Command::Bench(a) => bench_report::run(a),
         Command::BenchPublisher(a) => bench::publisher(a),
+        Command::BenchRaw(a) => bench_raw::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

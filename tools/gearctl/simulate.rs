@@ -137,6 +137,12 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         "steps_per_output": (1.0 / (healthy.time_step() * healthy.sample_rate())).round(),
         "modal_states": healthy.states,
         "highest_mode_hz": healthy.highest_mode_hz,
+        // The builds the run stepped with: calibrated, or forced by GEARWATCH_KERNEL.
+        "kernels": {
+            "step": healthy.kernels()[0].name(),
+            "decimator": healthy.kernels()[1].name(),
+            "detector_vector_paths": gearwatch::detect::resample::vector_paths(),
+        },
     });
     if a.json {
         println!("{summary}");

@@ -210,8 +210,7 @@ impl ModelJudge {
             window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
             whitened,
             scratch: Scratch::default(),
-            vector: gearwatch_model::simd::Kernel::detect()
-                != gearwatch_model::simd::Kernel::Portable,
+            vector: crate::resample::vector_paths(),
             matched,
             reference: r,
             generic_shape,
@@ -221,7 +220,7 @@ impl ModelJudge {
 }
 
 impl Judge for ModelJudge {
-    /// On a CPU with AVX2 and FMA (and `GEARWATCH_KERNEL` not forbidding it) the same
+    /// Where the detector's vector paths run ([`crate::resample::vector_paths`]) the same
     /// code is compiled for them: its two dozen passes over a revolution's 1024 points
     /// run four-wide instead of the baseline's two. The arithmetic is the same (no
     /// contraction into FMA), so both give the same bits.

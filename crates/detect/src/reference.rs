@@ -30,14 +30,10 @@ pub struct PhasorWork {
     ki: Vec<f64>,
 }
 
-/// True when the CPU has AVX2 and FMA and `GEARWATCH_KERNEL` does not forbid them
-/// (asked once per process).
+/// True where the detector's vector paths run ([`crate::resample::vector_paths`]).
 #[cfg(target_arch = "x86_64")]
 fn vector() -> bool {
-    static V: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *V.get_or_init(|| {
-        gearwatch_model::simd::Kernel::detect() != gearwatch_model::simd::Kernel::Portable
-    })
+    crate::resample::vector_paths()
 }
 
 /// Samples between exact phasors in [`Reference::healthy_quadratic`].
@@ -177,6 +173,11 @@ fn depths_on(curve: &[(f64, f64)], limit: f64, lo: f64, hi: f64) -> [f64; 2] {
 /// of `dc`, on the ideal healthy model of `gb`. About three seconds of work (seven
 /// geometries' sweeps, on the AMD EPYC of docs/detector.md): the daemons run it on a
 /// worker thread.
+///
+/// A detector watching many machines of one design asks for the same reference once
+/// per machine: the last [`CACHED_REFERENCES`] built in this process are kept and
+/// shared, and a second asker of a reference being built waits for it instead of
+/// building it again (a failed build is not kept: the next asker tries again).
 pub fn reference_for(
     gb: &Gearbox,
     dc: &DetectorConfig,
@@ -184,9 +185,49 @@ pub fn reference_for(
     channel: usize,
 ) -> Result<Arc<Reference>, SimError> {
     let depths: Vec<f64> = dc.severity_depths_mm.iter().map(|d| d * 1e-3).collect();
-    let r = Reference::build(gb, point.0, point.1, channel, &depths)?;
+    let slot = cache_slot(RefKey {
+        gb: gb.clone(),
+        depths: depths.clone(),
+        point,
+        channel,
+    });
+    let mut held = slot.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(r) = held.as_ref() {
+        return Ok(Arc::clone(r));
+    }
+    let r = Arc::new(Reference::build(gb, point.0, point.1, channel, &depths)?);
     tracing::debug!(?point, fit_rms = r.fit_rms, severity = ?r.severity, "reference built");
-    Ok(Arc::new(r))
+    *held = Some(Arc::clone(&r));
+    Ok(r)
+}
+
+/// References kept by [`reference_for`].
+pub const CACHED_REFERENCES: usize = 8;
+
+/// What a reference is built from.
+#[derive(Debug, Clone, PartialEq)]
+struct RefKey {
+    gb: Gearbox,
+    depths: Vec<f64>,
+    point: (f64, f64),
+    channel: usize,
+}
+
+type RefSlot = Arc<std::sync::Mutex<Option<Arc<Reference>>>>;
+
+/// The slot of `key` (new and empty if none), most recently used last.
+fn cache_slot(key: RefKey) -> RefSlot {
+    static CACHE: std::sync::Mutex<Vec<(RefKey, RefSlot)>> = std::sync::Mutex::new(Vec::new());
+    let mut c = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    let slot = match c.iter().position(|(k, _)| *k == key) {
+        Some(i) => c.remove(i).1,
+        None => RefSlot::default(),
+    };
+    c.push((key, Arc::clone(&slot)));
+    if c.len() > CACHED_REFERENCES {
+        c.remove(0);
+    }
+    slot
 }
 
 /// Upper edge of the band the indicators use, as a fraction of the sample rate: the

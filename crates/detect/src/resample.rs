@@ -55,7 +55,7 @@ pub struct AngleResampler {
     rev_start: f64,
     /// The interpolated weights of one bin.
     weights: [f64; 2 * HALF],
-    /// Use the AVX2/FMA bin (the CPU has it and `GEARWATCH_KERNEL` does not forbid it).
+    /// Use the AVX2/FMA bin ([`vector_paths`]).
     vector: bool,
     table: &'static [f64],
     /// The revolution being filled (handed to the caller by reference when complete).
@@ -104,9 +104,43 @@ fn table() -> &'static [f64] {
     })
 }
 
+/// True when the detector's AVX2/FMA builds (the resampler's bin loop, the revolution's
+/// passes, the healthy harmonics) run: `GEARWATCH_KERNEL` when it is set (`portable`
+/// turns them off), else a calibration once per process: the resampler, its largest
+/// share, timed on a synthetic signal with each build (`simd::pick_among`), so that a
+/// CPU where the vector build is not faster runs the portable one.
+pub fn vector_paths() -> bool {
+    use gearwatch_model::simd::{Kernel, pick_among};
+    static V: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *V.get_or_init(|| {
+        let n = 4096;
+        let ang: Vec<f64> = (0..n).map(|i| 0.0077 * i as f64).collect();
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let time = |k: Kernel| {
+            // Not `new`: it asks this very function.
+            let mut rs = AngleResampler::with_vector(1024, 2, k != Kernel::Portable);
+            let t = std::time::Instant::now();
+            rs.push(&ang, &[&x, &x], |r| {
+                std::hint::black_box(r);
+            });
+            t.elapsed().as_secs_f64()
+        };
+        pick_among(
+            "the detector's vector paths",
+            1,
+            &[Kernel::Avx2, Kernel::Portable],
+            time,
+        ) != Kernel::Portable
+    })
+}
+
 impl AngleResampler {
     /// `bins` points per revolution, `nsig` signals.
     pub fn new(bins: usize, nsig: usize) -> Self {
+        Self::with_vector(bins, nsig, vector_paths())
+    }
+
+    fn with_vector(bins: usize, nsig: usize, vector: bool) -> Self {
         Self {
             bins,
             angle: Vec::new(),
@@ -117,8 +151,7 @@ impl AngleResampler {
             dropped: 0,
             rev_start: 0.0,
             weights: [0.0; 2 * HALF],
-            vector: gearwatch_model::simd::Kernel::detect()
-                != gearwatch_model::simd::Kernel::Portable,
+            vector,
             table: table(),
             done: Revolution {
                 index: 0,

@@ -1,6 +1,8 @@
 //! Cache-line-aligned f64 buffers for the stepping loop's vector kernels (the modal
-//! integrator's stacked product, the decimator's history). The kernels themselves live
-//! with their owners and are compiled for AVX-512 / AVX2 behind run-time detection.
+//! integrator's stacked product, the decimator's history), and the choice of a kernel
+//! build ([`Kernel`], [`pick`]: a short timing of each build the CPU supports, or the
+//! `GEARWATCH_KERNEL` override). The kernels themselves live with their owners and are
+//! compiled for AVX-512 / AVX2 behind run-time detection.
 
 /// Eight f64 on one 64-byte cache line. The stacked matrices are stored in these so that
 /// every 8-row load of the product is one aligned line: with the allocator's 16-byte
@@ -101,35 +103,123 @@ impl Kernel {
         }
     }
 
-    /// The fastest kernel this CPU runs, unless `GEARWATCH_KERNEL` names another one it
-    /// runs (a name it cannot run, or an unknown name, is ignored with a warning).
-    pub fn detect() -> Self {
-        let best = [Kernel::Avx512, Kernel::Avx2]
+    /// Every kernel this CPU runs, widest first.
+    pub fn supported() -> Vec<Kernel> {
+        [Kernel::Avx512, Kernel::Avx2, Kernel::Portable]
             .into_iter()
-            .find(|k| k.available())
-            .unwrap_or(Kernel::Portable);
-        let Ok(want) = std::env::var(KERNEL_ENV) else {
-            return best;
-        };
-        match Kernel::parse(&want) {
-            Some(k) if k.available() => k,
-            Some(k) => {
-                tracing::warn!(
-                    "{KERNEL_ENV}={want}: this CPU cannot run {}; using {}",
-                    k.name(),
-                    best.name()
-                );
-                best
-            }
-            None => {
-                tracing::warn!(
-                    "{KERNEL_ENV}={want:?}: use avx512, avx2 or portable; using {}",
-                    best.name()
-                );
-                best
-            }
+            .filter(|k| k.available())
+            .collect()
+    }
+
+    /// The widest kernel this CPU runs, unless `GEARWATCH_KERNEL` names another one it
+    /// runs (a name it cannot run, or an unknown name, is ignored with a warning). Where
+    /// the code can time its kernels, [`pick`] chooses by measurement instead.
+    pub fn detect() -> Self {
+        let best = Kernel::supported()[0];
+        forced(std::env::var(KERNEL_ENV).ok().as_deref(), best).unwrap_or(best)
+    }
+}
+
+/// The kernel `GEARWATCH_KERNEL=want` forces, if it names one this CPU runs (a warning,
+/// naming `fallback`, when it does not).
+fn forced(want: Option<&str>, fallback: Kernel) -> Option<Kernel> {
+    let want = want?;
+    match Kernel::parse(want) {
+        Some(k) if k.available() => Some(k),
+        Some(k) => {
+            tracing::warn!(
+                "{KERNEL_ENV}={want}: this CPU cannot run {}; using {}",
+                k.name(),
+                fallback.name()
+            );
+            None
+        }
+        None => {
+            tracing::warn!(
+                "{KERNEL_ENV}={want:?}: use avx512, avx2 or portable; using {}",
+                fallback.name()
+            );
+            None
         }
     }
+}
+
+/// Timing rounds per kernel in a calibration; each kernel's best round counts, and the
+/// kernels take turns, so a slow minute of the machine weighs on all of them alike.
+const ROUNDS: usize = 7;
+
+/// Calibrations done in this process: (what, size) → kernel.
+static PICKED: std::sync::Mutex<Vec<(&'static str, usize, Kernel)>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// The kernel that runs `what` (of size `size`) fastest on this CPU: `GEARWATCH_KERNEL`
+/// when it names a kernel the CPU runs, else a short calibration: `time(k)` runs a few
+/// hundred steps of `what` with kernel `k` and returns their duration; every supported
+/// kernel is timed [`ROUNDS`] times in turn and the fastest best round wins. Done once
+/// per process for each `(what, size)`, logged with the times.
+///
+/// The widest instruction set is not always the fastest: on some CPUs AVX-512 code runs
+/// at a lower clock or splits its loads, and a small kernel then loses to AVX2.
+pub fn pick(what: &'static str, size: usize, time: impl FnMut(Kernel) -> f64) -> Kernel {
+    pick_among(what, size, &Kernel::supported(), time)
+}
+
+/// [`pick`] among `candidates` (those the CPU runs; code with fewer builds than
+/// [`Kernel`] names only the ones it has).
+pub fn pick_among(
+    what: &'static str,
+    size: usize,
+    candidates: &[Kernel],
+    time: impl FnMut(Kernel) -> f64,
+) -> Kernel {
+    let cands: Vec<Kernel> = candidates
+        .iter()
+        .copied()
+        .filter(|k| k.available())
+        .collect();
+    let widest = cands.first().copied().unwrap_or(Kernel::Portable);
+    if let Some(k) = forced(std::env::var(KERNEL_ENV).ok().as_deref(), widest) {
+        return k;
+    }
+    let mut done = PICKED.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(&(_, _, k)) = done.iter().find(|(w, n, _)| *w == what && *n == size) {
+        return k;
+    }
+    if cands.len() < 2 {
+        return widest;
+    }
+    let (k, times) = calibrate(&cands, time);
+    let list: Vec<String> = times
+        .iter()
+        .map(|(k, t)| format!("{} {:.3} ms", k.name(), t * 1e3))
+        .collect();
+    tracing::info!(
+        "kernel calibration for {what} (size {size}): {}: using {}",
+        list.join(", "),
+        k.name()
+    );
+    done.push((what, size, k));
+    k
+}
+
+/// Times each of `kernels` [`ROUNDS`] times in turn; the kernel of the smallest best
+/// round, and each kernel's best round (s).
+fn calibrate(
+    kernels: &[Kernel],
+    mut time: impl FnMut(Kernel) -> f64,
+) -> (Kernel, Vec<(Kernel, f64)>) {
+    let mut best = vec![f64::INFINITY; kernels.len()];
+    for _ in 0..ROUNDS {
+        for (b, &k) in best.iter_mut().zip(kernels) {
+            *b = b.min(time(k));
+        }
+    }
+    let times: Vec<(Kernel, f64)> = kernels.iter().copied().zip(best).collect();
+    let k = times
+        .iter()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(Kernel::Portable, |t| t.0);
+    (k, times)
 }
 
 /// The CPU model as `/proc/cpuinfo` names it ("unknown CPU" elsewhere): printed beside
@@ -159,5 +249,61 @@ pub fn vector_features() -> String {
         "none".into()
     } else {
         f.join(", ")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn calibration_keeps_the_fastest_kernel_whatever_its_width() {
+        let ks = [Kernel::Avx512, Kernel::Avx2, Kernel::Portable];
+        let cost = |k: Kernel| match k {
+            Kernel::Avx512 => 3.0,
+            Kernel::Avx2 => 2.0,
+            Kernel::Portable => 5.0,
+        };
+        let (k, t) = calibrate(&ks, cost);
+        assert_eq!(k, Kernel::Avx2);
+        assert_eq!(t.len(), 3);
+        // A noisy round does not decide: each kernel keeps its best one.
+        let mut n = 0;
+        let (k, _) = calibrate(&ks, |k| {
+            n += 1;
+            if n == 2 { 0.5 } else { cost(k) + 1.0 }
+        });
+        assert_eq!(k, Kernel::Avx2);
+    }
+
+    #[test]
+    fn the_override_names_a_kernel_or_is_ignored() {
+        assert_eq!(
+            forced(Some("portable"), Kernel::Avx2),
+            Some(Kernel::Portable)
+        );
+        assert_eq!(forced(Some("sse9"), Kernel::Avx2), None);
+        assert_eq!(forced(None, Kernel::Avx2), None);
+        for k in Kernel::supported() {
+            assert_eq!(forced(Some(k.name()), Kernel::Portable), Some(k));
+        }
+        // A kernel this CPU lacks is refused, never returned.
+        for k in [Kernel::Avx512, Kernel::Avx2] {
+            if !k.available() {
+                assert_eq!(forced(Some(k.name()), Kernel::Portable), None);
+            }
+        }
+    }
+
+    #[test]
+    fn a_calibrated_pick_is_supported_and_kept() {
+        let k = pick("test workload", 1, |k| match k {
+            Kernel::Portable => 1e-3,
+            _ => 2e-3,
+        });
+        assert!(k.available());
+        // Asked again, the first answer stands (no second calibration).
+        let again = pick("test workload", 1, |_| panic!("calibrated twice"));
+        assert_eq!(k, again);
     }
 }

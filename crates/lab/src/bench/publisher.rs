@@ -29,13 +29,16 @@ pub enum Transport {
 /// What the publisher is told.
 #[derive(Debug, Clone)]
 pub struct PublisherSettings {
-    pub machine: String,
+    /// The machines whose frames are sent, in turn (one frame each per round; a Unix
+    /// socket carries one machine).
+    pub machines: Vec<String>,
     pub transport: Transport,
-    /// Between two sends.
+    /// Between two sends (with several machines: between two machines' frames, so one
+    /// machine's frames are `machines × interval` apart).
     pub interval: Duration,
     /// Spin until each send time instead of sleeping.
     pub busy: bool,
-    /// Measured frames.
+    /// Measured frames per machine.
     pub frames: u64,
 }
 
@@ -52,7 +55,7 @@ pub enum Progress {
 #[allow(clippy::large_enum_variant)]
 enum Port {
     Shm {
-        publisher: FramePublisher,
+        publishers: Vec<FramePublisher>,
         // Kept last: the port must drop before its node.
         _node: iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>,
     },
@@ -95,12 +98,21 @@ pub fn run(
     let mut port = match &s.transport {
         Transport::SharedMemory => {
             let node = ipc::node(&format!("gearctl-bench-pub-{}", std::process::id()))?;
-            let publisher =
-                FramePublisher::new(&node, &s.machine, replay.channels(), replay.samples())?;
+            let publishers = s
+                .machines
+                .iter()
+                .map(|m| FramePublisher::new(&node, m, replay.channels(), replay.samples()))
+                .collect::<Result<_, _>>()?;
             Port::Shm {
-                publisher,
+                publishers,
                 _node: node,
             }
+        }
+        Transport::UnixSocket(_) if s.machines.len() != 1 => {
+            return Err(IpcError::Invalid {
+                what: format!("{} machines over one Unix socket", s.machines.len()),
+                reason: "a socket carries one machine's frames".into(),
+            });
         }
         Transport::UnixSocket(path) => {
             Port::Uds(UdsFrameSender::connect(path, Duration::from_secs(30))?)
@@ -108,11 +120,16 @@ pub fn run(
     };
     let step = s.interval.as_nanos() as u64;
     let values = replay.values();
+    let n = s.machines.len().max(1) as u64;
     let mut next = monotonic_ns();
-    let mut seq = 0u64;
+    // Sends so far; send `k` is frame k / n of machine k % n.
+    let mut k = 0u64;
     let mut first: Option<u64> = None;
     while !stop.load(Ordering::Relaxed) {
-        if first.is_none() && go.load(Ordering::Relaxed) {
+        let (seq, j) = (k / n, (k % n) as usize);
+        // Measuring starts at a round's first machine, so every machine's measured
+        // frames are the same sequence numbers.
+        if first.is_none() && j == 0 && go.load(Ordering::Relaxed) {
             first = Some(seq);
             progress(Progress::Measuring { first: seq });
         }
@@ -130,12 +147,12 @@ pub fn run(
         wait_until(next, s.busy && first.is_some());
         let h = replay.header(seq);
         match &mut port {
-            Port::Shm { publisher, .. } => {
-                publisher.publish(h, |i| replay.value(seq, i))?;
+            Port::Shm { publishers, .. } => {
+                publishers[j].publish(h, |i| replay.value(seq, i))?;
             }
             Port::Uds(u) => u.send(h, values, |i| replay.value(seq, i))?,
         }
-        seq += 1;
+        k += 1;
         // The next send one interval on; after a stall, one interval from now.
         next = (next + step).max(monotonic_ns());
     }

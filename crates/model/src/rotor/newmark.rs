@@ -183,7 +183,7 @@ impl ModalNewmark {
                 .map(|c| (0..n).map(|j| o[(c, j)] * x[j]).sum())
                 .collect()
         };
-        Ok(Self {
+        let mut me = Self {
             h,
             n,
             nq,
@@ -209,8 +209,12 @@ impl ModalNewmark {
             qdd: vec![0.0; nq],
             qs: vec![0.0; nq],
             vs: vec![0.0; nq],
-            kernel: Kernel::detect(),
-        })
+            kernel: Kernel::Portable,
+        };
+        me.kernel = crate::simd::pick("the integrator's dense step", me.q.len(), |k| {
+            me.time_steps(k)
+        });
+        Ok(me)
     }
 
     /// Number of generalized coordinates integrated per step.
@@ -260,6 +264,24 @@ impl ModalNewmark {
         }
     }
 
+    /// Wall time of 50 steps of a copy with kernel `k` (the kernel calibration's probe:
+    /// the real matrices, a steady input; the dense step costs 1-25 µs).
+    fn time_steps(&self, k: Kernel) -> f64 {
+        let mut probe = self.clone();
+        probe.kernel = k;
+        let mut acc = vec![0.0; self.nch];
+        let input = StepInput {
+            k: self.k_mean,
+            ..Default::default()
+        };
+        let t = std::time::Instant::now();
+        for _ in 0..50 {
+            probe.step(std::hint::black_box(input), &mut acc);
+        }
+        std::hint::black_box(&acc);
+        t.elapsed().as_secs_f64()
+    }
+
     /// The build of the step in use.
     pub fn kernel(&self) -> Kernel {
         self.kernel
@@ -273,13 +295,13 @@ impl ModalNewmark {
 
     /// Advances one step; writes the channel accelerations at t + h into `acc` (m/s²)
     /// ([`ModalNewmark::mesh_deflection`] gives Vᵀu). Runs the AVX-512, AVX2/FMA or
-    /// portable build of the same code ([`ModalNewmark::kernel`]: the fastest the CPU
-    /// has, or the one `GEARWATCH_KERNEL` forces).
+    /// portable build of the same code ([`ModalNewmark::kernel`]: the one the calibration
+    /// found fastest on this CPU, or the one `GEARWATCH_KERNEL` forces).
     #[inline]
     pub fn step(&mut self, input: StepInput, acc: &mut [f64]) {
         match self.kernel {
             // SAFETY: `kernel` is only ever a kernel whose features were detected
-            // (`Kernel::detect`, `set_kernel` check `available`).
+            // (`simd::pick`, `set_kernel` check `available`).
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => unsafe { self.step_avx512(input, acc) },
             // SAFETY: as above.

@@ -426,6 +426,12 @@ impl Simulator {
         self.f_out
     }
 
+    /// The builds the integrator's step and the decimator run (calibrated, or forced by
+    /// `GEARWATCH_KERNEL`): logged by the simulator daemon, printed by the benches.
+    pub fn kernels(&self) -> [crate::simd::Kernel; 2] {
+        [self.integ.kernel(), self.dec.kernel()]
+    }
+
     /// Current simulation time of the integrator (s).
     pub fn time(&self) -> f64 {
         self.step as f64 * self.dt

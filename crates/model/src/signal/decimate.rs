@@ -177,7 +177,7 @@ impl Decimator {
             .filter(|(_, h)| **h != 0.0)
             .map(|(i, h)| (i, *h))
             .unzip();
-        Ok(Self {
+        let mut me = Self {
             nch,
             ratio,
             a: Ring::new(a_taps.len(), nch),
@@ -187,9 +187,30 @@ impl Decimator {
             b: Ring::new(HALF_BAND_TAPS, nch),
             a_out: vec![0.0; nch],
             out: vec![0.0; nch],
-            kernel: Kernel::detect(),
+            kernel: Kernel::Portable,
             next_a: i64::MIN,
-        })
+        };
+        let k = crate::simd::pick("the decimator", ratio * 64 + nch, |k| me.time_pushes(k));
+        me.kernel = k;
+        Ok(me)
+    }
+
+    /// Wall time of 40 output samples' worth of steps through a copy with kernel `k`
+    /// (the kernel calibration's probe).
+    fn time_pushes(&self, k: Kernel) -> f64 {
+        let mut probe = self.clone();
+        probe.kernel = k;
+        let x = vec![0.0; self.nch];
+        let t = std::time::Instant::now();
+        for g in 0..(40 * self.ratio) as i64 {
+            std::hint::black_box(probe.push(g, std::hint::black_box(&x)));
+        }
+        t.elapsed().as_secs_f64()
+    }
+
+    /// The build of the filter in use.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
     }
 
     /// Steps per output sample.
@@ -321,7 +342,7 @@ fn fir(
 ) {
     if nch == 8 {
         match kernel {
-            // SAFETY: `Kernel::detect` returns only kernels this CPU runs.
+            // SAFETY: `simd::pick` returns only kernels this CPU runs.
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => unsafe { fir8_avx512(hist, taps, at, out) },
             // SAFETY: as above.

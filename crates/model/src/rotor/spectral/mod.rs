@@ -28,6 +28,9 @@ use crate::simd::{Aligned, Kernel};
 use faer::c64;
 use kernels::{RB, Update};
 
+/// Steps per timing round of the kernel calibration (about 30-300 µs of stepping).
+const CALIBRATION_STEPS: usize = 300;
+
 mod kernels;
 
 /// The diagonal Newmark step (see the module doc).
@@ -132,7 +135,7 @@ impl SpectralNewmark {
             .map(|c| (0..n).map(|i| red.channel_rows[(c, i)] * red.mesh[i]).sum())
             .collect();
         let al = |v: &[f64]| Aligned::from_vec(v);
-        Self {
+        let mut me = Self {
             h,
             n,
             mp,
@@ -161,8 +164,31 @@ impl SpectralNewmark {
             load: red.load.clone(),
             k_mean: red.k_mean,
             c_mesh: red.c_mesh,
-            kernel: Kernel::detect(),
+            kernel: Kernel::Portable,
+        };
+        let k = crate::simd::pick("the integrator's diagonal step", me.mp, |k| {
+            me.time_steps(k)
+        });
+        me.kernel = k;
+        me
+    }
+
+    /// Wall time of [`CALIBRATION_STEPS`] steps of a copy with kernel `k` (the
+    /// calibration's probe: the real coefficients, a steady input).
+    fn time_steps(&self, k: Kernel) -> f64 {
+        let mut probe = self.clone();
+        probe.kernel = k;
+        let mut acc = vec![0.0; self.nch];
+        let input = StepInput {
+            k: self.k_mean,
+            ..Default::default()
+        };
+        let t = std::time::Instant::now();
+        for _ in 0..CALIBRATION_STEPS {
+            probe.step(std::hint::black_box(input), &mut acc);
         }
+        std::hint::black_box(&acc);
+        t.elapsed().as_secs_f64()
     }
 
     /// Number of generalized coordinates (the model's, not the complex states').
@@ -254,6 +280,17 @@ impl SpectralNewmark {
         self.p
     }
 
+    /// What one step must at least do: the bytes it loads (the sweep's coefficients, the
+    /// update's six coefficient arrays, the states read by both) and its multiply-adds
+    /// (two per complex coefficient of the sweep, eight per state in the update). The
+    /// integrator bench sets its time against a roofline of these.
+    pub fn work(&self) -> (f64, f64) {
+        let (rp, mp) = (self.rp as f64, self.mp as f64);
+        let bytes = (2.0 * rp * mp + 6.0 * mp + 4.0 * mp) * 8.0;
+        let fma = 2.0 * rp * mp + 8.0 * mp;
+        (bytes, fma)
+    }
+
     /// The build of the step in use.
     pub fn kernel(&self) -> Kernel {
         self.kernel
@@ -271,7 +308,7 @@ impl SpectralNewmark {
     pub fn step(&mut self, input: StepInput, acc: &mut [f64]) {
         match self.kernel {
             // SAFETY: `kernel` is only ever a kernel whose features were detected
-            // (`Kernel::detect`, `set_kernel` check `available`).
+            // (`simd::pick`, `set_kernel` check `available`).
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => unsafe { self.step_avx512(input, acc) },
             // SAFETY: as above.
