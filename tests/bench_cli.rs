@@ -81,4 +81,22 @@ fn bench_reports_both_modes_and_transports_with_every_frame_in_order() {
             );
         }
     }
+    // The anchors of busy mode: plain iceoryx2 and a plain socket, the frame's bytes,
+    // every message counted; the ratios against them are reported.
+    let a = &doc["anchors"];
+    assert_eq!(a["mode"], "busy", "{a}");
+    assert!(a["bytes"].as_u64().unwrap_or(0) > 4 * 1024 * 4, "{a}");
+    for k in ["iceoryx2_raw", "uds_raw"] {
+        let r = &a[k];
+        percentiles(&r["receive"], k);
+        assert_eq!(r["sent"].as_u64(), Some(frames), "{k}: {r}");
+        let (received, lost) = (r["received"].as_u64().unwrap(), r["lost"].as_u64().unwrap());
+        assert_eq!(received + lost, frames, "{k}: {r}");
+        assert!(lost <= frames / 50, "{k}: {r}");
+    }
+    let o = &doc["modes"]["busy"]["overhead_vs_raw"];
+    assert!(o["shm"].as_f64().unwrap_or(0.0) > 0.0, "{o}");
+    assert!(o["uds"].as_f64().unwrap_or(0.0) > 0.0, "{o}");
+    assert_eq!(doc["overhead_vs_raw"], o["shm"]);
+    assert!(doc["modes"]["busy"]["raw_uds_over_shm"].as_f64().unwrap_or(0.0) > 0.0);
 }

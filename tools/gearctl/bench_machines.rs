@@ -44,6 +44,9 @@ pub(crate) struct Step {
     /// The detector's CPU time over the measured span's wall time (1.0 = one core).
     pub detector_cpu_share: f64,
     pub detector_rss_kib: Option<u64>,
+    /// SIGTERM to exit (s), and whether it exited on SIGTERM within 60 s.
+    pub detector_stop_s: f64,
+    pub detector_stopped_cleanly: bool,
     pub pass: bool,
 }
 
@@ -80,13 +83,14 @@ pub(crate) fn sweep(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<Ve
         let s = one(env, a, n, frames, period)?;
         if !a.json {
             eprintln!(
-                "  lost {}, late {}, send→decision median {:.0} µs p99.9 {:.0} µs max {:.0} µs, detector {:.0} % of a core: {}",
+                "  lost {}, late {}, send→decision median {:.0} µs p99.9 {:.0} µs max {:.0} µs, detector {:.0} % of a core, stopped in {:.1} s: {}",
                 s.lost,
                 s.late,
                 s.decision.median_us,
                 s.decision.p999_us,
                 s.decision.max_us,
                 100.0 * s.detector_cpu_share,
+                s.detector_stop_s,
                 if s.pass { "pass" } else { "FAIL" }
             );
         }
@@ -129,12 +133,14 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
     if let Some(c) = &a.config {
         det.arg("--config").arg(c);
     }
-    let mut det = ChildGuard::new(
+    // Stopping many machines' loops can take a while: the stop is timed, not cut short.
+    let mut det = ChildGuard::with_grace(
         det.stdout(Stdio::null())
             .stderr(log("detector")?)
             .spawn()
             .context("starting gearwatch-detect")?,
         "gearwatch-detect",
+        Duration::from_secs(60),
     );
     let interval_ns = (period * 1e9 / names.len() as f64) as u64;
     let mut publ = Command::new(env.bin.join("gearctl"));
@@ -230,6 +236,9 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
     let rss = process::rss_kib(det.id());
     drop(stdin);
     drop(publ);
+    let t_stop = Instant::now();
+    let stopped = det.stop();
+    let stop_s = t_stop.elapsed().as_secs_f64();
     drop(det);
     let first = first.context("the publisher never said where measuring started")?;
     let range = first..first + frames;
@@ -266,6 +275,8 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
         frame_period_ms: period * 1e3,
         detector_cpu_share: share,
         detector_rss_kib: rss,
+        detector_stop_s: stop_s,
+        detector_stopped_cleanly: stopped,
         pass: lost == 0 && decision.p999_us <= period * 1e6,
         decision,
     })

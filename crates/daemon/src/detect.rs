@@ -105,6 +105,11 @@ impl DetectDaemon {
                 .map(|m| super::machine_name(&cfg, Some(m)))
                 .collect::<Result<_, _>>()?
         };
+        if machines.len() > 1 {
+            // One node per machine: sweeping all of them as each is dropped makes the
+            // stop quadratic in the machines.
+            gearwatch_ipc::set_dead_node_sweep_on_exit(false);
+        }
         if machines.len() > 1 && settings.input != FrameInput::SharedMemory {
             return Err(DaemonError::Invalid(format!(
                 "a Unix socket or Zenoh input serves one machine; {} were given",

@@ -164,12 +164,27 @@ pub fn prefix() -> Option<String> {
     set.or_else(|| std::env::var(PREFIX_ENV).ok())
 }
 
+/// Whether a node, as it is dropped, also sweeps every other node for dead ones
+/// (iceoryx2's `cleanup_dead_nodes_on_destruction`; on by default).
+static SWEEP_ON_EXIT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
+/// Turns the sweep for dead nodes off for the nodes this process drops from now on. A
+/// detector watching hundreds of machines has a node per machine, and each sweep reads
+/// every node's description: stopping N machines cost O(N²) reads (10 s for 300). A node
+/// still removes its own resources when dropped, and dead nodes of other processes are
+/// still swept when any node is created or a service opened.
+pub fn set_dead_node_sweep_on_exit(on: bool) {
+    SWEEP_ON_EXIT.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// The iceoryx2 configuration in use: the global one, with [`prefix`].
 pub fn config() -> Result<Config, IpcError> {
     // iceoryx2 warns on every start that it found no config file; gearwatch ships none on
     // purpose (its defaults are what we want), so only errors are worth printing.
     set_log_level(LogLevel::Error);
     let mut cfg = Config::global_config().clone();
+    cfg.global.node.cleanup_dead_nodes_on_destruction =
+        SWEEP_ON_EXIT.load(std::sync::atomic::Ordering::Relaxed);
     if let Some(p) = prefix() {
         cfg.global.prefix = FileName::new(p.as_bytes()).map_err(|_| IpcError::Invalid {
             what: format!("iceoryx2 prefix {p:?} (flag, ipc.prefix or {PREFIX_ENV})"),
