@@ -98,5 +98,58 @@ fn bench_reports_both_modes_and_transports_with_every_frame_in_order() {
     assert!(o["shm"].as_f64().unwrap_or(0.0) > 0.0, "{o}");
     assert!(o["uds"].as_f64().unwrap_or(0.0) > 0.0, "{o}");
     assert_eq!(doc["overhead_vs_raw"], o["shm"]);
-    assert!(doc["modes"]["busy"]["raw_uds_over_shm"].as_f64().unwrap_or(0.0) > 0.0);
+    assert!(
+        doc["modes"]["busy"]["raw_uds_over_shm"]
+            .as_f64()
+            .unwrap_or(0.0)
+            > 0.0
+    );
+}
+
+/// `gearctl bench --machines`: one detector watching several machines' 8-channel frames
+/// at the real-time rate; every frame of every machine is accounted for and the
+/// documented keys are there. (Whether a count passes depends on the machine, so it is
+/// reported, not asserted; that every frame was received is asserted.)
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
+fn bench_machines_accounts_for_every_machines_frames() {
+    let prefix = common::procs::prefix();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gearctl"))
+        .args([
+            "bench",
+            "--machines",
+            "2,4",
+            "--channels",
+            "8",
+            "--step-seconds",
+            "3",
+            "--json",
+        ])
+        .env("GEARWATCH_IOX_PREFIX", &prefix)
+        .output()
+        .expect("run gearctl bench --machines");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: Value = serde_json::from_slice(&out.stdout).expect("one JSON object on stdout");
+    let steps = doc["machines_sweep"].as_array().expect("machines_sweep");
+    assert!(!steps.is_empty());
+    for (s, n) in steps.iter().zip([2u64, 4]) {
+        assert_eq!(s["machines"].as_u64(), Some(n), "{s}");
+        assert_eq!(s["judged_channels"].as_u64(), Some(n), "{s}");
+        assert_eq!(s["channels_per_frame"].as_u64(), Some(8), "{s}");
+        let per = s["frames_per_machine"].as_u64().unwrap();
+        assert_eq!(s["sent"].as_u64(), Some(per * n), "{s}");
+        let (received, lost) = (s["received"].as_u64().unwrap(), s["lost"].as_u64().unwrap());
+        assert_eq!(received + lost, per * n, "{s}");
+        assert_eq!(lost, 0, "{s}");
+        percentiles(&s["decision"], "decision");
+        assert!(s["detector_cpu_share"].as_f64().unwrap_or(0.0) > 0.0, "{s}");
+        assert_eq!(s["detector_stopped_cleanly"], true, "{s}");
+    }
+    if steps.iter().any(|s| s["pass"] == true) {
+        assert!(doc["largest_passing"]["machines"].as_u64().unwrap_or(0) >= 2);
+    }
 }

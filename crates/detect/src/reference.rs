@@ -186,7 +186,7 @@ pub fn reference_for(
 ) -> Result<Arc<Reference>, SimError> {
     let depths: Vec<f64> = dc.severity_depths_mm.iter().map(|d| d * 1e-3).collect();
     let slot = cache_slot(RefKey {
-        gb: gb.clone(),
+        gb: format!("{gb:?}"),
         depths: depths.clone(),
         point,
         channel,
@@ -207,7 +207,9 @@ pub const CACHED_REFERENCES: usize = 8;
 /// What a reference is built from.
 #[derive(Debug, Clone, PartialEq)]
 struct RefKey {
-    gb: Gearbox,
+    /// The gearbox, written out in full (Debug prints every number so that it reads
+    /// back exactly, so equal texts are equal gearboxes).
+    gb: String,
     depths: Vec<f64>,
     point: (f64, f64),
     channel: usize,
@@ -683,6 +685,30 @@ fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The cache hands the same slot to every asker of one reference (so one build
+    /// serves them all), another slot to another operating point, and forgets the least
+    /// recently used beyond its size.
+    #[test]
+    fn one_slot_per_reference_and_the_oldest_forgotten() {
+        let key = |rpm: f64| RefKey {
+            gb: "a gearbox".into(),
+            depths: vec![1e-3],
+            // Points no other test asks for, so a parallel test does not share them.
+            point: (rpm, 12.345),
+            channel: 0,
+        };
+        let a = cache_slot(key(1001.0));
+        assert!(Arc::ptr_eq(&a, &cache_slot(key(1001.0))));
+        assert!(!Arc::ptr_eq(&a, &cache_slot(key(1002.0))));
+        *a.lock().unwrap() = Some(Arc::new(fixture(vec![(1.0, 0.0)])));
+        for i in 0..CACHED_REFERENCES {
+            cache_slot(key(2000.0 + i as f64));
+        }
+        let again = cache_slot(key(1001.0));
+        assert!(!Arc::ptr_eq(&a, &again), "kept beyond the cache's size");
+        assert!(again.lock().unwrap().is_none());
+    }
 
     /// A reference at 1000 rpm, 50 N·m with healthy coefficients `coeffs` and no sweeps.
     fn fixture(coeffs: Vec<(f64, f64)>) -> Reference {
