@@ -6,6 +6,8 @@
 //!   watched the run (same states, first ALERT within 5 revolutions);
 //! - the angles rebuilt from the tachometer give no false alarm and an ALERT delay
 //!   within 10 % (at least one revolution, the decision's step) of the exact angles';
+//! - the same channel and tachometer written as a float WAV give the same ALERT delay
+//!   (within 10 %) and no false alarm;
 //! - bad recordings are refused with the file and the row or channel named, and
 //!   nothing on stdout.
 
@@ -96,6 +98,55 @@ fn a_recording_is_judged_as_the_run_it_came_from_with_exact_or_tachometer_angles
         (t - e).abs() <= (0.1 * e).max(1.0),
         "tachometer {t} against exact angles {e} revolutions"
     );
+    // The same channel and tachometer as a float WAV (what a sound card or a DAQ front
+    // end writes): no angles, no names, the rate in the header.
+    let rec = gearwatch::recording::Recording::load(&file, None).unwrap();
+    let m = gearwatch::config::Config::embedded()
+        .simulation
+        .measurement_channel;
+    let (x, k) = (rec.channel(&m).unwrap(), rec.channel("tach_v").unwrap());
+    let wav = d.join("run.wav");
+    let mut w = hound::WavWriter::create(
+        &wav,
+        hound::WavSpec {
+            channels: 2,
+            sample_rate: rec.sample_rate_hz as u32,
+            bits_per_sample: 32,
+            sample_format: hound::SampleFormat::Float,
+        },
+    )
+    .unwrap();
+    for (a, b) in x.values.iter().zip(&k.values) {
+        w.write_sample(*a as f32).unwrap();
+        w.write_sample(*b as f32).unwrap();
+    }
+    w.finalize().unwrap();
+    let from_wav = lines(&analyze(&[
+        wav.to_str().unwrap(),
+        "--baseline",
+        FIXTURE,
+        "--channel",
+        "ch0",
+        "--tach-channel",
+        "ch1",
+        "--tach-angle-deg",
+        &tach_deg,
+    ]));
+    let v = alert_delay(&from_wav, ONSET_S);
+    eprintln!("WAV with the tachometer: ALERT {v:.1} revolutions after the onset");
+    let first = from_wav
+        .iter()
+        .position(|c| matches!(c.state, State::Alert | State::Danger))
+        .expect("the WAV's crack is alarmed");
+    assert!(
+        from_wav[first].sample_index as f64 >= ONSET_S * 10_000.0,
+        "WAV: a false alarm before the onset: {:?}",
+        from_wav[first].reason
+    );
+    assert!(
+        (v - t).abs() <= (0.1 * t).max(1.0),
+        "WAV {v} against the CSV's tachometer angles {t} revolutions"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -150,10 +201,17 @@ fn bad_recordings_are_refused_by_file_and_row_or_channel() {
             "no time_s column: give the sample rate (--sample-rate-hz)",
         ),
         (
-            "run.wav",
+            "run.mp3",
             good.clone(),
             vec![],
-            "unknown format: the name must end in .csv or .npy",
+            "unknown format: the name must end in .csv, .npy or .wav",
+        ),
+        ("run.wav", good.clone(), vec![], "not a WAV file"),
+        (
+            "scaled.csv",
+            good.clone(),
+            vec!["--full-scale-m-s2", "10"],
+            "applies to WAV files only",
         ),
     ];
     for (name, text, extra, want) in cases {

@@ -12,7 +12,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct RecordingArgs {
-    /// The recording: `gearctl record`'s CSV or .npy, or plain CSV / .npy channels.
+    /// The recording: `gearctl record`'s CSV or .npy, or plain CSV / .npy / WAV channels
+    /// (a WAV's or a plain .npy's channels are named ch0, ch1, …).
     pub file: PathBuf,
     /// The channel to judge [default: detector.channel, else the measurement channel,
     /// else the recording's only channel].
@@ -22,6 +23,9 @@ pub struct RecordingArgs {
     /// as plain channels.
     #[arg(long)]
     sample_rate_hz: Option<f64>,
+    /// A WAV file's full-scale sample in m/s² (integer PCM: required; float: a factor).
+    #[arg(long)]
+    full_scale_m_s2: Option<f64>,
     /// Rebuild the shaft angles from this tachometer channel.
     #[arg(long, conflicts_with = "speed_rpm")]
     tach_channel: Option<String>,
@@ -59,7 +63,8 @@ pub struct Opened {
 impl RecordingArgs {
     /// Reads the file and derives the angles; every error names the file and what in it.
     pub fn open(&self, cfg: &Config) -> Result<Opened> {
-        let mut rec = Recording::load(&self.file, self.sample_rate_hz)?;
+        let mut rec =
+            Recording::load_scaled(&self.file, self.sample_rate_hz, self.full_scale_m_s2)?;
         let names = cfg.channel_names();
         // An .npy of `gearctl record` has no column names: its channels are the config's.
         if rec.channels.len() == names.len()

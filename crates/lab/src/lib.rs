@@ -15,4 +15,5 @@ pub mod analyze;
 pub mod bench;
 pub mod evaluate;
 pub mod recording;
+mod recording_wav;
 pub mod report;

@@ -8,7 +8,9 @@
 //! - plain CSV (a header line optional; a `time_s` column optional) or `.npy` of
 //!   acceleration channels, one column each, with the sample rate given
 //!   (`sample_rate_hz`) when there is no time column. Given a sample rate, an `.npy` is
-//!   read as plain channels.
+//!   read as plain channels;
+//! - WAV, one acceleration channel per WAV channel, at the header's rate
+//!   (`recording_wav.rs`: integer PCM with its full scale in m/s², or float).
 //!
 //! The angles come from the file's angle columns, from a tachometer channel
 //! ([`gearwatch_detect::tach`]), or from a constant nominal speed. Every check names the
@@ -25,7 +27,7 @@ pub enum RecordingError {
     Bad { path: PathBuf, message: String },
 }
 
-fn bad(path: &Path, message: impl Into<String>) -> RecordingError {
+pub(crate) fn bad(path: &Path, message: impl Into<String>) -> RecordingError {
     RecordingError::Bad {
         path: path.to_path_buf(),
         message: message.into(),
@@ -79,6 +81,18 @@ pub struct Track {
 impl Recording {
     /// Reads `path` (`.csv` or `.npy`); `sample_rate_hz` for files without a time column.
     pub fn load(path: &Path, sample_rate_hz: Option<f64>) -> Result<Self, RecordingError> {
+        Self::load_scaled(path, sample_rate_hz, None)
+    }
+
+    /// Reads `path` (`.csv`, `.npy` or `.wav`); `sample_rate_hz` for files without a
+    /// time column (a WAV's header has its rate: a given one must agree);
+    /// `full_scale_m_s2`, the acceleration of a full-scale sample, for a WAV only
+    /// (required for integer PCM).
+    pub fn load_scaled(
+        path: &Path,
+        sample_rate_hz: Option<f64>,
+        full_scale_m_s2: Option<f64>,
+    ) -> Result<Self, RecordingError> {
         if let Some(fs) = sample_rate_hz
             && !(fs.is_finite() && fs > 0.0)
         {
@@ -88,17 +102,34 @@ impl Recording {
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase);
-        let (names, cols) = match ext.as_deref() {
-            Some("csv") => read_csv(path)?,
-            Some("npy") => read_npy(path, sample_rate_hz.is_none())?,
+        if full_scale_m_s2.is_some() && ext.as_deref() != Some("wav") {
+            return Err(bad(
+                path,
+                "a full scale (--full-scale-m-s2) applies to WAV files only",
+            ));
+        }
+        let (names, cols, rate) = match ext.as_deref() {
+            Some("csv") => {
+                let (n, c) = read_csv(path)?;
+                (n, c, sample_rate_hz)
+            }
+            Some("npy") => {
+                let (n, c) = read_npy(path, sample_rate_hz.is_none())?;
+                (n, c, sample_rate_hz)
+            }
+            Some("wav") => {
+                let (n, c, fs) =
+                    super::recording_wav::read_wav(path, sample_rate_hz, full_scale_m_s2)?;
+                (n, c, Some(fs))
+            }
             _ => {
                 return Err(bad(
                     path,
-                    "unknown format: the name must end in .csv or .npy",
+                    "unknown format: the name must end in .csv, .npy or .wav",
                 ));
             }
         };
-        Self::from_columns(path, names, cols, sample_rate_hz)
+        Self::from_columns(path, names, cols, rate)
     }
 
     /// A recording from named columns (`cols[c]` is column c); checks what `load` does.
