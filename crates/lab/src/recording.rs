@@ -118,9 +118,8 @@ impl Recording {
                 (n, c, sample_rate_hz)
             }
             Some("wav") => {
-                let (n, c, fs) =
-                    super::recording_wav::read_wav(path, sample_rate_hz, full_scale_m_s2)?;
-                (n, c, Some(fs))
+                let w = super::recording_wav::read_wav(path, sample_rate_hz, full_scale_m_s2)?;
+                (w.names, w.cols, Some(w.sample_rate_hz))
             }
             _ => {
                 return Err(bad(

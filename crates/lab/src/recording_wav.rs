@@ -10,12 +10,20 @@
 use super::recording::{RecordingError, bad};
 use std::path::Path;
 
-/// The columns (`ch0`, …) and the sample rate of a WAV file.
+/// A WAV file's columns: their names (`ch0`, …), their samples (m/s²), and the rate (Hz).
+#[derive(Debug)]
+pub(crate) struct WavColumns {
+    pub names: Vec<String>,
+    pub cols: Vec<Vec<f64>>,
+    pub sample_rate_hz: f64,
+}
+
+/// Reads a WAV file's channels (see the module's comment for the scale).
 pub(crate) fn read_wav(
     path: &Path,
     sample_rate_hz: Option<f64>,
     full_scale_m_s2: Option<f64>,
-) -> Result<(Vec<String>, Vec<Vec<f64>>, f64), RecordingError> {
+) -> Result<WavColumns, RecordingError> {
     if let Some(s) = full_scale_m_s2
         && !(s.is_finite() && s > 0.0)
     {
@@ -90,7 +98,11 @@ pub(crate) fn read_wav(
     if cols.iter().any(|c| c.len() != cols[0].len()) {
         return Err(bad(path, "the last sample frame is incomplete"));
     }
-    Ok((names, cols, fs))
+    Ok(WavColumns {
+        names,
+        cols,
+        sample_rate_hz: fs,
+    })
 }
 
 #[cfg(test)]
@@ -129,12 +141,12 @@ mod tests {
             spec(2, 32, hound::SampleFormat::Float),
             &[1.0, -2.0, 3.5, 4.0, 0.25, -0.5],
         );
-        let (names, cols, fs) = read_wav(&p, None, None).unwrap();
-        assert_eq!(names, ["ch0", "ch1"]);
-        assert_eq!(cols, vec![vec![1.0, 3.5, 0.25], vec![-2.0, 4.0, -0.5]]);
-        assert_eq!(fs, 10_000.0);
-        let (_, cols, _) = read_wav(&p, Some(10_000.0), Some(2.0)).unwrap();
-        assert_eq!(cols[1], [-4.0, 8.0, -1.0]);
+        let w = read_wav(&p, None, None).unwrap();
+        assert_eq!(w.names, ["ch0", "ch1"]);
+        assert_eq!(w.cols, vec![vec![1.0, 3.5, 0.25], vec![-2.0, 4.0, -0.5]]);
+        assert_eq!(w.sample_rate_hz, 10_000.0);
+        let w = read_wav(&p, Some(10_000.0), Some(2.0)).unwrap();
+        assert_eq!(w.cols[1], [-4.0, 8.0, -1.0]);
         let e = read_wav(&p, Some(20_000.0), None).unwrap_err().to_string();
         assert!(e.contains("10000 Hz") && e.contains("20000"), "{e}");
         let _ = std::fs::remove_file(&p);
@@ -153,8 +165,8 @@ mod tests {
             e.contains("--full-scale-m-s2") && e.contains("16-bit"),
             "{e}"
         );
-        let (_, cols, _) = read_wav(&p, None, Some(100.0)).unwrap();
-        assert_eq!(cols[0], [50.0, -100.0, 0.0]);
+        let w = read_wav(&p, None, Some(100.0)).unwrap();
+        assert_eq!(w.cols[0], [50.0, -100.0, 0.0]);
         let _ = std::fs::remove_file(&p);
     }
 
