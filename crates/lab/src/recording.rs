@@ -27,7 +27,7 @@ pub enum RecordingError {
     Bad { path: PathBuf, message: String },
 }
 
-pub(crate) fn bad(path: &Path, message: impl Into<String>) -> RecordingError {
+fn bad(path: &Path, message: impl Into<String>) -> RecordingError {
     RecordingError::Bad {
         path: path.to_path_buf(),
         message: message.into(),
@@ -118,7 +118,8 @@ impl Recording {
                 (n, c, sample_rate_hz)
             }
             Some("wav") => {
-                let w = super::recording_wav::read_wav(path, sample_rate_hz, full_scale_m_s2)?;
+                let w = super::recording_wav::read_wav(path, sample_rate_hz, full_scale_m_s2)
+                    .map_err(|m| bad(path, m))?;
                 (w.names, w.cols, Some(w.sample_rate_hz))
             }
             _ => {

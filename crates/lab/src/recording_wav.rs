@@ -7,8 +7,10 @@
 //! file is refused rather than judged in the wrong units. Float WAV holds the values
 //! themselves (m/s²), multiplied by `full_scale_m_s2` when one is given.
 
-use super::recording::{RecordingError, bad};
 use std::path::Path;
+
+/// What is wrong with the file (the caller names the file).
+type WavError = String;
 
 /// A WAV file's columns: their names (`ch0`, …), their samples (m/s²), and the rate (Hz).
 #[derive(Debug)]
@@ -23,37 +25,32 @@ pub(crate) fn read_wav(
     path: &Path,
     sample_rate_hz: Option<f64>,
     full_scale_m_s2: Option<f64>,
-) -> Result<WavColumns, RecordingError> {
+) -> Result<WavColumns, WavError> {
     if let Some(s) = full_scale_m_s2
         && !(s.is_finite() && s > 0.0)
     {
-        return Err(bad(path, format!("full scale {s} m/s²: must be > 0")));
+        return Err(format!("full scale {s} m/s²: must be > 0"));
     }
-    let mut r =
-        hound::WavReader::open(path).map_err(|e| bad(path, format!("not a WAV file: {e}")))?;
+    let mut r = hound::WavReader::open(path).map_err(|e| format!("not a WAV file: {e}"))?;
     let spec = r.spec();
     let fs = f64::from(spec.sample_rate);
     if let Some(given) = sample_rate_hz
         && (given - fs).abs() > 1e-9 * fs
     {
-        return Err(bad(
-            path,
-            format!("the WAV header says {fs} Hz; --sample-rate-hz {given} disagrees"),
+        return Err(format!(
+            "the WAV header says {fs} Hz; --sample-rate-hz {given} disagrees"
         ));
     }
     let nch = usize::from(spec.channels);
     if nch == 0 {
-        return Err(bad(path, "no channel in the WAV header"));
+        return Err("no channel in the WAV header".into());
     }
     let scale = match spec.sample_format {
         hound::SampleFormat::Int => {
             let Some(s) = full_scale_m_s2 else {
-                return Err(bad(
-                    path,
-                    format!(
-                        "{}-bit integer PCM holds fractions of full scale: give --full-scale-m-s2 (the acceleration of a full-scale sample)",
-                        spec.bits_per_sample
-                    ),
+                return Err(format!(
+                    "{}-bit integer PCM holds fractions of full scale: give --full-scale-m-s2 (the acceleration of a full-scale sample)",
+                    spec.bits_per_sample
                 ));
             };
             s / f64::from(1u32 << (spec.bits_per_sample.clamp(1, 32) - 1))
@@ -63,26 +60,19 @@ pub(crate) fn read_wav(
     let names: Vec<String> = (0..nch).map(|c| format!("ch{c}")).collect();
     let frames = r.duration() as usize;
     let mut cols = vec![Vec::with_capacity(frames); nch];
-    let mut put = |i: usize, v: f64| -> Result<(), RecordingError> {
+    let mut put = |i: usize, v: f64| -> Result<(), WavError> {
         let (row, c) = (i / nch + 1, i % nch);
         if !v.is_finite() {
-            return Err(bad(
-                path,
-                format!(
-                    "sample {row}, channel {:?}: {v} is not a finite number",
-                    names[c]
-                ),
+            return Err(format!(
+                "sample {row}, channel {:?}: {v} is not a finite number",
+                names[c]
             ));
         }
         cols[c].push(v * scale);
         Ok(())
     };
-    let read_err = |i: usize, e: hound::Error| {
-        bad(
-            path,
-            format!("sample {}, channel ch{}: {e}", i / nch + 1, i % nch),
-        )
-    };
+    let read_err =
+        |i: usize, e: hound::Error| format!("sample {}, channel ch{}: {e}", i / nch + 1, i % nch);
     match spec.sample_format {
         hound::SampleFormat::Int => {
             for (i, s) in r.samples::<i32>().enumerate() {
@@ -96,7 +86,7 @@ pub(crate) fn read_wav(
         }
     }
     if cols.iter().any(|c| c.len() != cols[0].len()) {
-        return Err(bad(path, "the last sample frame is incomplete"));
+        return Err("the last sample frame is incomplete".into());
     }
     Ok(WavColumns {
         names,
@@ -147,7 +137,7 @@ mod tests {
         assert_eq!(w.sample_rate_hz, 10_000.0);
         let w = read_wav(&p, Some(10_000.0), Some(2.0)).unwrap();
         assert_eq!(w.cols[1], [-4.0, 8.0, -1.0]);
-        let e = read_wav(&p, Some(20_000.0), None).unwrap_err().to_string();
+        let e = read_wav(&p, Some(20_000.0), None).unwrap_err();
         assert!(e.contains("10000 Hz") && e.contains("20000"), "{e}");
         let _ = std::fs::remove_file(&p);
     }
@@ -160,7 +150,7 @@ mod tests {
             spec(1, 16, hound::SampleFormat::Int),
             &[16384.0, -32768.0, 0.0],
         );
-        let e = read_wav(&p, None, None).unwrap_err().to_string();
+        let e = read_wav(&p, None, None).unwrap_err();
         assert!(
             e.contains("--full-scale-m-s2") && e.contains("16-bit"),
             "{e}"
@@ -178,11 +168,10 @@ mod tests {
             spec(2, 32, hound::SampleFormat::Float),
             &[1.0, 2.0, 3.0, f64::NAN],
         );
-        let e = read_wav(&p, None, None).unwrap_err().to_string();
+        let e = read_wav(&p, None, None).unwrap_err();
         assert!(e.contains("sample 2, channel \"ch1\""), "{e}");
-        assert!(e.contains(&p.display().to_string()), "{e}");
         std::fs::write(&p, b"RIFF nonsense").unwrap();
-        let e = read_wav(&p, None, None).unwrap_err().to_string();
+        let e = read_wav(&p, None, None).unwrap_err();
         assert!(e.contains("not a WAV file"), "{e}");
         let _ = std::fs::remove_file(&p);
     }
