@@ -25,7 +25,18 @@ use gearwatch::simd::Kernel;
 use std::hint::black_box;
 use std::time::Instant;
 
-fn integrator(c: &mut Criterion) {
+/// What both step benches start from: the default gearbox's stiffness table, rotor
+/// model and damping, the default speed (rad/s) and the step the simulator chooses there.
+struct Setup {
+    cfg: Config,
+    table: MeshStiffness,
+    model: RotorModel,
+    damp: Damping,
+    omega: f64,
+    h: f64,
+}
+
+fn setup() -> Setup {
     let cfg = Config::embedded();
     let pair = GearPair::new(
         &cfg.gear_geometry(Which::Driving),
@@ -34,7 +45,6 @@ fn integrator(c: &mut Criterion) {
     )
     .unwrap();
     let table = MeshStiffness::build(&pair, None, 40).unwrap();
-    let k = table.healthy_mean();
     let model = RotorModel::new(&cfg.gearbox(), cfg.operating.load_torque_nm, None);
     let d = &cfg.damping;
     let damp = Damping {
@@ -47,6 +57,26 @@ fn integrator(c: &mut Criterion) {
     let h = Simulator::new(&cfg.gearbox(), &SimOptions::nominal(&cfg.gearbox()))
         .unwrap()
         .time_step();
+    Setup {
+        cfg,
+        table,
+        model,
+        damp,
+        omega,
+        h,
+    }
+}
+
+fn integrator(c: &mut Criterion) {
+    let Setup {
+        cfg,
+        table,
+        model,
+        damp,
+        omega,
+        h,
+    } = setup();
+    let k = table.healthy_mean();
     for (name, cut) in [
         (
             "reduced (default, modes < 20 kHz)",
@@ -168,25 +198,15 @@ fn machine() {
 /// machines (target: step ≤ 2× its roofline with the build the calibration picks; the
 /// pick never more than 5 % slower than another build).
 fn roofline() {
-    let cfg = Config::embedded();
-    let pair = GearPair::new(
-        &cfg.gear_geometry(Which::Driving),
-        &cfg.gear_geometry(Which::Driven),
-        cfg.stiffness.method,
-    )
-    .unwrap();
-    let table = MeshStiffness::build(&pair, None, 40).unwrap();
+    let Setup {
+        cfg,
+        table,
+        model,
+        damp,
+        omega,
+        h,
+    } = setup();
     let k = table.healthy_mean();
-    let model = RotorModel::new(&cfg.gearbox(), cfg.operating.load_torque_nm, None);
-    let d = &cfg.damping;
-    let damp = Damping {
-        mesh_ratio: d.mesh_damping_ratio,
-        alpha: d.rayleigh_alpha_per_s,
-        beta: d.rayleigh_beta_s,
-    };
-    let omega = cfg.operating.speed_rpm * std::f64::consts::TAU / 60.0;
-    let sim = Simulator::new(&cfg.gearbox(), &SimOptions::nominal(&cfg.gearbox())).unwrap();
-    let h = sim.time_step();
     let red = ReducedModel::new(&model, k, Some(cfg.simulation.mode_cutoff_hz), damp).unwrap();
     let mut base = SpectralNewmark::new(&red, omega, h).unwrap();
     base.start_static(StepInput {

@@ -360,9 +360,9 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     })
 }
 
-/// The publisher's stdout as a channel of lines.
-fn lines_of(p: &mut ChildGuard) -> Result<mpsc::Receiver<String>> {
-    let out = p.child.stdout.take().context("publisher stdout")?;
+/// A child's stdout (piped) as a channel of lines.
+pub(crate) fn lines_of(p: &mut ChildGuard) -> Result<mpsc::Receiver<String>> {
+    let out = p.child.stdout.take().context("child stdout")?;
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
         for l in BufReader::new(out).lines().map_while(Result::ok) {

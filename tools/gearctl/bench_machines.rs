@@ -19,7 +19,7 @@ use gearwatch::daemon::process::{self, ChildGuard};
 use gearwatch::daemon::watch::baseline_path;
 use gearwatch::ipc::stamps::{FrameStamp, stamp_subscriber};
 use serde::Serialize;
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -162,15 +162,7 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
             .context("starting gearctl bench-publisher")?,
         "gearctl bench-publisher",
     );
-    let out = publ.child.stdout.take().context("publisher stdout")?;
-    let (tx, lines) = mpsc::channel();
-    std::thread::spawn(move || {
-        for l in BufReader::new(out).lines().map_while(Result::ok) {
-            if tx.send(l).is_err() {
-                break;
-            }
-        }
-    });
+    let lines = super::bench::lines_of(&mut publ)?;
     let mut stdin = publ.child.stdin.take().context("publisher stdin")?;
     // Steady once every machine has judged a revolution.
     let mut judged = vec![false; names.len()];

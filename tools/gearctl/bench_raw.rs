@@ -9,7 +9,6 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use gearwatch::bench::raw::{self, RawResult, RawSettings, RawTransport};
 use gearwatch::daemon::process::ChildGuard;
-use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
@@ -135,15 +134,7 @@ pub(crate) fn measure(
             .context("starting gearctl bench-raw (receiver)")?,
         "gearctl bench-raw (receiver)",
     );
-    let out = sub.child.stdout.take().context("receiver stdout")?;
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for l in BufReader::new(out).lines().map_while(Result::ok) {
-            if tx.send(l).is_err() {
-                break;
-            }
-        }
-    });
+    let rx = super::bench::lines_of(&mut sub)?;
     let wait = |word: &str, within: Duration| -> Result<String> {
         let t = Instant::now();
         while t.elapsed() < within {

@@ -269,14 +269,7 @@ fn machines(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<()> {
         println!("{doc}");
         return Ok(());
     }
-    let m = &doc["machine"];
-    println!(
-        "machine: {} ({} cores, {}), Linux {}",
-        m["cpu"].as_str().unwrap_or("?"),
-        m["cores"],
-        m["vector_features"].as_str().unwrap_or("?"),
-        m["kernel"].as_str().unwrap_or("?")
-    );
+    print_machine(&doc["machine"]);
     println!(
         "{:>8} {:>9} {:>8} {:>6} {:>6} {:>10} {:>10} {:>10} {:>7} {:>5}",
         "machines",
@@ -322,9 +315,8 @@ fn f(v: &Value) -> String {
     v.as_f64().map_or("-".into(), |x| format!("{x:.1}"))
 }
 
-fn print_table(doc: &Value) {
-    let m = &doc["machine"];
-    let s = &doc["settings"];
+/// The machine line every table starts with, so a pasted result names its CPU.
+fn print_machine(m: &Value) {
     println!(
         "machine: {} ({} cores, {}), Linux {}",
         m["cpu"].as_str().unwrap_or("?"),
@@ -332,6 +324,11 @@ fn print_table(doc: &Value) {
         m["vector_features"].as_str().unwrap_or("?"),
         m["kernel"].as_str().unwrap_or("?")
     );
+}
+
+fn print_table(doc: &Value) {
+    let s = &doc["settings"];
+    print_machine(&doc["machine"]);
     println!(
         "settings: {} frames of {} samples x {} channels ({} B) every {} µs; busy mode pins the publisher to CPU {} and the detector to CPU {}",
         s["frames"],
