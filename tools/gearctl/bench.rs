@@ -310,7 +310,14 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     );
     let lines = lines_of(&mut publ)?;
     let mut stdin = publ.child.stdin.take().context("publisher stdin")?;
-    expect_line(&lines, "ready", Duration::from_secs(120), &env.dir, &tag)?;
+    let publ_log = env.dir.join(format!("publisher-{tag}.log"));
+    expect_line(
+        &lines,
+        "ready",
+        Duration::from_secs(120),
+        "the publisher",
+        &publ_log,
+    )?;
     if !r.transport_only {
         wait_steady(&env.node, &machine, &mut det, Duration::from_secs(300))?;
     }
@@ -318,11 +325,17 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     drain(&stamps, &mut Vec::new())?;
     writeln!(stdin, "go").context("telling the publisher to measure")?;
     let rss0 = process::rss_kib(det.id());
-    let first = expect_line(&lines, "measuring", Duration::from_secs(10), &env.dir, &tag)?
-        .split_whitespace()
-        .nth(1)
-        .and_then(|v| v.parse::<u64>().ok())
-        .context("publisher: bad 'measuring' line")?;
+    let first = expect_line(
+        &lines,
+        "measuring",
+        Duration::from_secs(10),
+        "the publisher",
+        &publ_log,
+    )?
+    .split_whitespace()
+    .nth(1)
+    .and_then(|v| v.parse::<u64>().ok())
+    .context("publisher: bad 'measuring' line")?;
     let expected = Duration::from_micros(r.a.interval_us) * (r.frames as u32 + 8);
     let deadline = Instant::now() + expected * 3 + Duration::from_secs(30);
     let sent = loop {
@@ -374,24 +387,30 @@ pub(crate) fn lines_of(p: &mut ChildGuard) -> Result<mpsc::Receiver<String>> {
     Ok(rx)
 }
 
-fn expect_line(
+/// The first line of a child (`who`, logging to `log`) that starts with `word`, within
+/// `within`; an interrupt or the child's end stops the wait.
+pub(crate) fn expect_line(
     rx: &mpsc::Receiver<String>,
     word: &str,
     within: Duration,
-    dir: &Path,
-    tag: &str,
+    who: &str,
+    log: &Path,
 ) -> Result<String> {
     let t = Instant::now();
     while t.elapsed() < within {
-        match rx.recv_timeout(within.saturating_sub(t.elapsed())) {
+        check_interrupted()?;
+        let slice = within
+            .saturating_sub(t.elapsed())
+            .min(Duration::from_millis(200));
+        match rx.recv_timeout(slice) {
             Ok(l) if l.starts_with(word) => return Ok(l),
-            Ok(_) => {}
-            Err(_) => break,
+            Ok(_) | Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
     }
     bail!(
-        "the publisher did not say {word:?} within {within:?}: see {}",
-        dir.join(format!("publisher-{tag}.log")).display()
+        "{who} did not say {word:?} within {within:?}: see {}",
+        log.display()
     )
 }
 

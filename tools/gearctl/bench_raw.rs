@@ -11,8 +11,7 @@ use gearwatch::bench::raw::{self, RawResult, RawSettings, RawTransport};
 use gearwatch::daemon::process::ChildGuard;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Unmeasured messages before the measured ones.
 const WARMUP: u64 = 200;
@@ -135,21 +134,10 @@ pub(crate) fn measure(
         "gearctl bench-raw (receiver)",
     );
     let rx = super::bench::lines_of(&mut sub)?;
-    let wait = |word: &str, within: Duration| -> Result<String> {
-        let t = Instant::now();
-        while t.elapsed() < within {
-            super::bench::check_interrupted()?;
-            match rx.recv_timeout(Duration::from_millis(200)) {
-                Ok(l) if l.starts_with(word) => return Ok(l),
-                Ok(_) | Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => break,
-            }
-        }
-        bail!(
-            "the {tag} anchor's receiver did not say {word:?} within {within:?}: see {}",
-            env.dir.join(format!("raw-{n}-{tag}-sub.log")).display()
-        )
-    };
+    let sub_log = env.dir.join(format!("raw-{n}-{tag}-sub.log"));
+    let who = format!("the {tag} anchor's receiver");
+    let wait =
+        |word: &str, within: Duration| super::bench::expect_line(&rx, word, within, &who, &sub_log);
     wait("ready", Duration::from_secs(30))?;
     let _publ = ChildGuard::new(
         Command::new(&gearctl)

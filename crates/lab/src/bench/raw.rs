@@ -287,10 +287,7 @@ pub fn publish(
                 match c.write_all(&buf) {
                     Ok(()) => {}
                     // The receiver leaves once it has the measured range.
-                    Err(e) if seq >= s.warmup + s.frames => {
-                        let _ = e;
-                        break;
-                    }
+                    Err(_) if seq >= s.warmup + s.frames => break,
                     Err(e) => return Err(failed("writing the raw socket", e)),
                 }
                 next = (next + step).max(monotonic_ns());
