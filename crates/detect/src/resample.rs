@@ -397,6 +397,58 @@ mod tests {
         assert!(worst < 1e-13, "worst {worst:e}");
     }
 
+    /// Every bin against a direct evaluation: the bin's sample interval found by binary
+    /// search, the exact Kaiser-windowed sinc at its 16 offsets (normalised to unit
+    /// sum), under a speed that varies by ±30 % (up to 2 bins per sample and below one)
+    /// and frames of uneven length. The table's interpolation is within 1.6e-6 of the
+    /// kernel, so the bins agree to 1e-5 of the signal's amplitude.
+    #[test]
+    fn bins_equal_a_direct_evaluation() {
+        let n = 30_000;
+        let ang: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64;
+                0.0077 * t + 0.0077 * 0.3 * 1500.0 / TAU * (TAU * t / 1500.0).sin()
+            })
+            .collect();
+        let x: Vec<f64> = (0..n)
+            .map(|i| (i as f64 * 0.37).sin() + 0.1 * (i as f64 * 1.9).cos())
+            .collect();
+        let inv = 1.0 / bessel_i0(BETA);
+        let direct = |m: i64, j: usize| {
+            let theta = TAU * (m as f64 + j as f64 / 1024.0);
+            let i = ang.partition_point(|a| *a <= theta) - 1;
+            let u = (theta - ang[i]) / (ang[i + 1] - ang[i]);
+            let w: Vec<f64> = (0..2 * HALF)
+                .map(|q| kernel(u - (q as f64 + 1.0 - HALF as f64), inv))
+                .collect();
+            let sum: f64 = w.iter().sum();
+            (0..2 * HALF)
+                .map(|q| w[q] / sum * x[i + 1 - HALF + q])
+                .sum::<f64>()
+        };
+        for vector in [true, false] {
+            let mut rs = AngleResampler::with_vector(1024, 1, vector);
+            let (mut revs, mut worst) = (0, 0.0_f64);
+            let mut at = 0;
+            for len in [1, 7, 300, 1024, 2500, 64].iter().cycle() {
+                if at + len > n {
+                    break;
+                }
+                let r = at..at + len;
+                at += len;
+                rs.push(&ang[r.clone()], &[&x[r]], |rev| {
+                    revs += 1;
+                    for (j, v) in rev.signals[0].iter().enumerate() {
+                        worst = worst.max((v - direct(rev.index, j)).abs());
+                    }
+                });
+            }
+            assert!(revs >= 25, "{revs} revolutions");
+            assert!(worst < 1e-5, "vector {vector}: worst {worst:e}");
+        }
+    }
+
     /// A signal that is a pure order of the revolution comes out as that order, exactly
     /// in angle, under a strongly varying speed.
     #[test]
