@@ -64,6 +64,7 @@ pub mod sequential;
 pub mod settings;
 pub mod state;
 pub mod tach;
+pub mod tach_stream;
 mod tsa_judge;
 
 pub use frame_fault::FrameFault;
