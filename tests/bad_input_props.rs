@@ -117,7 +117,9 @@ fn steady_path() -> (FramePath, Replay, u64) {
     let (monitor, replay, seq) = SteadyMonitor::new(&Config::embedded(), 1024)
         .expect("steady")
         .into_parts();
-    (FramePath::new(monitor, None), replay, seq)
+    let cfg = Config::embedded();
+    let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
+    (FramePath::new(monitor, None, teeth), replay, seq)
 }
 
 /// The replay's healthy frame `seq`: header and payload.

@@ -17,7 +17,9 @@ import os
 import iceoryx2 as iox2
 
 #: Version of the header layout (``FrameHeader.version``).
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: ``FrameHeader.flags`` bit: the angles come from the two key-phasor channels.
+FLAG_ANGLES_FROM_KEY_PHASORS = 1
 #: Frames a subscriber may hold before it loses the oldest (safe overflow).
 SUBSCRIBER_BUFFER = 16
 #: Most subscribers per machine.
@@ -25,7 +27,7 @@ MAX_SUBSCRIBERS = 16
 
 
 class FrameHeader(ctypes.Structure):
-    """The frame's user header, ``#[repr(C)]`` on the Rust side (96 bytes, align 8)."""
+    """The frame's user header, ``#[repr(C)]`` on the Rust side (136 bytes, align 8)."""
 
     _fields_ = [
         ("version", ctypes.c_uint32),
@@ -42,12 +44,19 @@ class FrameHeader(ctypes.Structure):
         ("angle_driven_rad", ctypes.c_double),
         ("crack_state_id", ctypes.c_uint64),
         ("crack_since_sample", ctypes.c_uint64),
+        ("flags", ctypes.c_uint32),
+        ("tach_channel_driving", ctypes.c_uint32),
+        ("tach_channel_driven", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("tach_threshold", ctypes.c_double),
+        ("tach_angle_driving_rad", ctypes.c_double),
+        ("tach_angle_driven_rad", ctypes.c_double),
     ]
 
     @staticmethod
     def type_name() -> str:
         """The type name the Rust side registers (``#[type_name]``); must match."""
-        return "gearwatch::FrameHeader/1"
+        return "gearwatch::FrameHeader/2"
 
 
 def node(name: str) -> "iox2.Node":

@@ -103,6 +103,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
             angle_driven_rad: c.angles[1],
             crack_state_id: 0,
             crack_since_sample: 0,
+            ..Default::default()
         };
         publisher.publish(header, |j| {
             let (c, s) = (j / FRAME, j % FRAME);

@@ -4,7 +4,8 @@
 
 use super::DaemonError;
 use gearwatch_config::Config;
-use gearwatch_detect::{Event, Feed, Monitor};
+use gearwatch_detect::tach_stream::KeyAngles;
+use gearwatch_detect::{Event, Feed, FrameFault, Monitor};
 use gearwatch_ipc::detector::Latency;
 use gearwatch_ipc::stamps::FrameStamp;
 use gearwatch_ipc::{FrameHeader, monotonic_ns};
@@ -44,11 +45,17 @@ pub struct FramePath {
     pub frame_to_decision_us: f64,
     /// Receive and stamp only; the monitor sees no frame (transport benchmarks).
     pub transport_only: bool,
+    /// The gear pair's teeth [driving, driven], for frames whose angles come from key
+    /// phasors.
+    teeth: [u32; 2],
+    /// Their angles, rebuilt across frames (made at the first such frame).
+    keys: Option<KeyAngles>,
     t0: Instant,
 }
 
 impl FramePath {
-    pub fn new(monitor: Monitor, channel: Option<usize>) -> Self {
+    /// `teeth` = [driving, driven] of the monitored pair.
+    pub fn new(monitor: Monitor, channel: Option<usize>, teeth: [u32; 2]) -> Self {
         Self {
             monitor,
             channel,
@@ -58,6 +65,8 @@ impl FramePath {
             latency: Latency::default(),
             frame_to_decision_us: 0.0,
             transport_only: false,
+            teeth,
+            keys: None,
             t0: Instant::now(),
         }
     }
@@ -80,29 +89,29 @@ impl FramePath {
             ..Default::default()
         };
         let channel = self.channel.unwrap_or(h.measurement_channel as usize);
-        // The wire checks here; the value checks are the monitor's own (one pass over the
-        // samples per frame), its rejection seen in its feed afterwards.
-        let f = match h.frame_in(payload, channel) {
-            Ok(f) => f,
-            Err(fault) => {
-                // NOT_OK with the fault as the reason (the monitor logs it once).
-                self.rejected += 1;
-                self.monitor
-                    .reject_frame(fault, self.now(), &mut self.events);
-                stamp.rejected = 1;
-                stamp.done_ns = monotonic_ns();
-                return stamp;
-            }
-        };
-        self.last_channel = channel;
-        if !self.transport_only {
-            let now = self.now();
-            let before = self.monitor.revolutions();
-            self.monitor.push_frame(&f, now, &mut self.events);
-            stamp.revolutions = (self.monitor.revolutions() - before) as u32;
-            if matches!(self.monitor.feed(), Feed::Malformed(_)) {
-                self.rejected += 1;
-                stamp.rejected = 1;
+        if h.angles_from_key_phasors() {
+            self.on_key_frame(h, payload, channel, &mut stamp);
+        } else {
+            self.keys = None;
+            // The wire checks here; the value checks are the monitor's own (one pass over
+            // the samples per frame), its rejection seen in its feed afterwards.
+            let f = match h.frame_in(payload, channel) {
+                Ok(f) => f,
+                Err(fault) => {
+                    self.reject(fault, &mut stamp);
+                    return stamp;
+                }
+            };
+            self.last_channel = channel;
+            if !self.transport_only {
+                let now = self.now();
+                let before = self.monitor.revolutions();
+                self.monitor.push_frame(&f, now, &mut self.events);
+                stamp.revolutions = (self.monitor.revolutions() - before) as u32;
+                if matches!(self.monitor.feed(), Feed::Malformed(_)) {
+                    self.rejected += 1;
+                    stamp.rejected = 1;
+                }
             }
         }
         let us = recv.elapsed().as_secs_f64() * 1e6;
@@ -113,5 +122,51 @@ impl FramePath {
         stamp.done_ns = monotonic_ns();
         self.frame_to_decision_us = stamp.done_ns.saturating_sub(h.send_time_ns) as f64 / 1e3;
         stamp
+    }
+
+    /// NOT_OK with the fault as the reason (the monitor logs it once).
+    fn reject(&mut self, fault: FrameFault, stamp: &mut FrameStamp) {
+        self.rejected += 1;
+        self.monitor
+            .reject_frame(fault, self.now(), &mut self.events);
+        stamp.rejected = 1;
+        stamp.done_ns = monotonic_ns();
+    }
+
+    /// A frame whose angles come from its key-phasor channels: checked, its angles
+    /// rebuilt across frames ([`KeyAngles`]), and every frame whose angles are now known
+    /// handed to the monitor (a frame or two after it arrived).
+    fn on_key_frame(
+        &mut self,
+        h: &FrameHeader,
+        payload: &[f32],
+        channel: usize,
+        stamp: &mut FrameStamp,
+    ) {
+        let k = match h.key_frame(payload, channel) {
+            Ok(k) => k,
+            Err(fault) => return self.reject(fault, stamp),
+        };
+        self.last_channel = channel;
+        if self.transport_only {
+            return;
+        }
+        let now = self.now();
+        let before = self.monitor.revolutions();
+        let keys = self.keys.get_or_insert_with(|| KeyAngles::new(self.teeth));
+        let (monitor, events) = (&mut self.monitor, &mut self.events);
+        let mut malformed = false;
+        let r = keys.push(&k, |f| {
+            monitor.push_frame(f, now, events);
+            malformed |= matches!(monitor.feed(), Feed::Malformed(_));
+        });
+        stamp.revolutions = (self.monitor.revolutions() - before) as u32;
+        if let Err(e) = r {
+            return self.reject(FrameFault::KeyAngles(e), stamp);
+        }
+        if malformed {
+            self.rejected += 1;
+            stamp.rejected = 1;
+        }
     }
 }

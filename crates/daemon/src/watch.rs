@@ -150,6 +150,7 @@ impl Watch {
         let mut path = FramePath::new(
             Monitor::new(machine, cfg.detector.clone()).with_clock(gearwatch_ipc::wall_clock),
             channel,
+            [cfg.gears.driving.teeth, cfg.gears.driven.teeth],
         );
         path.transport_only = opts.transport_only;
         path.monitor.keep_summaries();

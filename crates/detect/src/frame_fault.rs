@@ -32,6 +32,22 @@ pub enum FrameFault {
     Angle { driving: f64, driven: f64 },
     /// A sample of the monitored channel is NaN or infinite.
     Sample { index: usize, value: f32 },
+    /// A key-phasor channel is not among the frame's channels.
+    KeyChannel { channel: u32, channels: u32 },
+    /// A key-phasor sample is NaN or infinite.
+    KeySample {
+        channel: u32,
+        index: usize,
+        value: f32,
+    },
+    /// The key phasors' threshold or angles are not finite.
+    KeySettings {
+        threshold: f64,
+        driving: f64,
+        driven: f64,
+    },
+    /// The key phasors give no angles (no pulses, or phases that disagree).
+    KeyAngles(crate::tach_stream::KeyFault),
 }
 
 impl fmt::Display for FrameFault {
@@ -65,6 +81,27 @@ impl fmt::Display for FrameFault {
                 "angle_driving_rad = {driving}, angle_driven_rad = {driven}: must be finite"
             ),
             Sample { index, value } => write!(f, "sample {index} = {value}: must be finite"),
+            KeyChannel { channel, channels } => write!(
+                f,
+                "key-phasor channel {channel} not in the frame's {channels} channels"
+            ),
+            KeySample {
+                channel,
+                index,
+                value,
+            } => write!(
+                f,
+                "key-phasor channel {channel} sample {index} = {value}: must be finite"
+            ),
+            KeySettings {
+                threshold,
+                driving,
+                driven,
+            } => write!(
+                f,
+                "tach_threshold = {threshold}, tach_angle_driving_rad = {driving}, tach_angle_driven_rad = {driven}: must be finite"
+            ),
+            KeyAngles(e) => write!(f, "{e}"),
         }
     }
 }

@@ -215,11 +215,7 @@ impl KeyAngles {
     /// Takes one frame; hands every frame whose angles are now known to `out`. A
     /// sequence gap, a restarted source or changed key settings start over (the queued
     /// frames are dropped: the monitor sees the gap in the sequence numbers).
-    pub fn push(
-        &mut self,
-        f: &KeyFrame,
-        mut out: impl FnMut(&FrameIn),
-    ) -> Result<(), KeyFault> {
+    pub fn push(&mut self, f: &KeyFrame, mut out: impl FnMut(&FrameIn)) -> Result<(), KeyFault> {
         let restart = self.last_sequence.is_some_and(|s| f.sequence != s + 1)
             || self
                 .phasors

@@ -8,16 +8,24 @@
 //! mesh phase exact over days (f32 would lose it within an hour). `crack_state_id` and
 //! `crack_since_sample` are ground truth for scoring only: a detector must not read them.
 
+use gearwatch_detect::tach_stream::{KeyFrame, KeySpec};
 use gearwatch_detect::{FrameFault, FrameIn};
 use iceoryx2::prelude::*;
 
-/// Version of [`FrameHeader`]; bump on any layout change.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of [`FrameHeader`]; bump on any layout change. Version 2 added the key-phasor
+/// fields (`flags` onwards).
+pub const FORMAT_VERSION: u32 = 2;
+
+/// `flags` bit: the angle fields are not measured; the shaft angles come from the two
+/// key-phasor channels named in the header (`tach_channel_driving`,
+/// `tach_channel_driven`), once-per-revolution pulses rising through `tach_threshold`
+/// at the shaft angles `tach_angle_driving_rad` and `tach_angle_driven_rad`.
+pub const FLAG_ANGLES_FROM_KEY_PHASORS: u32 = 1;
 
 /// Header of one frame of `channels × samples` f32 accelerations (m/s²).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("gearwatch::FrameHeader/1")]
+#[type_name("gearwatch::FrameHeader/2")]
 pub struct FrameHeader {
     /// [`FORMAT_VERSION`].
     pub version: u32,
@@ -47,6 +55,22 @@ pub struct FrameHeader {
     pub crack_state_id: u64,
     /// Ground truth, scoring only: sample index from which that state applies.
     pub crack_since_sample: u64,
+    /// Bit set: [`FLAG_ANGLES_FROM_KEY_PHASORS`]; other bits 0.
+    pub flags: u32,
+    /// With the flag: the payload channel of the driving shaft's key phasor.
+    pub tach_channel_driving: u32,
+    /// With the flag: the payload channel of the driven shaft's key phasor.
+    pub tach_channel_driven: u32,
+    /// 0.
+    pub reserved: u32,
+    /// With the flag: the level both key phasors' pulses rise through (their units).
+    pub tach_threshold: f64,
+    /// With the flag: the driving shaft's angle when its pulse rises through the
+    /// threshold (rad).
+    pub tach_angle_driving_rad: f64,
+    /// With the flag: the driven shaft's angle when its pulse rises through the
+    /// threshold (rad).
+    pub tach_angle_driven_rad: f64,
 }
 
 impl FrameHeader {
@@ -97,6 +121,72 @@ impl FrameHeader {
     }
 }
 
+impl FrameHeader {
+    /// True when the angles come from the key-phasor channels.
+    pub fn angles_from_key_phasors(&self) -> bool {
+        self.flags & FLAG_ANGLES_FROM_KEY_PHASORS != 0
+    }
+
+    /// The key-phasor view of a frame with [`FLAG_ANGLES_FROM_KEY_PHASORS`]: the
+    /// monitored channel, both key-phasor channels and their settings. The wire checks
+    /// of [`FrameHeader::frame_in`], plus: both key channels among the frame's, a finite
+    /// threshold and key angles, finite key samples.
+    pub fn key_frame<'a>(
+        &self,
+        payload: &'a [f32],
+        channel: usize,
+    ) -> Result<KeyFrame<'a>, FrameFault> {
+        let f = self.frame_in(payload, channel)?;
+        let s = self.samples as usize;
+        let mut keys: [&[f32]; 2] = [&[], &[]];
+        for (k, c) in [self.tach_channel_driving, self.tach_channel_driven]
+            .into_iter()
+            .enumerate()
+        {
+            if c >= self.channels {
+                return Err(FrameFault::KeyChannel {
+                    channel: c,
+                    channels: self.channels,
+                });
+            }
+            let x = &payload[c as usize * s..(c as usize + 1) * s];
+            if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+                return Err(FrameFault::KeySample {
+                    channel: c,
+                    index,
+                    value: x[index],
+                });
+            }
+            keys[k] = x;
+        }
+        let (th, a, b) = (
+            self.tach_threshold,
+            self.tach_angle_driving_rad,
+            self.tach_angle_driven_rad,
+        );
+        if !(th.is_finite() && a.is_finite() && b.is_finite()) {
+            return Err(FrameFault::KeySettings {
+                threshold: th,
+                driving: a,
+                driven: b,
+            });
+        }
+        Ok(KeyFrame {
+            sequence: f.sequence,
+            first_sample: f.first_sample,
+            sample_rate_hz: f.sample_rate_hz,
+            speed_rpm: f.speed_rpm,
+            load_nm: f.load_nm,
+            samples: f.samples,
+            keys,
+            specs: [a, b].map(|angle_rad| KeySpec {
+                threshold: th,
+                angle_rad,
+            }),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -117,7 +207,59 @@ mod tests {
             angle_driven_rad: 0.75,
             crack_state_id: 9,
             crack_since_sample: 40,
+            ..Default::default()
         }
+    }
+
+    /// The header's layout is the one docs/interfaces.md gives other programs.
+    #[test]
+    fn header_layout_is_the_documented_one() {
+        use std::mem::{align_of, offset_of, size_of};
+        assert_eq!(
+            (size_of::<FrameHeader>(), align_of::<FrameHeader>()),
+            (136, 8)
+        );
+        assert_eq!(offset_of!(FrameHeader, crack_since_sample), 88);
+        assert_eq!(offset_of!(FrameHeader, flags), 96);
+        assert_eq!(offset_of!(FrameHeader, tach_channel_driving), 100);
+        assert_eq!(offset_of!(FrameHeader, tach_channel_driven), 104);
+        assert_eq!(offset_of!(FrameHeader, tach_threshold), 112);
+        assert_eq!(offset_of!(FrameHeader, tach_angle_driving_rad), 120);
+        assert_eq!(offset_of!(FrameHeader, tach_angle_driven_rad), 128);
+    }
+
+    /// A key-phasor frame gives its monitored channel and both key channels; a key
+    /// channel outside the frame, a NaN key sample or a NaN setting is refused naming it.
+    #[test]
+    fn key_frames_give_their_channels_and_refuse_bad_keys() {
+        let payload: Vec<f32> = (0..12).map(|i| i as f32).collect();
+        let mut h = header();
+        h.flags = FLAG_ANGLES_FROM_KEY_PHASORS;
+        h.tach_channel_driving = 0;
+        h.tach_channel_driven = 2;
+        h.tach_threshold = 2.5;
+        h.tach_angle_driving_rad = 0.3;
+        h.tach_angle_driven_rad = 1.1;
+        assert!(h.angles_from_key_phasors());
+        let k = h.key_frame(&payload, 1).unwrap();
+        assert_eq!(k.samples, &[4.0, 5.0, 6.0, 7.0]);
+        assert_eq!(k.keys, [&payload[0..4], &payload[8..12]]);
+        assert_eq!((k.specs[0].angle_rad, k.specs[1].angle_rad), (0.3, 1.1));
+        let mut bad = h;
+        bad.tach_channel_driven = 3;
+        let e = bad.key_frame(&payload, 1).unwrap_err();
+        assert!(e.to_string().contains("key-phasor channel 3"), "{e}");
+        let mut nan = payload.clone();
+        nan[9] = f32::NAN;
+        let e = h.key_frame(&nan, 1).unwrap_err();
+        assert!(
+            e.to_string().contains("key-phasor channel 2 sample 1"),
+            "{e}"
+        );
+        let mut bad = h;
+        bad.tach_threshold = f64::NAN;
+        let e = bad.key_frame(&payload, 1).unwrap_err();
+        assert!(e.to_string().contains("tach_threshold = NaN"), "{e}");
     }
 
     /// Every acquisition field reaches the monitor's view unchanged, the samples are

@@ -46,7 +46,7 @@ pub mod trend;
 pub mod uds;
 
 use errors::OpenError;
-pub use frame::{FORMAT_VERSION, FrameHeader};
+pub use frame::{FLAG_ANGLES_FROM_KEY_PHASORS, FORMAT_VERSION, FrameHeader};
 use iceoryx2::prelude::*;
 pub use leftovers::remove_leftovers;
 

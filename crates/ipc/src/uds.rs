@@ -17,8 +17,9 @@ use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Bytes of a header on the socket: four u32 and ten 8-byte fields.
-pub const HEADER_BYTES: usize = 96;
+/// Bytes of a header on the socket: four u32, ten 8-byte fields, four u32 and three
+/// f64 (the shared-memory layout's size).
+pub const HEADER_BYTES: usize = 136;
 /// Largest payload accepted (values): 16 Mi values, 64 MiB. A header asking for more is
 /// refused and the connection dropped (its stream can no longer be framed).
 pub const MAX_VALUES: usize = 1 << 24;
@@ -44,6 +45,23 @@ pub fn header_bytes(h: &FrameHeader) -> [u8; HEADER_BYTES] {
     ];
     for (i, v) in u64s.iter().enumerate() {
         b[16 + 8 * i..24 + 8 * i].copy_from_slice(v);
+    }
+    let keys = [
+        h.flags,
+        h.tach_channel_driving,
+        h.tach_channel_driven,
+        h.reserved,
+    ];
+    for (i, v) in keys.iter().enumerate() {
+        b[96 + 4 * i..100 + 4 * i].copy_from_slice(&v.to_le_bytes());
+    }
+    let f64s = [
+        h.tach_threshold,
+        h.tach_angle_driving_rad,
+        h.tach_angle_driven_rad,
+    ];
+    for (i, v) in f64s.iter().enumerate() {
+        b[112 + 8 * i..120 + 8 * i].copy_from_slice(&v.to_le_bytes());
     }
     b
 }
@@ -71,6 +89,13 @@ pub fn header_from(b: &[u8; HEADER_BYTES]) -> FrameHeader {
         angle_driven_rad: f64::from_le_bytes(w(7)),
         crack_state_id: u64::from_le_bytes(w(8)),
         crack_since_sample: u64::from_le_bytes(w(9)),
+        flags: u(24),
+        tach_channel_driving: u(25),
+        tach_channel_driven: u(26),
+        reserved: u(27),
+        tach_threshold: f64::from_le_bytes(w(12)),
+        tach_angle_driving_rad: f64::from_le_bytes(w(13)),
+        tach_angle_driven_rad: f64::from_le_bytes(w(14)),
     }
 }
 
@@ -304,6 +329,7 @@ mod tests {
             angle_driven_rad: 9.125,
             crack_state_id: 3,
             crack_since_sample: 99,
+            ..Default::default()
         };
         assert_eq!(header_from(&header_bytes(&h)), h);
     }

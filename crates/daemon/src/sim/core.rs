@@ -414,6 +414,7 @@ impl SimCore {
             angle_driven_rad: self.block.angle[1][0],
             crack_state_id: self.state.crack_id,
             crack_since_sample: self.state.since,
+            ..Default::default()
         };
         self.seq += 1;
         (header, &self.block)

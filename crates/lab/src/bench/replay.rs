@@ -173,6 +173,7 @@ impl Replay {
             angle_driven_rad: self.angle0[1] + self.rate[1] * t,
             crack_state_id: 0,
             crack_since_sample: 0,
+            ..Default::default()
         }
     }
 

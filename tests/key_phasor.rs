@@ -1,0 +1,197 @@
+//! Frames whose shaft angles come from two once-per-revolution key phasors (the frame
+//! header's flag, format 2) judged by the daemon's frame path, against the same frames
+//! with the simulator's exact angles. The run: the offline plant (deviations, 26 dB,
+//! seed 41) judged with the committed healthy baseline, a 1.28 mm crack from 4 s on
+//! (`common::recorded`'s run). Checked: the rebuilt angles at every frame equal the
+//! exact ones to 1e-4 rad (modulo whole hunting cycles), and the two monitors, joined
+//! at the same frame, give the same alarm lines (states, and instants within one
+//! revolution, the decision's step).
+//!
+//! Not checked here, because it fails for the exact angles as well: "no false alarm
+//! before the onset". A monitor that joins this run with the stored baseline after its
+//! first frame alarms a few seconds later on the healthy gear (joined at frames 2, 5,
+//! 11-15: ALERT at 2.2, 1.9, 2.9 s; joined at 0, 10, 20 or 30 it does not, and with the
+//! onset at 8 s, joined at 40-45 it alarms at 5.7-7.6 s). The key-phasor stream can only
+//! join at its second pulses, so it meets this; see docs/detector.md, Known limits.
+
+mod common;
+
+use common::recorded::{FIXTURE, alert_delay};
+use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use gearwatch::config::Config;
+use gearwatch::daemon::frame_path::FramePath;
+use gearwatch::detect::baseline::Baseline;
+use gearwatch::detect::offline::{self, Run};
+use gearwatch::detect::reference::reference_for;
+use gearwatch::detect::{Event, Monitor, State, StateChange};
+use gearwatch::gear::CrackSpec;
+use gearwatch::ipc::{FLAG_ANGLES_FROM_KEY_PHASORS, FORMAT_VERSION, FrameHeader};
+use std::f64::consts::TAU;
+
+const ONSET_S: f64 = 4.0;
+/// The key-phasor stream's first frame placed: the frame after the second pulses of
+/// both phasors (frame 2 in this run; checked below). The exact-angle stream is joined
+/// there too, so that both monitors start their judgement at the same revolution.
+const JOIN: usize = 2;
+/// Where each key's 0.05 rad ramp starts on its shaft (driving, driven): the pulse
+/// rises through 2.5 V 0.025 rad later.
+const KEYS: [f64; 2] = [0.3, 5.1];
+
+/// A frame's header and payload.
+type Frame = (FrameHeader, Vec<f32>);
+
+fn phasor(theta: f64, key: f64) -> f32 {
+    let p = (theta - key).rem_euclid(TAU);
+    if p < 1.0 {
+        5.0 * (p / 0.05).min(1.0) as f32
+    } else {
+        0.0
+    }
+}
+
+/// The run's frames twice: with exact angles, and with the angle fields NaN and the two
+/// key phasors in two more channels. And the alarm lines of the monitor that watched it.
+fn frames() -> (Vec<Frame>, Vec<Frame>, Baseline) {
+    let cfg = Config::embedded();
+    let run = Run {
+        seconds: 14.0,
+        onset_s: Some(ONSET_S),
+        crack: Some(CrackSpec::uniform(
+            1.28e-3,
+            DEFAULT_DIRECTION_DEG.to_radians(),
+            DEFAULT_POSITION_DEG.to_radians(),
+        )),
+        snr_db: Some(26.0),
+        seed: 41,
+        ..Run::default()
+    };
+    let baseline: Baseline =
+        serde_json::from_str(&std::fs::read_to_string(FIXTURE).unwrap()).unwrap();
+    let (mut exact, mut keyed) = (Vec::new(), Vec::new());
+    let measurement = cfg
+        .channel_names()
+        .iter()
+        .position(|c| *c == cfg.simulation.measurement_channel)
+        .unwrap();
+    offline::run(&cfg.offline_setup(), &run, Some(&baseline), |_, f, b, _| {
+        let nch = b.channels.len();
+        let n = f.samples.len();
+        let mut h = FrameHeader {
+            version: FORMAT_VERSION,
+            channels: nch as u32,
+            samples: n as u32,
+            measurement_channel: measurement as u32,
+            sequence: f.sequence,
+            first_sample: f.first_sample,
+            sample_rate_hz: f.sample_rate_hz,
+            speed_rpm: f.speed_rpm,
+            load_nm: f.load_nm,
+            angle_driving_rad: f.angle_driving_rad,
+            angle_driven_rad: f.angle_driven_rad,
+            ..Default::default()
+        };
+        let mut p: Vec<f32> = b.channels.iter().flatten().map(|v| *v as f32).collect();
+        // The monitored channel as the monitor got it.
+        p[measurement * n..(measurement + 1) * n].copy_from_slice(f.samples);
+        exact.push((h, p.clone()));
+        for (s, key) in KEYS.iter().enumerate() {
+            p.extend(b.angle[s].iter().map(|a| phasor(*a, *key)));
+        }
+        h.channels = nch as u32 + 2;
+        h.flags = FLAG_ANGLES_FROM_KEY_PHASORS;
+        h.tach_channel_driving = nch as u32;
+        h.tach_channel_driven = nch as u32 + 1;
+        h.tach_threshold = 2.5;
+        h.tach_angle_driving_rad = KEYS[0] + 0.025;
+        h.tach_angle_driven_rad = KEYS[1] + 0.025;
+        (h.angle_driving_rad, h.angle_driven_rad) = (f64::NAN, f64::NAN);
+        keyed.push((h, p));
+    })
+    .unwrap();
+    (exact, keyed, baseline)
+}
+
+/// The alarm lines of a daemon's frame path fed `frames` (the reference built when the
+/// monitor asks, the committed baseline given with it).
+fn judged(frames: &[Frame], baseline: &Baseline) -> Vec<StateChange> {
+    let cfg = Config::embedded();
+    let gb = cfg.gearbox();
+    let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
+    let mut path = FramePath::new(Monitor::new("m1", cfg.detector.clone()), None, teeth);
+    let mut out = Vec::new();
+    for (h, p) in frames {
+        path.on_frame(h, p, 0);
+        if let Some(point) = path.monitor.wanted_reference() {
+            let r = reference_for(&gb, &cfg.detector, point, path.last_channel).unwrap();
+            path.monitor.set_reference(r, Some(baseline.clone()));
+        }
+        for e in path.events.drain(..) {
+            if let Event::Change(c) = e {
+                out.push(*c);
+            }
+        }
+    }
+    out
+}
+
+fn alarms_before(c: &[StateChange], onset_s: f64) -> usize {
+    let fs = Config::embedded().simulation.output_rate_hz;
+    c.iter()
+        .filter(|c| matches!(c.state, State::Alert | State::Danger))
+        .filter(|c| (c.sample_index as f64) < onset_s * fs)
+        .count()
+}
+
+#[test]
+fn key_phasor_angles_judge_as_the_exact_ones() {
+    use gearwatch::detect::tach_stream::KeyAngles;
+    let (exact, keyed, baseline) = frames();
+    // The angles themselves, and the first frame placed.
+    let mut keys = KeyAngles::new([55, 75]);
+    let (mut first, mut worst) = (None, 0.0_f64);
+    for (h, p) in &keyed {
+        let kf = h.key_frame(p, h.measurement_channel as usize).unwrap();
+        keys.push(&kf, |f| {
+            first.get_or_insert(f.sequence);
+            let e = &exact[f.sequence as usize].0;
+            for (a, b, turns) in [
+                (f.angle_driving_rad, e.angle_driving_rad, 15.0),
+                (f.angle_driven_rad, e.angle_driven_rad, 11.0),
+            ] {
+                let c = (b - a) / (TAU * turns);
+                worst = worst.max((b - a - TAU * turns * c.round()).abs());
+            }
+        })
+        .unwrap();
+    }
+    eprintln!("first frame placed {first:?}; worst angle error {worst:.2e} rad");
+    assert_eq!(first, Some(JOIN as u64));
+    assert!(worst < 1e-4, "worst angle error {worst:e} rad");
+
+    let (e, k) = (judged(&exact[JOIN..], &baseline), judged(&keyed, &baseline));
+    let lines = |c: &[StateChange]| {
+        c.iter()
+            .map(|c| (c.state, c.sample_index))
+            .collect::<Vec<_>>()
+    };
+    eprintln!(
+        "alarm lines (state, sample):\n  exact angles: {:?}\n  key phasors:  {:?}\n  first alarm after the onset (revolutions): {:.1} / {:.1}; alarms before it: {} / {}",
+        lines(&e),
+        lines(&k),
+        alert_delay(&e, ONSET_S),
+        alert_delay(&k, ONSET_S),
+        alarms_before(&e, ONSET_S),
+        alarms_before(&k, ONSET_S)
+    );
+    let rev = Config::embedded().simulation.output_rate_hz * 60.0 / 1000.0 * 75.0 / 55.0;
+    assert_eq!(e.len(), k.len(), "{:?} / {:?}", lines(&e), lines(&k));
+    for (a, b) in e.iter().zip(&k) {
+        assert_eq!(a.state, b.state, "{:?} / {:?}", lines(&e), lines(&k));
+        assert!(
+            (a.sample_index as f64 - b.sample_index as f64).abs() <= rev,
+            "{:?} / {:?}",
+            lines(&e),
+            lines(&k)
+        );
+    }
+}
