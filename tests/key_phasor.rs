@@ -7,12 +7,9 @@
 //! at the same frame, give the same alarm lines (states, and instants within one
 //! revolution, the decision's step).
 //!
-//! Not checked here, because it fails for the exact angles as well: "no false alarm
-//! before the onset". A monitor that joins this run with the stored baseline after its
-//! first frame alarms a few seconds later on the healthy gear (joined at frames 2, 5,
-//! 11-15: ALERT at 2.2, 1.9, 2.9 s; joined at 0, 10, 20 or 30 it does not, and with the
-//! onset at 8 s, joined at 40-45 it alarms at 5.7-7.6 s). The key-phasor stream can only
-//! join at its second pulses, so it meets this; see docs/detector.md, Known limits.
+//! And with the angles rebuilt from the key phasors the first ALERT comes within 10 %
+//! (at least one revolution, the decision's step) of the exact angles' delay, and
+//! neither raises an alarm before the onset.
 
 mod common;
 
@@ -112,7 +109,7 @@ fn frames() -> (Vec<Frame>, Vec<Frame>, Baseline) {
 }
 
 /// The alarm lines of a daemon's frame path fed `frames` (the reference built when the
-/// monitor asks, the committed baseline given with it).
+/// monitor asks, at the committed baseline's point, the baseline given with it).
 fn judged(frames: &[Frame], baseline: &Baseline) -> Vec<StateChange> {
     let cfg = Config::embedded();
     let gb = cfg.gearbox();
@@ -121,8 +118,11 @@ fn judged(frames: &[Frame], baseline: &Baseline) -> Vec<StateChange> {
     let mut out = Vec::new();
     for (h, p) in frames {
         path.on_frame(h, p, 0);
-        if let Some(point) = path.monitor.wanted_reference() {
-            let r = reference_for(&gb, &cfg.detector, point, path.last_channel).unwrap();
+        if path.monitor.wanted_reference().is_some() {
+            // At the stored baseline's own point, as the daemon builds it when the
+            // baseline serves (its template is of the residual against that reference).
+            let at = (baseline.speed_rpm, baseline.load_nm);
+            let r = reference_for(&gb, &cfg.detector, at, path.last_channel).unwrap();
             path.monitor.set_reference(r, Some(baseline.clone()));
         }
         for e in path.events.drain(..) {
@@ -182,6 +182,18 @@ fn key_phasor_angles_judge_as_the_exact_ones() {
         alert_delay(&k, ONSET_S),
         alarms_before(&e, ONSET_S),
         alarms_before(&k, ONSET_S)
+    );
+    let (de, dk) = (alert_delay(&e, ONSET_S), alert_delay(&k, ONSET_S));
+    assert_eq!(alarms_before(&e, ONSET_S), 0, "exact: {:?}", lines(&e));
+    assert_eq!(
+        alarms_before(&k, ONSET_S),
+        0,
+        "key phasors: {:?}",
+        lines(&k)
+    );
+    assert!(
+        (dk - de).abs() <= (0.1 * de).max(1.0),
+        "key phasors {dk:.1} against exact angles {de:.1} revolutions"
     );
     let rev = Config::embedded().simulation.output_rate_hz * 60.0 / 1000.0 * 75.0 / 55.0;
     assert_eq!(e.len(), k.len(), "{:?} / {:?}", lines(&e), lines(&k));
