@@ -105,3 +105,79 @@ fn quick_report_writes_report_md_and_every_figure_it_lists() {
     assert!(md.contains("## 4. The detector") && md.contains("| depth (mm) | detected |"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// On the second gearbox (19/48, module 3.2, 16 mm face) the report runs with the
+/// paper's cases scaled to its tooth: every listed figure written, the depth cases at
+/// the paper's depths times the stated scale, each cracked case softer than the healthy
+/// pair, and no paper value printed beside them (they belong to the 55/75 pair).
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
+fn quick_report_runs_on_the_second_gearbox_with_the_cases_scaled() {
+    let dir = std::env::temp_dir().join(format!("gearwatch-report-rig-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let cfg = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/gearboxes/rig-19x48.toml"
+    );
+    let out = gearctl(&[
+        "report",
+        "--quick",
+        "--config",
+        cfg,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "gearctl report failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    for name in md
+        .lines()
+        .filter_map(|l| l.split_once("](").and_then(|(_, r)| r.split_once(".svg)")))
+        .map(|(n, _)| format!("{n}.svg"))
+    {
+        assert!(dir.join(&name).is_file(), "{name} listed but not written");
+    }
+    assert!(
+        md.contains("Healthy TVMS of the 19/48 pair"),
+        "title of the healthy pair"
+    );
+    let scale: f64 = md
+        .split_once("depths × ")
+        .and_then(|(_, r)| r.split_once(',').map(|(v, _)| v.to_string()))
+        .expect("the scale is stated")
+        .parse()
+        .unwrap();
+    assert!(
+        scale > 0.1 && scale < 10.0 && (scale - 1.0).abs() > 0.01,
+        "scale {scale}"
+    );
+    assert!(!md.contains("Largest difference from the paper's"));
+    // The depth table: cases B-D at the paper's 1.28, 2.57, 3.85 mm times the scale,
+    // each with a positive reduction, and no paper columns filled.
+    let rows: Vec<Vec<String>> = md
+        .lines()
+        .skip_while(|l| !l.starts_with("### Tables 3 and 4"))
+        .filter(|l| l.starts_with("| ") && l.contains("q = "))
+        .take(3)
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    assert_eq!(rows.len(), 3, "depth rows");
+    for (row, q) in rows.iter().zip([1.28, 2.57, 3.85]) {
+        let printed: f64 = row[2]
+            .trim_start_matches("q = ")
+            .trim_end_matches(" mm")
+            .parse()
+            .unwrap();
+        assert!(
+            (printed - q * scale).abs() < 0.006,
+            "{row:?} for {q} × {scale}"
+        );
+        let reduction: f64 = row[5].parse().unwrap();
+        assert!(reduction < 0.0, "{row:?}: a crack softens the pair");
+        assert_eq!(row[4], "-", "{row:?}: no paper value");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

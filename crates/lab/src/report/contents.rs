@@ -56,4 +56,6 @@ pub(crate) struct Contents {
     pub timeline: timeline::Timeline,
     pub evaluation: Evaluation,
     pub contact_ratio: f64,
+    /// How the paper's cases map onto this pair.
+    pub scale: super::sweeps::Scale,
 }

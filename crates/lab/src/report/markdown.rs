@@ -78,11 +78,11 @@ fn stiffness_section(s: &mut String, c: &Contents) {
     let _ = writeln!(s, "## 1. Mesh stiffness\n");
     let _ = writeln!(
         s,
-        "The improved model (tooth as a cantilever on the root circle with the trochoidal fillet; Hertz, bending, shear, axial and fillet-foundation energies). Contact ratio of the 55/75 pair: {:.4}.\n",
+        "The improved model (tooth as a cantilever on the root circle with the trochoidal fillet; Hertz, bending, shear, axial and fillet-foundation energies). Contact ratio of the pair: {:.4}.\n",
         c.contact_ratio
     );
     figure(s, c, "fig03_tvms_table1_pairs");
-    figure(s, c, "tvms_healthy_55_75");
+    figure(s, c, "tvms_healthy_pair");
     let mut worst: f64 = 0.0;
     let keys = ["depth", "width", "position", "direction"];
     for key in keys {
@@ -120,12 +120,19 @@ fn stiffness_section(s: &mut String, c: &Contents) {
         }
         let _ = writeln!(s);
     }
+    let healthy = c.means.first().map_or(f64::NAN, |r| r.ours_mean_1e8);
+    if !c.scale.paper {
+        let _ = writeln!(
+            s,
+            "This pair is not the paper's: the lettered cases are the paper's scaled to its tooth (depths × {:.3}, the ratio of the crack's path across the driven tooth at ν 45°, ψ 35° to the paper gear's; widths in proportion to its {:.1} mm face; angles unchanged). The paper's IM and FEM values belong to its 55/75 pair and are not shown. Healthy mean: {healthy:.3} (1e8 N/m).\n",
+            c.scale.depth, c.scale.face_mm
+        );
+        return;
+    }
     let _ = writeln!(
         s,
-        "Largest difference from the paper's IM reductions over Tables 4, 6, 8 and 10: **{worst:.2} percentage points** (the reference tests allow 1.0: `cargo test --release --test paper_tables -- --nocapture`). Healthy mean: ours {:.3}, paper IM {:.3}, FEM {:.3} (1e8 N/m).\n",
-        c.means.first().map_or(f64::NAN, |r| r.ours_mean_1e8),
-        c.paper.healthy_im_1e8,
-        c.paper.healthy_fem_1e8
+        "Largest difference from the paper's IM reductions over Tables 4, 6, 8 and 10: **{worst:.2} percentage points** (the reference tests allow 1.0: `cargo test --release --test paper_tables -- --nocapture`). Healthy mean: ours {healthy:.3}, paper IM {:.3}, FEM {:.3} (1e8 N/m).\n",
+        c.paper.healthy_im_1e8, c.paper.healthy_fem_1e8
     );
 }
 

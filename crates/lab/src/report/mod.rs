@@ -39,6 +39,36 @@ pub struct Written {
     pub seconds: f64,
 }
 
+/// How the paper's cases map onto the configured gear pair: itself on the paper's gear
+/// (the embedded default's geometry), else depths in proportion to the driven tooth's
+/// q1_max at the sweeps' ν 45°, ψ 35° and widths to its face.
+fn scale_for(cfg: &Config) -> Result<sweeps::Scale, ReportError> {
+    let paper_cfg = Config::embedded();
+    let same = [Which::Driving, Which::Driven]
+        .iter()
+        .all(|w| cfg.gear_geometry(*w) == paper_cfg.gear_geometry(*w));
+    if same {
+        return Ok(sweeps::Scale::PAPER);
+    }
+    let q1 = |c: &Config| -> Result<f64, ReportError> {
+        let pair = GearPair::new(
+            &c.gear_geometry(Which::Driving),
+            &c.gear_geometry(Which::Driven),
+            c.stiffness.method,
+        )?;
+        Ok(gearwatch_model::gear::crack::q1_max(
+            &pair.gear,
+            45f64.to_radians(),
+            35f64.to_radians(),
+        ))
+    };
+    Ok(sweeps::Scale {
+        depth: q1(cfg)? / q1(&paper_cfg)?,
+        face_mm: cfg.gear_geometry(Which::Driven).face_width * 1e3,
+        paper: false,
+    })
+}
+
 /// Computes every figure and table and writes them under `out`. `progress(done, total,
 /// what)` is called before each step.
 pub fn generate(
@@ -58,7 +88,8 @@ pub fn generate(
         source,
     })?;
     let paper = paper::PaperTables::embedded().map_err(ReportError::Paper)?;
-    let sweeps = sweeps::sweeps(&paper, effort.grid);
+    let scale = scale_for(cfg)?;
+    let sweeps = sweeps::sweeps(&paper, effort.grid, &scale);
     let total = 6 + 2 * sweeps.len();
     let mut step = 0;
     let mut next = |what: &str| {
@@ -107,11 +138,18 @@ pub fn generate(
         indicators.push((sw.key, sw.axis, pts));
     }
     next("detector timeline over crack growth");
-    let tl = timeline::offline_growth(cfg, effort.timeline.0, effort.timeline.1)?;
+    let tl = timeline::offline_growth(cfg, effort.timeline.0, effort.timeline.1, scale.depth)?;
+    let growth = (
+        timeline::GROWTH_MM[0] * scale.depth,
+        timeline::GROWTH_MM[timeline::GROWTH_MM.len() - 1] * scale.depth,
+    );
     figures.push(timeline::figure(
         &tl,
         "detector_timeline",
-        "Detector timeline: healthy running, then crack growth 0.64 to 3.85 mm",
+        &format!(
+            "Detector timeline: healthy running, then crack growth {:.2} to {:.2} mm",
+            growth.0, growth.1
+        ),
         "The detector's sequential evidence per revolution against its threshold (a; set for one false alarm per machine-year), its state (b), and its depth estimate with the range against the true depth (c), offline on the default plant with 20 dB noise; the crack grows on the driven gear at ν = 45°, ψ = 35°.",
     )?);
     next("detection quality (gearctl evaluate)");
@@ -132,6 +170,7 @@ pub fn generate(
         timeline: tl,
         evaluation,
         contact_ratio: pair.contact_ratio,
+        scale,
     };
     let text = markdown::render(&contents, &effort, t0.elapsed().as_secs_f64());
     let report = out.join("report.md");

@@ -1,5 +1,5 @@
 //! The report's stiffness section: Figure 3's improved vs traditional curves on the
-//! Table 1 pairs, the healthy 55/75 pair with its contact zones, the TVMS of every
+//! Table 1 pairs, the configured healthy pair with its contact zones, the TVMS of every
 //! lettered case of the four sweeps (Figures 13, 16, 19, 22), and mean stiffness against
 //! each swept parameter with the paper's IM and FEM values (Tables 3-10).
 
@@ -105,7 +105,7 @@ pub fn figure3(paper: &PaperTables) -> Result<Figure, ReportError> {
     })
 }
 
-/// The healthy 55/75 pair over two mesh periods with the double- and single-contact
+/// The healthy pair over two mesh periods with the double- and single-contact
 /// zones shaded.
 pub fn healthy_pair(pair: &GearPair, slices: usize) -> Result<Figure, ReportError> {
     let t = MeshStiffness::build(pair, None, slices)?;
@@ -135,12 +135,14 @@ pub fn healthy_pair(pair: &GearPair, slices: usize) -> Result<Figure, ReportErro
     let lo = xy.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
     let hi = xy.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
     Ok(Figure {
-        name: "tvms_healthy_55_75".into(),
+        name: "tvms_healthy_pair".into(),
         title: format!(
-            "Healthy TVMS of the 55/75 pair (contact ratio {:.3})",
+            "Healthy TVMS of the {}/{} pair (contact ratio {:.3})",
+            pair.pinion.geom.teeth,
+            pair.gear.geom.teeth,
             pair.contact_ratio
         ),
-        caption: "Healthy mesh stiffness of the paper's pair over two mesh periods from a pair's entry, with the double- and single-contact zones shaded.".into(),
+        caption: "Healthy mesh stiffness of the configured pair over two mesh periods from a pair's entry, with the double- and single-contact zones shaded.".into(),
         height: 460,
         panels: vec![Panel {
             x_label: "pinion rotation (deg)".into(),

@@ -2,6 +2,11 @@
 //! direction) as the report runs them: the lettered cases of the tables with the paper's
 //! values, and a denser grid of the same parameter for the curves of mean stiffness and
 //! of the indicators. Cracks are built in SI from the tables' mm and degrees here.
+//!
+//! On another gear than the paper's the same sweeps run scaled to its tooth ([`Scale`]):
+//! depths (and the other sweeps' 3 mm) in proportion to the crack's path across the
+//! tooth (q1_max at ν 45°, ψ 35°), widths in proportion to the face; angles as they are.
+//! The paper's values are then not beside them (they belong to its gear).
 
 use super::paper::{PaperCase, PaperTables};
 use gearwatch_model::gear::CrackSpec;
@@ -11,6 +16,26 @@ const NU_DEG: f64 = 45.0;
 const PSI_DEG: f64 = 35.0;
 /// Depth of the width, position and direction sweeps (mm).
 const Q0_MM: f64 = 3.0;
+
+/// How the paper's cases map onto the gear the report runs on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scale {
+    /// Depths (mm) multiply by this: the gear's q1_max over the paper gear's.
+    pub depth: f64,
+    /// The gear's face width (mm): the width sweep's 100 %.
+    pub face_mm: f64,
+    /// The gear is the paper's: its rows stand beside ours.
+    pub paper: bool,
+}
+
+impl Scale {
+    /// The paper's gear.
+    pub const PAPER: Scale = Scale {
+        depth: 1.0,
+        face_mm: FACE_MM,
+        paper: true,
+    };
+}
 
 /// Which parameter a sweep varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,14 +78,14 @@ pub struct Sweep {
     pub grid: Vec<(f64, Option<CrackSpec>)>,
 }
 
-/// A lettered case from the paper's row.
-fn case(p: &PaperCase, x: f64, legend: String, crack: Option<CrackSpec>) -> Case {
+/// A lettered case from the paper's row (the row kept only on the paper's gear).
+fn case(p: &PaperCase, x: f64, legend: String, crack: Option<CrackSpec>, s: &Scale) -> Case {
     Case {
         label: p.case.clone(),
         x: Some(x),
         legend: format!("{}: {legend}", p.case),
         crack,
-        paper: Some(p.clone()),
+        paper: s.paper.then(|| p.clone()),
     }
 }
 
@@ -68,21 +93,24 @@ fn uniform(q_mm: f64, nu_deg: f64, psi_deg: f64) -> Option<CrackSpec> {
     (q_mm > 0.0).then(|| CrackSpec::uniform(q_mm * 1e-3, nu_deg.to_radians(), psi_deg.to_radians()))
 }
 
-/// The Table 5 crack: depth q0 at the loaded end, falling parabolically to `end_mm`
+/// The Table 5 crack: depth `q0_mm` at the loaded end, falling parabolically to `end_mm`
 /// at `width_mm` along the face (width 0: healthy).
-fn width_crack(width_mm: f64, end_mm: f64) -> Option<CrackSpec> {
+fn width_crack(width_mm: f64, end_mm: f64, q0_mm: f64) -> Option<CrackSpec> {
     (width_mm > 0.0).then(|| CrackSpec {
         width: Some(width_mm * 1e-3),
         end_depth: Some(end_mm * 1e-3),
-        ..CrackSpec::uniform(Q0_MM * 1e-3, NU_DEG.to_radians(), PSI_DEG.to_radians())
+        ..CrackSpec::uniform(q0_mm * 1e-3, NU_DEG.to_radians(), PSI_DEG.to_radians())
     })
 }
 
 /// Width of the face (mm) of the paper's pair, for the width sweep's percentages.
 const FACE_MM: f64 = 20.0;
 
-/// The four sweeps; `dense` points per grid (at least the lettered cases).
-pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
+/// The four sweeps on the gear `s` describes; `dense` points per grid (at least the
+/// lettered cases).
+pub fn sweeps(paper: &PaperTables, dense: usize, s: &Scale) -> Vec<Sweep> {
+    let q0 = Q0_MM * s.depth;
+    let face = s.face_mm;
     let n = dense.max(2);
     let lin = |a: f64, b: f64| -> Vec<f64> {
         (0..n)
@@ -108,28 +136,28 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
             .depth
             .iter()
             .map(|c| {
-                let q = c.value.unwrap_or(0.0);
+                let q = c.value.unwrap_or(0.0) * s.depth;
                 let legend = if q > 0.0 {
                     format!("q = {q:.2} mm")
                 } else {
                     "healthy".into()
                 };
-                case(c, q, legend, uniform(q, NU_DEG, PSI_DEG))
+                case(c, q, legend, uniform(q, NU_DEG, PSI_DEG), s)
             })
             .collect(),
-        grid: lin(0.0, 3.85)
+        grid: lin(0.0, 3.85 * s.depth)
             .into_iter()
             .map(|q| (q, uniform(q, NU_DEG, PSI_DEG)))
             .collect(),
     };
     let width_pct = |w: f64, e: f64| {
-        if e > 0.0 { 120.0 } else { w / FACE_MM * 100.0 }
+        if e > 0.0 { 120.0 } else { w / face * 100.0 }
     };
-    let mut wgrid: Vec<(f64, Option<CrackSpec>)> = lin(0.0, FACE_MM)
+    let mut wgrid: Vec<(f64, Option<CrackSpec>)> = lin(0.0, face)
         .into_iter()
-        .map(|w| (width_pct(w, 0.0), width_crack(w, 0.0)))
+        .map(|w| (width_pct(w, 0.0), width_crack(w, 0.0, q0)))
         .collect();
-    wgrid.push((120.0, width_crack(FACE_MM, Q0_MM)));
+    wgrid.push((120.0, width_crack(face, q0, q0)));
     let width = Sweep {
         param: Param::Width,
         key: "width",
@@ -142,15 +170,16 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
             .width
             .iter()
             .map(|c| {
-                let w = c.value.unwrap_or(0.0);
-                let e = c.end_depth_mm.unwrap_or(0.0);
+                // The paper's widths are of its 20 mm face.
+                let w = c.value.unwrap_or(0.0) * face / FACE_MM;
+                let e = c.end_depth_mm.unwrap_or(0.0) * s.depth;
                 let pct = width_pct(w, e);
                 let legend = if w > 0.0 {
                     format!("{pct:.0} % of the width")
                 } else {
                     "healthy".into()
                 };
-                case(c, pct, legend, width_crack(w, e))
+                case(c, pct, legend, width_crack(w, e, q0), s)
             })
             .collect(),
         grid: wgrid,
@@ -167,24 +196,25 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
             .position
             .iter()
             .map(|c| match c.value {
-                None => healthy_case(Some(c)),
+                None => healthy_case(s.paper.then_some(c)),
                 Some(psi) => case(
                     c,
                     psi,
                     format!("ψ = {psi:.0}°"),
-                    uniform(Q0_MM, NU_DEG, psi),
+                    uniform(q0, NU_DEG, psi),
+                    s,
                 ),
             })
             .collect(),
         grid: lin(25.0, 65.0)
             .into_iter()
-            .map(|p| (p, uniform(Q0_MM, NU_DEG, p)))
+            .map(|p| (p, uniform(q0, NU_DEG, p)))
             .collect(),
     };
     let mut dcases = vec![healthy_case(None)];
     dcases.extend(paper.direction.iter().map(|c| {
         let nu = c.value.unwrap_or(0.0);
-        case(c, nu, format!("ν = {nu:.0}°"), uniform(Q0_MM, nu, PSI_DEG))
+        case(c, nu, format!("ν = {nu:.0}°"), uniform(q0, nu, PSI_DEG), s)
     }));
     let direction = Sweep {
         param: Param::Direction,
@@ -197,7 +227,7 @@ pub fn sweeps(paper: &PaperTables, dense: usize) -> Vec<Sweep> {
         cases: dcases,
         grid: lin(0.0, 90.0)
             .into_iter()
-            .map(|nu| (nu, uniform(Q0_MM, nu, PSI_DEG)))
+            .map(|nu| (nu, uniform(q0, nu, PSI_DEG)))
             .collect(),
     };
     vec![depth, width, position, direction]
@@ -210,7 +240,7 @@ mod tests {
     #[test]
     fn every_table_case_is_a_case_and_grids_span_the_tables() {
         let p = PaperTables::embedded().unwrap();
-        let s = sweeps(&p, 7);
+        let s = sweeps(&p, 7, &Scale::PAPER);
         assert_eq!(
             s.iter().map(|s| s.cases.len()).collect::<Vec<_>>(),
             [4, 5, 4, 7]

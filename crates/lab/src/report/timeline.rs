@@ -73,13 +73,20 @@ pub fn point(t: &Trend, fs: f64, frame: u64) -> Point {
     }
 }
 
-/// The growth the report runs: healthy for `healthy_s`, then the demo's depths (10 % to
-/// 60 % of the tooth-root limit) every `step_s` seconds, ν 45°, ψ 35°.
+/// The growth the report runs on the paper's gear: healthy for `healthy_s`, then the
+/// demo's depths (10 % to 60 % of the tooth-root limit) every `step_s` seconds, ν 45°,
+/// ψ 35°; on another gear each times its depth scale.
 pub const GROWTH_MM: [f64; 6] = [0.64, 1.28, 1.92, 2.57, 3.21, 3.85];
 
 /// Learns a baseline and runs a healthy stretch followed by crack growth (20 dB noise,
 /// the default plant) through the daemon's monitor.
-pub fn offline_growth(cfg: &Config, healthy_s: f64, step_s: f64) -> Result<Timeline, ReportError> {
+/// Depths are [`GROWTH_MM`] × `depth_scale` (1 on the paper's gear).
+pub fn offline_growth(
+    cfg: &Config,
+    healthy_s: f64,
+    step_s: f64,
+    depth_scale: f64,
+) -> Result<Timeline, ReportError> {
     let mut setup = cfg.offline_setup();
     // Every revolution on the timeline (the daemon's trend log thins them).
     setup.detector.trend_interval_revolutions = 1;
@@ -89,7 +96,7 @@ pub fn offline_growth(cfg: &Config, healthy_s: f64, step_s: f64) -> Result<Timel
     let steps: Vec<(f64, f64)> = GROWTH_MM
         .iter()
         .enumerate()
-        .map(|(i, q)| (healthy_s + i as f64 * step_s, *q))
+        .map(|(i, q)| (healthy_s + i as f64 * step_s, q * depth_scale))
         .collect();
     let end_s = healthy_s + GROWTH_MM.len() as f64 * step_s + step_s;
     let fs = cfg.simulation.output_rate_hz;
@@ -231,7 +238,7 @@ pub fn figure(
             .map(|p| (p.t, f(p).unwrap_or(f64::NAN)))
             .collect()
     };
-    let top = GROWTH_MM[GROWTH_MM.len() - 1].max(tl.steps.iter().map(|s| s.1).fold(0.0, f64::max));
+    let top = tl.steps.iter().map(|s| s.1).fold(0.0, f64::max);
     let mut depth_lines = vec![
         Line::new("true depth", PALETTE[0], truth),
         Line::new("estimated depth", PALETTE[1], est(&|p| p.estimated_mm)),
