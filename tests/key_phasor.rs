@@ -207,3 +207,82 @@ fn key_phasor_angles_judge_as_the_exact_ones() {
         );
     }
 }
+
+/// The real daemons: `gearwatch-sim --key-phasors` (angle fields NaN, two key channels)
+/// into `gearwatch-detect` with the committed baseline. The detector judges the healthy
+/// machine OK with no alarm for 20 s of signal, then raises ALERT on an injected 1.28 mm
+/// crack. Isolated iceoryx2 prefix; every process is stopped when the test ends.
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
+fn the_live_detector_judges_a_simulator_sending_key_phasors() {
+    use common::procs::{gearctl_px, prefix, sim, status_json};
+    use common::recorded::{alarm_lines, detector_with_fixture};
+    use std::time::{Duration, Instant};
+    let px = prefix();
+    let dir = std::env::temp_dir().join(format!("gearwatch-keys-{px}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (det, log) = detector_with_fixture(&px, &dir);
+    // The fixture's noise: 26 dB, seed 11.
+    let _sim = sim(
+        &px,
+        &[
+            "--machine",
+            "m1",
+            "--pace",
+            "4",
+            "--noise-snr-db",
+            "26",
+            "--seed",
+            "11",
+            "--key-phasors",
+        ],
+    );
+    let wait_for = |what: &str, within: Duration, ok: &dyn Fn(&serde_json::Value) -> bool| {
+        let t0 = Instant::now();
+        loop {
+            let s = status_json(&px, "m1");
+            if ok(&s) {
+                return s;
+            }
+            assert!(t0.elapsed() < within, "{what}: {s}\n{}", det.log());
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    };
+    let judging = |s: &serde_json::Value| s["detector"]["state"] == "OK";
+    wait_for("m1 judged OK", Duration::from_secs(120), &judging);
+    let revs = |s: &serde_json::Value| s["detector"]["revolutions"].as_u64().unwrap_or(0);
+    let r0 = revs(&status_json(&px, "m1"));
+    // 20 s of signal (5 s at pace 4), about 240 driven revolutions.
+    wait_for("240 more revolutions", Duration::from_secs(60), &|s| {
+        revs(s) >= r0 + 240
+    });
+    let healthy = alarm_lines(&log);
+    assert!(
+        healthy
+            .iter()
+            .all(|c| !matches!(c.state, State::Alert | State::Danger)),
+        "an alarm on the healthy machine: {:?}",
+        healthy
+            .iter()
+            .map(|c| (c.state, &c.reason))
+            .collect::<Vec<_>>()
+    );
+    let out = gearctl_px(&px, &["inject", "--machine", "m1", "--depth-mm", "1.28"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    wait_for("ALERT after the crack", Duration::from_secs(60), &|s| {
+        s["detector"]["state"] == "ALERT" || s["detector"]["state"] == "DANGER"
+    });
+    let lines = alarm_lines(&log);
+    eprintln!(
+        "key-phasor frames, live: {:?}",
+        lines
+            .iter()
+            .map(|c| (c.state, &c.reason))
+            .collect::<Vec<_>>()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

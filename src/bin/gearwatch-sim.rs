@@ -39,6 +39,10 @@ struct Args {
     /// Samples per channel per frame.
     #[arg(long, default_value_t = 1024)]
     frame_samples: usize,
+    /// Send a once-per-revolution key phasor per shaft (two more channels) instead of
+    /// exact angles: the detector rebuilds the angles from them.
+    #[arg(long)]
+    key_phasors: bool,
     #[command(flatten)]
     prefix: gearwatch::cli::PrefixArg,
 }
@@ -55,6 +59,7 @@ fn main() -> std::process::ExitCode {
             noise_snr_db: a.noise_snr_db,
             no_noise: a.no_noise,
             frame_samples: a.frame_samples,
+            key_phasors: a.key_phasors,
             iox_prefix: a.prefix.iox_prefix,
         };
         Ok(sim::run(settings, &Signals::install()?)?)

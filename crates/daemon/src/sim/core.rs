@@ -8,7 +8,7 @@ use crate::worker::{Worker, WorkerError, take_finished};
 use crate::{DaemonError, error_chain};
 use gearwatch_config::{Config, Which};
 use gearwatch_ipc::control::{ControlReply, ControlRequest, kind};
-use gearwatch_ipc::{FORMAT_VERSION, FrameHeader};
+use gearwatch_ipc::{FLAG_ANGLES_FROM_KEY_PHASORS, FORMAT_VERSION, FrameHeader};
 use gearwatch_model::gear::{CrackSpec, MeshStiffness};
 use gearwatch_model::rotor::limits::check_operating;
 use gearwatch_model::rotor::sim::{Block, SimOptions, Simulator, check_snr, noise_sigma_for_snr};
@@ -72,9 +72,30 @@ pub struct SimCore {
     /// Changes from a reload, prepared one after the other.
     queued: VecDeque<Change>,
     block: Block,
+    /// The key phasors' samples of the latest frame (driving, driven), with
+    /// `settings.key_phasors`.
+    keys: [Vec<f32>; 2],
     seq: u64,
     start: Instant,
     face_width: f64,
+}
+
+/// Where each shaft's key starts (driving, driven; rad of that shaft): a 0.05 rad edge
+/// rising to 5 V, high for a radian, as a key-phasor probe's signal after the
+/// acquisition's anti-alias filter (a step sampled as is would put the edge anywhere
+/// within a sample: 0.2° of the driven shaft, which the mesh phase does not tolerate).
+const KEY_RAMPS_RAD: [f64; 2] = [0.3, 5.1];
+const KEY_EDGE_RAD: f64 = 0.05;
+const KEY_VOLTS: f64 = 5.0;
+
+/// The key phasor's voltage at shaft angle `theta` for a key starting at `ramp`.
+fn key_phasor(theta: f64, ramp: f64) -> f32 {
+    let p = (theta - ramp).rem_euclid(std::f64::consts::TAU);
+    if p < 1.0 {
+        (KEY_VOLTS * (p / KEY_EDGE_RAD).min(1.0)) as f32
+    } else {
+        0.0
+    }
 }
 
 impl SimCore {
@@ -126,6 +147,7 @@ impl SimCore {
             requested: false,
             queued: VecDeque::new(),
             block: Block::default(),
+            keys: [Vec::new(), Vec::new()],
             seq: 0,
             start: Instant::now(),
         })
@@ -392,14 +414,14 @@ impl SimCore {
     }
 
     /// Runs the model for one frame; returns its header (send time unstamped) and block.
-    pub fn next_frame(&mut self) -> (FrameHeader, &Block) {
+    pub fn next_frame(&mut self) -> (FrameHeader, &Block, &[Vec<f32>]) {
         let n = self.settings.frame_samples;
         self.sim.run(n, &mut self.block);
         let fs = self.sim.sample_rate();
         let (speed, load) = self
             .sim
             .operating_at(self.block.time[0] + 0.5 * n as f64 / fs);
-        let header = FrameHeader {
+        let mut header = FrameHeader {
             version: FORMAT_VERSION,
             channels: self.sim.channels() as u32,
             samples: n as u32,
@@ -417,7 +439,30 @@ impl SimCore {
             ..Default::default()
         };
         self.seq += 1;
-        (header, &self.block)
+        if !self.settings.key_phasors {
+            return (header, &self.block, &[]);
+        }
+        let nch = header.channels;
+        for (k, (key, angle)) in self.keys.iter_mut().zip(&self.block.angle).enumerate() {
+            key.clear();
+            key.extend(angle.iter().map(|a| key_phasor(*a, KEY_RAMPS_RAD[k])));
+        }
+        header.channels = nch + 2;
+        header.flags = FLAG_ANGLES_FROM_KEY_PHASORS;
+        header.tach_channel_driving = nch;
+        header.tach_channel_driven = nch + 1;
+        header.tach_threshold = KEY_VOLTS / 2.0;
+        header.tach_angle_driving_rad = KEY_RAMPS_RAD[0] + KEY_EDGE_RAD / 2.0;
+        header.tach_angle_driven_rad = KEY_RAMPS_RAD[1] + KEY_EDGE_RAD / 2.0;
+        // Not measured: the detector must take the angles from the keys.
+        (header.angle_driving_rad, header.angle_driven_rad) = (f64::NAN, f64::NAN);
+        (header, &self.block, &self.keys)
+    }
+
+    /// Channels of a frame's payload: the model's, and the two key phasors with
+    /// `--key-phasors`.
+    pub fn payload_channels(&self) -> usize {
+        self.sim.channels() + if self.settings.key_phasors { 2 } else { 0 }
     }
 
     /// A status reply (`ok` left 0: the caller decides).

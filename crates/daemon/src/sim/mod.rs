@@ -85,7 +85,7 @@ impl SimDaemon {
         let core = SimCore::new(settings)?;
         let machine = machine_name(core.config(), core.settings.machine.as_deref())?;
         super::use_prefix(core.settings.iox_prefix.as_deref(), core.config())?;
-        let nch = core.sim.channels();
+        let nch = core.payload_channels();
         let ports = SimPorts::open(&machine, nch, core.settings.frame_samples)?;
         tracing::info!(
             machine = %machine, channels = nch, samples = core.settings.frame_samples,
@@ -155,7 +155,10 @@ impl SimDaemon {
     /// again; the machine keeps running, and frames computed meanwhile are counted,
     /// not published.
     fn check_services(&mut self) {
-        let (nch, samples) = (self.core.sim.channels(), self.core.settings.frame_samples);
+        let (nch, samples) = (
+            self.core.payload_channels(),
+            self.core.settings.frame_samples,
+        );
         let Self {
             machine,
             ports,
@@ -207,15 +210,20 @@ impl SimDaemon {
 
     /// Runs one frame and publishes it in place in shared memory.
     fn publish(&mut self) -> Result<(), DaemonError> {
-        let (header, block) = self.core.next_frame();
+        let (header, block, keys) = self.core.next_frame();
         let Some(ports) = &mut self.ports else {
             self.unpublished += 1;
             return Ok(());
         };
-        let s = header.samples as usize;
-        ports
-            .publisher
-            .publish(header, |i| block.channels[i / s][i % s] as f32)?;
+        let (s, nch) = (header.samples as usize, block.channels.len());
+        ports.publisher.publish(header, |i| {
+            let c = i / s;
+            if c < nch {
+                block.channels[c][i % s] as f32
+            } else {
+                keys[c - nch][i % s]
+            }
+        })?;
         Ok(())
     }
 

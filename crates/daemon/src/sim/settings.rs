@@ -49,6 +49,10 @@ pub struct SimSettings {
     pub frame_samples: usize,
     /// `--iox-prefix` (see `daemon::use_prefix`).
     pub iox_prefix: Option<String>,
+    /// Send a once-per-revolution key phasor per shaft in two more channels instead of
+    /// the angle fields (the frame header's key-phasor flag), as an acquisition system
+    /// without an encoder does.
+    pub key_phasors: bool,
 }
 
 impl Default for SimSettings {
@@ -62,6 +66,7 @@ impl Default for SimSettings {
             noise_snr_db: None,
             no_noise: false,
             frame_samples: 1024,
+            key_phasors: false,
             iox_prefix: None,
         }
     }
