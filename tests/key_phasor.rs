@@ -13,16 +13,15 @@
 
 mod common;
 
-use common::recorded::{FIXTURE, alert_delay};
-use gearwatch::cli::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
+use common::recorded::{FIXTURE, alert_delay, crack_run};
 use gearwatch::config::Config;
 use gearwatch::daemon::frame_path::FramePath;
 use gearwatch::detect::baseline::Baseline;
-use gearwatch::detect::offline::{self, Run};
+use gearwatch::detect::offline;
 use gearwatch::detect::reference::reference_for;
 use gearwatch::detect::{Event, Monitor, State, StateChange};
-use gearwatch::gear::CrackSpec;
 use gearwatch::ipc::{FLAG_ANGLES_FROM_KEY_PHASORS, FORMAT_VERSION, FrameHeader};
+use gearwatch::signal::key_phasor::KeyPhasor;
 use std::f64::consts::TAU;
 
 const ONSET_S: f64 = 4.0;
@@ -30,38 +29,17 @@ const ONSET_S: f64 = 4.0;
 /// both phasors (frame 2 in this run; checked below). The exact-angle stream is joined
 /// there too, so that both monitors start their judgement at the same revolution.
 const JOIN: usize = 2;
-/// Where each key's 0.05 rad ramp starts on its shaft (driving, driven): the pulse
-/// rises through 2.5 V 0.025 rad later.
-const KEYS: [f64; 2] = [0.3, 5.1];
+/// The two shafts' keys (driving, driven), as `gearwatch-sim --key-phasors` sends them.
+const KEYS: [KeyPhasor; 2] = [KeyPhasor::at(0.3), KeyPhasor::at(5.1)];
 
 /// A frame's header and payload.
 type Frame = (FrameHeader, Vec<f32>);
-
-fn phasor(theta: f64, key: f64) -> f32 {
-    let p = (theta - key).rem_euclid(TAU);
-    if p < 1.0 {
-        5.0 * (p / 0.05).min(1.0) as f32
-    } else {
-        0.0
-    }
-}
 
 /// The run's frames twice: with exact angles, and with the angle fields NaN and the two
 /// key phasors in two more channels. And the alarm lines of the monitor that watched it.
 fn frames() -> (Vec<Frame>, Vec<Frame>, Baseline) {
     let cfg = Config::embedded();
-    let run = Run {
-        seconds: 14.0,
-        onset_s: Some(ONSET_S),
-        crack: Some(CrackSpec::uniform(
-            1.28e-3,
-            DEFAULT_DIRECTION_DEG.to_radians(),
-            DEFAULT_POSITION_DEG.to_radians(),
-        )),
-        snr_db: Some(26.0),
-        seed: 41,
-        ..Run::default()
-    };
+    let run = crack_run(14.0, ONSET_S);
     let baseline: Baseline =
         serde_json::from_str(&std::fs::read_to_string(FIXTURE).unwrap()).unwrap();
     let (mut exact, mut keyed) = (Vec::new(), Vec::new());
@@ -92,15 +70,15 @@ fn frames() -> (Vec<Frame>, Vec<Frame>, Baseline) {
         p[measurement * n..(measurement + 1) * n].copy_from_slice(f.samples);
         exact.push((h, p.clone()));
         for (s, key) in KEYS.iter().enumerate() {
-            p.extend(b.angle[s].iter().map(|a| phasor(*a, *key)));
+            p.extend(b.angle[s].iter().map(|a| key.volts_at(*a) as f32));
         }
         h.channels = nch as u32 + 2;
         h.flags = FLAG_ANGLES_FROM_KEY_PHASORS;
         h.tach_channel_driving = nch as u32;
         h.tach_channel_driven = nch as u32 + 1;
-        h.tach_threshold = 2.5;
-        h.tach_angle_driving_rad = KEYS[0] + 0.025;
-        h.tach_angle_driven_rad = KEYS[1] + 0.025;
+        h.tach_threshold = KEYS[0].threshold();
+        h.tach_angle_driving_rad = KEYS[0].crossing_rad();
+        h.tach_angle_driven_rad = KEYS[1].crossing_rad();
         (h.angle_driving_rad, h.angle_driven_rad) = (f64::NAN, f64::NAN);
         keyed.push((h, p));
     })

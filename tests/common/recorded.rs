@@ -10,7 +10,7 @@ use gearwatch::config::Config;
 use gearwatch::detect::offline::{self, Run};
 use gearwatch::detect::{State, StateChange};
 use gearwatch::gear::CrackSpec;
-use std::f64::consts::TAU;
+use gearwatch::signal::key_phasor::KeyPhasor;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -19,24 +19,16 @@ pub const FIXTURE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/tests/fixtures/baseline-default-26db-seed11.json"
 );
-/// The tachometer's pulse rises through 2.5 V at this driving-shaft angle (rad): the
-/// key at 0.3 rad, its edge a ramp of 0.05 rad (about 5 samples) to 5 V.
-pub const TACH_AT: f64 = 0.325;
+/// The recording's tachometer: a key on the driving shaft whose 0.05 rad edge to 5 V
+/// starts at 0.3 rad.
+pub const TACH: KeyPhasor = KeyPhasor::at(0.3);
+/// The driving-shaft angle at which its pulse rises through 2.5 V (rad).
+pub const TACH_AT: f64 = TACH.crossing_rad();
 
-fn key_phasor(driving: f64) -> f64 {
-    let p = (driving - 0.3).rem_euclid(TAU);
-    if p < 1.0 {
-        5.0 * (p / 0.05).min(1.0)
-    } else {
-        0.0
-    }
-}
-
-/// `seconds` of the run written to `path` (CSV); the alarm lines of the monitor that
-/// watched it.
-pub fn recorded_run(path: &Path, seconds: f64, onset_s: f64) -> Vec<StateChange> {
-    let cfg = Config::embedded();
-    let run = Run {
+/// The run `recorded_run` records: the offline plant (26 dB, seed 41) with a 1.28 mm
+/// crack from `onset_s` on, for `seconds`.
+pub fn crack_run(seconds: f64, onset_s: f64) -> Run {
+    Run {
         seconds,
         onset_s: Some(onset_s),
         crack: Some(CrackSpec::uniform(
@@ -47,7 +39,14 @@ pub fn recorded_run(path: &Path, seconds: f64, onset_s: f64) -> Vec<StateChange>
         snr_db: Some(26.0),
         seed: 41,
         ..Run::default()
-    };
+    }
+}
+
+/// `seconds` of the run written to `path` (CSV); the alarm lines of the monitor that
+/// watched it.
+pub fn recorded_run(path: &Path, seconds: f64, onset_s: f64) -> Vec<StateChange> {
+    let cfg = Config::embedded();
+    let run = crack_run(seconds, onset_s);
     let baseline = serde_json::from_str(&std::fs::read_to_string(FIXTURE).unwrap()).unwrap();
     let mut text = format!(
         "time_s,angle_driving_rad,angle_driven_rad,{}_m_s2,tach_v\n",
@@ -62,7 +61,7 @@ pub fn recorded_run(path: &Path, seconds: f64, onset_s: f64) -> Vec<StateChange>
                 b.angle[0][k],
                 b.angle[1][k],
                 *x as f64,
-                key_phasor(b.angle[0][k])
+                TACH.volts_at(b.angle[0][k])
             );
         }
     })

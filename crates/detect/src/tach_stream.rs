@@ -33,7 +33,7 @@ pub struct KeySpec {
 
 /// One shaft's pulse train, followed across frames.
 #[derive(Debug, Clone)]
-struct KeyPhasor {
+struct PulseTrack {
     spec: KeySpec,
     /// The last sample seen (global index, value), to find a crossing on a frame edge.
     prev: Option<(u64, f64)>,
@@ -45,7 +45,7 @@ struct KeyPhasor {
     first_count: i64,
 }
 
-impl KeyPhasor {
+impl PulseTrack {
     fn new(spec: KeySpec) -> Self {
         Self {
             spec,
@@ -186,7 +186,7 @@ pub struct KeyFrame<'a> {
 #[derive(Debug, Clone)]
 pub struct KeyAngles {
     teeth: [u32; 2],
-    phasors: Option<[KeyPhasor; 2]>,
+    phasors: Option<[PulseTrack; 2]>,
     /// Turns added to each shaft's count once both agree (driving, driven).
     lock: Option<[i64; 2]>,
     queue: VecDeque<Pending>,
@@ -222,7 +222,7 @@ impl KeyAngles {
                 .as_ref()
                 .is_some_and(|p| p[0].spec != f.specs[0] || p[1].spec != f.specs[1]);
         if restart || self.phasors.is_none() {
-            self.phasors = Some(f.specs.map(KeyPhasor::new));
+            self.phasors = Some(f.specs.map(PulseTrack::new));
             self.lock = None;
             while let Some(p) = self.queue.pop_front() {
                 self.spare.push(p.samples);

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::tach::pulse_instants;
+use gearwatch_model::signal::key_phasor::KeyPhasor;
 
 const TEETH: [u32; 2] = [55, 75];
 const FS: f64 = 10_000.0;
@@ -14,21 +15,15 @@ fn driving(i: f64, start: f64) -> f64 {
     start + w * (i + a / (TAU * f) * (1.0 - (TAU * f * i).cos()))
 }
 
-/// A key phasor: 5 V for a radian of the shaft from `key`, its edge a 0.05 rad ramp, so
-/// the pulse rises through 2.5 V at key + 0.025 rad.
+/// A key phasor whose edge starts at `key` (rad of its shaft).
 fn phasor(theta: f64, key: f64) -> f32 {
-    let p = (theta - key).rem_euclid(TAU);
-    if p < 1.0 {
-        5.0 * (p / 0.05).min(1.0) as f32
-    } else {
-        0.0
-    }
+    KeyPhasor::at(key).volts_at(theta) as f32
 }
 
 fn specs(keys: [f64; 2]) -> [KeySpec; 2] {
     keys.map(|k| KeySpec {
-        threshold: 2.5,
-        angle_rad: k + 0.025,
+        threshold: KeyPhasor::at(k).threshold(),
+        angle_rad: KeyPhasor::at(k).crossing_rad(),
     })
 }
 
@@ -124,7 +119,7 @@ fn pulses_found_across_frames_are_the_whole_trains() {
         start: 0.7,
         keys: [0.3, 5.1],
     };
-    let mut ph = KeyPhasor::new(specs(run.keys)[0]);
+    let mut ph = PulseTrack::new(specs(run.keys)[0]);
     let mut all = Vec::new();
     for seq in 0..40 {
         let c = run.channels(seq);

@@ -13,6 +13,7 @@ use gearwatch_model::gear::{CrackSpec, MeshStiffness};
 use gearwatch_model::rotor::limits::check_operating;
 use gearwatch_model::rotor::sim::{Block, SimOptions, Simulator, check_snr, noise_sigma_for_snr};
 use gearwatch_model::rotor::{Gearbox, SimError};
+use gearwatch_model::signal::key_phasor::KeyPhasor;
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
@@ -80,23 +81,9 @@ pub struct SimCore {
     face_width: f64,
 }
 
-/// Where each shaft's key starts (driving, driven; rad of that shaft): a 0.05 rad edge
-/// rising to 5 V, high for a radian, as a key-phasor probe's signal after the
-/// acquisition's anti-alias filter (a step sampled as is would put the edge anywhere
-/// within a sample: 0.2° of the driven shaft, which the mesh phase does not tolerate).
-const KEY_RAMPS_RAD: [f64; 2] = [0.3, 5.1];
-const KEY_EDGE_RAD: f64 = 0.05;
-const KEY_VOLTS: f64 = 5.0;
-
-/// The key phasor's voltage at shaft angle `theta` for a key starting at `ramp`.
-fn key_phasor(theta: f64, ramp: f64) -> f32 {
-    let p = (theta - ramp).rem_euclid(std::f64::consts::TAU);
-    if p < 1.0 {
-        (KEY_VOLTS * (p / KEY_EDGE_RAD).min(1.0)) as f32
-    } else {
-        0.0
-    }
-}
+/// The two shafts' key phasors of `--key-phasors` (driving, driven): keys at 0.3 and
+/// 5.1 rad of each shaft, 5 V, a 0.05 rad edge.
+const KEYS: [KeyPhasor; 2] = [KeyPhasor::at(0.3), KeyPhasor::at(5.1)];
 
 impl SimCore {
     /// Loads the config, builds and settles the model, sets the noise.
@@ -445,15 +432,15 @@ impl SimCore {
         let nch = header.channels;
         for (k, (key, angle)) in self.keys.iter_mut().zip(&self.block.angle).enumerate() {
             key.clear();
-            key.extend(angle.iter().map(|a| key_phasor(*a, KEY_RAMPS_RAD[k])));
+            key.extend(angle.iter().map(|a| KEYS[k].volts_at(*a) as f32));
         }
         header.channels = nch + 2;
         header.flags = FLAG_ANGLES_FROM_KEY_PHASORS;
         header.tach_channel_driving = nch;
         header.tach_channel_driven = nch + 1;
-        header.tach_threshold = KEY_VOLTS / 2.0;
-        header.tach_angle_driving_rad = KEY_RAMPS_RAD[0] + KEY_EDGE_RAD / 2.0;
-        header.tach_angle_driven_rad = KEY_RAMPS_RAD[1] + KEY_EDGE_RAD / 2.0;
+        header.tach_threshold = KEYS[0].threshold();
+        header.tach_angle_driving_rad = KEYS[0].crossing_rad();
+        header.tach_angle_driven_rad = KEYS[1].crossing_rad();
         // Not measured: the detector must take the angles from the keys.
         (header.angle_driving_rad, header.angle_driven_rad) = (f64::NAN, f64::NAN);
         (header, &self.block, &self.keys)
