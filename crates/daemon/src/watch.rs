@@ -16,6 +16,7 @@ use super::{DaemonError, error_chain};
 use gearwatch_config::Config;
 use gearwatch_detect::baselines::{Baselines, Origin};
 use gearwatch_detect::cross_load;
+use gearwatch_detect::predicted::{PredictedState, Prediction, prediction_for};
 use gearwatch_detect::reference::{Reference, reference_for};
 use gearwatch_detect::{Event, Monitor};
 #[cfg(feature = "zenoh")]
@@ -81,7 +82,7 @@ pub struct Watch {
     logs: Logs,
     busy_poll: bool,
     /// The reference being built, and for which operating point.
-    builder: Option<Worker<Arc<Reference>, SimError>>,
+    builder: Option<Worker<Built, SimError>>,
     building: Option<(f64, f64)>,
     baseline_path: Option<PathBuf>,
     /// Every baseline this machine has: from the file, and learnt since.
@@ -97,6 +98,10 @@ pub struct Watch {
     /// That check found a crack's signature (kept for the process's life).
     baseline_suspect: bool,
 }
+
+/// What the reference builder hands over: the reference, and the template predicted at
+/// its point when no stored baseline serves it.
+type Built = (Arc<Reference>, Option<Prediction>);
 
 /// The frame source `input` names; shared memory through `node`.
 fn open_source(
@@ -300,18 +305,41 @@ impl Watch {
             && self.building != Some(point)
             && self.builder.is_none()
         {
-            // At a stored baseline's own point if one serves (see `Baselines`).
-            let at = self
+            // At a stored baseline's own point if one serves (see `Baselines`); else,
+            // for the model judge, the template predicted here from the nearest stored
+            // one (`detect::predicted`), so that the point is judged after a few cycles
+            // instead of a whole learning.
+            let served = self
                 .baselines
                 .for_point(point.0, point.1, None, &self.cfg.detector)
-                .map_or(point, |(b, _)| (b.speed_rpm, b.load_nm));
-            tracing::info!(machine = %self.machine, speed_rpm = at.0, load_nm = at.1, "building the healthy reference");
+                .map(|(b, _)| (b.speed_rpm, b.load_nm));
+            let at = served.unwrap_or(point);
+            let source = (served.is_none()
+                && self.cfg.detector.method == gearwatch_detect::Method::Model)
+                .then(|| self.baselines.nearest(point.0, point.1).cloned())
+                .flatten();
+            match &source {
+                Some(b) => {
+                    tracing::info!(machine = %self.machine, speed_rpm = at.0, load_nm = at.1, "building the healthy reference, and the template predicted here from the baseline at {} rpm, {} N·m", b.speed_rpm, b.load_nm)
+                }
+                None => {
+                    tracing::info!(machine = %self.machine, speed_rpm = at.0, load_nm = at.1, "building the healthy reference")
+                }
+            }
             let (gb, dc, ch) = (
                 self.cfg.gearbox(),
                 self.cfg.detector.clone(),
                 self.path.last_channel,
             );
-            match Worker::spawn("reference", move || reference_for(&gb, &dc, at, ch)) {
+            let build = move || {
+                let r = reference_for(&gb, &dc, at, ch)?;
+                let p = match &source {
+                    Some(b) => prediction_for(&gb, b, at, ch, r.bins)?,
+                    None => None,
+                };
+                Ok((r, p))
+            };
+            match Worker::spawn("reference", build) {
                 Ok(w) => (self.builder, self.building) = (Some(w), Some(point)),
                 Err(e) => {
                     tracing::error!(machine = %self.machine, "cannot start the reference builder: {e}")
@@ -320,7 +348,7 @@ impl Watch {
         }
         match take_finished(&mut self.builder) {
             None => {}
-            Some(Ok(r)) => {
+            Some(Ok((r, prediction))) => {
                 self.building = None;
                 // Stored baselines are the model judge's; the classic one learns its own.
                 let given = (self.cfg.detector.method == gearwatch_detect::Method::Model)
@@ -337,10 +365,30 @@ impl Watch {
                 let origin = given.as_ref().map(|g| g.1);
                 let learnt = given.as_ref().and_then(|g| g.0.learnt_unix_s);
                 let point = (r.speed_rpm, r.load_nm);
-                if self.path.monitor.set_reference(r, given.map(|g| g.0)) {
-                    self.baseline_learnt = learnt;
-                    self.note_baseline_origin(origin, point);
-                    self.check_cross_load();
+                match prediction.filter(|_| given.is_none()) {
+                    Some(p) => {
+                        let from = p.from;
+                        if self.path.monitor.set_reference_predicted(r, p) {
+                            self.baseline_learnt = None;
+                            self.unsaved = true;
+                            tracing::info!(machine = %self.machine, "no stored baseline serves {} rpm, {} N·m: judging with the template predicted from the one at {} rpm, {} N·m after a few cycles, learning this point's meanwhile", point.0, point.1, from.0, from.1);
+                            self.baseline_origin = Some((
+                                BaselineOrigin::Predicted,
+                                format!(
+                                    "predicted from the baseline at {:.0} rpm, {:.1} N·m; this point's being learnt",
+                                    from.0, from.1
+                                ),
+                            ));
+                            self.check_cross_load();
+                        }
+                    }
+                    None => {
+                        if self.path.monitor.set_reference(r, given.map(|g| g.0)) {
+                            self.baseline_learnt = learnt;
+                            self.note_baseline_origin(origin, point);
+                            self.check_cross_load();
+                        }
+                    }
                 }
             }
             Some(Err(e)) => {
@@ -492,7 +540,15 @@ impl Watch {
             frames_lost: self.lost_before + self.source.as_ref().map_or(0, |s| s.lost()),
             frames_rejected: self.path.rejected,
             frame_to_decision_us: self.path.frame_to_decision_us,
-            baseline_origin: self.baseline_origin.as_ref().map(|o| o.1.clone()),
+            baseline_origin: self.baseline_origin.as_ref().map(|o| {
+                match self.path.monitor.predicted() {
+                    Some(PredictedState::Refused(why)) => format!("{}; {why}", o.1),
+                    Some(PredictedState::Calibrating { seen, target }) => {
+                        format!("{} (calibrating: {seen} of {target} revolutions)", o.1)
+                    }
+                    _ => o.1.clone(),
+                }
+            }),
             baseline_origin_code: self.baseline_origin.as_ref().map(|o| o.0),
             baseline_check: self.baseline_check.as_ref().map(|c| c.1.clone()),
             baseline_check_code: self.baseline_check.as_ref().map(|c| c.0),

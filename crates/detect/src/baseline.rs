@@ -47,81 +47,7 @@ impl MeanSd {
     }
 }
 
-/// The repeatable part of the model residual: per hunting-cycle slot, a quadratic in
-/// the revolution's relative speed deviation δ (the plant's transmission-error response
-/// moves with speed near resonances: a ±0.3 % speed fluctuation changes it by several
-/// m/s², far more than a small crack's signature).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct Template {
-    /// `[slot][term][bin]`, terms 1, u, u² with u = δ / scale.
-    pub coef: Vec<[Vec<f64>; 3]>,
-    pub scale: f64,
-}
-
-impl Template {
-    /// Least squares per slot and bin from (slot, δ, revolution) samples; a small ridge
-    /// keeps it defined when the speed never varied.
-    fn fit(h: usize, bins: usize, data: &[(usize, f64, Vec<f64>)]) -> Self {
-        let n = data.len().max(1) as f64;
-        let mean_d = data.iter().map(|d| d.1).sum::<f64>() / n;
-        let var = data.iter().map(|d| (d.1 - mean_d).powi(2)).sum::<f64>() / n;
-        let scale = var.sqrt().max(1e-6);
-        let mut coef = Vec::with_capacity(h);
-        for slot in 0..h {
-            let rows: Vec<(&Vec<f64>, [f64; 3])> = data
-                .iter()
-                .filter(|d| d.0 == slot)
-                .map(|d| {
-                    let u = d.1 / scale;
-                    (&d.2, [1.0, u, u * u])
-                })
-                .collect();
-            let mut a = nalgebra::Matrix3::<f64>::zeros();
-            for (_, x) in &rows {
-                for i in 0..3 {
-                    for j in 0..3 {
-                        a[(i, j)] += x[i] * x[j];
-                    }
-                }
-            }
-            let ridge = 1e-3 * rows.len().max(1) as f64;
-            a[(1, 1)] += ridge;
-            a[(2, 2)] += ridge;
-            a[(0, 0)] += 1e-12;
-            let inv = a.try_inverse().unwrap_or_else(nalgebra::Matrix3::zeros);
-            let mut c: [Vec<f64>; 3] = [vec![0.0; bins], vec![0.0; bins], vec![0.0; bins]];
-            for (r, x) in &rows {
-                // weights w_t = inv · x: coefficient t gets w_t · r.
-                let w = inv * nalgebra::Vector3::new(x[0], x[1], x[2]);
-                for t in 0..3 {
-                    for (cj, rj) in c[t].iter_mut().zip(r.iter()) {
-                        *cj += w[t] * rj;
-                    }
-                }
-            }
-            coef.push(c);
-        }
-        Self { coef, scale }
-    }
-
-    /// A template predicting 0 everywhere (`h` slots of `bins`).
-    pub fn zero(h: usize, bins: usize) -> Self {
-        Self {
-            coef: (0..h)
-                .map(|_| [vec![0.0; bins], vec![0.0; bins], vec![0.0; bins]])
-                .collect(),
-            scale: 1.0,
-        }
-    }
-
-    /// The repeatable residual of `slot` at speed deviation `delta`, into `out`.
-    pub fn predict(&self, slot: usize, delta: f64, out: &mut Vec<f64>) {
-        let u = delta / self.scale;
-        let [c0, c1, c2] = &self.coef[slot];
-        out.clear();
-        out.extend((0..c0.len()).map(|j| c0[j] + u * (c1[j] + u * c2[j])));
-    }
-}
+pub use super::template::Template;
 
 /// Everything learnt from the healthy baseline.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -189,6 +115,10 @@ pub struct Learner {
     /// Per-revolution values for the relative-change baselines.
     pub per_rev: [Vec<f64>; 4],
     pub classic_var: Vec<f64>,
+    /// A predicted template, kept as it is ([`Learner::predicted`]): the stored
+    /// revolutions then only calibrate the null, and the null of a template known from
+    /// the model instead of from these revolutions comes from `calibration::calibrate`.
+    fixed: Option<super::calibration::Hint>,
 }
 
 impl Learner {
@@ -204,7 +134,30 @@ impl Learner {
             stored: Vec::new(),
             per_rev: Default::default(),
             classic_var: Vec::new(),
+            fixed: None,
         }
+    }
+
+    /// A learner that keeps `template` (predicted at this operating point from a
+    /// baseline learnt elsewhere) and collects `revs` revolutions to calibrate the null
+    /// against it. `hint`: the source baseline's null model, whose revolution-to-
+    /// revolution correlation and effective number of lags a few cycles cannot measure.
+    pub fn predicted(
+        hunting: usize,
+        bins: usize,
+        template: Template,
+        revs: usize,
+        hint: super::calibration::Hint,
+    ) -> Self {
+        let mut l = Self::new(hunting, bins, 0, revs);
+        l.template = Some(template);
+        l.fixed = Some(hint);
+        l
+    }
+
+    /// True for a learner of [`Learner::predicted`].
+    pub fn is_predicted(&self) -> bool {
+        self.fixed.is_some()
     }
 
     /// Hunting-cycle slot of driven revolution `index`.
@@ -262,7 +215,16 @@ impl Learner {
         let bins = self.bins;
         let all: Vec<(usize, f64, Vec<f64>)> =
             self.first.iter().chain(&self.stored).cloned().collect();
-        let (template, n_total, inflate) = if use_template {
+        let (template, n_total, inflate) = if self.fixed.is_some() {
+            // The prediction's constant terms corrected by the calibration's own slot
+            // means; its speed terms as predicted (a few revolutions per slot cannot
+            // give them).
+            let t = match &self.template {
+                Some(p) => super::calibration::Early::new(self.stored.clone()).template(p),
+                None => Template::zero(h, bins),
+            };
+            (t, f64::INFINITY, 1.0)
+        } else if use_template {
             let n = all.len() as f64;
             let t = Template::fit(h, bins, &all);
             (t, n, (n / (n - 3.0 * h as f64).max(1.0)).sqrt())
@@ -297,6 +259,15 @@ impl Learner {
             noise * 3.0 * h as f64 / n_total * sum_c2 / (k * k) as f64
         };
         let block = kf.min(centred.len());
+        // A template corrected by these same few revolutions: the noise alone (the
+        // revolutions less their slot's mean, rescaled) gives the whitening and the
+        // null σ, and the slots' counts the template's error (`calibration::calibrate`).
+        let noise_only = self
+            .fixed
+            .as_ref()
+            .map(|_| super::calibration::noise_only(&self.stored, &centred, h));
+        let white = noise_only.as_ref().map_or(&centred, |n| &n.0);
+        let wblock = kf.min(white.len());
         // The slow average's null power per FFT bin (its own seeded draws), whose inverse
         // weights the whitened matched filter.
         let mut rng = ChaCha8Rng::seed_from_u64(0x7768_6974);
@@ -304,27 +275,37 @@ impl Learner {
         let mut spectrum = vec![0.0; bins];
         const SPECTRUM_DRAWS: usize = 200;
         for _ in 0..SPECTRUM_DRAWS {
-            bootstrap_average(&centred, block, ks, &mut rng, &mut avg);
+            bootstrap_average(white, wblock, ks, &mut rng, &mut avg);
             filter.apply(&avg, &mut out);
             matched.accumulate_power(&out, &mut spectrum);
         }
         let top = spectrum.iter().copied().fold(0.0, f64::max);
-        let weights: Vec<f64> = spectrum
-            .iter()
-            .map(|&p| {
-                if p > 1e-9 * top {
-                    SPECTRUM_DRAWS as f64 / p
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let weights: Vec<f64> = match &self.fixed {
+            // A few cycles give a poor spectrum: the source baseline's whitening (its
+            // null σ then measured here with it).
+            Some(hint) if hint.weights.len() == bins => hint.weights.clone(),
+            _ => spectrum
+                .iter()
+                .map(|&p| {
+                    if p > 1e-9 * top {
+                        SPECTRUM_DRAWS as f64 / p
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+        };
         let mut whitened = matched.whitened(&weights);
-        let (null, null_lag_sigma) =
-            match estimate_null(&centred, filter, &mut whitened, n_total, h) {
-                Some((n, l)) => (Some(n), l),
-                None => (None, Vec::new()),
-            };
+        let (null, null_lag_sigma) = match estimate_null(white, filter, &mut whitened, n_total, h) {
+            Some((n, l)) => (Some(n), l),
+            None => (None, Vec::new()),
+        };
+        let (null, null_lag_sigma) = match (&self.fixed, null, noise_only) {
+            (Some(hint), Some(n), Some((_, means))) => {
+                super::calibration::calibrate(n, hint, null_lag_sigma, &means)
+            }
+            (_, n, _) => (n, null_lag_sigma),
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(0x6765_6172);
         let mut draw = |k: usize, rng: &mut ChaCha8Rng| -> [f64; 4] {
             bootstrap_average(&centred, block, k, rng, &mut avg);

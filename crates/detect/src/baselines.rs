@@ -134,6 +134,21 @@ impl Baselines {
             .map(|(b, o)| (b, *o))
     }
 
+    /// The stored baseline nearest to the operating point whether it serves it or not,
+    /// among those with a null model (what a prediction there starts from,
+    /// `crate::predicted`): relative speed distance plus relative load distance.
+    pub fn nearest(&self, speed_rpm: f64, load_nm: f64) -> Option<&Baseline> {
+        let distance = |b: &Baseline| {
+            ((b.speed_rpm - speed_rpm) / speed_rpm.max(1.0)).abs()
+                + ((b.load_nm - load_nm) / load_nm.abs().max(1.0)).abs()
+        };
+        self.list
+            .iter()
+            .map(|(b, _)| b)
+            .filter(|b| b.null.is_some())
+            .min_by(|x, y| distance(x).total_cmp(&distance(y)))
+    }
+
     /// Adds a newly learnt baseline. One for the same point (one that [`serves`] it) is
     /// replaced; past [`MAX_BASELINES`] the oldest goes.
     pub fn insert(&mut self, b: Baseline, c: &DetectorConfig) {

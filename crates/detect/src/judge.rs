@@ -109,6 +109,11 @@ pub(super) trait Judge: Send {
     fn rate_report(&self) -> Option<super::sequential::RateReport> {
         None
     }
+    /// Where a judge that started from a predicted template stands (None: it did not,
+    /// or it has taken over the baseline learnt at this point).
+    fn predicted(&self) -> Option<super::predicted::PredictedState> {
+        None
+    }
 }
 
 /// Synchronous average of the last K revolutions (running sum).

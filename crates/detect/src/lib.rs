@@ -17,7 +17,9 @@
 //!   versioned text form (the daemon keeps it in the `--baseline` file);
 //!   [`cross_load`]: the baselines of two loads compared for a crack learnt as healthy;
 //!   [`predict`]: the template at a point never learnt, from per-tooth deviations
-//!   identified on the model's response kernels (measured, not yet used to judge).
+//!   identified on the model's response kernels; [`predicted`]: judging with it at
+//!   once (the learnt baseline checked against the first cycles); [`calibration`]:
+//!   its few cycles' calibration; [`template`]: a baseline's learnt template.
 //! - [`frame_fault`]: what can be wrong with a frame ([`FrameFault`]); [`method`]: which
 //!   judge, model-based or classic ([`Method`]).
 //! - [`monitor`]: [`Monitor`], frames in, states out, for one machine; a judge does its
@@ -42,6 +44,7 @@
 
 pub mod baseline;
 pub mod baselines;
+pub mod calibration;
 mod classic_judge;
 pub mod cross_load;
 pub mod cusum;
@@ -55,6 +58,7 @@ mod model_judge;
 pub mod monitor;
 pub mod offline;
 pub mod predict;
+pub mod predicted;
 mod processing;
 pub mod reason_code;
 pub mod reference;
@@ -65,6 +69,7 @@ pub mod settings;
 pub mod state;
 pub mod tach;
 pub mod tach_stream;
+pub mod template;
 mod tsa_judge;
 
 pub use frame_fault::FrameFault;

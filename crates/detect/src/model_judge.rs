@@ -14,10 +14,12 @@
 //! buffers.
 
 use super::baseline::{Baseline, Learner, MeanSd};
+use super::calibration::Early;
 use super::cusum::Sequential;
 use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
 use super::judge::{Average, Judge, Judgement, Method, Outcome, Progress, Statistics};
 use super::latch::slots;
+use super::predicted::{self, PredictedState, Prediction, Refusal};
 use super::reference::{Reference, order_filter};
 use super::resample::Revolution;
 use super::sequential::{Design, Interval, RateReport, SHIFTS, implied_rate, revolutions_per_year};
@@ -123,6 +125,32 @@ pub(super) struct ModelJudge {
     /// signature (no severity then), and no learnt template (a zero one).
     generic_shape: bool,
     no_template: bool,
+    /// While the point is judged with a predicted template: its calibration's learner
+    /// (until it has its revolutions), and what the background learning found.
+    calibration: Option<Learner>,
+    background: Option<Background>,
+}
+
+/// A judge on a predicted baseline learning this point's own in the background.
+#[derive(Debug, Default)]
+struct Background {
+    /// The prediction's decision exceeded its threshold while learning.
+    alarmed: bool,
+    /// The learnt baseline was refused (learning stops; the prediction keeps judging).
+    refused: Option<Refusal>,
+    /// The first cycles' template (the calibration's), which the learnt one is checked
+    /// against.
+    early: Option<Early>,
+}
+
+/// Stores one stage-2 revolution (and its per-revolution values) in `l`.
+fn store(l: &mut Learner, slot: usize, delta: f64, r: &[f64], ind: &Indicators, classic_var: f64) {
+    l.stored.push((slot, delta, r.to_vec()));
+    l.per_rev[0].push(ind.rms);
+    l.per_rev[1].push(ind.kurtosis);
+    l.per_rev[2].push(ind.residual_rms);
+    l.per_rev[3].push(ind.residual_kurtosis);
+    l.classic_var.push(classic_var);
 }
 
 /// The generic shape of the `model-generic-shape` ablation: a unit impulse, so that the
@@ -215,6 +243,80 @@ impl ModelJudge {
             reference: r,
             generic_shape,
             no_template,
+            calibration: None,
+            background: None,
+        }
+    }
+
+    /// Starts from a predicted template instead of learning first
+    /// (`crate::predicted`): judging after its calibration's few cycles, this point's
+    /// own baseline learnt meanwhile. Ignored with a given baseline, and by the
+    /// ablations (the prediction is the model judge's).
+    pub(super) fn predicting(mut self, p: Prediction) -> Self {
+        if self.baseline.is_some() || self.generic_shape || self.no_template {
+            return self;
+        }
+        let h = self.reference.hunting_revolutions();
+        if p.template.coef.len() != h
+            || p.template
+                .coef
+                .iter()
+                .any(|c| c[0].len() != self.reference.bins)
+        {
+            tracing::warn!(
+                "predicted template of the wrong shape ({} slots), learning instead",
+                p.template.coef.len()
+            );
+            return self;
+        }
+        let revs = predicted::calibration_revolutions(h);
+        self.calibration = Some(Learner::predicted(
+            h,
+            self.reference.bins,
+            p.template,
+            revs,
+            p.hint,
+        ));
+        self.background = Some(Background::default());
+        self
+    }
+
+    /// The background learning's baseline is complete: takes it over if it agrees with
+    /// the prediction, else keeps the prediction and says why.
+    fn take_over_or_refuse(&mut self, c: &DetectorConfig, machine: &str) {
+        let b = self.learner.finish(
+            (self.reference.speed_rpm, self.reference.load_nm),
+            [c.fast_average_revolutions, c.slow_average_revolutions],
+            self.window,
+            &mut self.filter,
+            &mut self.matched,
+            true,
+        );
+        let Some(bg) = self.background.as_mut() else {
+            return;
+        };
+        let verdict = match &bg.early {
+            _ if bg.alarmed => Err(Refusal::AlarmWhileLearning),
+            Some(e) => predicted::check_learnt(&b, e, &self.matched, &mut self.filter),
+            None => Ok(()),
+        };
+        // The learnt revolutions are not needed either way.
+        self.learner.stored = Vec::new();
+        match verdict {
+            Ok(()) => {
+                tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "baseline learnt at the predicted point agrees with the prediction: judging with it");
+                self.whitened = whitened_for(&self.matched, &b);
+                self.decision = decision_for(&b, &self.reference, c, &self.probe_arls);
+                self.baseline = Some(b);
+                self.background = None;
+                self.fast.clear();
+                self.slow.clear();
+                self.raw.clear();
+            }
+            Err(why) => {
+                tracing::warn!(machine = %machine, "{why}; judging on with the predicted template");
+                bg.refused = Some(why);
+            }
         }
     }
 }
@@ -286,7 +388,7 @@ impl Judge for ModelJudge {
     }
 
     fn learning(&self) -> Option<Progress> {
-        let l = &self.learner;
+        let l = self.calibration.as_ref().unwrap_or(&self.learner);
         self.baseline.is_none().then(|| Progress {
             template_seen: l.template_seen().min(l.template_target),
             template_target: l.template_target,
@@ -296,7 +398,20 @@ impl Judge for ModelJudge {
     }
 
     fn baseline(&self) -> Option<&Baseline> {
-        self.baseline.as_ref()
+        // A predicted baseline is not a learnt one: it is never stored.
+        self.baseline.as_ref().filter(|_| self.background.is_none())
+    }
+
+    fn predicted(&self) -> Option<PredictedState> {
+        let bg = self.background.as_ref()?;
+        Some(match (&self.calibration, &bg.refused) {
+            (Some(l), _) => PredictedState::Calibrating {
+                seen: l.stored.len(),
+                target: l.stats_target,
+            },
+            (None, Some(r)) => PredictedState::Refused(r.clone()),
+            (None, None) => PredictedState::Judging,
+        })
     }
 }
 
@@ -327,7 +442,16 @@ impl ModelJudge {
         let ratio = p.reference.teeth[1] as f64 / p.reference.teeth[0] as f64;
         let rpm = 60.0 * fs / rev.samples.max(1.0) * ratio;
         let delta = rpm / p.reference.speed_rpm - 1.0;
-        if p.baseline.is_none() && !p.learner.add_template(rev.index, delta, r) {
+        // Learning in the background while a predicted template judges; else first.
+        // A background baseline completed by the last revolution is taken over (or
+        // refused) before this one is judged.
+        if p.background.as_ref().is_some_and(|b| b.refused.is_none()) && p.learner.stats_done() {
+            p.take_over_or_refuse(c, machine);
+        }
+        let background = p.background.as_ref().is_some_and(|b| b.refused.is_none());
+        if background {
+            p.learner.add_template(rev.index, delta, r);
+        } else if p.baseline.is_none() && !p.learner.add_template(rev.index, delta, r) {
             return Outcome::Template;
         }
         let slot = p.learner.slot(rev.index);
@@ -343,7 +467,12 @@ impl ModelJudge {
         } = &mut p.scratch;
         match &p.baseline {
             Some(b) => b.template.predict(slot, delta, pred),
-            None => match p.learner.template() {
+            None => match p
+                .calibration
+                .as_ref()
+                .and_then(Learner::template)
+                .or(p.learner.template())
+            {
                 Some(t) => t.predict(slot, delta, pred),
                 None => return Outcome::Template,
             },
@@ -434,13 +563,34 @@ impl ModelJudge {
         };
         ind.matched_slow = ms;
         ind.peak_power_slow = ps;
+        if background && p.learner.template().is_some() && !p.learner.stats_done() {
+            store(&mut p.learner, slot, delta, r, &ind, classic_var);
+        }
+        if let Some(cal) = p.calibration.as_mut() {
+            store(cal, slot, delta, r, &ind, classic_var);
+            if cal.stats_done() {
+                let b = cal.finish(
+                    (p.reference.speed_rpm, p.reference.load_nm),
+                    [c.fast_average_revolutions, c.slow_average_revolutions],
+                    p.window,
+                    &mut p.filter,
+                    &mut p.matched,
+                    true,
+                );
+                tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "predicted template calibrated: judging with it while learning this point's baseline");
+                p.whitened = whitened_for(&p.matched, &b);
+                p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
+                p.baseline = Some(b);
+                if let Some(bg) = p.background.as_mut() {
+                    bg.early = Some(Early::new(cal.stored.clone()));
+                }
+                // The averages go on: they were of the same (predicted) template.
+                p.calibration = None;
+            }
+            return Outcome::Learning(ind);
+        }
         if p.baseline.is_none() {
-            p.learner.stored.push((slot, delta, r.clone()));
-            p.learner.per_rev[0].push(ind.rms);
-            p.learner.per_rev[1].push(ind.kurtosis);
-            p.learner.per_rev[2].push(ind.residual_rms);
-            p.learner.per_rev[3].push(ind.residual_kurtosis);
-            p.learner.classic_var.push(classic_var);
+            store(&mut p.learner, slot, delta, r, &ind, classic_var);
             if p.learner.stats_done() {
                 let b = p.learner.finish(
                     (p.reference.speed_rpm, p.reference.load_nm),
@@ -549,6 +699,9 @@ impl ModelJudge {
             // estimate, has to pass the setpoint, so an uncertain estimate does not trip it.
             exceed && lo * 1e3 >= c.danger_depth_mm
         };
+        if let Some(bg) = p.background.as_mut() {
+            bg.alarmed |= exceed;
+        }
         let sequential = p.decision.is_some() && evidence.is_some();
         let statistics = if sequential {
             Statistics {

@@ -27,6 +27,7 @@ use super::cross_load::{ALERT_Z, CrossLoad, SUSPECT_Z};
 use super::frame_fault::FrameFault;
 use super::judge::{Judgement, Outcome};
 use super::latch::{AlarmCause, AlarmLatch, Interruption, Reason, Verdict};
+use super::predicted::{PredictedState, Prediction};
 use super::processing::Processing;
 use super::reference::Reference;
 use super::resample::Revolution;
@@ -251,6 +252,29 @@ impl Monitor {
     /// baseline's own point instead of the wanted one, if the baseline serves the
     /// wanted one. True when the reference was taken.
     pub fn set_reference(&mut self, r: Arc<Reference>, baseline: Option<Baseline>) -> bool {
+        self.start_reference(r, baseline, None)
+    }
+
+    /// Supplies the reference for the wanted operating point with a template predicted
+    /// there (`crate::predicted`): no stored baseline serves it, and instead of NOT_OK
+    /// for a whole learning the judge calibrates for a few cycles, then judges with the
+    /// prediction while it learns the point's own baseline. True when taken.
+    pub fn set_reference_predicted(&mut self, r: Arc<Reference>, p: Prediction) -> bool {
+        self.start_reference(r, None, Some(p))
+    }
+
+    /// Where the judge started from a prediction stands (None: it did not, or the
+    /// baseline learnt at this point has taken over).
+    pub fn predicted(&self) -> Option<PredictedState> {
+        self.processing()?.predicted()
+    }
+
+    fn start_reference(
+        &mut self,
+        r: Arc<Reference>,
+        baseline: Option<Baseline>,
+        prediction: Option<Prediction>,
+    ) -> bool {
         let (bins, c) = (r.bins, &self.cfg);
         let Stage::Preparing((s, l)) = self.stage else {
             return false;
@@ -265,7 +289,7 @@ impl Monitor {
         // A saved baseline serves if it belongs to (nearly) this operating point
         // (`baselines::serves`).
         let baseline = baseline.filter(|b| serves(b, r.speed_rpm, r.load_nm, bins, c));
-        let mut proc = Box::new(Processing::new(r, baseline, c));
+        let mut proc = Box::new(Processing::new(r, baseline, prediction, c));
         if !self.probe_arls.is_empty() {
             proc.set_probes(&self.probe_arls);
         }

@@ -6,9 +6,10 @@
 //! the plant afresh with the learnt baseline loaded, run healthy until the onset, switch
 //! to the cracked stiffness table, and run on. Alarms before the onset are false alarms.
 
-use super::baseline::Baseline;
+use super::baseline::{Baseline, Template};
 use super::baselines::serves;
 use super::monitor::Monitor;
+use super::predicted::prediction_for;
 use super::reference::Reference;
 use super::reference::reference_for;
 use super::score::Score;
@@ -45,6 +46,22 @@ pub struct Run {
     /// Frames lost on the way, as a stalled reader loses them: (first sequence, count).
     /// The plant runs on; the monitor sees a sequence gap.
     pub lost_frames: Vec<(u64, u64)>,
+    /// What the monitor does at an operating point the given baseline does not serve.
+    pub unseen: Unseen,
+}
+
+/// What an offline monitor does at an operating point its baseline does not serve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Unseen {
+    /// Learns a baseline there first (NOT_OK meanwhile).
+    #[default]
+    Learn,
+    /// Judges with the template the model predicts there from the baseline, after a
+    /// few cycles' calibration (`crate::predicted`), as the daemon does.
+    Predict,
+    /// The same calibration without the model: a zero template, so the judged template
+    /// is the first cycles' slot means alone (what a model-free judge can do at once).
+    CyclesOnly,
 }
 
 /// A probe bank's count over a run: crossings in judged revolutions before the onset.
@@ -226,7 +243,27 @@ pub fn run(
                 _ => reference_for(gb, &dc, point, ch)?,
             };
             reference = Some(Arc::clone(&r));
-            mon.set_reference(r, baseline.cloned());
+            let prediction = match baseline {
+                Some(b)
+                    if run.unseen != Unseen::Learn
+                        && !serves(b, wanted.0, wanted.1, b.bins, &dc)
+                        && method.is_model() =>
+                {
+                    let p = prediction_for(gb, b, point, ch, r.bins)?;
+                    match run.unseen {
+                        Unseen::CyclesOnly => p.map(|mut p| {
+                            p.template = Template::zero(r.hunting_revolutions(), r.bins);
+                            p
+                        }),
+                        _ => p,
+                    }
+                }
+                _ => None,
+            };
+            match prediction {
+                Some(p) => mon.set_reference_predicted(r, p),
+                None => mon.set_reference(r, baseline.cloned()),
+            };
         }
         let st = mon.status();
         if st.baseline_ready && st.state != State::NotOk {

@@ -483,6 +483,22 @@ impl ToothSpectra {
     /// that speed × (1 − scale) (`k[0]`) and × (1 + scale) (`k[2]`): the quadratic
     /// through the three, in u = δ / scale as [`Template`] has it.
     pub fn template(&self, k: [&Kernels; 3], bins: usize, scale: f64) -> Template {
+        self.template_with_step(k, bins, scale, scale)
+    }
+
+    /// [`ToothSpectra::template`] with the side kernels at the speed × (1 ± `step`)
+    /// instead of ± `scale`, the quadratic rescaled to u = δ / scale. A learnt
+    /// template's scale (the speed's fluctuation, about 0.2 %) is too small a step for
+    /// kernels whose own revolution-to-revolution scatter is 2-3 %: the difference would
+    /// be that scatter, several times the true speed term.
+    pub fn template_with_step(
+        &self,
+        k: [&Kernels; 3],
+        bins: usize,
+        step: f64,
+        scale: f64,
+    ) -> Template {
+        let (f1, f2) = (scale / step, (scale / step).powi(2));
         let [lo, mid, hi] = k.map(|k| self.cycle_at(k, bins));
         let coef = (0..mid.len())
             .map(|s| {
@@ -490,13 +506,13 @@ impl ToothSpectra {
                 let c1: Vec<f64> = hi[s]
                     .iter()
                     .zip(&lo[s])
-                    .map(|(a, b)| 0.5 * (a - b))
+                    .map(|(a, b)| 0.5 * (a - b) * f1)
                     .collect();
                 let c2: Vec<f64> = hi[s]
                     .iter()
                     .zip(&lo[s])
                     .zip(&mid[s])
-                    .map(|((a, b), m)| 0.5 * (a + b) - m)
+                    .map(|((a, b), m)| (0.5 * (a + b) - m) * f2)
                     .collect();
                 [c0, c1, c2]
             })

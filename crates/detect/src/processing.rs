@@ -8,6 +8,7 @@ use super::baseline::Baseline;
 use super::classic_judge::ClassicJudge;
 use super::judge::{Judge, Method, Outcome, Progress};
 use super::model_judge::ModelJudge;
+use super::predicted::{PredictedState, Prediction};
 use super::reference::{PhasorWork, Reference};
 use super::resample::{AngleResampler, Revolution};
 use super::settings::DetectorConfig;
@@ -36,9 +37,22 @@ impl Processing {
     /// The stages for reference `r` with the configured method; `baseline` (a saved
     /// baseline of the same method, already matched to the operating point) skips the
     /// model judge's learning. The model-free judges always learn their own.
-    pub(super) fn new(r: Arc<Reference>, baseline: Option<Baseline>, c: &DetectorConfig) -> Self {
+    /// `prediction`: a template predicted at this point, judged with after a short
+    /// calibration while the point's own baseline is learnt (model method only).
+    pub(super) fn new(
+        r: Arc<Reference>,
+        baseline: Option<Baseline>,
+        prediction: Option<Prediction>,
+        c: &DetectorConfig,
+    ) -> Self {
         let judge: Box<dyn Judge> = match c.method {
-            m if m.is_model() => Box::new(ModelJudge::new(Arc::clone(&r), baseline, c)),
+            m if m.is_model() => {
+                let j = ModelJudge::new(Arc::clone(&r), baseline, c);
+                Box::new(match prediction {
+                    Some(p) => j.predicting(p),
+                    None => j,
+                })
+            }
             Method::ClassicRaw => Box::new(ClassicJudge::new(&r, c)),
             m => Box::new(TsaJudge::new(m, &r, c)),
         };
@@ -79,6 +93,11 @@ impl Processing {
     /// See [`Judge::rate_report`].
     pub(super) fn rate_report(&self) -> Option<super::sequential::RateReport> {
         self.judge.rate_report()
+    }
+
+    /// See [`Judge::predicted`].
+    pub(super) fn predicted(&self) -> Option<PredictedState> {
+        self.judge.predicted()
     }
 
     /// See [`Judge::mark`].

@@ -236,6 +236,10 @@ pub enum BaselineOrigin {
     Learning,
     /// Being learnt by the classic judge, which learns at every operating point.
     LearningClassic,
+    /// No stored baseline serves this point: judged with the template the model
+    /// predicts here from the nearest stored one (after a few cycles' calibration),
+    /// this point's own being learnt meanwhile and taken over once it agrees.
+    Predicted,
 }
 
 /// What comparing the baselines of two loads found, as a code (`baseline_check_code`).
