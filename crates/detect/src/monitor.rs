@@ -39,6 +39,7 @@ use super::state::{
 use std::sync::Arc;
 
 /// An owned frame waiting for the next one's start angles.
+#[derive(Clone)]
 struct Held {
     sequence: u64,
     first_sample: u64,
@@ -132,7 +133,17 @@ pub struct Monitor {
     clock: Clock,
     /// Run lengths of the probe banks every judge gets (offline null runs; empty live).
     probe_arls: Vec<f64>,
+    /// Frames that came, contiguous and at the wanted point, while its reference was
+    /// being prepared (each with the next frame's angles), judged once it is ready: the
+    /// build takes seconds, and a judge that starts from them is that much sooner.
+    pending: Vec<(Held, [f64; 2])>,
+    /// Events of those frames' judgement, handed out with the next frame's.
+    deferred: Vec<Event>,
 }
+
+/// At most this many frames are kept while a reference is prepared (about 50 s at the
+/// defaults); the oldest go first.
+const MAX_PENDING: usize = 512;
 
 impl Monitor {
     /// Takes its record times from `clock` from now on (the creation's NOT_OK included).
@@ -178,6 +189,8 @@ impl Monitor {
             fs: 1.0,
             clock: stream_clock,
             probe_arls: Vec::new(),
+            pending: Vec::new(),
+            deferred: Vec::new(),
         }
     }
 
@@ -295,6 +308,16 @@ impl Monitor {
         }
         self.stage = Stage::Running { proc, resync: None };
         self.latch.forget_history();
+        // The frames that came while it was prepared, in order, as if they came now;
+        // the next live frame follows the last of them.
+        let pending = std::mem::take(&mut self.pending);
+        let mut out = std::mem::take(&mut self.deferred);
+        self.prev_start = None;
+        for (h, next) in &pending {
+            self.process(h, *next, &mut out);
+        }
+        self.emit_if_changed(&mut out);
+        self.deferred = out;
         true
     }
 
@@ -305,6 +328,7 @@ impl Monitor {
 
     /// Takes one frame. `now` is a monotonic wall clock in seconds (deadlines).
     pub fn push_frame(&mut self, f: &FrameIn, now: f64, out: &mut Vec<Event>) {
+        out.append(&mut self.deferred);
         if let Err(fault) = f.check() {
             self.reject_frame(fault, now, out);
             return;
@@ -381,6 +405,7 @@ impl Monitor {
 
     /// Deadline check; call periodically.
     pub fn tick(&mut self, now: f64, out: &mut Vec<Event>) {
+        out.append(&mut self.deferred);
         if let Some(t) = self.last_frame_at
             && self.feed != Feed::Stale
             && now - t > self.cfg.frame_deadline_s
@@ -450,6 +475,7 @@ impl Monitor {
 
     fn resynchronise(&mut self, why: Interruption) {
         self.prev_start = None;
+        self.pending.clear();
         if let Stage::Running { proc, resync } = &mut self.stage {
             *resync = Some(why);
             proc.restart();
@@ -507,8 +533,16 @@ impl Monitor {
         if matches!(self.feed, Feed::OffRange { .. }) {
             return;
         }
-        let Stage::Running { proc: p, .. } = &mut self.stage else {
-            return;
+        let p = match &mut self.stage {
+            Stage::Running { proc, .. } => proc,
+            Stage::Preparing(_) => {
+                if self.pending.len() >= MAX_PENDING {
+                    self.pending.remove(0);
+                }
+                self.pending.push((h.clone(), next));
+                return;
+            }
+            Stage::Idle => return,
         };
         let n = h.x.len();
         let t_frame = n as f64 / h.fs;
