@@ -168,7 +168,8 @@ fn a_crack_starting_while_the_new_point_is_learnt_is_not_learnt_as_healthy() {
 }
 
 /// Steps of 10-30 % in speed either way and 40-60 % in load, each healthy for 60 s and
-/// with a 1.28 mm crack 60 revolutions after the step (150 revolutions after it), judged with
+/// with a 1.28 mm crack 60 and 300 revolutions after the step (each run on for 150
+/// revolutions after its onset; false alarms counted in all three runs), judged with
 /// the prediction and, side by side, with the same calibration without the model
 /// (`Unseen::CyclesOnly`). Prints the table of docs/detector.md.
 #[test]
@@ -185,16 +186,18 @@ fn steps_to_unseen_points_with_and_without_the_model() {
         (1000.0, 30.0),
     ];
     println!(
-        "| step to | judge | judging after (rev) | false alarms, 60 s healthy | learnt baseline | 1.28 mm ALERT after (rev) |"
+        "| step to | judge | judging after (rev) | false alarms | learnt baseline after 60 s | 1.28 mm from rev 60: ALERT after (rev) | from rev 300 |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     let mut failures = Vec::new();
     for to in steps {
         for unseen in [Unseen::Predict, Unseen::CyclesOnly] {
             let h = run_step(to, 60.0, None, unseen);
             let onset = STEP_S + 60.0 / revs_per_s(to.0);
             let c = run_step(to, onset + 150.0 / revs_per_s(to.0), Some(onset), unseen);
-            let fa = h.false_alarms + c.false_alarms;
+            let late = STEP_S + 300.0 / revs_per_s(to.0);
+            let l = run_step(to, late + 150.0 / revs_per_s(to.0), Some(late), unseen);
+            let fa = h.false_alarms + c.false_alarms + l.false_alarms;
             let learnt = match (&h.taken_over, &h.last_predicted) {
                 (true, _) => "taken over".to_string(),
                 (false, Some(PredictedState::Judging)) => "still learning".to_string(),
@@ -202,11 +205,12 @@ fn steps_to_unseen_points_with_and_without_the_model() {
             };
             let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.1}"));
             println!(
-                "| {} rpm, {} N·m | {unseen:?} | {} | {fa} | {learnt} | {} |",
+                "| {} rpm, {} N·m | {unseen:?} | {} | {fa} | {learnt} | {} | {} |",
                 to.0,
                 to.1,
                 f(h.judging_after_revs),
-                f(c.alert_delay)
+                f(c.alert_delay),
+                f(l.alert_delay)
             );
             if unseen == Unseen::Predict {
                 if !h.judging_after_revs.is_some_and(|r| r <= 50.0) {
@@ -218,7 +222,7 @@ fn steps_to_unseen_points_with_and_without_the_model() {
                 // Within 40 revolutions is the aim (docs/detector.md gives each delay;
                 // the slowest step misses it); detected within the case's 150, the
                 // check.
-                if c.alert_delay.is_none() {
+                if c.alert_delay.is_none() || l.alert_delay.is_none() {
                     failures.push(format!("{to:?}: 1.28 mm not detected in 150 revolutions"));
                 }
             }

@@ -22,7 +22,9 @@ use super::latch::slots;
 use super::predicted::{self, PredictedState, Prediction, Refusal};
 use super::reference::{Reference, order_filter};
 use super::resample::Revolution;
-use super::sequential::{Design, Interval, RateReport, SHIFTS, implied_rate, revolutions_per_year};
+use super::sequential::{
+    CLEAR_FRACTION, Design, Interval, RateReport, SHIFTS, implied_rate, revolutions_per_year,
+};
 use super::settings::DetectorConfig;
 use super::state::{Indicators, Thresholds};
 use gearwatch_model::signal::stats;
@@ -130,6 +132,10 @@ pub(super) struct ModelJudge {
     calibration: Option<Learner>,
     background: Option<Background>,
 }
+
+/// The calibration of a predicted template is refined up to this many times its first
+/// length (8 × 33 = 264 revolutions at 55/75, against 710 for the learnt baseline).
+const REFINE: usize = 8;
 
 /// A judge on a predicted baseline learning this point's own in the background.
 #[derive(Debug, Default)]
@@ -405,12 +411,12 @@ impl Judge for ModelJudge {
     fn predicted(&self) -> Option<PredictedState> {
         let bg = self.background.as_ref()?;
         Some(match (&self.calibration, &bg.refused) {
-            (Some(l), _) => PredictedState::Calibrating {
+            (Some(l), _) if self.baseline.is_none() => PredictedState::Calibrating {
                 seen: l.stored.len(),
                 target: l.stats_target,
             },
-            (None, Some(r)) => PredictedState::Refused(r.clone()),
-            (None, None) => PredictedState::Judging,
+            (_, Some(r)) => PredictedState::Refused(r.clone()),
+            (_, None) => PredictedState::Judging,
         })
     }
 }
@@ -566,6 +572,18 @@ impl ModelJudge {
         if background && p.learner.template().is_some() && !p.learner.stats_done() {
             store(&mut p.learner, slot, delta, r, &ind, classic_var);
         }
+        // The calibration: its first cycles start the judgement; then, doubled up to
+        // `REFINE` times as many, each gives a finer template (the error of a slot's
+        // mean halves) and lower thresholds, until the point's own baseline takes
+        // over. A refinement is skipped, and refining stops, once evidence builds up
+        // (above the clear level) or an alarm was raised: the new template would take
+        // in what the evidence is of, and the decision would start afresh.
+        let first = p.baseline.is_none();
+        let building = p.background.as_ref().is_some_and(|b| b.alarmed)
+            || evidence.is_some_and(|e| e.ratio >= CLEAR_FRACTION);
+        if !first && building {
+            p.calibration = None;
+        }
         if let Some(cal) = p.calibration.as_mut() {
             store(cal, slot, delta, r, &ind, classic_var);
             if cal.stats_done() {
@@ -577,17 +595,24 @@ impl ModelJudge {
                     &mut p.matched,
                     true,
                 );
-                tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "predicted template calibrated: judging with it while learning this point's baseline");
+                tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, revolutions = cal.stored.len(), "predicted template calibrated: judging with it while learning this point's baseline");
                 p.whitened = whitened_for(&p.matched, &b);
                 p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
                 p.baseline = Some(b);
-                if let Some(bg) = p.background.as_mut() {
+                if first && let Some(bg) = p.background.as_mut() {
                     bg.early = Some(Early::new(cal.stored.clone()));
                 }
                 // The averages go on: they were of the same (predicted) template.
-                p.calibration = None;
+                let first_target = predicted::calibration_revolutions(cal.hunting);
+                if cal.stats_target < REFINE * first_target {
+                    cal.stats_target *= 2;
+                } else {
+                    p.calibration = None;
+                }
             }
-            return Outcome::Learning(ind);
+            if first {
+                return Outcome::Learning(ind);
+            }
         }
         if p.baseline.is_none() {
             store(&mut p.learner, slot, delta, r, &ind, classic_var);
