@@ -193,9 +193,9 @@ fn key_phasor_angles_judge_as_the_exact_ones() {
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn the_live_detector_judges_a_simulator_sending_key_phasors() {
-    use common::procs::{gearctl_px, prefix, sim, status_json};
+    use common::procs::{gearctl_px, prefix, sim, status_json, wait_status};
     use common::recorded::{alarm_lines, detector_with_fixture};
-    use std::time::{Duration, Instant};
+    use std::time::Duration;
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-keys-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
@@ -216,15 +216,14 @@ fn the_live_detector_judges_a_simulator_sending_key_phasors() {
         ],
     );
     let wait_for = |what: &str, within: Duration, ok: &dyn Fn(&serde_json::Value) -> bool| {
-        let t0 = Instant::now();
-        loop {
-            let s = status_json(&px, "m1");
-            if ok(&s) {
-                return s;
-            }
-            assert!(t0.elapsed() < within, "{what}: {s}\n{}", det.log());
-            std::thread::sleep(Duration::from_millis(200));
-        }
+        wait_status(
+            &px,
+            "m1",
+            &det,
+            what,
+            (within, Duration::from_millis(200)),
+            ok,
+        )
     };
     let judging = |s: &serde_json::Value| s["detector"]["state"] == "OK";
     wait_for("m1 judged OK", Duration::from_secs(120), &judging);

@@ -239,7 +239,7 @@ fn steps_to_unseen_points_with_and_without_the_model() {
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
-    use common::procs::{ctl, prefix, sim, status_json};
+    use common::procs::{ctl, prefix, sim, wait_status};
     use common::recorded::{alarm_lines, detector_with_fixture};
     use std::time::{Duration, Instant};
     let px = prefix();
@@ -260,15 +260,14 @@ fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
         ],
     );
     let wait_for = |what: &str, within: Duration, ok: &dyn Fn(&serde_json::Value) -> bool| {
-        let t0 = Instant::now();
-        loop {
-            let s = status_json(&px, "m1");
-            if ok(&s) {
-                return s;
-            }
-            assert!(t0.elapsed() < within, "{what}: {s}\n{}", det.log());
-            std::thread::sleep(Duration::from_millis(100));
-        }
+        wait_status(
+            &px,
+            "m1",
+            &det,
+            what,
+            (within, Duration::from_millis(100)),
+            ok,
+        )
     };
     let state = |s: &serde_json::Value| s["detector"]["state"].as_str().unwrap_or("").to_string();
     let origin = |s: &serde_json::Value| {

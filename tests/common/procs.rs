@@ -185,6 +185,28 @@ pub fn status_json(prefix: &str, machine: &str) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// Polls `machine`'s status every `every` until `ok` holds (returns that status) or
+/// `within` has passed (panics naming `what`, the last status and the detector's log).
+#[allow(dead_code)]
+pub fn wait_status(
+    prefix: &str,
+    machine: &str,
+    det: &Proc,
+    what: &str,
+    (within, every): (Duration, Duration),
+    ok: &dyn Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let t0 = Instant::now();
+    loop {
+        let s = status_json(prefix, machine);
+        if ok(&s) {
+            return s;
+        }
+        assert!(t0.elapsed() < within, "{what}: {s}\n{}", det.log());
+        std::thread::sleep(every);
+    }
+}
+
 /// Starts gearwatch-bridge under `prefix`.
 #[allow(dead_code)]
 pub fn bridge(prefix: &str, args: &[&str]) -> Proc {
