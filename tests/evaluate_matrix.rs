@@ -232,4 +232,20 @@ fn a_single_condition_keeps_its_json_keys() {
     let r = k["depth_range_mm"].as_array().expect("depth_range_mm");
     assert_eq!(r.len(), 2);
     assert!(r[0].as_f64().unwrap() <= r[1].as_f64().unwrap(), "{r:?}");
+    // The healthy speed step (+20 %) and load step (+60 %) to points never learnt,
+    // judged with the predicted template there: judged again within 50 revolutions of
+    // each, without an alarm.
+    let steps = j["speed_load_change_judging_after_revolutions"]
+        .as_array()
+        .expect("speed_load_change_judging_after_revolutions");
+    eprintln!("steps judged again after {steps:?} revolutions");
+    assert_eq!(steps.len(), 2, "{j}");
+    for v in steps {
+        let revs = v.as_f64().unwrap_or(f64::INFINITY);
+        assert!(
+            revs <= 50.0,
+            "judged again {revs} revolutions after a step: {j}"
+        );
+    }
+    assert_eq!(j["speed_load_change_false_alarms"].as_u64(), Some(0), "{j}");
 }

@@ -316,7 +316,9 @@ impl Monitor {
         for (h, next) in &pending {
             self.process(h, *next, &mut out);
         }
-        self.emit_if_changed(&mut out);
+        // No state is emitted here beyond the judged revolutions': the frame held now
+        // may still be one off the point (the step's first frames, dropped), and a
+        // momentary OK before its resynchronisation would be a flap.
         self.deferred = out;
         true
     }

@@ -272,6 +272,11 @@ pub struct Summary {
     pub false_alarms: usize,
     pub false_alarms_before_onset: usize,
     pub speed_load_change_false_alarms: usize,
+    /// The cells' steps to points never learnt: how many, how many were judged again
+    /// within their run, and the largest number of revolutions that took.
+    pub speed_load_steps: usize,
+    pub speed_load_steps_judged: usize,
+    pub speed_load_judging_after_revolutions_max: Option<f64>,
     pub healthy_hours: f64,
     /// Over every cell and statistic: the Gumbel fits' largest predicted exceedances of
     /// the setpoint per year of continuous running, and the largest z they put the
@@ -485,6 +490,24 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
             .map(|e| e.false_alarms_in_cases_before_onset)
             .sum(),
         speed_load_change_false_alarms: evs.iter().map(|e| e.speed_load_change_false_alarms).sum(),
+        speed_load_steps: evs
+            .iter()
+            .map(|e| e.speed_load_change_judging_after_revolutions.len())
+            .sum(),
+        speed_load_steps_judged: evs
+            .iter()
+            .flat_map(|e| &e.speed_load_change_judging_after_revolutions)
+            .filter(|v| v.is_some())
+            .count(),
+        speed_load_judging_after_revolutions_max: evs
+            .iter()
+            .flat_map(|e| {
+                e.speed_load_change_judging_after_revolutions
+                    .iter()
+                    .flatten()
+            })
+            .copied()
+            .reduce(f64::max),
         healthy_hours: evs.iter().map(|e| e.healthy_hours).sum(),
         predicted_exceedances_per_year_max: largest(&tails, |t| t.predicted_exceedances_per_year),
         z_for_one_per_year_max: largest(&tails, |t| t.z_for_one_per_year),

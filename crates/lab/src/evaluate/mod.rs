@@ -15,7 +15,7 @@ pub use settings::Settings;
 
 use gearwatch_config::Config;
 use gearwatch_detect::offline::{self, Run};
-use gearwatch_detect::{EventKind, Method};
+use gearwatch_detect::{EventKind, Method, State};
 use gearwatch_model::rotor::SimError;
 use serde::Serialize;
 use std::time::Instant;
@@ -64,6 +64,12 @@ pub struct Evaluation {
     pub false_alarms_in_cases_before_onset: usize,
     pub speed_load_change_false_alarms: usize,
     pub speed_load_change_states: Vec<String>,
+    /// Per step (speed +20 %, then load +60 %), the driven revolutions from the step to
+    /// the first OK after it (None: not judged again within the run). The model judge
+    /// judges a point no baseline serves with the template predicted there, after a few
+    /// cycles' calibration (`detect::predicted`), as the daemon does; the model-free
+    /// judges relearn.
+    pub speed_load_change_judging_after_revolutions: Vec<Option<f64>>,
     pub cases: Vec<Case>,
     /// The healthy run's null tail per statistic (empty without healthy hours).
     pub healthy_tail: Vec<tail::TailFit>,
@@ -302,18 +308,21 @@ pub fn evaluate(
             t1.elapsed().as_secs_f64()
         ));
     }
-    // A healthy gear through a speed step and a load step: re-learning, no alarm.
+    // A healthy gear through a speed step and a load step to points never learnt:
+    // judged with the prediction there (the model judge) or relearnt, no alarm.
     let (speed, load) = (cfg.operating.speed_rpm, cfg.operating.load_torque_nm);
+    let steps = [
+        (lead + 20.0, speed * 1.2, load),
+        (lead + 80.0, speed * 1.2, load * 1.6),
+    ];
     let (sc, _) = offline::run(
         &setup,
         &Run {
             seconds: lead + 140.0,
             snr_db: snr,
             seed: s.seed + 2000,
-            changes: vec![
-                (lead + 20.0, speed * 1.2, load),
-                (lead + 80.0, speed * 1.2, load * 1.6),
-            ],
+            changes: steps.to_vec(),
+            unseen: offline::Unseen::Predict,
             ..Run::default()
         },
         baseline,
@@ -331,11 +340,30 @@ pub fn evaluate(
             )
         })
         .collect();
+    let fs = cfg.simulation.output_rate_hz;
+    let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
+    let judging_after: Vec<Option<f64>> = steps
+        .iter()
+        .map(|&(at, rpm, _)| {
+            sc.changes
+                .iter()
+                .filter(|c| c.event == EventKind::StateChange && c.state == State::Ok)
+                .map(|c| c.sample_index as f64 / fs)
+                // The step is seen two frames after it (`Monitor`'s off-point rule).
+                .find(|&t| t > at)
+                .map(|t| (t - at) * rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64)
+        })
+        .collect();
     log(format!(
-        "healthy speed step (+20 % at {:.0} s) and load step (+60 % at {:.0} s): {} false alarms; states {}",
+        "healthy speed step (+20 % at {:.0} s) and load step (+60 % at {:.0} s): {} false alarms; judging again after {} revolutions; states {}",
         lead + 20.0,
         lead + 80.0,
         sc.false_alarms,
+        judging_after
+            .iter()
+            .map(|v| v.map_or("-".into(), |v| format!("{v:.1}")))
+            .collect::<Vec<_>>()
+            .join(" and "),
         relearn.join(", ")
     ));
     let derived = (!healthy_tail.is_empty()).then(|| tail::derive(&healthy_tail, method.slow()));
@@ -360,6 +388,7 @@ pub fn evaluate(
         false_alarms_in_cases_before_onset: false_alarms,
         speed_load_change_false_alarms: sc.false_alarms,
         speed_load_change_states: relearn,
+        speed_load_change_judging_after_revolutions: judging_after,
         cases,
         healthy_tail,
         derived_setpoints: derived,
