@@ -192,8 +192,11 @@ fn two_hosts_in_one_fleet_view_with_alarms_loss_and_reconnection() {
     let check = SeqCheck::start(&eps);
     let (_follow, events) = follower(&eps);
 
+    // Listed, and polled (an entry can be listed before its bridge has polled it).
     let v = wait_fleet(&eps, Duration::from_secs(30), "both machines", |v| {
-        entry(v, "a1").is_some() && entry(v, "b1").is_some()
+        ["a1", "b1"]
+            .iter()
+            .all(|m| entry(v, m).is_some_and(|e| e["reachable"] == true))
     });
     for (m, host) in [("a1", "hostA"), ("b1", "hostB")] {
         let e = entry(&v, m).unwrap();

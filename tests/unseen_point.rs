@@ -82,6 +82,15 @@ fn run_step(to: (f64, f64), seconds: f64, onset_s: Option<f64>, unseen: Unseen) 
                 .is_some_and(|r| (r / to.0 - 1.0).abs() < 0.02)
         {
             judging_at = Some(t);
+            if let Some(r) = mon.rate_report() {
+                println!(
+                    "judging from {t:.2} s: implied false alarms per year {:.2} ({:.2e}-{:.1}), thresholds (nats) {:?}",
+                    r.implied_false_alarms_per_year.estimate,
+                    r.implied_false_alarms_per_year.low,
+                    r.implied_false_alarms_per_year.high,
+                    r.thresholds_nats
+                );
+            }
         }
         let p = mon.predicted();
         if p.is_some() {
@@ -240,12 +249,18 @@ fn steps_to_unseen_points_with_and_without_the_model() {
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
     use common::procs::{ctl, prefix, sim, wait_status};
-    use common::recorded::{alarm_lines, detector_with_fixture};
+    use common::recorded::{alarm_lines, detector_with_fixture_and};
     use std::time::{Duration, Instant};
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-unseen-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
-    let (det, log) = detector_with_fixture(&px, &dir);
+    // The default config with `judge_unseen_points` on.
+    let cfg = dir.join("gearbox.toml");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/gearbox.toml"))
+        .unwrap()
+        .replace("judge_unseen_points = false", "judge_unseen_points = true");
+    std::fs::write(&cfg, text).unwrap();
+    let (det, log) = detector_with_fixture_and(&px, &dir, &["--config", cfg.to_str().unwrap()]);
     let _sim = sim(
         &px,
         &[

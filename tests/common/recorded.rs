@@ -92,20 +92,29 @@ pub fn alert_delay(c: &[StateChange], onset_s: f64) -> f64 {
 /// copy in `dir`: the detector may save what it learns into its baseline file) and
 /// writes its alarm log into `dir`; the process and the log's path.
 pub fn detector_with_fixture(px: &str, dir: &Path) -> (super::procs::Proc, PathBuf) {
+    detector_with_fixture_and(px, dir, &[])
+}
+
+/// [`detector_with_fixture`] with more arguments (`--config FILE`, ...).
+#[allow(dead_code)]
+pub fn detector_with_fixture_and(
+    px: &str,
+    dir: &Path,
+    more: &[&str],
+) -> (super::procs::Proc, PathBuf) {
     let log = dir.join("alarms.jsonl");
     let stored = dir.join("baseline.json");
     std::fs::copy(FIXTURE, &stored).unwrap();
-    let det = super::procs::detector(
-        px,
-        &[
-            "--machine",
-            "m1",
-            "--alarm-log",
-            log.to_str().unwrap(),
-            "--baseline",
-            stored.to_str().unwrap(),
-        ],
-    );
+    let mut args = vec![
+        "--machine",
+        "m1",
+        "--alarm-log",
+        log.to_str().unwrap(),
+        "--baseline",
+        stored.to_str().unwrap(),
+    ];
+    args.extend_from_slice(more);
+    let det = super::procs::detector(px, &args);
     (det, log)
 }
 

@@ -315,6 +315,7 @@ impl Watch {
                 .map(|(b, _)| (b.speed_rpm, b.load_nm));
             let at = served.unwrap_or(point);
             let source = (served.is_none()
+                && self.cfg.detector.judge_unseen_points
                 && self.cfg.detector.method == gearwatch_detect::Method::Model)
                 .then(|| self.baselines.nearest(point.0, point.1).cloned())
                 .flatten();

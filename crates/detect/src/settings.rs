@@ -35,6 +35,12 @@ pub struct DetectorConfig {
     /// they imply, follow from it and the baseline's null model.
     #[serde(default = "one_per_year")]
     pub false_alarms_per_year: f64,
+    /// At an operating point no stored baseline serves, the model judge judges after a
+    /// few cycles with the template predicted there (`crate::predicted`) instead of
+    /// learning first. Off by default: on the 19/48 rig its healthy speed and load steps
+    /// raised 2 false alarms (docs/detector.md, "An operating point never learnt").
+    #[serde(default)]
+    pub judge_unseen_points: bool,
     /// ALERT setpoint of the fast average's statistics: baseline mean + this many
     /// baseline σ (the classic judge, and model baselines saved without a null model).
     pub alert_sigma: f64,

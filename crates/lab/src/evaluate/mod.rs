@@ -309,7 +309,7 @@ pub fn evaluate(
         ));
     }
     // A healthy gear through a speed step and a load step to points never learnt:
-    // judged with the prediction there (the model judge) or relearnt, no alarm.
+    // judged with the prediction there (`judge_unseen_points`) or relearnt, no alarm.
     let (speed, load) = (cfg.operating.speed_rpm, cfg.operating.load_torque_nm);
     let steps = [
         (lead + 20.0, speed * 1.2, load),
@@ -322,7 +322,11 @@ pub fn evaluate(
             snr_db: snr,
             seed: s.seed + 2000,
             changes: steps.to_vec(),
-            unseen: offline::Unseen::Predict,
+            unseen: if cfg.detector.judge_unseen_points {
+                offline::Unseen::Predict
+            } else {
+                offline::Unseen::Learn
+            },
             ..Run::default()
         },
         baseline,
