@@ -248,11 +248,7 @@ fn a_single_condition_keeps_its_json_keys() {
 fn steps_to_points_never_learnt_are_judged_with_the_prediction() {
     let dir = std::env::temp_dir().join(format!("gearwatch-unseen-eval-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("gearbox.toml");
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/gearbox.toml"))
-        .unwrap()
-        .replace("judge_unseen_points = false", "judge_unseen_points = true");
-    std::fs::write(&cfg, text).unwrap();
+    let cfg = common::config_judging_unseen_points(&dir);
     let j = json(&[
         "evaluate",
         "--config",

@@ -254,12 +254,7 @@ fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-unseen-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
-    // The default config with `judge_unseen_points` on.
-    let cfg = dir.join("gearbox.toml");
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/gearbox.toml"))
-        .unwrap()
-        .replace("judge_unseen_points = false", "judge_unseen_points = true");
-    std::fs::write(&cfg, text).unwrap();
+    let cfg = common::config_judging_unseen_points(&dir);
     let (det, log) = detector_with_fixture_and(&px, &dir, &["--config", cfg.to_str().unwrap()]);
     let _sim = sim(
         &px,

@@ -159,6 +159,26 @@ fn store(l: &mut Learner, slot: usize, delta: f64, r: &[f64], ind: &Indicators, 
     l.classic_var.push(classic_var);
 }
 
+/// The baseline `l` has learnt at `r`'s operating point with `c`'s averages.
+fn finish_at(
+    l: &Learner,
+    r: &Reference,
+    c: &DetectorConfig,
+    window: usize,
+    filter: &mut OrderFilter,
+    matched: &mut MatchedFilter,
+    use_template: bool,
+) -> Baseline {
+    l.finish(
+        (r.speed_rpm, r.load_nm),
+        [c.fast_average_revolutions, c.slow_average_revolutions],
+        window,
+        filter,
+        matched,
+        use_template,
+    )
+}
+
 /// The generic shape of the `model-generic-shape` ablation: a unit impulse, so that the
 /// whitened matched filter becomes the whitened residual itself (no knowledge of what a
 /// crack looks like beyond "something local").
@@ -287,12 +307,28 @@ impl ModelJudge {
         self
     }
 
+    /// Judges with `b` from now on (its whitened filter and sequential decision);
+    /// `restart`: the averages start afresh (they were of another template). (Inside
+    /// `revolution_body` the same three assignments are written out: its work buffers
+    /// hold a borrow of the judge.)
+    fn adopt(&mut self, b: Baseline, c: &DetectorConfig, restart: bool) {
+        self.whitened = whitened_for(&self.matched, &b);
+        self.decision = decision_for(&b, &self.reference, c, &self.probe_arls);
+        self.baseline = Some(b);
+        if restart {
+            self.fast.clear();
+            self.slow.clear();
+            self.raw.clear();
+        }
+    }
+
     /// The background learning's baseline is complete: takes it over if it agrees with
     /// the prediction, else keeps the prediction and says why.
     fn take_over_or_refuse(&mut self, c: &DetectorConfig, machine: &str) {
-        let b = self.learner.finish(
-            (self.reference.speed_rpm, self.reference.load_nm),
-            [c.fast_average_revolutions, c.slow_average_revolutions],
+        let b = finish_at(
+            &self.learner,
+            &self.reference,
+            c,
             self.window,
             &mut self.filter,
             &mut self.matched,
@@ -311,13 +347,8 @@ impl ModelJudge {
         match verdict {
             Ok(()) => {
                 tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "baseline learnt at the predicted point agrees with the prediction: judging with it");
-                self.whitened = whitened_for(&self.matched, &b);
-                self.decision = decision_for(&b, &self.reference, c, &self.probe_arls);
-                self.baseline = Some(b);
                 self.background = None;
-                self.fast.clear();
-                self.slow.clear();
-                self.raw.clear();
+                self.adopt(b, c, true);
             }
             Err(why) => {
                 tracing::warn!(machine = %machine, "{why}; judging on with the predicted template");
@@ -587,27 +618,29 @@ impl ModelJudge {
         if let Some(cal) = p.calibration.as_mut() {
             store(cal, slot, delta, r, &ind, classic_var);
             if cal.stats_done() {
-                let b = cal.finish(
-                    (p.reference.speed_rpm, p.reference.load_nm),
-                    [c.fast_average_revolutions, c.slow_average_revolutions],
+                let b = finish_at(
+                    cal,
+                    &p.reference,
+                    c,
                     p.window,
                     &mut p.filter,
                     &mut p.matched,
                     true,
                 );
                 tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, revolutions = cal.stored.len(), "predicted template calibrated: judging with it while learning this point's baseline");
-                p.whitened = whitened_for(&p.matched, &b);
-                p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
-                p.baseline = Some(b);
-                if first && let Some(bg) = p.background.as_mut() {
-                    bg.early = Some(Early::new(cal.stored.clone()));
-                }
-                // The averages go on: they were of the same (predicted) template.
+                let early = first.then(|| Early::new(cal.stored.clone()));
                 let first_target = predicted::calibration_revolutions(cal.hunting);
                 if cal.stats_target < REFINE * first_target {
                     cal.stats_target *= 2;
                 } else {
                     p.calibration = None;
+                }
+                // The averages go on: they were of the same (predicted) template.
+                p.whitened = whitened_for(&p.matched, &b);
+                p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
+                p.baseline = Some(b);
+                if let (Some(e), Some(bg)) = (early, p.background.as_mut()) {
+                    bg.early = Some(e);
                 }
             }
             if first {
@@ -617,19 +650,21 @@ impl ModelJudge {
         if p.baseline.is_none() {
             store(&mut p.learner, slot, delta, r, &ind, classic_var);
             if p.learner.stats_done() {
-                let b = p.learner.finish(
-                    (p.reference.speed_rpm, p.reference.load_nm),
-                    [c.fast_average_revolutions, c.slow_average_revolutions],
+                let use_template = !p.no_template;
+                let b = finish_at(
+                    &p.learner,
+                    &p.reference,
+                    c,
                     p.window,
                     &mut p.filter,
                     &mut p.matched,
-                    !p.no_template,
+                    use_template,
                 );
                 tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, "baseline learnt");
+                // The averages restart on the final template.
                 p.whitened = whitened_for(&p.matched, &b);
                 p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
                 p.baseline = Some(b);
-                // The averages restart on the final template.
                 p.fast.clear();
                 p.slow.clear();
                 p.raw.clear();
