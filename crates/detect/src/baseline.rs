@@ -155,6 +155,17 @@ impl Learner {
         l
     }
 
+    /// Keeps the per-lag σ raises of calibration `b` as the limit of this learner's
+    /// later ones (`calibration::Hint::keep_raised`); nothing for a learner that is not
+    /// [`Learner::predicted`] or has kept them already.
+    pub fn keep_raised(&mut self, b: &Baseline) {
+        if let Some(h) = self.fixed.as_mut()
+            && h.raised.is_empty()
+        {
+            h.keep_raised(b);
+        }
+    }
+
     /// True for a learner of [`Learner::predicted`].
     pub fn is_predicted(&self) -> bool {
         self.fixed.is_some()
@@ -296,13 +307,14 @@ impl Learner {
                 .collect(),
         };
         let mut whitened = matched.whitened(&weights);
-        let (null, null_lag_sigma) = match estimate_null(white, filter, &mut whitened, n_total, h) {
-            Some((n, l)) => (Some(n), l),
-            None => (None, Vec::new()),
-        };
+        let (null, null_lag_sigma, lag_var) =
+            match estimate_null(white, filter, &mut whitened, n_total, h) {
+                Some((n, l, v)) => (Some(n), l, v),
+                None => (None, Vec::new(), Vec::new()),
+            };
         let (null, null_lag_sigma) = match (&self.fixed, null, noise_only) {
             (Some(hint), Some(n), Some((_, means))) => {
-                super::calibration::calibrate(n, hint, null_lag_sigma, &means)
+                super::calibration::calibrate(n, hint, null_lag_sigma, &lag_var, &means)
             }
             (_, n, _) => (n, null_lag_sigma),
         };
@@ -356,14 +368,15 @@ impl Learner {
 /// 16 revolutions, at least 1), the effective number of independent lags (from the mean of the
 /// per-revolution maxima over lags), and the template error's variance at one lag, per
 /// slot 3H/N of the per-revolution variance for a quadratic fitted per slot of H from N
-/// revolutions in all, and averaged over the hunting cycle 3/N. None with fewer than 32 revolutions.
+/// revolutions in all, and averaged over the hunting cycle 3/N; and each lag's variance
+/// as measured (unshrunk). None with fewer than 32 revolutions.
 fn estimate_null(
     centred: &[Vec<f64>],
     filter: &mut OrderFilter,
     whitened: &mut MatchedFilter,
     n_total: f64,
     hunting: usize,
-) -> Option<(NullModel, Vec<f64>)> {
+) -> Option<(NullModel, Vec<f64>, Vec<f64>)> {
     const MAX_LAG: usize = 16;
     if centred.len() < 2 * MAX_LAG {
         return None;
@@ -438,7 +451,7 @@ fn estimate_null(
         revolutions: t,
         scale_sd: w * (long_run / (2.0 * t as f64)).sqrt(),
     };
-    Some((null, lag_sigma))
+    Some((null, lag_sigma, per))
 }
 
 /// Mean of `k` revolutions drawn from `centred` in contiguous blocks of `block` (the

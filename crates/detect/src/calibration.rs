@@ -16,6 +16,46 @@ pub struct Hint {
     pub null: NullModel,
     pub weights: Vec<f64>,
     pub lag_sigma: Vec<f64>,
+    /// The factors the first calibration raised each lag's σ by ([`raise`]); empty
+    /// until it is done. A refinement raises no lag further: its longer run may hold a
+    /// crack that started after the first cycles, which would raise the σ at the
+    /// crack's own lags and hide it (at 1250 rpm a 1.28 mm crack from revolution 60
+    /// then went unseen).
+    pub raised: Vec<f64>,
+}
+
+impl Hint {
+    /// The source baseline's null, whitening and per-lag σ, nothing raised yet.
+    pub fn new(null: NullModel, weights: Vec<f64>, lag_sigma: Vec<f64>) -> Self {
+        Self {
+            null,
+            weights,
+            lag_sigma,
+            raised: Vec::new(),
+        }
+    }
+
+    /// The factors a calibrated baseline `b` raised its lags' σ by over this hint's
+    /// shape (scaled to `b`'s pooled σ), kept as the limit of later calibrations.
+    pub fn keep_raised(&mut self, b: &super::baseline::Baseline) {
+        let Some(null) = b.null else { return };
+        if self.null.sigma <= 0.0 || b.null_lag_sigma.len() != self.lag_sigma.len() {
+            return;
+        }
+        let k = null.sigma / self.null.sigma;
+        self.raised = b
+            .null_lag_sigma
+            .iter()
+            .zip(&self.lag_sigma)
+            .map(|(l, s)| {
+                if *s > 0.0 {
+                    (l / (s * k)).max(1.0)
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+    }
 }
 
 /// A slot's count of revolutions and their mean.
@@ -64,11 +104,20 @@ pub(super) fn noise_only(
 /// fluctuation they are a small part); and from the source baseline (`hint`) the
 /// revolution-to-revolution correlation, the effective number of lags and the per-lag
 /// σ's shape and relative error, which a few cycles whose slot means were removed
-/// cannot measure (`lag_sigma`, estimated here, is kept only without the source's).
+/// cannot measure well. Each lag's σ is the source's shape scaled to the σ measured
+/// here, raised where this point's own variance at that lag (`lag_var`, unshrunk)
+/// exceeds it by more than the noise of a few cycles' estimate explains ([`raise`]):
+/// where the prediction's speed terms are wrong at this point, the residual moves with
+/// the speed fluctuation at a few lags the source's shape knows nothing of (the 19/48
+/// rig at +20 % speed: lags 834-869 at 3× the median variance, correlated with the
+/// speed deviation at ±0.75), and the source's shape alone set those lags' σ too low,
+/// a false ALERT 3.4 s after judging began. (`lag_sigma`, estimated here and shrunk
+/// towards the pooled σ, is kept only without the source's shape.)
 pub(super) fn calibrate(
     noise: NullModel,
     hint: &Hint,
     lag_sigma: Vec<f64>,
+    lag_var: &[f64],
     means: &[(usize, Vec<f64>)],
 ) -> (Option<NullModel>, Vec<f64>) {
     let seen: Vec<f64> = means
@@ -79,9 +128,26 @@ pub(super) fn calibrate(
     let slots = seen.len().max(1) as f64;
     let slot_var = seen.iter().map(|n| 1.0 / n).sum::<f64>() / slots;
     let src = &hint.null;
-    let (lag_sigma, scale_sd) = if hint.lag_sigma.len() == lag_sigma.len() && src.sigma > 0.0 {
+    let n = hint.lag_sigma.len();
+    let (lag_sigma, scale_sd) = if n == lag_var.len() && n > 0 && src.sigma > 0.0 {
+        // Degrees of freedom of each lag's variance: the revolutions less one per slot
+        // mean removed.
+        let dof = means
+            .iter()
+            .filter(|(c, _)| *c >= 2)
+            .map(|(c, _)| *c as f64 - 1.0)
+            .sum::<f64>();
         let k = noise.sigma / src.sigma;
-        (hint.lag_sigma.iter().map(|s| s * k).collect(), src.scale_sd)
+        let shape: Vec<f64> = hint.lag_sigma.iter().map(|s| s * k).collect();
+        let mut factors = raise(&shape, lag_var, dof, src.lags);
+        if hint.raised.len() == n {
+            factors
+                .iter_mut()
+                .zip(&hint.raised)
+                .for_each(|(f, first)| *f = f.min(*first));
+        }
+        let lag_sigma = shape.iter().zip(&factors).map(|(s, f)| s * f).collect();
+        (lag_sigma, src.scale_sd)
     } else {
         (lag_sigma, noise.scale_sd)
     };
@@ -95,6 +161,51 @@ pub(super) fn calibrate(
     };
     (Some(null), lag_sigma)
 }
+
+/// Each lag's σ of `shape`, raised where the measured variance `var` (`dof` degrees of
+/// freedom per lag) exceeds its square: the ratio of the two per lag, shrunk towards 1
+/// by how much more the ratios spread than estimation noise alone (variance 2/dof)
+/// makes them (empirical Bayes, as `estimate_null` shrinks a learnt baseline's lags
+/// towards their pooled σ), and never below 1: a lag the source knows to be noisy
+/// stays so, and a few cycles' chance low estimate does not make a lag more sensitive.
+pub(super) fn raise(shape: &[f64], var: &[f64], dof: f64, independent: f64) -> Vec<f64> {
+    let n = shape.len();
+    let ratio: Vec<f64> = shape
+        .iter()
+        .zip(var)
+        .map(|(s, v)| if *s > 0.0 { v / (s * s) } else { 1.0 })
+        .collect();
+    let mean = ratio.iter().sum::<f64>() / n.max(1) as f64;
+    if n == 0 || mean.is_nan() || mean <= 0.0 || dof <= 0.0 {
+        return vec![1.0; n];
+    }
+    // Averaged over neighbouring lags (circularly): a prediction's error spans a
+    // tooth's response, tens of lags, where one lag's estimate is noise.
+    let half = SMOOTH_LAGS.min(n / 2);
+    let width = 2 * half + 1;
+    let mut smooth = vec![0.0; n];
+    let mut acc: f64 = (0..width).map(|i| ratio[(i + n - half) % n]).sum();
+    for (j, v) in smooth.iter_mut().enumerate() {
+        *v = acc / width as f64;
+        acc += ratio[(j + half + 1) % n] - ratio[(j + n - half) % n];
+    }
+    // The neighbours are correlated: `independent` of the lags are.
+    let per = (width as f64 * (independent / n as f64).clamp(0.0, 1.0)).max(1.0);
+    let noise = 2.0 / (dof * per);
+    let spread = smooth.iter().map(|r| (r / mean - 1.0).powi(2)).sum::<f64>() / n as f64;
+    let w = if spread > noise {
+        1.0 - noise / spread
+    } else {
+        0.0
+    };
+    smooth
+        .iter()
+        .map(|r| (1.0 + w * (r - 1.0)).max(1.0).sqrt())
+        .collect()
+}
+
+/// Half-width (lags) of the average [`raise`] takes the per-lag variance ratios over.
+const SMOOTH_LAGS: usize = 8;
 
 /// The calibration's revolutions (slot, speed deviation, model residual), kept for the
 /// check of the baseline learnt later ([`check_learnt`]).
@@ -191,6 +302,38 @@ impl Early {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A source shape of unit σ everywhere, measured variances of pure estimation noise
+    /// (χ² with 22 degrees of freedom) except a band of 40 lags at 3×: the band is
+    /// raised to close to √3 and the noise alone raises almost nothing.
+    #[test]
+    fn raise_lifts_a_band_of_excess_variance_and_not_the_noise() {
+        use rand::SeedableRng;
+        use rand_distr::{ChiSquared, Distribution};
+        let (n, dof) = (2048, 22.0);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let chi = ChiSquared::new(dof).unwrap();
+        let var: Vec<f64> = (0..n)
+            .map(|j| {
+                let v = chi.sample(&mut rng) / dof;
+                if (830..870).contains(&j) { 3.0 * v } else { v }
+            })
+            .collect();
+        // Independent lags: about half of them, as the whitened matched output has.
+        let f = raise(&vec![1.0; n], &var, dof, 1000.0);
+        let band = f[840..860].iter().sum::<f64>() / 20.0;
+        assert!(band > 1.5 && band < 1.8, "band {band}");
+        let elsewhere: Vec<f64> = f[..800].iter().chain(&f[900..]).copied().collect();
+        let mean = elsewhere.iter().sum::<f64>() / elsewhere.len() as f64;
+        let top = elsewhere.iter().copied().fold(0.0, f64::max);
+        assert!(mean < 1.03, "mean factor off the band {mean}");
+        assert!(top < 1.2, "largest factor off the band {top}");
+        // Pure noise everywhere: nothing to raise beyond the noise's own shrunk share.
+        let flat: Vec<f64> = (0..n).map(|_| chi.sample(&mut rng) / dof).collect();
+        let g = raise(&vec![1.0; n], &flat, dof, 1000.0);
+        let top = g.iter().copied().fold(0.0, f64::max);
+        assert!(top < 1.1, "largest factor on pure noise {top}");
+    }
 
     /// Three revolutions per slot of a known error plus unit noise: the noise-only
     /// revolutions keep the noise's variance, and each slot's mean is its error.

@@ -629,6 +629,7 @@ impl ModelJudge {
                 );
                 tracing::info!(machine = %machine, speed_rpm = b.speed_rpm, revolutions = cal.stored.len(), "predicted template calibrated: judging with it while learning this point's baseline");
                 let early = first.then(|| Early::new(cal.stored.clone()));
+                cal.keep_raised(&b);
                 let first_target = predicted::calibration_revolutions(cal.hunting);
                 if cal.stats_target < REFINE * first_target {
                     cal.stats_target *= 2;

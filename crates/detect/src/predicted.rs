@@ -65,21 +65,26 @@ pub fn prediction_for(
     };
     Ok(Some(Prediction {
         template: predict_template(gb, from, point, channel, bins)?,
-        hint: Hint {
+        hint: Hint::new(
             null,
-            weights: from.matched_weights.clone(),
-            lag_sigma: from.null_lag_sigma.clone(),
-        },
+            from.matched_weights.clone(),
+            from.null_lag_sigma.clone(),
+        ),
         from: (from.speed_rpm, from.load_nm),
     }))
 }
 
 /// Revolutions the null is calibrated on at a predicted point: whole hunting cycles, at
-/// least two per slot (a slot's mean needs a second revolution to tell noise from the
-/// prediction's error) and at least 32 in all (the null's estimate needs them).
+/// least three per slot and at least 32 in all (the null's estimate needs them). A
+/// slot's mean needs a second revolution to tell noise from the prediction's error;
+/// with two, on the 19/48 rig (38 revolutions), the per-lag variances measured from
+/// the pairs were too low where the prediction errs with the speed fluctuation (both
+/// revolutions of a slot at nearly the same speed), and its +20 % speed and +60 % load
+/// steps raised false alarms in 5 of 12 runs even with [`crate::calibration`]'s
+/// raised lags; with three (57) in none of 12.
 pub fn calibration_revolutions(hunting: usize) -> usize {
     let h = hunting.max(1);
-    h * 2usize.max(32usize.div_ceil(h))
+    h * 3usize.max(32usize.div_ceil(h))
 }
 
 /// Relative speed step of the side kernels the predicted speed terms come from
@@ -257,9 +262,9 @@ mod tests {
     #[test]
     fn calibration_takes_whole_cycles_of_at_least_32_revolutions() {
         assert_eq!(calibration_revolutions(11), 33);
-        assert_eq!(calibration_revolutions(19), 38);
+        assert_eq!(calibration_revolutions(19), 57);
         assert_eq!(calibration_revolutions(1), 32);
-        assert_eq!(calibration_revolutions(40), 80);
+        assert_eq!(calibration_revolutions(40), 120);
     }
 
     #[test]
