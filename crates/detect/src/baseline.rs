@@ -162,7 +162,7 @@ impl Learner {
         if let Some(h) = self.fixed.as_mut()
             && h.raised.is_empty()
         {
-            h.keep_raised(b);
+            h.keep_raised(b.null, &b.null_lag_sigma);
         }
     }
 

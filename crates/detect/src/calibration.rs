@@ -35,16 +35,16 @@ impl Hint {
         }
     }
 
-    /// The factors a calibrated baseline `b` raised its lags' σ by over this hint's
-    /// shape (scaled to `b`'s pooled σ), kept as the limit of later calibrations.
-    pub fn keep_raised(&mut self, b: &super::baseline::Baseline) {
-        let Some(null) = b.null else { return };
-        if self.null.sigma <= 0.0 || b.null_lag_sigma.len() != self.lag_sigma.len() {
+    /// The factors a calibrated baseline (its null model and per-lag σ) raised its
+    /// lags' σ by over this hint's shape (scaled to its pooled σ), kept as the limit of
+    /// later calibrations.
+    pub fn keep_raised(&mut self, null: Option<NullModel>, lag_sigma: &[f64]) {
+        let Some(null) = null else { return };
+        if self.null.sigma <= 0.0 || lag_sigma.len() != self.lag_sigma.len() {
             return;
         }
         let k = null.sigma / self.null.sigma;
-        self.raised = b
-            .null_lag_sigma
+        self.raised = lag_sigma
             .iter()
             .zip(&self.lag_sigma)
             .map(|(l, s)| {
