@@ -232,8 +232,8 @@ fn a_single_condition_keeps_its_json_keys() {
     let r = k["depth_range_mm"].as_array().expect("depth_range_mm");
     assert_eq!(r.len(), 2);
     assert!(r[0].as_f64().unwrap() <= r[1].as_f64().unwrap(), "{r:?}");
-    // The healthy speed step (+20 %) and load step (+60 %) to points never learnt: at
-    // the defaults relearnt, without an alarm.
+    // The healthy speed step (+20 %) and load step (+60 %) to points never learnt:
+    // judged with the prediction (on by default), without an alarm.
     let steps = j["speed_load_change_judging_after_revolutions"]
         .as_array()
         .expect("speed_load_change_judging_after_revolutions");

@@ -99,6 +99,7 @@ pub fn config_judging_unseen_points(dir: &std::path::Path) -> std::path::PathBuf
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/gearbox.toml"))
         .unwrap()
         .replace("judge_unseen_points = false", "judge_unseen_points = true");
+    // On by default; the tests that depend on it say so by using this.
     assert!(text.contains("judge_unseen_points = true"));
     std::fs::write(&cfg, text).unwrap();
     cfg

@@ -37,9 +37,11 @@ pub struct DetectorConfig {
     pub false_alarms_per_year: f64,
     /// At an operating point no stored baseline serves, the model judge judges after a
     /// few cycles with the template predicted there (`crate::predicted`) instead of
-    /// learning first. Off by default: on the 19/48 rig its healthy speed and load steps
-    /// raised 2 false alarms (docs/detector.md, "An operating point never learnt").
-    #[serde(default)]
+    /// learning first. On by default (a configuration without the key judges too):
+    /// no false alarm at the healthy steps of the evaluation's plants, operating points
+    /// and noise, nor of the 19/48 rig (docs/detector.md, "An operating point never
+    /// learnt").
+    #[serde(default = "yes")]
     pub judge_unseen_points: bool,
     /// ALERT setpoint of the fast average's statistics: baseline mean + this many
     /// baseline σ (the classic judge, and model baselines saved without a null model).
@@ -67,6 +69,10 @@ pub struct DetectorConfig {
 
 fn one_per_year() -> f64 {
     1.0
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl DetectorConfig {
