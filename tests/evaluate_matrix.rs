@@ -233,34 +233,8 @@ fn a_single_condition_keeps_its_json_keys() {
     assert_eq!(r.len(), 2);
     assert!(r[0].as_f64().unwrap() <= r[1].as_f64().unwrap(), "{r:?}");
     // The healthy speed step (+20 %) and load step (+60 %) to points never learnt:
-    // judged with the prediction (on by default), without an alarm.
-    let steps = j["speed_load_change_judging_after_revolutions"]
-        .as_array()
-        .expect("speed_load_change_judging_after_revolutions");
-    assert_eq!(steps.len(), 2, "{j}");
-    assert_eq!(j["speed_load_change_false_alarms"].as_u64(), Some(0), "{j}");
-}
-
-/// With `[detector] judge_unseen_points` the same steps are judged with the template
-/// predicted there: judged again within 50 revolutions of each, without an alarm.
-#[test]
-#[ignore = "slow tier: cargo test --release -- --ignored"]
-fn steps_to_points_never_learnt_are_judged_with_the_prediction() {
-    let dir = std::env::temp_dir().join(format!("gearwatch-unseen-eval-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = common::config_judging_unseen_points(&dir);
-    let j = json(&[
-        "evaluate",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--hours",
-        "0.01",
-        "--depth-mm",
-        "3.85",
-        "--revolutions",
-        "12",
-        "--json",
-    ]);
+    // judged with the template predicted there (`judge_unseen_points`, on by default),
+    // judged again within 50 revolutions of each, without an alarm.
     let steps = j["speed_load_change_judging_after_revolutions"]
         .as_array()
         .expect("speed_load_change_judging_after_revolutions");
@@ -274,5 +248,4 @@ fn steps_to_points_never_learnt_are_judged_with_the_prediction() {
         );
     }
     assert_eq!(j["speed_load_change_false_alarms"].as_u64(), Some(0), "{j}");
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -267,8 +267,8 @@ fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
     let px = prefix();
     let dir = std::env::temp_dir().join(format!("gearwatch-unseen-{px}"));
     std::fs::create_dir_all(&dir).unwrap();
-    let cfg = common::config_judging_unseen_points(&dir);
-    let (det, log) = detector_with_fixture_and(&px, &dir, &["--config", cfg.to_str().unwrap()]);
+    // `judge_unseen_points` is on in the default configuration.
+    let (det, log) = detector_with_fixture_and(&px, &dir, &[]);
     let _sim = sim(
         &px,
         &[

@@ -90,17 +90,3 @@ pub fn json(args: &[&str]) -> serde_json::Value {
     );
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
-
-/// The default config with `[detector] judge_unseen_points` on, written into `dir`; its
-/// path.
-#[allow(dead_code)]
-pub fn config_judging_unseen_points(dir: &std::path::Path) -> std::path::PathBuf {
-    let cfg = dir.join("gearbox.toml");
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/gearbox.toml"))
-        .unwrap()
-        .replace("judge_unseen_points = false", "judge_unseen_points = true");
-    // On by default; the tests that depend on it say so by using this.
-    assert!(text.contains("judge_unseen_points = true"));
-    std::fs::write(&cfg, text).unwrap();
-    cfg
-}

@@ -162,10 +162,12 @@ pub(super) fn calibrate(
     (Some(null), lag_sigma)
 }
 
-/// Each lag's σ of `shape`, raised where the measured variance `var` (`dof` degrees of
-/// freedom per lag) exceeds its square: the ratio of the two per lag, shrunk towards 1
-/// by how much more the ratios spread than estimation noise alone (variance 2/dof)
-/// makes them (empirical Bayes, as `estimate_null` shrinks a learnt baseline's lags
+/// The factor (≥ 1) each lag's σ of `shape` is raised by where the measured variance
+/// `var` (`dof` degrees of freedom per lag) exceeds its square: the ratio of the two
+/// per lag, averaged over ±[`SMOOTH_LAGS`] neighbours, shrunk towards 1 by how much
+/// more those averages spread than estimation noise alone makes them (variance 2/dof
+/// over the independent lags among the neighbours, `independent` of all the lags
+/// being so; empirical Bayes, as `estimate_null` shrinks a learnt baseline's lags
 /// towards their pooled σ), and never below 1: a lag the source knows to be noisy
 /// stays so, and a few cycles' chance low estimate does not make a lag more sensitive.
 pub(super) fn raise(shape: &[f64], var: &[f64], dof: f64, independent: f64) -> Vec<f64> {
