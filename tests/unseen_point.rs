@@ -22,6 +22,8 @@ use gearwatch::detect::{State, StateChange};
 use gearwatch::gear::CrackSpec;
 
 const STEP_S: f64 = 2.0;
+/// Samples per frame of the live test's simulator.
+const FRAME_SAMPLES: u64 = 1024;
 
 fn baseline() -> Baseline {
     serde_json::from_str(&std::fs::read_to_string(FIXTURE).unwrap()).unwrap()
@@ -257,7 +259,8 @@ fn steps_to_unseen_points_with_and_without_the_model() {
 /// at pace 1 (real time: the reference and the prediction are built while the frames
 /// keep coming), a step to 1250 rpm, then a 1.28 mm crack. The status reads
 /// `predicted` while the prediction judges; the step is judged (OK) within 50
-/// revolutions of the time the step was asked for, counted from the wall clock.
+/// revolutions of the stream after it, counted in the frames' samples (the wall
+/// clock's figure, printed beside, holds the machine's momentary speed too).
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
@@ -280,6 +283,8 @@ fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
             "26",
             "--seed",
             "11",
+            "--frame-samples",
+            &FRAME_SAMPLES.to_string(),
         ],
     );
     let wait_for = |what: &str, within: Duration, ok: &dyn Fn(&serde_json::Value) -> bool| {
@@ -310,9 +315,24 @@ fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
     let s = wait_for("judged at 1250 rpm", Duration::from_secs(60), &|s| {
         state(s) == "OK" && origin(s) == "predicted"
     });
-    let revs = t0.elapsed().as_secs_f64() * revs_per_s(1250.0);
+    let wall = t0.elapsed().as_secs_f64() * revs_per_s(1250.0);
+    // Counted in the stream's own samples, not the wall clock (which also holds the
+    // machine's momentary speed): from the step's first frame (the monitor calls a
+    // change sustained on its second off-point frame, the NOT_OK's) to the OK.
+    let changes = alarm_lines(&log);
+    let off = changes
+        .iter()
+        .rposition(|c| c.state == State::NotOk)
+        .expect("the step's NOT_OK in the alarm log");
+    let ok = changes[off..]
+        .iter()
+        .find(|c| c.state == State::Ok)
+        .expect("the OK after the step in the alarm log");
+    let fs = Config::embedded().simulation.output_rate_hz;
+    let step_at = changes[off].sample_index.saturating_sub(2 * FRAME_SAMPLES);
+    let revs = (ok.sample_index - step_at) as f64 / fs * revs_per_s(1250.0);
     println!(
-        "live: judging {revs:.1} revolutions after the step was asked for; origin {}",
+        "live: judging {revs:.1} revolutions of the stream after the step ({wall:.1} by the wall clock after it was asked for); origin {}",
         s["detector"]["baseline_origin"]
     );
     assert!(revs <= 50.0, "judging {revs:.1} revolutions after the step");
