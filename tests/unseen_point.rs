@@ -319,15 +319,22 @@ fn the_live_detector_judges_a_step_to_a_point_never_learnt() {
     // Counted in the stream's own samples, not the wall clock (which also holds the
     // machine's momentary speed): from the step's first frame (the monitor calls a
     // change sustained on its second off-point frame, the NOT_OK's) to the OK.
-    let changes = alarm_lines(&log);
-    let off = changes
-        .iter()
-        .rposition(|c| c.state == State::NotOk)
-        .expect("the step's NOT_OK in the alarm log");
-    let ok = changes[off..]
-        .iter()
-        .find(|c| c.state == State::Ok)
-        .expect("the OK after the step in the alarm log");
+    // The status can be ahead of the alarm log's writer: its lines are waited for.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let (changes, off, ok) = loop {
+        let changes = alarm_lines(&log);
+        let off = changes.iter().rposition(|c| c.state == State::NotOk);
+        let ok = off.and_then(|o| changes[o..].iter().position(|c| c.state == State::Ok));
+        if let (Some(o), Some(k)) = (off, ok) {
+            break (changes, o, o + k);
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no NOT_OK then OK in the alarm log: {changes:?}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let ok = &changes[ok];
     let fs = Config::embedded().simulation.output_rate_hz;
     let step_at = changes[off].sample_index.saturating_sub(2 * FRAME_SAMPLES);
     let revs = (ok.sample_index - step_at) as f64 / fs * revs_per_s(1250.0);
