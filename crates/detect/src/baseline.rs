@@ -450,6 +450,7 @@ fn estimate_null(
         lags: effective_count(mean_max).min(lags as f64),
         revolutions: t,
         scale_sd: w * (long_run / (2.0 * t as f64)).sqrt(),
+        lag_count: lags as f64,
     };
     Some((null, lag_sigma, per))
 }

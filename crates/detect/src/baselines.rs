@@ -92,7 +92,19 @@ impl Baselines {
             },
         };
         Ok(Self {
-            list: list.into_iter().map(|b| (b, Origin::File)).collect(),
+            list: list
+                .into_iter()
+                .map(|mut b| {
+                    // Files from before the null model knew its lag count: one lag per
+                    // bin, as `estimate_null` counts them.
+                    if let Some(n) = b.null.as_mut()
+                        && n.lag_count < 1.0
+                    {
+                        n.lag_count = b.bins as f64;
+                    }
+                    (b, Origin::File)
+                })
+                .collect(),
         })
     }
 

@@ -42,6 +42,7 @@
 //! Nothing here reads a file or the clock: time stamps of the records come from the
 //! caller's frames and [`Monitor`]'s clock argument where it takes one.
 
+pub mod arl;
 pub mod baseline;
 pub mod baselines;
 pub mod calibration;

@@ -18,11 +18,15 @@
 //!   estimation error from finitely many learning revolutions (per slot of the hunting
 //!   cycle an added variance; averaged over the cycle a bias common to every revolution
 //!   of a baseline at each lag), and an effective number of independent lags.
-//!   Siegmund's corrected-diffusion approximation gives each lag's run length to a false
-//!   alarm; the union over lags and shifts gives the rate ([`implied_rate`]).
+//!   Each lag's run length to a false alarm is Siegmund's corrected-diffusion
+//!   approximation times a Markov chain's correction ([`crate::arl`]: Siegmund's alone
+//!   is 2.6-3.2 times too long for the largest shift); the union over every lag of the
+//!   revolution ([`NullModel::lag_count`]) and over the shifts gives the rate
+//!   ([`implied_rate`]).
 //! - Thresholds ([`Design::for_rate`]): each shift gets an equal share of the configured
 //!   rate, and `h_δ` is solved from the null model's expected rate.
 
+pub use crate::arl::{erfc, normal_cdf, siegmund_arl};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -71,6 +75,14 @@ pub struct NullModel {
     /// low alarms more often, so the rate is averaged over it too. 0: one pooled σ.
     #[serde(default)]
     pub scale_sd: f64,
+    /// Lags of the revolution (0: unknown, [`Self::lags`] used). The rate's union runs
+    /// over all of them: at the CUSUM's crossing levels (5-7 σ) the lags' maxima are
+    /// nearly independent, although at the 3 σ of one revolution's maximum they behave
+    /// like [`Self::lags`] (Gaussian extremes separate as the level rises: measured on a
+    /// healthy half hour at 20 dB, 750 independent lags of 1024 at 3 σ, 893 at 4 σ,
+    /// 994 at 4.5 σ).
+    #[serde(default)]
+    pub lag_count: f64,
 }
 
 /// Thresholds of the bank (nats of log-likelihood ratio), one per shift in [`SHIFTS`].
@@ -108,52 +120,25 @@ pub struct RateReport {
     pub shifts: [f64; 4],
 }
 
-/// Complementary error function (Numerical Recipes' Chebyshev fit, relative error below
-/// 1.2e-7 everywhere).
-pub fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let p = -z * z - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
-    let r = t * p.exp();
-    if x >= 0.0 { r } else { 2.0 - r }
-}
-
-/// Standard normal distribution function.
-pub fn normal_cdf(x: f64) -> f64 {
-    0.5 * erfc(-x / std::f64::consts::SQRT_2)
-}
-
-/// Siegmund's approximation of the mean run length of `S_n = max(0, S_{n−1} + X_n)` to
-/// `S ≥ h`, for i.i.d. Gaussian increments of mean `mu` and σ `sd`: with m = μ/σ and
-/// b = h/σ + 1.166, ARL = (e^{−2mb} + 2mb − 1) / (2m²) (b² at m = 0). Accurate to a few
-/// per cent for h of a few σ and more (the unit tests check it against simulation).
-pub fn siegmund_arl(mu: f64, sd: f64, h: f64) -> f64 {
-    let m = mu / sd;
-    let b = h / sd + 1.166;
-    if m.abs() < 1e-8 {
-        return b * b;
-    }
-    let x = -2.0 * m * b;
-    if x > 700.0 {
-        return f64::INFINITY;
-    }
-    (x.exp_m1() - x) / (2.0 * m * m)
-}
-
 impl NullModel {
     /// The false-alarm rate per revolution of one lag's CUSUM with shift `delta` and
-    /// threshold `h`, given that lag's template bias `b` (per-revolution σ).
+    /// threshold `h`, given that lag's template bias `b` (per-revolution σ) and the
+    /// relative error `scale` of its σ. The run length is the Markov chain's
+    /// ([`crate::arl`]): Siegmund's alone is 2.6-3.2 times too long for the largest
+    /// design shift.
     fn lag_rate(&self, delta: f64, h: f64, b: f64, scale: f64) -> f64 {
         let mu = delta * b - 0.5 * delta * delta;
         let sd = delta * scale * (self.long_run.max(0.1) + self.slot_var.max(0.0)).sqrt();
-        1.0 / siegmund_arl(mu, sd, h)
+        1.0 / crate::arl::arl(mu, sd, h)
+    }
+
+    /// Lags the rate's union runs over (see [`Self::lag_count`]).
+    pub fn union_lags(&self) -> f64 {
+        if self.lag_count >= 1.0 {
+            self.lag_count
+        } else {
+            self.lags
+        }
     }
 
     /// Expected rate per revolution of the CUSUM with shift `delta` and threshold `h`
@@ -192,7 +177,7 @@ impl NullModel {
                 sum += wb * wk * self.lag_rate(delta, h, b, k);
             }
         }
-        self.lags * sum
+        self.union_lags() * sum
     }
 }
 
@@ -262,7 +247,7 @@ pub fn implied_rate(null: &NullModel, design: &Design) -> (Interval, f64) {
         .filter(|(_, h)| h.is_finite())
         .map(|(&d, h)| null.rate(d, h))
         .sum::<f64>();
-    let lags = null.lags.round().max(1.0) as usize;
+    let lags = null.union_lags().round().max(1.0) as usize;
     let sb = null.bias_var.max(0.0).sqrt();
     let rel_sigma = (null.long_run.max(0.1) / (2.0 * null.revolutions.max(2) as f64)).sqrt();
     let unit = Normal::new(0.0, 1.0).expect("unit normal");

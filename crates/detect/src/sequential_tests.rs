@@ -83,6 +83,7 @@ fn thresholds_solve_back_to_their_rate() {
         lags: 150.0,
         revolutions: 600,
         scale_sd: 0.01,
+        lag_count: 0.0,
     };
     let d = Design::for_rate(&null, 1e-9);
     let used = d.thresholds.iter().filter(|h| h.is_finite()).count();
@@ -129,6 +130,7 @@ fn independent_lags_divide_the_run_length() {
         lags: 10.0,
         revolutions: 1_000_000,
         scale_sd: 0.0,
+        lag_count: 0.0,
     };
     let design = Design::for_arl(&null, 15_000.0);
     let mut bank = Bank::new(10, design);
@@ -172,6 +174,7 @@ fn split_half_shift_is_unbiased() {
         lags: 64.0,
         revolutions: 1000,
         scale_sd: 0.0,
+        lag_count: 0.0,
     };
     let mut s = Sequential::new(64, Design::for_rate(&null, 1e-6));
     let mut rng = ChaCha8Rng::seed_from_u64(6);
@@ -185,4 +188,55 @@ fn split_half_shift_is_unbiased() {
     }
     let m = s.mean_shift().unwrap();
     assert!((m - 0.6).abs() < 0.1, "{m}");
+}
+
+/// A template error that repeats every hunting cycle (11 slots, variance 0.3 per slot
+/// about a zero cycle mean, a new pattern every 20 000 revolutions) under unit noise,
+/// which the model counts as independent noise of that variance: conservative. The
+/// small shift's CUSUM accumulates over a few cycles, where the pattern partly cancels:
+/// it crosses less than half as often as the model says; the largest shift crosses
+/// within a revolution and sees nearly the whole variance (the model is 25 % high: 11
+/// values have a lighter tail than a normal's; 229 crossings, standard error 7 %).
+/// The model's rate is never below the simulated one.
+#[test]
+fn a_periodic_template_error_counted_as_noise_is_conservative() {
+    let hunting = 11usize;
+    let null = NullModel {
+        sigma: 1.0,
+        long_run: 1.0,
+        bias_var: 0.0,
+        slot_var: 0.3,
+        lags: 1.0,
+        revolutions: 1_000_000,
+        scale_sd: 0.0,
+        lag_count: 1.0,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let n = Normal::new(0.0, 1.0).unwrap();
+    for (delta, h, patterns, least) in [(0.7, 6.0, 100, 0.3), (5.6, 9.0, 250, 0.6)] {
+        let (mut crossings, mut revolutions) = (0u64, 0u64);
+        for _ in 0..patterns {
+            let mut e: Vec<f64> = (0..hunting).map(|_| n.sample(&mut rng)).collect();
+            let mean = e.iter().sum::<f64>() / hunting as f64;
+            let sd = (e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / hunting as f64).sqrt();
+            e.iter_mut()
+                .for_each(|v| *v = (*v - mean) / sd * 0.3_f64.sqrt());
+            let mut s = 0.0_f64;
+            for t in 0..20_000 {
+                s = (s + delta * (n.sample(&mut rng) + e[t % hunting]) - 0.5 * delta * delta)
+                    .max(0.0);
+                if s >= h {
+                    crossings += 1;
+                    s = 0.0;
+                }
+            }
+            revolutions += 20_000;
+        }
+        let simulated = crossings as f64 / revolutions as f64;
+        let model = null.rate(delta, h);
+        assert!(
+            model >= simulated * 0.95 && model * least < simulated,
+            "δ {delta}: model {model:.3e}, simulated {simulated:.3e} ({crossings} crossings)"
+        );
+    }
 }

@@ -195,8 +195,10 @@ impl Matrix {
         if !(s.hours.is_finite() && s.hours >= 0.0) {
             return Err(bad("hours", format!("{}: must be >= 0", s.hours)));
         }
+        // An empty list, given, is a healthy-only cell (a null run); given depths must
+        // be depths.
         if let Some(q) = &given_depths
-            && (q.is_empty() || q.iter().any(|q| !(q.is_finite() && *q > 0.0)))
+            && q.iter().any(|q| !(q.is_finite() && *q > 0.0))
         {
             return Err(bad("depths_mm", format!("{q:?}: each must be > 0")));
         }
@@ -227,7 +229,7 @@ impl Matrix {
                 }
             }
         };
-        if s.depths_mm.is_empty() || s.depths_mm.iter().any(|q| !(q.is_finite() && *q > 0.0)) {
+        if s.depths_mm.iter().any(|q| !(q.is_finite() && *q > 0.0)) {
             return Err(bad(
                 "depths_mm",
                 format!("{:?}: each must be > 0", s.depths_mm),

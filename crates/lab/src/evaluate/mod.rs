@@ -248,6 +248,8 @@ pub fn evaluate(
             |_, _, _, _| {},
         )?;
         healthy_alarms = o.false_alarms;
+        // A healthy-only evaluation (no crack cases) reports the rate from this run.
+        rate = rate.or(o.rate);
         healthy_hours = (o.simulated_s - lead) / 3600.0;
         if let Some(b) = baseline {
             probe_checks = sequential::check_probes(b, &o.probes);
