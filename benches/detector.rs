@@ -3,7 +3,8 @@
 //! and matched filters, indicators, alarm state), on replayed healthy frames of the
 //! default gearbox (`gearwatch::bench::steady`). Then, with 256-sample frames so that
 //! most frames complete no revolution, the cost of a frame without a decision and of the
-//! revolution's decision on its own, and what that means in 10 kHz channels per core.
+//! revolution's decision on its own, and what that means in 10 kHz channels per core;
+//! and the sequential decision's share of that decision (its CUSUM bank timed alone).
 //!
 //! Last, the frame's cost in units of one 1024-point complex FFT timed beside it (the
 //! figure to compare across machines and days: target ≤ 20 FFT units, aim 10).
@@ -59,6 +60,7 @@ fn split() {
     let (np, nd) = (plain.len(), dec.len());
     let per_sample = median(&mut plain) / 256.0;
     let per_rev = median(&mut dec) - per_sample * 256.0;
+    let cusum = sequential_update(&m);
     let rev_samples = fs * 60.0 / cfg.operating.speed_rpm * cfg.gears.driven.teeth as f64
         / cfg.gears.driving.teeth as f64;
     let per_1024 = per_sample * 1024.0 + per_rev * 1024.0 / rev_samples;
@@ -70,6 +72,56 @@ fn split() {
         per_1024 * 1e6,
         1024.0 / fs / per_1024
     );
+    if let Some(c) = cusum {
+        println!(
+            "  of which the sequential decision (CUSUM bank, {} lags, no probes): {:.2} µs = {:.1} % of the revolution's decision",
+            c.1,
+            c.0 * 1e6,
+            100.0 * c.0 / per_rev
+        );
+    }
+}
+
+/// Median cost of one revolution's update of the sequential decision (the CUSUM bank at
+/// every lag and design shift, thresholds as the learnt baseline's null gives them) on
+/// seeded unit-normal z: the part of the decision the sequential test adds, against the
+/// whole revolution's decision measured beside it (the bound: within 10 %).
+fn sequential_update(m: &SteadyMonitor) -> Option<(f64, usize)> {
+    use gearwatch::detect::cusum::Sequential;
+    use gearwatch::detect::sequential::{Design, revolutions_per_year};
+    let b = m.monitor.baseline()?;
+    let null = b.null?;
+    let cfg = Config::embedded();
+    let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
+    let per_rev =
+        cfg.detector.false_alarms_per_year / revolutions_per_year(cfg.operating.speed_rpm, teeth);
+    let lags = b.bins;
+    let mut seq = Sequential::new(lags, Design::for_rate(&null, per_rev));
+    // Fixed pseudo-random z (xorshift; uniform in ±√3, unit variance: the bank's cost
+    // does not depend on the distribution).
+    let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+    let z: Vec<Vec<f64>> = (0..64)
+        .map(|_| {
+            (0..lags)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 12f64.sqrt()
+                })
+                .collect()
+        })
+        .collect();
+    let mut times = Vec::with_capacity(400);
+    for r in 0..400 {
+        let t = Instant::now();
+        for k in 0..50 {
+            std::hint::black_box(seq.update(&z[(r + k) % z.len()]));
+        }
+        times.push(t.elapsed().as_secs_f64() / 50.0);
+    }
+    times.sort_by(f64::total_cmp);
+    Some((times[times.len() / 2], lags))
 }
 
 /// The per-frame cost in units of one 1024-point complex FFT measured on the same core in

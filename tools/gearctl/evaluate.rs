@@ -89,6 +89,15 @@ pub struct EvaluateArgs {
         "model-generic-shape", "model-no-template", "both", "all",
     ])]
     method: Option<String>,
+    /// Only these cells of --matrix, by position from 1: `A-B` or `A` (a long grid run
+    /// in parts, each part's JSON kept; `--pool` adds them up) [default: all]
+    #[arg(long, requires = "matrix")]
+    cells: Option<String>,
+    /// Add up the JSON documents of a grid run's parts (each from `--matrix … --cells
+    /// A-B --json`) instead of running anything: cells, healthy hours, false alarms,
+    /// steps and the null model's probe checks.
+    #[arg(long, num_args = 1.., conflicts_with = "matrix")]
+    pool: Vec<PathBuf>,
     /// Threads for --matrix [default: the machine's cores]
     #[arg(long)]
     threads: Option<usize>,
@@ -124,6 +133,9 @@ impl EvaluateArgs {
 }
 
 pub fn run(a: EvaluateArgs) -> Result<()> {
+    if !a.pool.is_empty() {
+        return pool(&a.pool, a.json);
+    }
     let cfg = Config::load(a.config.as_deref())?;
     // The flags resolve like a one-cell matrix over the embedded defaults.
     let flags = Matrix {
@@ -186,7 +198,12 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         }
         return Ok(());
     };
-    let m = Matrix::load(path, &fcfg).with_context(|| "the evaluation matrix")?;
+    let mut m = Matrix::load(path, &fcfg).with_context(|| "the evaluation matrix")?;
+    if let Some(range) = &a.cells {
+        m = m
+            .select(range)
+            .map_err(|e| anyhow::anyhow!("--cells {range}: {e}"))?;
+    }
     let threads = a
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -214,7 +231,7 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             .map(|(m, s)| Ok((m.to_string(), serde_json::to_value(s)?)))
             .collect::<Result<_, serde_json::Error>>()?;
         let j = serde_json::json!({
-            "settings": {"matrix": path, "threads": threads, "methods": ran},
+            "settings": {"matrix": path, "cells": a.cells, "threads": threads, "methods": ran},
             "cells": results,
             "summary": summaries.first().map(|s| &s.1),
             "summaries": by_method,
@@ -223,5 +240,50 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
         return Ok(());
     }
     crate::evaluate_table::print(&results, &summaries);
+    Ok(())
+}
+
+/// `--pool`: the parts' documents added up, printed or as one JSON object.
+fn pool(files: &[PathBuf], json: bool) -> Result<()> {
+    let parts = files
+        .iter()
+        .map(|f| {
+            std::fs::read_to_string(f)
+                .map(|t| (f.display().to_string(), t))
+                .with_context(|| format!("reading {}", f.display()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let p = gearwatch::evaluate::pool::pool(&parts)?;
+    if json {
+        println!("{}", serde_json::to_string(&p)?);
+        return Ok(());
+    }
+    println!(
+        "{} parts, {} cells ({} failed): {:.2} healthy hours, {} judged revolutions",
+        p.parts, p.cells, p.failed_cells, p.healthy_hours, p.healthy_revolutions
+    );
+    println!(
+        "false alarms: {} in the healthy hours, {} before onsets, {} across {} speed and load steps ({} judged again, at most {} revolutions after the step)",
+        p.false_alarms,
+        p.false_alarms_before_onset,
+        p.speed_load_change_false_alarms,
+        p.speed_load_steps,
+        p.speed_load_steps_judged,
+        p.speed_load_judging_after_revolutions_max
+            .map_or("-".into(), |v| format!("{v:.1}"))
+    );
+    println!(
+        "set for {} false alarms per year; the cells' thresholds imply at most {} (90 % upper end at most {})",
+        p.false_alarms_per_year
+            .map_or("-".into(), |v| format!("{v}")),
+        p.implied_false_alarms_per_year_max
+            .map_or("-".into(), |v| format!("{v:.2}")),
+        p.implied_false_alarms_per_year_high_max
+            .map_or("-".into(), |v| format!("{v:.2}"))
+    );
+    for c in &p.probe_checks {
+        println!("{}", c.summary());
+    }
+    println!("cells' wall time added up: {:.0} s", p.cell_wall_s);
     Ok(())
 }

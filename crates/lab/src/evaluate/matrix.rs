@@ -88,6 +88,32 @@ impl Matrix {
     }
 
     /// Cell `i`'s name: its own, else its number.
+    /// The cells at positions `range` (from 1: "A-B" or "A"), each keeping its name
+    /// (an unnamed cell keeps "cell N" of the whole grid).
+    pub fn select(mut self, range: &str) -> Result<Self, String> {
+        let n = self.cells.len();
+        let pos = |t: &str| -> Result<usize, String> {
+            match t.trim().parse::<usize>() {
+                Ok(k) if (1..=n).contains(&k) => Ok(k),
+                _ => Err(format!("{t:?} is not a cell position (1 to {n})")),
+            }
+        };
+        let (a, b) = match range.split_once('-') {
+            Some((a, b)) => (pos(a)?, pos(b)?),
+            None => (pos(range)?, pos(range)?),
+        };
+        if a > b {
+            return Err(format!("{a} comes after {b}"));
+        }
+        for i in 0..n {
+            if self.cells[i].name.is_none() {
+                self.cells[i].name = Some(self.name(i));
+            }
+        }
+        self.cells = self.cells[a - 1..b].to_vec();
+        Ok(self)
+    }
+
     pub fn name(&self, i: usize) -> String {
         self.cells[i]
             .name
@@ -582,6 +608,37 @@ mod tests {
             (cfg.operating.speed_rpm, 10.0)
         );
         assert_eq!(m.name(1), "cell 2");
+    }
+
+    /// An empty depth list, given, is a healthy-only cell (a null run's); without one the
+    /// depths scale with the tooth.
+    #[test]
+    fn an_empty_depth_list_is_a_healthy_only_cell() {
+        let cfg = Config::embedded();
+        let m = matrix(
+            "[[cell]]\nname = \"null\"\nhours = 2.0\ndepths_mm = []\n[[cell]]\nname = \"d\"\n",
+        );
+        let (_, s) = m
+            .resolve(0, &m.cells[0], &cfg, &Settings::default())
+            .unwrap();
+        assert!(s.depths_mm.is_empty() && s.hours == 2.0);
+        let (_, s) = m
+            .resolve(1, &m.cells[1], &cfg, &Settings::default())
+            .unwrap();
+        assert_eq!(s.depths_mm, [0.64, 1.28, 2.57, 3.85]);
+    }
+
+    /// Parts of a grid keep their cells' names; bad ranges say what is wrong.
+    #[test]
+    fn a_range_of_cells_keeps_their_names() {
+        let m = matrix("[[cell]]\nname = \"a\"\n[[cell]]\n[[cell]]\nname = \"c\"\n");
+        let part = m.clone().select("2-3").unwrap();
+        let names: Vec<_> = (0..part.cells.len()).map(|i| part.name(i)).collect();
+        assert_eq!(names, ["cell 2", "c"]);
+        assert_eq!(m.clone().select("1").unwrap().cells.len(), 1);
+        for bad in ["0", "4", "3-2", "x", "1-"] {
+            assert!(m.clone().select(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

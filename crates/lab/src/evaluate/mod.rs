@@ -7,6 +7,7 @@
 
 pub mod cross_load;
 pub mod matrix;
+pub mod pool;
 pub mod sequential;
 mod settings;
 pub mod tail;

@@ -13,13 +13,13 @@
 use gearwatch_detect::baseline::Baseline;
 use gearwatch_detect::offline::ProbeCount;
 use gearwatch_detect::sequential::{Design, implied_rate};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The run lengths of the probes (revolutions).
 pub const PROBE_ARLS: [f64; 3] = [1e3, 1e4, 1e5];
 
 /// One probe's prediction and count.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct ProbeCheck {
     /// Run length to a false alarm the probe's thresholds were solved for.
     pub arl_revolutions: f64,
