@@ -57,7 +57,7 @@ struct Part {
 }
 
 /// The pooled parts.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Pooled {
     pub parts: usize,
     pub cells: usize,
@@ -99,21 +99,7 @@ pub fn pool(parts: &[(String, String)]) -> Result<Pooled, PoolError> {
     let mut probes: Vec<Vec<ProbeCheck>> = Vec::new();
     let mut out = Pooled {
         parts: parts.len(),
-        cells: 0,
-        failed_cells: 0,
-        healthy_hours: 0.0,
-        healthy_revolutions: 0,
-        false_alarms: 0,
-        false_alarms_before_onset: 0,
-        speed_load_change_false_alarms: 0,
-        speed_load_steps: 0,
-        speed_load_steps_judged: 0,
-        speed_load_judging_after_revolutions_max: None,
-        false_alarms_per_year: None,
-        implied_false_alarms_per_year_max: None,
-        implied_false_alarms_per_year_high_max: None,
-        probe_checks: Vec::new(),
-        cell_wall_s: 0.0,
+        ..Pooled::default()
     };
     for (name, text) in parts {
         let bad = |msg: String| PoolError::Part {
