@@ -60,6 +60,13 @@ fn both_methods_run_side_by_side() {
     assert!(classic["cases"][0]["depth_range_mm"].is_null());
     assert_eq!(j["summary"], j["summaries"]["model"]);
     assert_eq!(j["summaries"]["classic"]["cells"], 1);
+    // Each method's own document, as a single-method grid writes it.
+    assert_eq!(
+        j["methods"]["classic"]["summary"],
+        j["summaries"]["classic"]
+    );
+    assert_eq!(j["methods"]["model"]["cells"][0], cells[0]);
+    assert_eq!(j["methods"]["classic"]["cells"][0], cells[1]);
     let one = json(&[
         "evaluate",
         "--method",

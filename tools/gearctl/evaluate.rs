@@ -128,6 +128,7 @@ impl EvaluateArgs {
             end_depth_mm: self.end_depth_mm,
             cross_load_factor: self.cross_load_factor,
             method: self.method.as_deref().and_then(|m| m.parse().ok()),
+            repeat: None,
         }
     }
 }
@@ -230,12 +231,26 @@ pub fn run(a: EvaluateArgs) -> Result<()> {
             .iter()
             .map(|(m, s)| Ok((m.to_string(), serde_json::to_value(s)?)))
             .collect::<Result<_, serde_json::Error>>()?;
-        let j = serde_json::json!({
+        let mut j = serde_json::json!({
             "settings": {"matrix": path, "cells": a.cells, "threads": threads, "methods": ran},
             "cells": results,
             "summary": summaries.first().map(|s| &s.1),
             "summaries": by_method,
         });
+        // Several methods: also each one's document as a single-method run writes it
+        // ({cells, summary}), under "methods", as for a single condition.
+        if ran.len() > 1 {
+            let mut per = serde_json::Map::new();
+            for (m, s) in &summaries {
+                let cells: Vec<&matrix::CellResult> =
+                    results.iter().filter(|r| r.method == *m).collect();
+                per.insert(
+                    m.to_string(),
+                    serde_json::json!({ "cells": cells, "summary": s }),
+                );
+            }
+            j["methods"] = serde_json::Value::Object(per);
+        }
         println!("{j}");
         return Ok(());
     }

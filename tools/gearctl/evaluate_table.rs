@@ -243,6 +243,27 @@ fn print_one(results: &[&CellResult], s: &Summary) {
         opt(b.max_delay_over_bound, |v| format!("{v:.2}")),
         b.within_1_5
     );
+    if s.severity_by_depth.iter().any(|r| r.detected > 0) {
+        println!(
+            "severity over the detected cases (range holds the truth / within ±30 % of it / median width):"
+        );
+        for r in &s.severity_by_depth {
+            println!(
+                "  {:.2} mm: {} detected; depth {}/{} hold, {} within, {} mm; stiffness loss (truth {} %) {}/{} hold, {} within, {} pp",
+                r.depth_mm,
+                r.detected,
+                r.depth_range_holds,
+                r.depth_ranges,
+                r.depth_range_within_30pct,
+                opt(r.median_depth_range_width_mm, |v| format!("{v:.2}")),
+                opt(r.median_true_loss_pct, |v| format!("{v:.1}")),
+                r.loss_range_holds,
+                r.loss_ranges,
+                r.loss_range_within_30pct,
+                opt(r.median_loss_range_width_pct, |v| format!("{v:.1}")),
+            );
+        }
+    }
     if let Some(x) = &s.cross_load {
         println!();
         print_cross_load(results, x);
@@ -261,6 +282,14 @@ fn print_cross_load(results: &[&CellResult], x: &CrossLoadSummary) {
         let Some(c) = r.evaluation.as_ref().and_then(|e| e.cross_load.as_ref()) else {
             continue;
         };
+        if c.cases.is_empty() {
+            println!(
+                "{:<22} {:>13} {:>9.1}",
+                r.name,
+                format!("{:.1}/{:.1}", c.loads_nm[0], c.loads_nm[1]),
+                c.healthy.z
+            );
+        }
         for (i, k) in c.cases.iter().enumerate() {
             let first = i == 0;
             println!(
@@ -310,5 +339,16 @@ fn print_cross_load(results: &[&CellResult], x: &CrossLoadSummary) {
             n.z_for_1e4,
             n.z_for_1e6
         );
+        for e in &n.exceedances {
+            println!(
+                "  z >= {:.0}: {} of {} healthy comparisons (fit predicts {:.2}; 95 % of the probability per comparison: {:.1e}-{:.1e})",
+                e.z,
+                e.measured,
+                n.comparisons,
+                e.predicted,
+                e.probability_95[0],
+                e.probability_95[1]
+            );
+        }
     }
 }

@@ -157,7 +157,26 @@ pub struct NullTail {
     pub z_for_1e6: f64,
     /// Healthy comparisons at or above the NOT_OK setpoint, measured.
     pub measured_suspect: usize,
+    /// The fit checked where the comparisons can check it: at each level, how many
+    /// healthy z reached it against how many the fitted law predicts, and the exact
+    /// (Clopper-Pearson) 95 % interval of the per-comparison probability the count
+    /// allows, whatever the law.
+    pub exceedances: Vec<Exceedance>,
 }
+
+/// Healthy comparisons at or above one level of z.
+#[derive(Debug, Clone, Serialize)]
+pub struct Exceedance {
+    pub z: f64,
+    pub measured: usize,
+    pub predicted: f64,
+    /// 95 % interval of the probability per comparison (two-sided, exact binomial).
+    pub probability_95: [f64; 2],
+}
+
+/// Levels at which the healthy exceedances are counted: where a few hundred comparisons
+/// still see some (4-6), and the two setpoints.
+pub const EXCEEDANCE_LEVELS: [f64; 5] = [4.0, 5.0, 6.0, SUSPECT_Z, ALERT_Z];
 
 /// Fits the null over the healthy z of many comparisons (None with fewer than 10).
 pub fn null_tail(healthy_z: &[f64]) -> Option<NullTail> {
@@ -171,5 +190,114 @@ pub fn null_tail(healthy_z: &[f64]) -> Option<NullTail> {
         z_for_1e4: g.level(1e-4),
         z_for_1e6: g.level(1e-6),
         measured_suspect: healthy_z.iter().filter(|z| **z >= SUSPECT_Z).count(),
+        exceedances: EXCEEDANCE_LEVELS
+            .iter()
+            .map(|&z| {
+                let k = healthy_z.iter().filter(|v| **v >= z).count();
+                Exceedance {
+                    z,
+                    measured: k,
+                    predicted: healthy_z.len() as f64 * g.exceedance(z),
+                    probability_95: clopper_pearson(k, healthy_z.len(), 0.95),
+                }
+            })
+            .collect(),
     })
+}
+
+/// The exact binomial interval of a probability from `k` events in `n` trials, at
+/// confidence `level` (two-sided, Clopper-Pearson): the ends are the p at which seeing
+/// k or fewer, and k or more, each have probability (1 − level)/2. Found by bisection
+/// on the binomial tail, summed in logarithms (exact to 1e-12 for n up to millions).
+pub fn clopper_pearson(k: usize, n: usize, level: f64) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let a = (1.0 - level) / 2.0;
+    // P(X <= k) for X ~ Binomial(n, p): falls from 1 to 0 as p rises.
+    let cdf = |k: usize, p: f64| -> f64 {
+        if p <= 0.0 {
+            return 1.0;
+        }
+        if p >= 1.0 {
+            return if k >= n { 1.0 } else { 0.0 };
+        }
+        let (lp, lq) = (p.ln(), (-p).ln_1p());
+        let mut ln_c = 0.0; // ln C(n, 0)
+        let mut sum = 0.0;
+        for i in 0..=k.min(n) {
+            if i > 0 {
+                ln_c += ((n - i + 1) as f64).ln() - (i as f64).ln();
+            }
+            sum += (ln_c + i as f64 * lp + (n - i) as f64 * lq).exp();
+        }
+        sum.min(1.0)
+    };
+    // The p at which the binomial cdf of `k` (falling in p) equals `target`.
+    let solve = |k: usize, target: f64| {
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if cdf(k, mid) > target {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        0.5 * (lo + hi)
+    };
+    // Lower end: P(X >= k) = a, i.e. P(X <= k - 1) = 1 - a; upper end: P(X <= k) = a.
+    let low = if k == 0 { 0.0 } else { solve(k - 1, 1.0 - a) };
+    let high = if k >= n { 1.0 } else { solve(k, a) };
+    [low, high]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// No event in n: the upper end is 1 − (α/2)^(1/n) in closed form (3.7/n for 95 %,
+    /// the "rule of three" at 97.5 %); the ends of k and n − k mirror each other.
+    #[test]
+    fn clopper_pearson_matches_its_closed_form_and_mirrors() {
+        for n in [1usize, 20, 200, 5000] {
+            let [lo, hi] = clopper_pearson(0, n, 0.95);
+            let exact = 1.0 - 0.025f64.powf(1.0 / n as f64);
+            assert_eq!(lo, 0.0);
+            assert!(
+                (hi - exact).abs() < 1e-12 * exact.max(1e-3),
+                "{n}: {hi} vs {exact}"
+            );
+            let [lo_all, hi_all] = clopper_pearson(n, n, 0.95);
+            assert!((lo_all - 0.025f64.powf(1.0 / n as f64)).abs() < 1e-12 && hi_all == 1.0);
+        }
+        for (k, n) in [(3usize, 200usize), (17, 40), (1, 1000)] {
+            let [lo, hi] = clopper_pearson(k, n, 0.95);
+            let [lo_m, hi_m] = clopper_pearson(n - k, n, 0.95);
+            assert!((lo - (1.0 - hi_m)).abs() < 1e-12 && (hi - (1.0 - lo_m)).abs() < 1e-12);
+            let f = k as f64 / n as f64;
+            assert!(lo < f && f < hi);
+        }
+        // A value from the beta quantiles (scipy.stats.beta.ppf): 3 of 200 at 95 %: 0.003104-0.043208.
+        let [lo, hi] = clopper_pearson(3, 200, 0.95);
+        assert!(
+            (lo - 0.003_104_1).abs() < 1e-6 && (hi - 0.043_208_3).abs() < 1e-6,
+            "{lo} {hi}"
+        );
+    }
+
+    /// The counts at each level are the healthy z at or above it, beside the fit's
+    /// prediction for as many comparisons.
+    #[test]
+    fn the_null_tail_counts_exceedances_at_each_level() {
+        let z: Vec<f64> = (0..200).map(|i| 2.5 + 0.02 * i as f64).collect(); // 2.5..6.48
+        let t = null_tail(&z).unwrap();
+        let at = |l: f64| t.exceedances.iter().find(|e| e.z == l).unwrap();
+        assert_eq!(at(4.0).measured, 125);
+        assert_eq!(at(5.0).measured, 75);
+        assert_eq!(at(6.0).measured, 25);
+        assert_eq!((at(SUSPECT_Z).measured, at(ALERT_Z).measured), (0, 0));
+        assert!(at(SUSPECT_Z).probability_95[1] > 0.018 && at(SUSPECT_Z).probability_95[1] < 0.019);
+        assert!(at(4.0).predicted > at(6.0).predicted && at(6.0).predicted > 0.0);
+    }
 }

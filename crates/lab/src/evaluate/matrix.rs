@@ -44,6 +44,11 @@ pub struct Condition {
     /// The detector's judgement (`[detector] method`); `gearctl evaluate --method both`
     /// runs every cell with each.
     pub method: Option<Method>,
+    /// Run this cell this many times, each on its own plant and noise (the k-th copy,
+    /// from 0, adds k to the plant seed and 10·k to the noise seed, so that the copies'
+    /// case seeds never meet): many independent healthy comparisons from one line.
+    /// Expanded when the file is read; only a cell can repeat.
+    pub repeat: Option<usize>,
 }
 
 /// The matrix file.
@@ -77,17 +82,64 @@ impl Matrix {
             msg,
         };
         let text = std::fs::read_to_string(path).map_err(|e| file(e.to_string()))?;
-        let m: Matrix = toml::from_str(&text).map_err(|e| file(e.to_string()))?;
+        let mut m: Matrix = toml::from_str(&text).map_err(|e| file(e.to_string()))?;
         if m.cells.is_empty() {
             return Err(file("no [[cell]]".into()));
         }
+        m.expand_repeats(cfg)?;
         for (i, c) in m.cells.iter().enumerate() {
             m.resolve(i, c, cfg, &Settings::default())?;
         }
         Ok(m)
     }
 
-    /// Cell `i`'s name: its own, else its number.
+    /// Replaces each cell with `repeat = N` by its N copies ("name #k", plant seed + k,
+    /// noise seed + 10·k, counted from the cell's seeds, else the file's defaults, else
+    /// the configuration's plant seed and the evaluation's default noise seed: a
+    /// repeated cell's seeds belong in the file, not on the command line).
+    fn expand_repeats(&mut self, cfg: &Config) -> Result<(), MatrixError> {
+        if self.defaults.repeat.is_some() {
+            return Err(MatrixError::Cell {
+                cell: "[defaults]".into(),
+                field: "repeat",
+                msg: "only a [[cell]] can repeat".into(),
+            });
+        }
+        let mut cells = Vec::with_capacity(self.cells.len());
+        for (i, c) in self.cells.iter().enumerate() {
+            let Some(n) = c.repeat else {
+                cells.push(c.clone());
+                continue;
+            };
+            if !(1..=MAX_REPEAT).contains(&n) {
+                return Err(MatrixError::Cell {
+                    cell: self.name(i),
+                    field: "repeat",
+                    msg: format!("{n}: must be within 1..={MAX_REPEAT}"),
+                });
+            }
+            let plant = c
+                .plant_seed
+                .or(self.defaults.plant_seed)
+                .unwrap_or(cfg.plant.seed);
+            let seed = c
+                .seed
+                .or(self.defaults.seed)
+                .unwrap_or(Settings::default().seed);
+            for k in 0..n as u64 {
+                cells.push(Condition {
+                    name: Some(format!("{} #{}", self.name(i), k + 1)),
+                    plant_seed: Some(plant + k),
+                    seed: Some(seed + 10 * k),
+                    repeat: None,
+                    ..c.clone()
+                });
+            }
+        }
+        self.cells = cells;
+        Ok(())
+    }
+
     /// The cells at positions `range` (from 1: "A-B" or "A"), each keeping its name
     /// (an unnamed cell keeps "cell N" of the whole grid).
     pub fn select(mut self, range: &str) -> Result<Self, String> {
@@ -114,6 +166,7 @@ impl Matrix {
         Ok(self)
     }
 
+    /// Cell `i`'s name: its own, else its number.
     pub fn name(&self, i: usize) -> String {
         self.cells[i]
             .name
@@ -270,6 +323,9 @@ impl Matrix {
     }
 }
 
+/// The most copies one cell may ask for (a typo's guard: 1000 copies are days of runs).
+pub const MAX_REPEAT: usize = 1000;
+
 /// The default crack depths as fractions of the crack's path across the tooth.
 pub const DEPTH_FRACTIONS: [f64; 4] = [0.1, 0.2, 0.4, 0.6];
 
@@ -297,6 +353,9 @@ pub struct Summary {
     pub ranges_reported: usize,
     pub range_holds_truth_pct: Option<f64>,
     pub median_range_width_mm: Option<f64>,
+    /// Per depth over the detected cases: the depth and stiffness-loss ranges' coverage
+    /// of the truth, their median widths, and how many lie within ±30 % of it.
+    pub severity_by_depth: Vec<super::severity::SeverityByDepth>,
     pub false_alarms: usize,
     pub false_alarms_before_onset: usize,
     pub speed_load_change_false_alarms: usize,
@@ -512,6 +571,7 @@ pub fn summarize(results: &[CellResult], method: Method) -> Summary {
         range_holds_truth_pct: (!cases.is_empty())
             .then(|| holds as f64 / cases.len() as f64 * 100.0),
         median_range_width_mm: widths.get(widths.len() / 2).copied(),
+        severity_by_depth: super::severity::by_depth(&cases),
         false_alarms: evs.iter().map(|e| e.false_alarms).sum(),
         false_alarms_before_onset: evs
             .iter()
@@ -626,6 +686,46 @@ mod tests {
             .resolve(1, &m.cells[1], &cfg, &Settings::default())
             .unwrap();
         assert_eq!(s.depths_mm, [0.64, 1.28, 2.57, 3.85]);
+    }
+
+    /// A repeated cell becomes its copies, each on its own plant and noise seeds; a bad
+    /// count, or a repeat in the defaults, names itself.
+    #[test]
+    fn a_repeated_cell_becomes_copies_on_their_own_seeds() {
+        let cfg = Config::embedded();
+        let mut m = matrix(
+            "[defaults]\nseed = 100\n[[cell]]\nname = \"n\"\nplant_seed = 7\nrepeat = 3\nspeed_rpm = 1800.0\n[[cell]]\nname = \"one\"\n",
+        );
+        m.expand_repeats(&cfg).unwrap();
+        let seeds: Vec<_> = m.cells.iter().map(|c| (c.plant_seed, c.seed)).collect();
+        assert_eq!(
+            seeds,
+            [
+                (Some(7), Some(100)),
+                (Some(8), Some(110)),
+                (Some(9), Some(120)),
+                (None, None)
+            ]
+        );
+        let names: Vec<_> = (0..m.cells.len()).map(|i| m.name(i)).collect();
+        assert_eq!(names, ["n #1", "n #2", "n #3", "one"]);
+        assert!(
+            m.cells[..3]
+                .iter()
+                .all(|c| c.speed_rpm == Some(1800.0) && c.repeat.is_none())
+        );
+        for (text, cell) in [
+            ("[[cell]]\nname = \"z\"\nrepeat = 0\n", "z"),
+            ("[[cell]]\nname = \"big\"\nrepeat = 5000\n", "big"),
+            ("[defaults]\nrepeat = 2\n[[cell]]\n", "[defaults]"),
+        ] {
+            match matrix(text).expand_repeats(&cfg).unwrap_err() {
+                MatrixError::Cell { cell: c, field, .. } => {
+                    assert_eq!((c.as_str(), field), (cell, "repeat"), "{text}")
+                }
+                e => panic!("{text}: {e}"),
+            }
+        }
     }
 
     /// Parts of a grid keep their cells' names; bad ranges say what is wrong.

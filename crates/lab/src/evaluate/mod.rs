@@ -10,6 +10,7 @@ pub mod matrix;
 pub mod pool;
 pub mod sequential;
 mod settings;
+pub mod severity;
 pub mod tail;
 
 pub use settings::Settings;
@@ -32,6 +33,13 @@ pub struct Case {
     pub depth_range_mm: Option<[f64; 2]>,
     /// Whether the reported range holds the true depth (None: no range reported).
     pub range_holds_truth: Option<bool>,
+    /// The cracked tooth's loss of mesh stiffness (%) the judge reports and its range
+    /// (of the same revolution as the depth), the true crack's loss
+    /// ([`severity::true_loss_pct`]), and whether the range holds it.
+    pub stiffness_loss_pct: Option<f64>,
+    pub stiffness_loss_range_pct: Option<[f64; 2]>,
+    pub true_stiffness_loss_pct: Option<f64>,
+    pub loss_range_holds_truth: Option<bool>,
     pub false_alarms_before_onset: usize,
     pub peak_z: PeakZ,
     /// The crack's mean per-revolution shift of the matched output at its lag (null σ),
@@ -154,6 +162,7 @@ pub fn evaluate(
     let mut rate = None;
     for (i, &d) in s.depths_mm.iter().enumerate() {
         let crack = s.crack(d);
+        let true_loss = severity::true_loss_pct(&setup.gearbox, &crack)?;
         let (o, _) = offline::run(
             &setup,
             &Run {
@@ -200,6 +209,12 @@ pub fn evaluate(
             estimated_depth_mm: o.estimated_depth_mm,
             depth_range_mm: o.depth_range_mm,
             range_holds_truth: o.depth_range_mm.map(|r| r[0] <= d && d <= r[1]),
+            stiffness_loss_pct: o.stiffness_loss_pct,
+            stiffness_loss_range_pct: o.stiffness_loss_range_pct,
+            true_stiffness_loss_pct: Some(true_loss),
+            loss_range_holds_truth: o
+                .stiffness_loss_range_pct
+                .map(|r| severity::judge_range(r, true_loss).0),
             false_alarms_before_onset: o.false_alarms,
             peak_z: PeakZ {
                 names,
