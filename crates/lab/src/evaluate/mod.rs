@@ -3,8 +3,10 @@
 //! speed. Per crack depth: detection delay and depth estimate; per hour of healthy
 //! running: false alarms; and a healthy gear through a speed and a load step.
 //! [`matrix`]: a grid of conditions (plants, operating points, noise, crack geometry)
-//! evaluated in one run.
+//! evaluated in one run; [`severity`]: what the grid's severity ranges say against the
+//! truth, per depth.
 
+mod case;
 pub mod cross_load;
 pub mod matrix;
 pub mod pool;
@@ -13,6 +15,7 @@ mod settings;
 pub mod severity;
 pub mod tail;
 
+pub use case::{Case, PeakZ};
 pub use settings::Settings;
 
 use gearwatch_config::Config;
@@ -21,44 +24,6 @@ use gearwatch_detect::{EventKind, Method, State};
 use gearwatch_model::rotor::SimError;
 use serde::Serialize;
 use std::time::Instant;
-
-/// One crack case.
-#[derive(Debug, Clone, Serialize)]
-pub struct Case {
-    pub depth_mm: f64,
-    pub detected: bool,
-    pub delay_revolutions: Option<f64>,
-    pub danger_delay_revolutions: Option<f64>,
-    pub estimated_depth_mm: Option<f64>,
-    pub depth_range_mm: Option<[f64; 2]>,
-    /// Whether the reported range holds the true depth (None: no range reported).
-    pub range_holds_truth: Option<bool>,
-    /// The cracked tooth's loss of mesh stiffness (%) the judge reports and its range
-    /// (of the same revolution as the depth), the true crack's loss
-    /// ([`severity::true_loss_pct`]), and whether the range holds it.
-    pub stiffness_loss_pct: Option<f64>,
-    pub stiffness_loss_range_pct: Option<[f64; 2]>,
-    pub true_stiffness_loss_pct: Option<f64>,
-    pub loss_range_holds_truth: Option<bool>,
-    pub false_alarms_before_onset: usize,
-    pub peak_z: PeakZ,
-    /// The crack's mean per-revolution shift of the matched output at its lag (null σ),
-    /// measured from the onset on (the sequential decision only).
-    pub shift_sigma: Option<f64>,
-    /// Lorden's lower bound on the mean delay at the configured false-alarm rate for
-    /// that shift (revolutions), and the measured delay over it.
-    pub bound_revolutions: Option<f64>,
-    pub delay_over_bound: Option<f64>,
-}
-
-/// Largest decision statistics (σ) before and after the onset (the method's
-/// statistics, [`Method::statistics`]).
-#[derive(Debug, Clone, Serialize)]
-pub struct PeakZ {
-    pub names: &'static [&'static str],
-    pub before_onset: Vec<f64>,
-    pub after_onset: Vec<f64>,
-}
 
 /// The evaluation (its JSON keys are read by other tools: keep them).
 #[derive(Debug, Clone, Serialize)]

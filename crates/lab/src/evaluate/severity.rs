@@ -4,7 +4,7 @@
 //! loss of mesh stiffness computed from the true crack on the nominal geometry
 //! ([`true_loss_pct`]), the quantity the reference's severity sweeps report.
 
-use super::Case;
+use super::case::Case;
 use gearwatch_model::gear::{CrackSpec, GearPair, MeshStiffness};
 use gearwatch_model::rotor::{Gearbox, SimError};
 use serde::Serialize;
