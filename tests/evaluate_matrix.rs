@@ -187,6 +187,24 @@ fn the_shipped_matrix_loads_and_every_cell_resolves() {
     assert!(null.cells.len() >= 20, "{} cells", null.cells.len());
     // The two-load check's copy of the matrix has the same cells.
     assert_eq!(load("cross-load-matrix.toml").cells, main.cells);
+    // The counted null: 200 comparisons, each cell on its own plant.
+    let null200 = load("cross-load-null-200.toml");
+    assert_eq!(null200.cells.len(), 200);
+    let mut plants: Vec<_> = null200.cells.iter().map(|c| c.plant_seed).collect();
+    plants.sort();
+    plants.dedup();
+    assert_eq!(plants.len(), 200);
+    for name in ["severity-between.toml", "severity-assumed.toml"] {
+        assert!(!load(name).cells.is_empty(), "{name}");
+    }
+    // Nothing in the matrix is tied to the paper gear's 20 mm face: it loads on the
+    // 19/48 rig (16 mm) too.
+    let rig = Config::load(Some(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/gearboxes/rig-19x48.toml"),
+    ))
+    .unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/evaluate/matrix.toml");
+    Matrix::load(&path, &rig).unwrap();
 }
 
 #[test]
