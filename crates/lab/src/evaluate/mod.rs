@@ -173,7 +173,7 @@ pub fn evaluate(
             danger_delay_revolutions: o.danger_delay_revolutions,
             estimated_depth_mm: o.estimated_depth_mm,
             depth_range_mm: o.depth_range_mm,
-            range_holds_truth: o.depth_range_mm.map(|r| r[0] <= d && d <= r[1]),
+            range_holds_truth: o.depth_range_mm.map(|r| severity::judge_range(r, d).0),
             stiffness_loss_pct: o.stiffness_loss_pct,
             stiffness_loss_range_pct: o.stiffness_loss_range_pct,
             true_stiffness_loss_pct: Some(true_loss),
