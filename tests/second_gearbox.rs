@@ -6,7 +6,7 @@
 //! crack path 2·q1_max = 10.0 mm). The targets are the default gearbox's, the depths
 //! scaled: no false alarm (before the onsets, over the speed and load steps), 2 mm
 //! (40 % of q1_max) within 20 revolutions, 1 mm (20 % of q1_max) within 100, every
-//! depth range holding the truth.
+//! depth range holding the truth, and 6 mm read within 20 % and raising DANGER.
 
 use std::process::Command;
 
@@ -94,4 +94,15 @@ fn the_short_evaluation_meets_the_default_targets_on_the_second_gearbox() {
     for c in cases {
         assert_eq!(c["range_holds_truth"], true, "{c}");
     }
+    // 6 mm (60 % of the crack path) lies past where the amplitude on the 1 mm signature
+    // stops rising on this gear (4.7 mm): it is read on the deep signature, so the
+    // estimate follows the depth (it read 4.7 mm, the near sweep's end, on that
+    // signature alone) and the range's lower end passes the DANGER depth (3.9 mm).
+    let deep = &cases[3];
+    let q = deep["estimated_depth_mm"].as_f64().unwrap();
+    assert!((q - 6.0).abs() <= 0.2 * 6.0, "6 mm read as {q} mm");
+    assert!(
+        deep["danger_delay_revolutions"].as_f64().is_some(),
+        "no DANGER at 6 mm: {deep}"
+    );
 }

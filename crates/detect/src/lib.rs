@@ -7,7 +7,8 @@
 //! - [`settings`]: [`DetectorConfig`], the `[detector]` settings.
 //! - [`reference`](mod@reference): the detector's own model at an operating point
 //!   ([`reference::Reference`]: healthy response as a function of shaft angle, crack-depth
-//!   sweep for severity), built by [`reference::reference_for`].
+//!   sweep for severity), built by [`reference::reference_for`]; [`severity`]: reading
+//!   a measured amplitude on a sweep (and, past it, on the deep signature's).
 //! - [`resample`]: angle-domain revolutions from samples and angles; [`tach`]: shaft
 //!   angles rebuilt from a tachometer's pulse train.
 //! - [`indicators`]: order filtering, matched filter and indicator arithmetic;
@@ -67,6 +68,7 @@ pub mod resample;
 pub mod score;
 pub mod sequential;
 pub mod settings;
+pub mod severity;
 pub mod state;
 pub mod tach;
 pub mod tach_stream;

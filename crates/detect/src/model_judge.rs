@@ -109,6 +109,10 @@ pub(super) struct ModelJudge {
     raw: Average,
     window: usize,
     matched: MatchedFilter,
+    /// The plain matched filter on the reference's deep signature, which reads a deep
+    /// crack's severity where the amplitude on `matched` saturates (None for the
+    /// generic shape, and for a reference without one).
+    deep: Option<MatchedFilter>,
     /// The whitened matched filter of the baseline (None while learning, or for a
     /// baseline without weights).
     whitened: Option<MatchedFilter>,
@@ -244,7 +248,10 @@ impl ModelJudge {
         };
         let whitened = baseline.as_ref().and_then(|b| whitened_for(&matched, b));
         let decision = baseline.as_ref().and_then(|b| decision_for(b, &r, c, &[]));
+        let deep = (!generic_shape && r.deep_signature.len() == bins)
+            .then(|| MatchedFilter::new(&r.deep_signature));
         Self {
+            deep,
             decision,
             probe_arls: Vec::new(),
             rev_filter: order_filter(bins, r.teeth[1], r.max_order()),
@@ -728,33 +735,44 @@ impl ModelJudge {
         // the null, else of the slow one, through the model's sweep of the same amplitude.
         // Within the null (z < 3) nothing is measurable and the estimate is 0; above it
         // the maximum sits on the crack's lag, where the noise is the per-lag spread.
-        let (a_sig, z, sd) = if ind.z_matched_fast > 10.0 || ms.is_nan() {
+        let fast_chosen = ind.z_matched_fast > 10.0 || ms.is_nan();
+        let (a_sig, z, sd) = if fast_chosen {
             (mf_amp, ind.z_matched_fast, b.matched_lag_fast.sd)
         } else {
             (ms_amp, ind.z_matched_slow, b.matched_lag_slow.sd)
         };
         let a_sig = if z < 3.0 { 0.0 } else { a_sig };
         let reference = &p.reference;
-        // Past the sweep's end the amplitude no longer tells depths apart (it saturates):
-        // the estimate is the end, a lower bound. The range spans every crack geometry of
-        // the reference's family whose amplitude at some depth lies within the measured
-        // amplitude ± 2σ, up to the depth at which the model takes the tooth as broken.
-        // Always a value and a range.
+        // Past a sweep's end the amplitude on the signature no longer tells depths apart
+        // (it saturates): there the same average's amplitude on the deep signature reads
+        // them (one more inverse transform, only then). Past that too, the estimate is
+        // the deepest swept point, a lower bound. The range spans every crack geometry
+        // of the reference's family whose amplitude at some depth lies within the
+        // measured amplitude ± 2σ, up to the depth at which the model takes the tooth
+        // as broken. Always a value and a range.
         // (A generic shape's amplitude is not the sweep's: no severity, no DANGER.)
         let danger = if p.generic_shape {
             false
         } else {
-            let top = reference.severity_matched.last().map_or(0.0, |s| s.0);
-            let q = reference.depth_for_matched(a_sig).unwrap_or(top);
+            let deep = match p.deep.as_mut() {
+                Some(m) if reference.past_a_near_sweep(a_sig + 2.0 * sd) => {
+                    let spectrum = if fast_chosen {
+                        p.filter.spectrum()
+                    } else {
+                        p.filter.spectrum2()
+                    };
+                    Some(m.peak_of_spectrum(spectrum))
+                }
+                _ => None,
+            };
+            let q = reference.depth_estimate(a_sig, deep);
             ind.estimated_depth_mm = Some(q * 1e3);
-            let [lo, hi] = reference.depth_range(a_sig, sd);
+            let [lo, hi] = reference.depth_range_with(a_sig, sd, deep);
             ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
-            // The same amplitude as the stiffness the cracked tooth has lost; past the
-            // assumed sweep's end, its end (a lower bound, as for the depth).
-            let top = reference.severity_loss.last().map_or(0.0, |s| s.0);
-            let loss = reference.loss_for_matched(a_sig).unwrap_or(top);
+            // The same amplitudes as the stiffness the cracked tooth has lost.
+            let loss = reference.loss_estimate(a_sig, deep);
             ind.stiffness_loss_pct = Some(100.0 * loss);
-            let [l0, l1] = reference.loss_range(a_sig, sd);
+            let [l0, l1] = reference.loss_range_with(a_sig, sd, deep);
             ind.stiffness_loss_range_pct = Some([100.0 * l0, 100.0 * l1]);
             // DANGER on evidence: the lower end of the depth range, not the point
             // estimate, has to pass the setpoint, so an uncertain estimate does not trip it.

@@ -13,6 +13,7 @@
 use super::indicators::{MatchedFilter, OrderFilter, power};
 use super::resample::AngleResampler;
 use super::settings::DetectorConfig;
+use super::severity::{Shape, Sweeps, invert, invert_linear, rising};
 use gearwatch_model::gear::CrackSpec;
 use gearwatch_model::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch_model::rotor::Gearbox;
@@ -72,6 +73,14 @@ pub struct Reference {
     /// The assumed geometry's matched sweep as (loss of the cracked tooth's mesh
     /// stiffness, 0-1; matched amplitude m/s²), the same points as `severity_matched`.
     pub severity_loss: Vec<(f64, f64)>,
+    /// The deepest swept crack's order-filtered residual at the assumed geometry (its
+    /// cracked tooth at bin 0): the second shape a deep crack is read on, where the
+    /// amplitude on `signature` saturates ([`crate::severity`]).
+    pub deep_signature: Vec<f64>,
+    /// The assumed geometry's sweep on `deep_signature`: (depth m, amplitude), rising.
+    pub severity_deep: Vec<(f64, f64)>,
+    /// The same points as (loss 0-1, amplitude on `deep_signature`).
+    pub severity_deep_loss: Vec<(f64, f64)>,
     /// The largest loss the assumed sweep reached (past where its amplitude stops
     /// rising too): a signature past the sweep's end takes between its end and this.
     pub loss_limit: f64,
@@ -152,21 +161,14 @@ pub struct GeometrySweep {
     pub curve: Vec<(f64, f64)>,
     /// The same points as (loss of the cracked tooth's mesh stiffness 0-1, amplitude).
     pub loss: Vec<(f64, f64)>,
+    /// The same cracks on the reference's deep signature: (depth m, amplitude) and
+    /// (loss, amplitude), rising ([`crate::severity`]).
+    pub deep: Vec<(f64, f64)>,
+    pub deep_loss: Vec<(f64, f64)>,
     /// The largest loss of the sweep (its deepest point, just short of the depth limit).
     pub loss_limit: f64,
     /// The model's depth limit (m) at this direction and position.
     pub depth_limit: f64,
-}
-
-/// The depths (m) consistent with amplitudes `lo..=hi` on a sweep `curve` whose geometry
-/// breaks the tooth at `limit`: past the curve's end a depth between the end and the
-/// limit.
-fn depths_on(curve: &[(f64, f64)], limit: f64, lo: f64, hi: f64) -> [f64; 2] {
-    let top = curve.last().map_or(0.0, |s| s.0);
-    [
-        invert(curve, lo.max(0.0)).unwrap_or(top),
-        invert(curve, hi.max(0.0)).unwrap_or(limit.max(top)),
-    ]
 }
 
 /// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
@@ -316,6 +318,9 @@ impl Reference {
             signature: Vec::new(),
             severity_matched: Vec::new(),
             severity_loss: Vec::new(),
+            deep_signature: Vec::new(),
+            severity_deep: Vec::new(),
+            severity_deep_loss: Vec::new(),
             loss_limit: 1.0,
             family: Vec::new(),
             depth_limit: gearwatch_model::gear::crack::depth_limit(
@@ -358,6 +363,20 @@ impl Reference {
             .map(|s| (s.2, s.1))
             .collect();
         reference.loss_limit = sweep.iter().map(|s| s.2).fold(0.0, f64::max);
+        // The deep signature: the deepest swept crack's own response.
+        if let Some((_, rev, _)) = revs.last() {
+            reference.deep_signature = rev.clone();
+        }
+        let mut deep = MatchedFilter::new(&reference.deep_signature);
+        let deep_sweep: Vec<(f64, f64, f64)> = revs
+            .iter()
+            .map(|(q, r, loss)| (*q, deep.peak(r), *loss))
+            .collect();
+        reference.severity_deep = rising(deep_sweep.iter().map(|s| (s.0, s.1)));
+        reference.severity_deep_loss = deep_sweep[..reference.severity_deep.len()]
+            .iter()
+            .map(|s| (s.2, s.1))
+            .collect();
         let tooth = sim.pair().gear.clone();
         let face = tooth.geom.face_width;
         for g in RANGE_GEOMETRIES {
@@ -379,14 +398,21 @@ impl Reference {
                 }
                 opts.crack = Some(crack);
                 let (_, rev, loss) = reference.cracked_residual(gb, &opts, n, &block)?;
-                curve.push((q, matched.peak(&rev), loss));
+                curve.push((q, matched.peak(&rev), loss, deep.peak(&rev)));
             }
             let rise = rising(curve.iter().map(|c| (c.0, c.1)));
             let loss = curve[..rise.len()].iter().map(|c| (c.2, c.1)).collect();
+            let deep_rise = rising(curve.iter().map(|c| (c.0, c.3)));
+            let deep_loss = curve[..deep_rise.len()]
+                .iter()
+                .map(|c| (c.2, c.3))
+                .collect();
             reference.family.push(GeometrySweep {
                 geometry: g,
                 curve: rise,
                 loss,
+                deep: deep_rise,
+                deep_loss,
                 loss_limit: curve.iter().map(|c| c.2).fold(0.0, f64::max),
                 depth_limit: limit,
             });
@@ -540,25 +566,81 @@ impl Reference {
         invert_linear(&self.severity_loss, a.max(0.0))
     }
 
+    /// The assumed geometry's sweeps in depth (`loss` false) or in stiffness loss.
+    fn assumed(&self, loss: bool) -> Sweeps<'_> {
+        if loss {
+            Sweeps {
+                near: &self.severity_loss,
+                deep: &self.severity_deep_loss,
+                limit: self.loss_limit,
+            }
+        } else {
+            Sweeps {
+                near: &self.severity_matched,
+                deep: &self.severity_deep,
+                limit: self.depth_limit,
+            }
+        }
+    }
+
+    /// The range over the assumed geometry and the family.
+    fn span(&self, loss: bool, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
+        let shape = if loss { Shape::Loss } else { Shape::Depth };
+        self.family
+            .iter()
+            .map(|g| {
+                if loss {
+                    Sweeps {
+                        near: &g.loss,
+                        deep: &g.deep_loss,
+                        limit: g.loss_limit,
+                    }
+                } else {
+                    Sweeps {
+                        near: &g.curve,
+                        deep: &g.deep,
+                        limit: g.depth_limit,
+                    }
+                }
+                .range(shape, a, sd, deep)
+            })
+            .fold(self.assumed(loss).range(shape, a, sd, deep), |r, d| {
+                [r[0].min(d[0]), r[1].max(d[1])]
+            })
+    }
+
+    /// The depth (m) the assumed geometry gives matched amplitude `a` (on the
+    /// signature) and, past that sweep's end, `deep` (on the deep signature, when
+    /// measured): always a value, past every sweep its deepest point (a lower bound).
+    pub fn depth_estimate(&self, a: f64, deep: Option<f64>) -> f64 {
+        self.assumed(false).point(Shape::Depth, a, deep)
+    }
+
+    /// [`Reference::depth_estimate`] as the loss of the cracked tooth's mesh stiffness.
+    pub fn loss_estimate(&self, a: f64, deep: Option<f64>) -> f64 {
+        self.assumed(true).point(Shape::Loss, a, deep)
+    }
+
+    /// True when amplitude `a` lies past the end of some geometry's sweep on the
+    /// signature (the assumed one's or the family's), where the deep signature's
+    /// amplitude is what tells depths apart.
+    pub fn past_a_near_sweep(&self, a: f64) -> bool {
+        let past = |c: &[(f64, f64)]| c.last().is_some_and(|s| a > s.1);
+        past(&self.severity_matched) || self.family.iter().any(|g| past(&g.curve))
+    }
+
     /// The stiffness losses (0-1) consistent with amplitude `a` ± 2·`sd` over the
     /// assumed geometry and the family, as [`Reference::depth_range`] does for depths:
     /// past a geometry's sweep, from the sweep's end up to the largest loss it reached
     /// (the loss near its depth limit, for the family).
     pub fn loss_range(&self, a: f64, sd: f64) -> [f64; 2] {
-        let (lo, hi) = ((a - 2.0 * sd).max(0.0), (a + 2.0 * sd).max(0.0));
-        let on = |pts: &[(f64, f64)], limit: f64| {
-            let top = pts.last().map_or(0.0, |s| s.0);
-            [
-                invert_linear(pts, lo).unwrap_or(top),
-                invert_linear(pts, hi).unwrap_or(limit.max(top)),
-            ]
-        };
-        self.family
-            .iter()
-            .map(|g| on(&g.loss, g.loss_limit))
-            .fold(on(&self.severity_loss, self.loss_limit), |r, d| {
-                [r[0].min(d[0]), r[1].max(d[1])]
-            })
+        self.span(true, a, sd, None)
+    }
+
+    /// [`Reference::loss_range`] read past each sweep's end on the deep signature's
+    /// amplitude `deep` ([`crate::severity`]).
+    pub fn loss_range_with(&self, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
+        self.span(true, a, sd, deep)
     }
 
     /// The depth range (m) consistent with a measured matched amplitude `a` whose noise
@@ -566,13 +648,13 @@ impl Reference {
     /// assumed one and [`RANGE_GEOMETRIES`]) maps into `a ± 2·sd`. Past a geometry's
     /// sweep its depths run from the sweep's end to its depth limit.
     pub fn depth_range(&self, a: f64, sd: f64) -> [f64; 2] {
-        // Per judged revolution: no allocation (the assumed sweep is read in place).
-        let (lo, hi) = (a - 2.0 * sd, a + 2.0 * sd);
-        let assumed = depths_on(&self.severity_matched, self.depth_limit, lo, hi);
-        self.family
-            .iter()
-            .map(|g| depths_on(&g.curve, g.depth_limit, lo, hi))
-            .fold(assumed, |r, d| [r[0].min(d[0]), r[1].max(d[1])])
+        self.span(false, a, sd, None)
+    }
+
+    /// [`Reference::depth_range`] read past each sweep's end on the deep signature's
+    /// amplitude `deep` (the same noise `sd` taken for it; [`crate::severity`]).
+    pub fn depth_range_with(&self, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
+        self.span(false, a, sd, deep)
     }
 
     /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
@@ -635,53 +717,6 @@ impl Reference {
     }
 }
 
-/// The sweep's points up to the first that does not rise. The matched amplitude
-/// saturates for deep cracks (their shape moves away from the 1 mm signature: flat to
-/// 0.45·fs it peaks near 3.5 mm at the defaults); past that depths cannot be told apart,
-/// so the sweep ends there and the estimate reads "beyond" (None) above it.
-fn rising(pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
-    let mut out: Vec<(f64, f64)> = Vec::new();
-    for p in pts {
-        if out.last().is_some_and(|l| p.1 <= l.1) {
-            break;
-        }
-        out.push(p);
-    }
-    out
-}
-
-/// Inverts a monotone sweep (x, amplitude) at amplitude `s`: linear between points and
-/// from (0, 0) to the first. None beyond the last point.
-fn invert_linear(pts: &[(f64, f64)], s: f64) -> Option<f64> {
-    let (x0, s0) = *pts.first()?;
-    if s <= s0 {
-        return Some(x0 * s / s0.max(1e-300));
-    }
-    for w in pts.windows(2) {
-        let ((xa, sa), (xb, sb)) = (w[0], w[1]);
-        if s <= sb {
-            return Some(xa + (xb - xa) * (s - sa) / (sb - sa).max(1e-300));
-        }
-    }
-    None
-}
-
-/// Inverts a monotone sweep (depth, amplitude) at amplitude `s`: linear between points,
-/// amplitude ∝ depth² below the first. None beyond the last point.
-fn invert(pts: &[(f64, f64)], s: f64) -> Option<f64> {
-    let (q0, s0) = *pts.first()?;
-    if s <= s0 {
-        return Some(q0 * (s / s0.max(1e-300)).sqrt());
-    }
-    for w in pts.windows(2) {
-        let ((qa, sa), (qb, sb)) = (w[0], w[1]);
-        if s <= sb {
-            return Some(qa + (qb - qa) * (s - sa) / (sb - sa).max(1e-300));
-        }
-    }
-    None
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -726,6 +761,9 @@ mod tests {
             signature: Vec::new(),
             severity_matched: Vec::new(),
             severity_loss: Vec::new(),
+            deep_signature: Vec::new(),
+            severity_deep: Vec::new(),
+            severity_deep_loss: Vec::new(),
             loss_limit: 1.0,
             depth_limit: f64::INFINITY,
             family: Vec::new(),
@@ -778,6 +816,8 @@ mod tests {
             geometry: RangeGeometry::uniform(45.0, 35.0),
             curve,
             loss: Vec::new(),
+            deep: Vec::new(),
+            deep_loss: Vec::new(),
             loss_limit: 1.0,
             depth_limit,
         };
@@ -821,6 +861,8 @@ mod tests {
             geometry: RangeGeometry::uniform(30.0, 25.0),
             curve: Vec::new(),
             loss,
+            deep: Vec::new(),
+            deep_loss: Vec::new(),
             loss_limit: 0.6,
             depth_limit: 5e-3,
         };
@@ -849,18 +891,5 @@ mod tests {
         assert_eq!(r.loss_range(5.0, 0.0), [0.05, 0.1]);
         // Noise widens it: 5 ± 2·2.5 = 0..10.
         assert_eq!(r.loss_range(5.0, 2.5), [0.0, 0.2]);
-    }
-
-    /// The sweep inversion: exact at the points, linear between, ∝ depth² below the
-    /// first point, None beyond the last.
-    #[test]
-    fn invert_interpolates_the_sweep() {
-        let pts = [(1.0, 2.0), (2.0, 6.0), (3.0, 7.0)];
-        assert_eq!(invert(&pts, 2.0), Some(1.0));
-        assert_eq!(invert(&pts, 4.0), Some(1.5));
-        assert_eq!(invert(&pts, 7.0), Some(3.0));
-        assert_eq!(invert(&pts, 0.5), Some(0.5));
-        assert_eq!(invert(&pts, 7.5), None);
-        assert_eq!(invert(&[], 1.0), None);
     }
 }
