@@ -193,28 +193,40 @@ fn key_phasor_angles_judge_as_the_exact_ones() {
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
 fn the_live_detector_judges_a_simulator_sending_key_phasors() {
+    live(&["--key-phasors"]);
+}
+
+/// The same with `--key-phasors --one-key-phasor`: the driven shaft's key alone (the
+/// header's one-key-phasor flag); the detector finds the hunting cycle's revolution
+/// from the committed baseline's template before it judges.
+#[test]
+#[ignore = "slow tier: cargo test --release -- --ignored"]
+fn the_live_detector_judges_a_simulator_sending_one_key_phasor() {
+    live(&["--key-phasors", "--one-key-phasor"]);
+}
+
+/// The live run with the simulator's key-phasor flags `keys`.
+fn live(keys: &[&str]) {
     use common::procs::{gearctl_px, prefix, sim, status_json, wait_status};
     use common::recorded::{alarm_lines, detector_with_fixture};
     use std::time::Duration;
     let px = prefix();
-    let dir = std::env::temp_dir().join(format!("gearwatch-keys-{px}"));
+    let dir = std::env::temp_dir().join(format!("gearwatch-keys-{px}-{}", keys.len()));
     std::fs::create_dir_all(&dir).unwrap();
     let (det, log) = detector_with_fixture(&px, &dir);
     // The fixture's noise: 26 dB, seed 11.
-    let _sim = sim(
-        &px,
-        &[
-            "--machine",
-            "m1",
-            "--pace",
-            "4",
-            "--noise-snr-db",
-            "26",
-            "--seed",
-            "11",
-            "--key-phasors",
-        ],
-    );
+    let mut args = vec![
+        "--machine",
+        "m1",
+        "--pace",
+        "4",
+        "--noise-snr-db",
+        "26",
+        "--seed",
+        "11",
+    ];
+    args.extend_from_slice(keys);
+    let _sim = sim(&px, &args);
     let wait_for = |what: &str, within: Duration, ok: &dyn Fn(&serde_json::Value) -> bool| {
         wait_status(
             &px,
@@ -262,4 +274,135 @@ fn the_live_detector_judges_a_simulator_sending_key_phasors() {
             .collect::<Vec<_>>()
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The key-phasor frames with the driven shaft's key alone (the driving key's channel
+/// dropped, the one-key-phasor flag set), and without the frames in `drop`.
+fn one_key(keyed: &[Frame], drop: std::ops::Range<u64>) -> Vec<Frame> {
+    use gearwatch::ipc::FLAG_ONE_KEY_PHASOR;
+    keyed
+        .iter()
+        .filter(|(h, _)| !drop.contains(&h.sequence))
+        .map(|(h, p)| {
+            let (s, nch) = (h.samples as usize, h.channels as usize - 2);
+            let mut p = p.clone();
+            // The driving key's channel (nch) removed; the driven key moves to nch.
+            p.drain(nch * s..(nch + 1) * s);
+            let mut h = *h;
+            h.channels = nch as u32 + 1;
+            h.flags |= FLAG_ONE_KEY_PHASOR;
+            h.tach_channel_driving = u32::MAX;
+            h.tach_channel_driven = nch as u32;
+            h.tach_angle_driving_rad = f64::NAN;
+            (h, p)
+        })
+        .collect()
+}
+
+/// One key phasor, on the driven shaft: its pulse count cannot tell which revolution
+/// of the hunting cycle (11 at 55/75) the gear is in, and starts again after a lost
+/// frame. The monitor finds it by matching revolutions to the baseline's template
+/// (`detect::hunting`): the offset it keeps is the true one (the exact angles' turns
+/// less the rebuilt ones), after the stream's start and again after a gap; no alarm
+/// before the onset; the first ALERT within 10 % (at least one revolution) of the exact
+/// angles' on the same frames.
+#[test]
+fn one_key_phasor_finds_the_hunting_cycle_and_judges_as_the_exact_angles() {
+    use gearwatch::detect::tach_stream::KeyAngles;
+    let (exact, keyed, baseline) = frames();
+    // A lost frame at 0.3 s (frame 3): the key's count starts again after it, and the
+    // judgement resumes (the search, then the averages) well before the onset.
+    let gap = 3..4;
+    let one = one_key(&keyed, gap.clone());
+    let cfg = Config::embedded();
+    let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
+    let hunting = 11;
+    // The true offset after the gap: the exact driven turns less the rebuilt ones.
+    let mut keys = KeyAngles::new(teeth);
+    let mut turns = Vec::new();
+    for (h, p) in &one {
+        let kf = h.key_frame(p, h.measurement_channel as usize).unwrap();
+        keys.push(&kf, |f| {
+            assert!(!f.hunting_known);
+            let e = &exact[f.sequence as usize].0;
+            let k = ((e.angle_driven_rad - f.angle_driven_rad) / TAU).round();
+            assert!(
+                (e.angle_driven_rad - f.angle_driven_rad - TAU * k).abs() < 1e-4,
+                "driven angle off by {} rad",
+                e.angle_driven_rad - f.angle_driven_rad - TAU * k
+            );
+            // The driving angle: the driven one through the teeth, the mesh phase exact.
+            let mesh = |a: f64| (a * teeth[0] as f64).rem_euclid(TAU);
+            let d = (mesh(e.angle_driving_rad) - mesh(f.angle_driving_rad)).abs();
+            assert!(d.min(TAU - d) < 2e-3, "mesh phase off by {d} rad");
+            turns.push((f.sequence, (k as i64).rem_euclid(hunting)));
+        })
+        .unwrap();
+    }
+    let before: Vec<i64> = turns
+        .iter()
+        .filter(|t| t.0 < gap.start)
+        .map(|t| t.1)
+        .collect();
+    let after: Vec<i64> = turns
+        .iter()
+        .filter(|t| t.0 >= gap.end)
+        .map(|t| t.1)
+        .collect();
+    eprintln!(
+        "true offsets: before the gap {:?}, after {:?}",
+        before.first(),
+        after.first()
+    );
+    assert!(before.windows(2).all(|w| w[0] == w[1]) && after.windows(2).all(|w| w[0] == w[1]));
+    // The search after the gap has something to find (the count restarted elsewhere).
+    assert_ne!(
+        after[0], 0,
+        "the count restarted at the true turn: nothing to find"
+    );
+
+    let run = |frames: &[Frame]| -> (Vec<StateChange>, Option<i64>) {
+        let gb = cfg.gearbox();
+        let mut path = FramePath::new(Monitor::new("m1", cfg.detector.clone()), None, teeth);
+        let mut out = Vec::new();
+        for (h, p) in frames {
+            path.on_frame(h, p, 0);
+            if path.monitor.wanted_reference().is_some() {
+                let at = (baseline.speed_rpm, baseline.load_nm);
+                let r = reference_for(&gb, &cfg.detector, at, path.last_channel).unwrap();
+                path.monitor.set_reference(r, Some(baseline.clone()));
+            }
+            for e in path.events.drain(..) {
+                if let Event::Change(c) = e {
+                    out.push(*c);
+                }
+            }
+        }
+        (out, path.monitor.hunting_offset())
+    };
+    let exact_gap: Vec<Frame> = exact[JOIN..]
+        .iter()
+        .filter(|(h, _)| !gap.contains(&h.sequence))
+        .cloned()
+        .collect();
+    let (e, _) = run(&exact_gap);
+    let (k, found) = run(&one);
+    let lines = |c: &[StateChange]| {
+        c.iter()
+            .map(|c| (c.state, c.sample_index))
+            .collect::<Vec<_>>()
+    };
+    let (de, dk) = (alert_delay(&e, ONSET_S), alert_delay(&k, ONSET_S));
+    eprintln!(
+        "one key phasor: offset found {found:?} (true {}); first alarm after the onset {dk:.1} revolutions (exact angles {de:.1}); alarm lines {:?}",
+        after[0],
+        lines(&k)
+    );
+    assert_eq!(found, Some(after[0]));
+    assert_eq!(alarms_before(&e, ONSET_S), 0, "exact: {:?}", lines(&e));
+    assert_eq!(alarms_before(&k, ONSET_S), 0, "one key: {:?}", lines(&k));
+    assert!(
+        (dk - de).abs() <= (0.1 * de).max(1.0),
+        "one key phasor {dk:.1} against exact angles {de:.1} revolutions"
+    );
 }

@@ -20,6 +20,8 @@ import iceoryx2 as iox2
 FORMAT_VERSION = 2
 #: ``FrameHeader.flags`` bit: the angles come from the two key-phasor channels.
 FLAG_ANGLES_FROM_KEY_PHASORS = 1
+#: ``FrameHeader.flags`` bit, with the one above: the driven shaft's key phasor alone.
+FLAG_ONE_KEY_PHASOR = 2
 #: Frames a subscriber may hold before it loses the oldest (safe overflow).
 SUBSCRIBER_BUFFER = 16
 #: Most subscribers per machine.

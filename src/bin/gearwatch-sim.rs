@@ -43,6 +43,11 @@ struct Args {
     /// exact angles: the detector rebuilds the angles from them.
     #[arg(long)]
     key_phasors: bool,
+    /// With --key-phasors: the driven shaft's key phasor only (one more channel), as a
+    /// single once-per-revolution tachometer gives; the detector finds the hunting
+    /// cycle's revolution from its template.
+    #[arg(long, requires = "key_phasors")]
+    one_key_phasor: bool,
     #[command(flatten)]
     prefix: gearwatch::cli::PrefixArg,
 }
@@ -60,6 +65,7 @@ fn main() -> std::process::ExitCode {
             no_noise: a.no_noise,
             frame_samples: a.frame_samples,
             key_phasors: a.key_phasors,
+            one_key_phasor: a.one_key_phasor,
             iox_prefix: a.prefix.iox_prefix,
         };
         Ok(sim::run(settings, &Signals::install()?)?)

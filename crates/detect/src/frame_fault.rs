@@ -48,6 +48,9 @@ pub enum FrameFault {
     },
     /// The key phasors give no angles (no pulses, or phases that disagree).
     KeyAngles(crate::tach_stream::KeyFault),
+    /// The header's `flags` set a bit this format does not define, or the one-key-phasor
+    /// bit without the key-phasor one.
+    Flags(u32),
 }
 
 impl fmt::Display for FrameFault {
@@ -102,6 +105,10 @@ impl fmt::Display for FrameFault {
                 "tach_threshold = {threshold}, tach_angle_driving_rad = {driving}, tach_angle_driven_rad = {driven}: must be finite"
             ),
             KeyAngles(e) => write!(f, "{e}"),
+            Flags(v) => write!(
+                f,
+                "flags = {v}: bit 0 (angles from key phasors) and bit 1 (one key phasor, with bit 0) are the only ones defined"
+            ),
         }
     }
 }

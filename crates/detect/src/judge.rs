@@ -83,6 +83,13 @@ pub(super) trait Judge: Send {
     ) -> Outcome;
     /// Forgets the averages (after a gap or restart); the baseline stays.
     fn restart(&mut self);
+    /// The misfit Σ(r − template)² of the revolution's model residual against the
+    /// template's slot for the revolution counted `rev.index + o`, for every o of the
+    /// hunting cycle, into `out` (the hunting phase's search, [`crate::hunting`]).
+    /// False when there is no template to score against.
+    fn slot_misfit(&mut self, _rev: &Revolution, _fs: f64, _out: &mut Vec<f64>) -> bool {
+        false
+    }
     /// Learning progress while learning; None once the baseline is ready.
     fn learning(&self) -> Option<Progress>;
     /// The model baseline (what `--baseline` saves and loads); None for a judge whose

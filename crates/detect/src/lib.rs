@@ -10,7 +10,9 @@
 //!   sweep for severity), built by [`reference::reference_for`]; [`severity`]: reading
 //!   a measured amplitude on a sweep (and, past it, on the deep signature's).
 //! - [`resample`]: angle-domain revolutions from samples and angles; [`tach`]: shaft
-//!   angles rebuilt from a tachometer's pulse train.
+//!   angles rebuilt from a tachometer's pulse train; [`tach_stream`]: from key phasors
+//!   in live frames; [`hunting`]: the hunting cycle's revolution found from the
+//!   template when one key phasor cannot tell it.
 //! - [`indicators`]: order filtering, matched filter and indicator arithmetic;
 //!   [`gear_metrics`]: M6A, the energy operator, NB4* and the AR prediction-error filter.
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
@@ -52,6 +54,7 @@ pub mod cross_load;
 pub mod cusum;
 pub mod frame_fault;
 pub mod gear_metrics;
+pub mod hunting;
 pub mod indicators;
 pub mod judge;
 pub mod latch;

@@ -394,6 +394,41 @@ impl Judge for ModelJudge {
         }
     }
 
+    /// Against the template the revolution would be judged with: the baseline's, else
+    /// the calibration's or the learner's (as [`ModelJudge::revolution_body`] picks).
+    fn slot_misfit(&mut self, rev: &Revolution, fs: f64, out: &mut Vec<f64>) -> bool {
+        if self.no_template {
+            return false;
+        }
+        let r = &rev.signals[1];
+        let ratio = self.reference.teeth[1] as f64 / self.reference.teeth[0] as f64;
+        let rpm = 60.0 * fs / rev.samples.max(1.0) * ratio;
+        let delta = rpm / self.reference.speed_rpm - 1.0;
+        let template = match &self.baseline {
+            Some(b) => Some(&b.template),
+            None => self
+                .calibration
+                .as_ref()
+                .and_then(Learner::template)
+                .or(self.learner.template()),
+        };
+        let Some(t) = template else {
+            return false;
+        };
+        let pred = &mut self.scratch.pred;
+        out.clear();
+        for o in 0..self.learner.hunting {
+            t.predict(self.learner.slot(rev.index + o as i64), delta, pred);
+            out.push(
+                r.iter()
+                    .zip(pred.iter())
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum(),
+            );
+        }
+        true
+    }
+
     fn sequential(&self) -> Option<&Sequential> {
         self.decision.as_ref().map(|d| &d.seq)
     }

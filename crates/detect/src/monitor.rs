@@ -25,6 +25,7 @@ use super::baseline::Baseline;
 use super::baselines::serves;
 use super::cross_load::{ALERT_Z, CrossLoad, SUSPECT_Z};
 use super::frame_fault::FrameFault;
+use super::hunting::{HuntingPhase, Step};
 use super::judge::{Judgement, Outcome};
 use super::latch::{AlarmCause, AlarmLatch, Interruption, Reason, Verdict};
 use super::predicted::{PredictedState, Prediction};
@@ -50,6 +51,8 @@ struct Held {
     x: Vec<f64>,
     /// Off the reference's operating point when it arrived.
     off: bool,
+    /// Its angles tell the hunting cycle's revolution ([`FrameIn::hunting_known`]).
+    hunting_known: bool,
 }
 
 /// The input's condition, from the frames and their deadline.
@@ -139,6 +142,10 @@ pub struct Monitor {
     pending: Vec<(Held, [f64; 2])>,
     /// Events of those frames' judgement, handed out with the next frame's.
     deferred: Vec<Event>,
+    /// Which revolution of the hunting cycle the counted one is, for frames that do not
+    /// say ([`FrameIn::hunting_known`] false); None while they do.
+    hunting: Option<HuntingPhase>,
+    misfit: Vec<f64>,
 }
 
 /// At most this many frames are kept while a reference is prepared (about 50 s at the
@@ -191,6 +198,8 @@ impl Monitor {
             probe_arls: Vec::new(),
             pending: Vec::new(),
             deferred: Vec::new(),
+            hunting: None,
+            misfit: Vec::new(),
         }
     }
 
@@ -323,6 +332,16 @@ impl Monitor {
         true
     }
 
+    /// The offset added to the counted revolutions for the hunting cycle's, once found
+    /// ([`crate::hunting`]); None while the frames' angles tell it, or while it is
+    /// being searched for.
+    pub fn hunting_offset(&self) -> Option<i64> {
+        self.hunting
+            .as_ref()
+            .filter(|h| !h.is_searching())
+            .map(|h| h.offset)
+    }
+
     /// The learnt baseline (to save with --baseline).
     pub fn baseline(&self) -> Option<&Baseline> {
         self.processing()?.baseline()
@@ -387,6 +406,7 @@ impl Monitor {
             a: next_a,
             x,
             off,
+            hunting_known: f.hunting_known,
         });
         self.emit_if_changed(out);
     }
@@ -476,6 +496,13 @@ impl Monitor {
     }
 
     fn resynchronise(&mut self, why: Interruption) {
+        // A stream that lost frames or restarted may count the driven gear's turns
+        // from another one now (a key phasor's count starts again with it).
+        if let Some(h) = self.hunting.as_mut()
+            && !matches!(why, Interruption::OffPoint { .. } | Interruption::OffRange)
+        {
+            h.search_again();
+        }
         self.prev_start = None;
         self.pending.clear();
         if let Stage::Running { proc, resync } = &mut self.stage {
@@ -532,6 +559,11 @@ impl Monitor {
         self.last_seq = h.sequence;
         self.last_op = (h.speed_rpm, h.load_nm);
         self.fs = h.fs;
+        if h.hunting_known {
+            self.hunting = None;
+        } else if self.hunting.is_none() {
+            self.hunting = Some(HuntingPhase::searching());
+        }
         if matches!(self.feed, Feed::OffRange { .. }) {
             return;
         }
@@ -596,11 +628,39 @@ impl Monitor {
             used += 1;
         });
         self.last_sample = h.first_sample + n as u64;
-        for rev in &revs[..used] {
+        for rev in &mut revs[..used] {
+            if self.hunting_step(rev) == Step::Scored {
+                continue;
+            }
             self.revolution(rev, out);
             self.summarise();
         }
         self.revs = revs;
+    }
+
+    /// With the hunting cycle's revolution unknown: the revolution scored for its search,
+    /// or its index moved by the offset found.
+    fn hunting_step(&mut self, rev: &mut Revolution) -> Step {
+        let (Some(h), Stage::Running { proc, .. }) = (self.hunting.as_mut(), &mut self.stage)
+        else {
+            return Step::Judge;
+        };
+        let searching = h.is_searching();
+        let fs = self.fs;
+        let l = proc.hunting_revolutions();
+        let step = h.step(l, |w| proc.slot_misfit(rev, fs, w), &mut self.misfit);
+        if searching && !h.is_searching() {
+            match h.last {
+                Some((offset, ratio)) => {
+                    tracing::info!(machine = %self.machine, offset, misfit_over_runner_up = ratio, "hunting-cycle revolution found from the template")
+                }
+                None => {
+                    tracing::info!(machine = %self.machine, "no template yet: the hunting cycle counted from the key phasor's first turn")
+                }
+            }
+        }
+        rev.index += h.offset;
+        step
     }
 
     fn revolution(&mut self, rev: &Revolution, out: &mut Vec<Event>) {

@@ -24,6 +24,7 @@ fn frame(seq: u64, speed_rpm: f64, x: &[f32]) -> FrameIn<'_> {
         load_nm: 50.0,
         angle_driving_rad: seq as f64 * 0.1,
         angle_driven_rad: seq as f64 * 0.1 * 55.0 / 75.0,
+        hunting_known: true,
         samples: x,
     }
 }

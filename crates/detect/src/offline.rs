@@ -215,6 +215,7 @@ pub fn run(
             load_nm: load,
             angle_driving_rad: block.angle[0][0],
             angle_driven_rad: block.angle[1][0],
+            hunting_known: true,
             samples: &x,
         };
         events.clear();

@@ -110,6 +110,16 @@ impl Processing {
         self.judge.set_probes(arls);
     }
 
+    /// See [`Judge::slot_misfit`].
+    pub(super) fn slot_misfit(&mut self, rev: &Revolution, fs: f64, out: &mut Vec<f64>) -> bool {
+        self.judge.slot_misfit(rev, fs, out)
+    }
+
+    /// The hunting cycle's length in driven revolutions.
+    pub(super) fn hunting_revolutions(&self) -> usize {
+        self.reference.hunting_revolutions()
+    }
+
     /// Judges one revolution.
     pub(super) fn revolution(
         &mut self,

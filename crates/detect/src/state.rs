@@ -331,6 +331,10 @@ pub struct FrameIn<'a> {
     pub load_nm: f64,
     pub angle_driving_rad: f64,
     pub angle_driven_rad: f64,
+    /// False when the angles do not tell which revolution of the hunting cycle the
+    /// driven gear is in (they come from its key phasor alone): the monitor then finds
+    /// it by matching revolutions to its template, after every interruption.
+    pub hunting_known: bool,
     pub samples: &'a [f32],
 }
 

@@ -9,7 +9,7 @@
 //! intervals. A frame is handed on once the angles at its first sample are known, that is
 //! once the second pulse after it has arrived (a frame or two later).
 //!
-//! Two key phasors, not one: a pulse count gives a shaft's angle up to a whole number
+//! Two key phasors for exact angles: a pulse count gives a shaft's angle up to a whole number
 //! of turns since the count began. The driven gear's teeth are its angle modulo 2π, but
 //! which revolution of the hunting cycle it is in (the per-revolution template's slot)
 //! needs the other shaft's phase too: with θ_driving = θ_driven·z_driven/z_driving, adding
@@ -18,6 +18,12 @@
 //! (2π/L of driving angle apart, 32.7° at 55/75) the one that makes both phasors agree
 //! fixes the count; a disagreement of more than a quarter of that spacing is refused
 //! (the key angles or the teeth are wrong), not guessed.
+//!
+//! With the driven shaft's phasor alone ([`KeyFrame::driven_only`]) the driving angle
+//! follows from the teeth (θ_driving = θ_driven·z_driven/z_driving: the mesh phase, all
+//! the healthy model needs, is right whatever the count), and the count is taken as it
+//! comes: the frames say so (`hunting_known` false), and the monitor finds the hunting
+//! cycle's revolution by matching revolutions to its template.
 
 use super::state::FrameIn;
 use std::collections::VecDeque;
@@ -179,6 +185,8 @@ pub struct KeyFrame<'a> {
     pub load_nm: f64,
     pub samples: &'a [f32],
     pub keys: [&'a [f32]; 2],
+    /// Only the driven shaft's phasor (`keys[1]`, `specs[1]`); the driving ones unused.
+    pub driven_only: bool,
     pub specs: [KeySpec; 2],
 }
 
@@ -189,6 +197,8 @@ pub struct KeyAngles {
     phasors: Option<[PulseTrack; 2]>,
     /// Turns added to each shaft's count once both agree (driving, driven).
     lock: Option<[i64; 2]>,
+    /// The frames give the driven shaft's phasor only.
+    driven_only: bool,
     queue: VecDeque<Pending>,
     spare: Vec<Vec<f32>>,
     last_sequence: Option<u64>,
@@ -201,6 +211,7 @@ impl KeyAngles {
             teeth,
             phasors: None,
             lock: None,
+            driven_only: false,
             queue: VecDeque::new(),
             spare: Vec::new(),
             last_sequence: None,
@@ -217,13 +228,15 @@ impl KeyAngles {
     /// frames are dropped: the monitor sees the gap in the sequence numbers).
     pub fn push(&mut self, f: &KeyFrame, mut out: impl FnMut(&FrameIn)) -> Result<(), KeyFault> {
         let restart = self.last_sequence.is_some_and(|s| f.sequence != s + 1)
+            || self.driven_only != f.driven_only
             || self
                 .phasors
                 .as_ref()
                 .is_some_and(|p| p[0].spec != f.specs[0] || p[1].spec != f.specs[1]);
         if restart || self.phasors.is_none() {
             self.phasors = Some(f.specs.map(PulseTrack::new));
-            self.lock = None;
+            self.driven_only = f.driven_only;
+            self.lock = self.driven_only.then_some([0, 0]);
             while let Some(p) = self.queue.pop_front() {
                 self.spare.push(p.samples);
             }
@@ -247,7 +260,14 @@ impl KeyAngles {
         while let Some(front) = self.queue.front() {
             let t = front.first_sample as f64;
             let phasors = self.phasors.as_ref().expect("set above");
-            let (a, b) = match (phasors[0].angle_at(t), phasors[1].angle_at(t)) {
+            let driving = match phasors[1].angle_at(t) {
+                At::Known(b) if self.driven_only => {
+                    At::Known(b * self.teeth[1] as f64 / self.teeth[0] as f64)
+                }
+                _ if self.driven_only => At::Known(0.0),
+                _ => phasors[0].angle_at(t),
+            };
+            let (a, b) = match (driving, phasors[1].angle_at(t)) {
                 (At::Known(a), At::Known(b)) => (a, b),
                 (At::Never, _) | (_, At::Never) => {
                     // Before the phasors' second pulses: never placed, not judged.
@@ -257,7 +277,9 @@ impl KeyAngles {
                 }
                 _ => {
                     if self.queue.len() > MAX_WAITING {
-                        let (shaft, ph) = if phasors[0].pulses.len() < phasors[1].pulses.len() {
+                        let (shaft, ph) = if !self.driven_only
+                            && phasors[0].pulses.len() < phasors[1].pulses.len()
+                        {
                             ("driving", &phasors[0])
                         } else {
                             ("driven", &phasors[1])
@@ -303,6 +325,7 @@ impl KeyAngles {
                 load_nm: p.load_nm,
                 angle_driving_rad: a + TAU * lock[0] as f64,
                 angle_driven_rad: b + TAU * lock[1] as f64,
+                hunting_known: !self.driven_only,
                 samples: &p.samples,
             });
             self.spare.push(p.samples);

@@ -56,6 +56,7 @@ impl Run {
             load_nm: 50.0,
             samples: x,
             keys: [&keys[0], &keys[1]],
+            driven_only: false,
             specs: specs(self.keys),
         }
     }

@@ -22,6 +22,16 @@ pub const FORMAT_VERSION: u32 = 2;
 /// at the shaft angles `tach_angle_driving_rad` and `tach_angle_driven_rad`.
 pub const FLAG_ANGLES_FROM_KEY_PHASORS: u32 = 1;
 
+/// `flags` bit, with [`FLAG_ANGLES_FROM_KEY_PHASORS`]: only the driven shaft's key
+/// phasor is there (`tach_channel_driven`, `tach_angle_driven_rad`; the driving fields
+/// are not read). The driving angle follows from the teeth, and which revolution of the
+/// hunting cycle the driven gear is in (what one pulse count cannot tell) the detector
+/// finds by matching the first revolutions to its learnt template.
+pub const FLAG_ONE_KEY_PHASOR: u32 = 2;
+
+/// Every `flags` bit this format defines; a frame with another set is refused.
+pub const KNOWN_FLAGS: u32 = FLAG_ANGLES_FROM_KEY_PHASORS | FLAG_ONE_KEY_PHASOR;
+
 /// Header of one frame of `channels × samples` f32 accelerations (m/s²).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -55,9 +65,10 @@ pub struct FrameHeader {
     pub crack_state_id: u64,
     /// Ground truth, scoring only: sample index from which that state applies.
     pub crack_since_sample: u64,
-    /// Bit set: [`FLAG_ANGLES_FROM_KEY_PHASORS`]; other bits 0.
+    /// Bit set: [`FLAG_ANGLES_FROM_KEY_PHASORS`], [`FLAG_ONE_KEY_PHASOR`]; other bits 0.
     pub flags: u32,
-    /// With the flag: the payload channel of the driving shaft's key phasor.
+    /// With the flag (and without [`FLAG_ONE_KEY_PHASOR`]): the payload channel of the
+    /// driving shaft's key phasor.
     pub tach_channel_driving: u32,
     /// With the flag: the payload channel of the driven shaft's key phasor.
     pub tach_channel_driven: u32,
@@ -91,6 +102,9 @@ impl FrameHeader {
                 expected: FORMAT_VERSION,
             });
         }
+        if self.flags & !KNOWN_FLAGS != 0 || self.flags == FLAG_ONE_KEY_PHASOR {
+            return Err(FrameFault::Flags(self.flags));
+        }
         let s = self.samples as usize;
         if s == 0 {
             return Err(FrameFault::NoSamples);
@@ -116,6 +130,7 @@ impl FrameHeader {
             load_nm: self.load_nm,
             angle_driving_rad: self.angle_driving_rad,
             angle_driven_rad: self.angle_driven_rad,
+            hunting_known: true,
             samples: &payload[channel * s..(channel + 1) * s],
         })
     }
@@ -128,8 +143,9 @@ impl FrameHeader {
     }
 
     /// The key-phasor view of a frame with [`FLAG_ANGLES_FROM_KEY_PHASORS`]: the
-    /// monitored channel, both key-phasor channels and their settings. The wire checks
-    /// of [`FrameHeader::frame_in`], plus: both key channels among the frame's, a finite
+    /// monitored channel, both key-phasor channels (the driven one only, with
+    /// [`FLAG_ONE_KEY_PHASOR`]) and their settings. The wire checks of
+    /// [`FrameHeader::frame_in`], plus: the key channels among the frame's, a finite
     /// threshold and key angles, finite key samples.
     pub fn key_frame<'a>(
         &self,
@@ -138,10 +154,12 @@ impl FrameHeader {
     ) -> Result<KeyFrame<'a>, FrameFault> {
         let f = self.frame_in(payload, channel)?;
         let s = self.samples as usize;
+        let driven_only = self.flags & FLAG_ONE_KEY_PHASOR != 0;
         let mut keys: [&[f32]; 2] = [&[], &[]];
         for (k, c) in [self.tach_channel_driving, self.tach_channel_driven]
             .into_iter()
             .enumerate()
+            .skip(usize::from(driven_only))
         {
             if c >= self.channels {
                 return Err(FrameFault::KeyChannel {
@@ -161,7 +179,11 @@ impl FrameHeader {
         }
         let (th, a, b) = (
             self.tach_threshold,
-            self.tach_angle_driving_rad,
+            if driven_only {
+                0.0
+            } else {
+                self.tach_angle_driving_rad
+            },
             self.tach_angle_driven_rad,
         );
         if !(th.is_finite() && a.is_finite() && b.is_finite()) {
@@ -179,6 +201,7 @@ impl FrameHeader {
             load_nm: f.load_nm,
             samples: f.samples,
             keys,
+            driven_only,
             specs: [a, b].map(|angle_rad| KeySpec {
                 threshold: th,
                 angle_rad,
@@ -260,6 +283,23 @@ mod tests {
         bad.tach_threshold = f64::NAN;
         let e = bad.key_frame(&payload, 1).unwrap_err();
         assert!(e.to_string().contains("tach_threshold = NaN"), "{e}");
+        // One key phasor: the driving fields are not read (a channel outside the
+        // frame, a NaN angle), the driven key is.
+        let mut one = h;
+        one.flags |= FLAG_ONE_KEY_PHASOR;
+        one.tach_channel_driving = 99;
+        one.tach_angle_driving_rad = f64::NAN;
+        let k = one.key_frame(&payload, 1).unwrap();
+        assert!(k.driven_only && k.keys[0].is_empty());
+        assert_eq!(k.keys[1], &payload[8..12]);
+        // Unknown flag bits, and the one-key bit without the key-phasor one, are
+        // refused naming the field.
+        for flags in [4, FLAG_ONE_KEY_PHASOR] {
+            let mut bad = header();
+            bad.flags = flags;
+            let e = bad.frame_in(&payload, 1).unwrap_err();
+            assert!(e.to_string().contains(&format!("flags = {flags}")), "{e}");
+        }
     }
 
     /// Every acquisition field reaches the monitor's view unchanged, the samples are

@@ -46,7 +46,9 @@ pub mod trend;
 pub mod uds;
 
 use errors::OpenError;
-pub use frame::{FLAG_ANGLES_FROM_KEY_PHASORS, FORMAT_VERSION, FrameHeader};
+pub use frame::{
+    FLAG_ANGLES_FROM_KEY_PHASORS, FLAG_ONE_KEY_PHASOR, FORMAT_VERSION, FrameHeader, KNOWN_FLAGS,
+};
 use iceoryx2::prelude::*;
 pub use leftovers::remove_leftovers;
 

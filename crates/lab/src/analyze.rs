@@ -104,6 +104,7 @@ pub fn analyze(
             load_nm,
             angle_driving_rad: c.angles[0],
             angle_driven_rad: c.angles[1],
+            hunting_known: track.hunting_known,
             samples: &x,
         };
         events.clear();

@@ -76,6 +76,10 @@ pub struct Track {
     pub first: usize,
     pub driving: Vec<f64>,
     pub driven: Vec<f64>,
+    /// True when the angles tell which revolution of the hunting cycle the driven gear is
+    /// in (the file's own angles); from a tachometer or a nominal speed they do not, and
+    /// the monitor finds it by matching revolutions to its template.
+    pub hunting_known: bool,
 }
 
 impl Recording {
@@ -250,6 +254,7 @@ impl Recording {
                     first: 0,
                     driving: a.clone(),
                     driven: b.clone(),
+                    hunting_known: true,
                 })
             }
             AngleSource::Tach {
@@ -274,6 +279,7 @@ impl Recording {
                     first: t.first,
                     driving,
                     driven,
+                    hunting_known: false,
                 })
             }
             AngleSource::Nominal { speed_rpm } => {
@@ -290,6 +296,7 @@ impl Recording {
                     first: 0,
                     driving,
                     driven,
+                    hunting_known: false,
                 })
             }
         }

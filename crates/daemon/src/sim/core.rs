@@ -8,7 +8,9 @@ use crate::worker::{Worker, WorkerError, take_finished};
 use crate::{DaemonError, error_chain};
 use gearwatch_config::{Config, Which};
 use gearwatch_ipc::control::{ControlReply, ControlRequest, kind};
-use gearwatch_ipc::{FLAG_ANGLES_FROM_KEY_PHASORS, FORMAT_VERSION, FrameHeader};
+use gearwatch_ipc::{
+    FLAG_ANGLES_FROM_KEY_PHASORS, FLAG_ONE_KEY_PHASOR, FORMAT_VERSION, FrameHeader,
+};
 use gearwatch_model::gear::{CrackSpec, MeshStiffness};
 use gearwatch_model::rotor::limits::check_operating;
 use gearwatch_model::rotor::sim::{Block, SimOptions, Simulator, check_snr, noise_sigma_for_snr};
@@ -443,13 +445,27 @@ impl SimCore {
         header.tach_angle_driven_rad = KEYS[1].crossing_rad();
         // Not measured: the detector must take the angles from the keys.
         (header.angle_driving_rad, header.angle_driven_rad) = (f64::NAN, f64::NAN);
+        if self.settings.one_key_phasor {
+            // The driven shaft's key alone, in the one channel after the model's.
+            header.channels = nch + 1;
+            header.flags |= FLAG_ONE_KEY_PHASOR;
+            header.tach_channel_driving = 0;
+            header.tach_channel_driven = nch;
+            header.tach_angle_driving_rad = 0.0;
+            return (header, &self.block, &self.keys[1..]);
+        }
         (header, &self.block, &self.keys)
     }
 
     /// Channels of a frame's payload: the model's, and the two key phasors with
     /// `--key-phasors`.
     pub fn payload_channels(&self) -> usize {
-        self.sim.channels() + if self.settings.key_phasors { 2 } else { 0 }
+        self.sim.channels()
+            + match (self.settings.key_phasors, self.settings.one_key_phasor) {
+                (false, _) => 0,
+                (true, true) => 1,
+                (true, false) => 2,
+            }
     }
 
     /// A status reply (`ok` left 0: the caller decides).

@@ -53,6 +53,9 @@ pub struct SimSettings {
     /// the angle fields (the frame header's key-phasor flag), as an acquisition system
     /// without an encoder does.
     pub key_phasors: bool,
+    /// With `key_phasors`: the driven shaft's key phasor only (one more channel; the
+    /// header's one-key-phasor flag), as a single once-per-revolution tachometer gives.
+    pub one_key_phasor: bool,
 }
 
 impl Default for SimSettings {
@@ -67,6 +70,7 @@ impl Default for SimSettings {
             no_noise: false,
             frame_samples: 1024,
             key_phasors: false,
+            one_key_phasor: false,
             iox_prefix: None,
         }
     }

@@ -93,6 +93,7 @@ impl SteadyMonitor {
             load_nm: h.load_nm,
             angle_driving_rad: h.angle_driving_rad,
             angle_driven_rad: h.angle_driven_rad,
+            hunting_known: true,
             samples: &self.buf[ch * n..(ch + 1) * n],
         };
         let before = self.monitor.revolutions();

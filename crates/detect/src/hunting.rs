@@ -1,0 +1,145 @@
+//! Which revolution of the hunting cycle the driven gear is in, when the angles do not
+//! say: frames whose angles come from the driven shaft's key phasor alone
+//! (`FrameIn::hunting_known` false) count its turns from an arbitrary one.
+//!
+//! The per-revolution template has one slot per revolution of the hunting cycle (L =
+//! z_driving / gcd revolutions of the driven gear, after which the same teeth mesh
+//! again): the driving gear's teeth meet the driven one's in another order in each, and
+//! the template holds what the driving teeth's own errors add there. A count off by k
+//! revolutions puts every revolution against the wrong slot. So after each interruption
+//! of such a stream (and at its start) the first [`SEARCH_CYCLES`] hunting cycles of
+//! revolutions are not judged but scored against every slot offset: the misfit Σ(r −
+//! template)² of the model residual r is summed per offset, and the least is kept.
+//! A judge without a template yet (still learning one) scores nothing: its learning
+//! takes the count as it comes, which is consistent while the stream runs on.
+
+/// Hunting cycles of revolutions scored before the offset is chosen: each offset is
+/// compared over every slot this many times.
+pub const SEARCH_CYCLES: usize = 1;
+
+/// The offset added to the revolution count, and the search for it.
+#[derive(Debug, Clone, Default)]
+pub struct HuntingPhase {
+    /// Revolutions to add to the counted index (0..L once found).
+    pub offset: i64,
+    /// Misfit per candidate offset and revolutions scored, while searching.
+    search: Option<(Vec<f64>, usize)>,
+    /// The last choice: (offset, its misfit over the runner-up's), for the log.
+    pub last: Option<(i64, f64)>,
+}
+
+/// What to do with a revolution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// Judge it, at the counted index plus [`HuntingPhase::offset`].
+    Judge,
+    /// Scored for the search; not judged.
+    Scored,
+}
+
+impl HuntingPhase {
+    /// A phase to be found from the next revolutions.
+    pub fn searching() -> Self {
+        Self {
+            search: Some((Vec::new(), 0)),
+            ..Default::default()
+        }
+    }
+
+    /// After an interruption the count may have started again: search again.
+    pub fn search_again(&mut self) {
+        self.search = Some((Vec::new(), 0));
+    }
+
+    /// True while the offset is being searched for.
+    pub fn is_searching(&self) -> bool {
+        self.search.is_some()
+    }
+
+    /// One revolution: `misfit` scores it against every offset 0..L into its argument
+    /// (false: no template to score against). `hunting`: L.
+    pub fn step(
+        &mut self,
+        hunting: usize,
+        misfit: impl FnOnce(&mut Vec<f64>) -> bool,
+        work: &mut Vec<f64>,
+    ) -> Step {
+        let Some((sum, n)) = self.search.as_mut() else {
+            return Step::Judge;
+        };
+        if !misfit(work) || work.len() != hunting {
+            // Nothing to match: the count as it comes (offset 0 from here on).
+            self.offset = 0;
+            self.search = None;
+            return Step::Judge;
+        }
+        if sum.len() != hunting {
+            sum.clear();
+            sum.resize(hunting, 0.0);
+        }
+        sum.iter_mut().zip(work.iter()).for_each(|(s, w)| *s += w);
+        *n += 1;
+        if *n >= SEARCH_CYCLES * hunting {
+            let (best, runner) = best_two(sum);
+            self.offset = best as i64;
+            self.last = Some((best as i64, sum[best] / sum[runner].max(1e-300)));
+            self.search = None;
+        }
+        Step::Scored
+    }
+}
+
+/// Indices of the least and the second least value.
+fn best_two(v: &[f64]) -> (usize, usize) {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|a, b| v[*a].total_cmp(&v[*b]));
+    (idx[0], *idx.get(1).unwrap_or(&idx[0]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The search scores SEARCH_CYCLES·L revolutions, then keeps the offset of least
+    /// summed misfit; a judge with nothing to score against ends it at offset 0; a new
+    /// search starts over.
+    #[test]
+    fn the_least_misfit_offset_is_kept() {
+        let l = 5;
+        let mut h = HuntingPhase::searching();
+        let mut work = Vec::new();
+        for i in 0..SEARCH_CYCLES * l {
+            let step = h.step(
+                l,
+                |w| {
+                    // Offset 3 fits best on the sum, not on every revolution.
+                    w.clear();
+                    w.extend((0..l).map(|o| {
+                        let base = if o == 3 { 1.0 } else { 2.0 };
+                        base + if i % 2 == 0 && o == 1 { -1.5 } else { 0.0 }
+                    }));
+                    true
+                },
+                &mut work,
+            );
+            assert_eq!(step, Step::Scored);
+        }
+        assert!(!h.is_searching());
+        assert_eq!(h.offset, 3);
+        let (o, ratio) = h.last.unwrap();
+        assert_eq!(o, 3);
+        // Offset 3 sums n, offset 1 sums 2n − 1.5 per even revolution.
+        let n = (SEARCH_CYCLES * l) as f64;
+        let evens = (SEARCH_CYCLES * l).div_ceil(2) as f64;
+        assert!(
+            (ratio - n / (2.0 * n - 1.5 * evens)).abs() < 1e-12,
+            "{ratio}"
+        );
+        assert_eq!(h.step(l, |_| unreachable!(), &mut work), Step::Judge);
+        h.search_again();
+        assert!(h.is_searching());
+        assert_eq!(h.step(l, |_| false, &mut work), Step::Judge);
+        assert_eq!(h.offset, 0);
+        assert!(!h.is_searching());
+    }
+}
