@@ -378,6 +378,13 @@ fn one_key_phasor_finds_the_hunting_cycle_and_judges_as_the_exact_angles() {
                 }
             }
         }
+        if let Some(s) = path.monitor.hunting_search() {
+            eprintln!(
+                "hunting search: offset {}, misfit over the runner-up's {:.3}, {} revolutions",
+                s.0, s.1, s.2
+            );
+            assert!(s.2 <= hunting as usize, "{s:?}");
+        }
         (out, path.monitor.hunting_offset())
     };
     let exact_gap: Vec<Frame> = exact[JOIN..]

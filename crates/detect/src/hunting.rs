@@ -7,15 +7,27 @@
 //! again): the driving gear's teeth meet the driven one's in another order in each, and
 //! the template holds what the driving teeth's own errors add there. A count off by k
 //! revolutions puts every revolution against the wrong slot. So after each interruption
-//! of such a stream (and at its start) the first [`SEARCH_CYCLES`] hunting cycles of
-//! revolutions are not judged but scored against every slot offset: the misfit Σ(r −
-//! template)² of the model residual r is summed per offset, and the least is kept.
+//! of such a stream (and at its start) the first revolutions are not judged but scored
+//! against every slot offset: the misfit Σ(r − template)² of the model residual r is
+//! summed per offset, and the least is kept once it is clearly the least
+//! ([`EARLY_RATIO`]), else after [`SEARCH_CYCLES`] hunting cycles.
 //! A judge without a template yet (still learning one) scores nothing: its learning
 //! takes the count as it comes, which is consistent while the stream runs on.
 
-/// Hunting cycles of revolutions scored before the offset is chosen: each offset is
-/// compared over every slot this many times.
+/// Hunting cycles of revolutions scored at most before the offset is chosen: each
+/// offset is then compared over every slot this many times.
 pub const SEARCH_CYCLES: usize = 1;
+
+/// The search ends early, after at least [`EARLY_REVOLUTIONS`], once the least summed
+/// misfit is at most this fraction of the runner-up's: every revolution scores every
+/// offset, and a wrong slot adds the two slots' difference on top of the noise both
+/// share (at 26 dB the right offset's misfit was 2-3 % of the runner-up's,
+/// `tests/key_phasor.rs`; more noise raises the ratio toward 1, and then the whole
+/// cycle is scored).
+pub const EARLY_RATIO: f64 = 0.25;
+
+/// Revolutions scored at least before an early end.
+pub const EARLY_REVOLUTIONS: usize = 4;
 
 /// The offset added to the revolution count, and the search for it.
 #[derive(Debug, Clone, Default)]
@@ -24,8 +36,9 @@ pub struct HuntingPhase {
     pub offset: i64,
     /// Misfit per candidate offset and revolutions scored, while searching.
     search: Option<(Vec<f64>, usize)>,
-    /// The last choice: (offset, its misfit over the runner-up's), for the log.
-    pub last: Option<(i64, f64)>,
+    /// The last choice: (offset, its misfit over the runner-up's, revolutions scored),
+    /// for the log.
+    pub last: Option<(i64, f64, usize)>,
 }
 
 /// What to do with a revolution.
@@ -79,10 +92,11 @@ impl HuntingPhase {
         }
         sum.iter_mut().zip(work.iter()).for_each(|(s, w)| *s += w);
         *n += 1;
-        if *n >= SEARCH_CYCLES * hunting {
-            let (best, runner) = best_two(sum);
+        let (best, runner) = best_two(sum);
+        let clear = *n >= EARLY_REVOLUTIONS && sum[best] <= EARLY_RATIO * sum[runner];
+        if clear || *n >= SEARCH_CYCLES * hunting {
             self.offset = best as i64;
-            self.last = Some((best as i64, sum[best] / sum[runner].max(1e-300)));
+            self.last = Some((best as i64, sum[best] / sum[runner].max(1e-300), *n));
             self.search = None;
         }
         Step::Scored
@@ -126,8 +140,8 @@ mod tests {
         }
         assert!(!h.is_searching());
         assert_eq!(h.offset, 3);
-        let (o, ratio) = h.last.unwrap();
-        assert_eq!(o, 3);
+        let (o, ratio, revs) = h.last.unwrap();
+        assert_eq!((o, revs), (3, SEARCH_CYCLES * l));
         // Offset 3 sums n, offset 1 sums 2n − 1.5 per even revolution.
         let n = (SEARCH_CYCLES * l) as f64;
         let evens = (SEARCH_CYCLES * l).div_ceil(2) as f64;
@@ -141,5 +155,21 @@ mod tests {
         assert_eq!(h.step(l, |_| false, &mut work), Step::Judge);
         assert_eq!(h.offset, 0);
         assert!(!h.is_searching());
+        // A clear winner ends the search after EARLY_REVOLUTIONS.
+        let mut h = HuntingPhase::searching();
+        let mut steps = 0;
+        while h.is_searching() {
+            h.step(
+                l,
+                |w| {
+                    w.clear();
+                    w.extend((0..l).map(|o| if o == 2 { 0.1 } else { 1.0 }));
+                    true
+                },
+                &mut work,
+            );
+            steps += 1;
+        }
+        assert_eq!((steps, h.offset), (EARLY_REVOLUTIONS, 2));
     }
 }

@@ -77,14 +77,19 @@ impl OrderFilter {
         self
     }
 
-    /// The DFT of the real record `x` into the work buffer, and its order amplitudes.
-    fn forward(&mut self, x: &[f64]) {
-        let n = self.buf.len();
+    /// The DFT of the real record `x` into the work buffer.
+    fn transform(&mut self, x: &[f64]) {
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);
         }
         self.fwd
             .process_with_scratch(&mut self.buf, &mut self.scratch);
+    }
+
+    /// The DFT of the real record `x` into the work buffer, and its order amplitudes.
+    fn forward(&mut self, x: &[f64]) {
+        let n = self.buf.len();
+        self.transform(x);
         for (k, a) in self.amplitude.iter_mut().enumerate() {
             let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
             // |X_k| without hypot (a libm call; no overflow at these magnitudes).
@@ -97,6 +102,18 @@ impl OrderFilter {
     /// amplitudes of `x`.
     pub fn spectrum_only(&mut self, x: &[f64]) {
         self.forward(x);
+        self.keep_spectrum();
+    }
+
+    /// [`OrderFilter::spectrum_only`] without the order amplitudes (left as they were),
+    /// for a caller that does not read them.
+    pub fn kept_spectrum(&mut self, x: &[f64]) {
+        self.transform(x);
+        self.keep_spectrum();
+    }
+
+    /// The kept orders of the work buffer into [`OrderFilter::spectrum`].
+    fn keep_spectrum(&mut self) {
         for ((b, k), sp) in self.buf.iter().zip(&self.keep).zip(&mut self.spectrum) {
             *sp = if *k { *b } else { Complex::default() };
         }
@@ -139,11 +156,19 @@ impl OrderFilter {
         }
         // X_k = (Z_k + conj Z_{n−k}) / 2, Y_k = (Z_k − conj Z_{n−k}) / 2i.
         self.spectrum2.resize(n, Complex::default());
-        for k in 0..n {
-            let (z, zc) = (self.buf[k], self.buf[if k == 0 { 0 } else { n - k }].conj());
-            self.spectrum[k] = (z + zc) * 0.5;
+        // Bin 0 is its own mirror; bins 1..n mirror n−1..1 (a reversed walk, no branch).
+        let split = |z: Complex<f64>, zc: Complex<f64>| {
             let d = (z - zc) * 0.5;
-            self.spectrum2[k] = Complex::new(d.im, -d.re);
+            ((z + zc) * 0.5, Complex::new(d.im, -d.re))
+        };
+        (self.spectrum[0], self.spectrum2[0]) = split(self.buf[0], self.buf[0].conj());
+        for (((x, y), z), m) in self.spectrum[1..]
+            .iter_mut()
+            .zip(self.spectrum2[1..].iter_mut())
+            .zip(&self.buf[1..])
+            .zip(self.buf[1..].iter().rev())
+        {
+            (*x, *y) = split(*z, m.conj());
         }
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
@@ -364,15 +389,39 @@ pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
         return 0.0;
     }
     let w = w.clamp(1, n);
-    let mut s: f64 = x[..w].iter().map(|v| v * v).sum();
-    let mut best = s;
     // The window [i + 1, i + w] slides once round; its end wraps at n − w (no modulo).
-    for i in 0..n {
-        let j = if i + w < n { i + w } else { i + w - n };
-        s += x[j] * x[j] - x[i] * x[i];
-        best = best.max(s);
+    // Four stretches of the circle slide side by side, each from its own first window:
+    // four independent chains of additions instead of one (the loop is bound by the
+    // chain's latency), and fewer steps of rounding in each running sum.
+    const CHAINS: usize = 4;
+    let seg = n / CHAINS;
+    let at = |j: usize| if j < n { j } else { j - n };
+    let first = |a: usize| (a..a + w).map(|j| x[at(j)] * x[at(j)]).sum::<f64>();
+    let step = |s: &mut f64, best: &mut f64, i: usize| {
+        let j = at(i + w);
+        *s += x[j] * x[j] - x[i] * x[i];
+        *best = best.max(*s);
+    };
+    if seg < w.max(8) {
+        let mut s = first(0);
+        let mut best = s;
+        for i in 0..n {
+            step(&mut s, &mut best, i);
+        }
+        return best / w as f64;
     }
-    best / w as f64
+    let mut s: [f64; CHAINS] = std::array::from_fn(|k| first(k * seg));
+    let mut best = s;
+    for t in 0..seg {
+        for k in 0..CHAINS {
+            step(&mut s[k], &mut best[k], k * seg + t);
+        }
+    }
+    // The last stretch takes what n / CHAINS leaves over.
+    for i in CHAINS * seg..n {
+        step(&mut s[CHAINS - 1], &mut best[CHAINS - 1], i);
+    }
+    best.iter().fold(f64::MIN, |a, b| a.max(*b)) / w as f64
 }
 
 /// Crest factor: peak |x| over RMS.
@@ -500,8 +549,12 @@ mod tests {
     /// The sliding window against a direct sum over every circular window.
     #[test]
     fn peak_window_power_matches_a_direct_sum() {
-        let x = noise(200, 3);
-        for w in [1, 7, 50, 200] {
+        // 200 and 203 points (the four stretches, one with a remainder), windows from one
+        // point to the whole record (the single chain).
+        for (x, w) in [1, 7, 50, 51, 200]
+            .into_iter()
+            .flat_map(|w| [(noise(200, 3), w), (noise(203, 4), w)])
+        {
             let direct = (0..x.len())
                 .map(|i| (0..w).map(|k| x[(i + k) % x.len()].powi(2)).sum::<f64>())
                 .fold(f64::MIN, f64::max)

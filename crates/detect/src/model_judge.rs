@@ -577,7 +577,7 @@ impl ModelJudge {
         let resumed = p.fast.full() || p.fast.len() + 1 >= c.fast_average_revolutions;
         let evidence = match (p.decision.as_mut(), p.whitened.as_mut()) {
             (Some(dec), Some(w)) if resumed => {
-                p.rev_filter.spectrum_only(d);
+                p.rev_filter.kept_spectrum(d);
                 w.correlate_spectrum(p.rev_filter.spectrum(), corr);
                 for (v, k) in corr.iter_mut().zip(&dec.inv_sigma) {
                     *v *= k;
@@ -589,12 +589,14 @@ impl ModelJudge {
         p.fast.push(d);
         p.slow.push(d);
         p.raw.push(x);
+        let (rms, kurtosis) = stats::rms_and_kurtosis(x);
+        let (residual_rms, residual_kurtosis) = stats::rms_and_kurtosis(d);
         let mut ind = Indicators {
             revolution: rev.index,
-            rms: stats::rms(x),
-            kurtosis: stats::kurtosis(x),
-            residual_rms: stats::rms(d),
-            residual_kurtosis: stats::kurtosis(d),
+            rms,
+            kurtosis,
+            residual_rms,
+            residual_kurtosis,
             z_fm4: f64::NAN,
             z_na4: f64::NAN,
             z_ser: f64::NAN,

@@ -342,6 +342,12 @@ impl Monitor {
             .map(|h| h.offset)
     }
 
+    /// The last search's choice from the template: (offset, its summed misfit over the
+    /// runner-up's, revolutions scored); None if none was made.
+    pub fn hunting_search(&self) -> Option<(i64, f64, usize)> {
+        self.hunting.as_ref().and_then(|h| h.last)
+    }
+
     /// The learnt baseline (to save with --baseline).
     pub fn baseline(&self) -> Option<&Baseline> {
         self.processing()?.baseline()
@@ -651,8 +657,8 @@ impl Monitor {
         let step = h.step(l, |w| proc.slot_misfit(rev, fs, w), &mut self.misfit);
         if searching && !h.is_searching() {
             match h.last {
-                Some((offset, ratio)) => {
-                    tracing::info!(machine = %self.machine, offset, misfit_over_runner_up = ratio, "hunting-cycle revolution found from the template")
+                Some((offset, ratio, revolutions)) => {
+                    tracing::info!(machine = %self.machine, offset, misfit_over_runner_up = ratio, revolutions, "hunting-cycle revolution found from the template")
                 }
                 None => {
                     tracing::info!(machine = %self.machine, "no template yet: the hunting cycle counted from the key phasor's first turn")

@@ -33,14 +33,35 @@ pub fn rms(x: &[f64]) -> f64 {
 /// Kurtosis, not excess: 3 for Gaussian noise (eq. 31). 0 for a constant record.
 #[inline]
 pub fn kurtosis(x: &[f64]) -> f64 {
+    rms_and_kurtosis(x).1
+}
+
+/// [`rms`] and [`kurtosis`] of one record in two passes instead of five (the mean, then
+/// the second and fourth central moments side by side). Each moment's lanes add the same
+/// terms in the same order as [`sum_by`] alone: the same bits as the two calls.
+#[inline]
+pub fn rms_and_kurtosis(x: &[f64]) -> (f64, f64) {
     let m = mean(x);
     let n = x.len().max(1) as f64;
-    let m2 = sum_by(x, |v| (v - m) * (v - m)) / n;
-    let m4 = sum_by(x, |v| {
+    let (mut a2, mut a4) = ([0.0; 8], [0.0; 8]);
+    let mut chunks = x.chunks_exact(8);
+    for c in &mut chunks {
+        for q in 0..8 {
+            let d2 = (c[q] - m) * (c[q] - m);
+            a2[q] += d2;
+            a4[q] += d2 * d2;
+        }
+    }
+    let (mut t2, mut t4) = (0.0, 0.0);
+    for v in chunks.remainder() {
         let d2 = (v - m) * (v - m);
-        d2 * d2
-    }) / n;
-    if m2 > 0.0 { m4 / (m2 * m2) } else { 0.0 }
+        t2 += d2;
+        t4 += d2 * d2;
+    }
+    let fold =
+        |a: [f64; 8], t: f64| ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7])) + t;
+    let (m2, m4) = (fold(a2, t2) / n, fold(a4, t4) / n);
+    (m2.sqrt(), if m2 > 0.0 { m4 / (m2 * m2) } else { 0.0 })
 }
 
 /// Relative change in percent (eq. 32).
@@ -61,6 +82,9 @@ mod tests {
         assert!((rms(&x) - 3.0 / 2f64.sqrt()).abs() < 1e-9);
         assert!((kurtosis(&x) - 1.5).abs() < 1e-9);
         assert_eq!(kurtosis(&[2.0; 10]), 0.0);
+        // The fused pass gives rms's own bits (a length with a remainder past the lanes).
+        let y = &x[..1003];
+        assert_eq!(rms_and_kurtosis(y).0.to_bits(), rms(y).to_bits());
         assert_eq!(relative_change_pct(1.1, 1.0).round(), 10.0);
     }
 }
