@@ -89,6 +89,11 @@ fn frames() -> (Vec<Frame>, Vec<Frame>, Baseline) {
 /// The alarm lines of a daemon's frame path fed `frames` (the reference built when the
 /// monitor asks, at the committed baseline's point, the baseline given with it).
 fn judged(frames: &[Frame], baseline: &Baseline) -> Vec<StateChange> {
+    judged_by(frames, baseline).0
+}
+
+/// [`judged`], and the frame path that judged them.
+fn judged_by(frames: &[Frame], baseline: &Baseline) -> (Vec<StateChange>, FramePath) {
     let cfg = Config::embedded();
     let gb = cfg.gearbox();
     let teeth = [cfg.gears.driving.teeth, cfg.gears.driven.teeth];
@@ -109,7 +114,7 @@ fn judged(frames: &[Frame], baseline: &Baseline) -> Vec<StateChange> {
             }
         }
     }
-    out
+    (out, path)
 }
 
 fn alarms_before(c: &[StateChange], onset_s: f64) -> usize {
@@ -361,39 +366,21 @@ fn one_key_phasor_finds_the_hunting_cycle_and_judges_as_the_exact_angles() {
         "the count restarted at the true turn: nothing to find"
     );
 
-    let run = |frames: &[Frame]| -> (Vec<StateChange>, Option<i64>) {
-        let gb = cfg.gearbox();
-        let mut path = FramePath::new(Monitor::new("m1", cfg.detector.clone()), None, teeth);
-        let mut out = Vec::new();
-        for (h, p) in frames {
-            path.on_frame(h, p, 0);
-            if path.monitor.wanted_reference().is_some() {
-                let at = (baseline.speed_rpm, baseline.load_nm);
-                let r = reference_for(&gb, &cfg.detector, at, path.last_channel).unwrap();
-                path.monitor.set_reference(r, Some(baseline.clone()));
-            }
-            for e in path.events.drain(..) {
-                if let Event::Change(c) = e {
-                    out.push(*c);
-                }
-            }
-        }
-        if let Some(s) = path.monitor.hunting_search() {
-            eprintln!(
-                "hunting search: offset {}, misfit over the runner-up's {:.3}, {} revolutions",
-                s.0, s.1, s.2
-            );
-            assert!(s.2 <= hunting as usize, "{s:?}");
-        }
-        (out, path.monitor.hunting_offset())
-    };
     let exact_gap: Vec<Frame> = exact[JOIN..]
         .iter()
         .filter(|(h, _)| !gap.contains(&h.sequence))
         .cloned()
         .collect();
-    let (e, _) = run(&exact_gap);
-    let (k, found) = run(&one);
+    let e = judged(&exact_gap, &baseline);
+    let (k, path) = judged_by(&one, &baseline);
+    let found = path.monitor.hunting_offset();
+    if let Some(s) = path.monitor.hunting_search() {
+        eprintln!(
+            "hunting search: offset {}, misfit over the runner-up's {:.3}, {} revolutions",
+            s.0, s.1, s.2
+        );
+        assert!(s.2 <= hunting as usize, "{s:?}");
+    }
     let lines = |c: &[StateChange]| {
         c.iter()
             .map(|c| (c.state, c.sample_index))

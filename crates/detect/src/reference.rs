@@ -171,6 +171,22 @@ pub struct GeometrySweep {
     pub depth_limit: f64,
 }
 
+/// A sweep's cracked revolutions (depth m, filtered residual, loss 0-1) as the monitor
+/// measures them on matched filter `m` (the largest correlation over all lags, over the
+/// signature's norm): (depth, amplitude) up to where it stops rising, and the same
+/// points as (loss, amplitude).
+type SweepPoints = (Vec<(f64, f64)>, Vec<(f64, f64)>);
+fn sweep_on(m: &mut MatchedFilter, revs: &[(f64, Vec<f64>, f64)]) -> SweepPoints {
+    let amp: Vec<f64> = revs.iter().map(|(_, r, _)| m.peak(r)).collect();
+    let curve = rising(revs.iter().zip(&amp).map(|(c, a)| (c.0, *a)));
+    let loss = revs[..curve.len()]
+        .iter()
+        .zip(&amp)
+        .map(|(c, a)| (c.2, *a))
+        .collect();
+    (curve, loss)
+}
+
 /// Builds the reference a monitor wants for `point` (rpm, N·m), with the severity sweep
 /// of `dc`, on the ideal healthy model of `gb`. About three seconds of work (seven
 /// geometries' sweeps, on the AMD EPYC of docs/detector.md): the daemons run it on a
@@ -353,30 +369,14 @@ impl Reference {
         // Amplitudes as the monitor measures them: the largest correlation with the
         // signature over all lags, divided by the signature's norm.
         let mut matched = MatchedFilter::new(&reference.signature);
-        let sweep: Vec<(f64, f64, f64)> = revs
-            .iter()
-            .map(|(q, r, loss)| (*q, matched.peak(r), *loss))
-            .collect();
-        reference.severity_matched = rising(sweep.iter().map(|s| (s.0, s.1)));
-        reference.severity_loss = sweep[..reference.severity_matched.len()]
-            .iter()
-            .map(|s| (s.2, s.1))
-            .collect();
-        reference.loss_limit = sweep.iter().map(|s| s.2).fold(0.0, f64::max);
+        (reference.severity_matched, reference.severity_loss) = sweep_on(&mut matched, &revs);
+        reference.loss_limit = revs.iter().map(|s| s.2).fold(0.0, f64::max);
         // The deep signature: the deepest swept crack's own response.
         if let Some((_, rev, _)) = revs.last() {
             reference.deep_signature = rev.clone();
         }
         let mut deep = MatchedFilter::new(&reference.deep_signature);
-        let deep_sweep: Vec<(f64, f64, f64)> = revs
-            .iter()
-            .map(|(q, r, loss)| (*q, deep.peak(r), *loss))
-            .collect();
-        reference.severity_deep = rising(deep_sweep.iter().map(|s| (s.0, s.1)));
-        reference.severity_deep_loss = deep_sweep[..reference.severity_deep.len()]
-            .iter()
-            .map(|s| (s.2, s.1))
-            .collect();
+        (reference.severity_deep, reference.severity_deep_loss) = sweep_on(&mut deep, &revs);
         let tooth = sim.pair().gear.clone();
         let face = tooth.geom.face_width;
         for g in RANGE_GEOMETRIES {
@@ -390,7 +390,7 @@ impl Reference {
             if depths.last().is_some_and(|&q| q < 0.95 * last) {
                 depths.push(last);
             }
-            let mut curve = Vec::with_capacity(depths.len());
+            let mut cracked = Vec::with_capacity(depths.len());
             for q in depths {
                 let crack = g.crack(q, face);
                 if crack.validate(&tooth).is_err() {
@@ -398,22 +398,17 @@ impl Reference {
                 }
                 opts.crack = Some(crack);
                 let (_, rev, loss) = reference.cracked_residual(gb, &opts, n, &block)?;
-                curve.push((q, matched.peak(&rev), loss, deep.peak(&rev)));
+                cracked.push((q, rev, loss));
             }
-            let rise = rising(curve.iter().map(|c| (c.0, c.1)));
-            let loss = curve[..rise.len()].iter().map(|c| (c.2, c.1)).collect();
-            let deep_rise = rising(curve.iter().map(|c| (c.0, c.3)));
-            let deep_loss = curve[..deep_rise.len()]
-                .iter()
-                .map(|c| (c.2, c.3))
-                .collect();
+            let (curve, loss) = sweep_on(&mut matched, &cracked);
+            let (deep, deep_loss) = sweep_on(&mut deep, &cracked);
             reference.family.push(GeometrySweep {
                 geometry: g,
-                curve: rise,
+                curve,
                 loss,
-                deep: deep_rise,
+                deep,
                 deep_loss,
-                loss_limit: curve.iter().map(|c| c.2).fold(0.0, f64::max),
+                loss_limit: cracked.iter().map(|c| c.2).fold(0.0, f64::max),
                 depth_limit: limit,
             });
         }
