@@ -44,3 +44,40 @@ fn matched_severity_is_monotone_in_depth() {
         "{kept:?}"
     );
 }
+
+/// The fillet-foundation fit (Sainsot et al. 2004) outside its validity range. The
+/// paper's 75-tooth gear gives L* = 6.9445, just above the fit's 6.82–6.94; the model
+/// extrapolates the fit there (the published polynomial evaluated as it is, not clamped
+/// to the range's edge) and says so: one warning naming the coefficient, the gear and
+/// the range, which `gearctl tvms` prints. The 55-tooth gear, inside, has none. Far
+/// outside (a bore a third of the paper's) every coefficient out of range is named, and
+/// the compliance stays finite and positive: the fit's shape carries on.
+#[test]
+fn the_foundation_fit_outside_its_range_is_extrapolated_and_said() {
+    use gearwatch::config::Which;
+    use gearwatch::gear::foundation::Foundation;
+    let cfg = Config::embedded();
+    let (g1, g2) = (
+        cfg.gear_geometry(Which::Driving),
+        cfg.gear_geometry(Which::Driven),
+    );
+    assert!(Foundation::new(&g1).warnings.is_empty());
+    let f = Foundation::new(&g2);
+    let l = f.coefficients()[0];
+    assert!(
+        (l - 6.9445).abs() < 1e-4 && l > 6.94,
+        "L* = {l}: extrapolated, not clamped"
+    );
+    assert_eq!(f.warnings.len(), 1, "{:?}", f.warnings);
+    let w = &f.warnings[0];
+    assert!(
+        w.contains("L* = 6.944") && w.contains("75-tooth") && w.contains("6.82..6.94"),
+        "{w}"
+    );
+    let mut small = g2.clone();
+    small.bore_radius /= 3.0;
+    let f = Foundation::new(&small);
+    assert!(f.warnings.len() >= 2, "{:?}", f.warnings);
+    let c = f.compliance(0.9, 0.436, 0.0, small.root_radius() + 5e-3);
+    assert!(c.is_finite() && c > 0.0, "compliance {c}");
+}
