@@ -103,11 +103,19 @@ impl HuntingPhase {
     }
 }
 
-/// Indices of the least and the second least value.
+/// Indices of the least and the second least value (one scan, nothing allocated: it
+/// runs every scored revolution). The same index twice for a single value.
 fn best_two(v: &[f64]) -> (usize, usize) {
-    let mut idx: Vec<usize> = (0..v.len()).collect();
-    idx.sort_by(|a, b| v[*a].total_cmp(&v[*b]));
-    (idx[0], *idx.get(1).unwrap_or(&idx[0]))
+    let (mut best, mut runner) = (0, None::<usize>);
+    for i in 1..v.len() {
+        if v[i] < v[best] {
+            runner = Some(best);
+            best = i;
+        } else if runner.is_none_or(|r| v[i] < v[r]) {
+            runner = Some(i);
+        }
+    }
+    (best, runner.unwrap_or(best))
 }
 
 #[cfg(test)]

@@ -171,6 +171,24 @@ pub struct GeometrySweep {
     pub depth_limit: f64,
 }
 
+impl GeometrySweep {
+    /// Its sweeps, in depth or in stiffness loss.
+    fn sweeps(&self, shape: Shape) -> Sweeps<'_> {
+        match shape {
+            Shape::Depth => Sweeps {
+                near: &self.curve,
+                deep: &self.deep,
+                limit: self.depth_limit,
+            },
+            Shape::Loss => Sweeps {
+                near: &self.loss,
+                deep: &self.deep_loss,
+                limit: self.loss_limit,
+            },
+        }
+    }
+}
+
 /// A sweep's cracked revolutions (depth m, filtered residual, loss 0-1) as the monitor
 /// measures them on matched filter `m` (the largest correlation over all lags, over the
 /// signature's norm): (depth, amplitude) up to where it stops rising, and the same
@@ -561,45 +579,28 @@ impl Reference {
         invert_linear(&self.severity_loss, a.max(0.0))
     }
 
-    /// The assumed geometry's sweeps in depth (`loss` false) or in stiffness loss.
-    fn assumed(&self, loss: bool) -> Sweeps<'_> {
-        if loss {
-            Sweeps {
-                near: &self.severity_loss,
-                deep: &self.severity_deep_loss,
-                limit: self.loss_limit,
-            }
-        } else {
-            Sweeps {
+    /// The assumed geometry's sweeps, in depth or in stiffness loss.
+    fn assumed(&self, shape: Shape) -> Sweeps<'_> {
+        match shape {
+            Shape::Depth => Sweeps {
                 near: &self.severity_matched,
                 deep: &self.severity_deep,
                 limit: self.depth_limit,
-            }
+            },
+            Shape::Loss => Sweeps {
+                near: &self.severity_loss,
+                deep: &self.severity_deep_loss,
+                limit: self.loss_limit,
+            },
         }
     }
 
     /// The range over the assumed geometry and the family.
-    fn span(&self, loss: bool, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
-        let shape = if loss { Shape::Loss } else { Shape::Depth };
+    fn span(&self, shape: Shape, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
         self.family
             .iter()
-            .map(|g| {
-                if loss {
-                    Sweeps {
-                        near: &g.loss,
-                        deep: &g.deep_loss,
-                        limit: g.loss_limit,
-                    }
-                } else {
-                    Sweeps {
-                        near: &g.curve,
-                        deep: &g.deep,
-                        limit: g.depth_limit,
-                    }
-                }
-                .range(shape, a, sd, deep)
-            })
-            .fold(self.assumed(loss).range(shape, a, sd, deep), |r, d| {
+            .map(|g| g.sweeps(shape).range(shape, a, sd, deep))
+            .fold(self.assumed(shape).range(shape, a, sd, deep), |r, d| {
                 [r[0].min(d[0]), r[1].max(d[1])]
             })
     }
@@ -608,12 +609,12 @@ impl Reference {
     /// signature) and, past that sweep's end, `deep` (on the deep signature, when
     /// measured): always a value, past every sweep its deepest point (a lower bound).
     pub fn depth_estimate(&self, a: f64, deep: Option<f64>) -> f64 {
-        self.assumed(false).point(Shape::Depth, a, deep)
+        self.assumed(Shape::Depth).point(Shape::Depth, a, deep)
     }
 
     /// [`Reference::depth_estimate`] as the loss of the cracked tooth's mesh stiffness.
     pub fn loss_estimate(&self, a: f64, deep: Option<f64>) -> f64 {
-        self.assumed(true).point(Shape::Loss, a, deep)
+        self.assumed(Shape::Loss).point(Shape::Loss, a, deep)
     }
 
     /// True when amplitude `a` lies past the end of some geometry's sweep on the
@@ -629,13 +630,13 @@ impl Reference {
     /// past a geometry's sweep, from the sweep's end up to the largest loss it reached
     /// (the loss near its depth limit, for the family).
     pub fn loss_range(&self, a: f64, sd: f64) -> [f64; 2] {
-        self.span(true, a, sd, None)
+        self.span(Shape::Loss, a, sd, None)
     }
 
     /// [`Reference::loss_range`] read past each sweep's end on the deep signature's
     /// amplitude `deep` ([`crate::severity`]).
     pub fn loss_range_with(&self, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
-        self.span(true, a, sd, deep)
+        self.span(Shape::Loss, a, sd, deep)
     }
 
     /// The depth range (m) consistent with a measured matched amplitude `a` whose noise
@@ -643,13 +644,13 @@ impl Reference {
     /// assumed one and [`RANGE_GEOMETRIES`]) maps into `a ± 2·sd`. Past a geometry's
     /// sweep its depths run from the sweep's end to its depth limit.
     pub fn depth_range(&self, a: f64, sd: f64) -> [f64; 2] {
-        self.span(false, a, sd, None)
+        self.span(Shape::Depth, a, sd, None)
     }
 
     /// [`Reference::depth_range`] read past each sweep's end on the deep signature's
     /// amplitude `deep` (the same noise `sd` taken for it; [`crate::severity`]).
     pub fn depth_range_with(&self, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
-        self.span(false, a, sd, deep)
+        self.span(Shape::Depth, a, sd, deep)
     }
 
     /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
