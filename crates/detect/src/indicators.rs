@@ -331,6 +331,20 @@ impl MatchedFilter {
         self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
     }
 
+    /// The lag at which [`MatchedFilter::peak_of_spectrum`] finds its maximum (one
+    /// inverse transform).
+    pub fn peak_lag_of_spectrum(&mut self, spectrum: &[Complex<f64>]) -> usize {
+        self.peak_of_spectrum(spectrum);
+        self.buf
+            .iter()
+            .enumerate()
+            .fold(
+                (0, f64::MIN),
+                |(i, m), (j, c)| if c.re > m { (j, c.re) } else { (i, m) },
+            )
+            .0
+    }
+
     /// The correlation at every lag of a record given by its spectrum, into `out`
     /// (what [`MatchedFilter::peak_of_spectrum`] takes the maximum of).
     pub fn correlate_spectrum(&mut self, spectrum: &[Complex<f64>], out: &mut Vec<f64>) {

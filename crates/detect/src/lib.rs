@@ -76,6 +76,7 @@ pub mod state;
 pub mod tach;
 pub mod tach_stream;
 pub mod template;
+pub mod tooth_gain;
 mod tsa_judge;
 
 pub use frame_fault::FrameFault;

@@ -27,6 +27,7 @@ use super::sequential::{
 };
 use super::settings::DetectorConfig;
 use super::state::{Indicators, Thresholds};
+use super::tooth_gain;
 use gearwatch_model::signal::stats;
 use std::sync::Arc;
 
@@ -135,6 +136,10 @@ pub(super) struct ModelJudge {
     /// (until it has its revolutions), and what the background learning found.
     calibration: Option<Learner>,
     background: Option<Background>,
+    /// Per driven tooth, how much larger a crack shows on it than on the ideal tooth
+    /// (`crate::tooth_gain`), for the baseline in use: None until first needed after
+    /// the baseline changed, then empty where it cannot be had.
+    gains: Option<Vec<f64>>,
 }
 
 /// The calibration of a predicted template is refined up to this many times its first
@@ -278,6 +283,7 @@ impl ModelJudge {
             no_template,
             calibration: None,
             background: None,
+            gains: None,
         }
     }
 
@@ -322,6 +328,7 @@ impl ModelJudge {
         self.whitened = whitened_for(&self.matched, &b);
         self.decision = decision_for(&b, &self.reference, c, &self.probe_arls);
         self.baseline = Some(b);
+        self.gains = None;
         if restart {
             self.fast.clear();
             self.slow.clear();
@@ -684,6 +691,7 @@ impl ModelJudge {
                 p.whitened = whitened_for(&p.matched, &b);
                 p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
                 p.baseline = Some(b);
+                p.gains = None;
                 if let (Some(e), Some(bg)) = (early, p.background.as_mut()) {
                     bg.early = Some(e);
                 }
@@ -710,6 +718,7 @@ impl ModelJudge {
                 p.whitened = whitened_for(&p.matched, &b);
                 p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
                 p.baseline = Some(b);
+                p.gains = None;
                 p.fast.clear();
                 p.slow.clear();
                 p.raw.clear();
@@ -791,25 +800,69 @@ impl ModelJudge {
         let danger = if p.generic_shape {
             false
         } else {
-            let deep = match p.deep.as_mut() {
-                Some(m) if reference.past_a_near_sweep(a_sig + 2.0 * sd) => {
-                    let spectrum = if fast_chosen {
-                        p.filter.spectrum()
-                    } else {
-                        p.filter.spectrum2()
-                    };
+            let spectrum = if fast_chosen {
+                p.filter.spectrum()
+            } else {
+                p.filter.spectrum2()
+            };
+            // The tooth the crack is on, and how much larger its own and its
+            // neighbours' errors make a crack there show than the sweeps' ideal tooth:
+            // the amplitudes are read divided by that (one more inverse transform, only
+            // while a crack is measurable).
+            let gain = if a_sig > 0.0 && c.severity_tooth_errors {
+                let gains = p.gains.get_or_insert_with(|| {
+                    reference
+                        .interaction
+                        .as_ref()
+                        .and_then(|i| i.gains(&b.template, b.bins, &b.matched_weights))
+                        .filter(|g| g.len() == reference.teeth[1] as usize)
+                        .unwrap_or_default()
+                });
+                if gains.is_empty() {
+                    None
+                } else {
+                    let lag = p.matched.peak_lag_of_spectrum(spectrum);
+                    let tooth = tooth_gain::tooth_at_lag(lag, reference.bins, gains.len());
+                    ind.cracked_tooth = Some(tooth);
+                    ind.tooth_gain = Some(gains[tooth]);
+                    Some(gains[tooth])
+                }
+            } else {
+                None
+            };
+            // The gain's own error (GAIN_ERROR of it) widens the range: its low end is
+            // read with the gain that much larger, its high end that much smaller.
+            let g = gain.unwrap_or(1.0);
+            let u = if gain.is_some() {
+                tooth_gain::GAIN_ERROR
+            } else {
+                0.0
+            };
+            let (g_lo, g_hi) = (g * (1.0 + u), g * (1.0 - u));
+            let deep_raw = match p.deep.as_mut() {
+                Some(m) if reference.past_a_near_sweep((a_sig + 2.0 * sd) / g_hi) => {
                     Some(m.peak_of_spectrum(spectrum))
                 }
                 _ => None,
             };
-            let q = reference.depth_estimate(a_sig, deep);
+            let at = |k: f64| (a_sig / k, sd / k, deep_raw.map(|d| d / k));
+            let (a, _, deep) = at(g);
+            let q = reference.depth_estimate(a, deep);
             ind.estimated_depth_mm = Some(q * 1e3);
-            let [lo, hi] = reference.depth_range_with(a_sig, sd, deep);
+            let end = |k: f64, i: usize, loss: bool| {
+                let (a, s, d) = at(k);
+                if loss {
+                    reference.loss_range_with(a, s, d)[i]
+                } else {
+                    reference.depth_range_with(a, s, d)[i]
+                }
+            };
+            let [lo, hi] = [end(g_lo, 0, false), end(g_hi, 1, false)];
             ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
             // The same amplitudes as the stiffness the cracked tooth has lost.
-            let loss = reference.loss_estimate(a_sig, deep);
+            let loss = reference.loss_estimate(a, deep);
             ind.stiffness_loss_pct = Some(100.0 * loss);
-            let [l0, l1] = reference.loss_range_with(a_sig, sd, deep);
+            let [l0, l1] = [end(g_lo, 0, true), end(g_hi, 1, true)];
             ind.stiffness_loss_range_pct = Some([100.0 * l0, 100.0 * l1]);
             // DANGER on evidence: the lower end of the depth range, not the point
             // estimate, has to pass the setpoint, so an uncertain estimate does not trip it.

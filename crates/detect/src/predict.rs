@@ -25,8 +25,7 @@
 //! yet: docs/detector.md, "An operating point never learnt".
 
 use super::baseline::Template;
-use super::reference::{BAND_FRACTION, bins_for};
-use super::resample::AngleResampler;
+use super::resample::{AngleResampler, BAND_FRACTION, bins_for};
 use gearwatch_model::rotor::sim::{Block, SimError, SimOptions, Simulator};
 use gearwatch_model::rotor::{Gearbox, ToothDeviations};
 use rustfft::FftPlanner;
@@ -38,7 +37,7 @@ pub const KINDS: usize = 3;
 
 /// The unit deviations the kernels are simulated with (small enough to stay linear:
 /// about the plant's own errors). Position and profile in m, stiffness relative.
-const UNIT: [f64; KINDS] = [1e-6, 1e-6, 0.01];
+pub const UNIT: [f64; KINDS] = [1e-6, 1e-6, 0.01];
 
 /// One tooth's response kernels at one operating point, on the monitored channel.
 #[derive(Debug, Clone)]
@@ -440,6 +439,25 @@ fn identify_inner(sources: &[Source], noise: Option<f64>) -> Option<(ToothSpectr
 }
 
 impl ToothSpectra {
+    /// Gear `g`'s teeth's deviations of `kind` (SI), tooth by tooth in the model's
+    /// numbering ([`ToothDeviations`]): the inverse transform of A over the teeth. Their
+    /// mean is not identified (a mean position error is no transmission error at all, a
+    /// mean profile is a mesh harmonic like the model's own): the values sum to 0.
+    pub fn teeth_values(&self, g: usize, kind: usize) -> Vec<f64> {
+        let n = self.teeth[g] as usize;
+        (0..n)
+            .map(|j| {
+                (1..n)
+                    .map(|r| {
+                        let w = std::f64::consts::TAU * (r * j % n) as f64 / n as f64;
+                        (self.at(g, r, kind) * Complex64::from_polar(1.0, w)).re
+                    })
+                    .sum::<f64>()
+                    / n as f64
+            })
+            .collect()
+    }
+
     /// A's value at order m of gear g (conjugate symmetric; 0 at the tooth harmonics).
     fn at(&self, g: usize, m: usize, kind: usize) -> Complex64 {
         let n = self.teeth[g] as usize;

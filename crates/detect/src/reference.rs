@@ -12,8 +12,10 @@
 
 use super::indicators::{MatchedFilter, OrderFilter, power};
 use super::resample::AngleResampler;
+pub use super::resample::{BAND_FRACTION, bins_for};
 use super::settings::DetectorConfig;
 use super::severity::{Shape, Sweeps, invert, invert_linear, rising};
+use super::tooth_gain::{CrackInteraction, Runs};
 use gearwatch_model::gear::CrackSpec;
 use gearwatch_model::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch_model::rotor::Gearbox;
@@ -90,6 +92,10 @@ pub struct Reference {
     /// The same matched sweep (projected on the same signature) for each geometry of
     /// [`RANGE_GEOMETRIES`]: the depth range spans them all.
     pub family: Vec<GeometrySweep>,
+    /// How the driven teeth's own errors change the signature crack's amplitude, and
+    /// the kernels that identify them from a learnt template ([`crate::tooth_gain`]).
+    /// None where the model could not simulate it.
+    pub interaction: Option<CrackInteraction>,
 }
 
 /// A crack geometry the depth range allows for: direction ν and initial position ψ
@@ -268,25 +274,10 @@ fn cache_slot(key: RefKey) -> RefSlot {
     slot
 }
 
-/// Upper edge of the band the indicators use, as a fraction of the sample rate: the
-/// simulator's decimation (as a data-acquisition anti-alias filter) is flat and alias-free
-/// to 0.45·fs ([`gearwatch_model::signal::decimate::PASS_FRACTION`]); above it, what comes back
-/// aliased does not follow the shaft angle.
-pub const BAND_FRACTION: f64 = gearwatch_model::signal::decimate::PASS_FRACTION;
-
 /// Orders removed from residual revolutions before the power indicators: 0 and 1 (shaft),
 /// the mesh harmonics, and everything above `max_order`.
 pub fn order_filter(bins: usize, teeth_driven: u32, max_order: usize) -> OrderFilter {
     OrderFilter::new(bins, teeth_driven as usize, 1, 0).with_max_order(max_order)
-}
-
-/// Angle-domain points per driven revolution: a power of two with at least 20 % more
-/// points than samples, so the resampling never decimates.
-pub fn bins_for(speed_rpm: f64, teeth: [u32; 2], fs: f64) -> usize {
-    let f2 = speed_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64;
-    ((1.2 * fs / f2).ceil() as usize)
-        .next_power_of_two()
-        .max(64)
 }
 
 impl Reference {
@@ -357,6 +348,7 @@ impl Reference {
             severity_deep_loss: Vec::new(),
             loss_limit: 1.0,
             family: Vec::new(),
+            interaction: None,
             depth_limit: gearwatch_model::gear::crack::depth_limit(
                 &sim.pair().gear,
                 DEFAULT_DIRECTION_DEG.to_radians(),
@@ -370,6 +362,7 @@ impl Reference {
             .collect();
         reference.fit_rms = (power(&fit_err)).sqrt();
         let mut revs = Vec::with_capacity(depths_m.len());
+        let mut signature_crack = None;
         for &q in depths_m {
             opts.crack = Some(CrackSpec::uniform(
                 q,
@@ -381,6 +374,7 @@ impl Reference {
             let near = |d: f64| (d - 1e-3).abs();
             if reference.signature.is_empty() || depths_m.iter().all(|&d| near(q) <= near(d)) {
                 reference.signature = rev.clone();
+                signature_crack = opts.crack;
             }
             revs.push((q, rev, loss));
         }
@@ -395,6 +389,25 @@ impl Reference {
         }
         let mut deep = MatchedFilter::new(&reference.deep_signature);
         (reference.severity_deep, reference.severity_deep_loss) = sweep_on(&mut deep, &revs);
+        if let Some(crack) = signature_crack {
+            let residual = |a: &Block, b: &Block| reference.residual_power(a, b).1;
+            let runs = Runs {
+                gb,
+                opts: &opts,
+                samples: n,
+                healthy: &block,
+                channel,
+                residual: &residual,
+            };
+            let interaction = CrackInteraction::build(&runs, crack, &reference.signature);
+            reference.interaction = match interaction {
+                Ok(i) => Some(i),
+                Err(e) => {
+                    tracing::warn!(error = %e, "no tooth-error correction of the severity at this point");
+                    None
+                }
+            };
+        }
         let tooth = sim.pair().gear.clone();
         let face = tooth.geom.face_width;
         for g in RANGE_GEOMETRIES {
@@ -653,10 +666,17 @@ impl Reference {
         self.span(Shape::Depth, a, sd, deep)
     }
 
+    /// A simulated run's order-filtered residual against another over one revolution
+    /// (the mean of its whole revolutions), as the severity sweeps make them: what a
+    /// crack's response is compared with the signature on.
+    pub fn residual_revolution(&self, cracked: &Block, healthy: &Block) -> Vec<f64> {
+        self.residual_power(cracked, healthy).1
+    }
+
     /// Mean order-filtered power per revolution of (cracked − healthy), the two runs
     /// lined up sample by sample, as the monitor computes it from a synchronous average;
     /// and the mean filtered revolution itself.
-    fn residual_power(&self, cracked: &Block, healthy: &Block) -> (f64, Vec<f64>) {
+    pub(crate) fn residual_power(&self, cracked: &Block, healthy: &Block) -> (f64, Vec<f64>) {
         let r: Vec<f64> = cracked.channels[self.channel]
             .iter()
             .zip(&healthy.channels[self.channel])
@@ -763,6 +783,7 @@ mod tests {
             loss_limit: 1.0,
             depth_limit: f64::INFINITY,
             family: Vec::new(),
+            interaction: None,
         }
     }
 

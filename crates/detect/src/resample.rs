@@ -359,6 +359,21 @@ unsafe fn bin_avx2(
     true
 }
 
+/// Upper edge of the band the indicators use, as a fraction of the sample rate: the
+/// simulator's decimation (as a data-acquisition anti-alias filter) is flat and alias-free
+/// to 0.45·fs ([`gearwatch_model::signal::decimate::PASS_FRACTION`]); above it, what comes back
+/// aliased does not follow the shaft angle.
+pub const BAND_FRACTION: f64 = gearwatch_model::signal::decimate::PASS_FRACTION;
+
+/// Angle-domain points per driven revolution: a power of two with at least 20 % more
+/// points than samples, so the resampling never decimates.
+pub fn bins_for(speed_rpm: f64, teeth: [u32; 2], fs: f64) -> usize {
+    let f2 = speed_rpm / 60.0 * teeth[0] as f64 / teeth[1] as f64;
+    ((1.2 * fs / f2).ceil() as usize)
+        .next_power_of_two()
+        .max(64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

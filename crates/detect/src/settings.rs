@@ -43,6 +43,13 @@ pub struct DetectorConfig {
     /// learnt").
     #[serde(default = "yes")]
     pub judge_unseen_points: bool,
+    /// The severity allows for the cracked tooth's own errors: the driven teeth's
+    /// deviations identified from the learnt template say how much larger or smaller a
+    /// crack shows on the tooth it is found on than on the model's ideal tooth
+    /// (`crate::tooth_gain`). On by default; false reads the ideal tooth's sweeps as
+    /// they are.
+    #[serde(default = "yes")]
+    pub severity_tooth_errors: bool,
     /// ALERT setpoint of the fast average's statistics: baseline mean + this many
     /// baseline σ (the classic judge, and model baselines saved without a null model).
     pub alert_sigma: f64,

@@ -161,6 +161,15 @@ pub struct Indicators {
     pub stiffness_loss_pct: Option<f64>,
     #[serde(default, deserialize_with = "pair_or_nan")]
     pub stiffness_loss_range_pct: Option<[f64; 2]>,
+    /// The driven-gear tooth (the model's numbering, 0 at the key's mark) the crack's
+    /// signature peaks on, and the factor its own and its neighbours' errors, identified
+    /// from the learnt template, make a crack there show by against the ideal tooth: the
+    /// severity reads the amplitude divided by it (`[detector] severity_tooth_errors`;
+    /// `crate::tooth_gain`). Absent without a measurable crack.
+    #[serde(default)]
+    pub cracked_tooth: Option<usize>,
+    #[serde(default)]
+    pub tooth_gain: Option<f64>,
 }
 
 fn nan() -> f64 {
@@ -210,6 +219,8 @@ impl Indicators {
             depth_range_mm: None,
             stiffness_loss_pct: None,
             stiffness_loss_range_pct: None,
+            cracked_tooth: None,
+            tooth_gain: None,
         }
     }
 }
