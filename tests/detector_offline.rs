@@ -217,7 +217,10 @@ fn case_c_danger_and_depth_estimate() {
     assert!(o.alert_delay_revolutions.is_some(), "{:?}", o.changes);
     let q = o.estimated_depth_mm.unwrap();
     println!("2.57 mm: estimate {q:.2} mm, range {:?}", o.depth_range_mm);
-    assert!((q - 2.57).abs() / 2.57 < 0.15, "estimate {q} mm (read without the tooth-error gain: about 2.0)");
+    assert!(
+        (q - 2.57).abs() / 2.57 < 0.15,
+        "estimate {q} mm (read without the tooth-error gain: about 2.0)"
+    );
     let r = o.depth_range_mm.unwrap();
     assert!(r[0] <= 2.57 && 2.57 <= r[1], "range {r:?}");
     // The same estimate as the stiffness the cracked tooth lost, against the true

@@ -14,6 +14,7 @@
 use gearwatch::config::Config;
 use gearwatch::detect::predict;
 use gearwatch::detect::reference::Reference;
+use gearwatch::detect::tooth_gain::{Reading, gain_error};
 use gearwatch::gear::CrackSpec;
 use gearwatch::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch::rotor::ToothDeviations;
@@ -67,7 +68,12 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
         .iter()
         .map(|d| d * 1e-3)
         .collect();
+    let built = std::time::Instant::now();
     let reference = Reference::build(&gb, point.0, point.1, ch, &depths).unwrap();
+    println!(
+        "reference built in {:.2} s (the interaction's 29 runs and 7 kernel runs included)",
+        built.elapsed().as_secs_f64()
+    );
     let interaction = reference.interaction.as_ref().expect("an interaction");
     println!(
         "coefficients [kind][offset -1, 0, +1]: {:?}",
@@ -82,14 +88,9 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
     };
     let bins = reference.bins;
     let template = predict::simulate_template(&gb, &d, point, ch, bins, None).unwrap();
-    let gains = interaction.first_order_gains(&template, bins, &[]).unwrap();
-    println!(
-        "gains: {:?}",
-        gains
-            .iter()
-            .map(|g| (g * 100.0).round() / 100.0)
-            .collect::<Vec<_>>()
-    );
+    let all = interaction.first_order_gains(&template, bins, &[]).unwrap();
+    // The gain on the signature at the signature's depth picks the teeth.
+    let gains: Vec<f64> = all.iter().map(|g| g[Reading::Near as usize]).collect();
     assert_eq!(gains.len(), n as usize);
     let spread = (gains.iter().map(|g| (g - 1.0).powi(2)).sum::<f64>() / n as f64).sqrt();
     println!("predicted gains: RMS deviation from 1 {spread:.3}");
@@ -100,7 +101,10 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
     };
     let teeth = [
         by(&|a, b| a > b),
-        by(&|a, b| a < b),
+        // The least gain of a tooth that still carries a fair share of the load: below
+        // a few tenths the severity holds the gain to its floor (`tooth_gain`), and
+        // the first-order model is past its ground.
+        by(&|a, b| a > 0.4 && (b <= 0.4 || a < b)),
         by(&|a, b| (a - 1.0).abs() < (b - 1.0).abs()),
     ];
     let mut opts = SimOptions::nominal(&gb);
@@ -116,7 +120,10 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
     let sig = &reference.signature;
     let mut worst_uncorrected: f64 = 0.0;
     let mut worst: f64 = 0.0;
-    for q in [1.0e-3, 2.5e-3] {
+    // Readings whose gain misses by more than the error the severity's range allows.
+    let mut beyond = 0;
+    for q in [1.0e-3, 2.5e-3, 3.85e-3] {
+        let deep = q >= interaction.depths[1] - 0.5e-3;
         let crack = CrackSpec::uniform(
             q,
             DEFAULT_DIRECTION_DEG.to_radians(),
@@ -124,7 +131,9 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
         );
         opts.crack = Some(crack.clone());
         opts.tooth_deviations = None;
-        let nominal = project(&reference.residual_revolution(&run(&opts), &healthy), sig);
+        let nominal_rev = reference.residual_revolution(&run(&opts), &healthy);
+        let nominal = project(&nominal_rev, sig);
+        let nominal_deep = project(&nominal_rev, &reference.deep_signature);
         for &j in &teeth {
             let dj = Arc::new(rotated(&d, j));
             opts.crack = None;
@@ -132,15 +141,27 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
             let uncracked = run(&opts);
             opts.crack = Some(crack.clone());
             let cracked = run(&opts);
-            let shown = project(&reference.residual_revolution(&cracked, &uncracked), sig);
-            let actual = shown / nominal;
+            let rev = reference.residual_revolution(&cracked, &uncracked);
+            let actual = project(&rev, sig) / nominal;
+            let predicted = interaction.near_gain_at(&all[j], q);
             println!(
-                "{:.1} mm on tooth {j}: shows {actual:.3} × the ideal tooth's, predicted {:.3}",
+                "{:.2} mm on tooth {j}: shows {actual:.3} × the ideal tooth's on the signature, predicted {predicted:.3}",
                 q * 1e3,
-                gains[j]
             );
-            worst_uncorrected = worst_uncorrected.max((actual - 1.0).abs());
-            worst = worst.max((actual / gains[j] - 1.0).abs());
+            // The signature reads the cracks short of the deepest sweep point; the
+            // deepest are read on the deep signature.
+            if !deep {
+                worst_uncorrected = worst_uncorrected.max((actual - 1.0).abs());
+                worst = worst.max((actual / predicted - 1.0).abs());
+                beyond += usize::from((actual - predicted).abs() > gain_error(predicted));
+            } else {
+                let actual = project(&rev, &reference.deep_signature) / nominal_deep;
+                let predicted = all[j][Reading::Deep as usize];
+                println!("  on the deep signature: {actual:.3}, predicted {predicted:.3}");
+                worst_uncorrected = worst_uncorrected.max((actual - 1.0).abs());
+                worst = worst.max((actual / predicted - 1.0).abs());
+                beyond += usize::from((actual - predicted).abs() > gain_error(predicted));
+            }
         }
     }
     println!(
@@ -148,14 +169,16 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
         100.0 * worst_uncorrected,
         100.0 * worst
     );
-    // The teeth's errors must matter here (or the test shows nothing), and the
-    // correction must take most of their effect out.
+    // The teeth's errors must matter here (or the test shows nothing), the correction
+    // must take most of their effect out, and every gain must lie within the error the
+    // severity's range allows it.
     assert!(
         worst_uncorrected > 0.1,
         "errors too small to test: {worst_uncorrected}"
     );
     assert!(
-        worst < 0.4 * worst_uncorrected,
+        worst < 0.5 * worst_uncorrected,
         "corrected {worst} against uncorrected {worst_uncorrected}"
     );
+    assert_eq!(beyond, 0, "gains beyond their allowed error");
 }

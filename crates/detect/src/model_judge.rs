@@ -139,7 +139,7 @@ pub(super) struct ModelJudge {
     /// Per driven tooth, how much larger a crack shows on it than on the ideal tooth
     /// (`crate::tooth_gain`), for the baseline in use: None until first needed after
     /// the baseline changed, then empty where it cannot be had.
-    gains: Option<Vec<f64>>,
+    gains: Option<Vec<tooth_gain::ToothGains>>,
 }
 
 /// The calibration of a predicted template is refined up to this many times its first
@@ -808,8 +808,9 @@ impl ModelJudge {
             // The tooth the crack is on, and how much larger its own and its
             // neighbours' errors make a crack there show than the sweeps' ideal tooth:
             // the amplitudes are read divided by that (one more inverse transform, only
-            // while a crack is measurable).
-            let gain = if a_sig > 0.0 && c.severity_tooth_errors {
+            // while a crack is measurable). The gain on the signature moves with the
+            // depth: read first with the shallow one, then with the one at the depth read.
+            let gains = if a_sig > 0.0 && c.severity_tooth_errors {
                 let gains = p.gains.get_or_insert_with(|| {
                     reference
                         .interaction
@@ -824,45 +825,62 @@ impl ModelJudge {
                     let lag = p.matched.peak_lag_of_spectrum(spectrum);
                     let tooth = tooth_gain::tooth_at_lag(lag, reference.bins, gains.len());
                     ind.cracked_tooth = Some(tooth);
-                    ind.tooth_gain = Some(gains[tooth]);
                     Some(gains[tooth])
                 }
             } else {
                 None
             };
-            // The gain's own error (GAIN_ERROR of it) widens the range: its low end is
-            // read with the gain that much larger, its high end that much smaller.
-            let g = gain.unwrap_or(1.0);
-            let u = if gain.is_some() {
-                tooth_gain::GAIN_ERROR
-            } else {
-                0.0
+            // The gains' own error (`tooth_gain::gain_error`) widens the range: its low
+            // end is read with the gains that much larger, its high end that much
+            // smaller (never below the floor they are held to).
+            let known = gains.is_some();
+            let g_deep = gains.map_or(1.0, |g| g[tooth_gain::Reading::Deep as usize]);
+            let first = gains.map_or(1.0, |g| g[tooth_gain::Reading::Near as usize]);
+            // Which gains a range end is read with: None the point's, Some(larger).
+            let moved = |g: f64, end: Option<bool>| match end {
+                Some(larger) if known => tooth_gain::widened(g, larger),
+                _ => g,
             };
-            let (g_lo, g_hi) = (g * (1.0 + u), g * (1.0 - u));
             let deep_raw = match p.deep.as_mut() {
-                Some(m) if reference.past_a_near_sweep((a_sig + 2.0 * sd) / g_hi) => {
+                Some(m)
+                    if reference.past_a_near_sweep(
+                        (a_sig + 2.0 * sd) / moved(first.min(g_deep), Some(false)),
+                    ) =>
+                {
                     Some(m.peak_of_spectrum(spectrum))
                 }
                 _ => None,
             };
-            let at = |k: f64| (a_sig / k, sd / k, deep_raw.map(|d| d / k));
-            let (a, _, deep) = at(g);
+            let g = match (gains, reference.interaction.as_ref()) {
+                (Some(t), Some(i)) => {
+                    let q = reference.depth_estimate(a_sig / first, deep_raw.map(|d| d / g_deep));
+                    i.near_gain_at(&t, q)
+                }
+                _ => 1.0,
+            };
+            ind.tooth_gain = gains.map(|_| g);
+            let at = |end: Option<bool>| {
+                let (k, kd) = (moved(g, end), moved(g_deep, end));
+                (a_sig / k, sd / k, deep_raw.map(|d| d / kd))
+            };
+            let (a, _, deep) = at(None);
             let q = reference.depth_estimate(a, deep);
             ind.estimated_depth_mm = Some(q * 1e3);
-            let end = |k: f64, i: usize, loss: bool| {
-                let (a, s, d) = at(k);
+            let end = |larger: bool, loss: bool| {
+                let (a, s, d) = at(Some(larger));
+                let i = usize::from(!larger);
                 if loss {
                     reference.loss_range_with(a, s, d)[i]
                 } else {
                     reference.depth_range_with(a, s, d)[i]
                 }
             };
-            let [lo, hi] = [end(g_lo, 0, false), end(g_hi, 1, false)];
+            let [lo, hi] = [end(true, false), end(false, false)];
             ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
             // The same amplitudes as the stiffness the cracked tooth has lost.
             let loss = reference.loss_estimate(a, deep);
             ind.stiffness_loss_pct = Some(100.0 * loss);
-            let [l0, l1] = [end(g_lo, 0, true), end(g_hi, 1, true)];
+            let [l0, l1] = [end(true, true), end(false, true)];
             ind.stiffness_loss_range_pct = Some([100.0 * l0, 100.0 * l1]);
             // DANGER on evidence: the lower end of the depth range, not the point
             // estimate, has to pass the setpoint, so an uncertain estimate does not trip it.

@@ -15,7 +15,7 @@ use super::resample::AngleResampler;
 pub use super::resample::{BAND_FRACTION, bins_for};
 use super::settings::DetectorConfig;
 use super::severity::{Shape, Sweeps, invert, invert_linear, rising};
-use super::tooth_gain::{CrackInteraction, Runs};
+use super::tooth_gain::{CrackInteraction, Cracks, Runs};
 use gearwatch_model::gear::CrackSpec;
 use gearwatch_model::gear::crack::{DEFAULT_DIRECTION_DEG, DEFAULT_POSITION_DEG};
 use gearwatch_model::rotor::Gearbox;
@@ -389,7 +389,7 @@ impl Reference {
         }
         let mut deep = MatchedFilter::new(&reference.deep_signature);
         (reference.severity_deep, reference.severity_deep_loss) = sweep_on(&mut deep, &revs);
-        if let Some(crack) = signature_crack {
+        if let (Some(near), Some(deepest)) = (signature_crack, opts.crack) {
             let residual = |a: &Block, b: &Block| reference.residual_power(a, b).1;
             let runs = Runs {
                 gb,
@@ -399,8 +399,12 @@ impl Reference {
                 channel,
                 residual: &residual,
             };
-            let interaction = CrackInteraction::build(&runs, crack, &reference.signature);
-            reference.interaction = match interaction {
+            let cracks = Cracks {
+                cracks: [near, deepest],
+                signature: &reference.signature,
+                deep_signature: &reference.deep_signature,
+            };
+            reference.interaction = match CrackInteraction::build(&runs, &cracks) {
                 Ok(i) => Some(i),
                 Err(e) => {
                     tracing::warn!(error = %e, "no tooth-error correction of the severity at this point");
@@ -609,10 +613,18 @@ impl Reference {
     }
 
     /// The range over the assumed geometry and the family.
+    /// A member of the family that cannot give even the low end of the measured
+    /// amplitude's interval at any depth up to its limit is left out: it cannot explain
+    /// the measurement (a crack across half the face takes at most 9 % of the tooth's
+    /// stiffness at the paper gear's defaults, which would otherwise floor every deep
+    /// crack's loss range there).
     fn span(&self, shape: Shape, a: f64, sd: f64, deep: Option<f64>) -> [f64; 2] {
+        let low = deep.map(|d| d - 2.0 * sd);
         self.family
             .iter()
-            .map(|g| g.sweeps(shape).range(shape, a, sd, deep))
+            .map(|g| g.sweeps(shape))
+            .filter(|s| s.reaches(a - 2.0 * sd, low))
+            .map(|s| s.range(shape, a, sd, deep))
             .fold(self.assumed(shape).range(shape, a, sd, deep), |r, d| {
                 [r[0].min(d[0]), r[1].max(d[1])]
             })

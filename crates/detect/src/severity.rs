@@ -91,6 +91,15 @@ impl Sweeps<'_> {
             self.read(shape, a + 2.0 * sd, shift(deep, 1.0), true),
         ]
     }
+
+    /// False when the geometry gives no amplitude as large as `a` at any swept depth,
+    /// on the near sweep nor (when measured, `deep`) on the deep one: it cannot explain
+    /// the measurement. Its deepest point lies at 97 % of its depth limit (or at the
+    /// limit), so little is left beyond it. Without a deep sweep it is not known.
+    pub fn reaches(&self, a: f64, deep: Option<f64>) -> bool {
+        let top = |pts: &[(f64, f64)]| pts.last().map_or(0.0, |p| p.1);
+        a <= top(self.near) || self.deep.is_empty() || deep.is_some_and(|d| d <= top(self.deep))
+    }
 }
 
 /// The sweep's points up to the first that does not rise. The near sweep's amplitude

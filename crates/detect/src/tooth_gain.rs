@@ -39,25 +39,56 @@ pub const OFFSETS: [i64; 3] = [-1, 0, 1];
 /// contact), and dividing by it would only amplify the noise.
 const BELIEVED: [f64; 2] = [0.1, 3.0];
 
-/// The relative error a tooth's gain is taken to carry, by which the severity's range is
-/// widened: the model's own test (`tests/tooth_gain.rs`, teeth with the plant's errors
-/// and no noise) found the first-order gain within 14 % of the simulated one on the
-/// teeth that matter (gains 0.9-3), so on a plant with noise and a transfer path of its
-/// own it is taken as 15 %.
-pub const GAIN_ERROR: f64 = 0.15;
+/// The error a tooth's gain is taken to carry, by which the severity's range is
+/// widened: the larger of 12 % of the gain and 0.2. In the model's own test
+/// (`tests/tooth_gain.rs`: driven teeth with the plant's errors, no noise) the
+/// first-order gain missed the simulated one by up to 0.17 on a tooth of gain 0.4 and by
+/// 11 % on one of 2.8 (the readings that apply at each depth); the allowance is that
+/// with some margin, the plant's noise and transfer path not counted.
+pub fn gain_error(g: f64) -> f64 {
+    (0.12 * g).max(0.2)
+}
+
+/// Gain `g` moved by its error towards larger (`larger`) or smaller gains, held above
+/// the floor gains are held to: what the severity range's ends are read with.
+pub fn widened(g: f64, larger: bool) -> f64 {
+    let e = gain_error(g);
+    (if larger { g + e } else { g - e }).max(BELIEVED[0])
+}
+
+/// The readings a gain is computed for: the amplitude on the reference's signature of
+/// the crack at the signature's depth ([`Reading::Near`]) and of the deepest swept one
+/// ([`Reading::NearDeepest`]), and that deepest crack's amplitude on the deep signature
+/// ([`Reading::Deep`]). A crack's share of the load moves as it deepens (the tooth grows
+/// compliant and its neighbours take more), and a deep crack's shape moves away from the
+/// signature, so one gain does not serve every depth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reading {
+    Near = 0,
+    NearDeepest = 1,
+    Deep = 2,
+}
+
+/// Coefficients `[kind][offset]` of one reading: the relative change of the amplitude
+/// (at the crack's lag) per SI unit of deviation of `kind` ([`predict::KINDS`]: position
+/// m, profile m, relative stiffness) on the driven tooth at [`OFFSETS`]`[offset]` from
+/// the cracked one.
+pub type Coefficients = [[f64; OFFSETS.len()]; KINDS];
 
 /// First-order effect of the driven teeth's deviations on a crack's amplitude, and the
 /// kernels that identify those deviations from a learnt template, at one operating point.
 #[derive(Debug, Clone)]
 pub struct CrackInteraction {
-    /// `[kind][offset]`: the relative change of the amplitude on the signature (at the
-    /// crack's lag) per SI unit of deviation of `kind` ([`predict::KINDS`]: position m,
-    /// profile m, relative stiffness) on the driven tooth at [`OFFSETS`]`[offset]` from
-    /// the cracked one.
-    pub coef: [[f64; OFFSETS.len()]; KINDS],
+    /// Per [`Reading`].
+    pub coef: [Coefficients; 3],
+    /// The depths (m) of the signature's crack and of the deepest swept one.
+    pub depths: [f64; 2],
     /// One tooth's response per unit deviation at the point (the ideal model).
     pub kernels: Kernels,
 }
+
+/// One driven tooth's gains, per [`Reading`].
+pub type ToothGains = [f64; 3];
 
 /// What the reference's build hands over to [`CrackInteraction::build`]: its simulation
 /// settings at the point (speed, load; the ideal model), the samples simulated per run,
@@ -72,6 +103,14 @@ pub(crate) struct Runs<'a> {
     pub residual: &'a dyn Fn(&Block, &Block) -> Vec<f64>,
 }
 
+/// The two cracks and two shapes a [`CrackInteraction`] is built from.
+pub(crate) struct Cracks<'a> {
+    /// The signature's crack and the deepest swept one.
+    pub cracks: [CrackSpec; 2],
+    pub signature: &'a [f64],
+    pub deep_signature: &'a [f64],
+}
+
 /// ⟨x, s⟩ / ‖s‖: the matched amplitude at lag 0.
 fn project(x: &[f64], s: &[f64]) -> f64 {
     let norm = s.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
@@ -79,13 +118,10 @@ fn project(x: &[f64], s: &[f64]) -> f64 {
 }
 
 impl CrackInteraction {
-    /// Simulates `crack` alone and with one unit deviation of each kind on each tooth of
-    /// [`OFFSETS`] (against that deviation alone): 19 runs, plus the 7 of the kernels.
-    pub(crate) fn build(
-        runs: &Runs,
-        crack: CrackSpec,
-        signature: &[f64],
-    ) -> Result<Self, SimError> {
+    /// Simulates both cracks alone and with one unit deviation of each kind on each
+    /// tooth of [`OFFSETS`], against that deviation alone: 29 runs, plus the 7 of the
+    /// kernels.
+    pub(crate) fn build(runs: &Runs, c: &Cracks) -> Result<Self, SimError> {
         let teeth = runs.gb.teeth()[1] as usize;
         let mut opts = runs.opts.clone();
         let simulate = |opts: &SimOptions| -> Result<Block, SimError> {
@@ -94,18 +130,23 @@ impl CrackInteraction {
             s.run(runs.samples, &mut block);
             Ok(block)
         };
-        opts.crack = Some(crack);
+        // (crack, shape) of each reading.
+        let readings = [(0, c.signature), (1, c.signature), (1, c.deep_signature)];
         opts.tooth_deviations = None;
-        let nominal = (runs.residual)(&simulate(&opts)?, runs.healthy);
-        let a0 = project(&nominal, signature);
-        if a0.abs() < 1e-300 {
+        let mut nominal = Vec::with_capacity(2);
+        for crack in c.cracks {
+            opts.crack = Some(crack);
+            nominal.push((runs.residual)(&simulate(&opts)?, runs.healthy));
+        }
+        let a0 = readings.map(|(k, shape)| project(&nominal[k], shape));
+        if a0.iter().any(|a| a.abs() < 1e-300) {
             return Err(SimError::Invalid(
-                "the crack shows nothing on its own signature".into(),
+                "a crack shows nothing on its signature".into(),
             ));
         }
-        let mut coef = [[0.0; OFFSETS.len()]; KINDS];
-        for (kind, row) in coef.iter_mut().enumerate() {
-            for (o, c) in OFFSETS.iter().zip(row.iter_mut()) {
+        let mut coef = [[[0.0; OFFSETS.len()]; KINDS]; 3];
+        for kind in 0..KINDS {
+            for (i, o) in OFFSETS.iter().enumerate() {
                 let mut one = vec![0.0; teeth];
                 one[o.rem_euclid(teeth as i64) as usize] = UNIT[kind];
                 let mut d = ToothDeviations::default();
@@ -117,10 +158,14 @@ impl CrackInteraction {
                 opts.tooth_deviations = Some(Arc::new(d));
                 opts.crack = None;
                 let deviated = simulate(&opts)?;
-                opts.crack = Some(crack);
-                let both = simulate(&opts)?;
-                let rev = (runs.residual)(&both, &deviated);
-                *c = (project(&rev, signature) - a0) / a0 / UNIT[kind];
+                let mut revs = Vec::with_capacity(2);
+                for crack in c.cracks {
+                    opts.crack = Some(crack);
+                    revs.push((runs.residual)(&simulate(&opts)?, &deviated));
+                }
+                for (r, (k, shape)) in readings.iter().enumerate() {
+                    coef[r][kind][i] = (project(&revs[*k], shape) - a0[r]) / a0[r] / UNIT[kind];
+                }
             }
         }
         let kernels = Kernels::build(
@@ -130,18 +175,30 @@ impl CrackInteraction {
             None,
             &[],
         )?;
-        Ok(Self { coef, kernels })
+        Ok(Self {
+            coef,
+            depths: c.cracks.map(|k| k.depth),
+            kernels,
+        })
     }
 
-    /// Per driven tooth (the model's numbering), the factor by which its own and its
+    /// Per driven tooth (the model's numbering), the factors by which its own and its
     /// neighbours' deviations, identified from a learnt `template` (`bins` per
     /// revolution, its baseline's whitening `weights` per order), multiply a crack's
-    /// amplitude on it. None when the template gives no equations (nothing learnt).
-    pub fn gains(&self, template: &Template, bins: usize, weights: &[f64]) -> Option<Vec<f64>> {
-        let mut g = self.first_order_gains(template, bins, weights)?;
-        g.iter_mut()
-            .for_each(|g| *g = g.clamp(BELIEVED[0], BELIEVED[1]));
-        Some(g)
+    /// amplitude on it, per [`Reading`], held to [`BELIEVED`]. None when the template
+    /// gives no equations (nothing learnt).
+    pub fn gains(
+        &self,
+        template: &Template,
+        bins: usize,
+        weights: &[f64],
+    ) -> Option<Vec<ToothGains>> {
+        let g = self.first_order_gains(template, bins, weights)?;
+        Some(
+            g.into_iter()
+                .map(|t| t.map(|g| g.clamp(BELIEVED[0], BELIEVED[1])))
+                .collect(),
+        )
     }
 
     /// [`CrackInteraction::gains`] as the first-order model gives them, unbounded (a
@@ -151,7 +208,7 @@ impl CrackInteraction {
         template: &Template,
         bins: usize,
         weights: &[f64],
-    ) -> Option<Vec<f64>> {
+    ) -> Option<Vec<ToothGains>> {
         let spectra = predict::identify(&[Source {
             template,
             bins,
@@ -160,16 +217,33 @@ impl CrackInteraction {
         }])?;
         let dev: Vec<Vec<f64>> = (0..KINDS).map(|k| spectra.teeth_values(1, k)).collect();
         let n = dev[0].len() as i64;
-        let gain = |j: i64| {
+        let gain = |j: i64, coef: &Coefficients| {
             let mut g = 1.0;
             for (k, dev) in dev.iter().enumerate() {
                 for (i, o) in OFFSETS.iter().enumerate() {
-                    g += self.coef[k][i] * dev[(j + o).rem_euclid(n) as usize];
+                    g += coef[k][i] * dev[(j + o).rem_euclid(n) as usize];
                 }
             }
             g
         };
-        Some((0..n).map(gain).collect())
+        Some(
+            (0..n)
+                .map(|j| self.coef.each_ref().map(|c| gain(j, c)))
+                .collect(),
+        )
+    }
+
+    /// The gain on the signature for a crack of depth `q` (m): between the two depths'
+    /// gains, linear in depth, held to the nearer one outside them.
+    pub fn near_gain_at(&self, g: &ToothGains, q: f64) -> f64 {
+        let [q0, q1] = self.depths;
+        let t = if q1 > q0 {
+            ((q - q0) / (q1 - q0)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        g[Reading::Near as usize]
+            + t * (g[Reading::NearDeepest as usize] - g[Reading::Near as usize])
     }
 }
 
