@@ -219,19 +219,18 @@ fn case_c_danger_and_depth_estimate() {
     println!("2.57 mm: estimate {q:.2} mm, range {:?}", o.depth_range_mm);
     assert!(
         (q - 2.57).abs() / 2.57 < 0.15,
-        "estimate {q} mm (read without the tooth-error gain: about 2.0)"
+        "estimate {q} mm (read without the tooth-error gain: 2.19)"
     );
     let r = o.depth_range_mm.unwrap();
     assert!(r[0] <= 2.57 && 2.57 <= r[1], "range {r:?}");
     // The same estimate as the stiffness the cracked tooth lost, against the true
-    // crack's (the model's table at 2.57 mm): within 15 % (measured 14.5 % against
-    // 14.2 %, the depth 2.58 mm). The severity allows for the cracked tooth's own
+    // crack's (the model's table at 2.57 mm): within 15 % (measured 12.7 % against
+    // 14.2 %, the depth 2.42 mm). The severity allows for the cracked tooth's own
     // errors (`detect::tooth_gain`); without it this plant's tooth showed the crack at
     // about three quarters of the ideal tooth's amplitude (10.5 %, and the depth as
     // low). The geometries that give one amplitude take about the same stiffness: the
     // loss range is narrower, relative to its estimate, than the depth range
-    // (measured 0.70 against 1.04; its lower end is the half-width crack's largest
-    // loss).
+    // (measured 0.78 against 1.17).
     let truth = {
         let gb = cfg.gearbox();
         let pair = gearwatch::gear::GearPair::with_grid(

@@ -129,7 +129,7 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
             DEFAULT_DIRECTION_DEG.to_radians(),
             DEFAULT_POSITION_DEG.to_radians(),
         );
-        opts.crack = Some(crack.clone());
+        opts.crack = Some(crack);
         opts.tooth_deviations = None;
         let nominal_rev = reference.residual_revolution(&run(&opts), &healthy);
         let nominal = project(&nominal_rev, sig);
@@ -139,7 +139,7 @@ fn the_identified_teeth_say_how_large_a_crack_shows_on_each() {
             opts.crack = None;
             opts.tooth_deviations = Some(Arc::clone(&dj));
             let uncracked = run(&opts);
-            opts.crack = Some(crack.clone());
+            opts.crack = Some(crack);
             let cracked = run(&opts);
             let rev = reference.residual_revolution(&cracked, &uncracked);
             let actual = project(&rev, sig) / nominal;

@@ -65,6 +65,7 @@ pub mod offline;
 pub mod predict;
 pub mod predicted;
 mod processing;
+pub mod reading;
 pub mod reason_code;
 pub mod reference;
 pub mod resample;

@@ -20,6 +20,7 @@ use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, pow
 use super::judge::{Average, Judge, Judgement, Method, Outcome, Progress, Statistics};
 use super::latch::slots;
 use super::predicted::{self, PredictedState, Prediction, Refusal};
+use super::reading;
 use super::reference::{Reference, order_filter};
 use super::resample::Revolution;
 use super::sequential::{
@@ -140,6 +141,9 @@ pub(super) struct ModelJudge {
     /// (`crate::tooth_gain`), for the baseline in use: None until first needed after
     /// the baseline changed, then empty where it cannot be had.
     gains: Option<Vec<tooth_gain::ToothGains>>,
+    /// The driven tooth a measurable crack was placed on (`crate::reading`) and the z
+    /// of the reading that placed it, kept until the crack is no longer measurable.
+    crack_tooth: Option<(usize, f64)>,
 }
 
 /// The calibration of a predicted template is refined up to this many times its first
@@ -284,6 +288,7 @@ impl ModelJudge {
             calibration: None,
             background: None,
             gains: None,
+            crack_tooth: None,
         }
     }
 
@@ -806,82 +811,60 @@ impl ModelJudge {
                 p.filter.spectrum2()
             };
             // The tooth the crack is on, and how much larger its own and its
-            // neighbours' errors make a crack there show than the sweeps' ideal tooth:
-            // the amplitudes are read divided by that (one more inverse transform, only
-            // while a crack is measurable). The gain on the signature moves with the
-            // depth: read first with the shallow one, then with the one at the depth read.
-            let gains = if a_sig > 0.0 && c.severity_tooth_errors {
-                let gains = p.gains.get_or_insert_with(|| {
+            // neighbours' errors make a crack there show than the sweeps' ideal tooth
+            // (`crate::reading`; one more inverse transform for the lag, only while a
+            // crack is measurable).
+            let gains: &[tooth_gain::ToothGains] = if a_sig > 0.0 && c.severity_tooth_errors {
+                p.gains.get_or_insert_with(|| {
                     reference
                         .interaction
                         .as_ref()
                         .and_then(|i| i.gains(&b.template, b.bins, &b.matched_weights))
                         .filter(|g| g.len() == reference.teeth[1] as usize)
                         .unwrap_or_default()
-                });
-                if gains.is_empty() {
-                    None
-                } else {
-                    let lag = p.matched.peak_lag_of_spectrum(spectrum);
-                    let tooth = tooth_gain::tooth_at_lag(lag, reference.bins, gains.len());
-                    ind.cracked_tooth = Some(tooth);
-                    Some(gains[tooth])
-                }
+                })
             } else {
-                None
+                &[]
             };
-            // The gains' own error (`tooth_gain::gain_error`) widens the range: its low
-            // end is read with the gains that much larger, its high end that much
-            // smaller (never below the floor they are held to).
-            let known = gains.is_some();
-            let g_deep = gains.map_or(1.0, |g| g[tooth_gain::Reading::Deep as usize]);
-            let first = gains.map_or(1.0, |g| g[tooth_gain::Reading::Near as usize]);
-            // Which gains a range end is read with: None the point's, Some(larger).
-            let moved = |g: f64, end: Option<bool>| match end {
-                Some(larger) if known => tooth_gain::widened(g, larger),
-                _ => g,
-            };
-            let deep_raw = match p.deep.as_mut() {
-                Some(m)
-                    if reference.past_a_near_sweep(
-                        (a_sig + 2.0 * sd) / moved(first.min(g_deep), Some(false)),
-                    ) =>
-                {
-                    Some(m.peak_of_spectrum(spectrum))
+            // The tooth is placed on the clearest reading yet (the largest z) whose
+            // amplitude lies within the assumed geometry's near sweep: there the crack's
+            // response has the signature's shape, so its peak lag falls on its tooth (a
+            // deep crack's response moves away and may peak a tooth off). Kept while the
+            // crack stays measurable.
+            if a_sig <= 0.0 {
+                p.crack_tooth = None;
+            } else if !gains.is_empty()
+                && p.crack_tooth.is_none_or(|(_, z0)| z > z0)
+                && reference.depth_for_matched(a_sig).is_some()
+            {
+                let lag = p.matched.peak_lag_of_spectrum(spectrum);
+                let t = tooth_gain::tooth_at_lag(lag, reference.bins, gains.len());
+                p.crack_tooth = Some((t, z));
+            } else if p.crack_tooth.is_none() && !gains.is_empty() {
+                // Found deep at once: the deep signature's lag places it.
+                if let Some(m) = p.deep.as_mut() {
+                    let lag = m.peak_lag_of_spectrum(spectrum);
+                    let t = tooth_gain::tooth_at_lag(lag, reference.bins, gains.len());
+                    p.crack_tooth = Some((t, z));
                 }
-                _ => None,
-            };
-            let g = match (gains, reference.interaction.as_ref()) {
-                (Some(t), Some(i)) => {
-                    let q = reference.depth_estimate(a_sig / first, deep_raw.map(|d| d / g_deep));
-                    i.near_gain_at(&t, q)
-                }
-                _ => 1.0,
-            };
-            ind.tooth_gain = gains.map(|_| g);
-            let at = |end: Option<bool>| {
-                let (k, kd) = (moved(g, end), moved(g_deep, end));
-                (a_sig / k, sd / k, deep_raw.map(|d| d / kd))
-            };
-            let (a, _, deep) = at(None);
-            let q = reference.depth_estimate(a, deep);
-            ind.estimated_depth_mm = Some(q * 1e3);
-            let end = |larger: bool, loss: bool| {
-                let (a, s, d) = at(Some(larger));
-                let i = usize::from(!larger);
-                if loss {
-                    reference.loss_range_with(a, s, d)[i]
-                } else {
-                    reference.depth_range_with(a, s, d)[i]
-                }
-            };
-            let [lo, hi] = [end(true, false), end(false, false)];
+            }
+            let deep_filter = &mut p.deep;
+            let s = reading::read(
+                reference,
+                gains,
+                p.crack_tooth.map(|t| t.0),
+                a_sig,
+                sd,
+                || deep_filter.as_mut().map(|m| m.peak_of_spectrum(spectrum)),
+            );
+            ind.cracked_tooth = s.tooth;
+            ind.tooth_gain = s.gain;
+            ind.estimated_depth_mm = Some(s.depth * 1e3);
+            let [lo, hi] = s.depth_range;
             ind.depth_range_mm = Some([lo * 1e3, hi * 1e3]);
             // The same amplitudes as the stiffness the cracked tooth has lost.
-            let loss = reference.loss_estimate(a, deep);
-            ind.stiffness_loss_pct = Some(100.0 * loss);
-            let [l0, l1] = [end(true, true), end(false, true)];
-            ind.stiffness_loss_range_pct = Some([100.0 * l0, 100.0 * l1]);
+            ind.stiffness_loss_pct = Some(100.0 * s.loss);
+            ind.stiffness_loss_range_pct = Some(s.loss_range.map(|l| 100.0 * l));
             // DANGER on evidence: the lower end of the depth range, not the point
             // estimate, has to pass the setpoint, so an uncertain estimate does not trip it.
             exceed && lo * 1e3 >= c.danger_depth_mm
