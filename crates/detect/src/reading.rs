@@ -2,11 +2,11 @@
 //! tooth has lost, each with a range, read from the reference's sweeps and allowing for
 //! the cracked tooth's own errors ([`crate::tooth_gain`]).
 //!
-//! The steps: the cracked tooth (where the signature's peak lag fell when the crack
-//! first became measurable, see the model judge) names the gains; the amplitudes are divided by
-//! them, the signature's gain taken at the depth a first reading gives (it moves as the
-//! crack deepens); the range's low end is read with the gains larger by their error, its
-//! high end with them smaller.
+//! The steps: the cracked tooth (where the signature's peak lag fell on the clearest
+//! reading within the near sweep, see the model judge) names the gains; the amplitudes
+//! are divided by them, the signature's gain taken at the depth a first reading gives
+//! (it moves as the crack deepens); the range's low end is read with the gains larger by
+//! their error, its high end with them smaller.
 
 use crate::reference::Reference;
 use crate::tooth_gain::{self, Reading, ToothGains};
