@@ -42,6 +42,7 @@ impl Bank {
 
     /// Takes one revolution's z per lag; returns the evidence after it. Each CUSUM is
     /// held at or below `cap` times its threshold.
+    #[inline(always)]
     pub fn update(&mut self, z: &[f64], cap: f64) -> Evidence {
         let mut best = Evidence::default();
         for (k, (&d, &h)) in SHIFTS.iter().zip(&self.design.thresholds).enumerate() {
@@ -51,18 +52,35 @@ impl Bank {
             }
             let (a, c, top) = (d, 0.5 * d * d, cap * h);
             let row = &mut self.s[k * self.lags..(k + 1) * self.lags];
-            let mut m = 0.0_f64;
-            let mut at = 0;
-            for (i, (s, &x)) in row.iter_mut().zip(z).enumerate() {
-                let v = (*s + a * x - c).clamp(0.0, top);
-                *s = v;
-                if v > m {
-                    m = v;
-                    at = i;
+            // The update and the largest sum in eight lanes (vectorised; a maximum does
+            // not round), then the first lag holding it, looked up only when it is the
+            // best so far: the same lag as a single scan keeping the first maximum.
+            const L: usize = 8;
+            let mut lanes = [0.0_f64; L];
+            let mut rows = row.chunks_exact_mut(L);
+            let mut zs = z.chunks_exact(L);
+            for (sc, xc) in (&mut rows).zip(&mut zs) {
+                for q in 0..L {
+                    let v = (sc[q] + a * xc[q] - c).clamp(0.0, top);
+                    sc[q] = v;
+                    lanes[q] = if v > lanes[q] { v } else { lanes[q] };
                 }
             }
+            for (s, &x) in rows.into_remainder().iter_mut().zip(zs.remainder()) {
+                let v = (*s + a * x - c).clamp(0.0, top);
+                *s = v;
+                lanes[0] = if v > lanes[0] { v } else { lanes[0] };
+            }
+            let m = lanes
+                .iter()
+                .fold(0.0_f64, |m, v| if *v > m { *v } else { m });
             let r = m / h;
             if r > best.ratio {
+                let at = if m > 0.0 {
+                    row.iter().position(|v| *v == m).unwrap_or(0)
+                } else {
+                    0
+                };
                 best = Evidence {
                     ratio: r,
                     shift: k,
@@ -137,6 +155,7 @@ impl Sequential {
     }
 
     /// One judged revolution's z per lag.
+    #[inline(always)]
     pub fn update(&mut self, z: &[f64]) -> Evidence {
         self.last = self.bank.update(z, super::sequential::CAP);
         for p in &mut self.probes {

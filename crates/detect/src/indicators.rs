@@ -78,6 +78,7 @@ impl OrderFilter {
     }
 
     /// The DFT of the real record `x` into the work buffer.
+    #[inline(always)]
     fn transform(&mut self, x: &[f64]) {
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);
@@ -87,6 +88,7 @@ impl OrderFilter {
     }
 
     /// The DFT of the real record `x` into the work buffer, and its order amplitudes.
+    #[inline(always)]
     fn forward(&mut self, x: &[f64]) {
         let n = self.buf.len();
         self.transform(x);
@@ -100,6 +102,7 @@ impl OrderFilter {
     /// The kept orders of `x` into [`OrderFilter::spectrum`], without the inverse
     /// transform (for a matched filter that starts from the spectrum), and the order
     /// amplitudes of `x`.
+    #[inline(always)]
     pub fn spectrum_only(&mut self, x: &[f64]) {
         self.forward(x);
         self.keep_spectrum();
@@ -107,12 +110,14 @@ impl OrderFilter {
 
     /// [`OrderFilter::spectrum_only`] without the order amplitudes (left as they were),
     /// for a caller that does not read them.
+    #[inline(always)]
     pub fn kept_spectrum(&mut self, x: &[f64]) {
         self.transform(x);
         self.keep_spectrum();
     }
 
     /// The kept orders of the work buffer into [`OrderFilter::spectrum`].
+    #[inline(always)]
     fn keep_spectrum(&mut self) {
         for ((b, k), sp) in self.buf.iter().zip(&self.keep).zip(&mut self.spectrum) {
             *sp = if *k { *b } else { Complex::default() };
@@ -120,6 +125,7 @@ impl OrderFilter {
     }
 
     /// Filters `x` into `out` (same length) and records the order amplitudes of `x`.
+    #[inline(always)]
     pub fn apply(&mut self, x: &[f64], out: &mut Vec<f64>) {
         let n = self.buf.len();
         self.forward(x);
@@ -142,6 +148,7 @@ impl OrderFilter {
     /// symmetric, so it keeps them apart). Outputs into `out_x`, `out_y`; the spectra of
     /// both outputs are kept ([`OrderFilter::spectrum`] is x's, [`OrderFilter::spectrum2`]
     /// y's). [`OrderFilter::amplitude`] is left as it was.
+    #[inline(always)]
     pub fn apply2(&mut self, x: &[f64], y: &[f64], out_x: &mut Vec<f64>, out_y: &mut Vec<f64>) {
         let n = self.buf.len();
         for ((b, a), c) in self.buf.iter_mut().zip(x).zip(y) {
@@ -187,6 +194,7 @@ impl OrderFilter {
     /// transform: the input's spectrum is masked twice and the two (real) outputs ride
     /// in the real and imaginary parts of one inverse. This filter's amplitudes are
     /// recorded as by [`OrderFilter::apply`]; `other`'s spectrum is not kept.
+    #[inline(always)]
     pub fn apply_with(
         &mut self,
         other: &OrderFilter,
@@ -317,18 +325,19 @@ impl MatchedFilter {
         }
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
-        self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
+        lane_max(&self.buf, |c| (c.re, 0.0)).0
     }
 
     /// [`MatchedFilter::peak`] of a record given by its spectrum (its unnormalised DFT,
     /// e.g. [`OrderFilter::spectrum`]): one inverse transform, no forward one.
+    #[inline(always)]
     pub fn peak_of_spectrum(&mut self, spectrum: &[Complex<f64>]) -> f64 {
         for ((b, x), s) in self.buf.iter_mut().zip(spectrum).zip(&self.sig) {
             *b = x * s;
         }
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
-        self.buf.iter().map(|c| c.re).fold(f64::MIN, f64::max)
+        lane_max(&self.buf, |c| (c.re, 0.0)).0
     }
 
     /// The lag at which [`MatchedFilter::peak_of_spectrum`] finds its maximum (one
@@ -347,6 +356,7 @@ impl MatchedFilter {
 
     /// The correlation at every lag of a record given by its spectrum, into `out`
     /// (what [`MatchedFilter::peak_of_spectrum`] takes the maximum of).
+    #[inline(always)]
     pub fn correlate_spectrum(&mut self, spectrum: &[Complex<f64>], out: &mut Vec<f64>) {
         for ((b, x), s) in self.buf.iter_mut().zip(spectrum).zip(&self.sig) {
             *b = x * s;
@@ -360,6 +370,7 @@ impl MatchedFilter {
     /// [`MatchedFilter::peak_of_spectrum`] of this filter and `other` at once, with one
     /// inverse transform: both correlations of a real record are real, so one rides in
     /// the real part and the other in the imaginary part. Returns (this, other).
+    #[inline(always)]
     pub fn peak_pair_of_spectrum(
         &mut self,
         other: &MatchedFilter,
@@ -376,9 +387,7 @@ impl MatchedFilter {
         }
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
-        self.buf
-            .iter()
-            .fold((f64::MIN, f64::MIN), |(a, b), c| (a.max(c.re), b.max(c.im)))
+        lane_max(&self.buf, |c| (c.re, c.im))
     }
 
     /// The cross-correlation of the last [`MatchedFilter::peak`] record at lag `m` (the
@@ -388,15 +397,40 @@ impl MatchedFilter {
     }
 }
 
+/// The largest first and second values `f` gives over `xs` (NaN ignored, as
+/// `f64::max` ignores it; `f64::MIN` for none), kept in eight lanes: one fold is a chain
+/// of dependent maxima a few cycles each, eight lanes fill the vector units. A maximum
+/// does not round, so the lanes give the same value as the single fold.
+#[inline(always)]
+fn lane_max<T>(xs: &[T], f: impl Fn(&T) -> (f64, f64)) -> (f64, f64) {
+    const L: usize = 8;
+    let (mut a, mut b) = ([f64::MIN; L], [f64::MIN; L]);
+    let mut chunks = xs.chunks_exact(L);
+    for c in &mut chunks {
+        for q in 0..L {
+            let (u, v) = f(&c[q]);
+            a[q] = if u > a[q] { u } else { a[q] };
+            b[q] = if v > b[q] { v } else { b[q] };
+        }
+    }
+    for x in chunks.remainder() {
+        let (u, v) = f(x);
+        a[0] = if u > a[0] { u } else { a[0] };
+        b[0] = if v > b[0] { v } else { b[0] };
+    }
+    let top = |l: [f64; L]| l.iter().fold(f64::MIN, |m, v| m.max(*v));
+    (top(a), top(b))
+}
+
 /// Mean square of `x`.
-#[inline]
+#[inline(always)]
 pub fn power(x: &[f64]) -> f64 {
     stats::sum_by(x, |v| v * v) / x.len().max(1) as f64
 }
 
 /// Largest mean square over circular windows of `w` points: the energy of a localized
 /// event (one tooth) stands out of it where the whole-record power dilutes it.
-#[inline]
+#[inline(always)]
 pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
     let n = x.len();
     if n == 0 {
@@ -439,16 +473,16 @@ pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
 }
 
 /// Crest factor: peak |x| over RMS.
-#[inline]
+#[inline(always)]
 pub fn crest_factor(x: &[f64]) -> f64 {
     let r = stats::rms(x);
-    let p = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let p = lane_max(x, |v| (v.abs(), 0.0)).0.max(0.0);
     if r > 0.0 { p / r } else { 0.0 }
 }
 
 /// NA4* of a residual record: its fourth moment over the square of the healthy
 /// baseline's variance (the baseline held fixed, as NA4* prescribes).
-#[inline]
+#[inline(always)]
 pub fn na4_star(x: &[f64], baseline_variance: f64) -> f64 {
     let m = stats::mean(x);
     let m4 = stats::sum_by(x, |v| (v - m).powi(4)) / x.len().max(1) as f64;

@@ -138,6 +138,7 @@ impl Average {
             sum: vec![0.0; bins],
         }
     }
+    #[inline(always)]
     pub(super) fn push(&mut self, d: &[f64]) {
         for (s, v) in self.sum.iter_mut().zip(d) {
             *s += v;
@@ -167,6 +168,7 @@ impl Average {
     pub(super) fn len(&self) -> usize {
         self.ring.len()
     }
+    #[inline(always)]
     pub(super) fn mean(&self, out: &mut Vec<f64>) {
         out.clear();
         let n = self.ring.len().max(1) as f64;

@@ -226,6 +226,7 @@ fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
 /// whitened filter's when there is one.
 /// The plain and the whitened matched filter of a record given by its spectrum (the
 /// order filter that produced it has it), through one inverse transform.
+#[inline(always)]
 fn matched_pair(
     plain: &mut MatchedFilter,
     whitened: Option<&mut MatchedFilter>,

@@ -4,7 +4,7 @@
 /// chain of dependent additions (a few cycles each, 1024 of them per revolution record,
 /// several records per revolution); eight chains fill the vector units. The order of
 /// the additions differs from a left-to-right sum by rounding only (~1e-16 relative).
-#[inline]
+#[inline(always)]
 pub fn sum_by(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     let mut acc = [0.0; 8];
     let mut chunks = x.chunks_exact(8);
@@ -18,20 +18,20 @@ pub fn sum_by(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// Mean.
-#[inline]
+#[inline(always)]
 pub fn mean(x: &[f64]) -> f64 {
     sum_by(x, |v| v) / x.len().max(1) as f64
 }
 
 /// RMS about the mean (eq. 30).
-#[inline]
+#[inline(always)]
 pub fn rms(x: &[f64]) -> f64 {
     let m = mean(x);
     (sum_by(x, |v| (v - m) * (v - m)) / x.len().max(1) as f64).sqrt()
 }
 
 /// Kurtosis, not excess: 3 for Gaussian noise (eq. 31). 0 for a constant record.
-#[inline]
+#[inline(always)]
 pub fn kurtosis(x: &[f64]) -> f64 {
     rms_and_kurtosis(x).1
 }
@@ -39,7 +39,7 @@ pub fn kurtosis(x: &[f64]) -> f64 {
 /// [`rms`] and [`kurtosis`] of one record in two passes instead of five (the mean, then
 /// the second and fourth central moments side by side). Each moment's lanes add the same
 /// terms in the same order as [`sum_by`] alone: the same bits as the two calls.
-#[inline]
+#[inline(always)]
 pub fn rms_and_kurtosis(x: &[f64]) -> (f64, f64) {
     let m = mean(x);
     let n = x.len().max(1) as f64;
