@@ -20,7 +20,7 @@
 
 use super::baseline::{MeanSd, bootstrap_average};
 use super::indicators::{self, OrderFilter, peak_window_power, power};
-use super::judge::{Average, Judge, Judgement, Outcome, Progress, Statistics};
+use super::judge::{Averages, Judge, Judgement, Outcome, Progress, Statistics, Window};
 use super::latch::slots;
 use super::reference::Reference;
 use super::resample::Revolution;
@@ -103,8 +103,7 @@ impl Views {
 pub(super) struct ClassicJudge {
     bins: usize,
     views: Views,
-    fast: Average,
-    slow: Average,
+    averages: Averages,
     /// Revolutions to learn from, and those stored so far (raw signal).
     learn_target: usize,
     stored: Vec<Vec<f64>>,
@@ -146,8 +145,10 @@ impl ClassicJudge {
                 res_s: Vec::with_capacity(bins),
                 diff_s: Vec::with_capacity(bins),
             },
-            fast: Average::new(c.fast_average_revolutions, bins),
-            slow: Average::new(c.slow_average_revolutions, bins),
+            averages: Averages::new(
+                [c.fast_average_revolutions, c.slow_average_revolutions],
+                bins,
+            ),
             learn_target: c.template_revolutions + c.stats_revolutions,
             stored: Vec::new(),
             per_rev: Default::default(),
@@ -215,8 +216,7 @@ impl Judge for ClassicJudge {
         machine: &str,
     ) -> Outcome {
         let x = &rev.signals[0];
-        self.fast.push(x);
-        self.slow.push(x);
+        self.averages.push(x);
         let mut ind = Indicators {
             revolution: rev.index,
             rms: stats::rms(x),
@@ -235,16 +235,16 @@ impl Judge for ClassicJudge {
             }
             return Outcome::Learning(ind);
         }
-        if !self.fast.full() {
+        if !self.averages.full(Window::Fast) {
             return Outcome::Learning(ind);
         }
         let Some(b) = self.baseline.as_ref() else {
             return Outcome::Learning(ind);
         };
-        self.fast.mean(&mut self.avg_f);
-        let slow_full = self.slow.full();
+        self.averages.mean(Window::Fast, &mut self.avg_f);
+        let slow_full = self.averages.full(Window::Slow);
         if slow_full {
-            self.slow.mean(&mut self.avg_s);
+            self.averages.mean(Window::Slow, &mut self.avg_s);
         }
         let Values {
             v,
@@ -319,8 +319,7 @@ impl Judge for ClassicJudge {
     }
 
     fn restart(&mut self) {
-        self.fast.clear();
-        self.slow.clear();
+        self.averages.clear();
     }
 
     fn learning(&self) -> Option<Progress> {

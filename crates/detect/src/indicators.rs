@@ -91,11 +91,14 @@ impl OrderFilter {
     #[inline(always)]
     fn forward(&mut self, x: &[f64]) {
         let n = self.buf.len();
+        // A power of two (`resample::bins_for`): multiplying by 1/n is exact, as
+        // dividing was, and a multiply costs a fraction of a divide.
+        let inv_n = 1.0 / n as f64;
         self.transform(x);
         for (k, a) in self.amplitude.iter_mut().enumerate() {
             let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
             // |X_k| without hypot (a libm call; no overflow at these magnitudes).
-            *a = s * self.buf[k].norm_sqr().sqrt() / n as f64;
+            *a = s * self.buf[k].norm_sqr().sqrt() * inv_n;
         }
     }
 
@@ -128,6 +131,9 @@ impl OrderFilter {
     #[inline(always)]
     pub fn apply(&mut self, x: &[f64], out: &mut Vec<f64>) {
         let n = self.buf.len();
+        // A power of two (`resample::bins_for`): multiplying by 1/n is exact, as
+        // dividing was, and a multiply costs a fraction of a divide.
+        let inv_n = 1.0 / n as f64;
         self.forward(x);
         for ((b, k), sp) in self.buf.iter_mut().zip(&self.keep).zip(&mut self.spectrum) {
             if !k {
@@ -138,7 +144,7 @@ impl OrderFilter {
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
         out.clear();
-        out.extend(self.buf.iter().map(|c| c.re / n as f64));
+        out.extend(self.buf.iter().map(|c| c.re * inv_n));
     }
 }
 
@@ -151,6 +157,9 @@ impl OrderFilter {
     #[inline(always)]
     pub fn apply2(&mut self, x: &[f64], y: &[f64], out_x: &mut Vec<f64>, out_y: &mut Vec<f64>) {
         let n = self.buf.len();
+        // A power of two (`resample::bins_for`): multiplying by 1/n is exact, as
+        // dividing was, and a multiply costs a fraction of a divide.
+        let inv_n = 1.0 / n as f64;
         for ((b, a), c) in self.buf.iter_mut().zip(x).zip(y) {
             *b = Complex::new(*a, *c);
         }
@@ -180,9 +189,9 @@ impl OrderFilter {
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
         out_x.clear();
-        out_x.extend(self.buf.iter().map(|c| c.re / n as f64));
+        out_x.extend(self.buf.iter().map(|c| c.re * inv_n));
         out_y.clear();
-        out_y.extend(self.buf.iter().map(|c| c.im / n as f64));
+        out_y.extend(self.buf.iter().map(|c| c.im * inv_n));
     }
 
     /// The spectrum of the second output of the last [`OrderFilter::apply2`].
@@ -203,6 +212,9 @@ impl OrderFilter {
         out_other: &mut Vec<f64>,
     ) {
         let n = self.buf.len();
+        // A power of two (`resample::bins_for`): multiplying by 1/n is exact, as
+        // dividing was, and a multiply costs a fraction of a divide.
+        let inv_n = 1.0 / n as f64;
         self.forward(x);
         for (((b, k), ko), sp) in self
             .buf
@@ -220,9 +232,9 @@ impl OrderFilter {
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
         out.clear();
-        out.extend(self.buf.iter().map(|c| c.re / n as f64));
+        out.extend(self.buf.iter().map(|c| c.re * inv_n));
         out_other.clear();
-        out_other.extend(self.buf.iter().map(|c| c.im / n as f64));
+        out_other.extend(self.buf.iter().map(|c| c.im * inv_n));
     }
 }
 

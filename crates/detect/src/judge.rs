@@ -165,6 +165,7 @@ impl Average {
         self.ring.len() == self.k
     }
     /// Revolutions in the average now.
+    #[cfg(test)]
     pub(super) fn len(&self) -> usize {
         self.ring.len()
     }
@@ -180,9 +181,152 @@ impl Average {
     }
 }
 
+/// Which window of [`Averages`].
+#[derive(Clone, Copy)]
+pub(super) enum Window {
+    Fast = 0,
+    Slow = 1,
+}
+
+/// The fast and the slow synchronous average of one signal (running sums of its last
+/// `k[0]` and `k[1]` revolutions) over one ring of revolutions: the fast window is the
+/// newest part of the slow one, so each revolution is stored once, and one pass over it
+/// updates both sums. Each sum adds and subtracts in the same order as an [`Average`]
+/// of its own (the same bits).
+pub(super) struct Averages {
+    k: [usize; 2],
+    ring: VecDeque<Vec<f64>>,
+    sum: [Vec<f64>; 2],
+}
+
+impl Averages {
+    pub(super) fn new(k: [usize; 2], bins: usize) -> Self {
+        let k = k.map(|v| v.max(1));
+        Self {
+            k,
+            ring: VecDeque::with_capacity(k[0].max(k[1]) + 1),
+            sum: [vec![0.0; bins], vec![0.0; bins]],
+        }
+    }
+
+    #[inline(always)]
+    pub(super) fn push(&mut self, d: &[f64]) {
+        let len = self.ring.len();
+        // The revolution leaving each window (None while the window fills).
+        let leaving = |w: usize| (len >= self.k[w]).then(|| len - self.k[w]);
+        let (lf, ls) = (leaving(0), leaving(1));
+        let [sf, ss] = &mut self.sum;
+        let n = d.len().min(sf.len()).min(ss.len());
+        let (sf, ss, d) = (&mut sf[..n], &mut ss[..n], &d[..n]);
+        // Without a leaving revolution a window subtracts nothing: `x - 0.0` is `x`.
+        let zeros = [0.0; 0];
+        let of = lf.map_or(&zeros[..], |i| &self.ring[i][..]);
+        let os = ls.map_or(&zeros[..], |i| &self.ring[i][..]);
+        match (of.len() >= n, os.len() >= n) {
+            (true, true) => {
+                let (of, os) = (&of[..n], &os[..n]);
+                for i in 0..n {
+                    sf[i] = (sf[i] + d[i]) - of[i];
+                    ss[i] = (ss[i] + d[i]) - os[i];
+                }
+            }
+            (true, false) => {
+                let of = &of[..n];
+                for i in 0..n {
+                    sf[i] = (sf[i] + d[i]) - of[i];
+                    ss[i] += d[i];
+                }
+            }
+            (false, true) => {
+                let os = &os[..n];
+                for i in 0..n {
+                    sf[i] += d[i];
+                    ss[i] = (ss[i] + d[i]) - os[i];
+                }
+            }
+            (false, false) => {
+                for i in 0..n {
+                    sf[i] += d[i];
+                    ss[i] += d[i];
+                }
+            }
+        }
+        // The revolution leaving the ring lends its buffer to the one entering.
+        let mut slot = if len >= self.k[0].max(self.k[1]) {
+            self.ring.pop_front().unwrap_or_default()
+        } else {
+            Vec::with_capacity(d.len())
+        };
+        slot.clear();
+        slot.extend_from_slice(d);
+        self.ring.push_back(slot);
+    }
+
+    /// Revolutions in window `w` now.
+    pub(super) fn len(&self, w: Window) -> usize {
+        self.ring.len().min(self.k[w as usize])
+    }
+
+    pub(super) fn full(&self, w: Window) -> bool {
+        self.ring.len() >= self.k[w as usize]
+    }
+
+    #[inline(always)]
+    pub(super) fn mean(&self, w: Window, out: &mut Vec<f64>) {
+        out.clear();
+        let n = self.len(w).max(1) as f64;
+        out.extend(self.sum[w as usize].iter().map(|s| s / n));
+    }
+
+    pub(super) fn clear(&mut self) {
+        self.ring.clear();
+        self.sum
+            .iter_mut()
+            .for_each(|s| s.iter_mut().for_each(|v| *v = 0.0));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Both windows of one ring give what two separate averages give, bit for bit,
+    /// while they fill, once they slide, and after a clear; also with the fast window
+    /// the longer one.
+    #[test]
+    fn the_two_windows_equal_two_averages() {
+        for (kf, ks) in [(3, 7), (4, 4), (5, 2)] {
+            let mut pair = Averages::new([kf, ks], 3);
+            let (mut f, mut s) = (Average::new(kf, 3), Average::new(ks, 3));
+            let (mut m1, mut m2) = (Vec::new(), Vec::new());
+            let mut x = 0.3_f64;
+            for i in 0..40 {
+                if i == 25 {
+                    pair.clear();
+                    f.clear();
+                    s.clear();
+                }
+                let r: Vec<f64> = (0..3)
+                    .map(|_| {
+                        x = (x * 3.7 + 0.11).fract();
+                        x * 10.0 - 5.0
+                    })
+                    .collect();
+                pair.push(&r);
+                f.push(&r);
+                s.push(&r);
+                assert_eq!(pair.full(Window::Fast), f.full());
+                assert_eq!(pair.full(Window::Slow), s.full());
+                assert_eq!(pair.len(Window::Fast), f.len());
+                pair.mean(Window::Fast, &mut m1);
+                f.mean(&mut m2);
+                assert_eq!(m1, m2, "fast, revolution {i}");
+                pair.mean(Window::Slow, &mut m1);
+                s.mean(&mut m2);
+                assert_eq!(m1, m2, "slow, revolution {i}");
+            }
+        }
+    }
 
     /// The running sum is the mean of the last K revolutions, also after the window
     /// slides, and a cleared average starts again from nothing.

@@ -17,7 +17,9 @@ use super::baseline::{Baseline, Learner, MeanSd};
 use super::calibration::Early;
 use super::cusum::Sequential;
 use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
-use super::judge::{Average, Judge, Judgement, Method, Outcome, Progress, Statistics};
+use super::judge::{
+    Average, Averages, Judge, Judgement, Method, Outcome, Progress, Statistics, Window,
+};
 use super::latch::slots;
 use super::predicted::{self, PredictedState, Prediction, Refusal};
 use super::reading;
@@ -106,8 +108,8 @@ pub(super) struct ModelJudge {
     difference: OrderFilter,
     learner: Learner,
     baseline: Option<Baseline>,
-    fast: Average,
-    slow: Average,
+    /// The residual's fast and slow averages.
+    averages: Averages,
     raw: Average,
     window: usize,
     matched: MatchedFilter,
@@ -275,8 +277,10 @@ impl ModelJudge {
                 c.stats_revolutions,
             ),
             baseline,
-            fast: Average::new(c.fast_average_revolutions, bins),
-            slow: Average::new(c.slow_average_revolutions, bins),
+            averages: Averages::new(
+                [c.fast_average_revolutions, c.slow_average_revolutions],
+                bins,
+            ),
             raw: Average::new(c.fast_average_revolutions, bins),
             window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
             whitened,
@@ -336,8 +340,7 @@ impl ModelJudge {
         self.baseline = Some(b);
         self.gains = None;
         if restart {
-            self.fast.clear();
-            self.slow.clear();
+            self.averages.clear();
             self.raw.clear();
         }
     }
@@ -399,8 +402,7 @@ impl Judge for ModelJudge {
     }
 
     fn restart(&mut self) {
-        self.fast.clear();
-        self.slow.clear();
+        self.averages.clear();
         self.raw.clear();
         if let Some(d) = &mut self.decision {
             d.seq.reset();
@@ -587,7 +589,8 @@ impl ModelJudge {
         {
             p.decision = decision_for(b, &p.reference, c, &p.probe_arls);
         }
-        let resumed = p.fast.full() || p.fast.len() + 1 >= c.fast_average_revolutions;
+        let resumed = p.averages.full(Window::Fast)
+            || p.averages.len(Window::Fast) + 1 >= c.fast_average_revolutions;
         let evidence = match (p.decision.as_mut(), p.whitened.as_mut()) {
             (Some(dec), Some(w)) if resumed => {
                 p.rev_filter.kept_spectrum(d);
@@ -599,8 +602,7 @@ impl ModelJudge {
             }
             _ => None,
         };
-        p.fast.push(d);
-        p.slow.push(d);
+        p.averages.push(d);
         p.raw.push(x);
         let (rms, kurtosis) = stats::rms_and_kurtosis(x);
         let (residual_rms, residual_kurtosis) = stats::rms_and_kurtosis(d);
@@ -633,10 +635,10 @@ impl ModelJudge {
         let classic_var = power(filt);
         ind.fm4 = stats::kurtosis(diff);
         // Residual averages.
-        p.fast.mean(avg);
-        let slow_full = p.slow.full();
+        p.averages.mean(Window::Fast, avg);
+        let slow_full = p.averages.full(Window::Slow);
         if slow_full {
-            p.slow.mean(avg2);
+            p.averages.mean(Window::Slow, avg2);
             p.filter.apply2(avg, avg2, filt, filt2);
         } else {
             p.filter.apply(avg, filt);
@@ -725,13 +727,12 @@ impl ModelJudge {
                 p.decision = decision_for(&b, &p.reference, c, &p.probe_arls);
                 p.baseline = Some(b);
                 p.gains = None;
-                p.fast.clear();
-                p.slow.clear();
+                p.averages.clear();
                 p.raw.clear();
             }
             return Outcome::Learning(ind);
         }
-        if !p.fast.full() {
+        if !p.averages.full(Window::Fast) {
             return Outcome::Learning(ind);
         }
         let Some(b) = p.baseline.as_ref() else {
