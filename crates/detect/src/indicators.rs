@@ -90,11 +90,17 @@ impl OrderFilter {
     /// The DFT of the real record `x` into the work buffer, and its order amplitudes.
     #[inline(always)]
     fn forward(&mut self, x: &[f64]) {
+        self.transform(x);
+        self.amplitudes();
+    }
+
+    /// The order amplitudes of the spectrum in the work buffer.
+    #[inline(always)]
+    fn amplitudes(&mut self) {
         let n = self.buf.len();
         // A power of two (`resample::bins_for`): multiplying by 1/n is exact, as
         // dividing was, and a multiply costs a fraction of a divide.
         let inv_n = 1.0 / n as f64;
-        self.transform(x);
         for (k, a) in self.amplitude.iter_mut().enumerate() {
             let s = if k == 0 || 2 * k == n { 1.0 } else { 2.0 };
             // |X_k| without hypot (a libm call; no overflow at these magnitudes).
@@ -194,6 +200,43 @@ impl OrderFilter {
         out_y.extend(self.buf.iter().map(|c| c.im * inv_n));
     }
 
+    /// The spectra of two real records through one forward transform (they ride as the
+    /// real and imaginary parts of one complex record): `x`'s kept orders into `a`'s
+    /// [`OrderFilter::spectrum`], as [`OrderFilter::kept_spectrum`] leaves them; `y`'s
+    /// spectrum into `b`'s work buffer with its order amplitudes, as the forward half of
+    /// [`OrderFilter::apply_with`] leaves them, for [`OrderFilter::inverse_with`]. Both
+    /// filters are of the same length.
+    #[inline(always)]
+    pub fn forward_pair(a: &mut OrderFilter, x: &[f64], b: &mut OrderFilter, y: &[f64]) {
+        let n = a.buf.len();
+        debug_assert_eq!(n, b.buf.len());
+        for ((z, u), v) in a.buf.iter_mut().zip(x).zip(y) {
+            *z = Complex::new(*u, *v);
+        }
+        a.fwd.process_with_scratch(&mut a.buf, &mut a.scratch);
+        // X_k = (Z_k + conj Z_{n−k}) / 2, Y_k = (Z_k − conj Z_{n−k}) / 2i; bin 0 is its
+        // own mirror, bins 1..n mirror n−1..1 (a reversed walk, no branch).
+        let split = |z: Complex<f64>, zc: Complex<f64>| {
+            let d = (z - zc) * 0.5;
+            ((z + zc) * 0.5, Complex::new(d.im, -d.re))
+        };
+        let (x0, y0) = split(a.buf[0], a.buf[0].conj());
+        a.spectrum[0] = if a.keep[0] { x0 } else { Complex::default() };
+        b.buf[0] = y0;
+        for ((((sx, k), by), z), m) in a.spectrum[1..]
+            .iter_mut()
+            .zip(&a.keep[1..])
+            .zip(b.buf[1..].iter_mut())
+            .zip(&a.buf[1..])
+            .zip(a.buf[1..].iter().rev())
+        {
+            let (xs, ys) = split(*z, m.conj());
+            *sx = if *k { xs } else { Complex::default() };
+            *by = ys;
+        }
+        b.amplitudes();
+    }
+
     /// The spectrum of the second output of the last [`OrderFilter::apply2`].
     pub fn spectrum2(&self) -> &[Complex<f64>] {
         &self.spectrum2
@@ -211,11 +254,24 @@ impl OrderFilter {
         out: &mut Vec<f64>,
         out_other: &mut Vec<f64>,
     ) {
+        self.forward(x);
+        self.inverse_with(other, out, out_other);
+    }
+
+    /// The second half of [`OrderFilter::apply_with`]: the spectrum in the work buffer
+    /// (of [`OrderFilter::forward_pair`], or of `apply_with`'s own forward transform)
+    /// through this filter and `other`.
+    #[inline(always)]
+    pub fn inverse_with(
+        &mut self,
+        other: &OrderFilter,
+        out: &mut Vec<f64>,
+        out_other: &mut Vec<f64>,
+    ) {
         let n = self.buf.len();
         // A power of two (`resample::bins_for`): multiplying by 1/n is exact, as
         // dividing was, and a multiply costs a fraction of a divide.
         let inv_n = 1.0 / n as f64;
-        self.forward(x);
         for (((b, k), ko), sp) in self
             .buf
             .iter_mut()
@@ -379,23 +435,21 @@ impl MatchedFilter {
         out.extend(self.buf.iter().map(|c| c.re));
     }
 
-    /// [`MatchedFilter::peak_of_spectrum`] of this filter and `other` at once, with one
-    /// inverse transform: both correlations of a real record are real, so one rides in
-    /// the real part and the other in the imaginary part. Returns (this, other).
+    /// [`MatchedFilter::peak_of_spectrum`] of two records at once (`b` None: of `a`
+    /// alone, NaN for the second), with one inverse transform: the correlation of each
+    /// real record with the (real) signature is real, so `a`'s rides in the real part
+    /// and `b`'s in the imaginary part. Returns (a's peak, b's peak).
     #[inline(always)]
-    pub fn peak_pair_of_spectrum(
+    pub fn peaks_of_spectra(
         &mut self,
-        other: &MatchedFilter,
-        spectrum: &[Complex<f64>],
+        a: &[Complex<f64>],
+        b: Option<&[Complex<f64>]>,
     ) -> (f64, f64) {
-        for (((b, x), s1), s2) in self
-            .buf
-            .iter_mut()
-            .zip(spectrum)
-            .zip(&self.sig)
-            .zip(&other.sig)
-        {
-            *b = x * (s1 + Complex::new(-s2.im, s2.re));
+        let Some(b) = b else {
+            return (self.peak_of_spectrum(a), f64::NAN);
+        };
+        for (((o, x), y), s) in self.buf.iter_mut().zip(a).zip(b).zip(&self.sig) {
+            *o = (x + Complex::new(-y.im, y.re)) * s;
         }
         self.inv
             .process_with_scratch(&mut self.buf, &mut self.scratch);
@@ -583,27 +637,49 @@ mod tests {
         assert!(close(&a1, &a2) && close(&b1, &b2));
         assert!(close(&amp, &f.amplitude));
         assert!(cclose(f.spectrum(), &spec_x));
+        // Two records' spectra through one forward transform: `x`'s kept orders in one
+        // filter, `y` through the other pair of filters, as each alone gives them.
+        let mut h = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        h.kept_spectrum(&x);
+        let kept_x = h.spectrum().to_vec();
+        f.apply_with(&g, &y, &mut a1, &mut b1);
+        let amp_y = f.amplitude.clone();
+        let mut h2 = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
+        OrderFilter::forward_pair(&mut h2, &x, &mut f, &y);
+        f.inverse_with(&g, &mut a2, &mut b2);
+        assert!(cclose(h2.spectrum(), &kept_x));
+        assert!(close(&a1, &a2) && close(&b1, &b2));
+        assert!(close(&amp_y, &f.amplitude));
     }
 
-    /// Two matched filters through one inverse transform give what each gives alone.
+    /// One matched filter on two records through one inverse transform gives what it
+    /// gives each alone (plain and whitened), and on one record what `peak` gives.
     #[test]
-    fn a_pair_of_matched_filters_equals_each_alone() {
+    fn a_matched_filter_on_two_records_equals_each_alone() {
         let n = 1024;
         let mut f = OrderFilter::new(n, 75, 1, 0).with_max_order(400);
-        let mut out = Vec::new();
-        f.apply(&noise(n, 5), &mut out);
-        let mut plain = MatchedFilter::new(&noise(n, 9));
+        let (mut o1, mut o2) = (Vec::new(), Vec::new());
+        f.apply2(&noise(n, 5), &noise(n, 6), &mut o1, &mut o2);
+        let plain = MatchedFilter::new(&noise(n, 9));
         let weights: Vec<f64> = (0..n)
             .map(|k| 1.0 / (1.0 + (k.min(n - k) as f64 / 50.0).powi(2)))
             .collect();
-        let mut white = plain.whitened(&weights);
-        let (a, b) = plain.peak_pair_of_spectrum(&white, f.spectrum());
-        let (a1, b1) = (
-            plain.peak_of_spectrum(f.spectrum()),
-            white.peak_of_spectrum(f.spectrum()),
-        );
-        assert!((a - a1).abs() < 1e-12 * a1.abs().max(1.0), "{a} vs {a1}");
-        assert!((b - b1).abs() < 1e-12 * b1.abs().max(1.0), "{b} vs {b1}");
+        for mut m in [plain.clone(), plain.whitened(&weights)] {
+            let (a, b) = m.peaks_of_spectra(f.spectrum(), Some(f.spectrum2()));
+            let (a1, b1) = (
+                m.peak_of_spectrum(f.spectrum()),
+                m.peak_of_spectrum(f.spectrum2()),
+            );
+            assert!((a - a1).abs() < 1e-12 * a1.abs().max(1.0), "{a} vs {a1}");
+            assert!((b - b1).abs() < 1e-12 * b1.abs().max(1.0), "{b} vs {b1}");
+            let (c, d) = m.peaks_of_spectra(f.spectrum(), None);
+            assert_eq!(c, a1);
+            assert!(d.is_nan());
+        }
+        let mut m = plain.clone();
+        let p = m.peak(&o1);
+        let a = m.peak_of_spectrum(f.spectrum());
+        assert!((p - a).abs() < 1e-12 * a.abs().max(1.0), "{p} vs {a}");
     }
 
     /// The sliding window against a direct sum over every circular window.

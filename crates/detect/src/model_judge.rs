@@ -224,25 +224,6 @@ fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
     (!b.matched_weights.is_empty()).then(|| plain.whitened(&b.matched_weights))
 }
 
-/// (plain peak, decision peak) of one filtered average: the decision peak is the
-/// whitened filter's when there is one.
-/// The plain and the whitened matched filter of a record given by its spectrum (the
-/// order filter that produced it has it), through one inverse transform.
-#[inline(always)]
-fn matched_pair(
-    plain: &mut MatchedFilter,
-    whitened: Option<&mut MatchedFilter>,
-    spectrum: &[rustfft::num_complex::Complex<f64>],
-) -> (f64, f64) {
-    match whitened {
-        Some(w) => plain.peak_pair_of_spectrum(w, spectrum),
-        None => {
-            let a = plain.peak_of_spectrum(spectrum);
-            (a, a)
-        }
-    }
-}
-
 impl ModelJudge {
     /// The stages for reference `r`; `baseline` (a saved one, already matched to the
     /// operating point) skips learning.
@@ -591,19 +572,29 @@ impl ModelJudge {
         }
         let resumed = p.averages.full(Window::Fast)
             || p.averages.len(Window::Fast) + 1 >= c.fast_average_revolutions;
+        p.averages.push(d);
+        p.raw.push(x);
+        // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed,
+        // through the classic and the difference filter at once. The raw average's
+        // spectrum shares its forward transform with this revolution's residual when
+        // the sequential statistic needs that (two real records per complex FFT, as
+        // the fast and slow residual averages share theirs).
+        p.raw.mean(avg);
         let evidence = match (p.decision.as_mut(), p.whitened.as_mut()) {
             (Some(dec), Some(w)) if resumed => {
-                p.rev_filter.kept_spectrum(d);
+                OrderFilter::forward_pair(&mut p.rev_filter, d, &mut p.classic, avg);
+                p.classic.inverse_with(&p.difference, filt, diff);
                 w.correlate_spectrum(p.rev_filter.spectrum(), corr);
                 for (v, k) in corr.iter_mut().zip(&dec.inv_sigma) {
                     *v *= k;
                 }
                 Some(dec.seq.update(corr))
             }
-            _ => None,
+            _ => {
+                p.classic.apply_with(&p.difference, avg, filt, diff);
+                None
+            }
         };
-        p.averages.push(d);
-        p.raw.push(x);
         let (rms, kurtosis) = stats::rms_and_kurtosis(x);
         let (residual_rms, residual_kurtosis) = stats::rms_and_kurtosis(d);
         let mut ind = Indicators {
@@ -624,11 +615,6 @@ impl ModelJudge {
             sequential: evidence.map_or(f64::NAN, |e| e.ratio),
             ..Default::default()
         };
-        // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed.
-        // (The classic and difference views share their transforms, as do the fast and
-        // slow residual averages: two real records per complex FFT.)
-        p.raw.mean(avg);
-        p.classic.apply_with(&p.difference, avg, filt, diff);
         ind.crest_factor = indicators::crest_factor(filt);
         ind.sideband_energy_ratio =
             indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
@@ -644,18 +630,24 @@ impl ModelJudge {
             p.filter.apply(avg, filt);
         }
         let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
-        // The plain matched filter gives the crack's amplitude (severity); the whitened
-        // one, once a baseline has its weights, is the decision statistic.
-        let (mf_amp, mf) = matched_pair(&mut p.matched, p.whitened.as_mut(), p.filter.spectrum());
+        // The decision statistic: the whitened matched filter (the plain one while the
+        // baseline has no weights) of both averages, through one inverse transform. The
+        // plain filter's amplitude (severity) is taken below, only when it is read.
+        let slow_spectrum = slow_full.then(|| p.filter.spectrum2());
+        let (mf, ms) = match p.whitened.as_mut() {
+            Some(w) => w.peaks_of_spectra(p.filter.spectrum(), slow_spectrum),
+            None => p
+                .matched
+                .peaks_of_spectra(p.filter.spectrum(), slow_spectrum),
+        };
         ind.matched_fast = mf;
         ind.tsa_residual_rms = ef.sqrt();
         ind.tsa_residual_kurtosis = stats::kurtosis(filt);
         ind.peak_power_fast = pf;
-        let (ps, ms_amp, ms) = if slow_full {
-            let (a, m) = matched_pair(&mut p.matched, p.whitened.as_mut(), p.filter.spectrum2());
-            (peak_window_power(filt2, p.window), a, m)
+        let ps = if slow_full {
+            peak_window_power(filt2, p.window)
         } else {
-            (f64::NAN, f64::NAN, f64::NAN)
+            f64::NAN
         };
         ind.matched_slow = ms;
         ind.peak_power_slow = ps;
@@ -789,12 +781,24 @@ impl ModelJudge {
         // Within the null (z < 3) nothing is measurable and the estimate is 0; above it
         // the maximum sits on the crack's lag, where the noise is the per-lag spread.
         let fast_chosen = ind.z_matched_fast > 10.0 || ms.is_nan();
-        let (a_sig, z, sd) = if fast_chosen {
-            (mf_amp, ind.z_matched_fast, b.matched_lag_fast.sd)
+        let (z, sd) = if fast_chosen {
+            (ind.z_matched_fast, b.matched_lag_fast.sd)
         } else {
-            (ms_amp, ind.z_matched_slow, b.matched_lag_slow.sd)
+            (ind.z_matched_slow, b.matched_lag_slow.sd)
         };
-        let a_sig = if z < 3.0 { 0.0 } else { a_sig };
+        // The plain matched amplitude of the chosen average (one more inverse transform,
+        // only once the reading is out of the null; the statistic itself when the
+        // baseline has no whitening weights).
+        let a_sig = if z < 3.0 {
+            0.0
+        } else {
+            match (p.whitened.is_some(), fast_chosen) {
+                (false, true) => mf,
+                (false, false) => ms,
+                (true, true) => p.matched.peak_of_spectrum(p.filter.spectrum()),
+                (true, false) => p.matched.peak_of_spectrum(p.filter.spectrum2()),
+            }
+        };
         let reference = &p.reference;
         // Past a sweep's end the amplitude on the signature no longer tells depths apart
         // (it saturates): there the same average's amplitude on the deep signature reads
