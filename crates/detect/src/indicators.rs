@@ -237,6 +237,67 @@ impl OrderFilter {
         b.amplitudes();
     }
 
+    /// The filtered averages of records from the running sums of their kept spectra's
+    /// orders 0..=n/2 (running sums of [`OrderFilter::spectrum`]'s first halves, as the
+    /// model judge keeps its averages): `a` over `na` revolutions into `out_a` and [`OrderFilter::spectrum`],
+    /// and `b` over `nb` (if given) into `out_b` and [`OrderFilter::spectrum2`], through
+    /// one inverse transform. An average's spectrum is the average of the spectra, so
+    /// there is no forward transform; the orders above n/2 are the conjugates (real
+    /// records).
+    #[inline(always)]
+    pub fn from_half_sums(
+        &mut self,
+        a: &[Complex<f64>],
+        na: usize,
+        b: Option<(&[Complex<f64>], usize)>,
+        out_a: &mut Vec<f64>,
+        out_b: &mut Vec<f64>,
+    ) {
+        let n = self.buf.len();
+        let h = n / 2;
+        let inv_n = 1.0 / n as f64;
+        let sa = 1.0 / na.max(1) as f64;
+        let a = &a[..(h + 1).min(a.len())];
+        self.spectrum2.resize(n, Complex::default());
+        match b {
+            Some((b, nb)) => {
+                let sb = 1.0 / nb.max(1) as f64;
+                let b = &b[..a.len().min(b.len())];
+                for (k, (x, y)) in a.iter().zip(b).enumerate() {
+                    let (x, y) = (x * sa, y * sb);
+                    self.spectrum[k] = x;
+                    self.spectrum2[k] = y;
+                    self.buf[k] = x + Complex::new(-y.im, y.re);
+                    if k > 0 && k < h {
+                        let (xc, yc) = (x.conj(), y.conj());
+                        self.spectrum[n - k] = xc;
+                        self.spectrum2[n - k] = yc;
+                        self.buf[n - k] = xc + Complex::new(-yc.im, yc.re);
+                    }
+                }
+            }
+            None => {
+                for (k, x) in a.iter().enumerate() {
+                    let x = x * sa;
+                    self.spectrum[k] = x;
+                    self.buf[k] = x;
+                    if k > 0 && k < h {
+                        self.spectrum[n - k] = x.conj();
+                        self.buf[n - k] = x.conj();
+                    }
+                }
+            }
+        }
+        self.inv
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        out_a.clear();
+        out_a.extend(self.buf.iter().map(|c| c.re * inv_n));
+        if b.is_some() {
+            out_b.clear();
+            out_b.extend(self.buf.iter().map(|c| c.im * inv_n));
+        }
+    }
+
     /// The spectrum of the second output of the last [`OrderFilter::apply2`].
     pub fn spectrum2(&self) -> &[Complex<f64>] {
         &self.spectrum2

@@ -192,25 +192,29 @@ pub(super) enum Window {
 /// `k[0]` and `k[1]` revolutions) over one ring of revolutions: the fast window is the
 /// newest part of the slow one, so each revolution is stored once, and one pass over it
 /// updates both sums. Each sum adds and subtracts in the same order as an [`Average`]
-/// of its own (the same bits).
-pub(super) struct Averages {
+/// of its own (the same bits). `T`: f64 for records, complex for spectra (an average's
+/// spectrum is the average of the spectra).
+pub(super) struct Averages<T = f64> {
     k: [usize; 2],
-    ring: VecDeque<Vec<f64>>,
-    sum: [Vec<f64>; 2],
+    ring: VecDeque<Vec<T>>,
+    sum: [Vec<T>; 2],
 }
 
-impl Averages {
-    pub(super) fn new(k: [usize; 2], bins: usize) -> Self {
+impl<T> Averages<T>
+where
+    T: Copy + Default + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::AddAssign,
+{
+    pub(super) fn new(k: [usize; 2], len: usize) -> Self {
         let k = k.map(|v| v.max(1));
         Self {
             k,
             ring: VecDeque::with_capacity(k[0].max(k[1]) + 1),
-            sum: [vec![0.0; bins], vec![0.0; bins]],
+            sum: [vec![T::default(); len], vec![T::default(); len]],
         }
     }
 
     #[inline(always)]
-    pub(super) fn push(&mut self, d: &[f64]) {
+    pub(super) fn push(&mut self, d: &[T]) {
         let len = self.ring.len();
         // The revolution leaving each window (None while the window fills).
         let leaving = |w: usize| (len >= self.k[w]).then(|| len - self.k[w]);
@@ -218,10 +222,9 @@ impl Averages {
         let [sf, ss] = &mut self.sum;
         let n = d.len().min(sf.len()).min(ss.len());
         let (sf, ss, d) = (&mut sf[..n], &mut ss[..n], &d[..n]);
-        // Without a leaving revolution a window subtracts nothing: `x - 0.0` is `x`.
-        let zeros = [0.0; 0];
-        let of = lf.map_or(&zeros[..], |i| &self.ring[i][..]);
-        let os = ls.map_or(&zeros[..], |i| &self.ring[i][..]);
+        let none: [T; 0] = [];
+        let of = lf.map_or(&none[..], |i| &self.ring[i][..]);
+        let os = ls.map_or(&none[..], |i| &self.ring[i][..]);
         match (of.len() >= n, os.len() >= n) {
             (true, true) => {
                 let (of, os) = (&of[..n], &os[..n]);
@@ -271,18 +274,25 @@ impl Averages {
         self.ring.len() >= self.k[w as usize]
     }
 
-    #[inline(always)]
-    pub(super) fn mean(&self, w: Window, out: &mut Vec<f64>) {
-        out.clear();
-        let n = self.len(w).max(1) as f64;
-        out.extend(self.sum[w as usize].iter().map(|s| s / n));
+    /// The running sum of window `w` (divide by [`Averages::len`] for the mean).
+    pub(super) fn sum(&self, w: Window) -> &[T] {
+        &self.sum[w as usize]
     }
 
     pub(super) fn clear(&mut self) {
         self.ring.clear();
         self.sum
             .iter_mut()
-            .for_each(|s| s.iter_mut().for_each(|v| *v = 0.0));
+            .for_each(|s| s.iter_mut().for_each(|v| *v = T::default()));
+    }
+}
+
+impl Averages<f64> {
+    #[inline(always)]
+    pub(super) fn mean(&self, w: Window, out: &mut Vec<f64>) {
+        out.clear();
+        let n = self.len(w).max(1) as f64;
+        out.extend(self.sum[w as usize].iter().map(|s| s / n));
     }
 }
 

@@ -32,6 +32,7 @@ use super::settings::DetectorConfig;
 use super::state::{Indicators, Thresholds};
 use super::tooth_gain;
 use gearwatch_model::signal::stats;
+use rustfft::num_complex::Complex;
 use std::sync::Arc;
 
 /// The decision statistics of the model judge, as its ALERT reason names them.
@@ -108,8 +109,9 @@ pub(super) struct ModelJudge {
     difference: OrderFilter,
     learner: Learner,
     baseline: Option<Baseline>,
-    /// The residual's fast and slow averages.
-    averages: Averages,
+    /// The residual's fast and slow averages, as the running sums of its kept orders
+    /// 0..=bins/2 (spectra).
+    averages: Averages<Complex<f64>>,
     raw: Average,
     window: usize,
     matched: MatchedFilter,
@@ -212,7 +214,6 @@ struct Scratch {
     pred: Vec<f64>,
     d: Vec<f64>,
     avg: Vec<f64>,
-    avg2: Vec<f64>,
     filt: Vec<f64>,
     filt2: Vec<f64>,
     diff: Vec<f64>,
@@ -260,7 +261,7 @@ impl ModelJudge {
             baseline,
             averages: Averages::new(
                 [c.fast_average_revolutions, c.slow_average_revolutions],
-                bins,
+                bins / 2 + 1,
             ),
             raw: Average::new(c.fast_average_revolutions, bins),
             window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
@@ -534,7 +535,6 @@ impl ModelJudge {
             pred,
             d,
             avg,
-            avg2,
             filt,
             filt2,
             diff,
@@ -572,28 +572,28 @@ impl ModelJudge {
         }
         let resumed = p.averages.full(Window::Fast)
             || p.averages.len(Window::Fast) + 1 >= c.fast_average_revolutions;
-        p.averages.push(d);
         p.raw.push(x);
-        // Classic view: TSA of the raw signal, orders 0..2 and mesh harmonics removed,
-        // through the classic and the difference filter at once. The raw average's
-        // spectrum shares its forward transform with this revolution's residual when
-        // the sequential statistic needs that (two real records per complex FFT, as
-        // the fast and slow residual averages share theirs).
+        // This revolution's residual and the raw signal's average (the classic view:
+        // its TSA with orders 0..2 and the mesh harmonics removed, through the classic
+        // and the difference filter at once) share one forward transform, two real
+        // records in one complex FFT. The residual's kept orders feed the sequential
+        // statistic and the residual's averages, which are kept as spectra: an
+        // average's spectrum is the average of the spectra, so the averages need no
+        // forward transform of their own.
         p.raw.mean(avg);
+        OrderFilter::forward_pair(&mut p.rev_filter, d, &mut p.classic, avg);
+        p.classic.inverse_with(&p.difference, filt, diff);
+        p.averages
+            .push(&p.rev_filter.spectrum()[..p.reference.bins / 2 + 1]);
         let evidence = match (p.decision.as_mut(), p.whitened.as_mut()) {
             (Some(dec), Some(w)) if resumed => {
-                OrderFilter::forward_pair(&mut p.rev_filter, d, &mut p.classic, avg);
-                p.classic.inverse_with(&p.difference, filt, diff);
                 w.correlate_spectrum(p.rev_filter.spectrum(), corr);
                 for (v, k) in corr.iter_mut().zip(&dec.inv_sigma) {
                     *v *= k;
                 }
                 Some(dec.seq.update(corr))
             }
-            _ => {
-                p.classic.apply_with(&p.difference, avg, filt, diff);
-                None
-            }
+            _ => None,
         };
         let (rms, kurtosis) = stats::rms_and_kurtosis(x);
         let (residual_rms, residual_kurtosis) = stats::rms_and_kurtosis(d);
@@ -620,15 +620,16 @@ impl ModelJudge {
             indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
         let classic_var = power(filt);
         ind.fm4 = stats::kurtosis(diff);
-        // Residual averages.
-        p.averages.mean(Window::Fast, avg);
+        // Residual averages, filtered, from their spectra (one inverse transform).
         let slow_full = p.averages.full(Window::Slow);
-        if slow_full {
-            p.averages.mean(Window::Slow, avg2);
-            p.filter.apply2(avg, avg2, filt, filt2);
-        } else {
-            p.filter.apply(avg, filt);
-        }
+        let slow = slow_full.then(|| (p.averages.sum(Window::Slow), p.averages.len(Window::Slow)));
+        p.filter.from_half_sums(
+            p.averages.sum(Window::Fast),
+            p.averages.len(Window::Fast),
+            slow,
+            filt,
+            filt2,
+        );
         let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
         // The decision statistic: the whitened matched filter (the plain one while the
         // baseline has no weights) of both averages, through one inverse transform. The
