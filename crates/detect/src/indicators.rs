@@ -259,6 +259,13 @@ impl OrderFilter {
         let sa = 1.0 / na.max(1) as f64;
         let a = &a[..(h + 1).min(a.len())];
         self.spectrum2.resize(n, Complex::default());
+        if a.len() <= h || b.is_some_and(|(b, _)| b.len() <= h) {
+            // Sums shorter than the orders 0..=n/2: the orders they lack are zero (not
+            // what the buffers held from the last call).
+            self.buf.fill(Complex::default());
+            self.spectrum.fill(Complex::default());
+            self.spectrum2.fill(Complex::default());
+        }
         match b {
             Some((b, nb)) => {
                 let sb = 1.0 / nb.max(1) as f64;

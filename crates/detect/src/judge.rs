@@ -198,6 +198,8 @@ pub(super) struct Averages<T = f64> {
     k: [usize; 2],
     ring: VecDeque<Vec<T>>,
     sum: [Vec<T>; 2],
+    /// What a window subtracts while no revolution leaves it.
+    zeros: Vec<T>,
 }
 
 impl<T> Averages<T>
@@ -210,6 +212,7 @@ where
             k,
             ring: VecDeque::with_capacity(k[0].max(k[1]) + 1),
             sum: [vec![T::default(); len], vec![T::default(); len]],
+            zeros: vec![T::default(); len],
         }
     }
 
@@ -222,37 +225,13 @@ where
         let [sf, ss] = &mut self.sum;
         let n = d.len().min(sf.len()).min(ss.len());
         let (sf, ss, d) = (&mut sf[..n], &mut ss[..n], &d[..n]);
-        let none: [T; 0] = [];
-        let of = lf.map_or(&none[..], |i| &self.ring[i][..]);
-        let os = ls.map_or(&none[..], |i| &self.ring[i][..]);
-        match (of.len() >= n, os.len() >= n) {
-            (true, true) => {
-                let (of, os) = (&of[..n], &os[..n]);
-                for i in 0..n {
-                    sf[i] = (sf[i] + d[i]) - of[i];
-                    ss[i] = (ss[i] + d[i]) - os[i];
-                }
-            }
-            (true, false) => {
-                let of = &of[..n];
-                for i in 0..n {
-                    sf[i] = (sf[i] + d[i]) - of[i];
-                    ss[i] += d[i];
-                }
-            }
-            (false, true) => {
-                let os = &os[..n];
-                for i in 0..n {
-                    sf[i] += d[i];
-                    ss[i] = (ss[i] + d[i]) - os[i];
-                }
-            }
-            (false, false) => {
-                for i in 0..n {
-                    sf[i] += d[i];
-                    ss[i] += d[i];
-                }
-            }
+        // A window with no revolution leaving subtracts zeros: (s + v) − 0 is s + v.
+        let of = lf.map_or(&self.zeros[..], |i| &self.ring[i][..]);
+        let os = ls.map_or(&self.zeros[..], |i| &self.ring[i][..]);
+        let (of, os) = (&of[..n.min(of.len())], &os[..n.min(os.len())]);
+        for ((((a, b), v), x), y) in sf.iter_mut().zip(ss.iter_mut()).zip(d).zip(of).zip(os) {
+            *a = (*a + *v) - *x;
+            *b = (*b + *v) - *y;
         }
         // The revolution leaving the ring lends its buffer to the one entering.
         let mut slot = if len >= self.k[0].max(self.k[1]) {
