@@ -7,7 +7,8 @@
 //! and the sequential decision's share of that decision (its CUSUM bank timed alone).
 //!
 //! Last, the frame's cost in units of one 1024-point complex FFT timed beside it (the
-//! figure to compare across machines and days: target ≤ 20 FFT units, aim 10).
+//! figure to compare across machines and days: target ≤ 20 FFT units, aim 10), and the
+//! angle resampler's share in the same units, timed alone.
 //!
 //! Run: `cargo bench --bench detector`. The CPU is printed first.
 
@@ -163,6 +164,42 @@ fn fft_units() {
     );
 }
 
+/// The angle resampler alone in the same units: two signals (the detector's vibration
+/// and its residual), 1.25 bins per sample as at the default gearbox's 1000 rpm, 400
+/// frames of 1024 samples per round, 15 rounds each paired with 2000 FFTs. Its share of
+/// the frame, which the whole-frame figure cannot show.
+fn resample_alone() {
+    use gearwatch::detect::resample::AngleResampler;
+    let n = 1024 * 400;
+    let step = std::f64::consts::TAU / 1024.0 / 0.8;
+    let ang: Vec<f64> = (0..n)
+        .map(|i| step * i as f64 + 1e-4 * (i as f64 * 1e-3).sin())
+        .collect();
+    let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+    let y: Vec<f64> = (0..n).map(|i| (i as f64 * 0.11).cos()).collect();
+    let mut unit = FftUnit::default();
+    let mut ratio = Vec::new();
+    for _ in 0..15 {
+        let mut rs = AngleResampler::new(1024, 2);
+        let mut acc = 0.0;
+        let t = Instant::now();
+        for c in 0..400 {
+            let s = c * 1024..(c + 1) * 1024;
+            rs.push(&ang[s.clone()], &[&x[s.clone()], &y[s]], |rev| {
+                acc += rev.signals[0][5]
+            });
+        }
+        let e = t.elapsed().as_secs_f64() / 400.0;
+        std::hint::black_box(acc);
+        ratio.push(e / unit.time(2000));
+    }
+    ratio.sort_by(f64::total_cmp);
+    println!(
+        "  of which the angle resampler alone (two signals, 1.25 bins per sample; 15 paired rounds): {:.1} FFT units (rounds {:.1}-{:.1})",
+        ratio[7], ratio[0], ratio[14]
+    );
+}
+
 fn all(c: &mut Criterion) {
     println!(
         "\nCPU: {}; cores: {}; vector features: {}\n",
@@ -173,6 +210,7 @@ fn all(c: &mut Criterion) {
     per_frame(c);
     split();
     fft_units();
+    resample_alone();
 }
 
 criterion_group!(benches, all);

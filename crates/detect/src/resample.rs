@@ -53,11 +53,13 @@ pub struct AngleResampler {
     dropped: usize,
     /// Global fractional sample index of the current revolution's bin 0.
     rev_start: f64,
-    /// The interpolated weights of one bin.
+    /// The interpolated weights of one bin (portable build).
     weights: [f64; 2 * HALF],
     /// Use the AVX2/FMA bin ([`vector_paths`]).
     vector: bool,
     table: &'static [f64],
+    /// The vector build's table ([`paired_table`]).
+    pairs: &'static [f64],
     /// The revolution being filled (handed to the caller by reference when complete).
     done: Revolution,
 }
@@ -153,6 +155,7 @@ impl AngleResampler {
             weights: [0.0; 2 * HALF],
             vector,
             table: table(),
+            pairs: paired_table(),
             done: Revolution {
                 index: 0,
                 signals: vec![vec![0.0; bins]; nsig],
@@ -216,21 +219,31 @@ impl AngleResampler {
         self.fill_bins::<true>(done);
     }
 
-    /// Every bin the buffered samples allow; `VECTOR`: with [`bin_avx2`].
+    /// Every bin the buffered samples allow, a stretch of one revolution's ready bins
+    /// at a time; `VECTOR`: with [`stretch_avx2`].
     #[inline(always)]
     fn fill_bins<const VECTOR: bool>(&mut self, done: &mut impl FnMut(&Revolution)) {
         let n = self.angle.len();
-        let bin_angle = TAU / self.bins as f64;
-        while let Some((m, j)) = self.next {
-            let target = TAU * m as f64 + bin_angle * j as f64;
-            // A branch, on purpose: taken branch-free (cursor += (angle <= target)) the
-            // cursor becomes a data dependence from bin to bin and the loop ran 20 %
-            // slower (0.039 against 0.032 µs per sample, `cargo bench --bench detector`).
-            while self.cursor + 1 < n && self.angle[self.cursor + 1] <= target {
-                self.cursor += 1;
+        if n <= HALF {
+            return;
+        }
+        let bins = self.bins;
+        let bin_angle = TAU / bins as f64;
+        // A bin is ready when HALF samples follow its interval: when its angle is below
+        // this sample's (the angles increase). The last interval a ready bin can have:
+        let a_lim = self.angle[n - HALF];
+        let hi = n - 1 - HALF;
+        while let Some((m, j0)) = self.next {
+            let base = TAU * m as f64;
+            let target = |j: usize| base + bin_angle * j as f64;
+            let t0 = target(j0);
+            // The first bin's interval: the last sample at or before its angle.
+            let mut i = self.cursor;
+            while i + 1 < n && self.angle[i + 1] <= t0 {
+                i += 1;
             }
-            let i = self.cursor;
-            if i + HALF >= n || self.angle[i] > target {
+            self.cursor = i;
+            if i + HALF >= n || self.angle[i] > t0 {
                 break; // need more samples after the target
             }
             if i < HALF {
@@ -238,45 +251,61 @@ impl AngleResampler {
                 self.next = Some((m + 1, 0));
                 continue;
             }
-            let (a0, a1) = (self.angle[i], self.angle[i + 1]);
-            let u = ((target - a0) / (a1 - a0).max(1e-300)).clamp(0.0, 1.0);
-            let pf = u * PHASES as f64;
-            let p = (pf as usize).min(PHASES - 1);
-            let f = pf - p as f64;
-            let (r0, r1) = (
-                &self.table[p * 2 * HALF..(p + 1) * 2 * HALF],
-                &self.table[(p + 1) * 2 * HALF..(p + 2) * 2 * HALF],
-            );
-            let lo = i + 1 - HALF;
+            // The first bin not ready, estimated, then made exact (rounding can put the
+            // estimate one off).
+            let mut j_end = (((a_lim - base) / bin_angle).ceil().max(j0 as f64) as usize).min(bins);
+            while j_end > j0 && target(j_end - 1) >= a_lim {
+                j_end -= 1;
+            }
+            while j_end < bins && target(j_end) < a_lim {
+                j_end += 1;
+            }
+            if j_end == j0 {
+                break; // angles that do not increase
+            }
+            if j0 == 0 {
+                self.rev_start = (self.dropped + i) as f64 + frac(&self.angle, i, t0);
+            }
+            let stretch = Stretch {
+                base,
+                bin_angle,
+                bins: j0..j_end,
+                first: i,
+                hi,
+            };
             #[cfg(target_arch = "x86_64")]
-            let done_vector = VECTOR
+            let last = if VECTOR {
                 // SAFETY: VECTOR is true only inside `bins_avx2`, whose caller checked
                 // that the CPU has AVX2 and FMA.
-                && unsafe { bin_avx2(r0, r1, f, &self.data, lo, &mut self.current, j) };
-            #[cfg(not(target_arch = "x86_64"))]
-            let done_vector = false;
-            if !done_vector {
-                for ((w, a), b) in self.weights.iter_mut().zip(r0).zip(r1) {
-                    *w = a + f * (b - a);
-                }
-                for (d, c) in self.data.iter().zip(&mut self.current) {
-                    let x = &d[lo..lo + 2 * HALF];
-                    // Four partial sums: independent chains kept in registers.
-                    let mut acc = [0.0; 4];
-                    for k in (0..2 * HALF).step_by(4) {
-                        for q in 0..4 {
-                            acc[q] += self.weights[k + q] * x[k + q];
-                        }
+                unsafe {
+                    match self.data.len() {
+                        1 => stretch_avx2::<1>(
+                            &self.angle,
+                            &self.data,
+                            &mut self.current,
+                            self.pairs,
+                            &stretch,
+                        ),
+                        2 => stretch_avx2::<2>(
+                            &self.angle,
+                            &self.data,
+                            &mut self.current,
+                            self.pairs,
+                            &stretch,
+                        ),
+                        _ => None,
                     }
-                    c[j] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
                 }
-            }
-            let at = (self.dropped + i) as f64 + u;
-            if j == 0 {
-                self.rev_start = at;
-            }
-            if j + 1 == self.bins {
-                let b = self.bins as f64;
+            } else {
+                None
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let last = None;
+            let (i, u) = last.unwrap_or_else(|| self.stretch_portable(&stretch));
+            self.cursor = i;
+            if j_end == bins {
+                let at = (self.dropped + i) as f64 + u;
+                let b = bins as f64;
                 // Swapped, not copied: `current` takes the old buffers for the next one.
                 std::mem::swap(&mut self.done.signals, &mut self.current);
                 self.done.index = m;
@@ -284,9 +313,45 @@ impl AngleResampler {
                 done(&self.done);
                 self.next = Some((m + 1, 0));
             } else {
-                self.next = Some((m, j + 1));
+                self.next = Some((m, j_end));
             }
         }
+    }
+
+    /// A stretch's bins in the portable build (any number of signals); returns the last
+    /// bin's interval and fraction ([`frac`]).
+    fn stretch_portable(&mut self, s: &Stretch) -> (usize, f64) {
+        let (mut i, mut u) = (s.first, 0.0);
+        for j in s.bins.clone() {
+            let target = s.base + s.bin_angle * j as f64;
+            while i < s.hi && self.angle[i + 1] <= target {
+                i += 1;
+            }
+            u = frac(&self.angle, i, target);
+            let pf = u * PHASES as f64;
+            let p = (pf as usize).min(PHASES - 1);
+            let f = pf - p as f64;
+            let (r0, r1) = (
+                &self.table[p * 2 * HALF..(p + 1) * 2 * HALF],
+                &self.table[(p + 1) * 2 * HALF..(p + 2) * 2 * HALF],
+            );
+            for ((w, a), b) in self.weights.iter_mut().zip(r0).zip(r1) {
+                *w = a + f * (b - a);
+            }
+            let lo = i + 1 - HALF;
+            for (d, c) in self.data.iter().zip(&mut self.current) {
+                let x = &d[lo..lo + 2 * HALF];
+                // Four partial sums: independent chains kept in registers.
+                let mut acc = [0.0; 4];
+                for k in (0..2 * HALF).step_by(4) {
+                    for q in 0..4 {
+                        acc[q] += self.weights[k + q] * x[k + q];
+                    }
+                }
+                c[j] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+            }
+        }
+        (i, u)
     }
 
     /// Drops samples no longer needed (keeps HALF of history before the cursor).
@@ -303,60 +368,171 @@ impl AngleResampler {
     }
 }
 
-/// One bin with AVX2/FMA: the 16 weights interpolated in four registers, then one dot
-/// product per signal (the baseline x86-64 build does all of it in scalar SSE2).
-/// Writes bin `j` of every signal from taps `lo..lo + 2·HALF`; false (nothing written)
-/// if a slice is too short, which the caller's indexing never makes.
+/// Where bin angle `target` falls in sample interval i, as a fraction in [0, 1].
+#[inline(always)]
+fn frac(angle: &[f64], i: usize, target: f64) -> f64 {
+    let (a0, a1) = (angle[i], angle[i + 1]);
+    ((target - a0) / (a1 - a0).max(1e-300)).clamp(0.0, 1.0)
+}
+
+/// One revolution's run of ready bins: bin j at angle `base + bin_angle·j`, the first's
+/// sample interval `first` (at least HALF), none beyond `hi` (HALF samples before the
+/// buffer's end).
+struct Stretch {
+    base: f64,
+    bin_angle: f64,
+    bins: std::ops::Range<usize>,
+    first: usize,
+    hi: usize,
+}
+
+/// The vector build's table ([`table`]'s rows paired): row p then row p + 1 less row
+/// p, for p < PHASES, so that a bin's 16 weights are four fused multiply-adds of one
+/// contiguous 256-byte read (the same values as interpolating the two rows: the
+/// difference is the one the interpolation would compute).
+fn paired_table() -> &'static [f64] {
+    static TABLE: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let t = table();
+        let n = 2 * HALF;
+        let mut out = Vec::with_capacity(PHASES * 2 * n);
+        for p in 0..PHASES {
+            let (r0, r1) = (&t[p * n..(p + 1) * n], &t[(p + 1) * n..(p + 2) * n]);
+            out.extend_from_slice(r0);
+            out.extend(r0.iter().zip(r1).map(|(a, b)| b - a));
+        }
+        out
+    })
+}
+
+/// A stretch's bins with AVX2/FMA for `S` signals, the same values as the portable
+/// build to rounding. Bounds are checked once per stretch, not per bin, and the bins go
+/// in blocks whose passes do not wait on each other: with the search, the division and
+/// the dot products of one bin in one chain, and per-bin checks and state, a bin took
+/// twice as long (10.7 against 5.5 FFT units per frame, the `resample_alone` figure in
+/// docs/performance.md). Returns the last bin's interval and fraction; None (nothing
+/// written) when the buffers do not hold the stretch, which the caller's choice never
+/// makes.
 ///
 /// # Safety
 /// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn bin_avx2(
-    r0: &[f64],
-    r1: &[f64],
-    f: f64,
+unsafe fn stretch_avx2<const S: usize>(
+    angle: &[f64],
     data: &[Vec<f64>],
-    lo: usize,
     out: &mut [Vec<f64>],
-    j: usize,
-) -> bool {
+    pairs: &[f64],
+    s: &Stretch,
+) -> Option<(usize, f64)> {
     use std::arch::x86_64::*;
     // The dot products below are written out for 16 taps.
     const N: usize = 2 * HALF;
     const _: () = assert!(N == 16);
-    if r0.len() < N
-        || r1.len() < N
-        || data.iter().any(|d| d.len() < lo + N)
-        || out.iter().any(|c| c.len() <= j)
+    let end = s.hi + HALF + 1; // one past the last tap any bin reads
+    if data.len() != S
+        || out.len() != S
+        || s.first < HALF
+        || s.first > s.hi
+        || angle.len() < end
+        || pairs.len() < PHASES * 2 * N
+        || data.iter().any(|d| d.len() < end)
+        || out.iter().any(|c| c.len() < s.bins.end)
     {
-        return false;
+        return None;
     }
-    let vf = _mm256_set1_pd(f);
-    let mut w = [_mm256_setzero_pd(); N / 4];
-    for (q, wq) in w.iter_mut().enumerate() {
-        // SAFETY: 4q + 4 ≤ N ≤ the length of r0 and r1 (checked above).
+    let ap = angle.as_ptr();
+    let tp = pairs.as_ptr();
+    let dp: [*const f64; S] = std::array::from_fn(|k| data[k].as_ptr());
+    let op: [*mut f64; S] = std::array::from_fn(|k| out[k].as_mut_ptr());
+    let (mut i, mut u) = (s.first, 0.0);
+    // j as f64, counted in floating point (exact: integers) instead of converted per bin.
+    let mut jf = s.bins.start as f64;
+    // In blocks of B bins, three passes each: the intervals (a scalar search), the
+    // fractions and table rows (four bins per instruction), the dot products (no bin
+    // waiting on another's division or search).
+    const B: usize = 64;
+    let mut ix = [0usize; B];
+    let (mut num, mut den) = ([0.0f64; B], [0.0f64; B]);
+    let mut row = [0u32; B];
+    let mut fr = [0.0f64; B];
+    let mut j = s.bins.start;
+    while j < s.bins.end {
+        let nb = B.min(s.bins.end - j);
+        // SAFETY (every read and write below): first ≤ i ≤ hi, so the angles i and
+        // i + 1 < end and the taps i + 1 − HALF ≥ 1 to i + HALF < end are in every
+        // buffer (checked above); a row < PHASES, so its paired rows are in `pairs`;
+        // j + b is below the stretch's end, within every output; b < nb ≤ B.
         unsafe {
-            let a = _mm256_loadu_pd(r0.as_ptr().add(4 * q));
-            let b = _mm256_loadu_pd(r1.as_ptr().add(4 * q));
-            *wq = _mm256_fmadd_pd(vf, _mm256_sub_pd(b, a), a);
+            for b in 0..nb {
+                let target = s.base + s.bin_angle * jf;
+                jf += 1.0;
+                while i < s.hi && *ap.add(i + 1) <= target {
+                    i += 1;
+                }
+                let a0 = *ap.add(i);
+                *ix.get_unchecked_mut(b) = i;
+                *num.get_unchecked_mut(b) = target - a0;
+                *den.get_unchecked_mut(b) = *ap.add(i + 1) - a0;
+            }
+            // Four at a time over the whole block (the tail's lanes are left-overs of
+            // earlier blocks or zeros: computed, never read).
+            let (tiny, zero, one) = (
+                _mm256_set1_pd(1e-300),
+                _mm256_setzero_pd(),
+                _mm256_set1_pd(1.0),
+            );
+            let (phases, last) = (
+                _mm256_set1_pd(PHASES as f64),
+                _mm_set1_epi32(PHASES as i32 - 1),
+            );
+            for q in (0..nb).step_by(4) {
+                let d = _mm256_max_pd(_mm256_loadu_pd(den.as_ptr().add(q)), tiny);
+                let uq = _mm256_div_pd(_mm256_loadu_pd(num.as_ptr().add(q)), d);
+                // max(0, u) then min(1, ·) in this operand order: f64::clamp's, NaN kept.
+                let uq = _mm256_min_pd(one, _mm256_max_pd(zero, uq));
+                let pf = _mm256_mul_pd(uq, phases);
+                // The truncation as `as` does it for pf in [0, PHASES]; NaN gives the
+                // last row (its bins are NaN either way).
+                let pq = _mm_min_epu32(_mm256_cvttpd_epi32(pf), last);
+                _mm_storeu_si128(row.as_mut_ptr().add(q).cast(), pq);
+                _mm256_storeu_pd(
+                    fr.as_mut_ptr().add(q),
+                    _mm256_sub_pd(pf, _mm256_cvtepi32_pd(pq)),
+                );
+                _mm256_storeu_pd(num.as_mut_ptr().add(q), uq);
+            }
+            for b in 0..nb {
+                let vf = _mm256_set1_pd(*fr.get_unchecked(b));
+                let r = tp.add(*row.get_unchecked(b) as usize * 2 * N);
+                let w0 = _mm256_fmadd_pd(vf, _mm256_loadu_pd(r.add(N)), _mm256_loadu_pd(r));
+                let w1 =
+                    _mm256_fmadd_pd(vf, _mm256_loadu_pd(r.add(N + 4)), _mm256_loadu_pd(r.add(4)));
+                let w2 =
+                    _mm256_fmadd_pd(vf, _mm256_loadu_pd(r.add(N + 8)), _mm256_loadu_pd(r.add(8)));
+                let w3 = _mm256_fmadd_pd(
+                    vf,
+                    _mm256_loadu_pd(r.add(N + 12)),
+                    _mm256_loadu_pd(r.add(12)),
+                );
+                let lo = *ix.get_unchecked(b) + 1 - HALF;
+                for k in 0..S {
+                    let x = dp[k].add(lo);
+                    let mut a0 = _mm256_mul_pd(w0, _mm256_loadu_pd(x));
+                    let mut a1 = _mm256_mul_pd(w1, _mm256_loadu_pd(x.add(4)));
+                    a0 = _mm256_fmadd_pd(w2, _mm256_loadu_pd(x.add(8)), a0);
+                    a1 = _mm256_fmadd_pd(w3, _mm256_loadu_pd(x.add(12)), a1);
+                    let acc = _mm256_add_pd(a0, a1);
+                    let h = _mm_add_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd(acc, 1));
+                    *op[k].add(j + b) = _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)));
+                }
+            }
+            u = *num.get_unchecked(nb - 1);
         }
+        j += nb;
     }
-    for (d, c) in data.iter().zip(out.iter_mut()) {
-        // SAFETY: lo + N ≤ d.len() (checked above).
-        let acc = unsafe {
-            let x = d.as_ptr().add(lo);
-            let mut a0 = _mm256_mul_pd(w[0], _mm256_loadu_pd(x));
-            let mut a1 = _mm256_mul_pd(w[1], _mm256_loadu_pd(x.add(4)));
-            a0 = _mm256_fmadd_pd(w[2], _mm256_loadu_pd(x.add(8)), a0);
-            a1 = _mm256_fmadd_pd(w[3], _mm256_loadu_pd(x.add(12)), a1);
-            _mm256_add_pd(a0, a1)
-        };
-        let s = _mm_add_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd(acc, 1));
-        c[j] = _mm_cvtsd_f64(_mm_add_sd(s, _mm_unpackhi_pd(s, s)));
-    }
-    true
+    Some((i, u))
 }
 
 /// Upper edge of the band the indicators use, as a fraction of the sample rate: the
@@ -461,6 +637,35 @@ mod tests {
             }
             assert!(revs >= 25, "{revs} revolutions");
             assert!(worst < 1e-5, "vector {vector}: worst {worst:e}");
+        }
+    }
+
+    /// Angles that stall, step back or are NaN (a broken tachometer) give no panic and
+    /// no read outside the buffers, in both builds, with signal counts that take the
+    /// vector build's kernels (1, 2) and the portable fallback (3).
+    #[test]
+    fn angles_that_do_not_increase_do_not_panic() {
+        let n = 12_000;
+        let ang: Vec<f64> = (0..n)
+            .map(|i| match i {
+                3000..=3400 => 3000.0 * 0.0077,         // stalls
+                5000..=5100 => 0.0077 * i as f64 - 2.0, // steps back
+                7000..=7010 => f64::NAN,
+                _ => 0.0077 * i as f64,
+            })
+            .collect();
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        for nsig in 1..=3 {
+            for vector in [true, false] {
+                let mut rs = AngleResampler::with_vector(1024, nsig, vector);
+                let mut revs = 0;
+                for c in 0..n / 1000 {
+                    let r = c * 1000..(c + 1) * 1000;
+                    let sig: Vec<&[f64]> = (0..nsig).map(|_| &x[r.clone()]).collect();
+                    rs.push(&ang[r], &sig, |_| revs += 1);
+                }
+                assert!(revs >= 3, "nsig {nsig} vector {vector}: {revs} revolutions");
+            }
         }
     }
 
