@@ -508,8 +508,8 @@ impl Reference {
         self.healthy_quadratic_body(a0, b, c, fs, n, out, work);
     }
 
-    /// The mesh phasor per sample first (a serial rotation, re-anchored every
-    /// [`ANCHOR`] samples), then one pass over the frame per harmonic: its power of the
+    /// The mesh phasor per sample first (a rotation re-anchored every [`ANCHOR`]
+    /// samples, four anchors' blocks side by side), then one pass over the frame per harmonic: its power of the
     /// phasor and its term, independent across samples, so they vectorise (the
     /// harmonic-inside-sample order made each sample a chain of dependent products).
     #[inline(always)]
@@ -531,20 +531,48 @@ impl Reference {
             (co, s)
         };
         let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
-        let (mut z, mut r) = ((1.0, 0.0), (1.0, 0.0));
+        // The phasor and its step at sample i, from sines (an anchor).
+        let anchor = |i: usize| {
+            let t = i as f64 * dt;
+            let (s, co) = (z1 * (a0 + b * t + c * t * t)).sin_cos();
+            // φ(i+1) − φ(i)
+            let (s1, co1) = (z1 * (b * dt + c * dt * dt * (2 * i + 1) as f64)).sin_cos();
+            ((co, s), (co1, s1))
+        };
         w.zr.clear();
+        w.zr.resize(n, 0.0);
         w.zi.clear();
-        for i in 0..n {
-            if i % ANCHOR == 0 {
-                let t = i as f64 * dt;
-                let (s, co) = (z1 * (a0 + b * t + c * t * t)).sin_cos();
-                z = (co, s);
-                // φ(i+1) − φ(i)
-                let (s, co) = (z1 * (b * dt + c * dt * dt * (2 * i + 1) as f64)).sin_cos();
-                r = (co, s);
+        w.zi.resize(n, 0.0);
+        // Each anchor's block is its own chain of products (two dependent complex
+        // products per sample), so four blocks go side by side: four independent chains
+        // in flight instead of one, the same products in the same order per block.
+        const LANES: usize = 4;
+        let whole = n / (ANCHOR * LANES) * (ANCHOR * LANES);
+        for g in (0..whole).step_by(ANCHOR * LANES) {
+            let (mut z, mut r) = ([(1.0, 0.0); LANES], [(1.0, 0.0); LANES]);
+            for l in 0..LANES {
+                (z[l], r[l]) = anchor(g + l * ANCHOR);
             }
-            w.zr.push(z.0);
-            w.zi.push(z.1);
+            let (zr, zi) = (
+                &mut w.zr[g..g + ANCHOR * LANES],
+                &mut w.zi[g..g + ANCHOR * LANES],
+            );
+            for s in 0..ANCHOR {
+                for l in 0..LANES {
+                    zr[l * ANCHOR + s] = z[l].0;
+                    zi[l * ANCHOR + s] = z[l].1;
+                    z[l] = mul(z[l], r[l]);
+                    r[l] = mul(r[l], q);
+                }
+            }
+        }
+        let (mut z, mut r) = ((1.0, 0.0), (1.0, 0.0));
+        for i in whole..n {
+            if i % ANCHOR == 0 {
+                (z, r) = anchor(i);
+            }
+            w.zr[i] = z.0;
+            w.zi[i] = z.1;
             z = mul(z, r);
             r = mul(r, q);
         }
