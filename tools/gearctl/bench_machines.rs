@@ -40,6 +40,9 @@ pub(crate) struct Step {
     pub decision: Percentiles,
     /// Frames judged later than one frame period after their send.
     pub late: u64,
+    /// The late frames by the second of the measured span they were sent in (where in
+    /// the run the lateness came: a start-up backlog, a periodic burst, or throughout).
+    pub late_by_second: Vec<u64>,
     pub frame_period_ms: f64,
     /// The detector's CPU time over the measured span's wall time (1.0 = one core).
     pub detector_cpu_share: f64,
@@ -237,12 +240,20 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
     let mut lat = Latencies::default();
     let (mut received, mut late) = (0u64, 0u64);
     let period_ns = (period * 1e9) as u64;
-    for b in &buf {
-        for s in b.iter().filter(|s| range.contains(&s.sequence)) {
-            received += 1;
-            let d = s.done_ns.saturating_sub(s.send_ns);
-            lat.record(d);
-            late += u64::from(d > period_ns);
+    let measured = || buf.iter().flatten().filter(|s| range.contains(&s.sequence));
+    let t_first = measured().map(|s| s.send_ns).min().unwrap_or(0);
+    let mut late_by_second = Vec::new();
+    for s in measured() {
+        received += 1;
+        let d = s.done_ns.saturating_sub(s.send_ns);
+        lat.record(d);
+        if d > period_ns {
+            late += 1;
+            let k = (s.send_ns.saturating_sub(t_first) / 1_000_000_000) as usize;
+            if late_by_second.len() <= k {
+                late_by_second.resize(k + 1, 0);
+            }
+            late_by_second[k] += 1;
         }
     }
     let sent = frames * names.len() as u64;
@@ -264,6 +275,7 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
         received,
         lost,
         late,
+        late_by_second,
         frame_period_ms: period * 1e3,
         detector_cpu_share: share,
         detector_rss_kib: rss,

@@ -137,6 +137,8 @@ impl DetectDaemon {
             input: s.input.clone(),
             stamps: s.stamps,
             transport_only: s.transport_only,
+            machine_index: i,
+            machines: self.machines.len(),
         };
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), DaemonError>>();
         let (reload_tx, reload_rx) = mpsc::channel::<Config>();

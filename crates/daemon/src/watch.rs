@@ -60,6 +60,11 @@ pub struct LoopOptions {
     pub input: FrameInput,
     pub stamps: bool,
     pub transport_only: bool,
+    /// This loop's index among the machines its process watches, and their number (0
+    /// is taken as 1): the service checks' interval and offset
+    /// ([`gearwatch_ipc::health::check_every`]).
+    pub machine_index: usize,
+    pub machines: usize,
 }
 
 /// One machine's loop.
@@ -166,7 +171,12 @@ impl Watch {
             cfg,
             source: Some(source),
             lost_before: 0,
-            services: ServiceWatch::new(watched_services(machine, opts.stamps, shm)),
+            services: {
+                let n = opts.machines.max(1);
+                let every = gearwatch_ipc::health::check_every(n);
+                let first = every.mul_f64((opts.machine_index % n + 1) as f64 / n as f64);
+                ServiceWatch::staggered(watched_services(machine, opts.stamps, shm), every, first)
+            },
             ports: Some(ports),
             stamps: opts.stamps,
             input: opts.input,

@@ -26,7 +26,7 @@ use super::reading;
 use super::reference::{Reference, order_filter};
 use super::resample::Revolution;
 use super::sequential::{
-    CLEAR_FRACTION, Design, Interval, RateReport, SHIFTS, implied_rate, revolutions_per_year,
+    CLEAR_FRACTION, Design, Interval, RateReport, SHIFTS, design_and_implied, revolutions_per_year,
 };
 use super::settings::DetectorConfig;
 use super::state::{Indicators, Thresholds};
@@ -73,14 +73,13 @@ fn decision_for(
         return None;
     }
     let per_year_revs = revolutions_per_year(r.speed_rpm, r.teeth);
-    let design = Design::for_rate(&null, c.false_alarms_per_year / per_year_revs);
+    let (design, (i, share)) = design_and_implied(&null, c.false_alarms_per_year / per_year_revs);
     let mut seq = Sequential::new(b.bins, design);
     let probe_designs: Vec<(f64, Design)> = probes
         .iter()
         .map(|&a| (a, Design::for_arl(&null, a)))
         .collect();
     seq.set_probes(&probe_designs);
-    let (i, share) = implied_rate(&null, &design);
     let year = |v: f64| v * per_year_revs;
     Some(Decision {
         seq,

@@ -301,6 +301,39 @@ pub fn implied_rate(null: &NullModel, design: &Design) -> (Interval, f64) {
     )
 }
 
+/// [`Design::for_rate`] and [`implied_rate`] of one null model and target rate,
+/// remembered per process: a pure function of the two that takes a few hundred
+/// milliseconds (about 170 on an AMD EPYC Zen 5: 44 the thresholds, 127 the interval's
+/// 400 draws over the lags), paid once per judged channel as a detector starts. A
+/// detector judging many machines from one commissioning baseline (identical gearboxes,
+/// or the channels-per-core bench) pays it once; distinct baselines each pay it. The last
+/// [`DESIGNS_KEPT`] distinct inputs are kept, keyed on their exact bits.
+pub fn design_and_implied(null: &NullModel, rate: f64) -> (Design, (Interval, f64)) {
+    type Entry = (String, Design, (Interval, f64));
+    static KEPT: std::sync::Mutex<Vec<Entry>> = std::sync::Mutex::new(Vec::new());
+    // Debug prints every f64 in its shortest form that reads back to the same bits.
+    let key = format!("{null:?} {rate:?}");
+    // Computed under the lock: the machines of a detector start on their own threads at
+    // the same moment (when their shared reference is ready), and each would compute the
+    // same design unless the first one's is waited for.
+    let mut kept = KEPT
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(e) = kept.iter().find(|e| e.0 == key) {
+        return (e.1, e.2);
+    }
+    let design = Design::for_rate(null, rate);
+    let implied = implied_rate(null, &design);
+    if kept.len() >= DESIGNS_KEPT {
+        kept.remove(0);
+    }
+    kept.push((key, design, implied));
+    (design, implied)
+}
+
+/// How many distinct (null model, rate) designs [`design_and_implied`] keeps.
+pub const DESIGNS_KEPT: usize = 32;
+
 /// The expected value of the largest of `m` independent standard normals (numerical
 /// integration of 1 − Φ(x)^m, which is exact to 1e-6 here).
 pub fn expected_max_of_normals(m: f64) -> f64 {

@@ -240,3 +240,47 @@ fn a_periodic_template_error_counted_as_noise_is_conservative() {
         );
     }
 }
+
+/// The remembered design is the one computed afresh, for inputs seen before, for new
+/// ones, and after more distinct inputs than are kept (the oldest forgotten, then
+/// computed again), with a rate that differs in its last bit counted as another input.
+#[test]
+fn remembered_designs_equal_fresh_ones() {
+    let null = NullModel {
+        sigma: 1.0,
+        long_run: 1.2,
+        bias_var: 0.004,
+        slot_var: 0.044,
+        lags: 40.0,
+        revolutions: 600,
+        scale_sd: 0.01,
+        lag_count: 0.0,
+    };
+    let fresh = |n: &NullModel, rate: f64| {
+        let d = Design::for_rate(n, rate);
+        (d, implied_rate(n, &d))
+    };
+    let same = |a: (Design, (Interval, f64)), b: (Design, (Interval, f64))| {
+        let bits = |v: &(Design, (Interval, f64))| {
+            let mut out: Vec<u64> = v.0.thresholds.iter().map(|h| h.to_bits()).collect();
+            let i = v.1.0;
+            out.extend([i.estimate, i.low, i.high, v.1.1].map(f64::to_bits));
+            out
+        };
+        bits(&a) == bits(&b)
+    };
+    let rate = 1e-8;
+    let first = design_and_implied(&null, rate);
+    assert!(same(first, fresh(&null, rate)));
+    assert!(same(design_and_implied(&null, rate), first));
+    let next = f64::from_bits(rate.to_bits() + 1);
+    assert!(same(design_and_implied(&null, next), fresh(&null, next)));
+    for k in 0..DESIGNS_KEPT + 1 {
+        let other = NullModel {
+            sigma: 1.0 + k as f64 * 1e-3,
+            ..null
+        };
+        design_and_implied(&other, rate);
+    }
+    assert!(same(design_and_implied(&null, rate), fresh(&null, rate)));
+}

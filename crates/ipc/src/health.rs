@@ -25,6 +25,20 @@ use std::time::{Duration, Instant};
 /// How often a daemon checks its services.
 pub const CHECK_EVERY: Duration = Duration::from_secs(2);
 
+/// How much longer each machine's check interval grows per machine its process
+/// watches. A check asks iceoryx2 for each of a machine's services (their node lists and
+/// static descriptions, read from files: about 0.25 ms a service on an AMD EPYC Zen 5),
+/// so a detector of 400 machines checking each every 2 s spent a quarter of its core
+/// there; at 25 ms per machine the process does at most 40 machines' checks a second.
+pub const CHECK_PER_MACHINE: Duration = Duration::from_millis(25);
+
+/// The check interval of each machine's loop in a process watching `machines` of them:
+/// [`CHECK_EVERY`], or [`CHECK_PER_MACHINE`] per machine when that is longer (400
+/// machines: 10 s). A service removed underneath is then noticed that much later.
+pub fn check_every(machines: usize) -> Duration {
+    CHECK_EVERY.max(CHECK_PER_MACHINE * machines.min(u32::MAX as usize) as u32)
+}
+
 /// One service a daemon owns or reads.
 #[derive(Debug, Clone)]
 pub struct Watched {
@@ -133,10 +147,17 @@ pub struct ServiceWatch {
 
 impl ServiceWatch {
     pub fn new(services: Vec<Watched>) -> Self {
+        Self::staggered(services, CHECK_EVERY, CHECK_EVERY)
+    }
+
+    /// Checks every `every`, the first after `first`: the loops of one process start
+    /// together, and each starting at its own offset keeps their checks from coming in
+    /// one burst each interval.
+    pub fn staggered(services: Vec<Watched>, every: Duration, first: Duration) -> Self {
         Self {
             services,
-            every: CHECK_EVERY,
-            next: Instant::now() + CHECK_EVERY,
+            every,
+            next: Instant::now() + first,
             stale: BTreeSet::new(),
         }
     }
