@@ -609,7 +609,13 @@ pub fn peak_window_power(x: &[f64], w: usize) -> f64 {
 /// Crest factor: peak |x| over RMS.
 #[inline(always)]
 pub fn crest_factor(x: &[f64]) -> f64 {
-    let r = stats::rms(x);
+    crest_factor_about(x, stats::mean(x))
+}
+
+/// [`crest_factor`] about a mean `m` already computed (the same bits).
+#[inline(always)]
+pub fn crest_factor_about(x: &[f64], m: f64) -> f64 {
+    let r = (stats::sum_by(x, |v| (v - m) * (v - m)) / x.len().max(1) as f64).sqrt();
     let p = lane_max(x, |v| (v.abs(), 0.0)).0.max(0.0);
     if r > 0.0 { p / r } else { 0.0 }
 }

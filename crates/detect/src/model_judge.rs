@@ -16,7 +16,7 @@
 use super::baseline::{Baseline, Learner, MeanSd};
 use super::calibration::Early;
 use super::cusum::Sequential;
-use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power, power};
+use super::indicators::{self, MatchedFilter, OrderFilter, peak_window_power};
 use super::judge::{
     Average, Averages, Judge, Judgement, Method, Outcome, Progress, Statistics, Window,
 };
@@ -614,10 +614,11 @@ impl ModelJudge {
             sequential: evidence.map_or(f64::NAN, |e| e.ratio),
             ..Default::default()
         };
-        ind.crest_factor = indicators::crest_factor(filt);
+        // The classic view's mean and power in one pass (the same bits as apart).
+        let (classic_mean, classic_var) = stats::mean_and_power(filt);
+        ind.crest_factor = indicators::crest_factor_about(filt, classic_mean);
         ind.sideband_energy_ratio =
             indicators::sideband_energy_ratio(&p.classic.amplitude, p.reference.teeth[1] as usize);
-        let classic_var = power(filt);
         ind.fm4 = stats::kurtosis(diff);
         // Residual averages, filtered, from their spectra (one inverse transform).
         let slow_full = p.averages.full(Window::Slow);
@@ -629,7 +630,8 @@ impl ModelJudge {
             filt,
             filt2,
         );
-        let (pf, ef) = (peak_window_power(filt, p.window), power(filt));
+        let (fast_mean, ef) = stats::mean_and_power(filt);
+        let pf = peak_window_power(filt, p.window);
         // The decision statistic: the whitened matched filter (the plain one while the
         // baseline has no weights) of both averages, through one inverse transform. The
         // plain filter's amplitude (severity) is taken below, only when it is read.
@@ -642,7 +644,7 @@ impl ModelJudge {
         };
         ind.matched_fast = mf;
         ind.tsa_residual_rms = ef.sqrt();
-        ind.tsa_residual_kurtosis = stats::kurtosis(filt);
+        ind.tsa_residual_kurtosis = stats::rms_and_kurtosis_about(filt, fast_mean).1;
         ind.peak_power_fast = pf;
         let ps = if slow_full {
             peak_window_power(filt2, p.window)

@@ -262,3 +262,31 @@ impl ServiceWatch {
         Ok(ready)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Up to 80 machines a loop checks every 2 s; beyond, 25 ms per machine, so that a
+    /// process does at most 40 machines' checks a second; a staggered watch is first due
+    /// after its offset, not after the whole interval.
+    #[test]
+    fn the_check_interval_grows_with_the_machines_of_a_process() {
+        assert_eq!(check_every(0), CHECK_EVERY);
+        assert_eq!(check_every(1), CHECK_EVERY);
+        assert_eq!(check_every(80), CHECK_EVERY);
+        assert_eq!(check_every(400), Duration::from_secs(10));
+        for n in [1, 80, 81, 400, 1000] {
+            let per_second = n as f64 / check_every(n).as_secs_f64();
+            assert!(
+                per_second <= 40.0 + 1e-9,
+                "{n} machines: {per_second} a second"
+            );
+        }
+        let mut w = ServiceWatch::staggered(Vec::new(), Duration::from_secs(3600), Duration::ZERO);
+        assert!(w.due(), "due at once with no offset");
+        assert!(!w.due(), "then not before the interval");
+        let mut w = ServiceWatch::new(Vec::new());
+        assert!(!w.due(), "a plain watch waits a whole interval first");
+    }
+}

@@ -36,12 +36,38 @@ pub fn kurtosis(x: &[f64]) -> f64 {
     rms_and_kurtosis(x).1
 }
 
+/// The mean and the mean square of one record in one pass: the same bits as [`mean`]
+/// and `sum_by(x, |v| v * v) / n` (each sum's lanes add the same terms in the same
+/// order as [`sum_by`] alone).
+#[inline(always)]
+pub fn mean_and_power(x: &[f64]) -> (f64, f64) {
+    let (mut a1, mut a2) = ([0.0; 8], [0.0; 8]);
+    let mut chunks = x.chunks_exact(8);
+    for c in &mut chunks {
+        for q in 0..8 {
+            a1[q] += c[q];
+            a2[q] += c[q] * c[q];
+        }
+    }
+    let t1: f64 = chunks.remainder().iter().sum();
+    let t2: f64 = chunks.remainder().iter().map(|v| v * v).sum();
+    let fold =
+        |a: [f64; 8], t: f64| ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7])) + t;
+    let n = x.len().max(1) as f64;
+    (fold(a1, t1) / n, fold(a2, t2) / n)
+}
+
 /// [`rms`] and [`kurtosis`] of one record in two passes instead of five (the mean, then
 /// the second and fourth central moments side by side). Each moment's lanes add the same
 /// terms in the same order as [`sum_by`] alone: the same bits as the two calls.
 #[inline(always)]
 pub fn rms_and_kurtosis(x: &[f64]) -> (f64, f64) {
-    let m = mean(x);
+    rms_and_kurtosis_about(x, mean(x))
+}
+
+/// [`rms_and_kurtosis`] about a mean `m` already computed (by [`mean_and_power`]).
+#[inline(always)]
+pub fn rms_and_kurtosis_about(x: &[f64], m: f64) -> (f64, f64) {
     let n = x.len().max(1) as f64;
     let (mut a2, mut a4) = ([0.0; 8], [0.0; 8]);
     let mut chunks = x.chunks_exact(8);
@@ -85,6 +111,12 @@ mod tests {
         // The fused pass gives rms's own bits (a length with a remainder past the lanes).
         let y = &x[..1003];
         assert_eq!(rms_and_kurtosis(y).0.to_bits(), rms(y).to_bits());
+        // The mean and power in one pass: each one's own bits.
+        let (m, p) = mean_and_power(y);
+        assert_eq!(m.to_bits(), mean(y).to_bits());
+        let p1 = sum_by(y, |v| v * v) / y.len() as f64;
+        assert_eq!(p.to_bits(), p1.to_bits());
+        assert!((p - (3.0f64.powi(2) / 2.0 + 49.0)).abs() < 0.1, "{p}");
         assert_eq!(relative_change_pct(1.1, 1.0).round(), 10.0);
     }
 }
