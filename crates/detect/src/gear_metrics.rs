@@ -5,8 +5,8 @@
 //! closed-form unit test below.
 
 use gearwatch_model::signal::stats;
+use rustfft::Fft;
 use rustfft::num_complex::Complex;
-use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
 /// M6A = N²·Σ(d − d̄)⁶ / [Σ(d − d̄)²]³: the sixth normalised moment of a difference
@@ -42,31 +42,24 @@ pub struct MeshEnvelope {
     inv: Arc<dyn Fft<f64>>,
     gain: Vec<f64>,
     buf: Vec<Complex<f64>>,
-    scratch: Vec<Complex<f64>>,
 }
 
 impl MeshEnvelope {
     /// For records of `bins` points per revolution of a gear of `teeth`, the band
     /// `teeth − half_band ..= teeth + half_band` (orders above bins/2 dropped).
     pub fn new(bins: usize, teeth: usize, half_band: usize) -> Self {
-        let mut p = FftPlanner::new();
-        let fwd = p.plan_fft_forward(bins);
-        let inv = p.plan_fft_inverse(bins);
+        let (fwd, inv) = crate::shared_work::forward_and_inverse(bins);
         let mut gain = vec![0.0; bins];
         for o in teeth.saturating_sub(half_band).max(1)..=(teeth + half_band) {
             if 2 * o < bins {
                 gain[o] = 2.0 / bins as f64;
             }
         }
-        let n = fwd
-            .get_inplace_scratch_len()
-            .max(inv.get_inplace_scratch_len());
         Self {
             fwd,
             inv,
             gain,
             buf: vec![Complex::default(); bins],
-            scratch: vec![Complex::default(); n],
         }
     }
 
@@ -75,13 +68,11 @@ impl MeshEnvelope {
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);
         }
-        self.fwd
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.fwd, &mut self.buf);
         for (b, g) in self.buf.iter_mut().zip(&self.gain) {
             *b *= *g;
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         out.clear();
         out.extend(self.buf.iter().map(|c| c.norm()));
     }

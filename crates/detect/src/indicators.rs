@@ -4,8 +4,8 @@
 //! Definitions: ../shared/reference/condition-indicators.md.
 
 use gearwatch_model::signal::stats;
+use rustfft::Fft;
 use rustfft::num_complex::Complex;
-use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
 /// Removes chosen orders (integer multiples of the revolution) from a revolution record.
@@ -14,7 +14,6 @@ pub struct OrderFilter {
     inv: Arc<dyn Fft<f64>>,
     keep: Vec<bool>,
     buf: Vec<Complex<f64>>,
-    scratch: Vec<Complex<f64>>,
     /// Amplitude per order 0..=bins/2 of the last record given to `apply`.
     pub amplitude: Vec<f64>,
     /// The spectrum of the last output (the kept orders of the input's): a matched
@@ -28,9 +27,7 @@ impl OrderFilter {
     /// Removes orders 0..=`shaft_orders` and every multiple of `teeth` (the mesh
     /// harmonics), each with `±sidebands` neighbours.
     pub fn new(bins: usize, teeth: usize, shaft_orders: usize, sidebands: usize) -> Self {
-        let mut p = FftPlanner::new();
-        let fwd = p.plan_fft_forward(bins);
-        let inv = p.plan_fft_inverse(bins);
+        let (fwd, inv) = crate::shared_work::forward_and_inverse(bins);
         let half = bins / 2;
         let mut keep = vec![true; bins];
         let mut drop = |o: usize| {
@@ -47,15 +44,11 @@ impl OrderFilter {
             }
             h += teeth;
         }
-        let n = fwd
-            .get_inplace_scratch_len()
-            .max(inv.get_inplace_scratch_len());
         Self {
             fwd,
             inv,
             keep,
             buf: vec![Complex::default(); bins],
-            scratch: vec![Complex::default(); n],
             amplitude: vec![0.0; half + 1],
             spectrum: vec![Complex::default(); bins],
             spectrum2: vec![Complex::default(); bins],
@@ -83,8 +76,7 @@ impl OrderFilter {
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);
         }
-        self.fwd
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.fwd, &mut self.buf);
     }
 
     /// The DFT of the real record `x` into the work buffer, and its order amplitudes.
@@ -147,8 +139,7 @@ impl OrderFilter {
             }
             *sp = *b;
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         out.clear();
         out.extend(self.buf.iter().map(|c| c.re * inv_n));
     }
@@ -169,8 +160,7 @@ impl OrderFilter {
         for ((b, a), c) in self.buf.iter_mut().zip(x).zip(y) {
             *b = Complex::new(*a, *c);
         }
-        self.fwd
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.fwd, &mut self.buf);
         for (b, k) in self.buf.iter_mut().zip(&self.keep) {
             if !k {
                 *b = Complex::default();
@@ -192,8 +182,7 @@ impl OrderFilter {
         {
             (*x, *y) = split(*z, m.conj());
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         out_x.clear();
         out_x.extend(self.buf.iter().map(|c| c.re * inv_n));
         out_y.clear();
@@ -213,7 +202,7 @@ impl OrderFilter {
         for ((z, u), v) in a.buf.iter_mut().zip(x).zip(y) {
             *z = Complex::new(*u, *v);
         }
-        a.fwd.process_with_scratch(&mut a.buf, &mut a.scratch);
+        crate::shared_work::run(&*a.fwd, &mut a.buf);
         // X_k = (Z_k + conj Z_{n−k}) / 2, Y_k = (Z_k − conj Z_{n−k}) / 2i; bin 0 is its
         // own mirror, bins 1..n mirror n−1..1 (a reversed walk, no branch).
         let split = |z: Complex<f64>, zc: Complex<f64>| {
@@ -295,8 +284,7 @@ impl OrderFilter {
                 }
             }
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         out_a.clear();
         out_a.extend(self.buf.iter().map(|c| c.re * inv_n));
         if b.is_some() {
@@ -353,8 +341,7 @@ impl OrderFilter {
             *sp = mine;
             *b = mine + Complex::new(-theirs.im, theirs.re);
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         out.clear();
         out.extend(self.buf.iter().map(|c| c.re * inv_n));
         out_other.clear();
@@ -379,30 +366,22 @@ pub struct MatchedFilter {
     spec: Vec<Complex<f64>>,
     sig: Vec<Complex<f64>>,
     buf: Vec<Complex<f64>>,
-    scratch: Vec<Complex<f64>>,
 }
 
 impl MatchedFilter {
     /// Plans the transforms for records of the signature's length.
     pub fn new(signature: &[f64]) -> Self {
         let n = signature.len().max(1);
-        let mut p = FftPlanner::new();
-        let fwd = p.plan_fft_forward(n);
-        let inv = p.plan_fft_inverse(n);
+        let (fwd, inv) = crate::shared_work::forward_and_inverse(n);
         let mut spec: Vec<Complex<f64>> = signature.iter().map(|v| Complex::new(*v, 0.0)).collect();
         spec.resize(n, Complex::default());
-        let len = fwd
-            .get_inplace_scratch_len()
-            .max(inv.get_inplace_scratch_len());
-        let mut scratch = vec![Complex::default(); len];
-        fwd.process_with_scratch(&mut spec, &mut scratch);
+        crate::shared_work::run(&*fwd, &mut spec);
         let mut m = Self {
             fwd,
             inv,
             sig: spec.clone(),
             spec,
             buf: vec![Complex::default(); n],
-            scratch,
         };
         m.weigh(&[]);
         m
@@ -442,8 +421,7 @@ impl MatchedFilter {
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);
         }
-        self.fwd
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.fwd, &mut self.buf);
         for (a, b) in acc.iter_mut().zip(&self.buf) {
             *a += b.norm_sqr();
         }
@@ -454,13 +432,11 @@ impl MatchedFilter {
         for (b, v) in self.buf.iter_mut().zip(x) {
             *b = Complex::new(*v, 0.0);
         }
-        self.fwd
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.fwd, &mut self.buf);
         for (b, s) in self.buf.iter_mut().zip(&self.sig) {
             *b *= s;
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         lane_max(&self.buf, |c| (c.re, 0.0)).0
     }
 
@@ -471,8 +447,7 @@ impl MatchedFilter {
         for ((b, x), s) in self.buf.iter_mut().zip(spectrum).zip(&self.sig) {
             *b = x * s;
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         lane_max(&self.buf, |c| (c.re, 0.0)).0
     }
 
@@ -497,8 +472,7 @@ impl MatchedFilter {
         for ((b, x), s) in self.buf.iter_mut().zip(spectrum).zip(&self.sig) {
             *b = x * s;
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         out.clear();
         out.extend(self.buf.iter().map(|c| c.re));
     }
@@ -519,8 +493,7 @@ impl MatchedFilter {
         for (((o, x), y), s) in self.buf.iter_mut().zip(a).zip(b).zip(&self.sig) {
             *o = (x + Complex::new(-y.im, y.re)) * s;
         }
-        self.inv
-            .process_with_scratch(&mut self.buf, &mut self.scratch);
+        crate::shared_work::run(&*self.inv, &mut self.buf);
         lane_max(&self.buf, |c| (c.re, c.im))
     }
 

@@ -73,6 +73,7 @@ pub mod score;
 pub mod sequential;
 pub mod settings;
 pub mod severity;
+pub mod shared_work;
 pub mod state;
 pub mod tach;
 pub mod tach_stream;

@@ -29,6 +29,7 @@ use super::sequential::{
     CLEAR_FRACTION, Design, Interval, RateReport, SHIFTS, design_and_implied, revolutions_per_year,
 };
 use super::settings::DetectorConfig;
+use super::shared_work::Pool;
 use super::state::{Indicators, Thresholds};
 use super::tooth_gain;
 use gearwatch_model::signal::stats;
@@ -128,8 +129,6 @@ pub(super) struct ModelJudge {
     /// The per-revolution order filter (the same orders as `filter`) in front of the
     /// sequential statistic.
     rev_filter: OrderFilter,
-    /// Work buffers reused revolution after revolution.
-    scratch: Scratch,
     /// Run [`Processing::revolution`] compiled for AVX2/FMA.
     vector: bool,
     /// Ablations (`[detector] method`): a unit impulse instead of the model's crack
@@ -206,8 +205,9 @@ fn unit_impulse(bins: usize) -> Vec<f64> {
     v
 }
 
-/// Buffers of [`ModelJudge::revolution_body`], kept between calls so that judging
-/// allocates nothing.
+/// Work buffers of [`ModelJudge::revolution_body`], lent by [`SCRATCH`] for one
+/// revolution so that judging allocates nothing and every machine's judge of the
+/// process uses the same warm ones (`crate::shared_work`).
 #[derive(Default)]
 struct Scratch {
     pred: Vec<f64>,
@@ -218,6 +218,8 @@ struct Scratch {
     diff: Vec<f64>,
     corr: Vec<f64>,
 }
+
+static SCRATCH: Pool<Scratch> = Pool::new();
 
 /// The whitened matched filter for a baseline's weights (None when it has none).
 fn whitened_for(plain: &MatchedFilter, b: &Baseline) -> Option<MatchedFilter> {
@@ -265,7 +267,6 @@ impl ModelJudge {
             raw: Average::new(c.fast_average_revolutions, bins),
             window: ((c.window_teeth * bins as f64 / teeth as f64).round() as usize).max(1),
             whitened,
-            scratch: Scratch::default(),
             vector: crate::resample::vector_paths(),
             matched,
             reference: r,
@@ -411,7 +412,8 @@ impl Judge for ModelJudge {
         let Some(t) = template else {
             return false;
         };
-        let pred = &mut self.scratch.pred;
+        let mut scratch = SCRATCH.take();
+        let pred = &mut scratch.pred;
         out.clear();
         for o in 0..self.learner.hunting {
             t.predict(self.learner.slot(rev.index + o as i64), delta, pred);
@@ -530,6 +532,7 @@ impl ModelJudge {
             return Outcome::Template;
         }
         let slot = p.learner.slot(rev.index);
+        let mut scratch = SCRATCH.take();
         let Scratch {
             pred,
             d,
@@ -538,7 +541,7 @@ impl ModelJudge {
             filt2,
             diff,
             corr,
-        } = &mut p.scratch;
+        } = &mut *scratch;
         match &p.baseline {
             Some(b) => b.template.predict(slot, delta, pred),
             None => match p

@@ -96,6 +96,9 @@ pub struct Summary {
 /// Summaries kept between two drains (a frame completes one or two revolutions).
 const SUMMARY_CAPACITY: usize = 64;
 
+/// The completed revolutions of a frame (`crate::shared_work`).
+static REVOLUTIONS: super::shared_work::Pool<Vec<Revolution>> = super::shared_work::Pool::new();
+
 /// The monitor of one machine.
 pub struct Monitor {
     pub machine: String,
@@ -105,9 +108,8 @@ pub struct Monitor {
     stage: Stage,
     latch: AlarmLatch,
     held: Option<Held>,
-    /// A frame buffer and a revolution list kept for reuse.
+    /// A frame buffer kept for reuse.
     spare: Vec<f64>,
-    revs: Vec<Revolution>,
     prev_start: Option<(u64, [f64; 2])>,
     /// Frames in a row off the reference's operating point.
     off_point: u32,
@@ -176,7 +178,6 @@ impl Monitor {
             latch: AlarmLatch::default(),
             held: None,
             spare: Vec::new(),
-            revs: Vec::new(),
             prev_start: None,
             off_point: 0,
             last_frame_at: None,
@@ -587,7 +588,8 @@ impl Monitor {
         let n = h.x.len();
         let t_frame = n as f64 / h.fs;
         let uses_residual = p.uses_model_residual();
-        let sc = &mut p.scratch;
+        let mut lent = super::processing::FRAME_SCRATCH.take();
+        let sc = &mut *lent;
         let ang = &mut sc.angles;
         let mut driving = (0.0, 0.0, 0.0);
         for g in 0..2 {
@@ -621,9 +623,10 @@ impl Monitor {
             r.clear();
             r.resize(n, 0.0);
         }
-        // Completed revolutions are copied into kept buffers (the resampler lends them):
-        // no allocation per revolution once the pool has one per revolution a frame holds.
-        let mut revs = std::mem::take(&mut self.revs);
+        // Completed revolutions are copied into pooled buffers (the resampler lends them):
+        // no allocation per revolution once the pool has one per revolution a frame
+        // holds, and every machine of the process copies into the same warm ones.
+        let mut revs = REVOLUTIONS.take();
         let mut used = 0;
         p.resampler.push(&ang[1], &[&h.x, r], |rev| {
             if used == revs.len() {
@@ -641,7 +644,6 @@ impl Monitor {
             self.revolution(rev, out);
             self.summarise();
         }
-        self.revs = revs;
     }
 
     /// With the hunting cycle's revolution unknown: the revolution scored for its search,

@@ -15,8 +15,13 @@ use super::settings::DetectorConfig;
 use super::tsa_judge::TsaJudge;
 use std::sync::Arc;
 
+/// Lends a frame's work buffers (`crate::shared_work`): every machine of the process
+/// uses the same warm ones.
+pub(super) static FRAME_SCRATCH: super::shared_work::Pool<FrameScratch> =
+    super::shared_work::Pool::new();
+
 /// Buffers of the monitor's per-frame work (angles, model residual, the healthy
-/// model's phasors), kept between frames.
+/// model's phasors), lent by [`FRAME_SCRATCH`] for one frame.
 #[derive(Default)]
 pub(super) struct FrameScratch {
     pub(super) angles: [Vec<f64>; 2],
@@ -29,7 +34,6 @@ pub(super) struct FrameScratch {
 pub(super) struct Processing {
     pub(super) reference: Arc<Reference>,
     pub(super) resampler: AngleResampler,
-    pub(super) scratch: FrameScratch,
     judge: Box<dyn Judge>,
 }
 
@@ -58,7 +62,6 @@ impl Processing {
         };
         Self {
             resampler: AngleResampler::new(r.bins, 2),
-            scratch: FrameScratch::default(),
             reference: r,
             judge,
         }
