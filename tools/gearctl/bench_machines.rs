@@ -55,6 +55,10 @@ pub(crate) struct Step {
 
 /// Runs the sweep; the steps measured (the last one failing, unless all passed).
 pub(crate) fn sweep(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<Vec<Step>> {
+    // This process reads every machine's stamps: on the publisher's CPU, so that the
+    // detector's core is the detector's alone (unpinned, it landed there at times and
+    // took the scheduler's fair share from the detector's worker thread).
+    gearwatch::daemon::pin_to_cpu(a.cpus[0])?;
     let cfg = Config::load(a.config.as_deref())?;
     let period = a.frame_samples as f64 / cfg.simulation.output_rate_hz;
     let frames = ((a.step_seconds / period).ceil() as u64).max(10);

@@ -1,13 +1,16 @@
-//! The detector daemon: one [`Watch`] per machine, each on its own thread, woken by the
-//! frame event. Publishes state changes on `gearwatch/<m>/alarms` after appending them to
-//! the alarm log (synced to disk first); serves status and acknowledgements on
-//! `gearwatch/<m>/detector`.
+//! The detector daemon: its machines' [`Watch`]es on a few worker threads
+//! ([`super::detect_worker`]: one per CPU the daemon may run on, each sleeping on all
+//! its machines' frame wake-ups at once), or, with busy polling or a socket or Zenoh
+//! input, one machine's loop on its own thread waiting on its source. Publishes state
+//! changes on `gearwatch/<m>/alarms` after appending them to the alarm log (synced to
+//! disk first); serves status and acknowledgements on `gearwatch/<m>/detector`.
 //!
 //! The supervising thread owns the signals: SIGHUP reloads the config (a file that does
-//! not load changes nothing) and hands the new settings to every machine's loop;
-//! SIGINT/SIGTERM stop every loop after its current turn (so every alarm raised is
-//! written and published). A machine's loop that fails, or panics, after it started is
-//! reported and restarted after a pause; only a failure to start ends the daemon.
+//! not load changes nothing) and hands the new settings to every loop; SIGINT/SIGTERM
+//! stop every loop after its current turn (so every alarm raised is written and
+//! published). A machine that fails, or panics, after it started is reported and
+//! started again after a pause (by its worker; a whole worker or a single machine's
+//! thread that ends, by the supervisor); only a failure to start ends the daemon.
 
 use super::logs::Logs;
 pub use super::watch::{FrameInput, LoopOptions};
@@ -51,12 +54,11 @@ pub struct DetectSettings {
     pub method: Option<gearwatch_detect::Method>,
 }
 
-/// Pause before a failed machine loop is started again.
-const RESTART_PAUSE: Duration = Duration::from_secs(1);
-
-/// One machine's thread and the channel its new settings go through.
+/// One loop's thread (a worker of several machines, or one machine's own) and the
+/// channel its new settings go through.
 struct Running {
-    machine: String,
+    /// The machines it serves (for the log).
+    machines: String,
     thread: JoinHandle<Result<(), DaemonError>>,
     reload: mpsc::Sender<Config>,
 }
@@ -66,7 +68,19 @@ pub struct DetectDaemon {
     settings: DetectSettings,
     cfg: Config,
     machines: Vec<String>,
+    /// Which machines (indices into `machines`) each loop thread serves.
+    groups: Vec<Vec<usize>>,
+    /// The groups' loops share a thread through epoll ([`super::detect_worker`]);
+    /// else each group is one machine waiting on its own source.
+    shared: bool,
     running: Vec<Option<Running>>,
+}
+
+/// The worker threads for `machines` machines: one per CPU this process may run on
+/// (its affinity, so one when pinned with `--cpu`), no more than there are machines.
+fn worker_count(machines: usize) -> usize {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    cpus.clamp(1, machines.max(1))
 }
 
 impl DetectDaemon {
@@ -116,22 +130,34 @@ impl DetectDaemon {
                 machines.len()
             )));
         }
+        // Sleeping on shared memory's wake-ups works for many machines per thread;
+        // busy polling spins per machine, and the other inputs serve one machine.
+        let shared = settings.input == FrameInput::SharedMemory && !settings.busy_poll;
+        let groups: Vec<Vec<usize>> = if shared {
+            let w = worker_count(machines.len());
+            (0..w)
+                .map(|g| (g..machines.len()).step_by(w).collect())
+                .collect()
+        } else {
+            (0..machines.len()).map(|i| vec![i]).collect()
+        };
         Ok(Self {
-            running: (0..machines.len()).map(|_| None).collect(),
+            running: (0..groups.len()).map(|_| None).collect(),
+            groups,
+            shared,
             settings,
             cfg,
             machines,
         })
     }
 
-    /// Starts machine `i`'s loop; returns once its services are open (or failed to).
-    fn start(&self, i: usize, signals: &Signals) -> Result<Running, DaemonError> {
+    /// How machine `i`'s [`Watch`] is made (on the thread that runs it).
+    fn maker(&self, i: usize) -> super::detect_worker::MakeWatch {
         let m = self.machines[i].clone();
         let s = &self.settings;
         let several = self.machines.len() > 1;
         let bpath = s.baseline.as_ref().map(|b| baseline_path(b, &m, several));
-        let logs = Logs::open(s.alarm_log.clone(), s.trend_log.clone())?;
-        let (cfg, stop) = (self.cfg.clone(), signals.clone());
+        let (alarm_log, trend_log) = (s.alarm_log.clone(), s.trend_log.clone());
         let opts = LoopOptions {
             busy_poll: s.busy_poll,
             input: s.input.clone(),
@@ -140,13 +166,40 @@ impl DetectDaemon {
             machine_index: i,
             machines: self.machines.len(),
         };
+        Box::new(move |cfg: Config| {
+            let logs = Logs::open(alarm_log.clone(), trend_log.clone())?;
+            Watch::new(&m, cfg, logs, bpath.clone(), opts.clone())
+        })
+    }
+
+    /// Starts group `g`'s loop; returns once its machines' services are open (or one
+    /// failed to).
+    fn start(&self, g: usize, signals: &Signals) -> Result<Running, DaemonError> {
+        let names = self.groups[g]
+            .iter()
+            .map(|&i| self.machines[i].as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), DaemonError>>();
         let (reload_tx, reload_rx) = mpsc::channel::<Config>();
-        let machine = m.clone();
-        let thread = std::thread::Builder::new()
-            .name(format!("watch-{m}"))
-            .spawn(move || {
-                let mut w = match Watch::new(&machine, cfg, logs, bpath, opts) {
+        let (cfg, stop) = (self.cfg.clone(), signals.clone());
+        let builder = std::thread::Builder::new();
+        let spawned = if self.shared {
+            let machines = self.groups[g]
+                .iter()
+                .map(|&i| super::detect_worker::Machine {
+                    name: self.machines[i].clone(),
+                    make: self.maker(i),
+                })
+                .collect();
+            builder.name(format!("watch-{g}")).spawn(move || {
+                super::detect_worker::run(machines, cfg, stop, reload_rx, ready_tx);
+                Ok(())
+            })
+        } else {
+            let make = self.maker(self.groups[g][0]);
+            builder.name(format!("watch-{names}")).spawn(move || {
+                let mut w = match make(cfg) {
                     Ok(w) => {
                         let _ = ready_tx.send(Ok(()));
                         w
@@ -164,10 +217,12 @@ impl DetectDaemon {
                 }
                 Ok(())
             })
-            .map_err(|e| DaemonError::io(format!("starting the loop of machine {m}"), e))?;
+        };
+        let thread =
+            spawned.map_err(|e| DaemonError::io(format!("starting the loop of {names}"), e))?;
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(Running {
-                machine: m,
+                machines: names,
                 thread,
                 reload: reload_tx,
             }),
@@ -181,7 +236,7 @@ impl DetectDaemon {
                     Ok(_) => "it ended before opening its services".into(),
                 };
                 Err(DaemonError::Invalid(format!(
-                    "the loop of machine {m} did not start: {why}"
+                    "the loop of {names} did not start: {why}"
                 )))
             }
         }
@@ -190,7 +245,7 @@ impl DetectDaemon {
     /// Runs until a stop is requested: starts every machine (a failure to start is
     /// fatal), then supervises.
     pub fn run(&mut self, signals: &Signals) -> Result<(), DaemonError> {
-        for i in 0..self.machines.len() {
+        for i in 0..self.groups.len() {
             match self.start(i, signals) {
                 Ok(r) => self.running[i] = Some(r),
                 Err(e) => {
@@ -200,7 +255,7 @@ impl DetectDaemon {
                 }
             }
         }
-        tracing::info!(machines = ?self.machines, "watching");
+        tracing::info!(machines = ?self.machines, threads = self.groups.len(), shared = self.shared, "watching");
         while !signals.stopping() {
             std::thread::sleep(Duration::from_millis(20));
             if signals.take_reload() {
@@ -247,7 +302,7 @@ impl DetectDaemon {
     fn supervise(&mut self, signals: &Signals) {
         for i in 0..self.running.len() {
             if let Some(r) = self.running[i].take_if(|r| r.thread.is_finished()) {
-                let m = r.machine;
+                let m = r.machines;
                 match r.thread.join() {
                     Ok(Ok(())) => tracing::warn!(machine = %m, "loop ended; starting it again"),
                     Ok(Err(e)) => tracing::error!(
@@ -263,11 +318,11 @@ impl DetectDaemon {
                 }
             }
             if self.running[i].is_none() && !signals.stopping() {
-                std::thread::sleep(RESTART_PAUSE);
+                std::thread::sleep(super::detect_worker::RESTART_PAUSE);
                 match self.start(i, signals) {
                     Ok(r) => self.running[i] = Some(r),
                     Err(e) => tracing::error!(
-                        machine = %self.machines[i],
+                        machine = %self.groups[i].iter().map(|&k| self.machines[k].as_str()).collect::<Vec<_>>().join(", "),
                         "restart failed: {}",
                         error_chain(&e)
                     ),
@@ -281,10 +336,10 @@ impl DetectDaemon {
             match r.thread.join() {
                 Ok(Ok(())) => {}
                 Ok(Err(e)) => {
-                    tracing::error!(machine = %r.machine, "loop failed: {}", error_chain(&e))
+                    tracing::error!(machine = %r.machines, "loop failed: {}", error_chain(&e))
                 }
                 Err(p) => {
-                    tracing::error!(machine = %r.machine, "loop panicked: {}", panic_message(p.as_ref()))
+                    tracing::error!(machine = %r.machines, "loop panicked: {}", panic_message(p.as_ref()))
                 }
             }
         }

@@ -21,6 +21,7 @@ pub mod baseline_store;
 pub mod bridge;
 pub mod detect;
 mod detect_ports;
+pub mod detect_worker;
 pub mod frame_path;
 pub mod logs;
 pub mod process;

@@ -78,6 +78,9 @@ pub struct Watch {
     source: Option<Box<dyn FrameSource>>,
     /// Frames lost by sources replaced since the start (the status counts them all).
     lost_before: u64,
+    /// Frame sources opened so far (the first one included): tells a reopened
+    /// source's wake-up descriptor from the old one ([`Watch::wake`]).
+    opened: u64,
     /// `None` while the services are being recreated ([`gearwatch_ipc::health`]).
     ports: Option<DetectPorts>,
     services: ServiceWatch,
@@ -171,6 +174,7 @@ impl Watch {
             cfg,
             source: Some(source),
             lost_before: 0,
+            opened: 1,
             services: {
                 let n = opts.machines.max(1);
                 let every = gearwatch_ipc::health::check_every(n);
@@ -198,7 +202,27 @@ impl Watch {
     /// One turn of the loop: frames (or a deadline), references, baseline, requests,
     /// events. Returns an error only for a failure of the frame service itself.
     pub fn turn(&mut self) -> Result<(), DaemonError> {
-        if self.frames()? == Wake::Interrupted {
+        self.turn_with(false)
+    }
+
+    /// A turn that does not wait: the frames already there (after [`Watch::wake`]'s
+    /// descriptor turned readable, or on a loop's periodic sweep), then the rest of a
+    /// turn. For a loop that serves many machines on one thread.
+    pub fn turn_ready(&mut self) -> Result<(), DaemonError> {
+        self.turn_with(true)
+    }
+
+    /// The descriptor that turns readable when this machine's frames arrive, and how
+    /// many times the frame source has been opened (a reopened source has a new
+    /// descriptor, possibly with the old number); `None` while there is no source or
+    /// the source cannot be waited on that way.
+    pub fn wake(&self) -> Option<(i32, u64)> {
+        let fd = self.source.as_ref()?.wake_fd()?;
+        Some((fd, self.opened))
+    }
+
+    fn turn_with(&mut self, ready: bool) -> Result<(), DaemonError> {
+        if self.frames(ready)? == Wake::Interrupted {
             return Ok(());
         }
         let now = self.path.now();
@@ -235,6 +259,7 @@ impl Watch {
             stamps,
             lost_before,
             path,
+            opened,
             ..
         } = self;
         // Both steps touch the frame source: a shared-memory one is dropped with the
@@ -257,6 +282,7 @@ impl Watch {
                 let mut src = source.borrow_mut();
                 if src.is_none() {
                     **src = Some(open_source(input, &p.node, machine, cfg)?);
+                    *opened += 1;
                 }
                 Ok::<_, DaemonError>(p)
             },
@@ -272,16 +298,20 @@ impl Watch {
         }
     }
 
-    /// Waits for frames (100 ms deadline; none with busy polling) and processes them.
-    fn frames(&mut self) -> Result<Wake, DaemonError> {
+    /// Waits for frames (100 ms deadline; none with busy polling; not at all when
+    /// `ready`) and processes them.
+    fn frames(&mut self, ready: bool) -> Result<Wake, DaemonError> {
         let deadline = if self.busy_poll {
             Duration::ZERO
         } else {
             Duration::from_millis(100)
         };
         let (Some(source), Some(ports)) = (self.source.as_mut(), self.ports.as_ref()) else {
-            // Services being recreated: nothing to read; wait as a deadline would.
-            std::thread::sleep(deadline.max(Duration::from_millis(20)));
+            // Services being recreated: nothing to read; wait as a deadline would
+            // (a loop of many machines does not: the others' frames go on).
+            if !ready {
+                std::thread::sleep(deadline.max(Duration::from_millis(20)));
+            }
             return Ok(Wake::Silent);
         };
         let path = &mut self.path;
@@ -305,7 +335,11 @@ impl Watch {
                 let _ = p.send_copy(st);
             }
         };
-        Ok(source.wait(deadline, &mut handle)?)
+        Ok(if ready {
+            source.take_ready(&mut handle)?
+        } else {
+            source.wait(deadline, &mut handle)?
+        })
     }
 
     /// Starts the reference the monitor wants; hands a finished one over. A monitor

@@ -39,6 +39,13 @@ pub fn check_every(machines: usize) -> Duration {
     CHECK_EVERY.max(CHECK_PER_MACHINE * machines.min(u32::MAX as usize) as u32)
 }
 
+/// The first point of the grid `due + k × every` (k ≥ 1) after `now`.
+fn next_on_grid(due: Instant, every: Duration, now: Instant) -> Instant {
+    let every_ns = every.as_nanos().max(1);
+    let k = now.saturating_duration_since(due).as_nanos() / every_ns + 1;
+    due + Duration::from_nanos((k * every_ns).min(u64::MAX as u128) as u64)
+}
+
 /// One service a daemon owns or reads.
 #[derive(Debug, Clone)]
 pub struct Watched {
@@ -162,13 +169,17 @@ impl ServiceWatch {
         }
     }
 
-    /// Whether a check is due; moves the next one on when it is.
+    /// Whether a check is due; moves the next one on when it is, on the loop's own
+    /// grid (first + k × every), not from when the check ran: a check that ran late
+    /// (its loop busy) does not push the next one later. Loops sharing a thread would
+    /// otherwise drift together, each late check landing beside the others, until
+    /// hundreds ran back to back and stalled every machine of the thread.
     pub fn due(&mut self) -> bool {
         let now = Instant::now();
         if now < self.next {
             return false;
         }
-        self.next = now + self.every;
+        self.next = next_on_grid(self.next, self.every, now);
         true
     }
 
@@ -288,5 +299,29 @@ mod tests {
         assert!(!w.due(), "then not before the interval");
         let mut w = ServiceWatch::new(Vec::new());
         assert!(!w.due(), "a plain watch waits a whole interval first");
+    }
+
+    /// A check that ran late keeps the loop's grid: the next one is at the first grid
+    /// point after it, not a whole interval after it.
+    #[test]
+    fn late_checks_keep_their_grid() {
+        let t = Instant::now();
+        let ms = Duration::from_millis;
+        assert_eq!(next_on_grid(t, ms(100), t), t + ms(100), "on time");
+        assert_eq!(
+            next_on_grid(t, ms(100), t + ms(30)),
+            t + ms(100),
+            "a little late"
+        );
+        assert_eq!(
+            next_on_grid(t, ms(100), t + ms(100)),
+            t + ms(200),
+            "a period late"
+        );
+        assert_eq!(
+            next_on_grid(t, ms(100), t + ms(250)),
+            t + ms(300),
+            "periods behind"
+        );
     }
 }

@@ -37,6 +37,23 @@ pub trait FrameSource {
 
     /// Frames missing from the sequence so far (lost before they were read).
     fn lost(&self) -> u64;
+
+    /// A file descriptor that turns readable when frames arrive, for a loop that
+    /// sleeps on many sources at once (`epoll`) and then calls
+    /// [`FrameSource::take_ready`]; `None` for a source that can only be waited on
+    /// with [`FrameSource::wait`]. It stays the same for the source's life.
+    fn wake_fd(&self) -> Option<i32> {
+        None
+    }
+
+    /// Hands every frame already there to `on_frame`, without waiting, and consumes
+    /// the wake-ups that announced them (`Wake::Silent` when there were none).
+    fn take_ready(
+        &mut self,
+        on_frame: &mut dyn FnMut(&FrameHeader, &[f32], u64),
+    ) -> Result<Wake, IpcError> {
+        self.wait(Duration::ZERO, on_frame)
+    }
 }
 
 /// Counts the frames missing between sequence numbers (a restart, sequence going back,

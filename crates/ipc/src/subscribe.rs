@@ -53,7 +53,6 @@ impl FrameSubscriber {
         // Sleep on the listener itself: no per-wait WaitSet (and no epoll set to build and
         // tear down per frame). A signal ends the wait early (InterruptSignal).
         let mut result = Wake::Silent;
-        let mut failure = None;
         if !deadline.is_zero() {
             match self.listener.timed_wait(|_| {}, deadline) {
                 Ok(n) if n > 0 => result = Wake::Frames,
@@ -72,25 +71,53 @@ impl FrameSubscriber {
             }
         }
         // Drain whatever is there, even after a deadline (a frame may race the timer).
+        let (got, failure) = self.drain(&mut on_frame);
+        if got {
+            result = Wake::Frames;
+        }
+        if deadline.is_zero() && result == Wake::Frames {
+            let _ = self.listener.try_wait(|_| {});
+        }
+        failure.map_or(Ok(result), Err)
+    }
+
+    /// The wake-ups first (so that a frame sent after them wakes the next wait), then
+    /// every frame there: nothing waits.
+    pub fn take_ready(
+        &mut self,
+        mut on_frame: impl FnMut(&FrameHeader, &[f32]),
+    ) -> Result<Wake, IpcError> {
+        match self.listener.try_wait(|_| {}) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(IpcError::failed("taking the frame wake-ups", e)),
+        }
+        let (got, failure) = self.drain(&mut on_frame);
+        match failure {
+            Some(e) => Err(e),
+            None if got => Ok(Wake::Frames),
+            None => Ok(Wake::Silent),
+        }
+    }
+
+    /// Hands every frame there to `on_frame`, in order: whether there was one, and a
+    /// receive failure (after the frames before it).
+    fn drain(
+        &mut self,
+        on_frame: &mut impl FnMut(&FrameHeader, &[f32]),
+    ) -> (bool, Option<IpcError>) {
+        let mut got = false;
         loop {
             match self.subscriber.receive() {
                 Ok(Some(sample)) => {
                     let h = *sample.user_header();
                     self.gaps.see(h.sequence);
                     on_frame(&h, sample.payload());
-                    result = Wake::Frames;
+                    got = true;
                 }
-                Ok(None) => break,
-                Err(e) => {
-                    failure = Some(IpcError::failed("receiving a frame", e));
-                    break;
-                }
+                Ok(None) => return (got, None),
+                Err(e) => return (got, Some(IpcError::failed("receiving a frame", e))),
             }
         }
-        if deadline.is_zero() && result == Wake::Frames {
-            let _ = self.listener.try_wait(|_| {});
-        }
-        failure.map_or(Ok(result), Err)
     }
 }
 
@@ -105,5 +132,19 @@ impl FrameSource for FrameSubscriber {
 
     fn lost(&self) -> u64 {
         self.gaps.lost
+    }
+
+    fn wake_fd(&self) -> Option<i32> {
+        // SAFETY: the descriptor is only read (registered with epoll), never closed
+        // here; it lives as long as the listener, which outlives its registration
+        // (the caller drops the registration when the source is replaced).
+        Some(unsafe { self.listener.file_descriptor().native_handle() })
+    }
+
+    fn take_ready(
+        &mut self,
+        on_frame: &mut dyn FnMut(&FrameHeader, &[f32], u64),
+    ) -> Result<Wake, IpcError> {
+        FrameSubscriber::take_ready(self, |h, p| on_frame(h, p, super::monotonic_ns()))
     }
 }
