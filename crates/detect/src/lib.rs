@@ -15,6 +15,9 @@
 //!   template when one key phasor cannot tell it.
 //! - [`indicators`]: order filtering, matched filter and indicator arithmetic;
 //!   [`gear_metrics`]: M6A, the energy operator, NB4* and the AR prediction-error filter.
+//!   [`shared_work`]: the FFT plans and per-revolution work buffers every machine's
+//!   judge of a process shares (one planner, pooled buffers), so that a detector of
+//!   many machines keeps them warm.
 //! - [`baseline`]: what is learnt from the healthy start of each operating point
 //!   ([`baseline::Baseline`]); [`baselines`]: one per operating point learnt, and their
 //!   versioned text form (the daemon keeps it in the `--baseline` file);
