@@ -200,6 +200,25 @@ fn resample_alone() {
     );
 }
 
+/// The frame's cost when many monitors are judged in turn on one thread, as a
+/// detector's worker thread judges its machines: 400 monitors from one learnt baseline,
+/// each round every monitor given the same 10 frames in turn, then 2000 FFTs; per
+/// monitor-frame in FFT units (8 rounds, medians). Beside the lone monitor's figure it
+/// shows what the monitors' state costs once it no longer stays in the caches.
+fn interleaved() {
+    use gearwatch::bench::fleet_steady::{SteadyFleet, time_interleaved};
+    let mut fleet = SteadyFleet::new(&Config::embedded(), 400).expect("steady fleet");
+    let r = time_interleaved(&mut fleet, 8, 10);
+    println!(
+        "  {} monitors judged in turn on one thread: {:.1} µs per monitor-frame = {:.1} FFT units (rounds {:.1}-{:.1})",
+        r.monitors,
+        r.per_frame_s * 1e6,
+        r.fft_units[0],
+        r.fft_units[1],
+        r.fft_units[2]
+    );
+}
+
 fn all(c: &mut Criterion) {
     println!(
         "\nCPU: {}; cores: {}; vector features: {}\n",
@@ -211,6 +230,7 @@ fn all(c: &mut Criterion) {
     split();
     fft_units();
     resample_alone();
+    interleaved();
 }
 
 criterion_group!(benches, all);

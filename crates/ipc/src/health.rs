@@ -9,8 +9,11 @@
 //! without its dynamic part, and an open waits for the creation timeout and fails
 //! (`HangsInCreation`). `gearctl status` and `inject` then answer "no simulator".
 //!
-//! A daemon therefore calls [`ServiceWatch::check`] every few seconds. It asks iceoryx2
-//! for each of the daemon's services. A service counts as lost when it is gone, when its
+//! A daemon therefore calls [`ServiceWatch::keep`] every few seconds. While no service
+//! file of the process's prefix was removed since the last full check
+//! ([`super::removals`]), nothing can have been lost and the call returns at once;
+//! otherwise (and every [`FULL_EVERY`] check intervals in any case) it asks iceoryx2 for each
+//! of the daemon's services. A service counts as lost when it is gone, when its
 //! dynamic part is gone, or when the daemon's node is no longer attached to it: the
 //! service was recreated by another process. The daemon then drops its ports, clears a
 //! stale description with [`clear_stale`], and opens its services again. Recreating in
@@ -150,7 +153,17 @@ pub struct ServiceWatch {
     /// part for a whole check interval is not a creation in progress (that takes at
     /// most iceoryx2's creation timeout, 1 s), so it is cleared at the next check.
     stale: BTreeSet<String>,
+    /// The process's removal counter ([`super::removals`]) when the last full check
+    /// found every service attached (`None`: no such check yet, or not watched).
+    removals_seen: Option<u64>,
+    /// When a full check is due even though no removal was seen.
+    full_due: Instant,
 }
+
+/// Grid points between two full checks while no service file of the process's prefix
+/// was removed (with 2 s grid points, one a minute; at 400 machines' 10 s, one every
+/// 5 min): a fallback only, the removals are what a lost service shows.
+pub const FULL_EVERY: u32 = 30;
 
 impl ServiceWatch {
     pub fn new(services: Vec<Watched>) -> Self {
@@ -166,6 +179,8 @@ impl ServiceWatch {
             every,
             next: Instant::now() + first,
             stale: BTreeSet::new(),
+            removals_seen: None,
+            full_due: Instant::now() + first,
         }
     }
 
@@ -210,6 +225,18 @@ impl ServiceWatch {
         dropped: impl FnOnce(&[String]),
         open: impl FnOnce() -> Result<P, E>,
     ) -> bool {
+        // Nothing can have been lost while no service file of the prefix was removed
+        // since a full check found everything attached (see `super::removals`).
+        let counter = super::removals::process().and_then(|r| r.counter());
+        let now = Instant::now();
+        if ports.is_some()
+            && counter.is_some()
+            && counter == self.removals_seen
+            && now < self.full_due
+        {
+            return false;
+        }
+        self.removals_seen = None;
         let lost = match self.lost(ports.as_ref().map(node)) {
             Ok(l) => l,
             Err(e) => {
@@ -219,6 +246,10 @@ impl ServiceWatch {
             }
         };
         if lost.is_empty() {
+            if ports.is_some() {
+                self.removals_seen = counter;
+                self.full_due = now + self.every * FULL_EVERY;
+            }
             return false;
         }
         if ports.is_some() {

@@ -38,6 +38,7 @@ pub mod frame;
 pub mod health;
 pub mod leftovers;
 pub mod publish;
+pub mod removals;
 pub mod scenario;
 pub mod source;
 pub mod stamps;

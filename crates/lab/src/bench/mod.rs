@@ -7,6 +7,7 @@
 //! multiply-add rates, the integrator bench's floor). The detector side is the production
 //! daemon with `--stamps` (`ipc::stamps`); the orchestration is in `tools/gearctl`.
 
+pub mod fleet_steady;
 pub mod publisher;
 pub mod raw;
 pub mod replay;

@@ -9,6 +9,7 @@ use super::replay::Replay;
 use gearwatch_config::Config;
 use gearwatch_detect::reference::reference_for;
 use gearwatch_detect::{Event, FrameIn, Monitor};
+use gearwatch_ipc::FrameHeader;
 use gearwatch_model::rotor::SimError;
 
 /// Frames fed at most while waiting for the baseline (it needs ~720 revolutions, about
@@ -103,5 +104,20 @@ impl SteadyMonitor {
         self.monitor.push_frame(&f, now, &mut self.events);
         self.seq += 1;
         self.monitor.revolutions() - before
+    }
+
+    /// The prepared frame's header and its measurement channel's samples, for feeding
+    /// other monitors the same frame ([`super::fleet_steady`]); [`SteadyMonitor::advance`]
+    /// moves on to the next.
+    pub fn prepared(&self) -> (FrameHeader, &[f32]) {
+        let h = self.replay.header(self.seq);
+        let ch = h.measurement_channel as usize;
+        let n = h.samples as usize;
+        (h, &self.buf[ch * n..(ch + 1) * n])
+    }
+
+    /// Moves on to the next frame without feeding this monitor.
+    pub fn advance(&mut self) {
+        self.seq += 1;
     }
 }
