@@ -59,6 +59,16 @@ pub(crate) fn sweep(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<Ve
     // detector's core is the detector's alone (unpinned, it landed there at times and
     // took the scheduler's fair share from the detector's worker thread).
     gearwatch::daemon::pin_to_cpu(a.cpus[0])?;
+    // This process, the publisher and the detector each hold descriptors per machine
+    // (ports and their shared memory); the children inherit the limit raised here.
+    {
+        use gearwatch::daemon::process::{FDS_BASE, FDS_PER_MACHINE, ensure_open_files};
+        let most = counts.iter().copied().max().unwrap_or(0) as u64;
+        ensure_open_files(
+            FDS_BASE + FDS_PER_MACHINE * most,
+            "gearctl bench --machines",
+        )?;
+    }
     let cfg = Config::load(a.config.as_deref())?;
     let period = a.frame_samples as f64 / cfg.simulation.output_rate_hz;
     let frames = ((a.step_seconds / period).ceil() as u64).max(10);

@@ -130,6 +130,10 @@ impl DetectDaemon {
                 machines.len()
             )));
         }
+        super::process::ensure_open_files(
+            super::process::FDS_BASE + super::process::FDS_PER_MACHINE * machines.len() as u64,
+            &format!("watching {} machines", machines.len()),
+        )?;
         // Sleeping on shared memory's wake-ups works for many machines per thread;
         // busy polling spins per machine, and the other inputs serve one machine.
         let shared = settings.input == FrameInput::SharedMemory && !settings.busy_poll;

@@ -114,6 +114,55 @@ fn parse_stat_ticks(text: &str) -> Option<f64> {
     Some(t(11)? + t(12)?)
 }
 
+/// File descriptors one machine's loop holds in a detector over shared memory: its
+/// node's files, its services' static descriptions, dynamic parts and data segments,
+/// its connections and its wake-up socket (33 counted in `/proc/<pid>/fd` of a detector
+/// of 100 machines), rounded up.
+pub const FDS_PER_MACHINE: u64 = 36;
+
+/// Descriptors a process needs beyond its machines' (logs, the epoll set, the inotify
+/// watch, standard streams, the config and baseline files being read).
+pub const FDS_BASE: u64 = 64;
+
+/// Makes room for `need` open files: raises the soft limit toward it (and the hard
+/// limit too where the process may, as root or with CAP_SYS_RESOURCE may), returning
+/// the limit now in force. Fails, changing nothing, when `need` cannot be had, naming
+/// both numbers; a detector would otherwise fail part-way through opening its
+/// machines with an iceoryx2 error that does not say why.
+pub fn ensure_open_files(need: u64, what: &str) -> Result<u64, crate::DaemonError> {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes the struct it is given.
+    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
+        return Err(crate::DaemonError::io(
+            "reading the open-file limit",
+            std::io::Error::last_os_error(),
+        ));
+    }
+    if lim.rlim_cur >= need {
+        return Ok(lim.rlim_cur);
+    }
+    let raised = libc::rlimit {
+        rlim_cur: need,
+        rlim_max: lim.rlim_max.max(need),
+    };
+    // SAFETY: setrlimit reads the struct it is given.
+    if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } == 0 {
+        tracing::info!(
+            "open-file limit raised from {} to {need} for {what}",
+            lim.rlim_cur
+        );
+        return Ok(need);
+    }
+    Err(crate::DaemonError::Invalid(format!(
+        "{what} needs about {need} open files, and the limit is {} (hard {}): raise it \
+         (`ulimit -n {need}`, or LimitNOFILE={need} in the systemd unit)",
+        lim.rlim_cur, lim.rlim_max
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +191,31 @@ mod tests {
         assert!(rss_kib(pid).is_some());
         assert!(g.stop(), "sleep exits on SIGTERM");
         assert!(rss_kib(pid).is_none(), "reaped");
+    }
+
+    /// A need within the limit changes nothing; one beyond what may be had fails,
+    /// naming the need and the limit, and leaves the limit as it was.
+    #[test]
+    fn open_files_beyond_the_limit_are_refused_by_name() {
+        let limit = || {
+            let mut l = libc::rlimit {
+                rlim_cur: 0,
+                rlim_max: 0,
+            };
+            // SAFETY: getrlimit writes the struct it is given.
+            assert_eq!(unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut l) }, 0);
+            (l.rlim_cur, l.rlim_max)
+        };
+        let before = limit();
+        assert_eq!(ensure_open_files(16, "a test").unwrap(), before.0);
+        assert_eq!(limit(), before);
+        // More than the kernel's per-process ceiling (fs.nr_open, at most 2^30 here).
+        let huge = 1u64 << 40;
+        let e = ensure_open_files(huge, "a test").unwrap_err().to_string();
+        assert!(
+            e.contains(&huge.to_string()) && e.contains(&before.0.to_string()),
+            "{e}"
+        );
+        assert_eq!(limit(), before);
     }
 }
