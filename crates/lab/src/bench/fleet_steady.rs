@@ -23,6 +23,9 @@ const WARM_FRAMES: u64 = 400;
 pub struct SteadyFleet {
     source: SteadyMonitor,
     monitors: Vec<Monitor>,
+    /// Each monitor's samples are the frame's times this (1: the frame as it is).
+    gains: Vec<f32>,
+    scaled: Vec<f32>,
     events: Vec<Event>,
 }
 
@@ -46,6 +49,8 @@ impl SteadyFleet {
         let mut f = Self {
             source,
             monitors,
+            gains: vec![1.0; count],
+            scaled: Vec::new(),
             events: Vec::new(),
         };
         for _ in 0..WARM_FRAMES {
@@ -80,6 +85,18 @@ impl SteadyFleet {
         self.monitors.is_empty()
     }
 
+    /// Monitor `i`.
+    pub fn monitor(&self, i: usize) -> &Monitor {
+        &self.monitors[i]
+    }
+
+    /// From the next frame on, monitor `i` gets the frames' samples times `gain` (a
+    /// machine unlike the others, for checking that monitors judged in turn do not
+    /// reach one another's state).
+    pub fn set_gain(&mut self, i: usize, gain: f32) {
+        self.gains[i] = gain;
+    }
+
     /// Writes the next frame's payload (outside a bench's timing).
     pub fn prepare(&mut self) {
         self.source.prepare();
@@ -102,10 +119,20 @@ impl SteadyFleet {
         };
         let now = h.first_sample as f64 / h.sample_rate_hz;
         let mut revs = 0;
-        for m in &mut self.monitors {
+        for (m, &g) in self.monitors.iter_mut().zip(&self.gains) {
             let before = m.revolutions();
             self.events.clear();
-            m.push_frame(&f, now, &mut self.events);
+            if g == 1.0 {
+                m.push_frame(&f, now, &mut self.events);
+            } else {
+                self.scaled.clear();
+                self.scaled.extend(samples.iter().map(|v| v * g));
+                let f = FrameIn {
+                    samples: &self.scaled,
+                    ..f
+                };
+                m.push_frame(&f, now, &mut self.events);
+            }
             revs += m.revolutions() - before;
         }
         self.source.advance();
@@ -147,5 +174,38 @@ pub fn time_interleaved(fleet: &mut SteadyFleet, rounds: usize, frames: usize) -
         monitors: fleet.len(),
         per_frame_s: per[per.len() / 2],
         fft_units: [ratio[ratio.len() / 2], ratio[0], ratio[ratio.len() - 1]],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Monitors judged in turn on one thread share the process's plans and pooled work
+    /// buffers; none may reach another's state through them. Of four monitors from one
+    /// baseline fed the same frames, the second gets them 30 % stronger (so it alarms
+    /// and its buffers hold other numbers): the first, third and fourth must still agree
+    /// bit for bit on every indicator of every revolution, though the third always
+    /// works right after the second.
+    #[test]
+    fn monitors_judged_in_turn_do_not_reach_one_another() {
+        let mut f = SteadyFleet::new(&Config::embedded(), 4).expect("steady fleet");
+        f.set_gain(1, 1.3);
+        let mut differed = false;
+        // Compared as printed: every value's shortest round-trip text, so equal text is
+        // equal bits, and NaN (an indicator not computed) equals NaN.
+        let text = |f: &SteadyFleet, i: usize| format!("{:?}", f.monitor(i).indicators());
+        for _ in 0..150 {
+            f.prepare();
+            f.push_all();
+            let a = text(&f, 0);
+            assert_eq!(a, text(&f, 2), "after the stronger machine");
+            assert_eq!(a, text(&f, 3));
+            differed |= a != text(&f, 1);
+        }
+        assert!(
+            differed,
+            "the stronger machine's indicators were never other"
+        );
     }
 }
