@@ -21,7 +21,9 @@
 //! ([`publish::FramePublisher`]), [`subscribe`] ([`subscribe::FrameSubscriber`]),
 //! [`control`] and [`control_port`] (the simulator's control request/reply, its server
 //! and one round trip), [`discovery`] (the machines running on this host), [`health`]
-//! (whether a daemon's services still exist; clearing one removed underneath it), [`detector`] (status/ack, the alarm service, the typed
+//! (whether a daemon's services still exist; clearing one removed underneath it),
+//! [`removals`] (an inotify count of the prefix's removed service files, so that the
+//! health checks run in full only when one may be lost), [`detector`] (status/ack, the alarm service, the typed
 //! [`detector::DetectorStatus`]), [`stamps`] (per-frame timestamps for latency
 //! benchmarks), [`trend`] (one fixed-size record per revolution, for the fleet
 //! bridge), [`uds`] (frames over a Unix socket, the benchmark's comparison
