@@ -124,9 +124,9 @@ pub const FDS_PER_MACHINE: u64 = 36;
 /// watch, standard streams, the config and baseline files being read).
 pub const FDS_BASE: u64 = 64;
 
-/// Makes room for `need` open files: raises the soft limit toward it (and the hard
-/// limit too where the process may, as root or with CAP_SYS_RESOURCE may), returning
-/// the limit now in force. Fails, changing nothing, when `need` cannot be had, naming
+/// Makes room for `need` open files: a soft limit below it is raised to it (and the
+/// hard limit too, where the process may: with CAP_SYS_RESOURCE), returning the limit
+/// now in force. Fails, changing nothing, when `need` cannot be had, naming
 /// both numbers; a detector would otherwise fail part-way through opening its
 /// machines with an iceoryx2 error that does not say why.
 pub fn ensure_open_files(need: u64, what: &str) -> Result<u64, crate::DaemonError> {

@@ -12,9 +12,9 @@
 //! A daemon therefore calls [`ServiceWatch::keep`] every few seconds. While no service
 //! file of the process's prefix was removed since the last full check
 //! ([`super::removals`]), nothing can have been lost and the call returns at once;
-//! otherwise (and every [`FULL_EVERY`] check intervals in any case) it asks iceoryx2 for each
-//! of the daemon's services. A service counts as lost when it is gone, when its
-//! dynamic part is gone, or when the daemon's node is no longer attached to it: the
+//! otherwise (and every [`FULL_EVERY`] check intervals in any case) it asks iceoryx2
+//! for each of the daemon's services. A service counts as lost when it is gone, when
+//! its dynamic part is gone, or when the daemon's node is no longer attached to it: the
 //! service was recreated by another process. The daemon then drops its ports, clears a
 //! stale description with [`clear_stale`], and opens its services again. Recreating in
 //! place, rather than exiting for a supervisor to restart, keeps the detector's baseline

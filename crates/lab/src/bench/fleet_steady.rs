@@ -106,17 +106,7 @@ impl SteadyFleet {
     /// thread carrying them all. Returns the revolutions judged.
     pub fn push_all(&mut self) -> u64 {
         let (h, samples) = self.source.prepared();
-        let f = FrameIn {
-            sequence: h.sequence,
-            first_sample: h.first_sample,
-            sample_rate_hz: h.sample_rate_hz,
-            speed_rpm: h.speed_rpm,
-            load_nm: h.load_nm,
-            angle_driving_rad: h.angle_driving_rad,
-            angle_driven_rad: h.angle_driven_rad,
-            hunting_known: true,
-            samples,
-        };
+        let f = super::steady::frame_in(&h, samples);
         let now = h.first_sample as f64 / h.sample_rate_hz;
         let mut revs = 0;
         for (m, &g) in self.monitors.iter_mut().zip(&self.gains) {

@@ -84,19 +84,8 @@ impl SteadyMonitor {
     /// arrives).
     pub fn push(&mut self) -> u64 {
         let h = self.replay.header(self.seq);
-        let ch = h.measurement_channel as usize;
-        let n = h.samples as usize;
-        let f = FrameIn {
-            sequence: h.sequence,
-            first_sample: h.first_sample,
-            sample_rate_hz: h.sample_rate_hz,
-            speed_rpm: h.speed_rpm,
-            load_nm: h.load_nm,
-            angle_driving_rad: h.angle_driving_rad,
-            angle_driven_rad: h.angle_driven_rad,
-            hunting_known: true,
-            samples: &self.buf[ch * n..(ch + 1) * n],
-        };
+        let (ch, n) = (h.measurement_channel as usize, h.samples as usize);
+        let f = frame_in(&h, &self.buf[ch * n..(ch + 1) * n]);
         let before = self.monitor.revolutions();
         self.events.clear();
         // The monitor's clock: the frame's own time, so no deadline fires.
@@ -119,5 +108,21 @@ impl SteadyMonitor {
     /// Moves on to the next frame without feeding this monitor.
     pub fn advance(&mut self) {
         self.seq += 1;
+    }
+}
+
+/// The monitor's view of a replayed frame: its header's fields and the measurement
+/// channel's samples.
+pub fn frame_in<'a>(h: &FrameHeader, samples: &'a [f32]) -> FrameIn<'a> {
+    FrameIn {
+        sequence: h.sequence,
+        first_sample: h.first_sample,
+        sample_rate_hz: h.sample_rate_hz,
+        speed_rpm: h.speed_rpm,
+        load_nm: h.load_nm,
+        angle_driving_rad: h.angle_driving_rad,
+        angle_driven_rad: h.angle_driven_rad,
+        hunting_known: true,
+        samples,
     }
 }
