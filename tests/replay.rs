@@ -10,8 +10,10 @@
 
 mod common;
 
-use common::procs::{gearctl_child, gearctl_px, prefix, wait_exit};
-use common::recorded::{alarm_lines, alert_delay, detector_with_fixture, recorded_run};
+use common::procs::{gearctl_px, prefix, wait_exit};
+use common::recorded::{
+    alarm_lines, alert_delay, detector_with_fixture, recorded_run, replay_into,
+};
 use gearwatch::detect::State;
 use std::time::Duration;
 
@@ -26,17 +28,7 @@ fn a_replayed_recording_raises_the_alarm_of_the_original_run_in_a_live_detector(
     let file = dir.join("run.csv");
     let watched = recorded_run(&file, 20.0, ONSET_S);
     let (det, log) = detector_with_fixture(&px, &dir);
-    let mut replay = gearctl_child(
-        &px,
-        &[
-            "replay",
-            file.to_str().unwrap(),
-            "--machine",
-            "m1",
-            "--pace",
-            "1",
-        ],
-    );
+    let mut replay = replay_into(&px, &file, "m1");
     let status = wait_exit(&mut replay, Duration::from_secs(120)).expect("replay ended");
     assert!(status.success(), "replay: {}", replay.log());
     // The detector judges the last frame's revolutions when the stream goes stale.

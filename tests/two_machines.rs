@@ -9,8 +9,10 @@
 
 mod common;
 
-use common::procs::{detector, gearctl_child, prefix, wait_exit};
-use common::recorded::{FIXTURE, alarm_lines, alert_delay, recorded_run};
+use common::procs::{prefix, wait_exit};
+use common::recorded::{
+    FIXTURE, alarm_lines, alert_delay, detector_with_fixture_and, recorded_run, replay_into,
+};
 use gearwatch::detect::State;
 use std::time::Duration;
 
@@ -26,41 +28,13 @@ fn two_machines_on_one_thread_are_judged_apart() {
     let watched = recorded_run(&cracked, 20.0, ONSET_S);
     // An onset after the recording's end: healthy throughout.
     let _ = recorded_run(&healthy, 20.0, 1000.0);
-    let stored = dir.join("baseline.json");
+    // With several machines `--baseline baseline.json` names baseline-<machine>.json.
     for m in ["m1", "m2"] {
         std::fs::copy(FIXTURE, dir.join(format!("baseline-{m}.json"))).unwrap();
     }
-    let log = dir.join("alarms.jsonl");
-    let det = detector(
-        &px,
-        &[
-            "--machine",
-            "m1",
-            "--machine",
-            "m2",
-            "--cpu",
-            "0",
-            "--alarm-log",
-            log.to_str().unwrap(),
-            "--baseline",
-            stored.to_str().unwrap(),
-        ],
-    );
-    let replay = |file: &std::path::Path, m: &str| {
-        gearctl_child(
-            &px,
-            &[
-                "replay",
-                file.to_str().unwrap(),
-                "--machine",
-                m,
-                "--pace",
-                "1",
-            ],
-        )
-    };
-    let mut r1 = replay(&cracked, "m1");
-    let mut r2 = replay(&healthy, "m2");
+    let (det, log) = detector_with_fixture_and(&px, &dir, &["--machine", "m2", "--cpu", "0"]);
+    let mut r1 = replay_into(&px, &cracked, "m1");
+    let mut r2 = replay_into(&px, &healthy, "m2");
     for (r, m) in [(&mut r1, "m1"), (&mut r2, "m2")] {
         let status = wait_exit(r, Duration::from_secs(120)).expect("replay ended");
         assert!(status.success(), "replay into {m}: {}", r.log());

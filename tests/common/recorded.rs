@@ -118,6 +118,22 @@ pub fn detector_with_fixture_and(
     (det, log)
 }
 
+/// `gearctl replay FILE --machine MACHINE --pace 1` under `px`, running.
+#[allow(dead_code)]
+pub fn replay_into(px: &str, file: &Path, machine: &str) -> super::procs::Proc {
+    super::procs::gearctl_child(
+        px,
+        &[
+            "replay",
+            file.to_str().unwrap(),
+            "--machine",
+            machine,
+            "--pace",
+            "1",
+        ],
+    )
+}
+
 /// The alarm log's lines.
 pub fn alarm_lines(log: &Path) -> Vec<StateChange> {
     std::fs::read_to_string(log)

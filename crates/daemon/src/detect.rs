@@ -176,14 +176,19 @@ impl DetectDaemon {
         })
     }
 
-    /// Starts group `g`'s loop; returns once its machines' services are open (or one
-    /// failed to).
-    fn start(&self, g: usize, signals: &Signals) -> Result<Running, DaemonError> {
-        let names = self.groups[g]
+    /// The machines of group `g`, for the log.
+    fn group_names(&self, g: usize) -> String {
+        self.groups[g]
             .iter()
             .map(|&i| self.machines[i].as_str())
             .collect::<Vec<_>>()
-            .join(", ");
+            .join(", ")
+    }
+
+    /// Starts group `g`'s loop; returns once its machines' services are open (or one
+    /// failed to).
+    fn start(&self, g: usize, signals: &Signals) -> Result<Running, DaemonError> {
+        let names = self.group_names(g);
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), DaemonError>>();
         let (reload_tx, reload_rx) = mpsc::channel::<Config>();
         let (cfg, stop) = (self.cfg.clone(), signals.clone());
@@ -326,7 +331,7 @@ impl DetectDaemon {
                 match self.start(i, signals) {
                     Ok(r) => self.running[i] = Some(r),
                     Err(e) => tracing::error!(
-                        machine = %self.groups[i].iter().map(|&k| self.machines[k].as_str()).collect::<Vec<_>>().join(", "),
+                        machine = %self.group_names(i),
                         "restart failed: {}",
                         error_chain(&e)
                     ),
