@@ -138,7 +138,11 @@ fn bench_machines_accounts_for_every_machines_frames() {
     assert!(!steps.is_empty());
     for (s, n) in steps.iter().zip([2u64, 4]) {
         assert_eq!(s["machines"].as_u64(), Some(n), "{s}");
-        assert_eq!(s["judged_channels"].as_u64(), Some(n), "{s}");
+        assert_eq!(
+            s["judged_channels"].as_u64(),
+            Some(8 * n),
+            "every channel judged: {s}"
+        );
         assert_eq!(s["channels_per_frame"].as_u64(), Some(8), "{s}");
         let per = s["frames_per_machine"].as_u64().unwrap();
         assert_eq!(s["sent"].as_u64(), Some(per * n), "{s}");

@@ -71,6 +71,11 @@ struct Args {
         "model-generic-shape", "model-no-template",
     ])]
     method: Option<String>,
+    /// The judged channel, over `[detector] channel`: a channel's name, or "all" for
+    /// every channel of the gearbox, each judged on its own (its own reference,
+    /// baseline and state; alarm lines and the status name the channel).
+    #[arg(long, value_name = "NAME|all")]
+    channel: Option<String>,
     #[command(flatten)]
     prefix: gearwatch::cli::PrefixArg,
 }
@@ -118,6 +123,7 @@ fn main() -> std::process::ExitCode {
                 .map(str::parse)
                 .transpose()
                 .map_err(anyhow::Error::msg)?,
+            channel: a.channel,
         };
         Ok(detect::run(settings, &Signals::install()?)?)
     })

@@ -83,6 +83,10 @@ pub struct BenchArgs {
     /// Measured seconds per count of `--machines`.
     #[arg(long, default_value_t = 15.0)]
     pub step_seconds: f64,
+    /// With `--machines`: judge one channel per machine (its measurement channel)
+    /// instead of every channel of its frames.
+    #[arg(long)]
+    pub judge_one: bool,
 }
 
 /// `gearctl bench-publisher`: the publisher process (started by `gearctl bench`).
@@ -204,6 +208,9 @@ pub(crate) struct Run<'a> {
     pub frames: u64,
     /// The detector only receives and stamps (payload sweep).
     pub transport_only: bool,
+    /// The detector judges every channel of the gearbox (`--channel all`), not the
+    /// measurement channel only.
+    pub judge_all: bool,
     pub a: &'a BenchArgs,
 }
 
@@ -277,6 +284,9 @@ pub(crate) fn run_one(env: &mut Env, r: &Run) -> Result<Measured> {
     }
     if r.transport_only {
         det.arg("--transport-only");
+    }
+    if r.judge_all {
+        det.args(["--channel", "all"]);
     }
     let mut det = ChildGuard::new(
         det.stdout(Stdio::null())

@@ -8,15 +8,18 @@
 //! when no frame was lost and 99.9 % of the frames were judged within one frame period
 //! of being sent; the sweep stops at the first count that fails.
 //!
-//! The detector judges one channel per machine (the configured measurement channel);
-//! the others travel with the frame. So the judged channels per core are the machines.
+//! The detector judges every channel of every machine (`--channel all`: each channel
+//! its own monitor, reference and baseline, one set of ports and one wake-up per
+//! machine's frame), so the judged channels are the machines times the channels;
+//! `--judge-one` judges the measurement channel only, the others travelling with the
+//! frame.
 
 use super::bench::{BenchArgs, Env, Run, Via, check_interrupted, machine_names, run_one};
 use anyhow::{Context, Result, bail};
 use gearwatch::bench::stats::{Latencies, Percentiles};
 use gearwatch::config::Config;
 use gearwatch::daemon::process::{self, ChildGuard};
-use gearwatch::daemon::watch::baseline_path;
+use gearwatch::daemon::watch::{baseline_path, channel_baseline_path};
 use gearwatch::ipc::stamps::{FrameStamp, stamp_subscriber};
 use serde::Serialize;
 use std::io::Write;
@@ -29,7 +32,8 @@ use std::time::{Duration, Instant};
 pub(crate) struct Step {
     pub machines: usize,
     pub channels_per_frame: usize,
-    /// Channels the detector judged (one per machine).
+    /// Channels the detector judged (every channel of every machine, or one per
+    /// machine with `--judge-one`).
     pub judged_channels: usize,
     /// Measured frames per machine, and in all.
     pub frames_per_machine: u64,
@@ -70,6 +74,15 @@ pub(crate) fn sweep(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<Ve
         )?;
     }
     let cfg = Config::load(a.config.as_deref())?;
+    let names = cfg.channel_names();
+    if !a.judge_one && a.channels != names.len() {
+        bail!(
+            "--machines judges every channel of the gearbox ({}: {}), so --channels must be {} (or give --judge-one)",
+            names.len(),
+            names.join(", "),
+            names.len()
+        );
+    }
     let period = a.frame_samples as f64 / cfg.simulation.output_rate_hz;
     let frames = ((a.step_seconds / period).ceil() as u64).max(10);
     // One short single-machine run learns the baseline all machines start from.
@@ -85,6 +98,7 @@ pub(crate) fn sweep(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<Ve
             channels: a.channels,
             frames: 20,
             transport_only: false,
+            judge_all: !a.judge_one,
             a,
         },
     )?;
@@ -97,7 +111,7 @@ pub(crate) fn sweep(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<Ve
                 frames as f64 * period
             );
         }
-        let s = one(env, a, n, frames, period)?;
+        let s = one(env, a, n, frames, period, &names)?;
         if !a.json {
             eprintln!(
                 "  lost {}, late {}, send→decision median {:.0} µs p99.9 {:.0} µs max {:.0} µs, detector {:.0} % of a core, stopped in {:.1} s: {}",
@@ -120,7 +134,36 @@ pub(crate) fn sweep(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<Ve
     Ok(out)
 }
 
-fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Result<Step> {
+/// The baseline files a machine's detector loads: the machine's, or with every channel
+/// judged each channel's (`(learnt file, the machine's file)` pairs).
+fn baseline_files(
+    learnt: &std::path::Path,
+    machine_file: &std::path::Path,
+    channels: &[String],
+) -> Vec<(std::path::PathBuf, std::path::PathBuf)> {
+    if channels.is_empty() {
+        return vec![(learnt.to_path_buf(), machine_file.to_path_buf())];
+    }
+    channels
+        .iter()
+        .map(|c| {
+            (
+                channel_baseline_path(learnt, c),
+                channel_baseline_path(machine_file, c),
+            )
+        })
+        .collect()
+}
+
+fn one(
+    env: &mut Env,
+    a: &BenchArgs,
+    n: usize,
+    frames: u64,
+    period: f64,
+    names_of_channels: &[String],
+) -> Result<Step> {
+    let judged_names: &[String] = if a.judge_one { &[] } else { names_of_channels };
     env.runs += 1;
     let base = format!("fleet{}", env.runs);
     let names = machine_names(&base, n.max(2));
@@ -128,11 +171,16 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
     let several = names.len() > 1;
     let shared = env.dir.join(format!("baseline-{base}.json"));
     for m in names {
-        let p = baseline_path(&shared, m, several);
-        let _ = std::fs::remove_file(&p);
-        std::fs::hard_link(&env.baseline, &p)
-            .or_else(|_| std::fs::copy(&env.baseline, &p).map(|_| ()))
-            .with_context(|| format!("baseline for {m}"))?;
+        for (from, to) in baseline_files(
+            &env.baseline,
+            &baseline_path(&shared, m, several),
+            judged_names,
+        ) {
+            let _ = std::fs::remove_file(&to);
+            std::fs::hard_link(&from, &to)
+                .or_else(|_| std::fs::copy(&from, &to).map(|_| ()))
+                .with_context(|| format!("baseline for {m}: {}", to.display()))?;
+        }
     }
     let subs = names
         .iter()
@@ -149,6 +197,9 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
     }
     if let Some(c) = &a.config {
         det.arg("--config").arg(c);
+    }
+    if !a.judge_one {
+        det.args(["--channel", "all"]);
     }
     // Stopping many machines' loops can take a while: the stop is timed, not cut short.
     let mut det = ChildGuard::with_grace(
@@ -277,13 +328,19 @@ fn one(env: &mut Env, a: &BenchArgs, n: usize, frames: u64, period: f64) -> Resu
     };
     let lost = sent.saturating_sub(received);
     for m in names {
-        let _ = std::fs::remove_file(baseline_path(&shared, m, several));
+        for (_, to) in baseline_files(
+            &env.baseline,
+            &baseline_path(&shared, m, several),
+            judged_names,
+        ) {
+            let _ = std::fs::remove_file(to);
+        }
     }
     let decision = lat.percentiles();
     Ok(Step {
         machines: names.len(),
         channels_per_frame: a.channels,
-        judged_channels: names.len(),
+        judged_channels: names.len() * judged_names.len().max(1),
         frames_per_machine: frames,
         sent,
         received,

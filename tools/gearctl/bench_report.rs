@@ -121,6 +121,7 @@ fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
                     channels: a.channels,
                     frames,
                     transport_only: false,
+                    judge_all: false,
                     a,
                 },
             )?;
@@ -182,6 +183,7 @@ fn measure(env: &mut Env, a: &BenchArgs, frames: u64) -> Result<()> {
                             channels,
                             frames: SWEEP_FRAMES.min(frames),
                             transport_only: true,
+                            judge_all: false,
                             a,
                         },
                     )?;
@@ -300,9 +302,10 @@ fn machines(env: &mut Env, a: &BenchArgs, counts: &[usize]) -> Result<()> {
     }
     match best {
         Some(s) => println!(
-            "one detector core judged {} channels ({} machines × 1 judged channel, {} channels at {:.0} Hz in the frames) with no frame lost",
+            "one detector core judged {} channels ({} machines × {} judged, {} channels at {:.0} Hz in the frames) with no frame lost",
             s.judged_channels,
             s.machines,
+            s.judged_channels / s.machines.max(1),
             s.machines * s.channels_per_frame,
             a.frame_samples as f64 / (s.frame_period_ms * 1e-3)
         ),

@@ -193,11 +193,14 @@ impl Config {
         );
         v.non_negative("plant.load_fluctuation_hz", p.load_fluctuation_hz);
         let dch = &self.detector.channel;
-        if !dch.is_empty() && !names.contains(dch) {
+        if !dch.is_empty()
+            && dch != gearwatch_detect::settings::ALL_CHANNELS
+            && !names.contains(dch)
+        {
             v.fail(
                 "detector.channel".into(),
                 format!(
-                    "{dch:?}: not a channel; the channels are {} (or \"\" for the frame's measurement channel)",
+                    "{dch:?}: not a channel; the channels are {} (or \"\" for the frame's measurement channel, or \"all\")",
                     names.join(", ")
                 ),
             );

@@ -14,7 +14,7 @@
 
 use super::logs::Logs;
 pub use super::watch::{FrameInput, LoopOptions};
-use super::watch::{Watch, baseline_path, channel_index};
+use super::watch::{Watch, baseline_path, judged_channels};
 use super::worker::panic_message;
 use super::{DaemonError, Signals, error_chain};
 use gearwatch_config::Config;
@@ -52,6 +52,20 @@ pub struct DetectSettings {
     pub iox_prefix: Option<String>,
     /// `--method`: overrides `[detector] method` (also across SIGHUP reloads).
     pub method: Option<gearwatch_detect::Method>,
+    /// `--channel`: overrides `[detector] channel` (also across SIGHUP reloads).
+    pub channel: Option<String>,
+}
+
+impl DetectSettings {
+    /// The command line's settings over the config's.
+    fn apply(&self, cfg: &mut Config) {
+        if let Some(m) = self.method {
+            cfg.detector.method = m;
+        }
+        if let Some(c) = &self.channel {
+            cfg.detector.channel = c.clone();
+        }
+    }
 }
 
 /// One loop's thread (a worker of several machines, or one machine's own) and the
@@ -87,10 +101,8 @@ impl DetectDaemon {
     /// Loads and checks the config and the machine names; starts nothing yet.
     pub fn new(settings: DetectSettings) -> Result<Self, DaemonError> {
         let mut cfg = Config::load(settings.config.as_deref())?;
-        if let Some(m) = settings.method {
-            cfg.detector.method = m;
-        }
-        channel_index(&cfg)?;
+        settings.apply(&mut cfg);
+        judged_channels(&cfg)?;
         super::use_prefix(settings.iox_prefix.as_deref(), &cfg)?;
         if !settings.connect.is_empty() {
             cfg.fleet.connect = settings.connect.clone();
@@ -281,9 +293,7 @@ impl DetectDaemon {
     fn reload(&mut self) {
         let new = match Config::load(self.settings.config.as_deref()) {
             Ok(mut c) => {
-                if let Some(m) = self.settings.method {
-                    c.detector.method = m;
-                }
+                self.settings.apply(&mut c);
                 c
             }
             Err(e) => {
@@ -291,7 +301,7 @@ impl DetectDaemon {
                 return;
             }
         };
-        if let Err(e) = channel_index(&new) {
+        if let Err(e) = judged_channels(&new) {
             tracing::error!("SIGHUP: config not reloaded, keeping the old one: {e}");
             return;
         }

@@ -1,6 +1,6 @@
 //! A detector's frame path, apart from the frame source (so that the source's callback
 //! can borrow it): each frame checked, handed to the [`Monitor`], timed and stamped;
-//! and which channel is monitored.
+//! and which channels are judged.
 
 use super::DaemonError;
 use gearwatch_config::Config;
@@ -11,21 +11,25 @@ use gearwatch_ipc::stamps::FrameStamp;
 use gearwatch_ipc::{FrameHeader, monotonic_ns};
 use std::time::Instant;
 
-/// The monitored channel: the one `[detector] channel` names, or the header's
-/// measurement channel when it is empty. An unknown name is an error naming it.
-pub fn channel_index(cfg: &Config) -> Result<Option<usize>, DaemonError> {
+/// The judged channels: the one `[detector] channel` names, or the header's
+/// measurement channel when it is empty (`[None]`), or every channel of the gearbox
+/// for "all", each judged on its own. An unknown name is an error naming it.
+pub fn judged_channels(cfg: &Config) -> Result<Vec<Option<usize>>, DaemonError> {
     let want = &cfg.detector.channel;
     if want.is_empty() {
-        return Ok(None);
+        return Ok(vec![None]);
     }
     let names = cfg.channel_names();
+    if want == gearwatch_detect::settings::ALL_CHANNELS {
+        return Ok((0..names.len()).map(Some).collect());
+    }
     names
         .iter()
         .position(|n| n == want)
-        .map(Some)
+        .map(|i| vec![Some(i)])
         .ok_or_else(|| {
             DaemonError::Invalid(format!(
-                "detector.channel = {want:?}: not a channel; the channels are {}",
+                "detector.channel = {want:?}: not a channel; the channels are {} (or \"all\")",
                 names.join(", ")
             ))
         })

@@ -25,6 +25,7 @@ pub mod detect;
 mod detect_ports;
 pub mod detect_worker;
 pub mod frame_path;
+pub mod judged;
 pub mod logs;
 pub mod process;
 pub mod sim;

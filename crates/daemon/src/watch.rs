@@ -1,40 +1,29 @@
-//! One machine's loop in the detector daemon: frames → [`Monitor`] → alarm log and alarm
-//! service; status and acknowledgement requests; healthy references built on a
-//! [`Worker`] while frames keep being read (the state reads NOT_OK meanwhile); the
-//! baselines of the operating points learnt ([`Baselines`]), loaded from and saved to
-//! `--baseline`; SIGHUP's new settings. Frames come
-//! from shared memory (production) or, for `gearctl bench`'s comparison, a Unix socket;
-//! with `--stamps` every frame's receive and finish instants go out on the stamps
-//! service.
+//! One machine's loop in the detector daemon: frames → every judged channel's
+//! [`Judge`] (its monitor, references, baselines) → alarm log and alarm service;
+//! status and acknowledgement requests; the iceoryx2 services kept (reopened when
+//! removed underneath); SIGHUP's new settings. Frames come from shared memory
+//! (production) or, for `gearctl bench`'s comparison, a Unix socket; with `--stamps`
+//! every frame's receive and finish instants go out on the stamps service.
 
 use super::detect_ports::{DetectPorts, Unpublished, watched_services};
-use super::frame_path::FramePath;
-pub use super::frame_path::channel_index;
+pub use super::frame_path::judged_channels;
+use super::judged::Judge;
 use super::logs::Logs;
-use super::worker::{Worker, take_finished};
 use super::{DaemonError, error_chain};
 use gearwatch_config::Config;
-use gearwatch_detect::baselines::{Baselines, Origin};
-use gearwatch_detect::cross_load;
-use gearwatch_detect::predicted::{PredictedState, Prediction, prediction_for};
-use gearwatch_detect::reference::{Reference, reference_for};
-use gearwatch_detect::{Event, Monitor};
+use gearwatch_detect::{Event, State};
 #[cfg(feature = "zenoh")]
 use gearwatch_fleet::frames::ZenohFrameSource;
 use gearwatch_ipc::FrameHeader;
-use gearwatch_ipc::detector::{
-    BaselineCheck, BaselineOrigin, DetectorStatus, ErrorReply, JsonMessage, kind,
-};
+use gearwatch_ipc::detector::{DetectorStatus, ErrorReply, JsonMessage, kind};
 use gearwatch_ipc::health::ServiceWatch;
 use gearwatch_ipc::source::FrameSource;
 use gearwatch_ipc::subscribe::{FrameSubscriber, Wake};
 use gearwatch_ipc::trend::TrendRecord;
 use gearwatch_ipc::uds::UdsFrameSource;
-use gearwatch_model::rotor::SimError;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc as ioxipc;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::Duration;
 
 /// The frame transport a detector reads.
@@ -71,7 +60,8 @@ pub struct LoopOptions {
 pub struct Watch {
     machine: String,
     cfg: Config,
-    path: FramePath,
+    /// One per judged channel (in the frame's channel order).
+    judges: Vec<Judge>,
     input: FrameInput,
     /// Boxed: the monitor's loop does not know (or care) which transport it reads.
     /// `None` while shared-memory services are being recreated.
@@ -89,27 +79,7 @@ pub struct Watch {
     unpublished: Unpublished,
     logs: Logs,
     busy_poll: bool,
-    /// The reference being built, and for which operating point.
-    builder: Option<Worker<Built, SimError>>,
-    building: Option<(f64, f64)>,
-    baseline_path: Option<PathBuf>,
-    /// Every baseline this machine has: from the file, and learnt since.
-    baselines: Baselines,
-    /// The monitor is learning a baseline the library does not have yet.
-    unsaved: bool,
-    /// Where the baseline in use came from (the status's `baseline_origin`).
-    baseline_origin: Option<(BaselineOrigin, String)>,
-    /// When the baseline in use was learnt (the status's `baseline_learnt_unix_s`).
-    baseline_learnt: Option<f64>,
-    /// What the two-load check of the baselines found (the status's `baseline_check`).
-    baseline_check: Option<(BaselineCheck, String)>,
-    /// That check found a crack's signature (kept for the process's life).
-    baseline_suspect: bool,
 }
-
-/// What the reference builder hands over: the reference, and the template predicted at
-/// its point when no stored baseline serves it.
-type Built = (Arc<Reference>, Option<Prediction>);
 
 /// The frame source `input` names; shared memory through `node`.
 fn open_source(
@@ -131,7 +101,9 @@ fn open_source(
 
 impl Watch {
     /// Opens the machine's services (the detector's server fails if another detector
-    /// serves this machine) and the logs; loads the baseline file if there is one.
+    /// serves this machine) and the logs; each judged channel loads its baseline file
+    /// if there is one (`baseline_path`; with several judged channels, each channel's
+    /// own, [`channel_baseline_path`]).
     pub fn new(
         machine: &str,
         cfg: Config,
@@ -139,38 +111,29 @@ impl Watch {
         baseline_path: Option<PathBuf>,
         opts: LoopOptions,
     ) -> Result<Self, DaemonError> {
-        let channel = channel_index(&cfg)?;
+        let channels = judged_channels(&cfg)?;
         let ports = DetectPorts::open(machine, opts.stamps)?;
         let source = open_source(&opts.input, &ports.node, machine, &cfg)?;
-        let baselines = match baseline_path.as_deref().filter(|p| p.exists()) {
-            None => Baselines::default(),
-            Some(p) => match crate::baseline_store::load(p) {
-                Ok(b) => {
-                    tracing::info!(
-                        machine,
-                        "baselines loaded from {} for (rpm, N·m) {:?}",
-                        p.display(),
-                        b.points()
-                    );
-                    b
-                }
-                Err(e) => {
-                    tracing::warn!(machine, "baseline file {} not loaded: {e}", p.display());
-                    Baselines::default()
-                }
-            },
-        };
-        let mut path = FramePath::new(
-            Monitor::new(machine, cfg.detector.clone()).with_clock(gearwatch_ipc::wall_clock),
-            channel,
-            [cfg.gears.driving.teeth, cfg.gears.driven.teeth],
-        );
-        path.transport_only = opts.transport_only;
-        path.monitor.keep_summaries();
+        let names = cfg.channel_names();
+        let several = channels.len() > 1;
+        let jcfg = per_channel(&cfg, channels.len());
+        let judges = channels
+            .iter()
+            .map(|&ch| {
+                let name = ch.filter(|_| several).map(|i| names[i].as_str());
+                let bpath = match name {
+                    Some(n) => baseline_path
+                        .as_deref()
+                        .map(|b| channel_baseline_path(b, n)),
+                    None => baseline_path.clone(),
+                };
+                Judge::new(machine, jcfg.clone(), ch, name, bpath, opts.transport_only)
+            })
+            .collect();
         let shm = opts.input == FrameInput::SharedMemory;
         Ok(Self {
             machine: machine.into(),
-            path,
+            judges,
             cfg,
             source: Some(source),
             lost_before: 0,
@@ -187,15 +150,6 @@ impl Watch {
             unpublished: Unpublished::default(),
             logs,
             busy_poll: opts.busy_poll,
-            builder: None,
-            building: None,
-            baseline_path,
-            baselines,
-            unsaved: false,
-            baseline_origin: None,
-            baseline_learnt: None,
-            baseline_check: None,
-            baseline_suspect: false,
         })
     }
 
@@ -225,10 +179,9 @@ impl Watch {
         if self.frames(ready)? == Wake::Interrupted {
             return Ok(());
         }
-        let now = self.path.now();
-        self.path.monitor.tick(now, &mut self.path.events);
-        self.references();
-        self.save_baseline();
+        for j in &mut self.judges {
+            j.after_frames();
+        }
         if self.services.due() {
             self.check_services();
             if let Some(n) = self.logs.retry() {
@@ -258,7 +211,7 @@ impl Watch {
             cfg,
             stamps,
             lost_before,
-            path,
+            judges,
             opened,
             ..
         } = self;
@@ -275,7 +228,9 @@ impl Watch {
                 {
                     *lost_before += s.lost();
                 }
-                path.monitor.set_services_lost(true, &mut path.events);
+                for j in judges.iter_mut() {
+                    j.path.monitor.set_services_lost(true, &mut j.path.events);
+                }
             },
             || {
                 let p = DetectPorts::open(machine, *stamps)?;
@@ -292,9 +247,9 @@ impl Watch {
                 machine = %self.machine, unpublished_alarms = self.unpublished.len(),
                 "iceoryx2 services recreated; monitoring again"
             );
-            self.path
-                .monitor
-                .set_services_lost(false, &mut self.path.events);
+            for j in &mut self.judges {
+                j.path.monitor.set_services_lost(false, &mut j.path.events);
+            }
         }
     }
 
@@ -314,23 +269,30 @@ impl Watch {
             }
             return Ok(Wake::Silent);
         };
-        let path = &mut self.path;
+        let judges = &mut self.judges;
         let (stamps, trend) = (&ports.stamps, &ports.trend);
         let mut handle = |h: &FrameHeader, p: &[f32], at: u64| {
-            let st = path.on_frame(h, p, at);
-            let (seq, op) = path.monitor.latest_frame();
-            path.monitor.drain_summaries(|s| {
-                // A reader that fell behind loses the oldest records (safe overflow),
-                // never the detector's turn.
-                let _ = trend.send_copy(TrendRecord::of(
-                    s.revolution,
-                    seq,
-                    s.state,
-                    op,
-                    &s.indicators,
-                ));
-            });
-            if let Some(p) = stamps {
+            // Every judged channel takes the frame in turn; the frame's stamp is the
+            // first one's, finished when the last is done, with every channel's
+            // revolutions.
+            let mut stamp = None;
+            for j in judges.iter_mut() {
+                let st = j.path.on_frame(h, p, at);
+                let (seq, op) = j.path.monitor.latest_frame();
+                let channel = j.path.last_channel as u32;
+                j.path.monitor.drain_summaries(|s| {
+                    // A reader that fell behind loses the oldest records (safe
+                    // overflow), never the detector's turn.
+                    let mut r = TrendRecord::of(s.revolution, seq, s.state, op, &s.indicators);
+                    r.channel = channel;
+                    let _ = trend.send_copy(r);
+                });
+                let all = stamp.get_or_insert(st);
+                all.revolutions = all.revolutions.max(st.revolutions);
+                all.rejected = all.rejected.max(st.rejected);
+                all.done_ns = st.done_ns;
+            }
+            if let (Some(p), Some(st)) = (stamps, stamp) {
                 // A bench that stopped reading loses stamps, never the detector's turn.
                 let _ = p.send_copy(st);
             }
@@ -342,265 +304,37 @@ impl Watch {
         })
     }
 
-    /// Starts the reference the monitor wants; hands a finished one over. A monitor
-    /// that moved on to another operating point meanwhile ignores the old one.
-    fn references(&mut self) {
-        if let Some(point) = self.path.monitor.wanted_reference()
-            && self.building != Some(point)
-            && self.builder.is_none()
-        {
-            // At a stored baseline's own point if one serves (see `Baselines`); else,
-            // for the model judge, the template predicted here from the nearest stored
-            // one (`detect::predicted`), so that the point is judged after a few cycles
-            // instead of a whole learning.
-            let served = self
-                .baselines
-                .for_point(point.0, point.1, None, &self.cfg.detector)
-                .map(|(b, _)| (b.speed_rpm, b.load_nm));
-            let at = served.unwrap_or(point);
-            let source = (served.is_none()
-                && self.cfg.detector.judge_unseen_points
-                && self.cfg.detector.method == gearwatch_detect::Method::Model)
-                .then(|| self.baselines.nearest(point.0, point.1).cloned())
-                .flatten();
-            match &source {
-                Some(b) => {
-                    tracing::info!(machine = %self.machine, speed_rpm = at.0, load_nm = at.1, "building the healthy reference, and the template predicted here from the baseline at {} rpm, {} N·m", b.speed_rpm, b.load_nm)
-                }
-                None => {
-                    tracing::info!(machine = %self.machine, speed_rpm = at.0, load_nm = at.1, "building the healthy reference")
-                }
-            }
-            let (gb, dc, ch) = (
-                self.cfg.gearbox(),
-                self.cfg.detector.clone(),
-                self.path.last_channel,
-            );
-            let build = move || {
-                let r = reference_for(&gb, &dc, at, ch)?;
-                let p = match &source {
-                    Some(b) => prediction_for(&gb, b, at, ch, r.bins)?,
-                    None => None,
-                };
-                Ok((r, p))
-            };
-            match Worker::spawn("reference", build) {
-                Ok(w) => (self.builder, self.building) = (Some(w), Some(point)),
-                Err(e) => {
-                    tracing::error!(machine = %self.machine, "cannot start the reference builder: {e}")
-                }
-            }
-        }
-        match take_finished(&mut self.builder) {
-            None => {}
-            Some(Ok((r, prediction))) => {
-                self.building = None;
-                // Stored baselines are the model judge's; the classic one learns its own.
-                let given = (self.cfg.detector.method == gearwatch_detect::Method::Model)
-                    .then(|| {
-                        self.baselines.for_point(
-                            r.speed_rpm,
-                            r.load_nm,
-                            Some(r.bins),
-                            &self.cfg.detector,
-                        )
-                    })
-                    .flatten()
-                    .map(|(b, o)| (b.clone(), o));
-                let origin = given.as_ref().map(|g| g.1);
-                let learnt = given.as_ref().and_then(|g| g.0.learnt_unix_s);
-                let point = (r.speed_rpm, r.load_nm);
-                match prediction.filter(|_| given.is_none()) {
-                    Some(p) => {
-                        let from = p.from;
-                        if self.path.monitor.set_reference_predicted(r, p) {
-                            self.baseline_learnt = None;
-                            self.unsaved = true;
-                            tracing::info!(machine = %self.machine, "no stored baseline serves {} rpm, {} N·m: judging with the template predicted from the one at {} rpm, {} N·m after a few cycles, learning this point's meanwhile", point.0, point.1, from.0, from.1);
-                            self.baseline_origin = Some((
-                                BaselineOrigin::Predicted,
-                                format!(
-                                    "predicted from the baseline at {:.0} rpm, {:.1} N·m; this point's being learnt",
-                                    from.0, from.1
-                                ),
-                            ));
-                            self.check_cross_load();
-                        }
-                    }
-                    None => {
-                        if self.path.monitor.set_reference(r, given.map(|g| g.0)) {
-                            self.baseline_learnt = learnt;
-                            self.note_baseline_origin(origin, point);
-                            self.check_cross_load();
-                        }
-                    }
-                }
-            }
-            Some(Err(e)) => {
-                // Not retried at once: the same inputs would fail the same way. A new
-                // operating point (or a restart) tries again.
-                tracing::error!(machine = %self.machine, "healthy reference failed: {}", error_chain(&e));
-            }
-        }
-    }
-
-    /// After a reference is handed over: says whether a stored baseline serves (no
-    /// relearning from a gear that may be cracked by now) or why none does.
-    fn note_baseline_origin(&mut self, origin: Option<Origin>, (rpm, nm): (f64, f64)) {
-        let file = self.baseline_path.as_ref().map(|p| p.display().to_string());
-        self.unsaved = origin.is_none();
-        if self.cfg.detector.method != gearwatch_detect::Method::Model {
-            let m = self.cfg.detector.method;
-            tracing::info!(machine = %self.machine, "{m} method: learning its own baseline at {rpm} rpm, {nm} N·m (stored baselines are the model method's)");
-            self.baseline_origin = Some((
-                BaselineOrigin::LearningClassic,
-                format!("learning ({m} method: learns at every operating point)"),
-            ));
-            return;
-        }
-        match (origin, &file) {
-            (Some(Origin::File), Some(p)) => {
-                tracing::info!(machine = %self.machine, "baseline restored from {p} ({rpm} rpm, {nm} N·m): judging at once, not relearning");
-                self.baseline_origin =
-                    Some((BaselineOrigin::LoadedFromFile, format!("loaded from {p}")));
-            }
-            (Some(_), _) => {
-                tracing::info!(machine = %self.machine, "baseline learnt earlier in this run restored ({rpm} rpm, {nm} N·m): judging at once, not relearning");
-                let text = match &file {
-                    Some(p) => format!("learnt this run, saved to {p}"),
-                    None => "learnt this run".into(),
-                };
-                self.baseline_origin = Some((BaselineOrigin::LearntThisRun, text));
-            }
-            (None, _) if self.baselines.is_empty() => self.baseline_origin = None,
-            (None, _) => {
-                let n = self.baselines.len();
-                let whose = file
-                    .as_ref()
-                    .map_or(String::new(), |p| format!(" (in {p})"));
-                tracing::warn!(machine = %self.machine, "none of the {n} stored baselines{whose} is for {rpm} rpm, {nm} N·m; learning one");
-                self.baseline_origin = Some((
-                    BaselineOrigin::Learning,
-                    format!(
-                        "learning: none of the {n} stored baselines{whose} is for this operating point"
-                    ),
-                ));
-            }
-        }
-    }
-
-    /// Compares the stored baselines of different loads at this speed for a crack
-    /// learnt as healthy (`detect::cross_load`), with the crack signature of the
-    /// reference in use. Evidence found stays for the process's life (it concerns the
-    /// gear, not the operating point); a restart with the same `--baseline` file finds
-    /// it again once it runs at that speed.
-    fn check_cross_load(&mut self) {
-        let Some(r) = self.path.monitor.reference().cloned() else {
-            return;
-        };
-        let found = (self.baselines.len() >= 2)
-            .then(|| self.baselines.cross_load(&r))
-            .flatten();
-        let Some(e) = found else {
-            if !self.baseline_suspect {
-                self.baseline_check = Some((
-                    BaselineCheck::NotChecked,
-                    format!(
-                        "not checked at {:.0} rpm: no two baselines of this speed with loads at least {:.0} % apart, so a crack present while learning cannot be excluded yet",
-                        r.speed_rpm,
-                        cross_load::MIN_LOAD_STEP * 100.0
-                    ),
-                ));
-            }
-            return;
-        };
-        tracing::info!(machine = %self.machine, loads_nm = ?e.loads_nm, z = e.z, "baselines of two loads compared");
-        let [a, b] = e.loads_nm;
-        if e.suspect() {
-            self.baseline_suspect = true;
-            self.baseline_check = Some((
-                BaselineCheck::CrackSignature,
-                format!(
-                    "crack signature between the baselines at {a:.1} and {b:.1} N·m (z {:.1}, suspect from {})",
-                    e.z,
-                    cross_load::SUSPECT_Z
-                ),
-            ));
-            self.path
-                .monitor
-                .set_suspect_baseline(Some(e), &mut self.path.events);
-        } else if !self.baseline_suspect {
-            self.baseline_check = Some((
-                BaselineCheck::Agree,
-                format!(
-                    "the baselines at {a:.1} and {b:.1} N·m agree (z {:.1}, suspect from {})",
-                    e.z,
-                    cross_load::SUSPECT_Z
-                ),
-            ));
-        }
-    }
-
-    /// Keeps a newly learnt baseline beside the others, and writes them all to
-    /// `--baseline` if given.
-    fn save_baseline(&mut self) {
-        if !self.unsaved {
-            return;
-        }
-        let Some(b) = self.path.monitor.baseline() else {
-            return;
-        };
-        self.unsaved = false;
-        let mut b = b.clone();
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64());
-        b.learnt_unix_s = Some(now);
-        self.baseline_learnt = Some(now);
-        self.baselines.insert(b, &self.cfg.detector);
-        self.baseline_origin = Some((BaselineOrigin::LearntThisRun, "learnt this run".into()));
-        self.check_cross_load();
-        let Some(p) = &self.baseline_path else {
-            return;
-        };
-        match crate::baseline_store::save(&self.baselines, p) {
-            Ok(()) => {
-                tracing::info!(machine = %self.machine, "baseline saved to {} (operating points {:?})", p.display(), self.baselines.points());
-                self.baseline_origin = Some((
-                    BaselineOrigin::LearntThisRun,
-                    format!("learnt this run, saved to {}", p.display()),
-                ));
-            }
-            Err(e) => {
-                tracing::error!(machine = %self.machine, "saving the baseline to {}: {e}", p.display())
-            }
-        }
-    }
-
-    /// The daemon's status reply.
+    /// The daemon's status reply: the judged channel's, or with several the one in
+    /// the worst state's (alarms first) and every channel's line; the frame path's
+    /// machine-wide counts.
     pub fn status(&self) -> DetectorStatus {
-        DetectorStatus {
-            monitor: self.path.monitor.status(),
-            processing_latency_us: self.path.latency,
-            frames_lost: self.lost_before + self.source.as_ref().map_or(0, |s| s.lost()),
-            frames_rejected: self.path.rejected,
-            frame_to_decision_us: self.path.frame_to_decision_us,
-            baseline_origin: self.baseline_origin.as_ref().map(|o| {
-                match self.path.monitor.predicted() {
-                    Some(PredictedState::Refused(why)) => format!("{}; {why}", o.1),
-                    Some(PredictedState::Calibrating { seen, target }) => {
-                        format!("{} (calibrating: {seen} of {target} revolutions)", o.1)
-                    }
-                    _ => o.1.clone(),
-                }
-            }),
-            baseline_origin_code: self.baseline_origin.as_ref().map(|o| o.0),
-            baseline_check: self.baseline_check.as_ref().map(|c| c.1.clone()),
-            baseline_check_code: self.baseline_check.as_ref().map(|c| c.0),
-            alarm_log_error: self.logs.alarm_trouble().0.map(str::to_string),
-            alarm_lines_unwritten: self.logs.alarm_trouble().1 as u64,
-            baseline_learnt_unix_s: self.baseline_learnt,
+        let rank = |s: State| match s {
+            State::Danger => 3,
+            State::Alert => 2,
+            State::NotOk => 1,
+            State::Ok => 0,
+        };
+        // There is always at least one judge (`judged_channels` names one or more).
+        let worst = self
+            .judges
+            .iter()
+            .enumerate()
+            .max_by_key(|(i, j)| (rank(j.path.monitor.status().state), usize::MAX - i))
+            .map_or(0, |(i, _)| i);
+        let mut s = self.judges[worst].status();
+        s.frames_lost = self.lost_before + self.source.as_ref().map_or(0, |s| s.lost());
+        s.frames_rejected = self
+            .judges
+            .iter()
+            .map(|j| j.path.rejected)
+            .max()
+            .unwrap_or(0);
+        s.alarm_log_error = self.logs.alarm_trouble().0.map(str::to_string);
+        s.alarm_lines_unwritten = self.logs.alarm_trouble().1 as u64;
+        if self.judges.len() > 1 {
+            s.channels = self.judges.iter().map(Judge::channel_status).collect();
         }
+        s
     }
 
     /// Answers status and acknowledgement requests.
@@ -625,7 +359,9 @@ impl Watch {
             let reply = match req.payload().kind {
                 kind::STATUS => JsonMessage::of(true, &self.status()),
                 kind::ACK => {
-                    self.path.monitor.acknowledge(&mut self.path.events);
+                    for j in &mut self.judges {
+                        j.path.monitor.acknowledge(&mut j.path.events);
+                    }
                     JsonMessage::of(true, &self.status())
                 }
                 k => JsonMessage::of(
@@ -656,7 +392,12 @@ impl Watch {
     }
 
     fn write_events(&mut self) {
-        for e in self.path.events.drain(..) {
+        let events: Vec<Event> = self
+            .judges
+            .iter_mut()
+            .flat_map(|j| j.path.events.drain(..))
+            .collect();
+        for e in events {
             match e {
                 Event::Change(c) => {
                     let line = match serde_json::to_string(&c) {
@@ -690,14 +431,20 @@ impl Watch {
         }
     }
 
-    /// SIGHUP: new detector settings (a bad channel name is refused, the old settings
+    /// SIGHUP: new detector settings (a bad channel name, or a change in the number
+    /// of judged channels, which needs a restart, is refused and the old settings
     /// kept) and the logs reopened.
     pub fn reload(&mut self, cfg: Config) {
-        match channel_index(&cfg) {
-            Ok(ch) => {
-                self.path.channel = ch;
-                self.path.monitor.set_config(cfg.detector.clone());
+        match judged_channels(&cfg) {
+            Ok(ch) if ch.len() == self.judges.len() => {
+                let jcfg = per_channel(&cfg, ch.len());
+                for (j, c) in self.judges.iter_mut().zip(ch) {
+                    j.reload(jcfg.clone(), c);
+                }
                 self.cfg = cfg;
+            }
+            Ok(ch) => {
+                tracing::error!(machine = %self.machine, "SIGHUP: detector settings not changed: detector.channel = {:?} judges {} channels, this loop judges {}; restart the detector to change it", cfg.detector.channel, ch.len(), self.judges.len())
             }
             Err(e) => {
                 tracing::error!(machine = %self.machine, "SIGHUP: detector settings not changed: {e}")
@@ -725,4 +472,73 @@ pub fn baseline_path(base: &std::path::Path, machine: &str, several: bool) -> Pa
         .map(|e| format!(".{}", e.to_string_lossy()))
         .unwrap_or_default();
     base.with_file_name(format!("{stem}-{machine}{ext}"))
+}
+
+/// The settings of each of `n` judged channels: the machine's false-alarm budget
+/// (`false_alarms_per_year`, per machine-year) split evenly between them, so that the
+/// machine raises no more false alarms than it is set for whichever of its channels
+/// raise them (a bound: the channels see the same gear, so their false alarms are not
+/// independent, and together they raise fewer).
+pub fn per_channel(cfg: &Config, n: usize) -> Config {
+    let mut c = cfg.clone();
+    c.detector.false_alarms_per_year /= n.max(1) as f64;
+    c
+}
+
+/// The baseline file of one of several judged channels: `-<channel>` before the
+/// extension of the machine's (see [`baseline_path`]).
+pub fn channel_baseline_path(machine_file: &std::path::Path, channel: &str) -> PathBuf {
+    baseline_path(machine_file, channel, true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// "" judges the header's channel, a name that one, "all" every channel of the
+    /// gearbox in order; an unknown name is refused naming it and the choices.
+    #[test]
+    fn the_judged_channels_follow_the_setting() {
+        let mut cfg = Config::embedded();
+        let names = cfg.channel_names();
+        cfg.detector.channel = String::new();
+        assert_eq!(judged_channels(&cfg).unwrap(), vec![None]);
+        cfg.detector.channel = names[3].clone();
+        assert_eq!(judged_channels(&cfg).unwrap(), vec![Some(3)]);
+        cfg.detector.channel = "all".into();
+        let all = judged_channels(&cfg).unwrap();
+        assert_eq!(all, (0..names.len()).map(Some).collect::<Vec<_>>());
+        assert!(all.len() > 1);
+        cfg.detector.channel = "node99_z".into();
+        let e = judged_channels(&cfg).unwrap_err().to_string();
+        assert!(
+            e.contains("node99_z") && e.contains(&names[0]) && e.contains("\"all\""),
+            "{e}"
+        );
+    }
+
+    /// The machine's false-alarm budget is split over its judged channels, nothing
+    /// else changes; one channel keeps it whole.
+    #[test]
+    fn each_channel_gets_its_share_of_the_false_alarm_budget() {
+        let mut cfg = Config::embedded();
+        cfg.detector.false_alarms_per_year = 2.0;
+        let c = per_channel(&cfg, 8);
+        assert_eq!(c.detector.false_alarms_per_year, 0.25);
+        let mut back = c.clone();
+        back.detector.false_alarms_per_year = 2.0;
+        assert_eq!(back, cfg, "only the rate changed");
+        assert_eq!(per_channel(&cfg, 1).detector.false_alarms_per_year, 2.0);
+    }
+
+    /// A channel's baseline file sits beside its machine's, its name inserted.
+    #[test]
+    fn a_channels_baseline_file_is_named_after_it() {
+        let m = baseline_path(std::path::Path::new("/var/lib/b.json"), "m1", true);
+        assert_eq!(m, PathBuf::from("/var/lib/b-m1.json"));
+        assert_eq!(
+            channel_baseline_path(&m, "driven_node2_x"),
+            PathBuf::from("/var/lib/b-m1-driven_node2_x.json")
+        );
+    }
 }

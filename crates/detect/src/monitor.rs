@@ -102,6 +102,9 @@ static REVOLUTIONS: super::shared_work::Pool<Vec<Revolution>> = super::shared_wo
 /// The monitor of one machine.
 pub struct Monitor {
     pub machine: String,
+    /// The judged channel's name when the machine's channels are judged each by its own
+    /// monitor ([`Monitor::with_channel`]); carried by its records and status.
+    pub channel: Option<String>,
     /// Shared so that each revolution can hold it cheaply while it mutates the rest.
     cfg: Arc<DetectorConfig>,
     feed: Feed,
@@ -162,6 +165,12 @@ impl Monitor {
         self
     }
 
+    /// Names the channel this monitor judges (one of several of its machine's).
+    pub fn with_channel(mut self, channel: &str) -> Self {
+        self.channel = Some(channel.into());
+        self
+    }
+
     /// The record time of the latest frame by the monitor's [`Clock`].
     fn now(&self) -> String {
         (self.clock)(self.last_sample, self.fs)
@@ -172,6 +181,7 @@ impl Monitor {
     pub fn new(machine: &str, cfg: DetectorConfig) -> Self {
         Self {
             machine: machine.into(),
+            channel: None,
             cfg: Arc::new(cfg),
             feed: Feed::Waiting,
             stage: Stage::Idle,
@@ -680,6 +690,7 @@ impl Monitor {
             out.push(Event::Trend(Box::new(Trend {
                 time: self.now(),
                 machine: self.machine.clone(),
+                channel: self.channel.clone(),
                 state: self.effective().0,
                 sequence: self.last_seq,
                 indicators: self.last.clone(),
@@ -833,6 +844,7 @@ impl Monitor {
         StateChange {
             time: self.now(),
             machine: self.machine.clone(),
+            channel: self.channel.clone(),
             event,
             state,
             previous_state: prev,
@@ -855,7 +867,7 @@ impl Monitor {
         let (state, reason) = self.effective();
         if state != self.reported {
             let rec = self.record(EventKind::StateChange, state, self.reported, reason);
-            tracing::info!(machine = %self.machine, state = state.as_str(), previous = self.reported.as_str(), reason = %rec.reason, "state change");
+            tracing::info!(machine = %self.machine, channel = self.channel.as_deref().unwrap_or(""), state = state.as_str(), previous = self.reported.as_str(), reason = %rec.reason, "state change");
             self.reported = state;
             self.since = Some(rec.time.clone());
             out.push(Event::Change(Box::new(rec)));
@@ -916,6 +928,7 @@ impl Monitor {
         let (state, reason) = self.effective();
         Status {
             machine: self.machine.clone(),
+            channel: self.channel.clone(),
             state,
             since: self.since.clone(),
             reason: reason.to_string(),

@@ -79,6 +79,7 @@ mod tests {
         StateChange {
             time: String::new(),
             machine: "m".into(),
+            channel: None,
             event: EventKind::StateChange,
             state,
             previous_state: State::Ok,

@@ -3,6 +3,9 @@
 
 use serde::Deserialize;
 
+/// `[detector] channel` naming every channel of the gearbox, each judged on its own.
+pub const ALL_CHANNELS: &str = "all";
+
 /// `[detector]` of the configuration file.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -11,7 +14,9 @@ pub struct DetectorConfig {
     /// severity) or "classic" (model-free TSA indicators, no severity).
     #[serde(default)]
     pub method: super::method::Method,
-    /// Monitored channel name; "" = the channel the frame header names as measurement.
+    /// Monitored channel name; "" = the channel the frame header names as measurement;
+    /// "all" = every channel of the gearbox, each judged on its own (its own reference,
+    /// baseline and state; alarm lines and trend records name it).
     pub channel: String,
     /// Speeds the healthy model is trusted for (driving shaft, rpm); outside: NOT_OK.
     pub speed_range_rpm: [f64; 2],

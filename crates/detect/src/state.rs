@@ -269,6 +269,10 @@ pub enum EventKind {
 pub struct StateChange {
     pub time: String,
     pub machine: String,
+    /// The judged channel, when the machine's channels are judged each on its own
+    /// (`[detector] channel = "all"`); absent when one channel is judged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<String>,
     /// `state_change` or `acknowledge`.
     pub event: EventKind,
     pub state: State,
@@ -318,10 +322,13 @@ impl StateChange {
             EventKind::StateChange => "state_change",
             EventKind::Acknowledge => "acknowledge",
         };
+        let who = match &c.channel {
+            Some(ch) => format!("{} [{ch}]", c.machine),
+            None => c.machine.clone(),
+        };
         format!(
-            "{} {} {event} {} -> {}: {}{depth}{loss} (frame {}, sample {})",
+            "{} {who} {event} {} -> {}: {}{depth}{loss} (frame {}, sample {})",
             c.time,
-            c.machine,
             c.previous_state.as_str(),
             c.state.as_str(),
             c.reason,
@@ -353,6 +360,10 @@ pub struct FrameIn<'a> {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Status {
     pub machine: String,
+    /// The judged channel, when the machine's channels are judged each on its own
+    /// (`[detector] channel = "all"`); absent when one channel is judged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<String>,
     pub state: State,
     /// When the detector entered `state` (RFC 3339; absent in replies of older versions).
     #[serde(default)]
@@ -381,6 +392,10 @@ pub struct Status {
 pub struct Trend {
     pub time: String,
     pub machine: String,
+    /// The judged channel, when the machine's channels are judged each on its own
+    /// (`[detector] channel = "all"`); absent when one channel is judged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<String>,
     pub state: State,
     pub sequence: u64,
     pub indicators: Indicators,
@@ -422,6 +437,7 @@ mod tests {
         let c = StateChange {
             time: "2026-12-16T00:00:00.000Z".into(),
             machine: "m".into(),
+            channel: None,
             event: EventKind::StateChange,
             state: State::Alert,
             previous_state: State::Ok,

@@ -139,6 +139,7 @@ fn alarm_line(machine: &str, k: usize) -> StateChange {
     StateChange {
         time: gearwatch_ipc::wall_clock(0, 1.0),
         machine: machine.into(),
+        channel: None,
         event: EventKind::StateChange,
         state,
         previous_state,

@@ -297,6 +297,24 @@ pub struct DetectorStatus {
     /// older versions.
     #[serde(default)]
     pub baseline_learnt_unix_s: Option<f64>,
+    /// Every judged channel, when the machine's channels are judged each on its own
+    /// (`[detector] channel = "all"`); the fields above are then the channel in the
+    /// worst state's (its name in `channel`), the frame counts the machine's. Empty
+    /// (and absent) when one channel is judged.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub channels: Vec<ChannelStatus>,
+}
+
+/// One judged channel of a machine whose channels are judged each on its own.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ChannelStatus {
+    pub channel: String,
+    pub state: gearwatch_detect::State,
+    pub reason_code: gearwatch_detect::ReasonCode,
+    pub revolutions: u64,
+    pub estimated_depth_mm: Option<f64>,
+    pub stiffness_loss_pct: Option<f64>,
+    pub baseline_origin_code: Option<BaselineOrigin>,
 }
 
 impl DetectorStatus {
@@ -317,6 +335,7 @@ impl DetectorStatus {
             alarm_log_error: None,
             alarm_lines_unwritten: 0,
             baseline_learnt_unix_s: None,
+            channels: Vec::new(),
         }
     }
 }

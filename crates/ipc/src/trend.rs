@@ -28,7 +28,9 @@ pub struct TrendRecord {
     pub unix_ns: u64,
     /// [`State::code`] of the detector's state after this revolution.
     pub state: u32,
-    pub reserved: u32,
+    /// The judged channel's index among the frame's channels (several are judged
+    /// each on its own with `[detector] channel = "all"`).
+    pub channel: u32,
     pub speed_rpm: f64,
     pub load_nm: f64,
     pub rms: f64,
@@ -82,7 +84,7 @@ impl TrendRecord {
             frame_sequence,
             unix_ns,
             state: state.code(),
-            reserved: 0,
+            channel: 0,
             speed_rpm,
             load_nm,
             rms: ind.rms,
