@@ -77,6 +77,7 @@ pub mod sequential;
 pub mod settings;
 pub mod severity;
 pub mod shared_work;
+pub mod sim_runs;
 pub mod state;
 pub mod tach;
 pub mod tach_stream;

@@ -111,9 +111,9 @@ impl Kernels {
                     _ => d.stiffness[g] = one,
                 }
                 opts.tooth_deviations = Some(Arc::new(with_bearings(d)));
-                let mut sim = Simulator::new(gb, &opts)?;
-                let mut block = Block::default();
-                sim.run(n, &mut block);
+                // Kept for the other channels' kernels of this point (`sim_runs`).
+                let run = crate::sim_runs::run(gb, &opts, n)?;
+                let block = &run.block;
                 let r: Vec<f64> = block.channels[channel]
                     .iter()
                     .zip(&healthy.channels[channel])

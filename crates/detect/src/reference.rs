@@ -609,11 +609,10 @@ impl Reference {
         n: usize,
         healthy: &Block,
     ) -> Result<(f64, Vec<f64>, f64), SimError> {
-        let mut s = Simulator::new(gb, opts)?;
-        let mut cracked = Block::default();
-        s.run(n, &mut cracked);
-        let (p, rev) = self.residual_power(&cracked, healthy);
-        Ok((p, rev, s.table().pair_loss()))
+        // Kept for the other channels' references of this point (`sim_runs`).
+        let cracked = crate::sim_runs::run(gb, opts, n)?;
+        let (p, rev) = self.residual_power(&cracked.block, healthy);
+        Ok((p, rev, cracked.pair_loss))
     }
 
     /// The loss of the cracked tooth's mesh stiffness (0-1) whose matched amplitude is

@@ -22,6 +22,7 @@
 
 use crate::baseline::Template;
 use crate::predict::{self, KINDS, Kernels, Source, UNIT};
+use crate::sim_runs::SimRun;
 use gearwatch_model::gear::CrackSpec;
 use gearwatch_model::rotor::sim::{Block, SimError, SimOptions};
 use gearwatch_model::rotor::{Gearbox, ToothDeviations};
@@ -124,11 +125,9 @@ impl CrackInteraction {
     pub(crate) fn build(runs: &Runs, c: &Cracks) -> Result<Self, SimError> {
         let teeth = runs.gb.teeth()[1] as usize;
         let mut opts = runs.opts.clone();
-        let simulate = |opts: &SimOptions| -> Result<Block, SimError> {
-            let mut s = gearwatch_model::rotor::sim::Simulator::new(runs.gb, opts)?;
-            let mut block = Block::default();
-            s.run(runs.samples, &mut block);
-            Ok(block)
+        // Kept for the other channels' references of this point (`sim_runs`).
+        let simulate = |opts: &SimOptions| -> Result<Arc<SimRun>, SimError> {
+            crate::sim_runs::run(runs.gb, opts, runs.samples)
         };
         // (crack, shape) of each reading.
         let readings = [(0, c.signature), (1, c.signature), (1, c.deep_signature)];
@@ -136,7 +135,7 @@ impl CrackInteraction {
         let mut nominal = Vec::with_capacity(2);
         for crack in c.cracks {
             opts.crack = Some(crack);
-            nominal.push((runs.residual)(&simulate(&opts)?, runs.healthy));
+            nominal.push((runs.residual)(&simulate(&opts)?.block, runs.healthy));
         }
         let a0 = readings.map(|(k, shape)| project(&nominal[k], shape));
         if a0.iter().any(|a| a.abs() < 1e-300) {
@@ -161,7 +160,7 @@ impl CrackInteraction {
                 let mut revs = Vec::with_capacity(2);
                 for crack in c.cracks {
                     opts.crack = Some(crack);
-                    revs.push((runs.residual)(&simulate(&opts)?, &deviated));
+                    revs.push((runs.residual)(&simulate(&opts)?.block, &deviated.block));
                 }
                 for (r, (k, shape)) in readings.iter().enumerate() {
                     coef[r][kind][i] = (project(&revs[*k], shape) - a0[r]) / a0[r] / UNIT[kind];
