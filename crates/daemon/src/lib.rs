@@ -9,10 +9,11 @@
 //! - [`sim`]: the simulator daemon ([`sim::SimCore`] in `core.rs` holds the machine and
 //!   its control logic without ports, so it is tested in-process; `settings.rs` its
 //!   command line as a type, [`sim::SimSettings`]).
-//! - [`detect`], [`detect_worker`], [`watch`], `frame_path.rs`, `detect_ports.rs`,
-//!   [`logs`], [`baseline_store`]: the detector daemon, the worker threads that serve
-//!   many machines each (one epoll set over their frame wake-ups), its per-machine
-//!   loop, the path each frame takes through the monitor, the loop's iceoryx2 ports
+//! - [`detect`], [`detect_worker`], [`watch`], [`judged`], `frame_path.rs`,
+//!   `detect_ports.rs`, [`logs`], [`baseline_store`]: the detector daemon, the worker
+//!   threads that serve many machines each (one epoll set over their frame wake-ups),
+//!   its per-machine loop, each judged channel's monitor, references and baselines, the
+//!   path each frame takes through a monitor, the loop's iceoryx2 ports
 //!   (recreated when removed underneath), its alarm and trend logs, and the
 //!   `--baseline` file (written durably).
 //! - `bridge` (with the `zenoh` feature): the fleet bridge (gearwatch-bridge), this

@@ -7,7 +7,9 @@
 //! - [`settings`]: [`DetectorConfig`], the `[detector]` settings.
 //! - [`reference`](mod@reference): the detector's own model at an operating point
 //!   ([`reference::Reference`]: healthy response as a function of shaft angle, crack-depth
-//!   sweep for severity), built by [`reference::reference_for`]; [`severity`]: reading
+//!   sweep for severity), built by [`reference::reference_for`] from model runs that
+//!   [`sim_runs`] keeps for a while (every channel's reference at a point shares
+//!   them); [`severity`]: reading
 //!   a measured amplitude on a sweep (and, past it, on the deep signature's).
 //! - [`resample`]: angle-domain revolutions from samples and angles; [`tach`]: shaft
 //!   angles rebuilt from a tachometer's pulse train; [`tach_stream`]: from key phasors
