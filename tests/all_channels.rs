@@ -1,24 +1,18 @@
 //! Every channel of a machine judged on its own (`gearwatch-detect --channel all`, the
 //! real binaries): each of the gearbox's channels learns its own baseline (saved to its
-//! own file) and judges; the status lists every channel and leads with the one in the
-//! worst state; each channel's decision is set for its share of the machine's
-//! false-alarm budget; an injected crack raises alarm lines that name their channel.
-//! Isolated iceoryx2 prefix; every process is stopped when the test ends.
+//! own file) and judges; the status (JSON and the operator's text) lists every channel
+//! and leads with the one in the worst state; each channel's decision is set for its
+//! share of the machine's false-alarm budget; an injected crack raises alarm lines
+//! that name their channel. Isolated iceoryx2 prefix; every process is stopped when
+//! the test ends.
 
 mod common;
 
+use common::json_lines as lines;
 use common::procs::{detector, gearctl_px, prefix, sim, status_json, wait_exit, wait_status};
 use gearwatch::config::Config;
 use std::collections::BTreeSet;
 use std::time::Duration;
-
-fn lines(path: &std::path::Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad log line {l}: {e}")))
-        .collect()
-}
 
 #[test]
 #[ignore = "slow tier: cargo test --release -- --ignored"]
@@ -69,6 +63,13 @@ fn every_channel_learns_judges_and_alarms_on_its_own() {
         .collect();
     assert_eq!(listed, names, "{d}");
     assert!(names.contains(d["channel"].as_str().unwrap_or("")), "{d}");
+    // The operator's status lists every channel.
+    let out = gearctl_px(&px, &["status", "--machine", "m1"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains(&format!("{} channels judged", names.len())), "{text}");
+    for n in &names {
+        assert!(text.contains(n.as_str()), "{n} not in the status: {text}");
+    }
     // One false alarm per machine-year (the embedded default) shared by the channels.
     let per = d["false_alarm_rate"]["false_alarms_per_year"]
         .as_f64()

@@ -8,17 +8,10 @@
 
 mod common;
 
+use common::json_lines as lines;
 use common::procs::{ctl, detector, gearctl_px, prefix, sim};
 use std::path::Path;
 use std::time::{Duration, Instant};
-
-fn lines(p: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(p)
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("torn line {l:?}: {e}")))
-        .collect()
-}
 
 /// Waits for a state change into one of `states` after line `after`; returns the count
 /// of lines up to it.

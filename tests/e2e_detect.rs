@@ -6,16 +6,9 @@
 
 mod common;
 
+use common::json_lines as lines;
 use common::procs::{detector, gearctl_px, prefix, sim};
 use std::time::{Duration, Instant};
-
-fn lines(path: &std::path::Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad log line {l}: {e}")))
-        .collect()
-}
 
 fn wait_for(
     path: &std::path::Path,

@@ -9,6 +9,16 @@ pub mod recorded;
 use gearwatch::config::{Config, Which};
 use gearwatch::gear::{CrackSpec, GearPair, MeshStiffness, Method};
 
+/// A JSON-lines log (alarm or trend log) as values; a line that is not whole JSON fails
+/// the test naming it (the daemons write whole lines only).
+pub fn json_lines(path: &std::path::Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad log line {l:?}: {e}")))
+        .collect()
+}
+
 /// The paper's numbers, parsed from config/reference/paper-tables.toml.
 pub fn tables() -> toml::Table {
     let text = include_str!("../../config/reference/paper-tables.toml");

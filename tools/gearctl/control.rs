@@ -239,6 +239,26 @@ pub fn status(a: StatusArgs) -> Result<()> {
         ),
         None => println!("detector: none answering for machine {machine}"),
     }
+    if let Some(d) = det.as_ref().filter(|d| !d.channels.is_empty()) {
+        // Every channel judged on its own: the lines above are the worst channel's.
+        println!(
+            "detector: {} channels judged, the lines above are {}'s (each channel set for its share of the machine's false alarms):",
+            d.channels.len(),
+            d.monitor.channel.as_deref().unwrap_or("?")
+        );
+        for c in &d.channels {
+            let depth = c
+                .estimated_depth_mm
+                .map(|q| format!(", estimated depth {q:.2} mm"))
+                .unwrap_or_default();
+            println!(
+                "  {:<20} {:<7} {} revolutions{depth}",
+                c.channel,
+                c.state.as_str(),
+                c.revolutions
+            );
+        }
+    }
     if let Some(c) = det.as_ref().and_then(|d| d.baseline_check.as_ref()) {
         println!("detector: baseline check: {c}");
     }
