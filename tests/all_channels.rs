@@ -66,7 +66,10 @@ fn every_channel_learns_judges_and_alarms_on_its_own() {
     // The operator's status lists every channel.
     let out = gearctl_px(&px, &["status", "--machine", "m1"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains(&format!("{} channels judged", names.len())), "{text}");
+    assert!(
+        text.contains(&format!("{} channels judged", names.len())),
+        "{text}"
+    );
     for n in &names {
         assert!(text.contains(n.as_str()), "{n} not in the status: {text}");
     }
