@@ -319,7 +319,7 @@ impl Watch {
             .judges
             .iter()
             .enumerate()
-            .max_by_key(|(i, j)| (rank(j.path.monitor.status().state), usize::MAX - i))
+            .max_by_key(|(i, j)| (rank(j.path.monitor.state()), usize::MAX - i))
             .map_or(0, |(i, _)| i);
         let mut s = self.judges[worst].status();
         s.frames_lost = self.lost_before + self.source.as_ref().map_or(0, |s| s.lost());
@@ -392,39 +392,42 @@ impl Watch {
     }
 
     fn write_events(&mut self) {
-        let events: Vec<Event> = self
-            .judges
-            .iter_mut()
-            .flat_map(|j| j.path.events.drain(..))
-            .collect();
-        for e in events {
+        // The judges' events drained in place (disjoint fields: no copy of the events).
+        let Self {
+            judges,
+            logs,
+            unpublished,
+            machine,
+            ..
+        } = self;
+        for e in judges.iter_mut().flat_map(|j| j.path.events.drain(..)) {
             match e {
                 Event::Change(c) => {
                     let line = match serde_json::to_string(&c) {
                         Ok(l) => l,
                         Err(err) => {
-                            tracing::error!(machine = %self.machine, "alarm line not serialised: {err}");
+                            tracing::error!(machine = %machine, "alarm line not serialised: {err}");
                             continue;
                         }
                     };
-                    if let Some(why) = self.logs.alarm_line(&line) {
-                        tracing::error!(machine = %self.machine, "{why}; keeping the alarm lines in memory (and publishing them) until it can be written");
+                    if let Some(why) = logs.alarm_line(&line) {
+                        tracing::error!(machine = %machine, "{why}; keeping the alarm lines in memory (and publishing them) until it can be written");
                     }
                     match JsonMessage::new(true, &line) {
-                        Ok(m) => self.unpublished.push(m),
+                        Ok(m) => unpublished.push(m),
                         Err(err) => {
-                            tracing::error!(machine = %self.machine, "alarm not published: {err}")
+                            tracing::error!(machine = %machine, "alarm not published: {err}")
                         }
                     }
                 }
                 Event::Trend(t) => match serde_json::to_string(&t) {
                     Ok(line) => {
-                        if let Some(why) = self.logs.trend_line(&line) {
-                            tracing::error!(machine = %self.machine, "{why}; trend lines are dropped until it can be written");
+                        if let Some(why) = logs.trend_line(&line) {
+                            tracing::error!(machine = %machine, "{why}; trend lines are dropped until it can be written");
                         }
                     }
                     Err(err) => {
-                        tracing::error!(machine = %self.machine, "trend line not serialised: {err}")
+                        tracing::error!(machine = %machine, "trend line not serialised: {err}")
                     }
                 },
             }
